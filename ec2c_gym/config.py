@@ -96,9 +96,7 @@ class ObservationConfig:
             raise TypeError(f"obs_history must be an int, got {type(self.obs_history).__name__}")
         if not 1 <= self.obs_history <= 600:
             raise ValueError(f"obs_history must be in [1, 600], got {self.obs_history}")
-        if not isinstance(self.cameras, tuple) or not all(
-            isinstance(c, str) for c in self.cameras
-        ):
+        if not isinstance(self.cameras, tuple) or not all(isinstance(c, str) for c in self.cameras):
             raise TypeError("cameras must be a tuple of camera names")
         if len(set(self.cameras)) != len(self.cameras):
             raise ValueError(f"cameras has duplicates: {self.cameras}")

@@ -1,0 +1,214 @@
+"""Rust core of ec2c_gym: ARX-R5 kinematics and damped-least-squares IK, 7-D pose mismatch,
+observation histories (E / C / EC) and the per-step task-space stack (ArmStack).
+
+Conventions
+-----------
+* A 7-D pose is ``[x, y, z, roll, pitch, yaw, gripper_width]`` (m, rad, m) in the arm's base
+  frame. Roll-pitch-yaw is URDF / extrinsic XYZ: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``.
+  Extraction returns pitch in ``[-pi/2, pi/2]`` and roll, yaw in ``(-pi, pi]``.
+* The mismatch ``C ⊖ E`` is ``[p_c - p_e, rotvec(R_c @ R_e.T), w_c - w_e]``: base-frame position
+  difference, rotation vector (axis * angle, angle in ``[0, pi]``, base frame) of the rotation
+  taking the executed orientation to the commanded one, gripper-width difference.
+* Inputs are array-likes of float64 (other dtypes and lists are converted); every array returned
+  is a fresh float64 array owned by the caller.
+* Errors are :class:`CoreError` (a :class:`ValueError`) or its subclasses :class:`ShapeError` and
+  :class:`NonFiniteError`; inputs that cannot be converted to float64 raise :class:`TypeError`.
+"""
+
+from collections.abc import Sequence
+from typing import Literal, TypedDict
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_F64 = npt.NDArray[np.float64]
+_ArrayLike = npt.ArrayLike
+
+class CoreError(ValueError):
+    """Base class of the errors raised by ec2c_gym._core (a ValueError)."""
+
+class ShapeError(CoreError):
+    """An input has the wrong number of values or the wrong shape."""
+
+class NonFiniteError(CoreError):
+    """An input contains NaN or an infinity."""
+
+class ArmKinematics:
+    """Kinematics of a serial arm with six revolute joints and a fixed tool centre point (TCP).
+
+    Joint ``i`` has a fixed origin relative to its parent body (``joint_pos[i]``,
+    ``joint_quat[i]``, as MuJoCo's ``body_pos`` / ``body_quat``, quaternion order w, x, y, z) and
+    a unit axis in its own frame (``joint_axis[i]``, MuJoCo's ``jnt_axis``); the joint rotation
+    is applied after the origin: ``T_i = T_origin_i @ Rot(axis_i, q_i)``. The TCP is a fixed
+    transform ``(tcp_pos, tcp_quat)`` in the last link.
+
+    Args:
+        joint_pos: ``(6, 3)`` origin translations (m).
+        joint_quat: ``(6, 4)`` origin rotations, w x y z (normalised here).
+        joint_axis: ``(6, 3)`` joint axes (normalised here; must be non-zero).
+        tcp_pos: ``(3,)`` TCP translation in the last link (m).
+        tcp_quat: ``(4,)`` TCP rotation in the last link, w x y z.
+        q_lower: ``(6,)`` lower joint limits (rad).
+        q_upper: ``(6,)`` upper joint limits (rad), each above the lower limit.
+
+    Raises:
+        ShapeError: an argument has the wrong shape.
+        NonFiniteError: an argument contains NaN or inf.
+        CoreError: a zero axis or quaternion, or ``q_lower >= q_upper``.
+    """
+
+    def __init__(
+        self,
+        joint_pos: _ArrayLike,
+        joint_quat: _ArrayLike,
+        joint_axis: _ArrayLike,
+        tcp_pos: _ArrayLike,
+        tcp_quat: _ArrayLike,
+        q_lower: _ArrayLike,
+        q_upper: _ArrayLike,
+    ) -> None: ...
+    @staticmethod
+    def arx_r5() -> ArmKinematics:
+        """The ARX-R5 chain of DESIGN.md §3 (public URDF): axes z, y, y, y, z, x, TCP
+        ``(0.0866, 0, 0)`` in link6."""
+    @property
+    def q_lower(self) -> _F64:
+        """Lower joint limits ``(6,)`` (rad), a copy."""
+    @property
+    def q_upper(self) -> _F64:
+        """Upper joint limits ``(6,)`` (rad), a copy."""
+    def fk(self, q: _ArrayLike) -> _F64:
+        """TCP pose ``(6,)`` ``[x, y, z, roll, pitch, yaw]`` in the base frame for joints ``q``
+        ``(6,)``."""
+    def fk_matrix(self, q: _ArrayLike) -> _F64:
+        """TCP pose as a ``(4, 4)`` homogeneous transform in the base frame."""
+    def jacobian(self, q: _ArrayLike) -> _F64:
+        """Geometric Jacobian ``(6, 6)`` of the TCP: rows 0-2 linear velocity, rows 3-5 angular
+        velocity, both in the base frame; column ``i`` is joint ``i``."""
+    def ik(
+        self,
+        target: _ArrayLike,
+        q_init: _ArrayLike,
+        tol_pos_m: float = 1e-5,
+        tol_rot_rad: float = 1e-5,
+        max_iters: int = 100,
+    ) -> tuple[_F64, bool, float, float]:
+        """Inverse kinematics for ``target`` ``(6,)`` ``[x, y, z, roll, pitch, yaw]``.
+
+        Damped least squares (Levenberg-Marquardt step control) on the error
+        ``[p_target - p, rotvec(R_target @ R.T)]``, warm-started from ``q_init`` ``(6,)``, joints
+        clamped into their limits every iteration. If it does not converge within ``max_iters``
+        iterations it retries from deterministic seeds (range midpoint and fixed fractions of
+        the ranges) and returns the first converged solution or else the best one.
+
+        Returns:
+            ``(q, converged, pos_err_m, rot_err_rad)``: joints ``(6,)`` (always inside the
+            limits), whether both tolerances were met, the final position error (m) and the
+            final rotation error angle (rad).
+        """
+
+class Observation(TypedDict):
+    """What :meth:`ArmStack.observe` returns (fresh arrays; ``n = 7 * n_arms``)."""
+
+    execution_now: _F64
+    """``(n,)`` execution E: FK of the measured joints plus measured gripper width."""
+    command_now: _F64
+    """``(n,)`` current command C (last clipped command; E right after reset)."""
+    mismatch: _F64
+    """``(n,)`` mismatch C ⊖ E per arm."""
+    execution: _F64
+    """``(obs_history, n)`` execution window, oldest row first."""
+    command: _F64
+    """``(obs_history, n)`` command window, oldest row first."""
+    state: _F64
+    """``(state_dim,)`` flattened per timestep oldest to newest: ``[E_t]`` (mode "E"),
+    ``[C_t]`` ("C") or ``[E_t, C_t]`` ("EC")."""
+
+class ArmStack:
+    """The per-step task-space stack for 1 or 2 arms.
+
+    Per control tick call :meth:`command` with the action (the command C, 7 values per arm,
+    arm-major) and, after physics, :meth:`observe` with the measured joints and gripper widths.
+
+    Args:
+        arms: one :class:`ArmKinematics` per arm (1 or 2).
+        obs_history: window length ``T_obs >= 1``.
+        obs_mode: ``"E"``, ``"C"`` or ``"EC"``: which streams the flattened ``state`` holds.
+        workspace_low: lower bounds, ``(n_arms, 7)`` or ``(7 * n_arms,)``, per arm
+            ``x, y, z, roll, pitch, yaw, gripper``. May be ``-inf``, not NaN. Angle bounds apply
+            after wrapping the commanded angles to ``(-pi, pi]``.
+        workspace_high: upper bounds, same shape, ``>= workspace_low``.
+        ik_tol_pos_m: IK position tolerance (m).
+        ik_tol_rot_rad: IK rotation tolerance (rad).
+        ik_max_iters: IK iterations per attempt.
+        ik_max_seeds: how many deterministic seeds IK retries from when the warm start fails
+            (0: never leave the warm-started branch; such retries may jump to another IK branch).
+
+    Raises:
+        ShapeError, NonFiniteError, CoreError: invalid arguments.
+    """
+
+    def __init__(
+        self,
+        arms: Sequence[ArmKinematics],
+        obs_history: int,
+        obs_mode: Literal["E", "C", "EC"],
+        workspace_low: _ArrayLike,
+        workspace_high: _ArrayLike,
+        ik_tol_pos_m: float = 1e-5,
+        ik_tol_rot_rad: float = 1e-5,
+        ik_max_iters: int = 100,
+        ik_max_seeds: int = 10,
+    ) -> None: ...
+    @property
+    def n_arms(self) -> int:
+        """Number of arms."""
+    @property
+    def obs_history(self) -> int:
+        """Window length T_obs."""
+    @property
+    def obs_mode(self) -> Literal["E", "C", "EC"]:
+        """Observation mode."""
+    @property
+    def state_dim(self) -> int:
+        """Length of ``state``: ``obs_history * 7 * n_arms * (2 if obs_mode == "EC" else 1)``."""
+    @property
+    def workspace_low(self) -> _F64:
+        """Workspace lower bounds ``(7 * n_arms,)``, a copy."""
+    @property
+    def workspace_high(self) -> _F64:
+        """Workspace upper bounds ``(7 * n_arms,)``, a copy."""
+    def reset(self, q: _ArrayLike, grip: _ArrayLike) -> None:
+        """Start an episode from measured joints ``q`` ``(6 * n_arms,)`` and gripper widths
+        ``grip`` ``(n_arms,)``: E = FK(q), C = E, the whole history filled with (E, C), IK warm
+        start q. Must be called before :meth:`command` / :meth:`observe` (else CoreError)."""
+    def command(self, action: _ArrayLike) -> tuple[_F64, _F64, bool, bool]:
+        """Apply a command ``action`` ``(7 * n_arms,)``.
+
+        Wraps roll/pitch/yaw to ``(-pi, pi]``, clips every component into the workspace box,
+        solves IK per arm warm-started from the previous solution, and stores the clipped pose
+        as the current command C. On error nothing changes.
+
+        Returns:
+            ``(joint_targets (6 * n_arms,), gripper_targets (n_arms,), clipped, ik_converged)``;
+            ``clipped`` is True if clipping moved any component by more than 1e-12 (wrapping
+            alone does not count), ``ik_converged`` is True if IK met its tolerances for every
+            arm (otherwise the joint targets are the best effort, inside the joint limits).
+
+        Raises:
+            ShapeError: wrong length (e.g. "action: expected 7 values (7 per arm x 1 arm),
+                got 6").
+            NonFiniteError: NaN or inf (the message names the index, arm and component).
+        """
+    def observe(self, q: _ArrayLike, grip: _ArrayLike) -> Observation:
+        """Record measured joints ``q`` ``(6 * n_arms,)`` and gripper widths ``grip``
+        ``(n_arms,)``: E = FK(q) plus grip per arm, the mismatch C ⊖ E, and push (E, C) into the
+        history. Returns fresh arrays (see :class:`Observation`)."""
+
+def pose_mismatch(c: _ArrayLike, e: _ArrayLike) -> _F64:
+    """Mismatch ``c ⊖ e`` ``(7,)`` of two 7-D poses (see the module docstring)."""
+
+def wrap_angle(x: float) -> float:
+    """Wrap an angle to ``(-pi, pi]``. Raises NonFiniteError for NaN or inf."""

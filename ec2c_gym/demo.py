@@ -1,0 +1,80 @@
+"""The main job: every registered env rolled out with its scripted operator.
+
+Prints each env's success rate and writes, per env, a plot of command vs execution (with the
+mismatch and the contact force) and a short GIF from the overview camera into ``out_dir``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from ec2c_gym import ENV_SPECS
+from ec2c_gym.teleop import make_operator, rollout
+
+
+def plot_episode(ep, env_id: str, path: Path, dt: float) -> None:
+    """Command, execution, mismatch and contact force of one episode (z axis and gripper)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.arange(ep.steps) * dt
+    c, e = np.array(ep.commands), np.array(ep.executions)
+    mm, w = np.array(ep.mismatches), np.array(ep.wrenches)
+    fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    ax[0].plot(t, c[:, 2], label="command z")
+    ax[0].plot(t, e[:, 2], label="execution z")
+    ax[0].set_ylabel("z (m)")
+    ax[1].plot(t, c[:, 6] * 1000, label="command width")
+    ax[1].plot(t, e[:, 6] * 1000, label="execution width")
+    ax[1].set_ylabel("gripper (mm)")
+    for i, name in enumerate("xyz"):
+        ax[2].plot(t, mm[:, i] * 1000, label=f"mismatch {name}")
+    ax[2].set_ylabel("C - E (mm)")
+    for i, name in enumerate("xyz"):
+        ax[3].plot(t, w[:, i], label=f"F{name}")
+    ax[3].set_ylabel("TCP force (N)")
+    ax[3].set_xlabel("time (s)")
+    for a in ax:
+        a.legend(loc="upper right", fontsize=7)
+        a.grid(alpha=0.3)
+    fig.suptitle(f"{env_id}, seed {ep.seed}: {'success' if ep.success else 'failure'}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def run_demo(out_dir: Path, episodes: int = 5, video: bool = True) -> dict[str, float]:
+    """Roll out every registered env; returns the success rate per id."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rates: dict[str, float] = {}
+    for env_id in ENV_SPECS:
+        env = gym.make(env_id, render_mode="rgb_array" if video else None, render_size=(240, 320))
+        operator = make_operator(env_id)
+        successes = 0
+        for i in range(episodes):
+            frames: list[np.ndarray] = []
+
+            def grab(env_, obs, info, frames=frames):
+                if len(frames) < 600 and env_.unwrapped.data.time * 20 >= len(frames):
+                    frames.append(env_.render())
+
+            on_step = grab if (video and i == 0) else None
+            ep = rollout(env, operator, seed=i, on_step=on_step)
+            successes += ep.success
+            if i == 0:
+                stem = env_id.replace("EC2C-", "").lower()
+                plot_episode(ep, env_id, out_dir / f"{stem}.png", env.unwrapped.control_dt)
+                if frames:
+                    import imageio.v3 as iio
+
+                    iio.imwrite(out_dir / f"{stem}.gif", np.stack(frames), duration=50, loop=0)
+        env.close()
+        rates[env_id] = successes / episodes
+        print(f"{env_id:24s} success {successes}/{episodes}", flush=True)
+    print(f"plots{' and videos' if video else ''} written to {out_dir.resolve()}")
+    return rates

@@ -1,0 +1,115 @@
+"""One ARX-R5 inside a compiled MuJoCo model: ids resolved once, servo settings applied once.
+
+The env never looks a name up in its hot path: :class:`Arm` resolves every joint, actuator,
+site, body and sensor of one arm at construction into index arrays that :meth:`read` and
+:meth:`write_ctrl` use with single vectorised numpy operations.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ec2c_gym import _core
+from ec2c_gym.config import PHYSICS_DT_S, ControllerConfig
+from ec2c_gym.constants import (
+    ARM_ACTUATORS,
+    ARM_JOINTS,
+    BASE_BODY,
+    COMPENSATED_BODIES,
+    FINGER_ACTUATORS,
+    FINGER_JOINTS,
+    PAYLOAD_BODY,
+    PAYLOAD_GEOM,
+    TCP_CONTACT_SENSOR,
+    TCP_SITE,
+    WRIST_BODY,
+)
+
+#: Radius (m) of the solid sphere used for the payload's inertia.
+_PAYLOAD_RADIUS_M = 0.02
+
+
+class Arm:
+    """Index arrays and kinematics of one arm; ``prefix`` selects it in a bimanual scene."""
+
+    def __init__(self, model: mujoco.MjModel, prefix: str = "") -> None:
+        def name(s: str) -> str:
+            return prefix + s
+
+        self.prefix = prefix
+        joints = [model.joint(name(j)) for j in ARM_JOINTS]
+        if any(np.any(j.pos != 0.0) for j in joints):
+            raise ValueError("arm joints must sit at their body origins (joint pos = 0)")
+        self.qpos_adr = np.array([j.qposadr[0] for j in joints])
+        self.dof_adr = np.array([j.dofadr[0] for j in joints])
+        self.finger_qpos_adr = np.array([model.joint(name(j)).qposadr[0] for j in FINGER_JOINTS])
+        self.arm_actuators = np.array([model.actuator(name(a)).id for a in ARM_ACTUATORS])
+        self.finger_actuators = np.array([model.actuator(name(a)).id for a in FINGER_ACTUATORS])
+        #: Actuator ids in the order of :meth:`ctrl_values`: 6 joints, then 2 fingers.
+        self.actuators = np.concatenate([self.arm_actuators, self.finger_actuators])
+        self.tcp_site = model.site(name(TCP_SITE)).id
+        self.base_body = model.body(name(BASE_BODY)).id
+        self.wrist_body = model.body(name(WRIST_BODY)).id
+        self.payload_body = model.body(name(PAYLOAD_BODY)).id
+        self.payload_geom = model.geom(name(PAYLOAD_GEOM)).id
+        self.compensated_bodies = np.array([model.body(name(b)).id for b in COMPENSATED_BODIES])
+        sensor = model.sensor(name(TCP_CONTACT_SENSOR))
+        self.sensor_adr = int(sensor.adr[0])
+        self.kinematics = self._kinematics(model, joints)
+        # Nominal gains, read once so that scaling never compounds.
+        self.nominal_kp = model.actuator_gainprm[self.arm_actuators, 0].copy()
+        self.nominal_kv = -model.actuator_biasprm[self.arm_actuators, 2].copy()
+
+    def _kinematics(self, model: mujoco.MjModel, joints: list) -> _core.ArmKinematics:
+        bodies = [j.bodyid[0] for j in joints]
+        return _core.ArmKinematics(
+            np.ascontiguousarray(model.body_pos[bodies]),
+            np.ascontiguousarray(model.body_quat[bodies]),
+            np.ascontiguousarray(model.jnt_axis[[j.id for j in joints]]),
+            model.site_pos[self.tcp_site].copy(),
+            model.site_quat[self.tcp_site].copy(),
+            np.array([j.range[0] for j in joints]),
+            np.array([j.range[1] for j in joints]),
+        )
+
+    def apply_controller(self, model: mujoco.MjModel, cfg: ControllerConfig) -> None:
+        """Write the servo settings into ``model`` (from nominal values, never compounding)."""
+        kp = self.nominal_kp * cfg.gain_scale
+        kv = self.nominal_kv * cfg.gain_scale
+        model.actuator_gainprm[self.arm_actuators, 0] = kp
+        model.actuator_biasprm[self.arm_actuators, 1] = -kp
+        model.actuator_biasprm[self.arm_actuators, 2] = -kv
+        model.body_gravcomp[self.compensated_bodies] = cfg.gravcomp_scale
+        # Half a step short of the whole number of steps, so that floating-point rounding of
+        # ``time - delay`` never selects the sample one step too old.
+        steps = cfg.command_delay_steps
+        model.actuator_delay[self.actuators] = (steps - 0.5) * PHYSICS_DT_S if steps else 0.0
+        mass = max(cfg.payload_mass, 1e-6)
+        model.body_mass[self.payload_body] = mass
+        model.body_inertia[self.payload_body] = 0.4 * mass * _PAYLOAD_RADIUS_M**2
+        model.geom_rgba[self.payload_geom, 3] = 1.0 if cfg.payload_mass > 0 else 0.0
+
+    def ctrl_values(self, joint_targets: np.ndarray, gripper_width: float) -> np.ndarray:
+        """Actuator targets in :attr:`actuators` order: each finger takes half the width."""
+        half = 0.5 * gripper_width
+        return np.concatenate([joint_targets, (half, half)])
+
+    def measured(self, data: mujoco.MjData) -> tuple[np.ndarray, float]:
+        """Measured joint angles (rad) and gripper width (m): what the encoders read."""
+        return data.qpos[self.qpos_adr], float(data.qpos[self.finger_qpos_adr].sum())
+
+    def tcp_wrench(self, data: mujoco.MjData) -> np.ndarray:
+        """Net contact wrench that the environment exerts on the gripper, at the TCP.
+
+        Force (N) then torque (N m) about the TCP point, both in the arm's base frame. Pressing
+        down on a table reads a positive z force.
+        """
+        s = data.sensordata[self.sensor_adr : self.sensor_adr + 10]
+        if s[0] == 0.0:
+            return np.zeros(6)
+        # The sensor reports what the gripper exerts on the rest; negate for the reaction.
+        force = -s[1:4]
+        torque = -s[4:7] + np.cross(s[7:10] - data.site_xpos[self.tcp_site], force)
+        rot = data.xmat[self.base_body].reshape(3, 3)
+        return np.concatenate([force @ rot, torque @ rot])

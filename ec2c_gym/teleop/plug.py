@@ -1,0 +1,102 @@
+"""The plug tasks' scripted operator: grip tighter than the plug, push beyond the floor."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ec2c_gym.envs.plug import FACEPLATE_Z, PlugEnv
+from ec2c_gym.teleop.base import ScriptedOperator, move_toward
+
+#: Width (m) of the plug body between the fingers.
+PLUG_WIDTH_M = 0.018
+
+
+class PlugOperator(ScriptedOperator):
+    """Privileged plug-insertion operator (a human with a side view).
+
+    Phases: approach above the plug, descend, close to ``grip_width`` (12 mm narrower than
+    the plug, so the servo clamps with about 6 N per finger), lift, carry the prongs above the
+    holes, align them there with an integral correction on the measured prong-tip position
+    (this absorbs gravity sag, latency and the grasp offset, as a human watching the plug
+    would), then push the command ``push_depth`` beyond the socket floor so that the servo's
+    offset drives the prongs home.
+
+    Args:
+        speed: Free-space speed of the commanded TCP (m/s).
+        insert_speed: Speed of the command during insertion (m/s).
+        grip_width: Commanded gripper width while holding (m).
+        push_depth: How far below full insertion the command goes (m).
+    """
+
+    def __init__(
+        self,
+        speed: float = 0.15,
+        insert_speed: float = 0.03,
+        grip_width: float = PLUG_WIDTH_M - 0.012,
+        push_depth: float = 0.012,
+    ) -> None:
+        self.speed = speed
+        self.insert_speed = insert_speed
+        self.grip_width = grip_width
+        self.push_depth = push_depth
+
+    def reset(self, env: gym.Env, obs: dict[str, Any], info: dict[str, Any]) -> None:
+        self.env: PlugEnv = env.unwrapped  # type: ignore[assignment]
+        self.dt = self.env.control_dt
+        self.cmd = info["command"].copy()
+        self.phase = "approach"
+        self.timer = 0
+        self.correction = np.zeros(2)
+        self.align_ok = 0
+
+    def _goto(self, xyz: np.ndarray, speed: float) -> bool:
+        self.cmd[:3] = move_toward(self.cmd[:3], xyz, speed * self.dt)
+        return bool(np.allclose(self.cmd[:3], xyz))
+
+    def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        env = self.env
+        d = env.data
+        plug = d.xpos[env._plug_body].copy()
+        hole = env.hole_centre()
+        tips = env.prong_tips().mean(axis=0)
+        self.timer += 1
+        self.cmd[3:6] = 0.0
+        grasp_z = plug[2] + 0.009
+        if self.phase == "approach":
+            self.cmd[6] = PLUG_WIDTH_M + 0.02
+            if self._goto(np.array([plug[0], plug[1], grasp_z + 0.06]), self.speed):
+                self.phase, self.timer = "descend", 0
+        elif self.phase == "descend":
+            if self._goto(np.array([plug[0], plug[1], grasp_z]), self.speed * 0.5):
+                if self.timer > 30:
+                    self.phase, self.timer = "close", 0
+        elif self.phase == "close":
+            self.cmd[6] = max(self.grip_width, self.cmd[6] - 0.1 * self.dt)
+            if self.timer > 30:
+                self.phase, self.timer = "lift", 0
+                self.carry_offset = self.cmd[:3] - tips  # command minus prong tips
+        elif self.phase == "lift":
+            if self._goto(np.array([self.cmd[0], self.cmd[1], 0.14]), self.speed * 0.7):
+                self.phase, self.timer = "carry", 0
+        elif self.phase == "carry":
+            goal = np.array([hole[0], hole[1], FACEPLATE_Z + 0.02]) + self.carry_offset
+            if self._goto(goal, self.speed) and self.timer > 10:
+                self.phase, self.timer = "align", 0
+        elif self.phase == "align":
+            err = hole[:2] - tips[:2]
+            self.correction += 0.08 * err
+            goal_z = FACEPLATE_Z + 0.004 - tips[2] + self.cmd[2]
+            self.cmd[:2] += 0.08 * err
+            self.cmd[2] += np.clip(goal_z - self.cmd[2], -0.01 * self.dt, 0.01 * self.dt)
+            self.align_ok = self.align_ok + 1 if np.abs(err).max() < 0.0004 else 0
+            if self.align_ok > 10 or self.timer > 240:
+                self.phase, self.timer = "insert", 0
+                self.insert_goal_z = self.cmd[2] - (0.004 + 0.016 + self.push_depth)
+        elif self.phase == "insert":
+            err = hole[:2] - tips[:2]
+            self.cmd[:2] += 0.03 * err
+            self.cmd[2] = max(self.insert_goal_z, self.cmd[2] - self.insert_speed * self.dt)
+        return self.cmd.copy()

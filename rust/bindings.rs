@@ -1,0 +1,511 @@
+//! Python bindings (`ec2c_gym._core`), a thin layer over the pure-Rust core.
+//!
+//! All conversions of [`Error`] to Python exceptions happen in `impl From<Error> for PyErr`.
+
+use crate::error::Error;
+use crate::io::ObsMode;
+use crate::kinematics::{Chain, ChainSpec, IkOptions, N_JOINTS};
+use crate::pose::{mismatch, wrap_angle as wrap_angle_rs};
+use crate::stack::{ArmStack as RsArmStack, MAX_ARMS, POSE_DIM};
+use numpy::{
+    PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods,
+};
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::intern;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+create_exception!(
+    ec2c_gym._core,
+    CoreError,
+    PyValueError,
+    "Base class of the errors raised by ec2c_gym._core (a ValueError)."
+);
+create_exception!(
+    ec2c_gym._core,
+    ShapeError,
+    CoreError,
+    "An input has the wrong number of values or the wrong shape."
+);
+create_exception!(
+    ec2c_gym._core,
+    NonFiniteError,
+    CoreError,
+    "An input contains NaN or an infinity."
+);
+
+impl From<Error> for PyErr {
+    fn from(e: Error) -> PyErr {
+        let msg = e.to_string();
+        match e {
+            Error::Shape { .. } => ShapeError::new_err(msg),
+            Error::NonFinite { .. } => NonFiniteError::new_err(msg),
+            Error::InvalidArgument(_) | Error::InvalidState(_) => CoreError::new_err(msg),
+        }
+    }
+}
+
+/// A float64 view of an array-like input: borrowed when it already is a contiguous float64
+/// ndarray, copied otherwise.
+struct F64Input<'py> {
+    arr: PyReadonlyArrayDyn<'py, f64>,
+    owned: Option<Vec<f64>>,
+}
+
+impl<'py> F64Input<'py> {
+    fn new(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Self> {
+        let arr: Bound<'py, PyArrayDyn<f64>> = match obj.cast::<PyArrayDyn<f64>>() {
+            Ok(a) => a.clone(),
+            Err(_) => {
+                let py = obj.py();
+                let np = py.import(intern!(py, "numpy"))?;
+                let kwargs = PyDict::new(py);
+                kwargs.set_item(intern!(py, "dtype"), intern!(py, "float64"))?;
+                let converted = np
+                    .getattr(intern!(py, "asarray"))?
+                    .call((obj,), Some(&kwargs))
+                    .map_err(|e| {
+                        let msg = format!("{what}: cannot convert to a float64 array: {e}");
+                        pyo3::exceptions::PyTypeError::new_err(msg)
+                    })?;
+                converted.cast_into::<PyArrayDyn<f64>>()?
+            }
+        };
+        let arr = arr
+            .try_readonly()
+            .map_err(|e| CoreError::new_err(format!("{what}: {e}")))?;
+        let owned = if arr.as_slice().is_ok() {
+            None
+        } else {
+            Some(arr.as_array().iter().copied().collect())
+        };
+        Ok(F64Input { arr, owned })
+    }
+
+    fn shape(&self) -> &[usize] {
+        self.arr.shape()
+    }
+
+    fn values(&self) -> &[f64] {
+        match &self.owned {
+            Some(v) => v,
+            None => self.arr.as_slice().unwrap_or(&[]),
+        }
+    }
+
+    /// Values of a 1-D input (length checked by the core).
+    fn vector(&self, what: &str) -> PyResult<&[f64]> {
+        if self.shape().len() != 1 {
+            return Err(Error::shape(
+                what,
+                "a 1-D array",
+                format!("shape {}", fmt_shape(self.shape())),
+            )
+            .into());
+        }
+        Ok(self.values())
+    }
+}
+
+fn fmt_shape(s: &[usize]) -> String {
+    match s {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            s.iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// Reads an input of exactly one of the `allowed` shapes, flattened row-major.
+fn read_shaped(obj: &Bound<'_, PyAny>, what: &str, allowed: &[&[usize]]) -> PyResult<Vec<f64>> {
+    let inp = F64Input::new(obj, what)?;
+    if allowed.iter().any(|s| *s == inp.shape()) {
+        Ok(inp.values().to_vec())
+    } else {
+        let expected = allowed
+            .iter()
+            .map(|s| format!("shape {}", fmt_shape(s)))
+            .collect::<Vec<_>>()
+            .join(" or ");
+        Err(Error::shape(what, expected, format!("shape {}", fmt_shape(inp.shape()))).into())
+    }
+}
+
+fn read_rows<const C: usize>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<[[f64; C]; N_JOINTS]> {
+    let v = read_shaped(obj, what, &[&[N_JOINTS, C]])?;
+    Ok(std::array::from_fn(|i| {
+        std::array::from_fn(|j| v[i * C + j])
+    }))
+}
+
+fn read_fixed<const N: usize>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<[f64; N]> {
+    let v = read_shaped(obj, what, &[&[N]])?;
+    Ok(std::array::from_fn(|i| v[i]))
+}
+
+/// A fresh C-contiguous 2-D float64 array holding `data` (row-major `rows x cols`).
+fn new_array2<'py>(
+    py: Python<'py>,
+    rows: usize,
+    cols: usize,
+    data: &[f64],
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let arr = PyArray2::<f64>::zeros(py, [rows, cols], false);
+    // SAFETY: `arr` was just created here and is not visible to any other code yet.
+    let slice = unsafe { arr.as_slice_mut() }.map_err(|e| CoreError::new_err(e.to_string()))?;
+    if slice.len() != data.len() {
+        return Err(CoreError::new_err("internal: array size mismatch"));
+    }
+    slice.copy_from_slice(data);
+    Ok(arr)
+}
+
+fn non_negative(what: &str, v: i64) -> PyResult<usize> {
+    usize::try_from(v)
+        .map_err(|_| Error::invalid(format!("{what}: must be non-negative, got {v}")).into())
+}
+
+/// `(joint_targets, gripper_targets, clipped, ik_converged)`.
+type CommandTuple<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    bool,
+    bool,
+);
+
+/// Kinematics of one 6-joint arm: FK, Jacobian and IK (see the stub file for conventions).
+#[pyclass(module = "ec2c_gym._core", name = "ArmKinematics", frozen)]
+#[derive(Clone)]
+pub struct ArmKinematics {
+    chain: Chain,
+}
+
+#[pymethods]
+impl ArmKinematics {
+    #[new]
+    #[pyo3(signature = (joint_pos, joint_quat, joint_axis, tcp_pos, tcp_quat, q_lower, q_upper))]
+    fn new(
+        joint_pos: &Bound<'_, PyAny>,
+        joint_quat: &Bound<'_, PyAny>,
+        joint_axis: &Bound<'_, PyAny>,
+        tcp_pos: &Bound<'_, PyAny>,
+        tcp_quat: &Bound<'_, PyAny>,
+        q_lower: &Bound<'_, PyAny>,
+        q_upper: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let spec = ChainSpec {
+            joint_pos: read_rows::<3>(joint_pos, "joint_pos")?,
+            joint_quat: read_rows::<4>(joint_quat, "joint_quat")?,
+            joint_axis: read_rows::<3>(joint_axis, "joint_axis")?,
+            tcp_pos: read_fixed::<3>(tcp_pos, "tcp_pos")?,
+            tcp_quat: read_fixed::<4>(tcp_quat, "tcp_quat")?,
+            q_lower: read_fixed::<6>(q_lower, "q_lower")?,
+            q_upper: read_fixed::<6>(q_upper, "q_upper")?,
+        };
+        Ok(ArmKinematics {
+            chain: Chain::new(&spec)?,
+        })
+    }
+
+    /// The ARX-R5 chain of DESIGN.md §3 (axes z, y, y, y, z, x; TCP (0.0866, 0, 0) in link6).
+    #[staticmethod]
+    fn arx_r5() -> Self {
+        ArmKinematics {
+            chain: Chain::arx_r5(),
+        }
+    }
+
+    /// TCP pose (6,) [x, y, z, roll, pitch, yaw] in the base frame for joints q (6,).
+    fn fk<'py>(&self, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = F64Input::new(q, "q")?;
+        let p = self.chain.tcp_pose6(q.vector("q")?)?;
+        Ok(PyArray1::from_slice(q.arr.py(), &p))
+    }
+
+    /// TCP pose as a (4, 4) homogeneous transform in the base frame.
+    fn fk_matrix<'py>(&self, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let qi = F64Input::new(q, "q")?;
+        let t = self.chain.fk(qi.vector("q")?)?.to_homogeneous();
+        let data: [f64; 16] = std::array::from_fn(|k| t[(k / 4, k % 4)]);
+        new_array2(q.py(), 4, 4, &data)
+    }
+
+    /// Geometric Jacobian (6, 6): rows 0-2 linear, rows 3-5 angular velocity, base frame.
+    fn jacobian<'py>(&self, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let qi = F64Input::new(q, "q")?;
+        let j = self.chain.jacobian(qi.vector("q")?)?;
+        let data: [f64; 36] = std::array::from_fn(|k| j[(k / 6, k % 6)]);
+        new_array2(q.py(), 6, 6, &data)
+    }
+
+    /// Damped-least-squares IK for target (6,) xyz+rpy, warm-started from q_init (6,).
+    /// Returns (q, converged, pos_err_m, rot_err_rad); q is always inside the joint limits.
+    #[pyo3(signature = (target, q_init, tol_pos_m=1e-5, tol_rot_rad=1e-5, max_iters=100))]
+    fn ik<'py>(
+        &self,
+        target: &Bound<'py, PyAny>,
+        q_init: &Bound<'py, PyAny>,
+        tol_pos_m: f64,
+        tol_rot_rad: f64,
+        max_iters: i64,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, bool, f64, f64)> {
+        let t = F64Input::new(target, "target")?;
+        let tv = t.vector("target")?;
+        if tv.len() != 6 {
+            return Err(Error::shape(
+                "target",
+                "6 values (x, y, z, roll, pitch, yaw)",
+                tv.len().to_string(),
+            )
+            .into());
+        }
+        let tv: [f64; 6] = std::array::from_fn(|i| tv[i]);
+        let q0 = F64Input::new(q_init, "q_init")?;
+        let opts = IkOptions {
+            tol_pos_m,
+            tol_rot_rad,
+            max_iters: non_negative("max_iters", max_iters)?,
+            ..IkOptions::default()
+        };
+        let s = self.chain.ik(&tv, q0.vector("q_init")?, &opts)?;
+        Ok((
+            PyArray1::from_slice(target.py(), &s.q),
+            s.converged,
+            s.pos_err_m,
+            s.rot_err_rad,
+        ))
+    }
+
+    #[getter]
+    fn q_lower<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.chain.q_lower())
+    }
+
+    #[getter]
+    fn q_upper<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.chain.q_upper())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "ArmKinematics(q_lower={:?}, q_upper={:?})",
+            self.chain.q_lower(),
+            self.chain.q_upper()
+        )
+    }
+}
+
+/// The per-step task-space stack for 1 or 2 arms (see the stub file).
+#[pyclass(module = "ec2c_gym._core", name = "ArmStack")]
+pub struct ArmStack {
+    inner: RsArmStack,
+}
+
+#[pymethods]
+impl ArmStack {
+    #[new]
+    #[pyo3(signature = (
+        arms, obs_history, obs_mode, workspace_low, workspace_high,
+        ik_tol_pos_m=1e-5, ik_tol_rot_rad=1e-5, ik_max_iters=100, ik_max_seeds=10
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        arms: Vec<PyRef<'_, ArmKinematics>>,
+        obs_history: i64,
+        obs_mode: &str,
+        workspace_low: &Bound<'_, PyAny>,
+        workspace_high: &Bound<'_, PyAny>,
+        ik_tol_pos_m: f64,
+        ik_tol_rot_rad: f64,
+        ik_max_iters: i64,
+        ik_max_seeds: i64,
+    ) -> PyResult<Self> {
+        let n_arms = arms.len();
+        if n_arms == 0 || n_arms > MAX_ARMS {
+            return Err(Error::invalid(format!(
+                "arms: expected 1 or {MAX_ARMS} arms, got {n_arms}"
+            ))
+            .into());
+        }
+        let mode = ObsMode::parse(obs_mode)?;
+        let t_obs = non_negative("obs_history", obs_history)?;
+        let shapes: [&[usize]; 2] = [&[n_arms, POSE_DIM], &[n_arms * POSE_DIM]];
+        let lo = read_shaped(workspace_low, "workspace_low", &shapes)?;
+        let hi = read_shaped(workspace_high, "workspace_high", &shapes)?;
+        let chains = arms.iter().map(|a| a.chain.clone()).collect();
+        let mut inner = RsArmStack::new(chains, t_obs, mode, &lo, &hi)?;
+        inner.set_ik_options(IkOptions {
+            tol_pos_m: ik_tol_pos_m,
+            tol_rot_rad: ik_tol_rot_rad,
+            max_iters: non_negative("ik_max_iters", ik_max_iters)?,
+            max_seeds: non_negative("ik_max_seeds", ik_max_seeds)?,
+            ..IkOptions::default()
+        })?;
+        Ok(ArmStack { inner })
+    }
+
+    /// Start an episode from measured joints q (6 per arm) and gripper widths grip (1 per arm).
+    fn reset(&mut self, q: &Bound<'_, PyAny>, grip: &Bound<'_, PyAny>) -> PyResult<()> {
+        let qi = F64Input::new(q, "q")?;
+        let gi = F64Input::new(grip, "grip")?;
+        self.inner.reset(qi.vector("q")?, gi.vector("grip")?)?;
+        Ok(())
+    }
+
+    /// Apply a command (7 per arm): wrap, clip, IK. Returns
+    /// (joint_targets, gripper_targets, clipped, ik_converged).
+    fn command<'py>(&mut self, action: &Bound<'py, PyAny>) -> PyResult<CommandTuple<'py>> {
+        let a = F64Input::new(action, "action")?;
+        let n_arms = self.inner.n_arms();
+        let mut jt = [0.0; N_JOINTS * MAX_ARMS];
+        let mut gt = [0.0; MAX_ARMS];
+        let st = self.inner.command_into(
+            a.vector("action")?,
+            &mut jt[..N_JOINTS * n_arms],
+            &mut gt[..n_arms],
+        )?;
+        let py = action.py();
+        Ok((
+            PyArray1::from_slice(py, &jt[..N_JOINTS * n_arms]),
+            PyArray1::from_slice(py, &gt[..n_arms]),
+            st.clipped,
+            st.ik_converged,
+        ))
+    }
+
+    /// Record measured joints and gripper widths; returns a dict of fresh arrays
+    /// (execution_now, command_now, mismatch, execution, command, state).
+    fn observe<'py>(
+        &mut self,
+        q: &Bound<'py, PyAny>,
+        grip: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        {
+            let qi = F64Input::new(q, "q")?;
+            let gi = F64Input::new(grip, "grip")?;
+            self.inner
+                .observe_into(qi.vector("q")?, gi.vector("grip")?)?;
+        }
+        let py = q.py();
+        let s = &self.inner;
+        let h = s.history();
+        let d = PyDict::new(py);
+        d.set_item(
+            intern!(py, "execution_now"),
+            PyArray1::from_slice(py, s.execution_now()),
+        )?;
+        d.set_item(
+            intern!(py, "command_now"),
+            PyArray1::from_slice(py, s.command_now()),
+        )?;
+        d.set_item(
+            intern!(py, "mismatch"),
+            PyArray1::from_slice(py, s.mismatch_now()),
+        )?;
+        d.set_item(
+            intern!(py, "execution"),
+            new_array2(py, h.t_obs(), h.n(), h.execution())?,
+        )?;
+        d.set_item(
+            intern!(py, "command"),
+            new_array2(py, h.t_obs(), h.n(), h.command())?,
+        )?;
+        let state = PyArray1::<f64>::zeros(py, s.state_dim(), false);
+        {
+            // SAFETY: `state` was just created here and is not visible to any other code yet.
+            let out =
+                unsafe { state.as_slice_mut() }.map_err(|e| CoreError::new_err(e.to_string()))?;
+            s.write_state(out)?;
+        }
+        d.set_item(intern!(py, "state"), state)?;
+        Ok(d)
+    }
+
+    #[getter]
+    fn n_arms(&self) -> usize {
+        self.inner.n_arms()
+    }
+
+    #[getter]
+    fn obs_history(&self) -> usize {
+        self.inner.t_obs()
+    }
+
+    #[getter]
+    fn obs_mode(&self) -> &'static str {
+        self.inner.mode().as_str()
+    }
+
+    #[getter]
+    fn state_dim(&self) -> usize {
+        self.inner.state_dim()
+    }
+
+    #[getter]
+    fn workspace_low<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.workspace_low())
+    }
+
+    #[getter]
+    fn workspace_high<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.workspace_high())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "ArmStack(n_arms={}, obs_history={}, obs_mode={:?})",
+            self.inner.n_arms(),
+            self.inner.t_obs(),
+            self.inner.mode().as_str()
+        )
+    }
+}
+
+/// Mismatch `c ⊖ e` of two 7-D poses.
+#[pyfunction]
+fn pose_mismatch<'py>(
+    c: &Bound<'py, PyAny>,
+    e: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let ci = F64Input::new(c, "c")?;
+    let ei = F64Input::new(e, "e")?;
+    let mut pc = [0.0; 7];
+    let mut pe = [0.0; 7];
+    for (what, inp, out) in [("c", &ci, &mut pc), ("e", &ei, &mut pe)] {
+        let v = inp.vector(what)?;
+        crate::error::check_len(what, v, 7, "7 values (x, y, z, roll, pitch, yaw, gripper)")?;
+        crate::error::check_finite(what, v)?;
+        out.copy_from_slice(v);
+    }
+    Ok(PyArray1::from_slice(c.py(), &mismatch(&pc, &pe)))
+}
+
+/// Wraps an angle to (-pi, pi].
+#[pyfunction]
+fn wrap_angle(x: f64) -> PyResult<f64> {
+    if !x.is_finite() {
+        return Err(Error::non_finite("x").into());
+    }
+    Ok(wrap_angle_rs(x))
+}
+
+/// Rust core of ec2c_gym: ARX-R5 kinematics and damped-least-squares IK, 7-D pose mismatch,
+/// observation histories (E / C / EC) and the per-step task-space stack (ArmStack).
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("CoreError", py.get_type::<CoreError>())?;
+    m.add("ShapeError", py.get_type::<ShapeError>())?;
+    m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
+    m.add_class::<ArmKinematics>()?;
+    m.add_class::<ArmStack>()?;
+    m.add_function(wrap_pyfunction!(pose_mismatch, m)?)?;
+    m.add_function(wrap_pyfunction!(wrap_angle, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,16 @@
+//! Rust core of `ec2c_gym` (compiled to `ec2c_gym._core`).
+//!
+//! Task-space robot stack and observation I/O, pure Rust: kinematics and IK of the arm
+//! ([`kinematics`]), the 7-D pose and mismatch ([`pose`]), observation histories ([`io`]) and the
+//! per-step command/observe stack ([`stack`]). Python bindings live behind the `python` feature.
+
+pub mod error;
+pub mod io;
+pub mod kinematics;
+pub mod pose;
+pub mod stack;
+
+#[cfg(feature = "python")]
+mod bindings;
+
+pub use error::{Error, Result};
