@@ -10,15 +10,15 @@ import os
 # Headless rendering by default; a user's own choice (osmesa, glfw) wins.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from gymnasium.envs.registration import register  # noqa: E402
+from gymnasium.envs.registration import register
 
-from ec2c_gym.config import (  # noqa: E402
+from ec2c_gym.config import (
     CONTROL_DT_S,
     PHYSICS_DT_S,
     ControllerConfig,
     ObservationConfig,
 )
-from ec2c_gym.envs import EC2CEnv, PlugBlindEnv, PlugClearEnv, PlugEnv  # noqa: E402
+from ec2c_gym.envs import EC2CEnv, PlugBlindEnv, PlugClearEnv, PlugEnv
 
 __version__ = "0.1.0"
 

@@ -1,8 +1,9 @@
 """Effective Cartesian stiffness of the arm under quasi-static rigid contact (paper, Table 2).
 
-The rig is the bare arm scene plus a small frictionless probe sphere on the wrist, offset from
-the TCP along the push direction (so that the contact force passes through the TCP and puts no
-torque on it), and an immovable (mocap) wall just touching the probe. The command is stepped
+The rig is the bare arm scene plus a small probe sphere centred on the TCP and an immovable
+(mocap) wall just touching it, with enough friction that the probe sticks (as a probe pressed on
+a scale does). The wall collides with the probe only, so the fingers around the TCP never touch
+it, and the contact point lies 3 mm from the TCP, so the contact puts almost no moment on it. The command is stepped
 into the wall; after each step the arm settles and the force on the wall and the command-
 execution mismatch along the push direction are recorded. ``k`` is the slope of a least-squares
 line of force against mismatch, ``R^2`` its coefficient of determination.
@@ -38,8 +39,9 @@ PAPER_TABLE2: dict[tuple[str, str], tuple[float, float]] = {
     ("Z", "contracted"): (1709.0, 0.977),
     ("Z", "extended"): (328.0, 0.992),
 }
-_PROBE_RADIUS_M = 0.006
-_PROBE_OFFSET_M = 0.05
+_PROBE_RADIUS_M = 0.003
+#: Collision bit shared by the probe and the wall only.
+_PROBE_BIT = 4
 
 
 @dataclass(frozen=True)
@@ -74,22 +76,15 @@ class StiffnessRig(EC2CEnv):
     def _load_model(self) -> mujoco.MjModel:
         spec = mujoco.MjSpec.from_file(str(MJCF_DIR / self.xml_file))
         u = AXES[self.axis]
-        # Where the probe sits in the wrist frame at the nominal pose.
-        m = spec.compile()
-        d = mujoco.MjData(m)
-        d.qpos[:6] = POSES[self.pose]
-        mujoco.mj_kinematics(m, d)
-        wrist = m.body(WRIST_BODY).id
-        probe_world = d.site(TCP_SITE).xpos + _PROBE_OFFSET_M * u
-        probe_local = d.xmat[wrist].reshape(3, 3).T @ (probe_world - d.xpos[wrist])
         spec.body(WRIST_BODY).add_geom(
             name="probe",
             type=mujoco.mjtGeom.mjGEOM_SPHERE,
             size=[_PROBE_RADIUS_M, 0, 0],
-            pos=probe_local,
-            contype=2,
+            pos=spec.site(TCP_SITE).pos,
+            contype=_PROBE_BIT,
             conaffinity=0,
-            condim=1,
+            condim=3,
+            friction=[2.0, 0.0, 0.0],
             density=0,
             solref=[0.004, 1],
             rgba=[0.9, 0.6, 0.1, 1],
@@ -101,9 +96,10 @@ class StiffnessRig(EC2CEnv):
             name="wall",
             type=mujoco.mjtGeom.mjGEOM_BOX,
             size=size,
-            contype=1,
-            conaffinity=2,
-            condim=1,
+            contype=0,
+            conaffinity=_PROBE_BIT,
+            condim=3,
+            friction=[2.0, 0.0, 0.0],
             solref=[0.004, 1],
             rgba=[0.4, 0.4, 0.8, 0.6],
         )

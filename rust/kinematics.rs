@@ -10,12 +10,12 @@
 //! * the tool centre point (TCP) is a fixed transform in the last link;
 //! * `fk(q) = T_1 * ... * T_6 * T_tcp`, the TCP pose in the base frame.
 
-use std::f64::consts::FRAC_1_SQRT_2;
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::pose::{isometry_to_pose6, pose6_to_isometry, quat_log, rpy_to_quat};
 use nalgebra::{
     Isometry3, Matrix6, Quaternion, Translation3, Unit, UnitQuaternion, Vector3, Vector6,
 };
+use std::f64::consts::FRAC_1_SQRT_2;
 
 /// Number of joints of a [`Chain`].
 pub const N_JOINTS: usize = 6;

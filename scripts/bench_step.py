@@ -15,7 +15,6 @@ import time
 
 import gymnasium as gym
 import mujoco
-import numpy as np
 
 import ec2c_gym
 from ec2c_gym.teleop import make_operator, rollout

@@ -55,7 +55,7 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
-    for ax, axis in zip(axes, AXES):
+    for ax, axis in zip(axes, AXES, strict=True):
         for pose, colour in (("contracted", "tab:blue"), ("extended", "tab:red")):
             r = results[(axis, pose)]
             x = r.mismatch_m * 1000

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-import mujoco
 import numpy as np
 
 from ec2c_gym.config import _check_finite
@@ -165,7 +164,7 @@ class PlugEnv(EC2CEnv):
         aligned = inserted or bool(
             lateral < HOLE_HALF_WIDTH and (tips[:, 2] - holes[:, 2]).max() < 0.005
         )
-        target = holes.mean(axis=0) + (0.0, 0.0, 0.002)
+        target = holes.mean(axis=0) + np.array([0.0, 0.0, 0.002])
         dist = float(np.linalg.norm(tips.mean(axis=0) - target))
         reward = -10.0 * dist + (1.0 if touching else 0.0) + 50.0 * max(depths.min(), 0.0)
         reward += 10.0 if inserted else 0.0

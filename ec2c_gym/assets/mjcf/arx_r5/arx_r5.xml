@@ -49,7 +49,7 @@
       <inertial pos="0 0 0.025" mass="0.42" diaginertia="0.0006 0.0006 0.0005"/>
       <geom name="base_visual" class="visual" type="cylinder" size="0.05 0.028" pos="0 0 0.028"/>
       <geom name="base_collision" class="collision" type="cylinder" size="0.05 0.028" pos="0 0 0.028"/>
-      <camera name="head" pos="-0.25 0 0.55" xyaxes="0 -1 0 0.7 0 0.714" fovy="70"/>
+      <camera name="head" pos="-0.15 0 0.75" xyaxes="0 -1 0 0.857 0 0.514" fovy="60"/>
       <body name="link1" pos="0 0 0.0565" gravcomp="0.9">
         <inertial pos="0.01 0 0.025" mass="0.097" diaginertia="0.00008 0.00008 0.00005"/>
         <joint name="joint1" axis="0 0 1" range="-2.618 2.618"/>
