@@ -54,6 +54,8 @@ CTRL_HISTORY_SAMPLES = 96
 WORKSPACE_LOW: tuple[float, ...] = (0.10, -0.40, 0.00, -math.pi, -math.pi, -math.pi, 0.0)
 WORKSPACE_HIGH: tuple[float, ...] = (0.60, 0.40, 0.45, math.pi, math.pi, math.pi, 0.088)
 
-#: Bounds of the measured pose in observations (the arm cannot leave them).
-POSE_OBS_LOW: tuple[float, ...] = (-1.0, -1.0, -1.0, -math.pi, -math.pi / 2, -math.pi, 0.0)
-POSE_OBS_HIGH: tuple[float, ...] = (1.0, 1.0, 1.0, math.pi, math.pi / 2, math.pi, 0.1)
+#: Bounds of the measured pose in observations (the arm cannot leave them). Measured
+#: roll-pitch-yaw has pitch in [-pi/2, pi/2]; the gripper bounds leave room for the fingers
+#: to be pushed a little past their joint limits (MuJoCo's limits are soft).
+POSE_OBS_LOW: tuple[float, ...] = (-1.0, -1.0, -1.0, -math.pi, -math.pi / 2, -math.pi, -0.02)
+POSE_OBS_HIGH: tuple[float, ...] = (1.0, 1.0, 1.0, math.pi, math.pi / 2, math.pi, 0.11)

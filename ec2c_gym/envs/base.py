@@ -154,20 +154,27 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
     def _make_observation_space(self) -> spaces.Dict:
         cfg = self.obs_config
         t, n = cfg.obs_history, self.n_arms
-        low = np.tile(np.tile(POSE_OBS_LOW, n), (t, 1))
-        high = np.tile(np.tile(POSE_OBS_HIGH, n), (t, 1))
-        streams = {"E": ("execution",), "C": ("command",), "EC": ("execution", "command")}
-        obs: dict[str, spaces.Space] = {
-            key: spaces.Box(low, high, dtype=np.float64) for key in streams[cfg.obs_mode]
+        # Execution is measured (pitch within +-pi/2); command is what was sent, after
+        # clipping to the workspace.
+        bounds = {
+            "execution": (np.tile(POSE_OBS_LOW, n), np.tile(POSE_OBS_HIGH, n)),
+            "command": (np.tile(WORKSPACE_LOW, n), np.tile(WORKSPACE_HIGH, n)),
         }
-        k = len(streams[cfg.obs_mode])
-        obs["state"] = spaces.Box(
-            np.tile(low, (1, k)).ravel(), np.tile(high, (1, k)).ravel(), dtype=np.float64
-        )
-        if cfg.task_state:
-            obs["task_state"] = spaces.Box(
-                -np.inf, np.inf, shape=(self.task_state_dim,), dtype=np.float64
+        streams = {"E": ("execution",), "C": ("command",), "EC": ("execution", "command")}
+        keys = streams[cfg.obs_mode]
+        obs: dict[str, spaces.Space] = {
+            key: spaces.Box(
+                np.tile(bounds[key][0], (t, 1)), np.tile(bounds[key][1], (t, 1)), dtype=np.float64
             )
+            for key in keys
+        }
+        row_low = np.concatenate([bounds[key][0] for key in keys])
+        row_high = np.concatenate([bounds[key][1] for key in keys])
+        obs["state"] = spaces.Box(np.tile(row_low, t), np.tile(row_high, t), dtype=np.float64)
+        if cfg.task_state:
+            # Object poses (m, unit quaternions) in the base frame; objects cannot leave the
+            # table's surroundings, so +-5 bounds every entry.
+            obs["task_state"] = spaces.Box(-5.0, 5.0, shape=(self.task_state_dim,), dtype=np.float64)
         if cfg.cameras:
             h, w = cfg.image_size
             obs["images"] = spaces.Dict(

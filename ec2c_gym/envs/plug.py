@@ -47,7 +47,7 @@ class PlugEnv(EC2CEnv):
     ``state`` (the window flattened per tick in the paper's order ``[E, C]``),
     ``task_state`` (10: plug position (3) and quaternion w,x,y,z (4), hole-pair centre (3), with
     0.5 mm Gaussian noise on positions; in PlugBlind the hole centre carries a per-episode error
-    of 2-4 mm once a prong tip is within 3 cm of the faceplate) and, with ``cameras``,
+    of 2-4 mm once a prong tip is within 2 cm of the faceplate) and, with ``cameras``,
     ``images`` (uint8 RGB).
 
     ## Rewards
@@ -82,7 +82,7 @@ class PlugEnv(EC2CEnv):
     #: Magnitude range (m) of PlugBlind's per-episode hole-position error.
     blind_error_m: ClassVar[tuple[float, float]] = (0.002, 0.004)
     #: Distance (m) of a prong tip above the faceplate within which PlugBlind's error applies.
-    blind_radius_m: ClassVar[float] = 0.03
+    blind_radius_m: ClassVar[float] = 0.02
     #: Standard deviation (m) of the task-state's position noise.
     perception_noise_m: ClassVar[float] = 0.0005
 

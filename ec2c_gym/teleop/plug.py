@@ -64,7 +64,7 @@ class PlugOperator(ScriptedOperator):
         tips = env.prong_tips().mean(axis=0)
         self.timer += 1
         self.cmd[3:6] = 0.0
-        grasp_z = plug[2] + 0.009
+        grasp_z = plug[2] + 0.011
         if self.phase == "approach":
             self.cmd[6] = PLUG_WIDTH_M + 0.02
             if self._goto(np.array([plug[0], plug[1], grasp_z + 0.06]), self.speed):

@@ -85,7 +85,7 @@
                     <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-9 1e-9 1e-9"/>
                     <geom name="payload_visual" class="visual" type="cylinder" size="0.02 0.012" rgba="0.8 0.5 0.1 0"/>
                   </body>
-                  <camera name="wrist" pos="0.0 0 0.055" xyaxes="0 1 0 -0.342 0 -0.940" fovy="80"/>
+                  <camera name="wrist" pos="0.07 0 0.06" xyaxes="0 1 0 -0.783 0 -0.622" fovy="80"/>
                   <body name="link7" pos="0.0866 0 0" gravcomp="0.9">
                     <inertial pos="0 0.006 0" mass="0.065" diaginertia="0.00002 0.00002 0.00002"/>
                     <joint name="finger_left" class="finger" axis="0 1 0"/>

@@ -1,6 +1,6 @@
 <!--
   EC2C-PlugBlind: grasp the two-prong plug from its holder and insert it into the socket.
-  Plug with a 54 x 48 mm flange at its face: near the faceplate it covers the hole marker and the holes.
+  Plug with an 80 x 64 mm flange at its face: near the faceplate it hides the holes and the hole marker from the wrist camera.
 
   Plug frame: origin at the centre of the body; the prongs (4 mm square, 16 mm long) point
   along -z from the body's face at z = -0.012 m, centres at x = +-6 mm. Mass 40 g.
@@ -24,7 +24,7 @@
       <freejoint name="plug_free"/>
       <inertial pos="0 0 0" mass="0.04" diaginertia="0.000004 0.000004 0.000004"/>
       <geom name="plug_body" class="plug" size="0.012 0.009 0.012"/>
-      <geom name="plug_flange" class="plug" size="0.027 0.024 0.0015" pos="0 0 -0.0105" rgba="0.15 0.15 0.15 1"/>
+      <geom name="plug_flange" class="plug" size="0.04 0.032 0.0015" pos="0 0 -0.0105" rgba="0.15 0.15 0.15 1"/>
       <geom name="prong_neg_x" class="prong" size="0.002 0.002 0.008" pos="-0.006 0 -0.02"/>
       <geom name="prong_pos_x" class="prong" size="0.002 0.002 0.008" pos="0.006 0 -0.02"/>
       <site name="prong_tip_neg_x" pos="-0.006 0 -0.028" size="0.002" group="4"/>

@@ -1,0 +1,40 @@
+"""The console script: the demo runs and writes its outputs; bad arguments exit 2, one line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ec2c_gym.cli", *args], capture_output=True, text=True, timeout=600
+    )
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("demo", "--episodes", "0"),
+        ("demo", "--episodes", "many"),
+        ("demo", "--bogus"),
+        ("nonsense",),
+        (),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(args):
+    proc = _run(*args)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0]
+
+
+def test_demo_reports_every_env_and_writes_plot_and_video(tmp_path):
+    proc = _run("demo", "--episodes", "1", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    for stem in ("plugclear", "plugblind"):
+        assert (tmp_path / f"{stem}.png").stat().st_size > 1000
+        assert (tmp_path / f"{stem}.gif").stat().st_size > 1000
+    assert "EC2C-PlugClear-v0" in proc.stdout and "success 1/1" in proc.stdout

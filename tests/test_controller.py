@@ -1,0 +1,134 @@
+"""The servo stack behaves like the paper's arm: lag, sag, delay, stiffness (Table 2)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+from ec2c_gym.characterize import AXES, PAPER_TABLE2, POSES, measure_stiffness
+
+
+def _settle(env, command, seconds):
+    info = None
+    for _ in range(round(seconds / env.unwrapped.control_dt)):
+        _, _, _, _, info = env.step(command)
+    return info
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_free_space_step_reaches_90_percent_in_50_to_300_ms(axis):
+    env = gym.make("EC2C-PlugClear-v0")
+    _, info = env.reset(seed=0)
+    command = info["command"].copy()
+    start = _settle(env, command, 1.0)["execution"][axis]
+    target = command.copy()
+    target[axis] += 0.05
+    dt = env.unwrapped.control_dt
+    rise = None
+    for t in range(60):
+        _, _, _, _, info = env.step(target)
+        if rise is None and (info["execution"][axis] - start) >= 0.9 * 0.05:
+            rise = (t + 1) * dt
+    assert rise is not None, "the arm never reached 90 % of a 5 cm step within 1 s"
+    assert 0.05 <= rise <= 0.3
+
+
+def test_gravity_sag_grows_with_an_unmodelled_payload():
+    sags = []
+    for payload in (0.0, 0.5):
+        env = gym.make("EC2C-PlugClear-v0", payload_mass=payload)
+        _, info = env.reset(seed=0)
+        info = _settle(env, info["command"].copy(), 2.0)
+        sags.append(info["mismatch"][2])  # command above execution: positive z mismatch
+    assert sags[0] > 0
+    assert sags[1] > sags[0] + 0.002  # 500 g: more than 2 mm extra sag
+
+
+def test_lower_gravity_compensation_sags_more_and_higher_gain_less():
+    def sag(**kw):
+        env = gym.make("EC2C-PlugClear-v0", **kw)
+        _, info = env.reset(seed=0)
+        return _settle(env, info["command"].copy(), 2.0)["mismatch"][2]
+
+    nominal = sag()
+    assert sag(gravcomp_scale=0.7) > nominal * 2
+    assert sag(gain_scale=2.0) < nominal * 0.7
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.05, 0.1])
+def test_command_delay_of_d_seconds_shifts_the_servo_input_by_exactly_d(delay):
+    env = gym.make("EC2C-PlugClear-v0", command_delay=delay)
+    u = env.unwrapped
+    _, info = env.reset(seed=0)
+    command = info["command"].copy()
+    _settle(env, command, 0.2)
+    m, d = u.model, u.data
+    act = int(u.arms[0].arm_actuators[1])
+    before = d.ctrl[act]
+    target = command.copy()
+    target[0] += 0.03
+    t_sent = d.time
+    env.step(target)  # the new joint target enters ctrl at t_sent
+    after = d.ctrl[act]
+    assert after != before
+    dt = m.opt.timestep
+
+    def servo_input(t):
+        # What the actuator reads at simulation time t (the buffer the dynamics read).
+        return float(np.ravel(mujoco.mj_readCtrl(m, d, act, t, np.zeros(1), 0))[0])
+
+    if delay == 0.0:
+        assert m.actuator_delay[act] == 0.0
+        return
+    # The servo still sees the old target one physics step before t_sent + d, the new one at it.
+    assert servo_input(t_sent + delay - dt) == pytest.approx(before)
+    assert servo_input(t_sent + delay) == pytest.approx(after)
+
+
+def test_command_delay_delays_the_motion():
+    def first_motion(delay):
+        env = gym.make("EC2C-PlugClear-v0", command_delay=delay)
+        _, info = env.reset(seed=0)
+        command = info["command"].copy()
+        start = _settle(env, command, 0.5)["execution"][1]
+        target = command.copy()
+        target[1] += 0.05
+        for t in range(60):
+            _, _, _, _, info = env.step(target)
+            if info["execution"][1] - start > 0.001:
+                return t
+        return None
+
+    assert first_motion(0.1) - first_motion(0.0) == pytest.approx(6, abs=1)  # 0.1 s = 6 ticks
+
+
+def test_masses_are_set_from_nominal_never_compounded():
+    a = gym.make("EC2C-PlugClear-v0", payload_mass=0.5, plug_mass=0.08).unwrapped
+    b = gym.make("EC2C-PlugClear-v0", payload_mass=0.5, plug_mass=0.08).unwrapped
+    for env in (a, b):
+        for seed in range(3):
+            env.reset(seed=seed)
+    assert a.model.body("payload").mass[0] == pytest.approx(0.5)
+    assert a.model.body("plug").mass[0] == pytest.approx(0.08)
+    np.testing.assert_array_equal(a.model.body_mass, b.model.body_mass)
+    c = gym.make("EC2C-PlugClear-v0").unwrapped
+    assert c.model.body("plug").mass[0] == pytest.approx(0.04)
+
+
+@pytest.fixture(scope="module")
+def stiffness():
+    return {(a, p): measure_stiffness(p, a) for a in AXES for p in POSES}
+
+
+@pytest.mark.parametrize("axis", list(AXES))
+def test_force_is_linear_in_mismatch_and_near_table_2(stiffness, axis):
+    for pose in POSES:
+        r = stiffness[(axis, pose)]
+        paper_k = PAPER_TABLE2[(axis, pose)][0]
+        assert r.r2 > 0.95
+        assert abs(r.k_n_per_m / paper_k - 1) < 0.35, (axis, pose, r.k_n_per_m, paper_k)
+        assert r.force_n.max() > 5.0  # a real contact force was reached
+    # The extended pose is softer on every axis, as in the paper.
+    assert stiffness[(axis, "extended")].k_n_per_m < stiffness[(axis, "contracted")].k_n_per_m

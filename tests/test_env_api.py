@@ -1,0 +1,116 @@
+"""Gymnasium conformance of every registered id in every observation mode."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from conftest import ENV_IDS, OBS_MODES
+
+
+def _home_command(info):
+    return info["command"].copy()
+
+
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_check_env(env_id, obs_mode):
+    env = gym.make(env_id, obs_mode=obs_mode, obs_history=3)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_observations_in_space_and_not_shared(env_id, obs_mode):
+    env = gym.make(env_id, obs_mode=obs_mode, obs_history=4)
+    obs, info = env.reset(seed=3)
+    expected = {"E": {"execution"}, "C": {"command"}, "EC": {"execution", "command"}}[obs_mode]
+    assert expected | {"state", "task_state"} == set(obs)
+    rng = np.random.default_rng(0)
+    prev = obs
+    for _ in range(30):
+        action = _home_command(info) + np.r_[rng.normal(0, 0.01, 3), rng.normal(0, 0.02, 3), 0]
+        obs, _, _, _, info = env.step(action)
+        assert env.observation_space.contains(obs)
+        for key in obs:
+            assert not np.shares_memory(obs[key], prev[key]), key
+        prev = obs
+    for key in ("command", "execution", "mismatch"):
+        assert info[key].shape == (7,)
+    assert info["tcp_wrench"].shape == (6,)
+    assert isinstance(info["stages"], dict) and isinstance(info["is_success"], bool)
+    env.close()
+
+
+def test_state_layout_follows_e_then_c():
+    env = gym.make("EC2C-PlugClear-v0", obs_mode="EC", obs_history=2)
+    obs, info = env.reset(seed=0)
+    for _ in range(5):
+        obs, _, _, _, info = env.step(info["command"] + np.r_[0.01, 0, 0, 0, 0, 0, 0])
+    rows = obs["state"].reshape(2, 14)
+    np.testing.assert_array_equal(rows[:, :7], obs["execution"])
+    np.testing.assert_array_equal(rows[:, 7:], obs["command"])
+    np.testing.assert_array_equal(obs["execution"][-1], info["execution"])
+    np.testing.assert_array_equal(obs["command"][-1], info["command"])
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_actions_bit_identical(env_id):
+    def run():
+        env = gym.make(env_id)
+        obs, info = env.reset(seed=11)
+        rng = np.random.default_rng(5)
+        out = [obs]
+        for _ in range(60):
+            a = info["command"] + np.r_[rng.normal(0, 0.01, 3), np.zeros(3), 0]
+            obs, _, _, _, info = env.step(a)
+            out.append(obs)
+        env.close()
+        return out
+
+    for a, b in zip(run(), run(), strict=True):
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_reset_randomises_and_seeds():
+    env = gym.make("EC2C-PlugClear-v0")
+    t1 = env.reset(seed=1)[0]["task_state"]
+    t2 = env.reset(seed=2)[0]["task_state"]
+    t1b = env.reset(seed=1)[0]["task_state"]
+    assert not np.allclose(t1[7:], t2[7:], atol=1e-3)
+    np.testing.assert_array_equal(t1, t1b)
+
+
+INFO_KEYS = {
+    "command",
+    "execution",
+    "mismatch",
+    "tcp_wrench",
+    "stages",
+    "is_success",
+    "command_clipped",
+    "ik_converged",
+    "physics_unstable",
+}
+
+
+def test_info_is_complete_whatever_the_observation_mode():
+    env = gym.make("EC2C-PlugBlind-v0", obs_mode="E", task_state=False)
+    obs, info = env.reset(seed=0)
+    assert set(obs) == {"execution", "state"}
+    assert set(info) == INFO_KEYS
+    _, _, _, _, info = env.step(info["command"])
+    assert set(info) == INFO_KEYS
+    assert set(info["stages"]) == {"grasped", "aligned", "inserted"}
+
+
+def test_unwrapped_exposes_mujoco_handles():
+    env = gym.make("EC2C-PlugClear-v0")
+    u = env.unwrapped
+    assert u.control_dt == pytest.approx(1 / 60)
+    assert u.n_substeps * u.model.opt.timestep == pytest.approx(u.control_dt)
+    assert u.data.qpos.shape == (u.model.nq,)

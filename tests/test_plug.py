@@ -1,0 +1,142 @@
+"""The plug tasks: solvable by their operator, E2E replay fails, PlugBlind is blind."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+from ec2c_gym.envs.plug import FACEPLATE_Z, INSERT_DEPTH
+from ec2c_gym.teleop import PlugOperator, Replay, rollout
+
+EPISODES = 50
+MARKERS = ("hole_marker_neg_y", "hole_marker_pos_y", "hole_marker_neg_x", "hole_marker_pos_x")
+
+
+@pytest.mark.parametrize(
+    ("env_id", "min_rate"), [("EC2C-PlugClear-v0", 0.9), ("EC2C-PlugBlind-v0", 0.8)]
+)
+def test_operator_success_rate(env_id, min_rate):
+    env = gym.make(env_id)
+    successes = sum(
+        rollout(env, PlugOperator(), seed, record=False).success for seed in range(EPISODES)
+    )
+    print(f"{env_id}: operator {successes}/{EPISODES}")
+    assert successes >= min_rate * EPISODES
+
+
+def test_command_replay_succeeds_and_execution_replay_fails():
+    env = gym.make("EC2C-PlugClear-v0")
+    cmd_ok = exe_ok = 0
+    exe_grasped = 0
+    for seed in range(10):
+        ep = rollout(env, PlugOperator(), seed)
+        assert ep.success
+        cmd_ok += rollout(env, Replay(ep.commands), seed, record=False).success
+        exe = rollout(env, Replay(ep.executions), seed, record=False)
+        exe_ok += exe.success
+        exe_grasped += exe.stages["grasped"]
+    print(f"command replay {cmd_ok}/10, execution replay {exe_ok}/10 (grasped {exe_grasped}/10)")
+    assert cmd_ok >= 9
+    assert exe_ok <= 3
+    assert cmd_ok - exe_ok >= 6
+
+
+def test_execution_under_clamps_the_plug():
+    """E2E clones the executed gripper width, which is the plug's width: no clamping force."""
+    env = gym.make("EC2C-PlugClear-v0")
+    ep = rollout(env, PlugOperator(), 0)
+    widths_c = np.array(ep.commands)[:, 6]
+    widths_e = np.array(ep.executions)[:, 6]
+    holding = widths_c < 0.01
+    assert holding.any()
+    assert np.median(widths_e[holding] - widths_c[holding]) > 0.01  # command 12 mm tighter
+
+
+def _approach_contact(env_id, seed):
+    env = gym.make(env_id)
+    obs, info = env.reset(seed=seed)
+    op = PlugOperator()
+    op.reset(env, obs, info)
+    u = env.unwrapped
+    far = None
+    while True:
+        obs, _, term, trunc, info = env.step(op(obs, info))
+        height = u.prong_tips()[:, 2].min() - FACEPLATE_Z
+        if op.phase == "carry" and height > 0.03 and far is None:
+            far = obs["task_state"][7:] - u.hole_centre()
+        if op.phase in ("align", "insert") and height < 0.012:
+            return env, obs, far
+        assert not (term or trunc), "episode ended before the plug reached the faceplate"
+
+
+def test_blind_hole_estimate_is_off_by_millimetres_near_the_faceplate():
+    for seed in range(3):
+        env, obs, far = _approach_contact("EC2C-PlugBlind-v0", seed)
+        near = obs["task_state"][7:] - env.unwrapped.hole_centre()
+        assert np.linalg.norm(far[:2]) < 0.002
+        assert 0.0015 < np.linalg.norm(near[:2]) < 0.0055
+        env_c, obs_c, _ = _approach_contact("EC2C-PlugClear-v0", seed)
+        near_c = obs_c["task_state"][7:] - env_c.unwrapped.hole_centre()
+        assert np.linalg.norm(near_c[:2]) < 0.002
+
+
+def _marker_pixels(env) -> int:
+    u = env.unwrapped
+    ids = [u.model.geom(name).id for name in MARKERS]
+    with mujoco.Renderer(u.model, 96, 96) as r:
+        r.enable_segmentation_rendering()
+        r.update_scene(u.data, camera="wrist")
+        seg = r.render()
+    return int((np.isin(seg[..., 0], ids) & (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM)).sum())
+
+
+def test_wrist_camera_loses_the_holes_only_in_blind():
+    for seed in range(2):
+        env_b, _, _ = _approach_contact("EC2C-PlugBlind-v0", seed)
+        env_c, _, _ = _approach_contact("EC2C-PlugClear-v0", seed)
+        assert _marker_pixels(env_b) == 0
+        assert _marker_pixels(env_c) > 50
+
+
+def test_camera_observation_is_an_image():
+    env = gym.make("EC2C-PlugClear-v0", cameras=("wrist", "head"), image_size=(64, 80))
+    obs, _ = env.reset(seed=0)
+    for cam in ("wrist", "head"):
+        img = obs["images"][cam]
+        assert img.shape == (64, 80, 3) and img.dtype == np.uint8
+        assert img.std() > 5  # not a blank frame
+    assert env.observation_space.contains(obs)
+    env_r = gym.make("EC2C-PlugClear-v0", render_mode="rgb_array", render_size=(120, 160))
+    env_r.reset(seed=0)
+    assert env_r.render().shape == (120, 160, 3)
+
+
+def test_resting_on_the_faceplate_is_not_inserted():
+    env = gym.make("EC2C-PlugClear-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    hole = u.hole_centre()
+    # Prongs 3 mm off the holes, resting on the faceplate: not inside, depth 0.
+    u.data.qpos[u._plug_qpos][:3] = hole + np.array([0.003, 0.0, 0.028])
+    mujoco.mj_forward(u.model, u.data)
+    assert u.insertion_depths().max() == 0.0
+    _, success, _ = u._evaluate()
+    assert not success
+    # Fully inserted: both tips deeper than the documented depth.
+    u.data.qpos[u._plug_qpos][:3] = hole + np.array([0.0, 0.0, 0.028 - 0.016])
+    mujoco.mj_forward(u.model, u.data)
+    assert u.insertion_depths().min() >= INSERT_DEPTH
+    assert u._evaluate()[1]
+
+
+def test_socket_position_is_randomised_within_its_range():
+    env = gym.make("EC2C-PlugClear-v0")
+    centres = []
+    for seed in range(20):
+        env.reset(seed=seed)
+        centres.append(env.unwrapped.hole_centre()[:2])
+    centres = np.array(centres)
+    assert centres.std(axis=0).min() > 0.01
+    assert np.abs(centres - [0.32, -0.08]).max() <= 0.03 + 1e-9
