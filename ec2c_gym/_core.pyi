@@ -212,3 +212,198 @@ def pose_mismatch(c: _ArrayLike, e: _ArrayLike) -> _F64:
 
 def wrap_angle(x: float) -> float:
     """Wrap an angle to ``(-pi, pi]``. Raises NonFiniteError for NaN or inf."""
+
+# ---------------------------------------------------------------------------------------------
+# Action-chunk execution under inference latency (rust/chunking.rs, rust/latency.rs)
+# ---------------------------------------------------------------------------------------------
+
+class ChunkExecutor:
+    """Executes action chunks of ``horizon`` model steps under inference latency.
+
+    One state machine, policy-agnostic, for ``dim``-dimensional commands (7 per arm). Time is
+    counted in control ticks from 0 after :meth:`reset`; :attr:`now` is the tick whose command
+    the next :meth:`tick` returns. Per control tick:
+
+    1. if :meth:`needs_inference`: take this tick's observation, call
+       ``prefix, mask = begin_inference(d)`` with this inference's latency ``d`` in control ticks
+       (see :func:`latency_to_ticks`), run the policy and pass its chunk to
+       :meth:`deliver_chunk` (at once, or on any later tick before ``t0 + d``; ``t0`` is the
+       tick of ``begin_inference``);
+    2. ``command = tick()`` and send it.
+
+    The protocol is strict (:class:`CoreError`): ``tick`` while an inference is due,
+    ``begin_inference`` when none is due, ``deliver_chunk`` with nothing awaiting a chunk, or a
+    chunk not delivered by ``t0 + d``. Before the first chunk takes effect, and at any tick no
+    chunk covers, the robot holds its last command (after reset: ``initial_command``).
+
+    **Interpolation** (every mode): a chunk ``c_0 .. c_{H-1}`` spans ``H * interp`` ticks; tick
+    ``tau = j * interp + r`` of model step ``j`` is ``(1 - w) * c_{j-1} + w * c_j`` with
+    ``w = (r + 1) / interp``, and ``c_{-1}`` is the command being executed when the inference
+    began (the last command sent before ``t0``). Model step ``j`` is thus reached exactly at the
+    end of its ``interp`` ticks (``tau = (j + 1) * interp - 1``). Components are interpolated as
+    plain numbers: keep angles continuous within a chunk.
+
+    **Modes** (``H`` = horizon, ``E`` = exec_horizon, ``k`` = interp, ``d`` = latency ticks):
+
+    * ``"sync"``: the robot holds its last command for ``d`` ticks, then runs the chunk from its
+      model step 0 (interpolated from the held command); after ``E * k`` ticks of it the next
+      inference starts (period ``E * k + d``). Any ``d`` is accepted.
+    * ``"naive_async"``: inferences start every ``E * k`` ticks; the robot keeps executing the
+      old buffer, and the new chunk (its time line starting at ``t0``) replaces it from tick
+      ``t0 + d``: its first ``d`` ticks are discarded.
+    * ``"inpaint"``: as naive async; ``begin_inference`` returns the committed prefix on the new
+      chunk's model-step grid (as the paper's appendix B for Diffusion Policy): ``n_c =
+      ceil(d / k)`` committed model steps, row ``j < n_c`` = the old buffer's command at tick
+      ``t0 + (j + 1) * k - 1`` (where the new chunk's model step ``j`` lands), the other rows
+      padded with row ``n_c - 1`` (the current command if ``n_c == 0``), mask 1.0 on the first
+      ``n_c`` rows, 0.0 elsewhere. On delivery the generated rows ``< n_c`` are discarded and
+      replaced by the committed ones, so the old buffer runs exactly up to tick
+      ``t0 + n_c * k - 1`` and model step ``n_c`` is interpolated from the last committed step.
+    * ``"temporal_ensemble"`` (ACT): an inference every model step (``exec_horizon`` must be 1;
+      ``None`` picks it). A chunk begun at ``t0`` covers ticks ``t0 .. t0 + H*k - 1`` and is
+      usable from ``t0 + d`` (inferences overlap when ``d > k``). Each tick's command is the
+      mean of all usable chunks covering it weighted ``exp(-ensemble_m * i)``, ``i = 0`` for the
+      oldest (weighted most).
+
+    ``"naive_async"`` returns the same prefix and mask as ``"inpaint"`` (unused); ``"sync"`` and
+    ``"temporal_ensemble"`` return the current command repeated and an all-zero mask.
+
+    **Latency limits** (:attr:`max_latency_ticks`; a larger ``d`` raises :class:`CoreError` and
+    changes nothing): async modes ``min(E, H - E) * k`` (what is left of the old buffer, and one
+    inference at a time; 45 ticks = 0.75 s with the paper's 30 / 15 / 3 at 60 Hz);
+    temporal ensembling ``(H - 1) * k``; sync unbounded.
+
+    Args:
+        dim: command dimension D (1 .. 128).
+        horizon: H, model steps per chunk (1 .. 512); the paper's 30.
+        exec_horizon: E, model steps executed per chunk before the next inference (1 .. H);
+            ``None``: 15, or 1 for ``"temporal_ensemble"`` (the only value it accepts).
+        interp: k, control ticks per model step (1 .. 1000); the paper's 3 (20 Hz policy,
+            60 Hz control).
+        mode: ``"sync"``, ``"naive_async"``, ``"temporal_ensemble"`` or ``"inpaint"``.
+        ensemble_m: temporal-ensembling coefficient m (finite, >= 0; ACT's 0.01).
+
+    Raises:
+        CoreError: an invalid parameter (the message names it).
+    """
+
+    def __init__(
+        self,
+        dim: int,
+        horizon: int = 30,
+        exec_horizon: int | None = None,
+        interp: int = 3,
+        mode: Literal["sync", "naive_async", "temporal_ensemble", "inpaint"] = "inpaint",
+        ensemble_m: float = 0.01,
+    ) -> None: ...
+    @property
+    def dim(self) -> int:
+        """Command dimension D."""
+    @property
+    def horizon(self) -> int:
+        """H: model steps per chunk."""
+    @property
+    def exec_horizon(self) -> int:
+        """E: model steps executed per chunk before the next inference."""
+    @property
+    def interp(self) -> int:
+        """k: control ticks per model step."""
+    @property
+    def mode(self) -> Literal["sync", "naive_async", "temporal_ensemble", "inpaint"]:
+        """The mode."""
+    @property
+    def ensemble_m(self) -> float:
+        """Temporal-ensembling coefficient m."""
+    @property
+    def max_latency_ticks(self) -> int | None:
+        """Largest accepted latency in control ticks (``None``: unbounded, sync)."""
+    @property
+    def now(self) -> int:
+        """The tick whose command the next :meth:`tick` returns (= ticks emitted)."""
+    @property
+    def n_inferences(self) -> int:
+        """Inferences begun since the last reset."""
+    @property
+    def awaiting_chunk(self) -> bool:
+        """Whether an inference has begun whose chunk has not been delivered."""
+    @property
+    def last_command(self) -> _F64:
+        """The last command sent ``(D,)`` (the initial command right after reset), a copy."""
+    def reset(self, initial_command: _ArrayLike) -> None:
+        """Start an episode holding ``initial_command`` ``(D,)`` (finite); forgets every chunk.
+        The first inference is due at tick 0."""
+    def needs_inference(self) -> bool:
+        """True at the ticks where a new inference starts (call :meth:`begin_inference` before
+        :meth:`tick`)."""
+    def begin_inference(self, latency_ticks: int) -> tuple[_F64, _F64]:
+        """Start the inference due at this tick with a latency of ``latency_ticks`` control
+        ticks (>= 0, at most :attr:`max_latency_ticks`).
+
+        Returns:
+            ``(prefix, mask)``: the committed prefix ``(H, D)`` and its validity mask ``(H,)``
+            (1.0 committed model step, 0.0 padding), fresh arrays; see the class docstring.
+        """
+    def deliver_chunk(self, chunk: _ArrayLike) -> None:
+        """Deliver the chunk ``(H, D)`` of the oldest inference awaiting one; it takes effect
+        at ``t0 + latency`` whatever the tick of delivery. On error nothing changes.
+
+        Raises:
+            ShapeError: not of shape ``(H, D)``.
+            NonFiniteError: NaN or inf (the message names the row and column).
+            CoreError: no inference is awaiting a chunk.
+        """
+    def tick(self) -> _F64:
+        """The command ``(D,)`` to send at this control tick (a fresh array); advances
+        :attr:`now` by one. Raises CoreError if an inference is due or a due chunk is missing
+        (then the clock does not move)."""
+
+class LatencyModel:
+    """Per-inference latency in seconds: fixed, or drawn from a distribution with its own
+    seeded generator (SplitMix64), so runs replay exactly; it never reads the clock.
+
+    Build one with :meth:`fixed`, :meth:`uniform`, :meth:`normal` or :meth:`lognormal`. All
+    parameters are seconds (finite; bounds ``0 <= lo <= hi``). Clipping sets values outside
+    ``[lo, hi]`` to the nearer bound (no redraw: every sample costs the same draws). Latencies
+    become control ticks with :func:`latency_to_ticks` (ceil).
+
+    Raises:
+        CoreError, NonFiniteError: invalid parameters.
+    """
+
+    @staticmethod
+    def fixed(seconds: float, seed: int = 0) -> LatencyModel:
+        """Always ``seconds`` (draws no random numbers)."""
+    @staticmethod
+    def uniform(lo: float, hi: float, seed: int = 0) -> LatencyModel:
+        """Uniform on ``[lo, hi)`` (``lo`` if equal)."""
+    @staticmethod
+    def normal(mean: float, std: float, lo: float, hi: float, seed: int = 0) -> LatencyModel:
+        """Gaussian ``mean + std * z`` (Box-Muller) clipped into ``[lo, hi]``."""
+    @staticmethod
+    def lognormal(median: float, sigma: float, lo: float, hi: float, seed: int = 0) -> LatencyModel:
+        """``median * exp(sigma * z)`` (``median > 0``) clipped into ``[lo, hi]``:
+        right-skewed like real inference times."""
+    @property
+    def kind(self) -> Literal["fixed", "uniform", "normal", "lognormal"]:
+        """The distribution."""
+    @property
+    def params(self) -> list[float]:
+        """Its parameters in constructor order (without the seed)."""
+    @property
+    def seed(self) -> int:
+        """The seed of construction or of the last :meth:`reseed`."""
+    def sample(self) -> float:
+        """The next latency in seconds (>= 0)."""
+    def sample_ticks(self, dt: float) -> int:
+        """The next latency in control ticks of ``dt`` seconds (:func:`latency_to_ticks`)."""
+    def reseed(self, seed: int) -> None:
+        """Restart the generator from ``seed`` (the same seed replays the same latencies)."""
+    def copy(self) -> LatencyModel:
+        """An independent copy (same distribution, seed and generator state)."""
+    def __copy__(self) -> LatencyModel: ...
+
+def latency_to_ticks(seconds: float, dt: float) -> int:
+    """Latency ``seconds`` as control ticks of ``dt`` seconds: ``ceil(seconds / dt)`` (the
+    paper's ``d = ceil(delta / dt)``), a quotient within 1e-9 (relative) of an integer counting
+    as that integer, so 0.2 s at 60 Hz is 12 ticks, 0.201 s is 13. Raises CoreError /
+    NonFiniteError for negative or non-finite values or a non-positive ``dt``."""

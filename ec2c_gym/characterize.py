@@ -3,10 +3,10 @@
 The rig is the bare arm scene plus a small probe sphere centred on the TCP and an immovable
 (mocap) wall just touching it, with enough friction that the probe sticks (as a probe pressed on
 a scale does). The wall collides with the probe only, so the fingers around the TCP never touch
-it, and the contact point lies 3 mm from the TCP, so the contact puts almost no moment on it. The command is stepped
-into the wall; after each step the arm settles and the force on the wall and the command-
-execution mismatch along the push direction are recorded. ``k`` is the slope of a least-squares
-line of force against mismatch, ``R^2`` its coefficient of determination.
+it, and the contact point lies 3 mm from the TCP, so the contact puts almost no moment on it.
+The command is stepped into the wall; after each step the arm settles and the force on the wall
+and the command-execution mismatch along the push direction are recorded. ``k`` is the slope
+of a least-squares line of force against mismatch, ``R^2`` its coefficient of determination.
 """
 
 from __future__ import annotations

@@ -57,6 +57,8 @@ class Arm:
         sensor = model.sensor(name(TCP_CONTACT_SENSOR))
         self.sensor_adr = int(sensor.adr[0])
         self.kinematics = self._kinematics(model, joints)
+        #: Base orientation in the world (None: identity), see :meth:`cache_base_frame`.
+        self.base_rotation: np.ndarray | None = None
         # Nominal gains, read once so that scaling never compounds.
         self.nominal_kp = model.actuator_gainprm[self.arm_actuators, 0].copy()
         self.nominal_kv = -model.actuator_biasprm[self.arm_actuators, 2].copy()
@@ -105,11 +107,31 @@ class Arm:
         Force (N) then torque (N m) about the TCP point, both in the arm's base frame. Pressing
         down on a table reads a positive z force.
         """
-        s = data.sensordata[self.sensor_adr : self.sensor_adr + 10]
+        adr = self.sensor_adr
+        s = data.sensordata[adr : adr + 10].tolist()
         if s[0] == 0.0:
             return np.zeros(6)
-        # The sensor reports what the gripper exerts on the rest; negate for the reaction.
-        force = -s[1:4]
-        torque = -s[4:7] + np.cross(s[7:10] - data.site_xpos[self.tcp_site], force)
-        rot = data.xmat[self.base_body].reshape(3, 3)
-        return np.concatenate([force @ rot, torque @ rot])
+        # The sensor reports what the gripper exerts on the rest (at the force centroid s[7:10]);
+        # negate for the reaction and move the torque to the TCP. Scalar arithmetic: numpy's
+        # per-call overhead on 3-vectors would dominate the step.
+        fx, fy, fz = -s[1], -s[2], -s[3]
+        px, py, pz = data.site_xpos[self.tcp_site].tolist()
+        rx, ry, rz = s[7] - px, s[8] - py, s[9] - pz
+        wrench = np.array(
+            (
+                fx,
+                fy,
+                fz,
+                -s[4] + ry * fz - rz * fy,
+                -s[5] + rz * fx - rx * fz,
+                -s[6] + rx * fy - ry * fx,
+            )
+        )
+        if self.base_rotation is None:
+            return wrench
+        return (wrench.reshape(2, 3) @ self.base_rotation).ravel()
+
+    def cache_base_frame(self, data: mujoco.MjData) -> None:
+        """Remember the base's orientation (fixed bodies: call once after ``mj_forward``)."""
+        rot = data.xmat[self.base_body].reshape(3, 3).copy()
+        self.base_rotation = None if np.allclose(rot, np.eye(3), atol=1e-12) else rot

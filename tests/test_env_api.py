@@ -5,9 +5,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-
 from conftest import ENV_IDS, OBS_MODES
+from gymnasium.utils.env_checker import check_env
 
 
 def _home_command(info):

@@ -5,8 +5,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-
 from conftest import ENV_IDS
+
 from ec2c_gym import ControllerConfig, ObservationConfig, PlugClearEnv
 
 
@@ -64,7 +64,7 @@ def test_physics_instability_truncates_with_last_valid_observation(env):
     obs, _, _, _, info = env.step(info["command"])
     u = env.unwrapped
     u.data.qvel[:] = 1e12  # an exploding state, as a bad contact or gain would produce
-    obs2, reward, terminated, truncated, info2 = env.step(info["command"])
+    obs2, _, terminated, truncated, info2 = env.step(info["command"])
     assert truncated and not terminated
     assert info2["physics_unstable"]
     for key, value in obs2.items():

@@ -121,13 +121,13 @@ def test_resting_on_the_faceplate_is_not_inserted():
     # Prongs 3 mm off the holes, resting on the faceplate: not inside, depth 0.
     u.data.qpos[u._plug_qpos][:3] = hole + np.array([0.003, 0.0, 0.028])
     mujoco.mj_forward(u.model, u.data)
-    assert u.insertion_depths().max() == 0.0
+    assert max(u.insertion_depths()) == 0.0
     _, success, _ = u._evaluate()
     assert not success
     # Fully inserted: both tips deeper than the documented depth.
     u.data.qpos[u._plug_qpos][:3] = hole + np.array([0.0, 0.0, 0.028 - 0.016])
     mujoco.mj_forward(u.model, u.data)
-    assert u.insertion_depths().min() >= INSERT_DEPTH
+    assert min(u.insertion_depths()) >= INSERT_DEPTH
     assert u._evaluate()[1]
 
 

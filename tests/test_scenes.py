@@ -6,8 +6,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
-
 from conftest import ENV_IDS
+
 from ec2c_gym.constants import MJCF_DIR
 
 XML_FILES = sorted(p.relative_to(MJCF_DIR).as_posix() for p in MJCF_DIR.rglob("*.xml"))

@@ -111,8 +111,9 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         n = len(self.arms)
         self.n_arms = n
         self._ctrl_idx = np.concatenate([a.actuators for a in self.arms])
-        self._q_idx = np.concatenate([a.qpos_adr for a in self.arms])
+        self._q_idx = as_slice(np.concatenate([a.qpos_adr for a in self.arms]))
         self._finger_idx = np.stack([a.finger_qpos_adr for a in self.arms])
+        self._ctrl_idx_fast = as_slice(self._ctrl_idx)
         self._stack = _core.ArmStack(
             [a.kinematics for a in self.arms],
             self.obs_config.obs_history,
@@ -141,6 +142,9 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
     def _reset_task(self, rng: np.random.Generator) -> None:
         """Randomise the scene in place after the home keyframe has been loaded."""
         raise NotImplementedError
+
+    def _after_forward(self) -> None:
+        """Cache whatever stays fixed during the episode (reset calls it after mj_forward)."""
 
     def _evaluate(self) -> tuple[dict[str, bool], bool, float]:
         """Stage flags, success and reward of the current state."""
@@ -174,7 +178,9 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         if cfg.task_state:
             # Object poses (m, unit quaternions) in the base frame; objects cannot leave the
             # table's surroundings, so +-5 bounds every entry.
-            obs["task_state"] = spaces.Box(-5.0, 5.0, shape=(self.task_state_dim,), dtype=np.float64)
+            obs["task_state"] = spaces.Box(
+                -5.0, 5.0, shape=(self.task_state_dim,), dtype=np.float64
+            )
         if cfg.cameras:
             h, w = cfg.image_size
             obs["images"] = spaces.Dict(
@@ -197,6 +203,9 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
                 m, d, int(act), None, np.full((CTRL_HISTORY_SAMPLES, 1), d.ctrl[act])
             )
         mujoco.mj_forward(m, d)
+        for arm in self.arms:
+            arm.cache_base_frame(d)
+        self._after_forward()
         self._warnings_seen = int(d.warning.number.sum())
         q, grip = self._measured()
         self._stack.reset(q, grip)
@@ -219,7 +228,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             )
         targets, widths, clipped, ik_ok = self._stack.command(action)
         d = self.data
-        d.ctrl[self._ctrl_idx] = self._ctrl_values(targets, widths)
+        d.ctrl[self._ctrl_idx_fast] = self._ctrl_values(targets, widths)
         mujoco.mj_step(self.model, d, self.n_substeps)
 
         unstable = self._physics_unstable()
@@ -270,16 +279,19 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         )
 
     def _measured(self) -> tuple[np.ndarray, np.ndarray]:
-        d = self.data
-        return d.qpos[self._q_idx], d.qpos[self._finger_idx].sum(axis=1)
+        qpos = self.data.qpos
+        fingers = qpos[self._finger_idx]
+        return qpos[self._q_idx], fingers[:, 0] + fingers[:, 1]
 
     def _physics_unstable(self) -> bool:
-        d = self.data
-        seen = int(d.warning.number.sum())
+        # MuJoCo checks positions, velocities and accelerations for NaN and overflow itself
+        # (mj_checkPos/Vel/Acc); it raises a warning and resets the state. A new warning of any
+        # kind therefore marks the episode as unstable.
+        seen = int(self.data.warning.number.sum())
         if seen != self._warnings_seen:
             self._warnings_seen = seen
             return True
-        return not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+        return False
 
     def _observation(self, out: dict[str, np.ndarray]) -> dict[str, Any]:
         cfg = self.obs_config
@@ -338,3 +350,10 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             self._renderers[size] = renderer
         renderer.update_scene(self.data, camera=camera)
         return renderer.render()
+
+
+def as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """A contiguous ascending index array as a slice (numpy indexes slices much faster)."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import numpy as np
 
 from ec2c_gym.config import _check_finite
-from ec2c_gym.envs.base import EC2CEnv
+from ec2c_gym.envs.base import EC2CEnv, as_slice
 
 #: Nominal socket and holder positions (m, base frame) before randomisation.
 SOCKET_XY = np.array([0.32, -0.08])
@@ -100,10 +101,12 @@ class PlugEnv(EC2CEnv):
         plug_joint = m.joint("plug_free")
         self._plug_qpos = slice(plug_joint.qposadr[0], plug_joint.qposadr[0] + 7)
         self._plug_body = m.body("plug").id
-        self._tips = np.array([m.site("prong_tip_neg_x").id, m.site("prong_tip_pos_x").id])
+        self._tips = as_slice(
+            np.array([m.site("prong_tip_neg_x").id, m.site("prong_tip_pos_x").id])
+        )
         self._holes = np.array([m.site("hole_neg_x").id, m.site("hole_pos_x").id])
-        self._touch_adr = np.array(
-            [m.sensor("plug_touch_left").adr[0], m.sensor("plug_touch_right").adr[0]]
+        self._touch_adr = as_slice(
+            np.array([m.sensor("plug_touch_left").adr[0], m.sensor("plug_touch_right").adr[0]])
         )
         self._blind_error = np.zeros(3)
 
@@ -126,60 +129,80 @@ class PlugEnv(EC2CEnv):
             [np.cos(angle), np.sin(angle), 0.0]
         )
         self._start_z = PLUG_REST_Z
+        # Perception noise for the whole episode, drawn once (one draw per tick is slow).
+        steps = self.spec.max_episode_steps if self.spec and self.spec.max_episode_steps else 900
+        self._noise = rng.normal(0.0, self.perception_noise_m, (steps + 1, 6))
+        self._tick = 0
+
+    def _after_forward(self) -> None:
+        # The socket is fixed during an episode: its hole positions are read once.
+        self._hole_xyz = self.data.site_xpos[self._holes].tolist()
+        self._hole_centre = self.data.site_xpos[self._holes].mean(axis=0)
 
     # ------------------------------------------------------------------ geometry
     def hole_centre(self) -> np.ndarray:
         """True centre of the two holes at faceplate height (m, base frame)."""
-        return self.data.site_xpos[self._holes].mean(axis=0)
+        return self._hole_centre.copy()
 
     def prong_tips(self) -> np.ndarray:
         """Positions (2, 3) of the two prong tips (m)."""
         return self.data.site_xpos[self._tips]
 
-    def insertion_depths(self) -> np.ndarray:
+    def insertion_depths(self) -> tuple[float, float]:
         """Depth (m) below the faceplate top of each prong tip that is inside its hole.
 
-        A tip that is outside its hole's footprint counts as depth 0. The plug is symmetric,
-        so the better of the two prong-to-hole pairings is used.
+        A tip outside its hole's footprint counts as depth 0. The plug is symmetric, so the
+        better of the two prong-to-hole pairings is used.
         """
-        tips, holes = self.prong_tips(), self.data.site_xpos[self._holes]
-        best = np.zeros(2)
-        for pairing in (holes, holes[::-1]):
-            lateral = np.abs(tips[:, :2] - pairing[:, :2]).max(axis=1)
-            depth = np.where(lateral < HOLE_HALF_WIDTH, pairing[:, 2] - tips[:, 2], 0.0)
-            if depth.min() > best.min():
-                best = depth
-        return best
+        return _insertion_depths(self.data.site_xpos[self._tips].tolist(), self._hole_xyz)
 
     def _evaluate(self) -> tuple[dict[str, bool], bool, float]:
         d = self.data
-        touching = bool((d.sensordata[self._touch_adr] > 0).all())
-        plug_z = d.xpos[self._plug_body, 2]
-        grasped = touching and bool(plug_z > self._start_z + 0.01)
-        tips = self.prong_tips()
-        holes = self.data.site_xpos[self._holes]
-        depths = self.insertion_depths()
-        inserted = bool(depths.min() >= INSERT_DEPTH)
-        lateral = np.linalg.norm(tips.mean(axis=0)[:2] - holes.mean(axis=0)[:2])
-        aligned = inserted or bool(
-            lateral < HOLE_HALF_WIDTH and (tips[:, 2] - holes[:, 2]).max() < 0.005
-        )
-        target = holes.mean(axis=0) + np.array([0.0, 0.0, 0.002])
-        dist = float(np.linalg.norm(tips.mean(axis=0) - target))
-        reward = -10.0 * dist + (1.0 if touching else 0.0) + 50.0 * max(depths.min(), 0.0)
+        left, right = d.sensordata[self._touch_adr].tolist()
+        touching = left > 0 and right > 0
+        grasped = touching and d.xpos[self._plug_body, 2] > self._start_z + 0.01
+        tips = d.site_xpos[self._tips].tolist()
+        holes = self._hole_xyz
+        depth = min(_insertion_depths(tips, holes))
+        inserted = depth >= INSERT_DEPTH
+        # Prong-tip centre relative to the hole centre 2 mm above the faceplate.
+        dx = 0.5 * (tips[0][0] + tips[1][0] - holes[0][0] - holes[1][0])
+        dy = 0.5 * (tips[0][1] + tips[1][1] - holes[0][1] - holes[1][1])
+        dz = 0.5 * (tips[0][2] + tips[1][2] - holes[0][2] - holes[1][2]) - 0.002
+        height = max(tips[0][2], tips[1][2]) - holes[0][2]
+        aligned = inserted or (math.hypot(dx, dy) < HOLE_HALF_WIDTH and height < 0.005)
+        reward = -10.0 * math.sqrt(dx * dx + dy * dy + dz * dz)
+        reward += (1.0 if touching else 0.0) + 50.0 * max(depth, 0.0)
         reward += 10.0 if inserted else 0.0
         stages = {"grasped": grasped or inserted, "aligned": aligned, "inserted": inserted}
         return stages, inserted, reward
 
     def _task_state(self) -> np.ndarray:
         d = self.data
-        rng = self.np_random
-        plug = d.qpos[self._plug_qpos].copy()
-        hole = self.hole_centre()
-        if self.blind and (self.prong_tips()[:, 2].min() - hole[2]) < self.blind_radius_m:
+        plug = d.qpos[self._plug_qpos]
+        hole = self._hole_centre
+        if self.blind and d.site_xpos[self._tips, 2].min() - hole[2] < self.blind_radius_m:
             hole = hole + self._blind_error
-        noise = rng.normal(0.0, self.perception_noise_m, 6)
-        return np.concatenate([plug[:3] + noise[:3], plug[3:], hole + noise[3:]])
+        state = np.concatenate((plug, hole))
+        noise = self._noise[self._tick % len(self._noise)]
+        self._tick += 1
+        state[:3] += noise[:3]
+        state[7:] += noise[3:]
+        return state
+
+
+def _insertion_depths(tips: list, holes: list) -> tuple[float, float]:
+    best = (0.0, 0.0)
+    for pairing in (holes, holes[::-1]):
+        depths = tuple(
+            h[2] - t[2]
+            if abs(t[0] - h[0]) < HOLE_HALF_WIDTH and abs(t[1] - h[1]) < HOLE_HALF_WIDTH
+            else 0.0
+            for t, h in zip(tips, pairing, strict=True)
+        )
+        if min(depths) > min(best):
+            best = depths
+    return best
 
 
 class PlugClearEnv(PlugEnv):
