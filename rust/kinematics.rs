@@ -548,6 +548,7 @@ fn cost(s: &IkSolution, opts: &IkOptions) -> f64 {
 mod tests {
     use super::*;
     use crate::pose::isometry_to_pose6;
+    use std::f64::consts::FRAC_PI_2;
 
     /// SplitMix64, enough for deterministic test sampling.
     pub(crate) struct Rng(u64);
@@ -581,7 +582,10 @@ mod tests {
         let x = 0.02 - 0.264 + 0.245 + 0.0702 + 0.0253 + 0.0866;
         assert!((p.x - x).abs() < 1e-9, "{p:?}");
         assert!(p.y.abs() < 1e-3, "{p:?}");
-        assert!(t.rotation.angle() < 1e-3);
+        // At q = 0 the approach axis (link6 x) points forward, so the TCP frame (z opposite
+        // the approach) is the base frame turned -90 degrees about y.
+        let expected = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -FRAC_PI_2);
+        assert!(t.rotation.angle_to(&expected) < 1e-3);
     }
 
     #[test]
