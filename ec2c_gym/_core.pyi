@@ -206,6 +206,13 @@ class ArmStack:
         """Record measured joints ``q`` ``(6 * n_arms,)`` and gripper widths ``grip``
         ``(n_arms,)``: E = FK(q) plus grip per arm, the mismatch C ⊖ E, and push (E, C) into the
         history. Returns fresh arrays (see :class:`Observation`)."""
+    def set_qpos_layout(self, joints: Sequence[int], fingers: Sequence[int]) -> None:
+        """Declare where the measurement sits in the simulator's position vector: ``joints``
+        holds 6 indices per arm, ``fingers`` 2 per arm (the width is their sum)."""
+    def observe_qpos(self, qpos: _ArrayLike) -> Observation:
+        """:meth:`observe` reading ``q`` and the gripper widths straight out of ``qpos``
+        (MuJoCo's ``data.qpos``) through :meth:`set_qpos_layout`. Raises CoreError without a
+        layout and ShapeError when ``qpos`` is too short."""
 
 def pose_mismatch(c: _ArrayLike, e: _ArrayLike) -> _F64:
     """Mismatch ``c ⊖ e`` ``(7,)`` of two 7-D poses (see the module docstring)."""

@@ -74,6 +74,18 @@ pub struct ArmStack {
     mism: Vec<f64>,
     ik: IkOptions,
     is_reset: bool,
+    layout: Option<QposLayout>,
+}
+
+/// Where each arm's joints and fingers sit in a simulator's position vector (MuJoCo's
+/// `qpos`), so that [`ArmStack::observe_qpos_into`] can read the measurement in one call.
+#[derive(Debug, Clone)]
+struct QposLayout {
+    joints: Vec<usize>,
+    fingers: Vec<usize>,
+    max_index: usize,
+    q: Vec<f64>,
+    grip: Vec<f64>,
 }
 
 fn plural(n: usize, word: &str) -> String {
@@ -135,7 +147,65 @@ impl ArmStack {
             mism: vec![0.0; n],
             ik: IkOptions::default(),
             is_reset: false,
+            layout: None,
         })
+    }
+
+    /// Declares where the measurement lives in the simulator's position vector: `joints` holds
+    /// 6 indices per arm, `fingers` 2 per arm (the gripper width is the sum of the two finger
+    /// positions).
+    pub fn set_qpos_layout(&mut self, joints: &[usize], fingers: &[usize]) -> Result<()> {
+        let n = self.n_arms();
+        if joints.len() != N_JOINTS * n {
+            return Err(Error::shape(
+                "joints",
+                format!("{} indices (6 per arm)", N_JOINTS * n),
+                joints.len().to_string(),
+            ));
+        }
+        if fingers.len() != 2 * n {
+            return Err(Error::shape(
+                "fingers",
+                format!("{} indices (2 per arm)", 2 * n),
+                fingers.len().to_string(),
+            ));
+        }
+        let max_index = joints.iter().chain(fingers).copied().max().unwrap_or(0);
+        self.layout = Some(QposLayout {
+            joints: joints.to_vec(),
+            fingers: fingers.to_vec(),
+            max_index,
+            q: vec![0.0; joints.len()],
+            grip: vec![0.0; n],
+        });
+        Ok(())
+    }
+
+    /// [`ArmStack::observe_into`] reading `q` and the gripper widths out of `qpos` through the
+    /// layout given to [`ArmStack::set_qpos_layout`].
+    pub fn observe_qpos_into(&mut self, qpos: &[f64]) -> Result<()> {
+        let mut layout = self
+            .layout
+            .take()
+            .ok_or_else(|| Error::invalid("observe_qpos: call set_qpos_layout first"))?;
+        if qpos.len() <= layout.max_index {
+            let err = Error::shape(
+                "qpos",
+                format!("at least {} values", layout.max_index + 1),
+                qpos.len().to_string(),
+            );
+            self.layout = Some(layout);
+            return Err(err);
+        }
+        for (dst, &i) in layout.q.iter_mut().zip(&layout.joints) {
+            *dst = qpos[i];
+        }
+        for (arm, g) in layout.grip.iter_mut().enumerate() {
+            *g = qpos[layout.fingers[2 * arm]] + qpos[layout.fingers[2 * arm + 1]];
+        }
+        let result = self.observe_into(&layout.q, &layout.grip);
+        self.layout = Some(layout);
+        result
     }
 
     /// Replaces the IK options (validated).
@@ -424,6 +494,30 @@ mod tests {
         let mut inf_lo = lo.clone();
         inf_lo[0] = f64::NEG_INFINITY;
         assert!(ArmStack::new(vec![Chain::arx_r5()], 1, ObsMode::E, &inf_lo, &hi).is_ok());
+    }
+
+    #[test]
+    fn observe_qpos_reads_through_the_layout() {
+        let mut a = stack(1, 1, ObsMode::E);
+        let mut b = stack(1, 1, ObsMode::E);
+        assert!(a.observe_qpos_into(&[0.0; 8]).is_err()); // no layout yet
+        assert!(a.set_qpos_layout(&[0, 1, 2], &[3, 4]).is_err());
+        // Joints stored reversed at 7..=2, fingers at 0 and 1.
+        a.set_qpos_layout(&[7, 6, 5, 4, 3, 2], &[0, 1]).unwrap();
+        let mut qpos = [0.0; 8];
+        for (j, &v) in Q0.iter().enumerate() {
+            qpos[7 - j] = v;
+        }
+        qpos[0] = 0.01;
+        qpos[1] = 0.015;
+        a.reset(&Q0, &[0.025]).unwrap();
+        b.reset(&Q0, &[0.025]).unwrap();
+        a.observe_qpos_into(&qpos).unwrap();
+        b.observe_into(&Q0, &[0.025]).unwrap();
+        assert_eq!(a.execution_now(), b.execution_now());
+        let e = a.observe_qpos_into(&qpos[..7]).unwrap_err();
+        assert!(e.to_string().contains("qpos"), "{e}");
+        assert!(a.observe_qpos_into(&qpos).is_ok()); // the layout survives an error
     }
 
     #[test]

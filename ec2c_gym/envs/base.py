@@ -121,6 +121,10 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             np.tile(WORKSPACE_LOW, n),
             np.tile(WORKSPACE_HIGH, n),
         )
+        self._stack.set_qpos_layout(
+            [int(i) for a in self.arms for i in a.qpos_adr],
+            [int(i) for a in self.arms for i in a.finger_qpos_adr],
+        )
         self.action_space = spaces.Box(
             np.tile(WORKSPACE_LOW, n), np.tile(WORKSPACE_HIGH, n), dtype=np.float64
         )
@@ -246,8 +250,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             info = self._info(out, {}, False, clipped=clipped, ik_ok=ik_ok, unstable=True)
             return obs, 0.0, False, True, info
 
-        q, grip = self._measured()
-        out = self._stack.observe(q, grip)
+        out = self._stack.observe_qpos(d.qpos)
         stages, success, reward = self._evaluate()
         self._last_out = out
         terminated = bool(success and self.terminate_on_success)

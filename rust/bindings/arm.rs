@@ -245,39 +245,21 @@ impl ArmStack {
             self.inner
                 .observe_into(qi.vector("q")?, gi.vector("grip")?)?;
         }
-        let py = q.py();
-        let s = &self.inner;
-        let h = s.history();
-        let d = PyDict::new(py);
-        d.set_item(
-            intern!(py, "execution_now"),
-            PyArray1::from_slice(py, s.execution_now()),
-        )?;
-        d.set_item(
-            intern!(py, "command_now"),
-            PyArray1::from_slice(py, s.command_now()),
-        )?;
-        d.set_item(
-            intern!(py, "mismatch"),
-            PyArray1::from_slice(py, s.mismatch_now()),
-        )?;
-        d.set_item(
-            intern!(py, "execution"),
-            new_array2(py, h.t_obs(), h.n(), h.execution())?,
-        )?;
-        d.set_item(
-            intern!(py, "command"),
-            new_array2(py, h.t_obs(), h.n(), h.command())?,
-        )?;
-        let state = PyArray1::<f64>::zeros(py, s.state_dim(), false);
+        obs_dict(q.py(), &self.inner)
+    }
+
+    /// Declare where the arms' joints (6 per arm) and fingers (2 per arm) sit in ``qpos``.
+    fn set_qpos_layout(&mut self, joints: Vec<usize>, fingers: Vec<usize>) -> PyResult<()> {
+        Ok(self.inner.set_qpos_layout(&joints, &fingers)?)
+    }
+
+    /// ``observe`` reading the measurement straight out of the simulator's ``qpos``.
+    fn observe_qpos<'py>(&mut self, qpos: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         {
-            // SAFETY: `state` was just created here and is not visible to any other code yet.
-            let out =
-                unsafe { state.as_slice_mut() }.map_err(|e| CoreError::new_err(e.to_string()))?;
-            s.write_state(out)?;
+            let qi = F64Input::new(qpos, "qpos")?;
+            self.inner.observe_qpos_into(qi.vector("qpos")?)?;
         }
-        d.set_item(intern!(py, "state"), state)?;
-        Ok(d)
+        obs_dict(qpos.py(), &self.inner)
     }
 
     #[getter]
@@ -354,4 +336,38 @@ pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pose_mismatch, m)?)?;
     m.add_function(wrap_pyfunction!(wrap_angle, m)?)?;
     Ok(())
+}
+
+/// The observation dict of the stack's current state: fresh arrays on every call.
+fn obs_dict<'py>(py: Python<'py>, s: &RsArmStack) -> PyResult<Bound<'py, PyDict>> {
+    let h = s.history();
+    let d = PyDict::new(py);
+    d.set_item(
+        intern!(py, "execution_now"),
+        PyArray1::from_slice(py, s.execution_now()),
+    )?;
+    d.set_item(
+        intern!(py, "command_now"),
+        PyArray1::from_slice(py, s.command_now()),
+    )?;
+    d.set_item(
+        intern!(py, "mismatch"),
+        PyArray1::from_slice(py, s.mismatch_now()),
+    )?;
+    d.set_item(
+        intern!(py, "execution"),
+        new_array2(py, h.t_obs(), h.n(), h.execution())?,
+    )?;
+    d.set_item(
+        intern!(py, "command"),
+        new_array2(py, h.t_obs(), h.n(), h.command())?,
+    )?;
+    let state = PyArray1::<f64>::zeros(py, s.state_dim(), false);
+    {
+        // SAFETY: `state` was just created here and is not visible to any other code yet.
+        let out = unsafe { state.as_slice_mut() }.map_err(|e| CoreError::new_err(e.to_string()))?;
+        s.write_state(out)?;
+    }
+    d.set_item(intern!(py, "state"), state)?;
+    Ok(d)
 }
