@@ -18,7 +18,16 @@ from ec2c_gym.config import (
     ControllerConfig,
     ObservationConfig,
 )
-from ec2c_gym.envs import EC2CEnv, PlugBlindEnv, PlugClearEnv, PlugEnv
+from ec2c_gym.envs import (
+    ConveyorSortEnv,
+    EC2CEnv,
+    MicrowaveEnv,
+    PlugBlindEnv,
+    PlugClearEnv,
+    PlugEnv,
+    TossEnv,
+    WipeEnv,
+)
 
 __version__ = "0.1.0"
 
@@ -26,6 +35,10 @@ __version__ = "0.1.0"
 ENV_SPECS: dict[str, tuple[str, float]] = {
     "EC2C-PlugClear-v0": ("ec2c_gym.envs.plug:PlugClearEnv", 15.0),
     "EC2C-PlugBlind-v0": ("ec2c_gym.envs.plug:PlugBlindEnv", 15.0),
+    "EC2C-ConveyorSort-v0": ("ec2c_gym.envs.conveyor:ConveyorSortEnv", 10.0),
+    "EC2C-Wipe-v0": ("ec2c_gym.envs.wipe:WipeEnv", 25.0),
+    "EC2C-Toss-v0": ("ec2c_gym.envs.toss:TossEnv", 10.0),
+    "EC2C-Microwave-v0": ("ec2c_gym.envs.microwave:MicrowaveEnv", 30.0),
 }
 
 for _env_id, (_entry, _seconds) in ENV_SPECS.items():
@@ -40,10 +53,14 @@ __all__ = [
     "ENV_SPECS",
     "PHYSICS_DT_S",
     "ControllerConfig",
+    "ConveyorSortEnv",
     "EC2CEnv",
+    "MicrowaveEnv",
     "ObservationConfig",
     "PlugBlindEnv",
     "PlugClearEnv",
     "PlugEnv",
+    "TossEnv",
+    "WipeEnv",
     "__version__",
 ]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import ENV_IDS, OBS_MODES
+from conftest import ENV_IDS, OBS_MODES, pose_noise
 from gymnasium.utils.env_checker import check_env
 
 
@@ -31,15 +31,16 @@ def test_observations_in_space_and_not_shared(env_id, obs_mode):
     rng = np.random.default_rng(0)
     prev = obs
     for _ in range(30):
-        action = _home_command(info) + np.r_[rng.normal(0, 0.01, 3), rng.normal(0, 0.02, 3), 0]
+        n_arms = env.unwrapped.n_arms
+        action = _home_command(info) + pose_noise(rng, n_arms, 0.01, 0.02)
         obs, _, _, _, info = env.step(action)
         assert env.observation_space.contains(obs)
         for key in obs:
             assert not np.shares_memory(obs[key], prev[key]), key
         prev = obs
     for key in ("command", "execution", "mismatch"):
-        assert info[key].shape == (7,)
-    assert info["tcp_wrench"].shape == (6,)
+        assert info[key].shape == (7 * env.unwrapped.n_arms,)
+    assert info["tcp_wrench"].shape == (6 * env.unwrapped.n_arms,)
     assert isinstance(info["stages"], dict) and isinstance(info["is_success"], bool)
     env.close()
 
@@ -64,7 +65,7 @@ def test_same_seed_same_actions_bit_identical(env_id):
         rng = np.random.default_rng(5)
         out = [obs]
         for _ in range(60):
-            a = info["command"] + np.r_[rng.normal(0, 0.01, 3), np.zeros(3), 0]
+            a = info["command"] + pose_noise(rng, env.unwrapped.n_arms, 0.01, 0.0)
             obs, _, _, _, info = env.step(a)
             out.append(obs)
         env.close()

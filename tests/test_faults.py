@@ -26,11 +26,13 @@ def test_non_finite_action_raises(env, bad):
         env.step(action)
 
 
-@pytest.mark.parametrize("shape", [(6,), (8,), (1, 7), (14,)])
+@pytest.mark.parametrize("shape", ["one short", "one long", "row", "extra arm"])
 def test_wrong_shape_action_raises(env, shape):
     env.reset(seed=0)
+    n = env.action_space.shape[0]
+    bad = {"one short": (n - 1,), "one long": (n + 1,), "row": (1, n), "extra arm": (n + 7,)}
     with pytest.raises(ValueError, match="shape"):
-        env.step(np.zeros(shape))
+        env.step(np.zeros(bad[shape]))
 
 
 def test_non_numeric_action_raises_type_or_value_error(env):

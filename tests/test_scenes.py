@@ -6,13 +6,13 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
-from conftest import ENV_IDS
+from conftest import ENV_IDS, pose_noise
 
 from ec2c_gym.constants import MJCF_DIR
 
 XML_FILES = sorted(p.relative_to(MJCF_DIR).as_posix() for p in MJCF_DIR.rglob("*.xml"))
 # Fragments meant to be included, not compiled alone.
-FRAGMENTS = {"tasks/plug_socket.xml"}
+FRAGMENTS = {"tasks/plug_socket.xml", "arx_r5/table.xml"}
 
 
 @pytest.mark.parametrize("xml", [x for x in XML_FILES if x not in FRAGMENTS])
@@ -40,7 +40,7 @@ def test_one_second_under_control_noise_without_warnings(env_id):
     rng = np.random.default_rng(0)
     u = env.unwrapped
     for _ in range(round(1.0 / u.control_dt)):
-        noise = np.r_[rng.normal(0, 0.02, 3), rng.normal(0, 0.05, 3), rng.normal(0, 0.01)]
+        noise = pose_noise(rng, u.n_arms, 0.02, 0.05, 0.01)
         _, _, _, truncated, info = env.step(home + noise)
         assert not info["physics_unstable"]
         assert not truncated

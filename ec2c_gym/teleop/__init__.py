@@ -1,12 +1,20 @@
 """Scripted teleoperators and the rollout/replay helpers."""
 
 from ec2c_gym.teleop.base import Episode, Replay, ScriptedOperator, rollout
+from ec2c_gym.teleop.conveyor import ConveyorOperator
+from ec2c_gym.teleop.microwave import MicrowaveOperator
 from ec2c_gym.teleop.plug import PlugOperator
+from ec2c_gym.teleop.toss import TossOperator
+from ec2c_gym.teleop.wipe import WipeOperator
 
 #: The scripted operator of each registered task id.
 OPERATORS: dict[str, type[ScriptedOperator]] = {
     "EC2C-PlugClear-v0": PlugOperator,
     "EC2C-PlugBlind-v0": PlugOperator,
+    "EC2C-ConveyorSort-v0": ConveyorOperator,
+    "EC2C-Wipe-v0": WipeOperator,
+    "EC2C-Toss-v0": TossOperator,
+    "EC2C-Microwave-v0": MicrowaveOperator,
 }
 
 
@@ -22,10 +30,14 @@ def make_operator(env_id: str) -> ScriptedOperator:
 
 __all__ = [
     "OPERATORS",
+    "ConveyorOperator",
     "Episode",
+    "MicrowaveOperator",
     "PlugOperator",
     "Replay",
     "ScriptedOperator",
+    "TossOperator",
+    "WipeOperator",
     "make_operator",
     "rollout",
 ]

@@ -1,0 +1,176 @@
+"""The conveyor-sorting operator: track the moving box, clamp it, lift, drop it in its bin."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ec2c_gym.envs.conveyor import OBJECT_HALF, ConveyorSortEnv
+from ec2c_gym.teleop.base import ScriptedOperator, move_toward
+
+#: Width (m) of the box between the fingers (its y extent).
+OBJECT_WIDTH_M = 2 * OBJECT_HALF[1]
+
+
+class ConveyorOperator(ScriptedOperator):
+    """Privileged conveyor-sorting operator (a human who knows the box's mass).
+
+    Phases: ``approach`` (catch up with the box and hover ``hover_height`` above its grasp
+    height, leading it by the belt travel during ``lead_time``, which absorbs the command
+    latency and the servo's tracking lag), ``descend`` (come down onto it while tracking),
+    ``close`` (close to ``grip_width``, 12 mm narrower than the box, so the servo clamps it with
+    about 6 N per finger; from here the command moves with the belt open loop), ``lift`` (a
+    minimum-jerk rise of ``lift_height`` over ``lift_time`` seconds, still moving with the belt;
+    the heavier box makes the execution sag further below the command: the mass cue),
+    ``hold`` (a short pause at the top), ``carry`` (to above the bin for the box's mass, which
+    the operator knows), ``lower``, ``release`` and ``retreat``.
+
+    :attr:`lift_tick` is the episode step (0-based) at which the lift began, and
+    :attr:`lift_ticks` the number of steps of the lift and hold, for aligning mismatch traces.
+
+    Args:
+        speed: Free-space speed of the commanded TCP (m/s).
+        lead_time: How far ahead of the box (in seconds of belt travel) the command aims (s).
+        grip_width: Commanded gripper width while holding (m).
+        lift_height: Height of the lift above the grasp (m).
+        lift_time: Duration of the lift (s).
+        hold_time: Pause after the lift, before carrying (s).
+    """
+
+    #: Gripper width (m) while approaching and after release.
+    open_width: float = 0.075
+    #: TCP height above the box's centre when grasping (m): the pads reach 14 mm below it.
+    grasp_offset: float = 0.005
+    #: Height of the TCP above its grasp height while hovering (m).
+    hover_height: float = 0.06
+    #: TCP height (m) at which the box is released above the bin.
+    release_z: float = 0.13
+
+    def __init__(
+        self,
+        speed: float = 0.25,
+        lead_time: float = 0.08,
+        grip_width: float = OBJECT_WIDTH_M - 0.012,
+        lift_height: float = 0.09,
+        lift_time: float = 0.8,
+        hold_time: float = 0.3,
+    ) -> None:
+        self.speed = speed
+        self.lead_time = lead_time
+        self.grip_width = grip_width
+        self.lift_height = lift_height
+        self.lift_time = lift_time
+        self.hold_time = hold_time
+
+    def reset(self, env: gym.Env, obs: dict[str, Any], info: dict[str, Any]) -> None:
+        self.env: ConveyorSortEnv = env.unwrapped  # type: ignore[assignment]
+        self.dt = self.env.control_dt
+        self.cmd = info["command"].copy()
+        self.phase = "approach"
+        self.timer = 0
+        self.tick = 0
+        self.lift_tick: int | None = None
+        self.lift_ticks = round((self.lift_time + self.hold_time) / self.dt)
+        self.bin = self.env.target_bin()
+
+    def _goto(self, xyz: np.ndarray, speed: float) -> bool:
+        self.cmd[:3] = move_toward(self.cmd[:3], xyz, speed * self.dt)
+        return bool(np.allclose(self.cmd[:3], xyz))
+
+    def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        env = self.env
+        obj = env.object_position()
+        v_belt = env.belt_velocity()
+        lead = np.array([0.0, v_belt * self.lead_time, 0.0])
+        grasp_z = obj[2] + self.grasp_offset
+        self.timer += 1
+        self.cmd[3:6] = 0.0
+        if self.phase == "approach":
+            self.cmd[6] = self.open_width
+            goal = np.array([obj[0], obj[1], grasp_z + self.hover_height]) + lead
+            if self._goto(goal, self.speed) and self.timer > 20:
+                self.phase, self.timer = "descend", 0
+        elif self.phase == "descend":
+            self.cmd[:2] = obj[:2] + lead[:2]
+            self.cmd[2] = max(grasp_z, self.cmd[2] - 0.5 * self.speed * self.dt)
+            if self.cmd[2] <= grasp_z and self.timer > 10:
+                if self.timer > 45:
+                    self.phase, self.timer = "close", 0
+        elif self.phase == "close":
+            # The box moves with the belt; once the fingers touch it, it moves with the hand,
+            # so the command now follows the belt open loop rather than the box.
+            self.cmd[1] += v_belt * self.dt
+            self.cmd[6] = max(self.grip_width, self.cmd[6] - 0.15 * self.dt)
+            if self.cmd[6] <= self.grip_width and self.timer > 40:
+                self.phase, self.timer = "lift", 0
+                self.lift_tick = self.tick
+                self.lift_from = self.cmd[2]
+        elif self.phase == "lift":
+            self.cmd[1] += v_belt * self.dt
+            s = min(self.timer * self.dt / self.lift_time, 1.0)
+            self.cmd[2] = self.lift_from + self.lift_height * (10 * s**3 - 15 * s**4 + 6 * s**5)
+            if s >= 1.0:
+                self.phase, self.timer = "hold", 0
+        elif self.phase == "hold":
+            if self.timer * self.dt >= self.hold_time:
+                self.phase, self.timer = "carry", 0
+        elif self.phase == "carry":
+            goal = np.array([self.bin[0], self.bin[1], self.cmd[2]])
+            if self._goto(goal, self.speed):
+                self.phase, self.timer = "lower", 0
+        elif self.phase == "lower":
+            goal = np.array([self.bin[0], self.bin[1], self.release_z])
+            if self._goto(goal, 0.5 * self.speed) and self.timer > 10:
+                self.phase, self.timer = "release", 0
+        elif self.phase == "release":
+            self.cmd[6] = min(self.open_width, self.cmd[6] + 0.2 * self.dt)
+            if self.timer > 30:
+                self.phase, self.timer = "retreat", 0
+        elif self.phase == "retreat":
+            self._goto(np.array([self.bin[0], self.bin[1], 0.2]), 0.5 * self.speed)
+        self.tick += 1
+        return self.cmd.copy()
+
+
+def lift_mismatch(
+    env: gym.Env,
+    seed: int,
+    *,
+    heavy: bool | None = None,
+    before_s: float = 0.5,
+    after_s: float = 1.5,
+    operator: ConveyorOperator | None = None,
+) -> tuple[np.ndarray, float, bool, dict[str, bool]]:
+    """One operator episode: the vertical mismatch around the lift and its peak during it.
+
+    Returns the trace of ``info["mismatch"][2]`` (m) from ``before_s`` before the lift starts to
+    ``after_s`` after it (NaN where the episode had not started or had ended), the peak of that
+    mismatch during the lift phase (lift and hold; NaN if the operator never lifted), whether the
+    box was heavy, and the episode's stage flags. ``heavy`` forces the mass (``None``: the env
+    draws it).
+    """
+    u: ConveyorSortEnv = env.unwrapped  # type: ignore[assignment]
+    op = operator if operator is not None else ConveyorOperator()
+    obs, info = env.reset(seed=seed, options=None if heavy is None else {"heavy": heavy})
+    op.reset(env, obs, info)
+    stages = dict(info["stages"])
+    mismatch_z = []
+    while True:
+        obs, _, terminated, truncated, info = env.step(op(obs, info))
+        mismatch_z.append(float(info["mismatch"][2]))
+        for k, v in info["stages"].items():
+            stages[k] = stages[k] or v
+        if terminated or truncated:
+            break
+    before, after = round(before_s / u.control_dt), round(after_s / u.control_dt)
+    trace = np.full(before + after, np.nan)
+    if op.lift_tick is None:
+        return trace, float("nan"), u.heavy, stages
+    mz = np.array(mismatch_z)
+    start = op.lift_tick - before
+    lo, hi = max(start, 0), min(start + before + after, len(mz))
+    trace[lo - start : hi - start] = mz[lo:hi]
+    peak = float(mz[op.lift_tick : op.lift_tick + op.lift_ticks].max())
+    return trace, peak, u.heavy, stages

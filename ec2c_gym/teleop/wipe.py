@@ -1,0 +1,5 @@
+from ec2c_gym.teleop.base import ScriptedOperator
+
+
+class WipeOperator(ScriptedOperator):
+    pass

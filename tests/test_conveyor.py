@@ -1,0 +1,228 @@
+"""Conveyor sorting: solvable by its operator, a physical belt, and mass seen only as mismatch."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+from ec2c_gym.envs.conveyor import (
+    BIN_RIM_Z,
+    HEAVY_BIN,
+    LATERAL_RANGE,
+    LIGHT_BIN,
+    OBJECT_REST_Z,
+    START_Y_RANGE,
+)
+from ec2c_gym.teleop import ConveyorOperator, rollout
+from ec2c_gym.teleop.conveyor import lift_mismatch
+
+ENV_ID = "EC2C-ConveyorSort-v0"
+EPISODES = 50
+
+
+def test_operator_sorts_at_least_90_percent():
+    env = gym.make(ENV_ID)
+    counts = {"grasped": 0, "placed": 0, "sorted": 0}
+    successes = heavy = 0
+    for seed in range(EPISODES):
+        ep = rollout(env, ConveyorOperator(), seed, record=False)
+        assert not ep.unstable
+        for k in counts:
+            counts[k] += ep.stages[k]
+        successes += ep.success
+        heavy += env.unwrapped.heavy
+    print(
+        f"{ENV_ID}: operator grasp {counts['grasped']}/{EPISODES}, place {counts['placed']}/"
+        f"{counts['grasped']}, sort {counts['sorted']}/{counts['placed']} ({heavy} heavy)"
+    )
+    assert successes == counts["sorted"]
+    assert successes >= 0.9 * EPISODES
+    assert 10 <= heavy <= 40  # both masses occur
+
+
+def _put_object(env, xyz):
+    u = env.unwrapped
+    u.data.qpos[u._obj_qpos] = (*xyz, 1.0, 0.0, 0.0, 0.0)
+    u.data.qvel[u._obj_qvel] = 0.0
+    mujoco.mj_forward(u.model, u.data)
+    return u._evaluate()
+
+
+@pytest.mark.parametrize("heavy", [False, True])
+def test_stages_follow_the_paper(heavy):
+    env = gym.make(ENV_ID)
+    _, info = env.reset(seed=0, options={"heavy": heavy})
+    assert info["stages"] == {"grasped": False, "placed": False, "sorted": False}
+    assert not info["is_success"]
+    right, wrong = (HEAVY_BIN, LIGHT_BIN) if heavy else (LIGHT_BIN, HEAVY_BIN)
+    # In the bin for its mass: placed and sorted (success); the earlier stage is implied.
+    stages, success, reward_right = _put_object(env, (right[0], right[1], right[2] + 0.026))
+    assert stages == {"grasped": True, "placed": True, "sorted": True} and success
+    # In the other bin: placed, not sorted.
+    stages, success, reward_wrong = _put_object(env, (wrong[0], wrong[1], wrong[2] + 0.026))
+    assert stages == {"grasped": True, "placed": True, "sorted": False} and not success
+    assert reward_right > reward_wrong
+    # Above the right bin but higher than its rim, or just outside its walls: not placed.
+    stages, _, _ = _put_object(env, (right[0], right[1], BIN_RIM_Z + 0.03))
+    assert not any(stages.values())
+    stages, _, _ = _put_object(env, (right[0] + 0.07, right[1], right[2] + 0.026))
+    assert not any(stages.values())
+    # Floating above the belt without the gripper: not grasped.
+    stages, _, _ = _put_object(env, (0.32, 0.0, OBJECT_REST_Z + 0.05))
+    assert not any(stages.values())
+
+
+def test_grasp_stage_needs_the_box_lifted_between_the_fingers():
+    env = gym.make(ENV_ID)
+    obs, info = env.reset(seed=1)
+    op = ConveyorOperator()
+    op.reset(env, obs, info)
+    seen = []
+    while True:
+        obs, _, term, trunc, info = env.step(op(obs, info))
+        seen.append((op.phase, info["stages"]["grasped"]))
+        if term or trunc:
+            break
+    assert info["is_success"]
+    assert not any(g for p, g in seen if p in ("approach", "descend", "close"))
+    assert all(g for p, g in seen if p in ("hold", "carry", "lower"))
+
+
+def test_belt_carries_the_box_and_stops_carrying_it_once_lifted():
+    speed = 0.05
+    env = gym.make(ENV_ID, conveyor_speed=speed)
+    obs, info = env.reset(seed=2)
+    u = env.unwrapped
+    home = info["command"].copy()
+    p0 = u.object_position()
+    for _ in range(60):  # 1 s, the arm holding its home pose away from the belt
+        obs, _, _, _, info = env.step(home)
+    p1 = u.object_position()
+    np.testing.assert_allclose(p1 - p0, [0.0, -speed * 1.0, 0.0], atol=5e-4)
+    np.testing.assert_allclose(u.object_velocity(), [0.0, -speed, 0.0], atol=1e-3)
+
+    op = ConveyorOperator()
+    op.reset(env, obs, info)
+    while op.phase != "carry":
+        obs, _, term, trunc, info = env.step(op(obs, info))
+        assert not (term or trunc)
+    # Lifted and held still: the box no longer moves, the belt still does.
+    held = info["command"].copy()
+    for _ in range(15):
+        obs, _, _, _, info = env.step(held)
+    assert u.object_position()[2] > OBJECT_REST_Z + 0.05
+    assert info["stages"]["grasped"]
+    assert np.abs(u.object_velocity()).max() < 0.004
+    assert u.belt_velocity() == pytest.approx(-speed, abs=1e-4)
+
+
+def test_vertical_mismatch_peak_separates_heavy_from_light():
+    env = gym.make(ENV_ID)
+    peaks: dict[bool, list[float]] = {False: [], True: []}
+    for seed in range(100, 120):
+        _, peak, heavy, stages = lift_mismatch(env, seed)
+        assert stages["grasped"]
+        peaks[heavy].append(peak)
+    light, heavy = np.array(peaks[False]), np.array(peaks[True])
+    print(
+        f"peak eps_z light {1e3 * light.mean():.2f} +- {1e3 * light.std():.2f} mm "
+        f"[{1e3 * light.min():.2f}, {1e3 * light.max():.2f}] (n={len(light)}), heavy "
+        f"{1e3 * heavy.mean():.2f} +- {1e3 * heavy.std():.2f} mm "
+        f"[{1e3 * heavy.min():.2f}, {1e3 * heavy.max():.2f}] (n={len(heavy)})"
+    )
+    assert len(light) >= 5 and len(heavy) >= 5
+    assert heavy.min() > light.max() + 0.001  # every heavy peak above every light one, by 1 mm
+
+
+def test_mass_is_invisible_in_observations():
+    """Same seed, either mass: identical observations, images and geoms until the arm lifts."""
+    envs = {h: gym.make(ENV_ID, cameras=("wrist", "head")) for h in (False, True)}
+    outs = {h: envs[h].reset(seed=4, options={"heavy": h}) for h in envs}
+    assert envs[True].unwrapped.object_mass > envs[False].unwrapped.object_mass
+    (obs_l, info_l), (obs_h, info_h) = outs[False], outs[True]
+    for key in ("execution", "command", "state", "task_state"):
+        np.testing.assert_array_equal(obs_l[key], obs_h[key])
+    for cam in ("wrist", "head"):
+        np.testing.assert_array_equal(obs_l["images"][cam], obs_h["images"][cam])
+    ml, mh = envs[False].unwrapped.model, envs[True].unwrapped.model
+    for field in ("geom_size", "geom_rgba", "geom_matid", "geom_type", "geom_friction"):
+        np.testing.assert_array_equal(getattr(ml, field), getattr(mh, field))
+    # The box rides the belt for a second: the task state stays the same within micrometres.
+    for _ in range(60):
+        obs_l, _, _, _, _ = envs[False].step(info_l["command"])
+        obs_h, _, _, _, _ = envs[True].step(info_h["command"])
+    np.testing.assert_allclose(obs_l["task_state"], obs_h["task_state"], atol=2e-6)
+    np.testing.assert_allclose(obs_l["execution"], obs_h["execution"], atol=1e-9)
+
+
+def test_mass_drawn_per_episode_from_the_nominal_values():
+    env = gym.make(ENV_ID, object_masses=(0.08, 0.3))
+    u = env.unwrapped
+    body = u._obj_body
+    inertia_per_kg = u._nominal_inertia / u._nominal_mass
+    masses = []
+    for seed in range(60):
+        env.reset(seed=seed)
+        masses.append(u.model.body_mass[body])
+        assert u.object_mass == (0.3 if u.heavy else 0.08)
+        assert u.model.body_mass[body] == u.object_mass
+        np.testing.assert_allclose(u.model.body_inertia[body], inertia_per_kg * u.object_mass)
+        assert u.model.body_subtreemass[body] == pytest.approx(u.object_mass)
+    assert set(np.round(masses, 6)) == {0.08, 0.3}
+    assert 15 <= sum(m == 0.3 for m in masses) <= 45
+
+
+def test_reset_randomises_the_start_along_and_across_the_belt():
+    env = gym.make(ENV_ID)
+    starts = []
+    for seed in range(30):
+        obs, _ = env.reset(seed=seed)
+        starts.append(env.unwrapped.object_position())
+        np.testing.assert_allclose(obs["task_state"][10:], [*LIGHT_BIN, *HEAVY_BIN])
+    starts = np.array(starts)
+    assert START_Y_RANGE[0] <= starts[:, 1].min() and starts[:, 1].max() <= START_Y_RANGE[1]
+    assert np.abs(starts[:, 0] - 0.32).max() <= LATERAL_RANGE + 1e-12
+    assert starts[:, 1].std() > 0.015 and starts[:, 0].std() > 0.003
+    np.testing.assert_allclose(starts[:, 2], OBJECT_REST_Z)
+    a = env.reset(seed=7)[0]["task_state"]
+    b = env.reset(seed=7)[0]["task_state"]
+    np.testing.assert_array_equal(a, b)
+
+
+def test_payload_and_speed_knobs_keep_the_task_solvable():
+    for kwargs in ({"payload_mass": 0.5}, {"conveyor_speed": 0.08}, {"conveyor_speed": 0.0}):
+        env = gym.make(ENV_ID, **kwargs)
+        ok = sum(rollout(env, ConveyorOperator(), s, record=False).success for s in range(4))
+        assert ok >= 3, kwargs
+    env = gym.make(ENV_ID, payload_mass=0.5)
+    u = env.unwrapped
+    assert u.model.body_mass[u.arms[0].payload_body] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"conveyor_speed": -0.01}, "conveyor_speed"),
+        ({"conveyor_speed": 0.5}, "conveyor_speed"),
+        ({"conveyor_speed": float("nan")}, "conveyor_speed"),
+        ({"object_masses": (0.35, 0.05)}, "light < heavy"),
+        ({"object_masses": (0.05, 0.05)}, "light < heavy"),
+        ({"object_masses": (0.05,)}, "pair"),
+        ({"object_masses": (0.05, 0.35, 1.0)}, "pair"),
+        ({"object_masses": 0.35}, "pair"),
+        ({"object_masses": (0.0, 0.35)}, "light mass"),
+        ({"object_masses": (0.05, 5.0)}, "heavy mass"),
+        ({"object_masses": (0.05, float("inf"))}, "finite"),
+    ],
+)
+def test_bad_kwargs_raise_value_error(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make(ENV_ID, **kwargs)
+
+
+def test_bad_reset_option_raises():
+    env = gym.make(ENV_ID)
+    with pytest.raises(ValueError, match="heavy"):
+        env.reset(seed=0, options={"heavy": "yes"})
