@@ -36,6 +36,10 @@ PAYLOAD_BODY = "payload"
 PAYLOAD_GEOM = "payload_visual"
 TCP_SITE = "tcp"
 TCP_CONTACT_SENSOR = "tcp_contact"
+#: Optional contact sensor (reduce="netforce", data="found force torque pos") that a task adds
+#: for a tool held rigidly at the TCP but not part of the robot's body tree (e.g. a welded
+#: wiper); its wrench is added to ``info["tcp_wrench"]``.
+TOOL_CONTACT_SENSOR = "tool_contact"
 WRIST_CAMERA = "wrist"
 HEAD_CAMERA = "head"
 #: Geoms whose pixels make up the gripper in segmentation renders.

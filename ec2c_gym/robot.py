@@ -23,6 +23,7 @@ from ec2c_gym.constants import (
     PAYLOAD_GEOM,
     TCP_CONTACT_SENSOR,
     TCP_SITE,
+    TOOL_CONTACT_SENSOR,
     WRIST_BODY,
 )
 
@@ -54,8 +55,11 @@ class Arm:
         self.payload_body = model.body(name(PAYLOAD_BODY)).id
         self.payload_geom = model.geom(name(PAYLOAD_GEOM)).id
         self.compensated_bodies = np.array([model.body(name(b)).id for b in COMPENSATED_BODIES])
-        sensor = model.sensor(name(TCP_CONTACT_SENSOR))
-        self.sensor_adr = int(sensor.adr[0])
+        sensors = [name(TCP_CONTACT_SENSOR)]
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name(TOOL_CONTACT_SENSOR)) >= 0:
+            sensors.append(name(TOOL_CONTACT_SENSOR))
+        #: sensordata addresses of the contact sensors summed into the TCP wrench.
+        self.sensor_adrs = tuple(int(model.sensor(s).adr[0]) for s in sensors)
         self.kinematics = self._kinematics(model, joints)
         #: Base orientation in the world (None: identity), see :meth:`cache_base_frame`.
         self.base_rotation: np.ndarray | None = None
@@ -102,32 +106,32 @@ class Arm:
         return data.qpos[self.qpos_adr], float(data.qpos[self.finger_qpos_adr].sum())
 
     def tcp_wrench(self, data: mujoco.MjData) -> np.ndarray:
-        """Net contact wrench that the environment exerts on the gripper, at the TCP.
+        """Net contact wrench that the environment exerts on the gripper (and a held tool).
 
         Force (N) then torque (N m) about the TCP point, both in the arm's base frame. Pressing
         down on a table reads a positive z force.
         """
-        adr = self.sensor_adr
-        s = data.sensordata[adr : adr + 10].tolist()
-        if s[0] == 0.0:
-            return np.zeros(6)
-        # The sensor reports what the gripper exerts on the rest (at the force centroid s[7:10]);
-        # negate for the reaction and move the torque to the TCP. Scalar arithmetic: numpy's
-        # per-call overhead on 3-vectors would dominate the step.
-        fx, fy, fz = -s[1], -s[2], -s[3]
         px, py, pz = data.site_xpos[self.tcp_site].tolist()
-        rx, ry, rz = s[7] - px, s[8] - py, s[9] - pz
-        wrench = np.array(
-            (
-                fx,
-                fy,
-                fz,
-                -s[4] + ry * fz - rz * fy,
-                -s[5] + rz * fx - rx * fz,
-                -s[6] + rx * fy - ry * fx,
-            )
-        )
-        if self.base_rotation is None:
+        w = [0.0] * 6
+        found = False
+        for adr in self.sensor_adrs:
+            s = data.sensordata[adr : adr + 10].tolist()
+            if s[0] == 0.0:
+                continue
+            found = True
+            # The sensor reports what the gripper exerts on the rest (at the force centroid
+            # s[7:10]); negate for the reaction and move the torque to the TCP. Scalar
+            # arithmetic: numpy's per-call overhead on 3-vectors would dominate the step.
+            fx, fy, fz = -s[1], -s[2], -s[3]
+            rx, ry, rz = s[7] - px, s[8] - py, s[9] - pz
+            w[0] += fx
+            w[1] += fy
+            w[2] += fz
+            w[3] += -s[4] + ry * fz - rz * fy
+            w[4] += -s[5] + rz * fx - rx * fz
+            w[5] += -s[6] + rx * fy - ry * fx
+        wrench = np.array(w)
+        if not found or self.base_rotation is None:
             return wrench
         return (wrench.reshape(2, 3) @ self.base_rotation).ravel()
 

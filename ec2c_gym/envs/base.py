@@ -158,6 +158,10 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         """The task-state observation (noisy where the task says so)."""
         raise NotImplementedError
 
+    def _failed(self) -> bool:
+        """Whether the task has failed irrecoverably (ends the episode, terminated)."""
+        return False
+
     # ------------------------------------------------------------------ spaces
     def _make_observation_space(self) -> spaces.Dict:
         cfg = self.obs_config
@@ -253,7 +257,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         out = self._stack.observe_qpos(d.qpos)
         stages, success, reward = self._evaluate()
         self._last_out = out
-        terminated = bool(success and self.terminate_on_success)
+        terminated = bool(success and self.terminate_on_success) or self._failed()
         if terminated:
             self._needs_reset = True
         obs = self._observation(out)

@@ -40,9 +40,10 @@ class TossEnv(EC2CEnv):
     mean that the executed swing trails the commanded one by several centimetres, and the
     gripper opens 30 ms after it is told to, so release timing and a smooth, continuous
     command (no stop before release) decide where the cube lands: the paper's velocity
-    continuity under latency. The cube leaves the hand at about 2 m/s (the arm's servo torque
-    limits cap the swing speed); the bin's 15 mm walls are thicker than the cube's travel in one
-    physics step, so it cannot tunnel through them.
+    continuity under latency. The cube leaves the hand at 1.5 to 1.9 m/s and reaches the bin at
+    under 3 m/s, i.e. under 6.5 mm per 480 Hz physics step: less than the bin's 15 mm walls and
+    the 40 mm cube, so it cannot tunnel through them. (The servo torque limits cap the swing:
+    commanded lines faster than about 3 m/s are not followed.)
 
     ## Action Space
     ``Box(7,)`` float64: the commanded TCP pose in the arm's base frame,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -12,11 +12,11 @@ from ec2c_gym.config import _check_finite
 from ec2c_gym.envs.base import EC2CEnv
 
 #: Nominal microwave position (m, base frame) and the half-ranges of its randomisation (m, rad).
-MICROWAVE_XY = np.array([0.40, 0.0])
-MICROWAVE_RANGE = np.array([0.02, 0.03])
+MICROWAVE_XY = np.array([0.37, 0.0])
+MICROWAVE_RANGE = np.array([0.015, 0.03])
 MICROWAVE_YAW_RANGE = 0.15
 #: Height of the microwave's top above its base frame, i.e. above the table (m).
-TOP_Z = 0.185
+TOP_Z = 0.125
 #: Half sizes (m) of the wiper pad's face, along the wiper's x and y axes.
 PAD_HALF = (0.02, 0.025)
 #: Distance (m) from the TCP down to the pad's face.
@@ -27,8 +27,10 @@ PATCH_CENTRE = (-0.03, 0.0)
 PATCH_HALF = (0.045, 0.06)
 #: A cell is erased only while the pad presses on the top with at least this normal force (N)
 #: and slides over it at least this fast (m/s, relative to the top).
-ERASE_FORCE_N = 5.0
+ERASE_FORCE_N = 10.0
 SLIDE_SPEED = 0.01
+#: Where the episode starts: the TCP in front of and above the microwave, pointing down (m).
+READY_TCP = (0.20, 0.0, 0.23)
 #: The body counts as pushed away (failure, terminated) beyond this displacement (m).
 PUSH_LIMIT_M = 0.03
 
@@ -39,22 +41,25 @@ class WipeEnv(EC2CEnv):
     ## Description
     A single ARX-R5-like arm holds a wiper (a handle between its fingers and a 40 x 50 mm
     sponge pad 46 mm below the TCP). Ink marks cover part of a 90 x 120 mm patch of the top of a
-    3.5 kg microwave body that stands free on the table (plastic feet, friction 0.3: about 10 N
-    sideways makes it slide). A mark cell (15 mm) is erased only where the pad slides over it
-    (at least 10 mm/s relative to the top) while pressing on the top with a normal force of at
-    least 5 N, measured from the pad's contact (``wipe_pad_contact`` sensor, net force). The
-    servo's gravity sag already presses a pad commanded exactly at the surface with about 2 N,
-    not enough: the command must go below the surface (the paper's press-then-move strategy) so
-    that the servo's offset produces the force. The pad's friction (1.0) makes the drag about
-    equal to the pressing force, so pressing much harder than needed (above about 12 N) drags
-    the body along: pushed more than 30 mm, the episode fails.
+    compact 3.5 kg microwave body (0.24 x 0.36 x 0.12 m) that stands free on the table (plastic
+    feet, friction 0.3: about 10 N sideways, plus 0.3 times any downward push, makes it slide).
+    A mark cell (15 mm) is erased only where the pad slides over it (at least 10 mm/s relative
+    to the top) while pressing on the top with a normal force of at least 10 N
+    (``ERASE_FORCE_N``), measured from the pad's contact (``wipe_pad_contact`` sensor, net
+    force along the top's normal). The threshold sits just above what the servo's gravity sag
+    alone produces: a pad commanded exactly at the surface presses with about 3 N at rest and
+    up to 9 N in stick-slip transients while it slides, and erases nothing. The command must go
+    below the surface (the paper's press-then-move strategy) so that the servo's offset
+    produces the force: about 1 N per millimetre of vertical mismatch. The pad's friction (0.6)
+    drags the body along when the pad presses harder than about 35 N: pushed more than 30 mm,
+    the episode fails.
 
     The wiper is welded to the TCP (a stiff weld constraint created with the scene), not
     grasped: grasping is not what this task tests (Plug and Toss do), and a firmly held sponge
     does not slip or rotate in the hand of the paper's operator. Its 100 g are unknown to the
-    servo's gravity compensation, like a payload. The weld carries the pad's load, so the
-    base env's ``info["tcp_wrench"]`` (contacts on the gripper's own geoms) does not see it;
-    :meth:`pad_force` gives the pad's contact force.
+    servo's gravity compensation, like a payload. The weld carries the pad's load;
+    ``info["tcp_wrench"]`` includes the wiper's contacts through the scene's ``tool_contact``
+    sensor, and :meth:`pad_force` gives the pad's contact force alone.
 
     ## Action Space
     ``Box(7,)`` float64: the commanded TCP pose in the arm's base frame,
@@ -70,20 +75,22 @@ class WipeEnv(EC2CEnv):
     vanish).
 
     ## Rewards
-    Dense: ``5 * fraction_erased``, plus 1 while pressing with at least 5 N, minus
+    Dense: ``5 * fraction_erased``, plus 1 while pressing with at least 10 N, minus
     ``distance(pad, remaining-ink centroid)``, minus ``10 * displacement`` of the body (m), plus
     10 on strict success.
 
     ## Starting State
-    The arm at its ``home`` keyframe holding the wiper. The microwave body at
-    ``(0.40, 0.0) +- (0.02, 0.03)`` m with a yaw uniform in +-0.15 rad; 2 to 4 round ink blots
-    (radius 15 to 30 mm) uniform over the patch mark between a few and all of its 48 cells.
+    The arm holding the wiper with the TCP at ``(0.20, 0.0, 0.23)`` m, pointing down, in front of
+    and above the microwave (not the ``home`` keyframe, whose wiper would be inside the body;
+    the command is initialised there). The microwave body at ``(0.37, 0.0) +- (0.015, 0.03)`` m
+    with a yaw uniform in +-0.15 rad; 2 to 4 round ink blots (radius 15 to 30 mm, uniform over
+    the patch) mark between 4 and all 48 cells; its top is at z = 0.125 m.
 
     ## Episode End
     Terminated on strict success (every marked cell erased) or on failure (the body's centre
     moved more than 30 mm on the table: ``info["stages"]["pushed_away"]``). Truncated after 25 s
     (1500 steps) or on a physics instability. ``info["stages"]``: ``pressing`` (pad normal force
-    at least 5 N now), ``effective`` (residue below 50 %), ``strict`` (100 % erased),
+    at least 10 N now), ``effective`` (residue below 50 %), ``strict`` (100 % erased),
     ``pushed_away``; ``is_success`` is strict (and not pushed away). :meth:`fraction_erased` and
     :meth:`displacement` give the scores.
 
@@ -120,10 +127,18 @@ class WipeEnv(EC2CEnv):
         self._pad = m.geom("wiper_pad").id
         self._tcp = self.arms[0].tcp_site
         self._pad_adr = int(m.sensor("wipe_pad_contact").adr[0])
+        arm = self.arms[0]
+        home = m.key("home").qpos[arm.qpos_adr]
+        q, ok, _, _ = arm.kinematics.ik(np.array([*READY_TCP, 0.0, 0.0, 0.0]), home)
+        if not ok:  # pragma: no cover - a fixed, reachable pose
+            raise RuntimeError("wipe: the ready pose is unreachable")
+        self._ready_q = q
         names = [m.geom(i).name for i in range(m.ngeom)]
         self._ink = np.array([i for i, n in enumerate(names) if n.startswith("ink_cell")])
         self._cell_x = m.geom_pos[self._ink, 0].copy()
         self._cell_y = m.geom_pos[self._ink, 1].copy()
+        self._cells = np.stack((self._cell_x, self._cell_y))
+        self._pad_half = np.array(PAD_HALF)[:, None]
         self._marks = np.zeros(len(self._ink), dtype=bool)
         self._remaining = self._marks.copy()
         self._n_marks = self._n_left = 0
@@ -143,7 +158,11 @@ class WipeEnv(EC2CEnv):
         xy = MICROWAVE_XY + rng.uniform(-MICROWAVE_RANGE, MICROWAVE_RANGE)
         yaw = rng.uniform(-MICROWAVE_YAW_RANGE, MICROWAVE_YAW_RANGE)
         d.qpos[self._mw_qpos] = (xy[0], xy[1], 0.0, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        # The wiper starts in the hand: at the TCP's pose in the home configuration.
+        # The arm starts in front of and above the microwave (the home pose's wiper would be
+        # inside the body), holding the wiper: at the TCP's pose in that configuration.
+        arm = self.arms[0]
+        d.qpos[arm.qpos_adr] = self._ready_q
+        d.ctrl[arm.arm_actuators] = self._ready_q
         mujoco.mj_kinematics(m, d)
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, d.site_xmat[self._tcp])
@@ -249,14 +268,10 @@ class WipeEnv(EC2CEnv):
         r = self.data.xmat[self._mw_body].tolist()
         c = r[0] * g[0] + r[3] * g[3] + r[6] * g[6]
         s = r[1] * g[0] + r[4] * g[3] + r[7] * g[6]
-        du = self._cell_x - u
-        dv = self._cell_y - v
-        hit = (
-            self._remaining
-            & (np.abs(du * c + dv * s) < PAD_HALF[0])
-            & (np.abs(dv * c - du * s) < PAD_HALF[1])
-        )
-        n = int(hit.sum())
+        # Cell centres in the pad's frame, tested against the pad's face in one pass.
+        local = np.array(((c, s), (-s, c))) @ (self._cells - np.array(((u,), (v,))))
+        hit = (np.abs(local) < self._pad_half).all(axis=0) & self._remaining
+        n = int(np.count_nonzero(hit))
         if n:
             self._remaining &= ~hit
             self._n_left -= n
@@ -279,10 +294,5 @@ class WipeEnv(EC2CEnv):
         state[7:9] += noise[3:]
         return state
 
-    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated, info = super().step(action)
-        if self._pushed and not (terminated or truncated):
-            # Failure ends the episode too (the base env terminates on success only).
-            terminated = True
-            self._needs_reset = True
-        return obs, reward, terminated, truncated, info
+    def _failed(self) -> bool:
+        return self._pushed

@@ -74,7 +74,6 @@ class TossOperator(ScriptedOperator):
         self.yaw = math.atan2(bin_xy[1], bin_xy[0])
         self.target_range = float(np.hypot(*bin_xy))
         c, s = math.cos(self.yaw), math.sin(self.yaw)
-        self.dir = np.array([c, s, 0.0])
         self.windup = np.array([WINDUP_RZ[0] * c, WINDUP_RZ[0] * s, WINDUP_RZ[1]])
         self.swing_end = np.array([SWING_END_RZ[0] * c, SWING_END_RZ[0] * s, SWING_END_RZ[1]])
         self.released = False

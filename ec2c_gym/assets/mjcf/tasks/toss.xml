@@ -5,8 +5,8 @@
   table. Bin: a mocap body (the env places it at reset), inner 0.22 x 0.22 m, walls 0.07 m high
   and 15 mm thick, floor 10 mm thick; nominal centre 0.95 m in front of the base. The arm's
   reach is about 0.70 m from the shoulder, so the bin's near wall (about 0.83 m) cannot be
-  reached: the cube must fly. Wall thickness vs speed: the cube leaves the hand at about 2 m/s
-  and hits the bin at under 3.5 m/s, i.e. under 7.3 mm per 480 Hz physics step, less than the
+  reached: the cube must fly. Wall thickness vs speed: the cube leaves the hand at 1.5-1.9 m/s
+  and hits the bin at under 3 m/s, i.e. under 6.5 mm per 480 Hz physics step, less than the
   15 mm walls and the 40 mm cube, so no contact can be stepped over.
 
   The table plane collides everywhere (a MuJoCo plane is infinite); "bin_stand" is a visual

@@ -1,0 +1,133 @@
+"""The toss task: the operator lands the cube in the bin; release timing decides; detection."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+from ec2c_gym.envs.toss import ARM_REACH, BIN_FLOOR_Z, BIN_INNER_HALF, BIN_RIM_Z, CUBE_HALF
+from ec2c_gym.teleop import TossOperator, rollout
+
+EPISODES = 50
+#: Thickness (m) of the bin's walls (toss.xml).
+WALL_THICKNESS = 0.015
+
+
+def test_operator_success_rate():
+    env = gym.make("EC2C-Toss-v0")
+    successes = sum(
+        rollout(env, TossOperator(), seed, record=False).success for seed in range(EPISODES)
+    )
+    print(f"EC2C-Toss-v0: operator {successes}/{EPISODES}")
+    assert successes >= 0.8 * EPISODES
+
+
+def _throw(env, seed, **kwargs):
+    """Roll out the operator; returns (episode, release speed, peak speed after release)."""
+    op = TossOperator(**kwargs)
+    speeds: dict[str, float] = {"release": 0.0, "peak": 0.0}
+
+    def on_step(e, obs, info):
+        u = e.unwrapped
+        v = float(np.linalg.norm(u.data.qvel[u._cube_qvel][:3]))
+        if op.released and not info["stages"]["grasped"]:
+            speeds["release"] = speeds["release"] or v
+            speeds["peak"] = max(speeds["peak"], v)
+
+    ep = rollout(env, op, seed, record=False, on_step=on_step)
+    return ep, speeds["release"], speeds["peak"]
+
+
+def test_the_throw_is_physically_plausible():
+    env = gym.make("EC2C-Toss-v0")
+    dt = env.unwrapped.model.opt.timestep
+    for seed in range(3):
+        ep, release, peak = _throw(env, seed)
+        print(f"seed {seed}: release {release:.2f} m/s, peak {peak:.2f} m/s")
+        assert ep.stages["grasped"] and ep.success
+        assert 1.0 < release < 2.5  # a throw a low-cost arm can make
+        # No tunnelling: the cube moves less than the wall thickness per physics step.
+        assert peak * dt < WALL_THICKNESS
+        bin_xy = env.unwrapped.bin_centre()[:2]
+        assert np.hypot(*bin_xy) - BIN_INNER_HALF - 0.02 > ARM_REACH  # out of reach
+
+
+def test_release_timing_decides():
+    env = gym.make("EC2C-Toss-v0")
+    early = sum(_throw(env, seed, release_before_end=0.25)[0].success for seed in range(4))
+    slow = sum(_throw(env, seed, swing_speed=1.0)[0].success for seed in range(4))
+    print(f"early release {early}/4, slow swing {slow}/4")
+    assert early == 0 and slow == 0
+
+
+def _place_cube(env, xyz):
+    u = env.unwrapped
+    u.data.qpos[u._cube_qpos] = (*xyz, 1.0, 0.0, 0.0, 0.0)
+    u.data.qvel[u._cube_qvel] = 0.0
+    mujoco.mj_forward(u.model, u.data)
+
+
+def test_cube_resting_in_the_bin_is_success_and_outside_is_not():
+    env = gym.make("EC2C-Toss-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    b = u.bin_centre()
+    _place_cube(env, (b[0] + 0.05, b[1] - 0.05, BIN_FLOOR_Z + CUBE_HALF))
+    stages, success, _ = u._evaluate()
+    assert success and stages["in_bin"] and stages["landed"]
+    # Resting on the table just outside the bin (beyond its wall): not a success.
+    _place_cube(env, (b[0] + BIN_INNER_HALF + 0.05, b[1], CUBE_HALF))
+    stages, success, _ = u._evaluate()
+    assert stages["resting"] and not stages["in_bin"] and not success
+    # Over the bin but above the rim (still flying): not in the bin.
+    _place_cube(env, (b[0], b[1], BIN_RIM_Z + 0.05))
+    assert not u._evaluate()[0]["in_bin"]
+    # Inside but still moving: not yet.
+    _place_cube(env, (b[0], b[1], BIN_FLOOR_Z + CUBE_HALF))
+    u.data.qvel[u._cube_qvel][:3] = (0.5, 0.0, 0.0)
+    assert not u._evaluate()[1]
+
+
+def test_a_cube_dropped_outside_never_succeeds():
+    env = gym.make("EC2C-Toss-v0")
+    _, info = env.reset(seed=0)
+    for _ in range(120):  # the cube stays on the table where it started
+        _, _, term, _, info = env.step(info["command"])
+        assert not info["is_success"] and not term
+
+
+def test_bin_is_randomised_within_its_range():
+    env = gym.make("EC2C-Toss-v0", bin_range=0.04)
+    centres = []
+    for seed in range(20):
+        obs, _ = env.reset(seed=seed)
+        centres.append(env.unwrapped.bin_centre()[:2])
+        np.testing.assert_allclose(obs["task_state"][10:12], centres[-1], atol=0.005)
+    centres = np.array(centres)
+    assert centres.std(axis=0).min() > 0.01
+    assert np.abs(centres - [0.95, 0.0]).max() <= 0.04 + 1e-9
+
+
+def test_object_mass_comes_from_the_keyword_without_compounding():
+    env = gym.make("EC2C-Toss-v0", object_mass=0.1, payload_mass=0.5)
+    u = env.unwrapped
+    for seed in range(3):
+        env.reset(seed=seed)
+        assert u.model.body("toss_cube").mass[0] == pytest.approx(0.1)
+        assert u.model.body("payload").mass[0] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"object_mass": 0.0}, "object_mass"),
+        ({"object_mass": float("inf")}, "object_mass"),
+        ({"bin_range": -0.01}, "bin_range"),
+        ({"bin_range": 0.5}, "bin_range"),
+    ],
+)
+def test_bad_keyword_arguments_raise_value_error(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make("EC2C-Toss-v0", **kwargs)

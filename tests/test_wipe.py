@@ -1,0 +1,145 @@
+"""The wipe task: solvable by pressing first, erases only under force, fails if pushed away."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from ec2c_gym.envs.wipe import ERASE_FORCE_N, PUSH_LIMIT_M
+from ec2c_gym.teleop import Replay, WipeOperator, rollout
+
+EPISODES = 50
+
+
+def test_operator_strict_success_rate():
+    env = gym.make("EC2C-Wipe-v0")
+    strict = effective = pushed = 0
+    for seed in range(EPISODES):
+        ep = rollout(env, WipeOperator(), seed, record=False)
+        strict += ep.success
+        effective += ep.stages["effective"]
+        pushed += ep.stages["pushed_away"]
+    print(f"EC2C-Wipe-v0: operator strict {strict}/{EPISODES}, effective {effective}/{EPISODES}")
+    assert strict >= 0.8 * EPISODES
+    assert pushed == 0
+
+
+def test_wiping_at_the_surface_leaves_residue():
+    """Without a pressing offset (command at the surface) the servo's sag alone is too weak."""
+    env = gym.make("EC2C-Wipe-v0")
+    fractions = []
+    for seed in range(3):
+        rollout(env, WipeOperator(press_force=None), seed, record=False)
+        fractions.append(env.unwrapped.fraction_erased())
+    print(f"no pressing offset: erased {fractions}")
+    assert max(fractions) < 0.5  # not even effective
+
+
+def test_command_replay_wipes_and_execution_replay_leaves_residue():
+    env = gym.make("EC2C-Wipe-v0")
+    for seed in range(2):
+        ep = rollout(env, WipeOperator(), seed)
+        assert ep.success
+        assert rollout(env, Replay(ep.commands), seed, record=False).success
+        exe = rollout(env, Replay(ep.executions), seed, record=False)
+        print(f"seed {seed}: execution replay erased {env.unwrapped.fraction_erased():.2f}")
+        assert not exe.success and env.unwrapped.fraction_erased() < 0.5
+
+
+def test_erases_only_while_sliding_with_enough_force():
+    env = gym.make("EC2C-Wipe-v0")
+    obs, info = env.reset(seed=0)
+    op = WipeOperator()
+    op.reset(env, obs, info)
+    u = env.unwrapped
+    while op.phase != "wipe":
+        obs, _, term, trunc, info = env.step(op(obs, info))
+        assert not (term or trunc)
+        if not info["stages"]["pressing"]:
+            assert u.fraction_erased() == 0.0  # touching or pressing lightly erases nothing
+    # Pressing hard but not moving: nothing is erased.
+    hold = info["command"].copy()
+    for _ in range(30):
+        obs, _, _, _, info = env.step(hold)
+    assert info["stages"]["pressing"] and u.pad_force()[2] >= ERASE_FORCE_N
+    assert u.fraction_erased() == 0.0
+    # Sliding while pressing erases, and erased cells disappear from the render.
+    for _ in range(240):
+        obs, _, term, _, info = env.step(op(obs, info))
+        if term:
+            break
+    assert u.fraction_erased() > 0.0
+    erased = u.marks() & ~u.remaining()
+    assert (u.model.geom_rgba[u._ink[erased], 3] == 0.0).all()
+    assert (u.model.geom_rgba[u._ink[u.remaining()], 3] == 1.0).all()
+
+
+def test_pressing_too_hard_pushes_the_body_away_and_fails():
+    env = gym.make("EC2C-Wipe-v0")
+    obs, info = env.reset(seed=0)
+    op = WipeOperator(press_force=40.0)
+    op.reset(env, obs, info)
+    u = env.unwrapped
+    for _ in range(1500):
+        obs, _, term, trunc, info = env.step(op(obs, info))
+        if term or trunc:
+            break
+    assert term and not info["is_success"]
+    assert info["stages"]["pushed_away"]
+    assert u.displacement() > PUSH_LIMIT_M
+
+
+def test_ink_and_microwave_are_randomised_and_reset():
+    env = gym.make("EC2C-Wipe-v0")
+    u = env.unwrapped
+    seen = []
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        seen.append(u.marks())
+        assert u.fraction_erased() == 0.0 and u.marks().sum() >= 4
+        assert (u.model.geom_rgba[u._ink, 3] == u.marks()).all()
+        assert obs["task_state"][9] == 1.0  # all ink remains
+    assert len({m.tobytes() for m in seen}) == 5
+    xy = []
+    for seed in range(10):
+        obs, _ = env.reset(seed=seed)
+        xy.append(obs["task_state"][:2])
+    assert np.std(xy, axis=0).min() > 0.005
+
+
+def test_masses_come_from_keywords_without_compounding():
+    env = gym.make("EC2C-Wipe-v0", microwave_mass=5.0, wiper_mass=0.2, payload_mass=0.5)
+    u = env.unwrapped
+    for seed in range(3):
+        env.reset(seed=seed)
+        assert u.model.body("microwave_body").mass[0] == pytest.approx(5.0)
+        assert u.model.body("wiper").mass[0] == pytest.approx(0.2)
+        assert u.model.body("payload").mass[0] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"microwave_mass": 0.0}, "microwave_mass"),
+        ({"microwave_mass": float("nan")}, "microwave_mass"),
+        ({"wiper_mass": 1.0}, "wiper_mass"),
+        ({"wiper_mass": -0.1}, "wiper_mass"),
+    ],
+)
+def test_bad_keyword_arguments_raise_value_error(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make("EC2C-Wipe-v0", **kwargs)
+
+
+def test_tcp_wrench_sees_the_pressing_force():
+    env = gym.make("EC2C-Wipe-v0")
+    obs, info = env.reset(seed=0)
+    op = WipeOperator()
+    op.reset(env, obs, info)
+    while op.phase != "wipe":
+        obs, _, _, _, info = env.step(op(obs, info))
+    # The welded wiper presses down: the reaction on the tool is up, as large as the pad's.
+    pad = env.unwrapped.pad_force()
+    assert info["tcp_wrench"][2] > 0.8 * ERASE_FORCE_N
+    assert info["tcp_wrench"][2] == pytest.approx(pad[2], rel=0.05)
