@@ -206,6 +206,9 @@ class ArmStack:
         """Record measured joints ``q`` ``(6 * n_arms,)`` and gripper widths ``grip``
         ``(n_arms,)``: E = FK(q) plus grip per arm, the mismatch C ⊖ E, and push (E, C) into the
         history. Returns fresh arrays (see :class:`Observation`)."""
+    def current(self) -> Observation:
+        """The observation of the current state (after :meth:`reset` or the last observe),
+        recording nothing: fresh arrays, as :meth:`observe` returns."""
     def set_qpos_layout(self, joints: Sequence[int], fingers: Sequence[int]) -> None:
         """Declare where the measurement sits in the simulator's position vector: ``joints``
         holds 6 indices per arm, ``fingers`` 2 per arm (the width is their sum)."""

@@ -57,6 +57,20 @@ def test_state_layout_follows_e_then_c():
     np.testing.assert_array_equal(obs["command"][-1], info["command"])
 
 
+def test_history_shifts_by_exactly_one_tick_per_step():
+    env = gym.make("EC2C-PlugClear-v0", obs_mode="EC", obs_history=3)
+    obs, info = env.reset(seed=0)
+    e0 = info["execution"]
+    assert (obs["execution"] == e0).all()
+    seen = [e0]
+    for k in range(1, 4):
+        obs, _, _, _, info = env.step(info["command"] + np.r_[0.01 * k, 0, 0, 0, 0, 0, 0])
+        seen.append(info["execution"])
+        expected = ([e0] * 3 + seen[1:])[-3:]
+        np.testing.assert_array_equal(obs["execution"], np.stack(expected))
+        assert not np.array_equal(obs["execution"][-1], obs["execution"][-2])
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_same_seed_same_actions_bit_identical(env_id):
     def run():

@@ -217,7 +217,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._warnings_seen = int(d.warning.number.sum())
         q, grip = self._measured()
         self._stack.reset(q, grip)
-        out = self._stack.observe(q, grip)
+        out = self._stack.current()  # reset filled the window; nothing is pushed twice
         self._needs_reset = False
         stages, success, _ = self._evaluate()
         self._last_out = out

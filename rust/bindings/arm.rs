@@ -248,6 +248,12 @@ impl ArmStack {
         obs_dict(q.py(), &self.inner)
     }
 
+    /// The observation of the current state (after ``reset`` or the last ``observe``), without
+    /// recording anything: fresh arrays, the same layout as ``observe``.
+    fn current<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        obs_dict(py, &self.inner)
+    }
+
     /// Declare where the arms' joints (6 per arm) and fingers (2 per arm) sit in ``qpos``.
     fn set_qpos_layout(&mut self, joints: Vec<usize>, fingers: Vec<usize>) -> PyResult<()> {
         Ok(self.inner.set_qpos_layout(&joints, &fingers)?)
