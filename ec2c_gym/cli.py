@@ -1,4 +1,4 @@
-"""``ec2c-gym`` command line: ``ec2c-gym demo``."""
+"""``ec2c-gym`` command line: ``ec2c-gym demo``, ``ec2c-gym record``."""
 
 from __future__ import annotations
 
@@ -32,11 +32,78 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("--episodes", type=_positive_int, default=5, help="episodes per env")
     demo.add_argument("--out", type=Path, default=Path("demo_out"), help="output folder")
     demo.add_argument("--no-video", action="store_true", help="skip the GIFs (no rendering)")
+    rec = sub.add_parser(
+        "record",
+        help="record teleoperation demos into a LeRobot dataset (needs ec2c-gym[lerobot])",
+    )
+    rec.add_argument("--env", required=True, help="task id, e.g. EC2C-PlugBlind-v0")
+    rec.add_argument("--episodes", type=_positive_int, required=True, help="episodes to keep")
+    rec.add_argument("--out", type=Path, required=True, help="dataset folder (must not exist)")
+    rec.add_argument("--workers", type=_positive_int, default=1, help="simulation processes")
+    rec.add_argument("--keep-failures", action="store_true", help="keep failed episodes too")
+    rec.add_argument(
+        "--cameras", default="", help="comma-separated cameras to record as video (wrist,head)"
+    )
+    rec.add_argument(
+        "--image-size", type=_positive_int, nargs=2, default=(96, 96), metavar=("H", "W")
+    )
+    rec.add_argument("--seed", type=_non_negative_int, default=0, help="first episode seed")
+    rec.add_argument(
+        "--no-human-model", action="store_true", help="bare scripted operator (no human model)"
+    )
+    rec.add_argument("--resume", action="store_true", help="continue an interrupted recording")
+    rec.add_argument("--part-size", type=_positive_int, default=25, help="episodes per checkpoint")
     args = parser.parse_args(argv)
     if args.command == "demo":
         from ec2c_gym.demo import run_demo
 
         run_demo(args.out, episodes=args.episodes, video=not args.no_video)
+    elif args.command == "record":
+        return _record(parser, args)
+    return 0
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
+def _record(parser: _Parser, args: argparse.Namespace) -> int:
+    from ec2c_gym.datasets.record import RecordError, record
+
+    cameras = tuple(c.strip() for c in args.cameras.split(",") if c.strip())
+    try:
+        summary = record(
+            args.env,
+            args.episodes,
+            args.out,
+            workers=args.workers,
+            keep_failures=args.keep_failures,
+            cameras=cameras,
+            image_size=tuple(args.image_size),
+            seed=args.seed,
+            human_model=not args.no_human_model,
+            resume=args.resume,
+            part_size=args.part_size,
+        )
+    except RecordError as exc:
+        parser.error(f"record: {exc}")
+    except KeyboardInterrupt:
+        sys.stderr.write(f"ec2c-gym: interrupted; continue with --resume --out {args.out}\n")
+        return 130
+    if summary.new_episodes == 0:
+        print(f"{summary.out}: already holds {summary.episodes} episodes; nothing to do")
+    else:
+        print(
+            f"{summary.out}: {summary.episodes} episodes ({summary.new_episodes} new, "
+            f"{summary.successes}/{summary.tried} simulated successful, "
+            f"{summary.episodes_per_minute:.1f} episodes/min)"
+        )
     return 0
 
 

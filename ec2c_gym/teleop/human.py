@@ -1,0 +1,427 @@
+"""A human-like teleoperation model layered over any task's scripted operator.
+
+:class:`HumanOperator` wraps a privileged scripted operator (:func:`ec2c_gym.teleop.make_operator`)
+and turns its demonstrations into something that looks like a person at a leader arm:
+
+1. **Perception delay** (``delay_range_s``, default 100-200 ms, sampled per episode and rounded to
+   whole 60 Hz ticks, k ticks). The scripted operators read privileged simulator state
+   (``env.unwrapped.data`` and the task's helper methods), so the model does not try to hand them
+   a delayed copy of the simulator. It delays their *output* instead: the command sent at tick t is
+   the plan the inner operator computed at tick t - k from the state at t - k (the first k ticks
+   repeat the reset command). The operators are time-invariant (their only clock is the count of
+   their own calls) and causal, and a pure delay commutes with such a system, so this is exactly
+   "the operator reacts to state k ticks old": every feedback loop the operator closes (the plug
+   alignment on the measured prong tips, the wipe force, the belt tracking) now closes through an
+   extra k-tick delay, as a human's does. The delay is not seen by the policy; it is a property of
+   the demonstrations. A delayed loop with the gains tuned for the bare operator would oscillate
+   (the plug alignment does), so in the operators' *fine* closed-loop phases
+   (:data:`FINE_PHASES`) the model adapts like a human does (McRuer's crossover model: gain times
+   loop delay held constant): on entering such a phase it waits until the delayed, smoothed
+   command and the servo have caught up with the plan (k ticks + 4 ``smoothing_s`` +
+   :data:`SERVO_RESPONSE_S`, the inner operator paused), and inside it every change of the plan is
+   scaled by ``beta = SERVO_RESPONSE_S / (SERVO_RESPONSE_S + delay + 2 smoothing_s)`` (written
+   back into the inner operator's ``cmd``, so its integrators stay consistent): slower, stable
+   corrections.
+2. **Human speed with per-demo variation.** The inner operator's free-space speed (its ``speed``
+   attribute, m/s) is multiplied by ``speed_factor`` (sampled per episode from
+   ``speed_factor_range``). Slow, contact-phase speeds (insertion, pressing, wiping, the practised
+   throw) are left as the task operator chose them.
+3. **Smooth motion.** The delayed (and perturbed) command goes through a critically damped
+   second-order low-pass filter (two cascaded exact first-order filters, time constant
+   ``smoothing_s`` each, sampled per episode from ``smoothing_range_s``): velocity steps of the
+   scripted plans become bell-shaped, corners are rounded, a ramp lags by 2 ``smoothing_s``.
+   Angles are filtered on their wrapped difference. The gripper width is not low-passed (opening
+   and closing are discrete acts; a slowed release would spoil the throw) but delayed by the
+   filter's ramp lag, round(2 ``smoothing_s`` / dt) ticks, so that it stays in step with the
+   position.
+4. **Path variation.** A smooth random offset (an Ornstein-Uhlenbeck process per axis, standard
+   deviation ``path_noise_m``, correlation time ``path_noise_time_s``) is added to the commanded
+   position, gated by the planned speed: it fades in (time constant ``gate_time_s``) only while
+   the delayed plan moves at a free-space speed within ``path_gate_speed`` (m/s), so transit paths
+   differ between demos while slow precise phases (grasping, inserting, pressing) are untouched.
+5. **Recovery perturbations** (the paper's DAgger-style recovery data). With probability
+   ``perturb_prob`` per episode a supervisor intervenes once, at the first tick after
+   ``perturb_after_s`` (sampled from ``perturb_after_range_s``) at which the inner operator is in a
+   free-space *transit* phase (:data:`TRANSIT_PHASES`; an operator not listed there is never
+   perturbed). The supervisor displaces the commanded path horizontally by ``perturb_magnitude_m``
+   (sampled from ``perturb_magnitude_range_m``, random direction) with a minimum-jerk push of
+   ``perturb_push_s``; the operator pauses its plan, notices the displacement after its own
+   perception delay, and recovers to the paused plan with a minimum-jerk correction over
+   ``recover_s`` (sampled from ``perturb_recover_range_s``), then resumes the plan. For a bimanual
+   task the perturbed arm is the one whose phase is in transit. If no transit phase occurs after
+   ``perturb_after_s`` the episode is not perturbed (``perturbed_tick`` stays None).
+
+Seeding: every sampled quantity comes from ``numpy.random.default_rng([seed, 0xEC2C])`` where
+``seed`` is the episode seed (``env.reset(seed=...)``, read from ``env.unwrapped.np_random_seed``,
+or given to :meth:`HumanOperator.reset`). The env's own random stream is never touched, so the
+scene of seed s is the same with and without the model. :meth:`HumanOperator.episode_params`
+returns the configuration, the sampled per-episode values and what happened (the tick of the
+perturbation), for the dataset's episode metadata.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ec2c_gym.config import CONTROL_DT_S
+from ec2c_gym.teleop.base import ScriptedOperator
+
+#: Free-space transit phases of the scripted operators, where a supervisor may displace the
+#: path: operator class name -> tuples (phase attribute, phases, arm index).
+TRANSIT_PHASES: dict[str, tuple[tuple[str, tuple[str, ...], int], ...]] = {
+    "PlugOperator": (("phase", ("approach", "carry"), 0),),
+    "ConveyorOperator": (("phase", ("approach", "carry"), 0),),
+    "TossOperator": (("phase", ("approach", "lift", "windup"), 0),),
+    "WipeOperator": (("phase", ("rise", "approach"), 0),),
+    "MicrowaveOperator": (
+        ("right_phase", ("to_object",), 1),
+        ("left_phase", ("approach",), 0),
+    ),
+}
+
+#: Fine closed-loop phases of the scripted operators (operator class name -> tuples (phase
+#: attribute, phases)): a human with a loop delay waits for the hand to arrive before starting
+#: them, and corrects more slowly in them (see :class:`HumanOperator`).
+FINE_PHASES: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
+    "PlugOperator": (("phase", ("align", "insert")),),
+}
+
+#: Reaction time (s) of the servo to a command step (90 % of a free-space step, README): the
+#: loop delay a scripted operator's fine corrections were tuned for.
+SERVO_RESPONSE_S = 0.117
+
+#: Pose components of one arm's command that are angles (wrapped when filtered).
+_ANGLES = np.array([False, False, False, True, True, True, False])
+
+
+def _range(name: str, value: tuple[float, float], low: float, high: float) -> None:
+    if len(value) != 2 or not all(isinstance(v, (int, float)) for v in value):
+        raise TypeError(f"{name} must be a (min, max) pair of numbers, got {value!r}")
+    lo, hi = float(value[0]), float(value[1])
+    if not (math.isfinite(lo) and math.isfinite(hi)) or not low <= lo <= hi <= high:
+        raise ValueError(f"{name} must satisfy {low} <= min <= max <= {high}, got {value!r}")
+
+
+def _scalar(name: str, value: float, low: float, high: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    if not (math.isfinite(value) and low <= value <= high):
+        raise ValueError(f"{name} must be in [{low}, {high}], got {value}")
+
+
+def _min_jerk(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+@dataclass(frozen=True)
+class HumanModelConfig:
+    """Parameters of the human-like operator model (per-episode values are drawn from ranges).
+
+    Attributes:
+        delay_range_s: Perception delay (s), uniform per episode, rounded to whole control ticks
+            (1/60 s). Range within [0, 0.5].
+        speed_factor_range: Multiplier of the scripted operator's free-space speed, uniform per
+            episode. Range within [0.2, 2].
+        smoothing_range_s: Time constant (s) of each of the two cascaded first-order filters of
+            the motor smoothing, uniform per episode (0 disables smoothing). Range within
+            [0, 0.3].
+        path_noise_m: Standard deviation (m) of the smooth random path offset per axis
+            (0 disables it). Range [0, 0.03].
+        path_noise_time_s: Correlation time (s) of the path offset. Range (0, 10].
+        path_gate_speed: Planned TCP speeds (m/s, min and max) between which the path offset is
+            applied. Range within [0, 5].
+        gate_time_s: Time constant (s) with which the path-offset gate opens and closes. Range
+            (0, 5].
+        perturb_prob: Probability per episode of one supervisor perturbation. Range [0, 1].
+        perturb_after_range_s: Earliest time (s) of the perturbation, uniform per episode; it
+            happens at the first transit tick from then on. Range within [0, 60].
+        perturb_magnitude_range_m: Horizontal displacement (m), uniform per episode. Range
+            within [0, 0.1].
+        perturb_push_s: Duration (s) of the supervisor's push (minimum jerk). Range (0, 2].
+        perturb_recover_range_s: Duration (s) of the operator's recovery (minimum jerk),
+            uniform per episode. Range within (0, 5].
+    """
+
+    delay_range_s: tuple[float, float] = (0.10, 0.20)
+    speed_factor_range: tuple[float, float] = (0.75, 1.15)
+    smoothing_range_s: tuple[float, float] = (0.02, 0.05)
+    path_noise_m: float = 0.004
+    path_noise_time_s: float = 0.6
+    path_gate_speed: tuple[float, float] = (0.06, 0.6)
+    gate_time_s: float = 0.25
+    perturb_prob: float = 0.3
+    perturb_after_range_s: tuple[float, float] = (0.3, 4.0)
+    perturb_magnitude_range_m: tuple[float, float] = (0.02, 0.04)
+    perturb_push_s: float = 0.15
+    perturb_recover_range_s: tuple[float, float] = (0.5, 0.9)
+
+    def __post_init__(self) -> None:
+        _range("delay_range_s", self.delay_range_s, 0.0, 0.5)
+        _range("speed_factor_range", self.speed_factor_range, 0.2, 2.0)
+        _range("smoothing_range_s", self.smoothing_range_s, 0.0, 0.3)
+        _scalar("path_noise_m", self.path_noise_m, 0.0, 0.03)
+        _scalar("path_noise_time_s", self.path_noise_time_s, 1e-3, 10.0)
+        _range("path_gate_speed", self.path_gate_speed, 0.0, 5.0)
+        _scalar("gate_time_s", self.gate_time_s, 1e-3, 5.0)
+        _scalar("perturb_prob", self.perturb_prob, 0.0, 1.0)
+        _range("perturb_after_range_s", self.perturb_after_range_s, 0.0, 60.0)
+        _range("perturb_magnitude_range_m", self.perturb_magnitude_range_m, 0.0, 0.1)
+        _scalar("perturb_push_s", self.perturb_push_s, 1e-3, 2.0)
+        _range("perturb_recover_range_s", self.perturb_recover_range_s, 1e-3, 5.0)
+        # Tuples, not lists, so that the frozen config is hashable and records as JSON arrays.
+        for name in (
+            "delay_range_s",
+            "speed_factor_range",
+            "smoothing_range_s",
+            "path_gate_speed",
+            "perturb_after_range_s",
+            "perturb_magnitude_range_m",
+            "perturb_recover_range_s",
+        ):
+            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class HumanEpisodeParams:
+    """The values drawn for one episode (see :class:`HumanModelConfig` for the meaning).
+
+    Attributes:
+        seed: The episode seed they were drawn from (None: the model's own stream).
+        delay_ticks: Perception delay in control ticks; ``delay_s`` = ticks / 60.
+        delay_s: The delay actually applied (s).
+        speed_factor: Free-space speed multiplier.
+        smoothing_s: Filter time constant (s).
+        perturb: Whether a perturbation is planned this episode.
+        perturb_after_s: Earliest time of the perturbation (s).
+        perturb_direction: Unit horizontal direction (x, y) of the displacement.
+        perturb_magnitude_m: Displacement (m).
+        recover_s: Duration of the recovery (s).
+    """
+
+    seed: int | None
+    delay_ticks: int
+    delay_s: float
+    speed_factor: float
+    smoothing_s: float
+    perturb: bool
+    perturb_after_s: float
+    perturb_direction: tuple[float, float]
+    perturb_magnitude_m: float
+    recover_s: float
+
+
+class HumanOperator(ScriptedOperator):
+    """Human-like teleoperation over a scripted ``inner`` operator (see the module docstring).
+
+    Args:
+        inner: The task's scripted operator (``make_operator(env_id)``).
+        config: The model's parameters.
+    """
+
+    def __init__(self, inner: ScriptedOperator, config: HumanModelConfig | None = None) -> None:
+        if isinstance(inner, HumanOperator):
+            raise TypeError("inner is already a HumanOperator")
+        self.inner = inner
+        self.config = config if config is not None else HumanModelConfig()
+        self._base_speed = getattr(inner, "speed", None)
+        self._base_lead = getattr(inner, "lead_time", None)
+        self._transit = TRANSIT_PHASES.get(type(inner).__name__, ())
+        self._fine = FINE_PHASES.get(type(inner).__name__, ())
+        self._fallback_rng = np.random.default_rng(0xEC2C)
+        self.params: HumanEpisodeParams | None = None
+
+    # ------------------------------------------------------------------ per episode
+    def _draw(self, seed: int | None) -> HumanEpisodeParams:
+        c = self.config
+        rng = np.random.default_rng([seed, 0xEC2C]) if seed is not None else self._fallback_rng
+        u = rng.uniform
+        delay_ticks = round(u(*c.delay_range_s) / CONTROL_DT_S)
+        angle = u(-math.pi, math.pi)
+        params = HumanEpisodeParams(
+            seed=seed,
+            delay_ticks=delay_ticks,
+            delay_s=delay_ticks * CONTROL_DT_S,
+            speed_factor=float(u(*c.speed_factor_range)),
+            smoothing_s=float(u(*c.smoothing_range_s)),
+            perturb=bool(u() < c.perturb_prob),
+            perturb_after_s=float(u(*c.perturb_after_range_s)),
+            perturb_direction=(math.cos(angle), math.sin(angle)),
+            perturb_magnitude_m=float(u(*c.perturb_magnitude_range_m)),
+            recover_s=float(u(*c.perturb_recover_range_s)),
+        )
+        # The path-offset noise comes from a child stream, so its length never shifts the draws.
+        self._noise_rng = np.random.default_rng(rng.integers(0, 2**63))
+        return params
+
+    def reset(
+        self, env: gym.Env, obs: dict[str, Any], info: dict[str, Any], seed: int | None = None
+    ) -> None:
+        if seed is None:
+            seed = getattr(env.unwrapped, "np_random_seed", None)
+            if seed is not None and seed < 0:  # gymnasium: -1 when not seeded by an int
+                seed = None
+        p = self._draw(None if seed is None else int(seed))
+        self.params = p
+        if self._base_speed is not None:
+            self.inner.speed = self._base_speed * p.speed_factor  # type: ignore[attr-defined]
+        if self._base_lead is not None:
+            # A practised operator leads a moving target by their own latency.
+            self.inner.lead_time = (  # type: ignore[attr-defined]
+                self._base_lead + p.delay_s + 2.0 * p.smoothing_s
+            )
+        self.inner.reset(env, obs, info)
+        self.dt = env.unwrapped.control_dt
+        cmd0 = np.asarray(info["command"], dtype=np.float64).copy()
+        self.n_arms = len(cmd0) // 7
+        self._angles = np.tile(_ANGLES, self.n_arms)
+        self._delay: deque[np.ndarray] = deque([cmd0.copy() for _ in range(p.delay_ticks)])
+        self._plan = cmd0.copy()
+        self._y1, self._y2 = cmd0.copy(), cmd0.copy()
+        self._prev_delayed = cmd0.copy()
+        self._noise = np.zeros((self.n_arms, 3))
+        self._gate = np.zeros(self.n_arms)
+        self.tick = 0
+        self.perturbed_tick: int | None = None
+        self.perturbed_arm: int | None = None
+        self._perturb_end: int | None = None
+        self._grip_delay: deque[np.ndarray] = deque(
+            [cmd0[6::7].copy() for _ in range(round(2.0 * p.smoothing_s / self.dt))]
+        )
+        self._in_fine = False
+        self._settle_until = -1
+        # Fine corrections slowed so that gain x loop delay stays what the operator was tuned for.
+        self._beta = SERVO_RESPONSE_S / (SERVO_RESPONSE_S + p.delay_s + 2.0 * p.smoothing_s)
+        self._settle_ticks = p.delay_ticks + round(
+            (4.0 * p.smoothing_s + SERVO_RESPONSE_S) / self.dt
+        )
+        self._push_ticks = max(1, round(self.config.perturb_push_s / self.dt))
+        self._recover_ticks = max(1, round(p.recover_s / self.dt))
+
+    def episode_params(self) -> dict[str, Any]:
+        """Configuration, sampled values and events of the current episode (JSON-ready)."""
+        if self.params is None:
+            raise RuntimeError("reset() the operator first")
+        return {
+            "model": "HumanOperator",
+            "inner": type(self.inner).__name__,
+            "config": asdict(self.config),
+            "episode": asdict(self.params),
+            "perturbed_tick": self.perturbed_tick,
+            "perturbed_arm": self.perturbed_arm,
+        }
+
+    # ------------------------------------------------------------------ helpers
+    def _transit_arm(self) -> int | None:
+        for attr, phases, arm in self._transit:
+            if getattr(self.inner, attr, None) in phases:
+                return arm
+        return None
+
+    def _is_fine(self) -> bool:
+        return any(getattr(self.inner, attr, None) in phases for attr, phases in self._fine)
+
+    def _displacement(self) -> np.ndarray:
+        """The supervisor's displacement (n_arms, 3) at the current tick."""
+        d = np.zeros((self.n_arms, 3))
+        if self.perturbed_tick is None or self.perturbed_arm is None:
+            return d
+        p = self.params
+        assert p is not None
+        t = self.tick - self.perturbed_tick
+        push, react = self._push_ticks, p.delay_ticks
+        if t < push:
+            s = _min_jerk((t + 1) / push)
+        elif t < push + react:
+            s = 1.0
+        else:
+            s = 1.0 - _min_jerk((t - push - react + 1) / self._recover_ticks)
+        d[self.perturbed_arm, :2] = s * p.perturb_magnitude_m * np.asarray(p.perturb_direction)
+        return d
+
+    # ------------------------------------------------------------------ policy
+    def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        p = self.params
+        if p is None:
+            raise RuntimeError("reset() the operator first")
+        t = self.tick
+        # 1. Plan (the inner operator on current state; paused during an intervention).
+        paused = self._perturb_end is not None and t < self._perturb_end
+        if (
+            not paused
+            and p.perturb
+            and self.perturbed_tick is None
+            and t * self.dt >= p.perturb_after_s
+        ):
+            arm = self._transit_arm()
+            if arm is not None:
+                self.perturbed_tick, self.perturbed_arm = t, arm
+                self._perturb_end = t + self._push_ticks + p.delay_ticks + self._recover_ticks
+                paused = True
+        paused = paused or t < self._settle_until
+        if not paused:
+            plan = np.asarray(self.inner(obs, info), dtype=np.float64).copy()
+            fine = self._is_fine()
+            if fine and self._in_fine:
+                plan = self._plan + self._beta * (plan - self._plan)
+                inner_cmd = getattr(self.inner, "cmd", None)
+                if isinstance(inner_cmd, np.ndarray) and inner_cmd.shape == plan.shape:
+                    inner_cmd[:] = plan
+            elif fine:
+                # Entering a fine phase: wait until the hand has caught up with the plan.
+                self._settle_until = t + 1 + self._settle_ticks
+            self._in_fine = fine
+            self._plan = plan
+        # 2. Perception delay: the plan made k ticks ago.
+        self._delay.append(self._plan.copy())
+        delayed = self._delay.popleft()
+        # 3. Path variation, gated by the planned speed, and the supervisor's displacement.
+        cmd = delayed.copy()
+        c = self.config
+        speed = np.linalg.norm(
+            (delayed - self._prev_delayed).reshape(self.n_arms, 7)[:, :3], axis=1
+        )
+        self._prev_delayed = delayed
+        speed /= self.dt
+        lo, hi = c.path_gate_speed
+        target = ((speed >= lo) & (speed <= hi)).astype(float)
+        self._gate += (target - self._gate) * (1.0 - math.exp(-self.dt / c.gate_time_s))
+        if c.path_noise_m > 0.0:
+            a = math.exp(-self.dt / c.path_noise_time_s)
+            self._noise = a * self._noise + c.path_noise_m * math.sqrt(
+                1.0 - a * a
+            ) * self._noise_rng.standard_normal(self._noise.shape)
+        offset = self._gate[:, None] * self._noise + self._displacement()
+        cmd.reshape(self.n_arms, 7)[:, :3] += offset
+        # 4. Motor smoothing: critically damped second order (two exact first-order stages).
+        if p.smoothing_s > 0.0:
+            alpha = 1.0 - math.exp(-self.dt / p.smoothing_s)
+            for stage, src in ((1, cmd), (2, None)):
+                y = self._y1 if stage == 1 else self._y2
+                x = src if src is not None else self._y1
+                diff = x - y
+                diff[self._angles] = (diff[self._angles] + math.pi) % (2 * math.pi) - math.pi
+                y += alpha * diff
+            out = self._y2.copy()
+            out[self._angles] = (out[self._angles] + math.pi) % (2 * math.pi) - math.pi
+            # The gripper is not low-passed (opening and closing are discrete acts) but delayed
+            # by the filter's ramp lag, so that it stays in step with the filtered position.
+            self._grip_delay.append(cmd[6::7].copy())
+            out[6::7] = self._grip_delay.popleft()
+        else:
+            out = cmd
+        self.tick += 1
+        return out
+
+
+def make_human_operator(env_id: str, config: HumanModelConfig | None = None) -> HumanOperator:
+    """The human-like model over ``env_id``'s scripted operator."""
+    from ec2c_gym.teleop import make_operator
+
+    return HumanOperator(make_operator(env_id), config)

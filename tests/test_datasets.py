@@ -1,0 +1,219 @@
+"""Recording to LeRobot datasets: reload, env equality, metadata, resume, CLI errors, views."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+pytest.importorskip("lerobot", reason="needs the lerobot extra")
+
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from ec2c_gym.datasets.record import (
+    STATE_DIR,
+    load_episode_metadata,
+    make_env_and_operator,
+    record,
+    simulate_episode,
+)
+from ec2c_gym.datasets.views import TrainingView
+
+ENV = "EC2C-PlugClear-v0"
+CLI = [sys.executable, "-m", "ec2c_gym.cli", "record"]
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("rec") / "plug"
+    summary = record(ENV, 3, out, part_size=2, progress=False)
+    assert summary.episodes == 3 and summary.new_episodes == 3
+    return out
+
+
+def _load(root: Path) -> LeRobotDataset:
+    return LeRobotDataset("ec2c/test", root=root, video_backend="pyav")
+
+
+def test_reloads_and_frames_equal_the_env(recorded):
+    ds = _load(recorded)
+    meta = load_episode_metadata(recorded)
+    assert ds.meta.total_episodes == 3 == len(meta)
+    assert ds.fps == 60
+    env, operator = make_env_and_operator(ENV)
+    columns = ds.hf_dataset.with_format("numpy")[:]
+    episodes = ds.meta.episodes
+    start = 0
+    for i, ep_meta in enumerate(meta):
+        assert ep_meta["episode_index"] == i
+        ref = simulate_episode(env, operator, ep_meta["seed"])
+        n = ref["meta"]["steps"]
+        assert episodes[i]["length"] == n == ep_meta["steps"]
+        assert episodes[i]["dataset_from_index"] == start
+        assert episodes[i]["dataset_to_index"] == start + n
+        rows = slice(start, start + n)
+        assert np.all(columns["episode_index"][rows] == i)
+        np.testing.assert_array_equal(columns["frame_index"][rows], np.arange(n))
+        for key, src in (
+            ("observation.execution", "execution"),
+            ("observation.command", "command"),
+            ("observation.mismatch", "mismatch"),
+            ("observation.state", "state"),
+            ("action", "action"),
+        ):
+            np.testing.assert_array_equal(
+                np.stack(columns[key][rows]), ref["frames"][src].astype(np.float32), err_msg=key
+            )
+        state = np.stack(columns["observation.state"][rows])
+        np.testing.assert_array_equal(
+            state[:, :7], np.stack(columns["observation.execution"][rows])
+        )
+        np.testing.assert_array_equal(state[:, 7:], np.stack(columns["observation.command"][rows]))
+        # The action is the command: it shows up as the next frame's observed command.
+        act = np.stack(columns["action"][rows])
+        np.testing.assert_array_equal(act[:-1], np.stack(columns["observation.command"][rows])[1:])
+        start += n
+    assert ds[0]["task"].startswith("Grasp the two-prong plug")
+
+
+def test_episode_metadata(recorded):
+    meta = load_episode_metadata(recorded)
+    seeds = [m["seed"] for m in meta]
+    assert seeds == sorted(seeds) and len(set(seeds)) == 3
+    for m in meta:
+        assert m["success"] is True
+        assert m["stages"]["inserted"] is True
+        assert m["controller"] == {
+            "gain_scale": 1.0,
+            "gravcomp_scale": 0.9,
+            "command_delay": 0.03,
+            "payload_mass": 0.0,
+        }
+        assert m["object_masses"]["plug_mass"] == pytest.approx(0.04)
+        assert m["operator"] == "PlugOperator"
+        assert m["human_model"]["episode"]["seed"] == m["seed"]
+        assert "delay_range_s" in m["human_model"]["config"]
+
+
+def test_training_views(recorded):
+    shapes = {"E2E": 7, "E2C": 7, "EC2C": 14}
+    for io, dim in shapes.items():
+        view = TrainingView(recorded, io, obs_history=3, horizon=5, environment_state=True)
+        item = view[10]
+        assert tuple(item["observation.state"].shape) == (3, dim)
+        assert tuple(item["action"].shape) == (5, 7)
+        assert view.input_features["observation.state"].shape == (dim,)
+        assert view.output_features["action"].shape == (7,)
+        assert set(view.stats) >= {"observation.state", "action"}
+    raw = _load(recorded).hf_dataset.with_format("numpy")[:]
+    e = np.stack(raw["observation.execution"])
+    a = np.stack(raw["action"])
+    s = np.stack(raw["observation.state"])
+    e2e = TrainingView(recorded, "E2E", obs_history=2, horizon=3)[10]
+    np.testing.assert_array_equal(e2e["observation.state"].numpy(), e[9:11])
+    np.testing.assert_array_equal(e2e["action"].numpy(), e[11:14])  # future execution
+    ec2c = TrainingView(recorded, "EC2C", obs_history=2, horizon=3, step=2)[10]
+    np.testing.assert_array_equal(ec2c["observation.state"].numpy(), s[[8, 10]])
+    np.testing.assert_array_equal(ec2c["action"].numpy(), a[[10, 12, 14]])  # future commands
+    e2c = TrainingView(recorded, "E2C", obs_history=1, horizon=2)[0]
+    assert tuple(e2c["observation.state"].shape) == (7,)  # no command history
+
+
+def test_camera_video_roundtrip(tmp_path):
+    out = tmp_path / "cam"
+    record(ENV, 1, out, cameras=("wrist",), image_size=(48, 64), progress=False)
+    ds = _load(out)
+    frame = ds[5]["observation.images.wrist"]
+    assert tuple(frame.shape) == (3, 48, 64)
+    env, operator = make_env_and_operator(ENV, cameras=("wrist",), image_size=(48, 64))
+    ref = simulate_episode(env, operator, load_episode_metadata(out)[0]["seed"])
+    image = ref["frames"]["images.wrist"][5].astype(np.float32) / 255.0
+    # Lossy AV1: close on average, not equal.
+    assert np.abs(frame.permute(1, 2, 0).numpy() - image).mean() < 0.05
+    view = TrainingView(out, "EC2C", obs_history=1, horizon=2)
+    assert view.input_features["observation.images.wrist"].shape == (3, 48, 64)
+
+
+def test_resume_after_kill_gives_exactly_the_requested_episodes(tmp_path, recorded):
+    out = tmp_path / "killed"
+    args = [*CLI, "--env", ENV, "--episodes", "3", "--out", str(out), "--part-size", "1"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    state = out / STATE_DIR / "state.json"
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline:
+            if state.exists() and json.loads(state.read_text())["parts"]:
+                break
+            assert proc.poll() is None, "finished before it could be killed"
+            time.sleep(0.05)
+        else:
+            pytest.fail("no checkpoint within 120 s")
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert not (out / "meta" / "ec2c_episodes.jsonl").exists()
+    again = subprocess.run(args, capture_output=True, text=True)
+    assert again.returncode == 2 and "--resume" in again.stderr
+    done = subprocess.run([*args, "--resume"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    ds = _load(out)
+    assert ds.meta.total_episodes == 3
+    meta = load_episode_metadata(out)
+    assert [m["episode_index"] for m in meta] == [0, 1, 2]
+    # The same episodes an uninterrupted run records.
+    assert [m["seed"] for m in meta] == [m["seed"] for m in load_episode_metadata(recorded)]
+    assert ds.meta.total_frames == _load(recorded).meta.total_frames
+    assert not any((out / STATE_DIR / "parts").iterdir())
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--env", "EC2C-Nope-v0", "--episodes", "2"], "unknown env"),
+        (["--env", ENV, "--episodes", "0"], "positive integer"),
+        (["--env", ENV, "--episodes", "2", "--workers", "0"], "positive integer"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(tmp_path, extra, needle):
+    out = tmp_path / "x"
+    result = subprocess.run([*CLI, *extra, "--out", str(out)], capture_output=True, text=True)
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and needle in result.stderr
+    assert not out.exists()
+
+
+def test_existing_folder_is_refused(recorded):
+    before = sorted(p.name for p in recorded.rglob("*"))
+    result = subprocess.run(
+        [*CLI, "--env", ENV, "--episodes", "3", "--out", str(recorded)],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and "already exists" in result.stderr
+    assert sorted(p.name for p in recorded.rglob("*")) == before
+    other = subprocess.run(
+        [
+            *CLI,
+            "--env",
+            ENV,
+            "--episodes",
+            "3",
+            "--out",
+            str(recorded),
+            "--resume",
+            "--cameras",
+            "wrist",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert other.returncode == 2 and "other settings" in other.stderr
