@@ -1,0 +1,525 @@
+"""Chunk policies derived from the scripted operators, for latency studies of chunked execution.
+
+:class:`OperatorChunkPolicy` turns a scripted operator (``ec2c_gym.teleop``) into an
+action-chunking policy for :class:`ec2c_gym.runtime.ChunkRunner`. At every inference it
+*plans* a chunk of ``horizon`` model steps by simulating the operator forward on a scratch copy
+of the simulation, starting from the state at the tick where the inference starts:
+
+1. ``mujoco.mj_copyData`` copies the env's ``MjData`` (the state at inference start) into a
+   scratch ``MjData`` of the same model;
+2. a *view* of the env is refreshed: a shallow copy of the env object (same class, same model)
+   whose ``data`` is the scratch data and whose task-space stack is a private
+   :class:`ec2c_gym._core.ArmStack`, so that the env's own ``step`` (IK, servo targets,
+   ``mj_step``, scoring) runs on the scratch state without touching the real episode; its mutable
+   attributes (arrays, dicts, lists, random generator) are copies, and it renders no cameras;
+3. the operator, reset with that view at the start of the episode, runs for ``horizon *
+   interp`` ticks on it; its command at the last tick of every model step (tick
+   ``(j + 1) * interp - 1``) is row ``j`` of the chunk, which is exactly where the executor's
+   interpolation reaches model step ``j``.
+
+Nothing after the inference start is looked at: the plan is as stale as the latency makes it
+(the conveyor keeps moving during the inference, and in ``"sync"`` mode the chunk starts ``d``
+ticks later than planned). The scratch physics is the env's own, so the plan forecasts the world
+as the operator would experience it if it were in control from the inference start.
+
+**Where the operator starts.** The operator's memory (phase, timers, its command) is carried
+from plan to plan: each plan keeps snapshots of the operator at every model-step boundary, and
+the next plan resumes from the snapshot at model step ``exec_horizon`` of the previous plan (in
+every mode that is the last model step the robot executed before the next inference: after
+``exec_horizon`` model steps in ``"sync"``, ``exec_horizon * interp`` ticks after the previous
+inference start in the asynchronous modes), with its command replaced by the command the plan
+starts from. The first inference of an episode starts from the freshly reset operator.
+
+* ``"sync"``, ``"naive_async"``, ``"temporal_ensemble"`` (called as ``policy(obs)``): the plan
+  starts at the inference tick from the *current command* (the last command sent,
+  ``obs["command"][-1]``), as a latency-unaware policy does.
+* ``"inpaint"`` (called with ``prefix`` and ``mask``): the plan continues from the committed
+  prefix. The scratch simulation first executes the ``n_c`` committed model steps exactly as the
+  executor will (linear interpolation over ``interp`` ticks, from the current command), then the
+  operator resumes from the previous plan's snapshot at model step ``exec_horizon + n_c`` (the
+  old plan's row that the last committed row is) with the last committed row as its command.
+  Rows ``< n_c`` of the chunk are the prefix itself (the executor discards them anyway), so the
+  first generated row joins the prefix as the operator's own motion would.
+
+**What it models and what not.** The planner is privileged (it simulates the true scene) and
+deterministic, so consecutive plans agree wherever the world went as predicted. A chunk switch
+then jumps only where a plan's own assumption breaks: naive async and temporal ensembling
+execute a chunk planned as if the robot moved from the inference start although it did not
+(the first chunk of an episode, while the robot held its initial command for ``d`` ticks, jumps
+by ``d`` ticks of operator motion), and sync executes every chunk ``d`` ticks late after
+holding still. The disagreement between successive samples of a learned, stochastic policy
+(the other source of switch jumps on a real robot) is not modelled. The planning stack is
+reset at every plan from the measured joints with the current command as C (IK warm-started
+there), so its observation window is approximate during the first ``obs_history`` ticks of a
+plan (the operators do not read it).
+
+If the simulated task ends inside the plan (success, physics instability), the physics stops
+there and the operator keeps commanding on the frozen state, so the chunk stays continuous.
+
+**Cost.** One plan is ``horizon * interp`` env steps on the scratch data (90 with the paper's
+30 / 15 / 3, plus up to ``n_c * interp`` for the committed prefix): 20-35 ms on one core.
+Asynchronous modes and ``"sync"`` plan once every ``exec_horizon`` model steps; temporal
+ensembling plans at every model step, i.e. ``exec_horizon`` times as often (on ConveyorSort and
+Toss about 2.3 s per episode against 0.2-0.4 s). :attr:`OperatorChunkPolicy.n_plans` and
+:attr:`OperatorChunkPolicy.plan_seconds` count them.
+
+**Coupling.** The view relies on the base env's layout (:class:`ec2c_gym.envs.base.EC2CEnv`:
+``data``, ``model``, ``arms``, ``_stack``, ``obs_config``, ``step``); the operator must keep its
+current command in ``cmd``, an array or a dict of per-arm arrays in action order (every operator
+in :mod:`ec2c_gym.teleop` does; otherwise it keeps its own command memory) and must read
+the world through the env it was reset with (``env.unwrapped``), never through a captured
+``MjData`` other than the view's.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from ec2c_gym import _core
+from ec2c_gym.runtime import MODES, ChunkRunner, EpisodeReport
+from ec2c_gym.teleop import OPERATORS, ScriptedOperator
+
+#: The paper's chunking: prediction horizon, execution horizon, control ticks per model step.
+PAPER_HORIZON, PAPER_EXEC_HORIZON, PAPER_INTERP = 30, 15, 3
+
+
+def _copy_value(value: Any) -> Any:
+    """Copies of arrays and of (nested) containers; any other object is shared."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, dict):
+        return {k: _copy_value(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_copy_value(v) for v in value]
+    if isinstance(value, set):
+        return set(value)
+    return value
+
+
+def _clone(obj: Any) -> Any:
+    """A shallow copy of ``obj`` whose array and container attributes are copies too."""
+    new = copy.copy(obj)
+    for key, value in vars(obj).items():
+        if isinstance(value, (np.ndarray, dict, list, set)):
+            setattr(new, key, _copy_value(value))
+    return new
+
+
+def _set_command(op: Any, command: np.ndarray) -> None:
+    """Sets the operator's current command: its ``cmd`` array, or a dict of per-arm arrays
+    (in action order, as the bimanual operator keeps it). Anything else is left alone."""
+    cmd = getattr(op, "cmd", None)
+    if isinstance(cmd, np.ndarray) and cmd.size == command.size:
+        op.cmd = command.reshape(cmd.shape).copy()
+    elif isinstance(cmd, dict) and all(isinstance(v, np.ndarray) for v in cmd.values()):
+        if sum(v.size for v in cmd.values()) == command.size:
+            i = 0
+            for key, v in cmd.items():
+                cmd[key] = command[i : i + v.size].reshape(v.shape).copy()
+                i += v.size
+
+
+class OperatorChunkPolicy:
+    """A chunk policy that plans each chunk by simulating a scripted operator forward.
+
+    See the module docstring for the planning procedure. Call it as ChunkRunner does:
+    ``reset(env, obs, info)`` at the start of every episode, then ``policy(obs)`` or
+    ``policy(obs, prefix=prefix, mask=mask)`` (``"inpaint"``) at the inference tick, while
+    ``env.unwrapped.data`` holds the state of that tick.
+
+    Args:
+        operator: a scripted operator class or factory (called once per episode), e.g.
+            :class:`ec2c_gym.teleop.ConveyorOperator`, or an instance (cloned per episode).
+        horizon: H, model steps per chunk (the runner's ``horizon``).
+        exec_horizon: E, model steps the runner executes per chunk (the runner's executor
+            ``exec_horizon``: 1 for temporal ensembling).
+        interp: k, control ticks per model step (the runner's ``interp``).
+        continue_prefix: in ``"inpaint"`` mode, plan from the end of the committed prefix (the
+            default, the paper's inpainting); ``False`` ignores the prefix (naive async).
+
+    Raises:
+        ValueError: invalid horizons, or ``exec_horizon > horizon``.
+    """
+
+    def __init__(
+        self,
+        operator: type[ScriptedOperator] | Callable[[], Any] | ScriptedOperator,
+        *,
+        horizon: int = PAPER_HORIZON,
+        exec_horizon: int = PAPER_EXEC_HORIZON,
+        interp: int = PAPER_INTERP,
+        continue_prefix: bool = True,
+    ) -> None:
+        for name, value in (("horizon", horizon), ("exec_horizon", exec_horizon)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+        if isinstance(interp, bool) or not isinstance(interp, int) or interp < 1:
+            raise ValueError(f"interp must be an int >= 1, got {interp!r}")
+        if exec_horizon > horizon:
+            raise ValueError(f"exec_horizon ({exec_horizon}) must be <= horizon ({horizon})")
+        if isinstance(operator, type) or not hasattr(operator, "reset"):
+            self._factory: Callable[[], Any] = operator  # type: ignore[assignment]
+        else:
+            proto = operator
+            self._factory = lambda: _clone(proto)
+        self.horizon = horizon
+        self.exec_horizon = exec_horizon
+        self.interp = interp
+        self.continue_prefix = bool(continue_prefix)
+        #: Plans made and the wall-clock seconds spent in them since construction.
+        self.n_plans = 0
+        self.plan_seconds = 0.0
+        self._env: Any = None
+        self._scratch: mujoco.MjData | None = None
+        self._model: mujoco.MjModel | None = None
+        self._view: Any = None
+        self._stack: _core.ArmStack | None = None
+        self._fresh: Any = None
+        self._snaps: dict[int, Any] | None = None
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, env: gym.Env, obs: dict[str, Any], info: dict[str, Any]) -> None:
+        """Start an episode on ``env`` (its state must be the one ``reset`` returned)."""
+        u = env.unwrapped
+        if self._model is not u.model or self._scratch is None:
+            self._model = u.model
+            self._scratch = mujoco.MjData(u.model)
+            real = u._stack
+            self._stack = _core.ArmStack(
+                [a.kinematics for a in u.arms],
+                real.obs_history,
+                real.obs_mode,
+                real.workspace_low,
+                real.workspace_high,
+            )
+            self._stack.set_qpos_layout(
+                [int(i) for a in u.arms for i in a.qpos_adr],
+                [int(i) for a in u.arms for i in a.finger_qpos_adr],
+            )
+        self._env = u
+        self._view = copy.copy(u)
+        self._sync_view()
+        op = self._factory()
+        op.reset(self._view, obs, info)
+        self._fresh = op
+        self._snaps = None
+
+    def _sync_view(self) -> None:
+        """Scratch data := the env's data; the view := the env's attributes (mutables copied)."""
+        u, view, scratch = self._env, self._view, self._scratch
+        assert scratch is not None
+        mujoco.mj_copyData(scratch, u.model, u.data)
+        fresh: dict[str, Any] = {}
+        for key, value in vars(u).items():
+            if key == "_renderers":
+                value = {}  # the view renders nothing; never share or leak renderers
+            elif isinstance(value, (np.ndarray, list, dict, set)):
+                value = _copy_value(value)
+            elif isinstance(value, np.random.Generator):
+                value = copy.deepcopy(value)
+            fresh[key] = value
+        view.__dict__.clear()
+        view.__dict__.update(fresh)
+        view.data = scratch
+        view._stack = self._stack
+        view.obs_config = dataclasses.replace(u.obs_config, cameras=())
+        view._needs_reset = False
+
+    # ------------------------------------------------------------------ planning
+    def _step(self, action: np.ndarray) -> tuple[dict[str, Any], dict[str, Any], bool]:
+        obs, _, terminated, truncated, info = self._view.step(action)
+        return obs, info, not (terminated or truncated)
+
+    def __call__(
+        self,
+        obs: dict[str, Any],
+        prefix: np.ndarray | None = None,
+        mask: np.ndarray | None = None,
+    ) -> np.ndarray:
+        if self._env is None:
+            raise RuntimeError("call reset(env, obs, info) before planning")
+        if "command" not in obs:
+            raise ValueError(
+                "OperatorChunkPolicy needs obs['command'] (obs_mode 'C' or 'EC') to know the "
+                "current command"
+            )
+        t_start = time.perf_counter()
+        view, stack = self._view, self._stack
+        assert stack is not None
+        h, k = self.horizon, self.interp
+        self._sync_view()
+        current = np.asarray(obs["command"], dtype=np.float64)[-1].reshape(-1).copy()
+        dim = current.shape[0]
+        # The planning stack starts from the measured state with the current command as C.
+        q, grip = view._measured()
+        stack.reset(q, grip)
+        stack.command(current)
+        out = stack.observe_qpos(view.data.qpos)
+        stages, success, _ = view._evaluate()
+        p_obs = obs
+        p_info = view._info(out, stages, success, clipped=False, ik_ok=True, unstable=False)
+        alive = True
+
+        chunk = np.empty((h, dim))
+        n_c = 0
+        start = current
+        if prefix is not None and mask is not None and self.continue_prefix:
+            prefix = np.asarray(prefix, dtype=np.float64).reshape(h, dim)
+            valid = np.asarray(mask, dtype=np.float64).reshape(h) > 0.5
+            n_c = int(valid.sum())
+            if not valid[:n_c].all():
+                raise ValueError("mask must mark a leading block of committed model steps")
+            prev = current
+            for j in range(n_c):
+                for r in range(k):
+                    w = (r + 1) / k
+                    if alive:
+                        p_obs, p_info, alive = self._step((1.0 - w) * prev + w * prefix[j])
+                prev = prefix[j]
+            chunk[:n_c] = prefix[:n_c]
+            if n_c:
+                start = prefix[n_c - 1].copy()
+
+        resume = self.exec_horizon + n_c
+        if self._snaps is None:
+            op = _clone(self._fresh)
+        else:
+            # The snapshot where the previous plan reached model step `resume` (clamped to what
+            # it planned: a previous inpainting plan has none before its own committed steps).
+            keys = sorted(self._snaps)
+            key = min(max(resume, keys[0]), keys[-1])
+            op = _clone(self._snaps[key])
+        _set_command(op, start)
+        snaps = {n_c: _clone(op)}
+        for j in range(n_c, h):
+            for _ in range(k):
+                cmd = np.array(op(p_obs, p_info), dtype=np.float64).reshape(dim)
+                if alive:
+                    p_obs, p_info, alive = self._step(cmd)
+            chunk[j] = cmd
+            snaps[j + 1] = _clone(op)
+        self._snaps = snaps
+        self.n_plans += 1
+        self.plan_seconds += time.perf_counter() - t_start
+        return chunk
+
+
+# ---------------------------------------------------------------------------------- recording
+class CommandRecorder(gym.Wrapper):
+    """Records every action sent through ``step`` (reset clears the record).
+
+    :attr:`commands` is the list of actions of the current episode, one per control tick.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.commands: list[np.ndarray] = []
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        self.commands = []
+        return self.env.reset(**kwargs)
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        self.commands.append(np.array(action, dtype=np.float64))
+        return self.env.step(action)
+
+
+def max_command_step(commands: Iterable[np.ndarray], n_arms: int = 1) -> float:
+    """The largest change of the commanded TCP position between two consecutive ticks (m)."""
+    c = np.asarray(list(commands), dtype=np.float64)
+    if len(c) < 2:
+        return 0.0
+    xyz = c.reshape(len(c), n_arms, 7)[:, :, :3]
+    return float(np.linalg.norm(np.diff(xyz, axis=0), axis=-1).max())
+
+
+# ---------------------------------------------------------------------------------- runners
+def operator_chunk_runner(
+    env: gym.Env,
+    operator: type[ScriptedOperator] | Callable[[], Any] | ScriptedOperator,
+    mode: str,
+    latency: float | _core.LatencyModel,
+    *,
+    horizon: int = PAPER_HORIZON,
+    exec_horizon: int | None = None,
+    interp: int = PAPER_INTERP,
+    seed: int = 0,
+    ensemble_m: float = 0.01,
+) -> tuple[ChunkRunner, OperatorChunkPolicy]:
+    """A :class:`ChunkRunner` driving an :class:`OperatorChunkPolicy` with matching horizons.
+
+    ``exec_horizon=None`` picks the executor's default (15, or 1 for temporal ensembling).
+    Returns the runner and its policy (for :attr:`OperatorChunkPolicy.plan_seconds`).
+    """
+    policy = OperatorChunkPolicy(operator, horizon=horizon, exec_horizon=1, interp=interp)
+    runner = ChunkRunner(
+        env,
+        policy,
+        mode=mode,
+        horizon=horizon,
+        exec_horizon=exec_horizon,
+        interp=interp,
+        latency=latency,
+        seed=seed,
+        ensemble_m=ensemble_m,
+    )
+    policy.exec_horizon = runner.executor.exec_horizon
+    return runner, policy
+
+
+@dataclass
+class CellResult:
+    """One (env, mode, latency) cell of a latency study.
+
+    Attributes:
+        env_id, mode, latency_s: the cell.
+        reports: one :class:`EpisodeReport` per episode, in seed order.
+        max_command_steps: per episode, the largest tick-to-tick change of the commanded TCP
+            position (m): a chunk-switch discontinuity shows up here.
+        seconds: wall-clock time of the cell.
+        plan_seconds, n_plans: time spent planning and plans made.
+    """
+
+    env_id: str
+    mode: str
+    latency_s: float
+    reports: list[EpisodeReport] = field(default_factory=list)
+    max_command_steps: list[float] = field(default_factory=list)
+    seconds: float = 0.0
+    plan_seconds: float = 0.0
+    n_plans: int = 0
+
+    @property
+    def successes(self) -> int:
+        return sum(r.success for r in self.reports)
+
+    @property
+    def episodes(self) -> int:
+        return len(self.reports)
+
+    @property
+    def mean_jerk(self) -> float:
+        """Mean over episodes of each episode's mean jerk (m/s^3)."""
+        vals = [r.jerk for r in self.reports if math.isfinite(r.jerk)]
+        return float(np.mean(vals)) if vals else math.nan
+
+
+def operator_for(env_id: str) -> type[ScriptedOperator]:
+    """The scripted operator class of a registered env id (ValueError if there is none)."""
+    try:
+        return OPERATORS[env_id]
+    except KeyError:
+        raise ValueError(
+            f"no scripted operator for {env_id!r}; known: {sorted(OPERATORS)}"
+        ) from None
+
+
+def run_cell(
+    env_id: str,
+    mode: str,
+    latency_s: float,
+    seeds: Iterable[int],
+    *,
+    env_kwargs: dict[str, Any] | None = None,
+    on_episode: Callable[[EpisodeReport], None] | None = None,
+) -> CellResult:
+    """Runs the operator chunk policy of ``env_id`` in ``mode`` at a fixed latency (s)."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    t = time.perf_counter()
+    env = CommandRecorder(gym.make(env_id, **(env_kwargs or {})))
+    runner, policy = operator_chunk_runner(env, operator_for(env_id), mode, float(latency_s))
+    n_arms = env.unwrapped.n_arms
+    cell = CellResult(env_id, mode, float(latency_s))
+    for seed in seeds:
+        report = runner.run_episode(int(seed))
+        cell.reports.append(report)
+        cell.max_command_steps.append(max_command_step(env.commands, n_arms))
+        if on_episode is not None:
+            on_episode(report)
+    env.close()
+    cell.seconds = time.perf_counter() - t
+    cell.plan_seconds = policy.plan_seconds
+    cell.n_plans = policy.n_plans
+    return cell
+
+
+def run_operator(
+    env_id: str, seeds: Iterable[int], *, env_kwargs: dict[str, Any] | None = None
+) -> CellResult:
+    """The scripted operator itself, one command per tick (no chunking): the reference.
+
+    Its jerk is computed as for the chunked runs (:func:`ec2c_gym.runtime.motion_jerk` of the
+    executed TCP positions, including the reset pose).
+    """
+    from ec2c_gym.runtime import motion_jerk
+
+    t = time.perf_counter()
+    env = gym.make(env_id, **(env_kwargs or {}))
+    u = env.unwrapped
+    cell = CellResult(env_id, "operator", 0.0)
+    for seed in seeds:
+        op = operator_for(env_id)()
+        obs, info = env.reset(seed=int(seed))
+        op.reset(env, obs, info)
+        n = u.n_arms
+        positions = [np.asarray(info["execution"]).reshape(n, 7)[:, :3]]
+        commands = [np.asarray(info["command"])]
+        reached = dict(info["stages"])
+        success, steps, unstable = bool(info["is_success"]), 0, False
+        while True:
+            action = op(obs, info)
+            commands.append(np.asarray(action, dtype=np.float64))
+            obs, _, terminated, truncated, info = env.step(action)
+            steps += 1
+            positions.append(np.asarray(info["execution"]).reshape(n, 7)[:, :3])
+            for key, v in info["stages"].items():
+                reached[key] = reached.get(key, False) or bool(v)
+            success = success or bool(info["is_success"])
+            if terminated or truncated:
+                unstable = bool(info.get("physics_unstable", False))
+                break
+        jerk, jerk_max = motion_jerk(np.stack(positions), u.control_dt)
+        cell.reports.append(
+            EpisodeReport(
+                seed=int(seed),
+                mode="operator",
+                success=success,
+                stages=reached,
+                steps=steps,
+                jerk=jerk,
+                jerk_max=jerk_max,
+                n_inferences=0,
+                mean_latency_ticks=math.nan,
+                unstable=unstable,
+            )
+        )
+        cell.max_command_steps.append(max_command_step(commands[1:], n))
+    env.close()
+    cell.seconds = time.perf_counter() - t
+    return cell
+
+
+__all__ = [
+    "PAPER_EXEC_HORIZON",
+    "PAPER_HORIZON",
+    "PAPER_INTERP",
+    "CellResult",
+    "CommandRecorder",
+    "OperatorChunkPolicy",
+    "max_command_step",
+    "operator_chunk_runner",
+    "operator_for",
+    "run_cell",
+    "run_operator",
+]

@@ -1,0 +1,189 @@
+"""The latency study (issue 5, item 4): the operator-derived chunk policy and its script."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ec2c_gym  # noqa: F401  (registers the ids)
+from ec2c_gym.chunk_policies import (
+    CommandRecorder,
+    OperatorChunkPolicy,
+    operator_chunk_runner,
+    run_cell,
+    run_operator,
+)
+from ec2c_gym.teleop import ConveyorOperator
+
+ENV_ID = "EC2C-ConveyorSort-v0"
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "latency_study.py"
+#: The conveyor operator's free-space speed (m/s) times the control period: its largest
+#: tick-to-tick command step (m).
+OPERATOR_STEP_M = 0.25 / 60.0
+
+
+class Recording:
+    """Wraps a chunk policy and keeps every (prefix, mask, chunk) it saw."""
+
+    def __init__(self, policy):
+        self.policy = policy
+        self.calls: list[tuple[np.ndarray | None, np.ndarray | None, np.ndarray]] = []
+
+    def reset(self, env, obs, info):
+        self.calls = []
+        self.policy.reset(env, obs, info)
+
+    def __call__(self, obs, prefix=None, mask=None):
+        chunk = self.policy(obs, prefix=prefix, mask=mask)
+        self.calls.append((prefix, mask, chunk))
+        return chunk
+
+
+@pytest.mark.parametrize("latency", [0.0, 0.05])
+def test_inpaint_solves_conveyor_at_near_zero_latency(latency):
+    cell = run_cell(ENV_ID, "inpaint", latency, [0, 1])
+    assert [r.success for r in cell.reports] == [True, True]
+    assert not any(r.unstable for r in cell.reports)
+    assert cell.n_plans >= 2 * 5
+
+
+def test_zero_latency_every_mode_reproduces_the_operator():
+    op = run_operator(ENV_ID, [3])
+    assert op.successes == 1
+    for mode in ("sync", "naive_async", "temporal_ensemble", "inpaint"):
+        cell = run_cell(ENV_ID, mode, 0.0, [3])
+        assert cell.successes == 1, mode
+        # Same task timeline as the operator's (the chunks are its commands, interpolated).
+        assert abs(cell.reports[0].steps - op.reports[0].steps) <= 3, mode
+
+
+def test_inpaint_chunk_starts_with_the_committed_prefix_and_joins_it_smoothly():
+    latency, k = 0.2, 3  # 12 ticks: 4 committed model steps
+    env = CommandRecorder(gym.make(ENV_ID))
+    runner, policy = operator_chunk_runner(env, ConveyorOperator, "inpaint", latency)
+    rec = Recording(policy)
+    runner.policy = rec
+    report = runner.run_episode(0)
+    assert report.success
+    cmds = np.array(env.commands)
+    assert len(rec.calls) >= 5
+    for i, (prefix, mask, chunk) in enumerate(rec.calls):
+        n_c = int(mask.sum())
+        assert n_c == 4
+        np.testing.assert_array_equal(chunk[:n_c], prefix[:n_c])
+        # The first generated model step is the operator's motion over one model step.
+        assert np.linalg.norm(chunk[n_c, :3] - prefix[n_c - 1, :3]) <= 1.1 * k * OPERATOR_STEP_M
+        # The executed command at the switch (tick t0 + n_c * k) continues the old one.
+        switch = i * 45 + n_c * k
+        if switch < len(cmds):
+            jump = np.linalg.norm(cmds[switch, :3] - cmds[switch - 1, :3])
+            assert jump <= 1.1 * OPERATOR_STEP_M, (i, jump)
+    steps = np.linalg.norm(np.diff(cmds[:, :3], axis=0), axis=1)
+    assert steps.max() <= 1.1 * OPERATOR_STEP_M
+
+
+def test_naive_async_jumps_where_inpaint_does_not():
+    # The discriminating power of the continuity check: naive async discards the first d ticks
+    # of a chunk planned as if it ran from the inference start, so its first switch jumps by
+    # about d ticks of operator motion.
+    cell = run_cell(ENV_ID, "naive_async", 0.2, [0])
+    assert cell.max_command_steps[0] > 5 * OPERATOR_STEP_M
+    smooth = run_cell(ENV_ID, "inpaint", 0.2, [0])
+    assert smooth.max_command_steps[0] <= 1.1 * OPERATOR_STEP_M
+    assert smooth.mean_jerk < cell.mean_jerk
+
+
+def test_planning_leaves_the_real_episode_untouched():
+    env = gym.make(ENV_ID)
+    u = env.unwrapped
+    obs, info = env.reset(seed=4)
+    policy = OperatorChunkPolicy(ConveyorOperator)
+    policy.reset(env, obs, info)
+    for _ in range(5):
+        obs, *_ = env.step(info["command"])
+    state = (u.data.qpos.copy(), u.data.qvel.copy(), u.data.time, u._tick)
+    chunk = policy(obs)
+    assert chunk.shape == (30, 7) and np.isfinite(chunk).all()
+    np.testing.assert_array_equal(u.data.qpos, state[0])
+    np.testing.assert_array_equal(u.data.qvel, state[1])
+    assert (u.data.time, u._tick) == state[2:]
+    # The chunk is the operator's plan from here: it heads for the (moving) box.
+    box = u.object_position()[:2]
+    assert np.linalg.norm(chunk[-1, :2] - box) < np.linalg.norm(chunk[0, :2] - box) - 0.05
+    # The real episode goes on exactly as without the plan.
+    a = env.step(info["command"])[0]["state"]
+    env2 = gym.make(ENV_ID)
+    _, info2 = env2.reset(seed=4)
+    for _ in range(6):
+        b = env2.step(info2["command"])[0]["state"]
+    np.testing.assert_array_equal(a, b)
+
+
+def test_policy_errors():
+    policy = OperatorChunkPolicy(ConveyorOperator)
+    with pytest.raises(RuntimeError, match="reset"):
+        policy({"command": np.zeros((1, 7))})
+    env = gym.make(ENV_ID, obs_mode="E")
+    obs, info = env.reset(seed=0)
+    policy.reset(env, obs, info)
+    with pytest.raises(ValueError, match="command"):
+        policy(obs)
+    with pytest.raises(ValueError, match="exec_horizon"):
+        OperatorChunkPolicy(ConveyorOperator, horizon=10, exec_horizon=11)
+
+
+# ---------------------------------------------------------------------------------- the script
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_cli_tiny_study_prints_table_and_writes_outputs(tmp_path):
+    proc = _run(
+        "--env",
+        "ConveyorSort",
+        "--episodes",
+        "1",
+        "--latencies",
+        "0.1",
+        "--modes",
+        "naive_async,inpaint",
+        "--out",
+        str(tmp_path),
+    )
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    for text in ("100 ms", "Succ", "Jerk", "Naive Async", "Ours (Inpaint)", "[50/50 0.75]"):
+        assert text in out, text
+    assert "Sync " not in out and "Temporal Ensemble" not in out
+    rows = [line for line in out.splitlines() if line.startswith(("Naive Async", "Ours"))]
+    assert len(rows) == 2 and all("1/1" in r for r in rows)
+    assert (tmp_path / "latency_study.png").stat().st_size > 1000
+    assert (tmp_path / "latency_study.json").stat().st_size > 100
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("--episodes", "0"),
+        ("--episodes", "many"),
+        ("--modes", "sync,bogus"),
+        ("--latencies", "0.8"),  # above the asynchronous modes' 0.75 s limit
+        ("--latencies=-0.1",),
+        ("--latencies", "fast"),
+        ("--env", "Nope"),
+        ("--jobs", "0"),
+        ("--bogus",),
+    ],
+)
+def test_cli_bad_arguments_exit_2_with_one_line(args):
+    proc = _run(*args)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0], proc.stderr
