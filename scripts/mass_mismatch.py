@@ -36,7 +36,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--seed", type=int, default=0, help="first seed")
     parser.add_argument("--out", type=Path, default=Path("mass_mismatch.png"))
-    parser.add_argument("--speed", type=float, default=0.04, help="conveyor speed (m/s)")
+    parser.add_argument("--speed", type=float, default=0.08, help="conveyor speed (m/s)")
     parser.add_argument("--payload-mass", type=float, default=0.0)
     parser.add_argument("--command-delay", type=float, default=0.03)
     args = parser.parse_args()

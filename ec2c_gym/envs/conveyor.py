@@ -38,7 +38,7 @@ class ConveyorSortEnv(EC2CEnv):
     ## Description
     A single ARX-R5-like arm (position servos with finite gains, 90 % gravity compensation and
     30 ms command latency by default) faces a conveyor that runs along its base y axis at
-    x = 0.32 m, from its left (+y) to its right (-y), at ``conveyor_speed`` (default 4 cm/s).
+    x = 0.32 m, from its left (+y) to its right (-y), at ``conveyor_speed`` (default 8 cm/s).
     Each episode one box (40 x 35 x 50 mm) arrives on the belt; it weighs 50 g or 350 g
     (``object_masses``, drawn with equal probability per episode) and looks exactly the same
     either way. The arm must grasp the moving box (the gripper commanded narrower than the box,
@@ -95,7 +95,7 @@ class ConveyorSortEnv(EC2CEnv):
     The controller and observation knobs of every EC2C env (``obs_mode="EC"``,
     ``obs_history=1``, ``cameras=()``, ``image_size=(96, 96)``, ``task_state=True``,
     ``gain_scale=1.0``, ``gravcomp_scale=0.9``, ``command_delay=0.03`` s,
-    ``payload_mass=0.0`` kg, ``render_mode=None``), plus ``conveyor_speed`` (m/s, default 0.04,
+    ``payload_mass=0.0`` kg, ``render_mode=None``), plus ``conveyor_speed`` (m/s, default 0.08,
     in [0, 0.1]) and ``object_masses`` (kg, ``(light, heavy)``, default ``(0.05, 0.35)``, each in
     [0.01, 1.0], light < heavy).
 
@@ -112,7 +112,7 @@ class ConveyorSortEnv(EC2CEnv):
     def __init__(
         self,
         *,
-        conveyor_speed: float = 0.04,
+        conveyor_speed: float = 0.08,
         object_masses: tuple[float, float] | list[float] = (0.05, 0.35),
         **kwargs: Any,
     ) -> None:
