@@ -7,7 +7,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ec2c_gym.envs.plug import FACEPLATE_Z, PlugEnv
+from ec2c_gym.envs.plug import FACEPLATE_Z, INSERT_DEPTH, PlugEnv
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 #: Width (m) of the plug body between the fingers.
@@ -22,13 +22,15 @@ class PlugOperator(ScriptedOperator):
     holes, align them there with an integral correction on the measured prong-tip position
     (this absorbs gravity sag, latency and the grasp offset, as a human watching the plug
     would), then push the command ``push_depth`` beyond the socket floor so that the servo's
-    offset drives the prongs home.
+    offset drives the prongs home. A jam makes it pull the prongs out and realign.
 
     Args:
         speed: Free-space speed of the commanded TCP (m/s).
         insert_speed: Speed of the command during insertion (m/s).
         grip_width: Commanded gripper width while holding (m).
         push_depth: How far below full insertion the command goes (m).
+        jam_s: If the prongs make no progress into the holes for this long (s) short of the
+            success depth, the operator pulls them out and aligns again (``retries`` counts).
     """
 
     def __init__(
@@ -37,20 +39,23 @@ class PlugOperator(ScriptedOperator):
         insert_speed: float = 0.03,
         grip_width: float = PLUG_WIDTH_M - 0.012,
         push_depth: float = 0.012,
+        jam_s: float = 0.75,
     ) -> None:
         self.speed = speed
         self.insert_speed = insert_speed
         self.grip_width = grip_width
         self.push_depth = push_depth
+        self.jam_s = jam_s
 
     def reset(self, env: gym.Env, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.env: PlugEnv = env.unwrapped  # type: ignore[assignment]
         self.dt = self.env.control_dt
+        self.jam_ticks = round(self.jam_s / self.dt)
         self.cmd = info["command"].copy()
         self.phase = "approach"
         self.timer = 0
-        self.correction = np.zeros(2)
         self.align_ok = 0
+        self.retries = 0
 
     def _goto(self, xyz: np.ndarray, speed: float) -> bool:
         self.cmd[:3] = move_toward(self.cmd[:3], xyz, speed * self.dt)
@@ -87,7 +92,6 @@ class PlugOperator(ScriptedOperator):
                 self.phase, self.timer = "align", 0
         elif self.phase == "align":
             err = hole[:2] - tips[:2]
-            self.correction += 0.08 * err
             goal_z = FACEPLATE_Z + 0.004 - tips[2] + self.cmd[2]
             self.cmd[:2] += 0.08 * err
             self.cmd[2] += np.clip(goal_z - self.cmd[2], -0.01 * self.dt, 0.01 * self.dt)
@@ -95,8 +99,21 @@ class PlugOperator(ScriptedOperator):
             if self.align_ok > 10 or self.timer > 240:
                 self.phase, self.timer = "insert", 0
                 self.insert_goal_z = self.cmd[2] - (0.004 + 0.016 + self.push_depth)
+                self.best_depth, self.stalled = -1.0, 0
         elif self.phase == "insert":
             err = hole[:2] - tips[:2]
             self.cmd[:2] += 0.03 * err
             self.cmd[2] = max(self.insert_goal_z, self.cmd[2] - self.insert_speed * self.dt)
+            depth = FACEPLATE_Z - tips[2]
+            if depth > self.best_depth + 0.0005:
+                self.best_depth, self.stalled = depth, 0
+            else:
+                self.stalled += 1
+            if self.stalled > self.jam_ticks and self.best_depth < INSERT_DEPTH:
+                # Jammed short of the depth, as a person would feel it: pull the prongs out of
+                # the holes (from where the hand is, not from the command pushing below it)
+                # and realign.
+                self.cmd[2] = info["execution"][2] + self.best_depth + 0.006
+                self.phase, self.timer, self.align_ok = "align", 0, 0
+                self.retries += 1
         return self.cmd.copy()
