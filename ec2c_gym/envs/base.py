@@ -120,6 +120,10 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             self.obs_config.obs_mode,
             np.tile(WORKSPACE_LOW, n),
             np.tile(WORKSPACE_HIGH, n),
+            # Warm-started IK only: a retry from other seeds could jump to another IK branch,
+            # which a real servo would execute as a violent motion. An unreachable command gets
+            # the best effort near the current configuration (info["ik_converged"] False).
+            ik_max_seeds=0,
         )
         self._stack.set_qpos_layout(
             [int(i) for a in self.arms for i in a.qpos_adr],
@@ -294,7 +298,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         # MuJoCo checks positions, velocities and accelerations for NaN and overflow itself
         # (mj_checkPos/Vel/Acc); it raises a warning and resets the state. A new warning of any
         # kind therefore marks the episode as unstable.
-        seen = int(self.data.warning.number.sum())
+        seen = sum(self.data.warning.number.tolist())  # faster than numpy's sum on 8 ints
         if seen != self._warnings_seen:
             self._warnings_seen = seen
             return True
