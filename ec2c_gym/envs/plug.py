@@ -131,13 +131,16 @@ class PlugEnv(EC2CEnv):
         self._start_z = PLUG_REST_Z
         # Perception noise for the whole episode, drawn once (one draw per tick is slow).
         steps = self.spec.max_episode_steps if self.spec and self.spec.max_episode_steps else 900
-        self._noise = rng.normal(0.0, self.perception_noise_m, (steps + 1, 6))
+        noise = rng.normal(0.0, self.perception_noise_m, (steps + 1, 10))
+        noise[:, 3:7] = 0.0  # the quaternion is exact
+        self._noise = noise
         self._tick = 0
 
     def _after_forward(self) -> None:
         # The socket is fixed during an episode: its hole positions are read once.
         self._hole_xyz = self.data.site_xpos[self._holes].tolist()
         self._hole_centre = self.data.site_xpos[self._holes].mean(axis=0)
+        self._tip_height = float(self.prong_tips()[:, 2].min() - self._hole_centre[2])
 
     # ------------------------------------------------------------------ geometry
     def hole_centre(self) -> np.ndarray:
@@ -170,6 +173,8 @@ class PlugEnv(EC2CEnv):
         dy = 0.5 * (tips[0][1] + tips[1][1] - holes[0][1] - holes[1][1])
         dz = 0.5 * (tips[0][2] + tips[1][2] - holes[0][2] - holes[1][2]) - 0.002
         height = max(tips[0][2], tips[1][2]) - holes[0][2]
+        # Lowest tip above the faceplate, for the blind task-state (evaluated before it).
+        self._tip_height = min(tips[0][2], tips[1][2]) - holes[0][2]
         aligned = inserted or (math.hypot(dx, dy) < HOLE_HALF_WIDTH and height < 0.005)
         reward = -10.0 * math.sqrt(dx * dx + dy * dy + dz * dz)
         reward += (1.0 if touching else 0.0) + 50.0 * max(depth, 0.0)
@@ -179,29 +184,24 @@ class PlugEnv(EC2CEnv):
 
     def _task_state(self) -> np.ndarray:
         d = self.data
-        plug = d.qpos[self._plug_qpos]
         hole = self._hole_centre
-        if self.blind and d.site_xpos[self._tips, 2].min() - hole[2] < self.blind_radius_m:
+        if self.blind and self._tip_height < self.blind_radius_m:
             hole = hole + self._blind_error
-        state = np.concatenate((plug, hole))
-        noise = self._noise[self._tick % len(self._noise)]
+        state = np.concatenate((d.qpos[self._plug_qpos], hole))
+        state += self._noise[self._tick % len(self._noise)]
         self._tick += 1
-        state[:3] += noise[:3]
-        state[7:] += noise[3:]
         return state
 
 
 def _insertion_depths(tips: list, holes: list) -> tuple[float, float]:
+    """Depth of each tip below its hole's top, 0 outside the hole; the better pairing wins."""
     best = (0.0, 0.0)
-    for pairing in (holes, holes[::-1]):
-        depths = tuple(
-            h[2] - t[2]
-            if abs(t[0] - h[0]) < HOLE_HALF_WIDTH and abs(t[1] - h[1]) < HOLE_HALF_WIDTH
-            else 0.0
-            for t, h in zip(tips, pairing, strict=True)
-        )
-        if min(depths) > min(best):
-            best = depths
+    (t0, t1), w = tips, HOLE_HALF_WIDTH
+    for h0, h1 in ((holes[0], holes[1]), (holes[1], holes[0])):
+        d0 = h0[2] - t0[2] if abs(t0[0] - h0[0]) < w and abs(t0[1] - h0[1]) < w else 0.0
+        d1 = h1[2] - t1[2] if abs(t1[0] - h1[0]) < w and abs(t1[1] - h1[1]) < w else 0.0
+        if min(d0, d1) > min(best):
+            best = (d0, d1)
     return best
 
 
