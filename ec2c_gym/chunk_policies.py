@@ -87,7 +87,7 @@ import numpy as np
 
 from ec2c_gym import _core
 from ec2c_gym.runtime import MODES, ChunkRunner, EpisodeReport
-from ec2c_gym.teleop import OPERATORS, ScriptedOperator
+from ec2c_gym.teleop import OPERATORS, ScriptedOperator, rollout
 
 #: The paper's chunking: prediction horizon, execution horizon, control ticks per model step.
 PAPER_HORIZON, PAPER_EXEC_HORIZON, PAPER_INTERP = 30, 15, 3
@@ -468,43 +468,26 @@ def run_operator(
     env = gym.make(env_id, **(env_kwargs or {}))
     u = env.unwrapped
     cell = CellResult(env_id, "operator", 0.0)
+    n = u.n_arms
     for seed in seeds:
-        op = operator_for(env_id)()
-        obs, info = env.reset(seed=int(seed))
-        op.reset(env, obs, info)
-        n = u.n_arms
-        positions = [np.asarray(info["execution"]).reshape(n, 7)[:, :3]]
-        commands = [np.asarray(info["command"])]
-        reached = dict(info["stages"])
-        success, steps, unstable = bool(info["is_success"]), 0, False
-        while True:
-            action = op(obs, info)
-            commands.append(np.asarray(action, dtype=np.float64))
-            obs, _, terminated, truncated, info = env.step(action)
-            steps += 1
-            positions.append(np.asarray(info["execution"]).reshape(n, 7)[:, :3])
-            for key, v in info["stages"].items():
-                reached[key] = reached.get(key, False) or bool(v)
-            success = success or bool(info["is_success"])
-            if terminated or truncated:
-                unstable = bool(info.get("physics_unstable", False))
-                break
-        jerk, jerk_max = motion_jerk(np.stack(positions), u.control_dt)
+        ep = rollout(env, operator_for(env_id)(), int(seed))
+        positions = np.stack([ep.initial_execution, *ep.executions]).reshape(-1, n, 7)[:, :, :3]
+        jerk, jerk_max = motion_jerk(positions, u.control_dt)
         cell.reports.append(
             EpisodeReport(
                 seed=int(seed),
                 mode="operator",
-                success=success,
-                stages=reached,
-                steps=steps,
+                success=ep.success,
+                stages={k: bool(v) for k, v in ep.stages.items()},
+                steps=ep.steps,
                 jerk=jerk,
                 jerk_max=jerk_max,
                 n_inferences=0,
                 mean_latency_ticks=math.nan,
-                unstable=unstable,
+                unstable=ep.unstable,
             )
         )
-        cell.max_command_steps.append(max_command_step(commands[1:], n))
+        cell.max_command_steps.append(max_command_step(ep.actions, n))
     env.close()
     cell.seconds = time.perf_counter() - t
     return cell

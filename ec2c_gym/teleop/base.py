@@ -39,6 +39,8 @@ class Episode:
     """What one rollout produced, tick by tick (index t = after the t-th step)."""
 
     seed: int
+    #: The execution pose at reset (before the first step).
+    initial_execution: np.ndarray | None = None
     actions: list[np.ndarray] = field(default_factory=list)
     commands: list[np.ndarray] = field(default_factory=list)
     executions: list[np.ndarray] = field(default_factory=list)
@@ -67,7 +69,7 @@ def rollout(
     obs, info = env.reset(seed=seed)
     if hasattr(policy, "reset"):
         policy.reset(env, obs, info)
-    ep = Episode(seed=seed)
+    ep = Episode(seed=seed, initial_execution=info["execution"])
     reached = dict(info["stages"])
     while True:
         action = policy(obs, info)
