@@ -65,7 +65,7 @@ def _approach_contact(env_id, seed):
         obs, _, term, trunc, info = env.step(op(obs, info))
         height = u.prong_tips()[:, 2].min() - FACEPLATE_Z
         if op.phase == "carry" and height > 0.03 and far is None:
-            far = obs["task_state"][7:] - u.hole_centre()
+            far = obs["task_state"][7:10] - u.hole_centre()
         if op.phase in ("align", "insert") and height < 0.012:
             return env, obs, far
         assert not (term or trunc), "episode ended before the plug reached the faceplate"
@@ -74,11 +74,11 @@ def _approach_contact(env_id, seed):
 def test_blind_hole_estimate_is_off_by_millimetres_near_the_faceplate():
     for seed in range(3):
         env, obs, far = _approach_contact("EC2C-PlugBlind-v0", seed)
-        near = obs["task_state"][7:] - env.unwrapped.hole_centre()
+        near = obs["task_state"][7:10] - env.unwrapped.hole_centre()
         assert np.linalg.norm(far[:2]) < 0.002
         assert 0.0015 < np.linalg.norm(near[:2]) < 0.0055
         env_c, obs_c, _ = _approach_contact("EC2C-PlugClear-v0", seed)
-        near_c = obs_c["task_state"][7:] - env_c.unwrapped.hole_centre()
+        near_c = obs_c["task_state"][7:10] - env_c.unwrapped.hole_centre()
         assert np.linalg.norm(near_c[:2]) < 0.002
 
 
@@ -114,7 +114,7 @@ def test_camera_observation_is_an_image():
 
 
 def test_resting_on_the_faceplate_is_not_inserted():
-    env = gym.make("EC2C-PlugClear-v0")
+    env = gym.make("EC2C-PlugClear-v0", socket_yaw_range=0.0)
     env.reset(seed=0)
     u = env.unwrapped
     hole = u.hole_centre()
@@ -131,12 +131,40 @@ def test_resting_on_the_faceplate_is_not_inserted():
     assert u._evaluate()[1]
 
 
-def test_socket_position_is_randomised_within_its_range():
+def test_socket_pose_is_randomised_within_its_range():
     env = gym.make("EC2C-PlugClear-v0")
-    centres = []
+    centres, yaws = [], []
     for seed in range(20):
-        env.reset(seed=seed)
-        centres.append(env.unwrapped.hole_centre()[:2])
+        obs, _ = env.reset(seed=seed)
+        u = env.unwrapped
+        centres.append(u.hole_centre()[:2])
+        yaws.append(u.socket_yaw)
+        # The holes turn with the socket; the task state reports the yaw.
+        holes = u.data.site_xpos[u._holes]
+        axis = holes[1, :2] - holes[0, :2]
+        assert np.arctan2(axis[1], axis[0]) == pytest.approx(u.socket_yaw, abs=1e-9)
+        assert obs["task_state"][10] == pytest.approx(u.socket_yaw, abs=0.03)
     centres = np.array(centres)
     assert centres.std(axis=0).min() > 0.01
     assert np.abs(centres - [0.32, -0.08]).max() <= 0.03 + 1e-9
+    assert np.std(yaws) > 0.1 and np.abs(yaws).max() <= 0.35
+
+
+def test_insertion_is_judged_in_the_socket_frame():
+    env = gym.make("EC2C-PlugClear-v0")
+    u = env.unwrapped
+    for seed in range(50):
+        env.reset(seed=seed)
+        if abs(u.socket_yaw) > 0.25:
+            break
+    yaw = u.socket_yaw
+    hole = u.hole_centre()
+    plug = u.data.qpos[u._plug_qpos]
+    plug[:3] = hole + np.array([0.0, 0.0, 0.028 - 0.016])  # fully down
+    plug[3:] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))  # turned like the socket
+    mujoco.mj_forward(u.model, u.data)
+    assert min(u.insertion_depths()) >= INSERT_DEPTH
+    turned = yaw + np.pi / 2  # across the holes: both prongs miss them
+    plug[3:] = (np.cos(turned / 2), 0.0, 0.0, np.sin(turned / 2))
+    mujoco.mj_forward(u.model, u.data)
+    assert max(u.insertion_depths()) == 0.0

@@ -46,7 +46,8 @@ class PlugEnv(EC2CEnv):
     ## Observation Space
     A ``Dict``: ``execution`` and/or ``command`` (``(obs_history, 7)``, as ``obs_mode`` selects),
     ``state`` (the window flattened per tick in the paper's order ``[E, C]``),
-    ``task_state`` (10: plug position (3) and quaternion w,x,y,z (4), hole-pair centre (3), with
+    ``task_state`` (11: plug position (3) and quaternion w,x,y,z (4), hole-pair centre (3) and
+    the socket's yaw (1, 5 mrad noise), with
     0.5 mm Gaussian noise on positions; in PlugBlind the hole centre carries a per-episode error
     of 2-4 mm once a prong tip is within 2 cm of the faceplate) and, with ``cameras``,
     ``images`` (uint8 RGB).
@@ -58,7 +59,8 @@ class PlugEnv(EC2CEnv):
 
     ## Starting State
     The arm at its ``home`` keyframe (TCP 0.25 m forward, 0.15 m up, pointing down, gripper
-    20 mm open). Socket centre uniform in ``(0.32, -0.08) +- socket_range`` (m); holder and plug
+    20 mm open). Socket centre uniform in ``(0.32, -0.08) +- socket_range`` (m) and its yaw in
+    ``+- socket_yaw_range`` (rad, the holes turn with it); holder and plug
     uniform in ``(0.28, 0.10) +- 0.02`` m.
 
     ## Episode End
@@ -71,14 +73,14 @@ class PlugEnv(EC2CEnv):
     ``obs_history=1``, ``cameras=()``, ``image_size=(96, 96)``, ``task_state=True``,
     ``gain_scale=1.0``, ``gravcomp_scale=0.9``, ``command_delay=0.03`` s,
     ``payload_mass=0.0`` kg, ``render_mode=None``), plus ``plug_mass`` (kg, default 0.04) and
-    ``socket_range`` (m, default 0.03).
+    ``socket_range`` (m, default 0.03) and ``socket_yaw_range`` (rad, default 0.35).
 
     ## Version History
     * v0: initial release.
     """
 
     xml_file: ClassVar[str] = "tasks/plug_clear.xml"
-    task_state_dim: ClassVar[int] = 10
+    task_state_dim: ClassVar[int] = 11
     blind: ClassVar[bool] = False
     #: Magnitude range (m) of PlugBlind's per-episode hole-position error.
     blind_error_m: ClassVar[tuple[float, float]] = (0.002, 0.004)
@@ -86,14 +88,26 @@ class PlugEnv(EC2CEnv):
     blind_radius_m: ClassVar[float] = 0.02
     #: Standard deviation (m) of the task-state's position noise.
     perception_noise_m: ClassVar[float] = 0.0005
+    #: Standard deviation (rad) of the task-state's socket-yaw noise.
+    perception_noise_rad: ClassVar[float] = 0.005
 
-    def __init__(self, *, plug_mass: float = 0.04, socket_range: float = 0.03, **kwargs) -> None:
+    def __init__(
+        self,
+        *,
+        plug_mass: float = 0.04,
+        socket_range: float = 0.03,
+        socket_yaw_range: float = 0.35,
+        **kwargs,
+    ) -> None:
         self.plug_mass = _check_finite("plug_mass", plug_mass)
         if not 0.005 <= self.plug_mass <= 0.5:
             raise ValueError(f"plug_mass must be in [0.005, 0.5] kg, got {plug_mass}")
         self.socket_range = _check_finite("socket_range", socket_range)
         if not 0.0 <= self.socket_range <= 0.06:
             raise ValueError(f"socket_range must be in [0, 0.06] m, got {socket_range}")
+        self.socket_yaw_range = _check_finite("socket_yaw_range", socket_yaw_range)
+        if not 0.0 <= self.socket_yaw_range <= 0.8:
+            raise ValueError(f"socket_yaw_range must be in [0, 0.8] rad, got {socket_yaw_range}")
         super().__init__(**kwargs)
         m = self.model
         self._socket_mocap = m.body("socket").mocapid[0]
@@ -131,10 +145,16 @@ class PlugEnv(EC2CEnv):
         self._start_z = PLUG_REST_Z
         # Perception noise for the whole episode, drawn once (one draw per tick is slow).
         steps = self.spec.max_episode_steps if self.spec and self.spec.max_episode_steps else 900
-        noise = rng.normal(0.0, self.perception_noise_m, (steps + 1, 10))
+        noise = rng.normal(0.0, self.perception_noise_m, (steps + 1, 11))
         noise[:, 3:7] = 0.0  # the quaternion is exact
+        noise[:, 10] *= self.perception_noise_rad / self.perception_noise_m
         self._noise = noise
         self._tick = 0
+        # Drawn last, so that the positions above are those of the same seed without yaw.
+        self.socket_yaw = float(rng.uniform(-self.socket_yaw_range, self.socket_yaw_range))
+        half = 0.5 * self.socket_yaw
+        d.mocap_quat[self._socket_mocap] = (math.cos(half), 0.0, 0.0, math.sin(half))
+        self._yaw_cs = (math.cos(self.socket_yaw), math.sin(self.socket_yaw))
 
     def _after_forward(self) -> None:
         # The socket is fixed during an episode: its hole positions are read once.
@@ -157,7 +177,9 @@ class PlugEnv(EC2CEnv):
         A tip outside its hole's footprint counts as depth 0. The plug is symmetric, so the
         better of the two prong-to-hole pairings is used.
         """
-        return _insertion_depths(self.data.site_xpos[self._tips].tolist(), self._hole_xyz)
+        return _insertion_depths(
+            self.data.site_xpos[self._tips].tolist(), self._hole_xyz, self._yaw_cs
+        )
 
     def _evaluate(self) -> tuple[dict[str, bool], bool, float]:
         d = self.data
@@ -166,7 +188,7 @@ class PlugEnv(EC2CEnv):
         grasped = touching and d.xpos[self._plug_body, 2] > self._start_z + 0.01
         tips = d.site_xpos[self._tips].tolist()
         holes = self._hole_xyz
-        depth = min(_insertion_depths(tips, holes))
+        depth = min(_insertion_depths(tips, holes, self._yaw_cs))
         inserted = depth >= INSERT_DEPTH
         # Prong-tip centre relative to the hole centre 2 mm above the faceplate.
         dx = 0.5 * (tips[0][0] + tips[1][0] - holes[0][0] - holes[1][0])
@@ -187,19 +209,27 @@ class PlugEnv(EC2CEnv):
         hole = self._hole_centre
         if self.blind and self._tip_height < self.blind_radius_m:
             hole = hole + self._blind_error
-        state = np.concatenate((d.qpos[self._plug_qpos], hole))
+        state = np.concatenate((d.qpos[self._plug_qpos], hole, (self.socket_yaw,)))
         state += self._noise[self._tick % len(self._noise)]
         self._tick += 1
         return state
 
 
-def _insertion_depths(tips: list, holes: list) -> tuple[float, float]:
-    """Depth of each tip below its hole's top, 0 outside the hole; the better pairing wins."""
+def _insertion_depths(tips: list, holes: list, yaw_cs: tuple[float, float]) -> tuple[float, float]:
+    """Depth of each tip below its hole's top, 0 outside the hole; the better pairing wins.
+
+    The lateral test is in the socket's frame (the square holes turn with its yaw).
+    """
     best = (0.0, 0.0)
-    (t0, t1), w = tips, HOLE_HALF_WIDTH
+    (t0, t1), w, (c, s) = tips, HOLE_HALF_WIDTH, yaw_cs
+
+    def depth(t: list, h: list) -> float:
+        dx, dy = t[0] - h[0], t[1] - h[1]
+        inside = abs(c * dx + s * dy) < w and abs(c * dy - s * dx) < w
+        return h[2] - t[2] if inside else 0.0
+
     for h0, h1 in ((holes[0], holes[1]), (holes[1], holes[0])):
-        d0 = h0[2] - t0[2] if abs(t0[0] - h0[0]) < w and abs(t0[1] - h0[1]) < w else 0.0
-        d1 = h1[2] - t1[2] if abs(t1[0] - h1[0]) < w and abs(t1[1] - h1[1]) < w else 0.0
+        d0, d1 = depth(t0, h0), depth(t1, h1)
         if min(d0, d1) > min(best):
             best = (d0, d1)
     return best

@@ -19,10 +19,11 @@ class PlugOperator(ScriptedOperator):
 
     Phases: approach above the plug, descend, close to ``grip_width`` (12 mm narrower than
     the plug, so the servo clamps with about 6 N per finger), lift, carry the prongs above the
-    holes, align them there with an integral correction on the measured prong-tip position
-    (this absorbs gravity sag, latency and the grasp offset, as a human watching the plug
-    would), then push the command ``push_depth`` beyond the socket floor so that the servo's
-    offset drives the prongs home. A jam makes it pull the prongs out and realign.
+    holes while turning them to the socket's yaw (1 rad/s), align them there with an integral
+    correction on the measured prong-tip position (this absorbs gravity sag, latency and the
+    grasp offset, as a human watching the plug would), then push the command ``push_depth``
+    beyond the socket floor so that the servo's offset drives the prongs home. A jam makes it
+    pull the prongs out and realign.
 
     Args:
         speed: Free-space speed of the commanded TCP (m/s).
@@ -68,7 +69,10 @@ class PlugOperator(ScriptedOperator):
         hole = env.hole_centre()
         tips = env.prong_tips().mean(axis=0)
         self.timer += 1
-        self.cmd[3:6] = 0.0
+        self.cmd[3:5] = 0.0
+        # Turn the plug to the socket's yaw once it is lifted clear of its holder.
+        yaw_goal = env.socket_yaw if self.phase in ("carry", "align", "insert") else 0.0
+        self.cmd[5] += float(np.clip(yaw_goal - self.cmd[5], -self.dt, self.dt))
         grasp_z = plug[2] + 0.011
         if self.phase == "approach":
             self.cmd[6] = PLUG_WIDTH_M + 0.02
