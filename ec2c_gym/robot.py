@@ -1,8 +1,8 @@
 """One ARX-R5 inside a compiled MuJoCo model: ids resolved once, servo settings applied once.
 
 The env never looks a name up in its hot path: :class:`Arm` resolves every joint, actuator,
-site, body and sensor of one arm at construction into index arrays that :meth:`read` and
-:meth:`write_ctrl` use with single vectorised numpy operations.
+site, body and sensor of one arm at construction into ids and index arrays, which the env
+turns into slices and the Rust stack's qpos layout once.
 """
 
 from __future__ import annotations
@@ -43,7 +43,6 @@ class Arm:
         if any(np.any(j.pos != 0.0) for j in joints):
             raise ValueError("arm joints must sit at their body origins (joint pos = 0)")
         self.qpos_adr = np.array([j.qposadr[0] for j in joints])
-        self.dof_adr = np.array([j.dofadr[0] for j in joints])
         self.finger_qpos_adr = np.array([model.joint(name(j)).qposadr[0] for j in FINGER_JOINTS])
         self.arm_actuators = np.array([model.actuator(name(a)).id for a in ARM_ACTUATORS])
         self.finger_actuators = np.array([model.actuator(name(a)).id for a in FINGER_ACTUATORS])
@@ -100,10 +99,6 @@ class Arm:
         """Actuator targets in :attr:`actuators` order: each finger takes half the width."""
         half = 0.5 * gripper_width
         return np.concatenate([joint_targets, (half, half)])
-
-    def measured(self, data: mujoco.MjData) -> tuple[np.ndarray, float]:
-        """Measured joint angles (rad) and gripper width (m): what the encoders read."""
-        return data.qpos[self.qpos_adr], float(data.qpos[self.finger_qpos_adr].sum())
 
     def tcp_wrench(self, data: mujoco.MjData) -> np.ndarray:
         """Net contact wrench that the environment exerts on the gripper (and a held tool).
