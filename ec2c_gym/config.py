@@ -17,7 +17,8 @@ MAX_COMMAND_DELAY_S = (CTRL_HISTORY_SAMPLES - 1) * PHYSICS_DT_S
 OBS_MODES = ("E", "C", "EC")
 
 
-def _check_finite(name: str, value: float) -> float:
+def check_number(name: str, value: float) -> float:
+    """``value`` as a float, or TypeError (not a number) / ValueError (NaN, inf) naming it."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise TypeError(f"{name} must be a number, got {type(value).__name__}")
     if not math.isfinite(value):
@@ -48,18 +49,18 @@ class ControllerConfig:
     payload_mass: float = 0.0
 
     def __post_init__(self) -> None:
-        gain = _check_finite("gain_scale", self.gain_scale)
+        gain = check_number("gain_scale", self.gain_scale)
         if not 0.0 < gain <= 10.0:
             raise ValueError(f"gain_scale must be in (0, 10], got {gain}")
-        grav = _check_finite("gravcomp_scale", self.gravcomp_scale)
+        grav = check_number("gravcomp_scale", self.gravcomp_scale)
         if not 0.0 <= grav <= 1.0:
             raise ValueError(f"gravcomp_scale must be in [0, 1], got {grav}")
-        delay = _check_finite("command_delay", self.command_delay)
+        delay = check_number("command_delay", self.command_delay)
         if not 0.0 <= delay <= MAX_COMMAND_DELAY_S:
             raise ValueError(
                 f"command_delay must be in [0, {MAX_COMMAND_DELAY_S:.3f}] s, got {delay}"
             )
-        payload = _check_finite("payload_mass", self.payload_mass)
+        payload = check_number("payload_mass", self.payload_mass)
         if not 0.0 <= payload <= 2.0:
             raise ValueError(f"payload_mass must be in [0, 2] kg, got {payload}")
 

@@ -8,7 +8,7 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
-from ec2c_gym.config import _check_finite
+from ec2c_gym.config import check_number
 from ec2c_gym.envs.base import EC2CEnv, as_slice
 
 #: Belt line: the belt's centre line (x, m) and the height of its top surface (m).
@@ -116,7 +116,7 @@ class ConveyorSortEnv(EC2CEnv):
         object_masses: tuple[float, float] | list[float] = (0.05, 0.35),
         **kwargs: Any,
     ) -> None:
-        self.conveyor_speed = _check_finite("conveyor_speed", conveyor_speed)
+        self.conveyor_speed = check_number("conveyor_speed", conveyor_speed)
         if not 0.0 <= self.conveyor_speed <= 0.1:
             raise ValueError(f"conveyor_speed must be in [0, 0.1] m/s, got {conveyor_speed}")
         if isinstance(object_masses, (str, bytes)) or not hasattr(object_masses, "__len__"):
@@ -128,8 +128,8 @@ class ConveyorSortEnv(EC2CEnv):
                 f"object_masses must be a pair (light, heavy) in kg, got {len(object_masses)} "
                 "values"
             )
-        light = _check_finite("object_masses[0]", object_masses[0])
-        heavy = _check_finite("object_masses[1]", object_masses[1])
+        light = check_number("object_masses[0]", object_masses[0])
+        heavy = check_number("object_masses[1]", object_masses[1])
         for name, value in (("light", light), ("heavy", heavy)):
             if not 0.01 <= value <= 1.0:
                 raise ValueError(

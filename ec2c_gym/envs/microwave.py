@@ -6,7 +6,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ec2c_gym.config import _check_finite
+from ec2c_gym.config import check_number
 from ec2c_gym.envs.base import EC2CEnv, as_slice
 
 #: Nominal object position on the table (m, world frame) before randomisation.
@@ -75,7 +75,7 @@ class MicrowaveEnv(EC2CEnv):
     perception_noise_m: ClassVar[float] = 0.001
 
     def __init__(self, *, object_mass: float = 0.06, **kwargs) -> None:
-        self.object_mass = _check_finite("object_mass", object_mass)
+        self.object_mass = check_number("object_mass", object_mass)
         if not 0.01 <= self.object_mass <= 0.5:
             raise ValueError(f"object_mass must be in [0.01, 0.5] kg, got {object_mass}")
         super().__init__(**kwargs)

@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ec2c_gym.config import _check_finite
+from ec2c_gym.config import check_number
 from ec2c_gym.envs.base import EC2CEnv, as_slice
 
 #: Nominal socket and holder positions (m, base frame) before randomisation.
@@ -99,13 +99,13 @@ class PlugEnv(EC2CEnv):
         socket_yaw_range: float = 0.35,
         **kwargs,
     ) -> None:
-        self.plug_mass = _check_finite("plug_mass", plug_mass)
+        self.plug_mass = check_number("plug_mass", plug_mass)
         if not 0.005 <= self.plug_mass <= 0.5:
             raise ValueError(f"plug_mass must be in [0.005, 0.5] kg, got {plug_mass}")
-        self.socket_range = _check_finite("socket_range", socket_range)
+        self.socket_range = check_number("socket_range", socket_range)
         if not 0.0 <= self.socket_range <= 0.06:
             raise ValueError(f"socket_range must be in [0, 0.06] m, got {socket_range}")
-        self.socket_yaw_range = _check_finite("socket_yaw_range", socket_yaw_range)
+        self.socket_yaw_range = check_number("socket_yaw_range", socket_yaw_range)
         if not 0.0 <= self.socket_yaw_range <= 0.8:
             raise ValueError(f"socket_yaw_range must be in [0, 0.8] rad, got {socket_yaw_range}")
         super().__init__(**kwargs)

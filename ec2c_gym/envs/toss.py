@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ec2c_gym.config import _check_finite
+from ec2c_gym.config import check_number
 from ec2c_gym.envs.base import EC2CEnv, as_slice
 
 #: Nominal cube start position on the table (m, base frame) before randomisation.
@@ -92,10 +92,10 @@ class TossEnv(EC2CEnv):
     perception_noise_mps: ClassVar[float] = 0.01
 
     def __init__(self, *, object_mass: float = 0.06, bin_range: float = 0.05, **kwargs) -> None:
-        self.object_mass = _check_finite("object_mass", object_mass)
+        self.object_mass = check_number("object_mass", object_mass)
         if not 0.01 <= self.object_mass <= 0.3:
             raise ValueError(f"object_mass must be in [0.01, 0.3] kg, got {object_mass}")
-        self.bin_range = _check_finite("bin_range", bin_range)
+        self.bin_range = check_number("bin_range", bin_range)
         if not 0.0 <= self.bin_range <= 0.08:
             raise ValueError(f"bin_range must be in [0, 0.08] m, got {bin_range}")
         super().__init__(**kwargs)

@@ -8,7 +8,7 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 
-from ec2c_gym.config import _check_finite
+from ec2c_gym.config import check_number
 from ec2c_gym.envs.base import EC2CEnv
 
 #: Nominal microwave position (m, base frame) and the half-ranges of its randomisation (m, rad).
@@ -110,10 +110,10 @@ class WipeEnv(EC2CEnv):
     perception_noise_m: ClassVar[float] = 0.0005
 
     def __init__(self, *, microwave_mass: float = 3.5, wiper_mass: float = 0.1, **kwargs) -> None:
-        self.microwave_mass = _check_finite("microwave_mass", microwave_mass)
+        self.microwave_mass = check_number("microwave_mass", microwave_mass)
         if not 1.0 <= self.microwave_mass <= 10.0:
             raise ValueError(f"microwave_mass must be in [1, 10] kg, got {microwave_mass}")
-        self.wiper_mass = _check_finite("wiper_mass", wiper_mass)
+        self.wiper_mass = check_number("wiper_mass", wiper_mass)
         if not 0.02 <= self.wiper_mass <= 0.5:
             raise ValueError(f"wiper_mass must be in [0.02, 0.5] kg, got {wiper_mass}")
         super().__init__(**kwargs)
