@@ -31,21 +31,21 @@ from ec2c_gym.envs import (
 
 __version__ = "0.1.0"
 
-#: Registered ids with their entry points and episode length in seconds.
-ENV_SPECS: dict[str, tuple[str, float]] = {
-    "EC2C-PlugClear-v0": ("ec2c_gym.envs.plug:PlugClearEnv", 15.0),
-    "EC2C-PlugBlind-v0": ("ec2c_gym.envs.plug:PlugBlindEnv", 15.0),
-    "EC2C-ConveyorSort-v0": ("ec2c_gym.envs.conveyor:ConveyorSortEnv", 10.0),
-    "EC2C-Wipe-v0": ("ec2c_gym.envs.wipe:WipeEnv", 25.0),
-    "EC2C-Toss-v0": ("ec2c_gym.envs.toss:TossEnv", 10.0),
-    "EC2C-Microwave-v0": ("ec2c_gym.envs.microwave:MicrowaveEnv", 30.0),
+#: Registered ids and their env classes (each class's ``episode_s`` sets the time limit).
+ENV_SPECS: dict[str, type[EC2CEnv]] = {
+    "EC2C-PlugClear-v0": PlugClearEnv,
+    "EC2C-PlugBlind-v0": PlugBlindEnv,
+    "EC2C-ConveyorSort-v0": ConveyorSortEnv,
+    "EC2C-Wipe-v0": WipeEnv,
+    "EC2C-Toss-v0": TossEnv,
+    "EC2C-Microwave-v0": MicrowaveEnv,
 }
 
-for _env_id, (_entry, _seconds) in ENV_SPECS.items():
+for _env_id, _cls in ENV_SPECS.items():
     register(
         id=_env_id,
-        entry_point=_entry,
-        max_episode_steps=round(_seconds / CONTROL_DT_S),
+        entry_point=f"{_cls.__module__}:{_cls.__name__}",
+        max_episode_steps=round(_cls.episode_s / CONTROL_DT_S),
     )
 
 __all__ = [

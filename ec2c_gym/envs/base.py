@@ -46,6 +46,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
     arm_prefixes: ClassVar[tuple[str, ...]] = ("",)
     #: Length of the task-state vector.
     task_state_dim: ClassVar[int]
+    #: Nominal episode length (s): the registered time limit.
+    episode_s: ClassVar[float]
     #: End the episode (terminated) once the task is solved.
     terminate_on_success: ClassVar[bool] = True
 
@@ -138,6 +140,13 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._needs_reset = True
         self._last_obs: dict[str, Any] | None = None
         self._last_out: dict[str, np.ndarray] | None = None
+
+    @property
+    def episode_steps(self) -> int:
+        """Control ticks in an episode: the registered limit, else the nominal length."""
+        if self.spec is not None and self.spec.max_episode_steps:
+            return self.spec.max_episode_steps
+        return round(self.episode_s / self.control_dt)
 
     # ------------------------------------------------------------------ task hooks
     def _load_model(self) -> mujoco.MjModel:

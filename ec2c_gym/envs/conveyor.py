@@ -105,6 +105,7 @@ class ConveyorSortEnv(EC2CEnv):
 
     xml_file: ClassVar[str] = "tasks/conveyor_sort.xml"
     task_state_dim: ClassVar[int] = 16
+    episode_s: ClassVar[float] = 10.0
     #: Standard deviations of the task-state noise: position (m) and velocity (m/s).
     perception_noise_m: ClassVar[float] = 0.0005
     velocity_noise_m_s: ClassVar[float] = 0.002
@@ -203,7 +204,7 @@ class ConveyorSortEnv(EC2CEnv):
         d.qpos[self._obj_qpos] = (x0, y0, OBJECT_REST_Z, 1.0, 0.0, 0.0, 0.0)
         d.qvel[self._obj_qvel] = (0.0, v, 0.0)
         # Perception noise for the whole episode, drawn once (one draw per tick is slow).
-        steps = self.spec.max_episode_steps if self.spec and self.spec.max_episode_steps else 600
+        steps = self.episode_steps
         noise = np.zeros((steps + 1, self.task_state_dim))
         noise[:, :3] = rng.normal(0.0, self.perception_noise_m, (steps + 1, 3))
         noise[:, 7:10] = rng.normal(0.0, self.velocity_noise_m_s, (steps + 1, 3))

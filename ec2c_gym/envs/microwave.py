@@ -72,6 +72,7 @@ class MicrowaveEnv(EC2CEnv):
     xml_file: ClassVar[str] = "tasks/microwave.xml"
     arm_prefixes: ClassVar[tuple[str, ...]] = ("left/", "right/")
     task_state_dim: ClassVar[int] = 9
+    episode_s: ClassVar[float] = 30.0
     perception_noise_m: ClassVar[float] = 0.001
 
     def __init__(self, *, object_mass: float = 0.06, **kwargs) -> None:
@@ -101,7 +102,7 @@ class MicrowaveEnv(EC2CEnv):
         self._opened = False
         self._grasped = False
         self._latched_again = False
-        steps = self.spec.max_episode_steps if self.spec and self.spec.max_episode_steps else 1800
+        steps = self.episode_steps
         self._noise = rng.normal(0.0, self.perception_noise_m, (steps + 1, 3))
         self._tick = 0
 

@@ -81,6 +81,7 @@ class PlugEnv(EC2CEnv):
 
     xml_file: ClassVar[str] = "tasks/plug_clear.xml"
     task_state_dim: ClassVar[int] = 11
+    episode_s: ClassVar[float] = 15.0
     blind: ClassVar[bool] = False
     #: Magnitude range (m) of PlugBlind's per-episode hole-position error.
     blind_error_m: ClassVar[tuple[float, float]] = (0.002, 0.004)
@@ -144,7 +145,7 @@ class PlugEnv(EC2CEnv):
         )
         self._start_z = PLUG_REST_Z
         # Perception noise for the whole episode, drawn once (one draw per tick is slow).
-        steps = self.spec.max_episode_steps if self.spec and self.spec.max_episode_steps else 900
+        steps = self.episode_steps
         noise = rng.normal(0.0, self.perception_noise_m, (steps + 1, 11))
         noise[:, 3:7] = 0.0  # the quaternion is exact
         noise[:, 10] *= self.perception_noise_rad / self.perception_noise_m

@@ -87,6 +87,7 @@ class TossEnv(EC2CEnv):
 
     xml_file: ClassVar[str] = "tasks/toss.xml"
     task_state_dim: ClassVar[int] = 13
+    episode_s: ClassVar[float] = 10.0
     #: Standard deviations of the task-state's position (m) and velocity (m/s) noise.
     perception_noise_m: ClassVar[float] = 0.001
     perception_noise_mps: ClassVar[float] = 0.01
@@ -134,7 +135,7 @@ class TossEnv(EC2CEnv):
         self._bin_xy = BIN_XY + rng.uniform(-self.bin_range, self.bin_range, 2)
         d.mocap_pos[self._bin_mocap, :2] = self._bin_xy
         self._bin = (float(self._bin_xy[0]), float(self._bin_xy[1]))
-        steps = self.spec.max_episode_steps if self.spec and self.spec.max_episode_steps else 600
+        steps = self.episode_steps
         noise = np.empty((steps + 1, 9))
         noise[:, :6] = rng.normal(0.0, self.perception_noise_m, (steps + 1, 6))
         noise[:, 6:] = rng.normal(0.0, self.perception_noise_mps, (steps + 1, 3))

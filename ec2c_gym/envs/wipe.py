@@ -106,6 +106,7 @@ class WipeEnv(EC2CEnv):
 
     xml_file: ClassVar[str] = "tasks/wipe.xml"
     task_state_dim: ClassVar[int] = 10
+    episode_s: ClassVar[float] = 25.0
     #: Standard deviation (m) of the task-state's position noise.
     perception_noise_m: ClassVar[float] = 0.0005
 
@@ -183,7 +184,7 @@ class WipeEnv(EC2CEnv):
         self._update_centroid()
         self._pushed = False
         self._prev_pad: tuple[float, float] | None = None
-        steps = self.spec.max_episode_steps if self.spec and self.spec.max_episode_steps else 1500
+        steps = self.episode_steps
         self._noise = rng.normal(0.0, self.perception_noise_m, (steps + 1, 5))
         self._tick = 0
 
