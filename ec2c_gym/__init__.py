@@ -31,7 +31,7 @@ from ec2c_gym.envs import (
 
 __version__ = "0.1.0"
 
-#: Registered ids and their env classes (each class's ``episode_s`` sets the time limit).
+#: Registered ids and their env classes (each task's ``episode_s`` sets the time limit).
 ENV_SPECS: dict[str, type[EC2CEnv]] = {
     "EC2C-PlugClear-v0": PlugClearEnv,
     "EC2C-PlugBlind-v0": PlugBlindEnv,
@@ -45,7 +45,7 @@ for _env_id, _cls in ENV_SPECS.items():
     register(
         id=_env_id,
         entry_point=f"{_cls.__module__}:{_cls.__name__}",
-        max_episode_steps=round(_cls.episode_s / CONTROL_DT_S),
+        max_episode_steps=round(_cls.task_class.episode_s / CONTROL_DT_S),
     )
 
 __all__ = [

@@ -206,6 +206,10 @@ class ArmStack:
         """Record measured joints ``q`` ``(6 * n_arms,)`` and gripper widths ``grip``
         ``(n_arms,)``: E = FK(q) plus grip per arm, the mismatch C ⊖ E, and push (E, C) into the
         history. Returns fresh arrays (see :class:`Observation`)."""
+    def copy(self) -> ArmStack:
+        """An independent copy (chains, IK warm starts, current C and E, history window)."""
+    def __copy__(self) -> ArmStack: ...
+    def __deepcopy__(self, memo: object) -> ArmStack: ...
     def current(self) -> Observation:
         """The observation of the current state (after :meth:`reset` or the last observe),
         recording nothing: fresh arrays, as :meth:`observe` returns."""

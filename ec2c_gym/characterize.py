@@ -19,6 +19,7 @@ import numpy as np
 
 from ec2c_gym.constants import MJCF_DIR, TCP_SITE, WRIST_BODY
 from ec2c_gym.envs.base import EC2CEnv
+from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord
 
 #: The paper's two test configurations (joint angles, rad) and Table 2.
 POSES: dict[str, tuple[float, ...]] = {
@@ -57,23 +58,23 @@ class StiffnessResult:
     r2: float
 
 
-class StiffnessRig(EC2CEnv):
-    """The bare arm with a probe and a wall (not a task; used by the characterisation)."""
+class StiffnessTask(Task):
+    """The bare arm with a probe and a wall (not a task to solve; the characterisation's rig)."""
 
     xml_file: ClassVar[str] = "arx_r5/scene.xml"
     task_state_dim: ClassVar[int] = 0
+    episode_s: ClassVar[float] = 60.0
     terminate_on_success: ClassVar[bool] = False
 
-    def __init__(self, pose: str, axis: str, **kwargs) -> None:
+    def __init__(self, pose: str, axis: str) -> None:
         if pose not in POSES:
             raise ValueError(f"pose must be one of {sorted(POSES)}, got {pose!r}")
         if axis not in AXES:
             raise ValueError(f"axis must be one of {sorted(AXES)}, got {axis!r}")
         self.pose, self.axis = pose, axis
-        super().__init__(task_state=False, **kwargs)
-        self._wall_mocap = self.model.body("wall").mocapid[0]
+        self.noise_std = np.zeros(0)
 
-    def _load_model(self) -> mujoco.MjModel:
+    def load_model(self) -> mujoco.MjModel:
         spec = mujoco.MjSpec.from_file(str(MJCF_DIR / self.xml_file))
         u = AXES[self.axis]
         spec.body(WRIST_BODY).add_geom(
@@ -103,30 +104,44 @@ class StiffnessRig(EC2CEnv):
             solref=[0.004, 1],
             rgba=[0.4, 0.4, 0.8, 0.6],
         )
-        return spec.compile()
-
-    def _configure_task(self) -> None:
+        model = spec.compile()
         # Start in the test pose, gripper closed.
-        k = self.model.key("home").id
-        self.model.key_qpos[k, :6] = POSES[self.pose]
-        self.model.key_ctrl[k, :6] = POSES[self.pose]
-        self.model.key_qpos[k, 6:8] = 0.0
-        self.model.key_ctrl[k, 6:8] = 0.0
+        k = model.key("home").id
+        model.key_qpos[k, :6] = POSES[self.pose]
+        model.key_ctrl[k, :6] = POSES[self.pose]
+        model.key_qpos[k, 6:8] = 0.0
+        model.key_ctrl[k, 6:8] = 0.0
+        return model
 
-    def _reset_task(self, rng: np.random.Generator) -> None:
-        self.data.mocap_pos[self._wall_mocap] = (0.0, 0.0, -1.0)
+    def bind(self, model: mujoco.MjModel, arms: list) -> None:
+        self.wall_mocap = int(model.body("wall").mocapid[0])
+        self.probe = int(model.geom("probe").id)
 
-    def _evaluate(self) -> tuple[dict[str, bool], bool, float]:
-        return {}, False, 0.0
+    def reset(self, data, rng: np.random.Generator, options: dict) -> TaskRecord:
+        data.mocap_pos[self.wall_mocap] = (0.0, 0.0, -1.0)
+        return TaskRecord()
 
-    def _task_state(self) -> np.ndarray:
+    def evaluate(self, data, record: TaskRecord) -> Evaluation:
+        return Evaluation({}, False, 0.0)
+
+    def task_state(self, data, record: TaskRecord) -> np.ndarray:
         return np.zeros(0)
+
+
+class StiffnessRig(EC2CEnv):
+    """The characterisation's env: :class:`StiffnessTask` in one pose, pushing along one axis."""
+
+    task_class: ClassVar[type[Task]] = StiffnessTask
+    task: StiffnessTask
+
+    def __init__(self, pose: str, axis: str, **kwargs) -> None:
+        super().__init__(StiffnessTask(pose, axis), task_state=False, **kwargs)
 
     def place_wall(self) -> None:
         """Put the wall's face on the probe's current surface along the push direction."""
-        u = AXES[self.axis]
-        probe = self.data.geom("probe").xpos
-        self.data.mocap_pos[self._wall_mocap] = probe + (_PROBE_RADIUS_M + 0.01) * u
+        u = AXES[self.task.axis]
+        probe = self.data.geom_xpos[self.task.probe]
+        self.data.mocap_pos[self.task.wall_mocap] = probe + (_PROBE_RADIUS_M + 0.01) * u
 
 
 def measure_stiffness(

@@ -5,14 +5,12 @@ action-chunking policy for :class:`ec2c_gym.runtime.ChunkRunner`. At every infer
 *plans* a chunk of ``horizon`` model steps by simulating the operator forward on a scratch copy
 of the simulation, starting from the state at the tick where the inference starts:
 
-1. ``mujoco.mj_copyData`` copies the env's ``MjData`` (the state at inference start) into a
-   scratch ``MjData`` of the same model;
-2. a *view* of the env is refreshed: a shallow copy of the env object (same class, same model)
-   whose ``data`` is the scratch data and whose task-space stack is a private
-   :class:`ec2c_gym._core.ArmStack`, so that the env's own ``step`` (IK, servo targets,
-   ``mj_step``, scoring) runs on the scratch state without touching the real episode; its mutable
-   attributes (arrays, dicts, lists, random generator) are copies, and it renders no cameras;
-3. the operator, reset with that view at the start of the episode, runs for ``horizon *
+1. a planning env, forked once per episode from the real one (``env.fork``: the same task and
+   settings, its own model and ``MjData``, no cameras), is brought to the real env's state with
+   ``set_state(env.get_state())``: physics, task record, Rust stack (with the env's own IK
+   settings), noise position and random generator, bit-exactly, so that its ``step`` (IK,
+   servo targets, ``mj_step``, scoring) runs on a copy without touching the real episode;
+2. the operator, reset with that planning env at the start of the episode, runs for ``horizon *
    interp`` ticks on it; its command at the last tick of every model step (tick
    ``(j + 1) * interp - 1``) is row ``j`` of the chunk, which is exactly where the executor's
    interpolation reaches model step ``j``.
@@ -63,18 +61,17 @@ ensembling plans at every model step, i.e. ``exec_horizon`` times as often (on C
 Toss about 2.3 s per episode against 0.2-0.4 s). :attr:`OperatorChunkPolicy.n_plans` and
 :attr:`OperatorChunkPolicy.plan_seconds` count them.
 
-**Coupling.** The view relies on the base env's layout (:class:`ec2c_gym.envs.base.EC2CEnv`:
-``data``, ``model``, ``arms``, ``_stack``, ``obs_config``, ``step``); the operator must keep its
-current command in ``cmd``, an array or a dict of per-arm arrays in action order (every operator
-in :mod:`ec2c_gym.teleop` does; otherwise it keeps its own command memory) and must read
-the world through the env it was reset with (``env.unwrapped``), never through a captured
-``MjData`` other than the view's.
+**Coupling.** The planning env is an :class:`ec2c_gym.envs.base.EC2CEnv` fork driven through
+its public ``get_state`` / ``set_state`` / ``step``; the operator must keep its current command
+in ``cmd``, an array or a dict of per-arm arrays in action order (every operator in
+:mod:`ec2c_gym.teleop` does; otherwise it keeps its own command memory) and must read the
+world through the env it was reset with (``env.unwrapped``), never through a captured
+``MjData`` other than the planning env's.
 """
 
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 import time
 from collections.abc import Callable, Iterable
@@ -82,7 +79,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 from ec2c_gym import _core
@@ -180,10 +176,7 @@ class OperatorChunkPolicy:
         self.n_plans = 0
         self.plan_seconds = 0.0
         self._env: Any = None
-        self._scratch: mujoco.MjData | None = None
-        self._model: mujoco.MjModel | None = None
         self._view: Any = None
-        self._stack: _core.ArmStack | None = None
         self._fresh: Any = None
         self._snaps: dict[int, Any] | None = None
 
@@ -191,49 +184,15 @@ class OperatorChunkPolicy:
     def reset(self, env: gym.Env, obs: dict[str, Any], info: dict[str, Any]) -> None:
         """Start an episode on ``env`` (its state must be the one ``reset`` returned)."""
         u = env.unwrapped
-        if self._model is not u.model or self._scratch is None:
-            self._model = u.model
-            self._scratch = mujoco.MjData(u.model)
-            real = u._stack
-            self._stack = _core.ArmStack(
-                [a.kinematics for a in u.arms],
-                real.obs_history,
-                real.obs_mode,
-                real.workspace_low,
-                real.workspace_high,
-            )
-            self._stack.set_qpos_layout(
-                [int(i) for a in u.arms for i in a.qpos_adr],
-                [int(i) for a in u.arms for i in a.finger_qpos_adr],
-            )
+        if self._env is not u or self._view is None:
+            # The planning copy renders nothing: cameras off.
+            self._view = u.fork(cameras=(), render_mode=None)
         self._env = u
-        self._view = copy.copy(u)
-        self._sync_view()
+        self._view.set_state(u.get_state())
         op = self._factory()
         op.reset(self._view, obs, info)
         self._fresh = op
         self._snaps = None
-
-    def _sync_view(self) -> None:
-        """Scratch data := the env's data; the view := the env's attributes (mutables copied)."""
-        u, view, scratch = self._env, self._view, self._scratch
-        assert scratch is not None
-        mujoco.mj_copyData(scratch, u.model, u.data)
-        fresh: dict[str, Any] = {}
-        for key, value in vars(u).items():
-            if key == "_renderers":
-                value = {}  # the view renders nothing; never share or leak renderers
-            elif isinstance(value, (np.ndarray, list, dict, set)):
-                value = _copy_value(value)
-            elif isinstance(value, np.random.Generator):
-                value = copy.deepcopy(value)
-            fresh[key] = value
-        view.__dict__.clear()
-        view.__dict__.update(fresh)
-        view.data = scratch
-        view._stack = self._stack
-        view.obs_config = dataclasses.replace(u.obs_config, cameras=())
-        view._needs_reset = False
 
     # ------------------------------------------------------------------ planning
     def _step(self, action: np.ndarray) -> tuple[dict[str, Any], dict[str, Any], bool]:
@@ -254,20 +213,14 @@ class OperatorChunkPolicy:
                 "current command"
             )
         t_start = time.perf_counter()
-        view, stack = self._view, self._stack
-        assert stack is not None
+        view = self._view
         h, k = self.horizon, self.interp
-        self._sync_view()
+        # The planning env forks the real one's whole state (physics, task record, stack).
+        view.set_state(self._env.get_state())
         current = np.asarray(obs["command"], dtype=np.float64)[-1].reshape(-1).copy()
         dim = current.shape[0]
-        # The planning stack starts from the measured state with the current command as C.
-        q, grip = view._measured()
-        stack.reset(q, grip)
-        stack.command(current)
-        out = stack.observe_qpos(view.data.qpos)
-        stages, success, _ = view._evaluate()
         p_obs = obs
-        p_info = view._info(out, stages, success, clipped=False, ik_ok=True, unstable=False)
+        _, p_info = view.last_step()
         alive = True
 
         chunk = np.empty((h, dim))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ec2c_gym.constants import CTRL_HISTORY_SAMPLES
 
 #: Physics timestep of every scene (s): 480 Hz, 8 substeps per 60 Hz control tick.
@@ -18,12 +20,18 @@ OBS_MODES = ("E", "C", "EC")
 
 
 def check_number(name: str, value: float) -> float:
-    """``value`` as a float, or TypeError (not a number) / ValueError (NaN, inf) naming it."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    """``value`` as a float, or TypeError (not a number) / ValueError (NaN, inf) naming it.
+
+    Python and numpy integers and floats are accepted alike; bools are not numbers here.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
         raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    if not math.isfinite(value):
+    v = float(value)
+    if not math.isfinite(v):
         raise ValueError(f"{name} must be finite, got {value}")
-    return float(value)
+    return v
 
 
 @dataclass(frozen=True)
@@ -63,6 +71,13 @@ class ControllerConfig:
         payload = check_number("payload_mass", self.payload_mass)
         if not 0.0 <= payload <= 2.0:
             raise ValueError(f"payload_mass must be in [0, 2] kg, got {payload}")
+        for name, value in (
+            ("gain_scale", gain),
+            ("gravcomp_scale", grav),
+            ("command_delay", delay),
+            ("payload_mass", payload),
+        ):
+            object.__setattr__(self, name, value)  # numpy scalars stored as floats
 
     @property
     def command_delay_steps(self) -> int:
@@ -78,8 +93,11 @@ class ObservationConfig:
         obs_mode: ``"E"`` (execution only), ``"C"`` (command only) or ``"EC"`` (both, the
             paper's EC2C input).
         obs_history: T_obs, the number of control ticks in each proprioceptive window.
-        cameras: Camera names to render into ``obs["images"]`` (``"wrist"``, ``"head"``).
-        image_size: (height, width) of camera observations, pixels.
+        cameras: Camera names to render into ``obs["images"]`` (``"wrist"``, ``"head"``); a
+            tuple or list (a bare string is rejected: it is not a list of names).
+        image_size: (height, width) of camera observations, pixels, each in [8, 2048].
+        camera_every: Render the cameras every this many control ticks and repeat the last
+            frame in between (the paper's cameras run at 20 Hz: 3). Range [1, 60].
         task_state: Include the task-state vector (noisy object poses standing in for
             perception) as ``obs["task_state"]``.
     """
@@ -88,19 +106,47 @@ class ObservationConfig:
     obs_history: int = 1
     cameras: tuple[str, ...] = ()
     image_size: tuple[int, int] = (96, 96)
+    camera_every: int = 1
     task_state: bool = True
 
     def __post_init__(self) -> None:
         if self.obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {self.obs_mode!r}")
-        if isinstance(self.obs_history, bool) or not isinstance(self.obs_history, int):
-            raise TypeError(f"obs_history must be an int, got {type(self.obs_history).__name__}")
-        if not 1 <= self.obs_history <= 600:
-            raise ValueError(f"obs_history must be in [1, 600], got {self.obs_history}")
-        if not isinstance(self.cameras, tuple) or not all(isinstance(c, str) for c in self.cameras):
-            raise TypeError("cameras must be a tuple of camera names")
-        if len(set(self.cameras)) != len(self.cameras):
-            raise ValueError(f"cameras has duplicates: {self.cameras}")
-        h, w = self.image_size
-        if not (isinstance(h, int) and isinstance(w, int) and 8 <= h <= 2048 and 8 <= w <= 2048):
-            raise ValueError(f"image_size must be two ints in [8, 2048], got {self.image_size}")
+        check_int("obs_history", self.obs_history, 1, 600)
+        check_int("camera_every", self.camera_every, 1, 60)
+        cams = self.cameras
+        if isinstance(cams, (str, bytes)) or not isinstance(cams, (tuple, list)):
+            raise TypeError(f"cameras must be a tuple of camera names, got {cams!r}")
+        if not all(isinstance(c, str) for c in cams):
+            raise TypeError(f"cameras must be a tuple of camera names, got {cams!r}")
+        if len(set(cams)) != len(cams):
+            raise ValueError(f"cameras has duplicates: {cams}")
+        object.__setattr__(self, "cameras", tuple(cams))
+        object.__setattr__(self, "image_size", self.check_size("image_size", self.image_size))
+        if not isinstance(self.task_state, (bool, np.bool_)):
+            raise TypeError(f"task_state must be a bool, got {self.task_state!r}")
+        object.__setattr__(self, "obs_history", int(self.obs_history))
+        object.__setattr__(self, "camera_every", int(self.camera_every))
+        object.__setattr__(self, "task_state", bool(self.task_state))
+
+    @staticmethod
+    def check_size(name: str, size: object) -> tuple[int, int]:
+        """A (height, width) pair of ints in [8, 2048], or ValueError naming ``name``."""
+        ok = isinstance(size, (tuple, list)) and len(size) == 2
+        if ok:
+            ok = all(
+                isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 8 <= v <= 2048
+                for v in size
+            )
+        if not ok:
+            raise ValueError(f"{name} must be two ints (height, width) in [8, 2048], got {size!r}")
+        return (int(size[0]), int(size[1]))  # type: ignore[index]
+
+
+def check_int(name: str, value: object, low: int, high: int) -> int:
+    """``value`` as an int in [low, high] (numpy integers accepted), or TypeError/ValueError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be in [{low}, {high}], got {value}")
+    return int(value)

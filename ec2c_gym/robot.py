@@ -46,7 +46,7 @@ class Arm:
         self.finger_qpos_adr = np.array([model.joint(name(j)).qposadr[0] for j in FINGER_JOINTS])
         self.arm_actuators = np.array([model.actuator(name(a)).id for a in ARM_ACTUATORS])
         self.finger_actuators = np.array([model.actuator(name(a)).id for a in FINGER_ACTUATORS])
-        #: Actuator ids in the order of :meth:`ctrl_values`: 6 joints, then 2 fingers.
+        #: Actuator ids in control order: 6 joints, then 2 fingers.
         self.actuators = np.concatenate([self.arm_actuators, self.finger_actuators])
         self.tcp_site = model.site(name(TCP_SITE)).id
         self.base_body = model.body(name(BASE_BODY)).id
@@ -90,15 +90,24 @@ class Arm:
         # ``time - delay`` never selects the sample one step too old.
         steps = cfg.command_delay_steps
         model.actuator_delay[self.actuators] = (steps - 0.5) * PHYSICS_DT_S if steps else 0.0
-        mass = max(cfg.payload_mass, 1e-6)
-        model.body_mass[self.payload_body] = mass
-        model.body_inertia[self.payload_body] = 0.4 * mass * _PAYLOAD_RADIUS_M**2
+        # The payload's mass is an episode setting (ec2c_gym.scene.Scene.episode_masses).
         model.geom_rgba[self.payload_geom, 3] = 1.0 if cfg.payload_mass > 0 else 0.0
 
-    def ctrl_values(self, joint_targets: np.ndarray, gripper_width: float) -> np.ndarray:
-        """Actuator targets in :attr:`actuators` order: each finger takes half the width."""
+    @staticmethod
+    def finger_targets(gripper_width: np.ndarray) -> np.ndarray:
+        """The two finger slides' targets for a gripper width (..., 1): half the width each.
+
+        The one owner of the gripper-width rule; the measured width is the sum of the two
+        slides (the Rust stack's qpos layout).
+        """
         half = 0.5 * gripper_width
-        return np.concatenate([joint_targets, (half, half)])
+        return np.concatenate((half, half), axis=-1)
+
+    def payload_nominal(self, model: mujoco.MjModel) -> tuple[float, np.ndarray]:
+        """The payload's reference mass and inertia: a solid sphere of the payload's radius,
+        so that scaling the inertia with the mass keeps it one."""
+        mass = float(model.body_mass[self.payload_body])
+        return mass, np.full(3, 0.4 * mass * _PAYLOAD_RADIUS_M**2)
 
     def tcp_wrench(self, data: mujoco.MjData) -> np.ndarray:
         """Net contact wrench that the environment exerts on the gripper (and a held tool).

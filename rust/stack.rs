@@ -170,7 +170,14 @@ impl ArmStack {
                 fingers.len().to_string(),
             ));
         }
-        let max_index = joints.iter().chain(fingers).copied().max().unwrap_or(0);
+        let all: Vec<usize> = joints.iter().chain(fingers).copied().collect();
+        if let Some(i) = (1..all.len()).find(|&i| all[..i].contains(&all[i])) {
+            return Err(Error::invalid(format!(
+                "set_qpos_layout: index {} appears twice (each joint and finger has its own)",
+                all[i]
+            )));
+        }
+        let max_index = all.iter().copied().max().unwrap_or(0);
         self.layout = Some(QposLayout {
             joints: joints.to_vec(),
             fingers: fingers.to_vec(),
@@ -179,6 +186,36 @@ impl ArmStack {
             grip: vec![0.0; n],
         });
         Ok(())
+    }
+
+    /// Whether [`ArmStack::reset`] has started an episode.
+    pub fn is_reset(&self) -> bool {
+        self.is_reset
+    }
+
+    /// Whether [`ArmStack::observe_qpos_into`] would accept `qpos`: a layout is set, `qpos`
+    /// is long enough and the values it reads are finite. Changes nothing.
+    pub fn check_qpos(&self, qpos: &[f64]) -> Result<()> {
+        let layout = self
+            .layout
+            .as_ref()
+            .ok_or_else(|| Error::invalid("observe_qpos: call set_qpos_layout first"))?;
+        if qpos.len() <= layout.max_index {
+            return Err(Error::shape(
+                "qpos",
+                format!("at least {} values", layout.max_index + 1),
+                qpos.len().to_string(),
+            ));
+        }
+        match layout
+            .joints
+            .iter()
+            .chain(&layout.fingers)
+            .find(|&&i| !qpos[i].is_finite())
+        {
+            Some(i) => Err(Error::non_finite(format!("qpos[{i}]"))),
+            None => Ok(()),
+        }
     }
 
     /// [`ArmStack::observe_into`] reading `q` and the gripper widths out of `qpos` through the
@@ -364,6 +401,13 @@ impl ArmStack {
         clipped
     }
 
+    /// Whether [`ArmStack::command_into`] would accept `action`: reset done, 7 finite values
+    /// per arm. Changes nothing.
+    pub fn check_command(&self, action: &[f64]) -> Result<()> {
+        self.require_reset("command")?;
+        self.check_per_arm("action", action, POSE_DIM, "pose")
+    }
+
     /// Applies a command `action` (7 per arm); writes joint targets (6 per arm) and gripper
     /// targets (1 per arm) into the given buffers. On error nothing changes.
     pub fn command_into(
@@ -372,8 +416,7 @@ impl ArmStack {
         joint_targets: &mut [f64],
         gripper_targets: &mut [f64],
     ) -> Result<CommandStatus> {
-        self.require_reset("command")?;
-        self.check_per_arm("action", action, POSE_DIM, "pose")?;
+        self.check_command(action)?;
         let n_arms = self.n_arms();
         check_len("joint_targets", joint_targets, N_JOINTS * n_arms, "")?;
         check_len("gripper_targets", gripper_targets, n_arms, "")?;

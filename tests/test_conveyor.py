@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ec2c_gym.envs.conveyor import (
+from ec2c_gym.tasks.conveyor import (
     BIN_RIM_Z,
     HEAVY_BIN,
     LATERAL_RANGE,
@@ -44,10 +44,11 @@ def test_operator_sorts_at_least_90_percent():
 
 def _put_object(env, xyz):
     u = env.unwrapped
-    u.data.qpos[u._obj_qpos] = (*xyz, 1.0, 0.0, 0.0, 0.0)
-    u.data.qvel[u._obj_qvel] = 0.0
+    u.data.qpos[u.task.obj_qpos] = (*xyz, 1.0, 0.0, 0.0, 0.0)
+    u.data.qvel[u.task.obj_qvel] = 0.0
     mujoco.mj_forward(u.model, u.data)
-    return u._evaluate()
+    ev = u.evaluate()
+    return ev.stages, ev.success, ev.reward
 
 
 @pytest.mark.parametrize("heavy", [False, True])
@@ -160,8 +161,8 @@ def test_mass_is_invisible_in_observations():
 def test_mass_drawn_per_episode_from_the_nominal_values():
     env = gym.make(ENV_ID, object_masses=(0.08, 0.3))
     u = env.unwrapped
-    body = u._obj_body
-    inertia_per_kg = u._nominal_inertia / u._nominal_mass
+    body = u.task.obj_body
+    inertia_per_kg = u.scene.nominal_inertia[body] / u.scene.nominal_mass[body]
     masses = []
     for seed in range(60):
         env.reset(seed=seed)

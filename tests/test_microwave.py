@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ec2c_gym.envs.microwave import BUTTON_TRIGGER_M
+from ec2c_gym.tasks.microwave import BUTTON_TRIGGER_M
 from ec2c_gym.teleop import MicrowaveOperator, Replay, rollout
 
 EPISODES = 50
@@ -81,7 +81,7 @@ def test_latch_holds_until_triggered_and_reengages_on_close():
     assert u.door_angle() > 1.0 and info["stages"]["open"]
     assert not info["stages"]["close"]
     # Shut it by hand: the latch engages again.
-    u.data.qpos[u._door_qpos] = 0.0
+    u.data.qpos[u.task.door_qpos] = 0.0
     u.data.qvel[m_dof(u, "door_hinge")] = 0.0
     _, _, _, _, info = env.step(hold)
     assert u.latched and info["stages"]["close"]

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ec2c_gym.envs.plug import FACEPLATE_Z, INSERT_DEPTH
+from ec2c_gym.tasks.plug import FACEPLATE_Z, INSERT_DEPTH
 from ec2c_gym.teleop import PlugOperator, Replay, rollout
 
 EPISODES = 50
@@ -119,16 +119,16 @@ def test_resting_on_the_faceplate_is_not_inserted():
     u = env.unwrapped
     hole = u.hole_centre()
     # Prongs 3 mm off the holes, resting on the faceplate: not inside, depth 0.
-    u.data.qpos[u._plug_qpos][:3] = hole + np.array([0.003, 0.0, 0.028])
+    u.data.qpos[u.task.plug_qpos][:3] = hole + np.array([0.003, 0.0, 0.028])
     mujoco.mj_forward(u.model, u.data)
     assert max(u.insertion_depths()) == 0.0
-    _, success, _ = u._evaluate()
+    success = u.evaluate().success
     assert not success
     # Fully inserted: both tips deeper than the documented depth.
-    u.data.qpos[u._plug_qpos][:3] = hole + np.array([0.0, 0.0, 0.028 - 0.016])
+    u.data.qpos[u.task.plug_qpos][:3] = hole + np.array([0.0, 0.0, 0.028 - 0.016])
     mujoco.mj_forward(u.model, u.data)
     assert min(u.insertion_depths()) >= INSERT_DEPTH
-    assert u._evaluate()[1]
+    assert u.evaluate().success
 
 
 def test_socket_pose_is_randomised_within_its_range():
@@ -140,7 +140,7 @@ def test_socket_pose_is_randomised_within_its_range():
         centres.append(u.hole_centre()[:2])
         yaws.append(u.socket_yaw)
         # The holes turn with the socket; the task state reports the yaw.
-        holes = u.data.site_xpos[u._holes]
+        holes = u.data.site_xpos[u.task.holes]
         axis = holes[1, :2] - holes[0, :2]
         assert np.arctan2(axis[1], axis[0]) == pytest.approx(u.socket_yaw, abs=1e-9)
         assert obs["task_state"][10] == pytest.approx(u.socket_yaw, abs=0.03)
@@ -159,7 +159,7 @@ def test_insertion_is_judged_in_the_socket_frame():
             break
     yaw = u.socket_yaw
     hole = u.hole_centre()
-    plug = u.data.qpos[u._plug_qpos]
+    plug = u.data.qpos[u.task.plug_qpos]
     plug[:3] = hole + np.array([0.0, 0.0, 0.028 - 0.016])  # fully down
     plug[3:] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))  # turned like the socket
     mujoco.mj_forward(u.model, u.data)

@@ -525,7 +525,7 @@ def test_lerobot_adapter_with_a_fake_policy(env):
     assert rep.n_inferences == 4 and fake.n_reset == 1
     batch = fake.batches[0]
     assert batch["observation.state"].shape == (1, env.observation_space["state"].shape[0])
-    assert batch["observation.environment_state"].shape == (1, env.unwrapped.task_state_dim)
+    assert batch["observation.environment_state"].shape == (1, env.unwrapped.task.task_state_dim)
     assert batch["action_prefix"].shape == (1, 30, 7)
     assert batch["action_prefix_mask"].shape == (1, 30)
     assert batch["action_prefix_mask"][0, :1].tolist() == [1.0]

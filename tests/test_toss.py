@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ec2c_gym.envs.toss import ARM_REACH, BIN_FLOOR_Z, BIN_INNER_HALF, BIN_RIM_Z, CUBE_HALF
+from ec2c_gym.tasks.toss import ARM_REACH, BIN_FLOOR_Z, BIN_INNER_HALF, BIN_RIM_Z, CUBE_HALF
 from ec2c_gym.teleop import TossOperator, rollout
 
 EPISODES = 50
@@ -31,7 +31,7 @@ def _throw(env, seed, **kwargs):
 
     def on_step(e, obs, info):
         u = e.unwrapped
-        v = float(np.linalg.norm(u.data.qvel[u._cube_qvel][:3]))
+        v = float(np.linalg.norm(u.data.qvel[u.task.cube_qvel][:3]))
         if op.released and not info["stages"]["grasped"]:
             speeds["release"] = speeds["release"] or v
             speeds["peak"] = max(speeds["peak"], v)
@@ -64,8 +64,8 @@ def test_release_timing_decides():
 
 def _place_cube(env, xyz):
     u = env.unwrapped
-    u.data.qpos[u._cube_qpos] = (*xyz, 1.0, 0.0, 0.0, 0.0)
-    u.data.qvel[u._cube_qvel] = 0.0
+    u.data.qpos[u.task.cube_qpos] = (*xyz, 1.0, 0.0, 0.0, 0.0)
+    u.data.qvel[u.task.cube_qvel] = 0.0
     mujoco.mj_forward(u.model, u.data)
 
 
@@ -75,19 +75,21 @@ def test_cube_resting_in_the_bin_is_success_and_outside_is_not():
     u = env.unwrapped
     b = u.bin_centre()
     _place_cube(env, (b[0] + 0.05, b[1] - 0.05, BIN_FLOOR_Z + CUBE_HALF))
-    stages, success, _ = u._evaluate()
+    ev = u.evaluate()
+    stages, success = ev.stages, ev.success
     assert success and stages["in_bin"] and stages["landed"]
     # Resting on the table just outside the bin (beyond its wall): not a success.
     _place_cube(env, (b[0] + BIN_INNER_HALF + 0.05, b[1], CUBE_HALF))
-    stages, success, _ = u._evaluate()
+    ev = u.evaluate()
+    stages, success = ev.stages, ev.success
     assert stages["resting"] and not stages["in_bin"] and not success
     # Over the bin but above the rim (still flying): not in the bin.
     _place_cube(env, (b[0], b[1], BIN_RIM_Z + 0.05))
-    assert not u._evaluate()[0]["in_bin"]
+    assert not u.evaluate().stages["in_bin"]
     # Inside but still moving: not yet.
     _place_cube(env, (b[0], b[1], BIN_FLOOR_Z + CUBE_HALF))
-    u.data.qvel[u._cube_qvel][:3] = (0.5, 0.0, 0.0)
-    assert not u._evaluate()[1]
+    u.data.qvel[u.task.cube_qvel][:3] = (0.5, 0.0, 0.0)
+    assert not u.evaluate().success
 
 
 def test_a_cube_dropped_outside_never_succeeds():

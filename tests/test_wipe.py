@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from ec2c_gym.envs.wipe import ERASE_FORCE_N, PUSH_LIMIT_M
+from ec2c_gym.tasks.wipe import ERASE_FORCE_N, PUSH_LIMIT_M
 from ec2c_gym.teleop import Replay, WipeOperator, rollout
 
 EPISODES = 50
@@ -48,7 +48,7 @@ def test_command_replay_wipes_and_execution_replay_leaves_residue():
 
 
 def test_erases_only_while_sliding_with_enough_force():
-    env = gym.make("EC2C-Wipe-v0")
+    env = gym.make("EC2C-Wipe-v0", render_mode="rgb_array", render_size=(64, 64))
     obs, info = env.reset(seed=0)
     op = WipeOperator()
     op.reset(env, obs, info)
@@ -71,8 +71,9 @@ def test_erases_only_while_sliding_with_enough_force():
             break
     assert u.fraction_erased() > 0.0
     erased = u.marks() & ~u.remaining()
-    assert (u.model.geom_rgba[u._ink[erased], 3] == 0.0).all()
-    assert (u.model.geom_rgba[u._ink[u.remaining()], 3] == 1.0).all()
+    env.render()
+    assert (u.model.geom_rgba[u.task.ink[erased], 3] == 0.0).all()
+    assert (u.model.geom_rgba[u.task.ink[u.remaining()], 3] == 1.0).all()
 
 
 def test_pressing_too_hard_pushes_the_body_away_and_fails():
@@ -98,7 +99,7 @@ def test_ink_and_microwave_are_randomised_and_reset():
         obs, _ = env.reset(seed=seed)
         seen.append(u.marks())
         assert u.fraction_erased() == 0.0 and u.marks().sum() >= 4
-        assert (u.model.geom_rgba[u._ink, 3] == u.marks()).all()
+        assert (u.model.geom_rgba[u.task.ink, 3] == u.marks()).all()
         assert obs["task_state"][9] == 1.0  # all ink remains
     assert len({m.tobytes() for m in seen}) == 5
     xy = []

@@ -118,7 +118,7 @@ def _import_lerobot() -> Any:
 def dataset_features(env: Any) -> dict[str, dict[str, Any]]:
     """The LeRobot feature spec of a recording of ``env``."""
     u = env.unwrapped
-    prefixes = [p.rstrip("/_") for p in u.arm_prefixes]
+    prefixes = [p.rstrip("/_") for p in u.task.arm_prefixes]
     pose = [f"{p}_{n}" if p else n for p in prefixes for n in POSE_NAMES]
     n = len(pose)
 
@@ -130,7 +130,9 @@ def dataset_features(env: Any) -> dict[str, dict[str, Any]]:
         "observation.command": vec(pose),
         "observation.state": vec([f"E_{p}" for p in pose] + [f"C_{p}" for p in pose]),
         "observation.mismatch": vec([f"mismatch_{p}" for p in pose]),
-        "observation.environment_state": vec([f"task_state_{i}" for i in range(u.task_state_dim)]),
+        "observation.environment_state": vec(
+            [f"task_state_{i}" for i in range(u.task.task_state_dim)]
+        ),
         "action": vec(pose),
     }
     assert len(features["observation.state"]["names"]) == 2 * n

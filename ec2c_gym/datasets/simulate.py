@@ -14,25 +14,6 @@ from typing import Any
 import numpy as np
 
 
-def _object_masses(env: Any) -> dict[str, Any]:
-    """The task's object masses (kg) and mass class, read from the env's attributes."""
-    out: dict[str, Any] = {}
-    for name, value in sorted(vars(env).items()):
-        if name.startswith("_") or name == "payload_mass":
-            continue
-        if (
-            name.endswith("mass")
-            and isinstance(value, (int, float))
-            and not isinstance(value, bool)
-        ):
-            out[name] = float(value)
-        elif name.endswith("masses") and isinstance(value, tuple):
-            out[name] = [float(v) for v in value]
-        elif name == "heavy" and isinstance(value, (bool, np.bool_)):
-            out[name] = bool(value)
-    return out
-
-
 def make_env_and_operator(
     env_id: str,
     *,
@@ -106,9 +87,9 @@ def simulate_episode(env: Any, operator: Any, seed: int) -> dict[str, Any]:
         "terminated": bool(terminated),
         "truncated": bool(truncated),
         "physics_unstable": bool(info["physics_unstable"]),
-        "controller": asdict(u.controller),
-        "payload_mass": float(u.controller.payload_mass),
-        "object_masses": _object_masses(u),
+        "controller": asdict(u.episode_controller),
+        "payload_mass": float(u.episode_controller.payload_mass),
+        "object_masses": u.task.episode_params(u.record),
         "operator": type(getattr(operator, "inner", operator)).__name__,
         "human_model": operator.episode_params() if hasattr(operator, "episode_params") else None,
     }

@@ -1,35 +1,54 @@
-"""The shared base of every EC2C task: arm(s), servo stack, observation variants, safety.
+"""The single env: one driver of the task layer (:mod:`ec2c_gym.tasks`) over one ``MjData``.
 
-A task subclass supplies its MJCF file, its randomisation (:meth:`EC2CEnv._reset_task`), its
-scoring (:meth:`EC2CEnv._evaluate`) and its task-state vector (:meth:`EC2CEnv._task_state`).
-Everything else (action handling, the Rust task-space stack, observations, ``info``, rendering,
-fault handling) lives here, so every task behaves the same way.
+A task subclass of :class:`EC2CEnv` only names its :class:`~ec2c_gym.tasks.base.Task` and
+documents it. Everything else (action handling, the Rust task-space stack, observations,
+``info``, per-episode settings, the env state, rendering, fault handling) lives here, so every
+task behaves the same way.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import weakref
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
 import numpy as np
-from gymnasium import spaces
 
 from ec2c_gym import _core
 from ec2c_gym.config import CONTROL_DT_S, ControllerConfig, ObservationConfig
-from ec2c_gym.constants import (
-    CTRL_HISTORY_SAMPLES,
-    MJCF_DIR,
-    POSE_OBS_HIGH,
-    POSE_OBS_LOW,
-    WORKSPACE_HIGH,
-    WORKSPACE_LOW,
-    WRENCH_DIM,
-)
-from ec2c_gym.robot import Arm
+from ec2c_gym.constants import CTRL_HISTORY_SAMPLES, WORKSPACE_HIGH, WORKSPACE_LOW, WRENCH_DIM
+from ec2c_gym.scene import Scene
+from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord
 
 logger = logging.getLogger(__name__)
+
+#: What ``get_state`` saves of the MjData: everything that ``mj_step`` reads.
+_PHYSICS_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+@dataclass
+class EnvState:
+    """A snapshot of an env (see :meth:`EC2CEnv.get_state`); treat it as opaque."""
+
+    physics: np.ndarray
+    record: TaskRecord | None
+    stack: _core.ArmStack
+    controller: ControllerConfig
+    noise: np.ndarray
+    tick: int
+    rng_state: dict[str, Any]
+    needs_reset: bool
+    last: tuple[dict[str, Any], dict[str, Any]] | None
+
+
+def _close_all(renderers: dict) -> None:
+    for r in renderers.values():
+        r.close()
+    renderers.clear()
 
 
 class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
@@ -40,38 +59,56 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         "render_fps": round(1.0 / CONTROL_DT_S),
     }
 
-    #: MJCF file of the task, relative to the package's ``assets/mjcf`` folder.
-    xml_file: ClassVar[str]
-    #: Name prefix of each arm in the scene, in action order.
-    arm_prefixes: ClassVar[tuple[str, ...]] = ("",)
-    #: Length of the task-state vector.
-    task_state_dim: ClassVar[int]
-    #: Nominal episode length (s): the registered time limit.
-    episode_s: ClassVar[float]
-    #: End the episode (terminated) once the task is solved.
-    terminate_on_success: ClassVar[bool] = True
+    #: The task class this env drives.
+    task_class: ClassVar[type[Task]]
 
     def __init__(
         self,
+        task: Task | None = None,
         *,
         obs_mode: str = "EC",
         obs_history: int = 1,
         cameras: tuple[str, ...] | list[str] = (),
         image_size: tuple[int, int] = (96, 96),
+        camera_every: int = 1,
         task_state: bool = True,
         gain_scale: float = 1.0,
         gravcomp_scale: float = 0.9,
         command_delay: float = 0.03,
         payload_mass: float = 0.0,
+        payload_range: tuple[float, float] | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 640),
         render_camera: str = "overview",
+        **task_kwargs: Any,
     ) -> None:
+        if task is None:
+            task = self.task_class(**task_kwargs)
+        elif task_kwargs:
+            raise TypeError(f"unexpected keyword arguments {sorted(task_kwargs)} with a task")
+        self._settings = {
+            "obs_mode": obs_mode,
+            "obs_history": obs_history,
+            "cameras": cameras,
+            "image_size": image_size,
+            "camera_every": camera_every,
+            "task_state": task_state,
+            "gain_scale": gain_scale,
+            "gravcomp_scale": gravcomp_scale,
+            "command_delay": command_delay,
+            "payload_mass": payload_mass,
+            "payload_range": payload_range,
+            "render_mode": render_mode,
+            "render_size": render_size,
+            "render_camera": render_camera,
+        }
+        self.task = task
         self.obs_config = ObservationConfig(
             obs_mode=obs_mode,
             obs_history=obs_history,
-            cameras=tuple(cameras),
-            image_size=tuple(image_size),  # type: ignore[arg-type]
+            cameras=cameras,  # type: ignore[arg-type]
+            image_size=image_size,
+            camera_every=camera_every,
             task_state=task_state,
         )
         self.controller = ControllerConfig(
@@ -86,36 +123,20 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
                 f"got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self._render_size = tuple(render_size)
+        self._render_size = ObservationConfig.check_size("render_size", render_size)
         self._render_camera = render_camera
 
-        self.model = self._load_model()
+        scene = self.scene = Scene(task, self.controller, payload_range)
+        scene.check_cameras((*self.obs_config.cameras, render_camera))
+        self.model = scene.model
         self.data = mujoco.MjData(self.model)
-        self.control_dt = CONTROL_DT_S
-        nstep = CONTROL_DT_S / self.model.opt.timestep
-        if abs(nstep - round(nstep)) > 1e-9:
-            raise ValueError(
-                f"{self.xml_file}: control period {CONTROL_DT_S} s is not a whole multiple "
-                f"of the physics timestep {self.model.opt.timestep} s"
-            )
-        self.n_substeps = round(nstep)
-        for cam in (*self.obs_config.cameras, render_camera):
-            if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, cam) < 0:
-                raise ValueError(f"{self.xml_file} has no camera named {cam!r}")
-
-        self.arms = [Arm(self.model, p) for p in self.arm_prefixes]
-        for arm in self.arms:
-            arm.apply_controller(self.model, self.controller)
-        self._configure_task()
+        self._const_data = mujoco.MjData(self.model)  # scratch for mj_setConst
         mujoco.mj_setConst(self.model, self.data)
-        self._home_key = self.model.key("home").id
-
-        n = len(self.arms)
-        self.n_arms = n
-        self._ctrl_idx = np.concatenate([a.actuators for a in self.arms])
-        self._q_idx = as_slice(np.concatenate([a.qpos_adr for a in self.arms]))
-        self._finger_idx = np.stack([a.finger_qpos_adr for a in self.arms])
-        self._ctrl_idx_fast = as_slice(self._ctrl_idx)
+        self.control_dt = CONTROL_DT_S
+        self.n_substeps = scene.n_substeps
+        self.arms = scene.arms
+        self.n_arms = n = scene.n_arms
+        self._ctrl_idx = as_slice(scene.ctrl_idx)
         self._stack = _core.ArmStack(
             [a.kinematics for a in self.arms],
             self.obs_config.obs_history,
@@ -127,116 +148,118 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             # the best effort near the current configuration (info["ik_converged"] False).
             ik_max_seeds=0,
         )
-        self._stack.set_qpos_layout(
-            [int(i) for a in self.arms for i in a.qpos_adr],
-            [int(i) for a in self.arms for i in a.finger_qpos_adr],
-        )
-        self.action_space = spaces.Box(
-            np.tile(WORKSPACE_LOW, n), np.tile(WORKSPACE_HIGH, n), dtype=np.float64
-        )
-        self.observation_space = self._make_observation_space()
+        self._stack.set_qpos_layout(*scene.qpos_layout)
+        self.action_space = scene.action_space()
+        self.observation_space = scene.observation_space(self.obs_config)
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        # Close the GL contexts before interpreter shutdown tears their libraries down.
+        self._finalizer = weakref.finalize(self, _close_all, self._renderers)
+        self._frames: dict[str, np.ndarray] = {}
+        self._applied = self.controller
+        self._masses: dict[int, float] = {}
+        self.record: TaskRecord | None = None
+        self.episode_controller = self.controller
+        self._noise = np.zeros((1, task.task_state_dim))
+        self._tick = 0
         self._warnings_seen = 0
         self._needs_reset = True
-        self._last_obs: dict[str, Any] | None = None
-        self._last_out: dict[str, np.ndarray] | None = None
+        self._last: tuple[dict[str, Any], dict[str, Any]] | None = None
 
     @property
     def episode_steps(self) -> int:
         """Control ticks in an episode: the registered limit, else the nominal length."""
         if self.spec is not None and self.spec.max_episode_steps:
             return self.spec.max_episode_steps
-        return round(self.episode_s / self.control_dt)
+        return round(self.task.episode_s / self.control_dt)
 
-    # ------------------------------------------------------------------ task hooks
-    def _load_model(self) -> mujoco.MjModel:
-        """Compile the task's scene (once per env)."""
-        return mujoco.MjModel.from_xml_path(str(MJCF_DIR / self.xml_file))
+    def fork(self, **overrides: Any) -> EC2CEnv:
+        """A new env of the same task and settings (``overrides`` replace settings), unreset.
 
-    def _configure_task(self) -> None:
-        """Apply task keyword arguments to the model once (masses, friction...)."""
+        Bring it to this env's state with ``fork.set_state(env.get_state())``.
+        """
+        env = type(self).__new__(type(self))
+        EC2CEnv.__init__(env, self.task, **{**self._settings, **overrides})
+        env.spec = self.spec
+        return env
 
-    def _reset_task(self, rng: np.random.Generator) -> None:
-        """Randomise the scene in place after the home keyframe has been loaded."""
-        raise NotImplementedError
+    # ------------------------------------------------------------------ episode settings
+    def _apply_episode_model(self, record: TaskRecord, controller: ControllerConfig) -> None:
+        """Write the episode's controller and masses into the model (from nominal values)."""
+        m, scene = self.model, self.scene
+        changed = False
+        if controller != self._applied:
+            for arm in self.arms:
+                arm.apply_controller(m, controller)
+            self._applied = controller
+            changed = True
+        masses = scene.episode_masses(record, controller)
+        if masses != self._masses:
+            for body, mass in masses.items():
+                scene.set_body_mass(m, body, mass)
+            self._masses = masses
+            changed = True
+        if changed:
+            # Derived constants (inverse weights that scale contact softness, subtree masses)
+            # follow the new masses, so a heavy box rests on the belt as a light one does.
+            mujoco.mj_setConst(m, self._const_data)
 
-    def _after_forward(self) -> None:
-        """Cache whatever stays fixed during the episode (reset calls it after mj_forward)."""
-
-    def _evaluate(self) -> tuple[dict[str, bool], bool, float]:
-        """Stage flags, success and reward of the current state."""
-        raise NotImplementedError
-
-    def _task_state(self) -> np.ndarray:
-        """The task-state observation (noisy where the task says so)."""
-        raise NotImplementedError
-
-    def _failed(self) -> bool:
-        """Whether the task has failed irrecoverably (ends the episode, terminated)."""
-        return False
-
-    # ------------------------------------------------------------------ spaces
-    def _make_observation_space(self) -> spaces.Dict:
-        cfg = self.obs_config
-        t, n = cfg.obs_history, self.n_arms
-        # Execution is measured (pitch within +-pi/2); command is what was sent, after
-        # clipping to the workspace.
-        bounds = {
-            "execution": (np.tile(POSE_OBS_LOW, n), np.tile(POSE_OBS_HIGH, n)),
-            "command": (np.tile(WORKSPACE_LOW, n), np.tile(WORKSPACE_HIGH, n)),
-        }
-        streams = {"E": ("execution",), "C": ("command",), "EC": ("execution", "command")}
-        keys = streams[cfg.obs_mode]
-        obs: dict[str, spaces.Space] = {
-            key: spaces.Box(
-                np.tile(bounds[key][0], (t, 1)), np.tile(bounds[key][1], (t, 1)), dtype=np.float64
-            )
-            for key in keys
-        }
-        row_low = np.concatenate([bounds[key][0] for key in keys])
-        row_high = np.concatenate([bounds[key][1] for key in keys])
-        obs["state"] = spaces.Box(np.tile(row_low, t), np.tile(row_high, t), dtype=np.float64)
-        if cfg.task_state:
-            # Object poses (m, unit quaternions) in the base frame; objects cannot leave the
-            # table's surroundings, so +-5 bounds every entry.
-            obs["task_state"] = spaces.Box(
-                -5.0, 5.0, shape=(self.task_state_dim,), dtype=np.float64
-            )
-        if cfg.cameras:
-            h, w = cfg.image_size
-            obs["images"] = spaces.Dict(
-                {c: spaces.Box(0, 255, (h, w, 3), dtype=np.uint8) for c in cfg.cameras}
-            )
-        return spaces.Dict(obs)
+    def set_payload(self, payload_mass: float) -> None:
+        """Swap the wrist payload mid-episode (kg; picking up a tool): the next step feels it."""
+        if self._needs_reset or self.record is None:
+            raise RuntimeError("call reset() before set_payload()")
+        cfg = dataclasses.replace(self.episode_controller, payload_mass=payload_mass)
+        self._apply_episode_model(self.record, cfg)
+        self.episode_controller = cfg
 
     # ------------------------------------------------------------------ gym API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Start an episode. ``options`` (see :attr:`reset_options`) set this episode only."""
+        opts = self.scene.check_options(options)
         super().reset(seed=seed)
-        m, d = self.model, self.data
-        mujoco.mj_resetDataKeyframe(m, d, self._home_key)
-        self._reset_task(self.np_random)
+        m, d, task, rng = self.model, self.data, self.task, self.np_random
+        mujoco.mj_resetDataKeyframe(m, d, self.scene.home_key)
+        record = task.reset(d, rng, opts)
+        self._noise = rng.standard_normal((self.episode_steps + 1, task.task_state_dim))
+        self._noise *= task.noise_std
+        self._tick = 0
+        controller = self.scene.episode_controller(opts, rng)
+        self._apply_episode_model(record, controller)
+        self.episode_controller = controller
+        self.record = record
         # Fill the command-delay buffers with the home command so that the first
         # ``command_delay`` seconds replay it rather than zeros.
-        for act in self._ctrl_idx:
+        for act in self.scene.ctrl_idx:
             mujoco.mj_initCtrlHistory(
                 m, d, int(act), None, np.full((CTRL_HISTORY_SAMPLES, 1), d.ctrl[act])
             )
         mujoco.mj_forward(m, d)
         for arm in self.arms:
             arm.cache_base_frame(d)
-        self._after_forward()
+        task.after_forward(d, record)
+        task.update(d, record)
+        task.apply_visuals(m, record)
         self._warnings_seen = int(d.warning.number.sum())
-        q, grip = self._measured()
-        self._stack.reset(q, grip)
+        self._stack.reset(*self._measured())
         out = self._stack.current()  # reset filled the window; nothing is pushed twice
         self._needs_reset = False
-        stages, success, _ = self._evaluate()
-        self._last_out = out
+        ev = task.evaluate(d, record)
         obs = self._observation(out)
-        info = self._info(out, stages, success, clipped=False, ik_ok=True, unstable=False)
+        info = self._info(out, ev, clipped=False, ik_ok=True, unstable=False)
+        self._last = (obs, info)
         return obs, info
+
+    def evaluate(self) -> Evaluation:
+        """The task's verdict on the current state (pure: stages, success, reward, failure)."""
+        if self.record is None:
+            raise RuntimeError("call reset() first")
+        return self.task.evaluate(self.data, self.record)
+
+    @property
+    def reset_options(self) -> dict[str, str]:
+        """The ``reset(options=...)`` keys this env understands, with their meaning."""
+        return dict(self.scene.reset_options)
 
     def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
@@ -249,11 +272,11 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             )
         targets, widths, clipped, ik_ok = self._stack.command(action)
         d = self.data
-        d.ctrl[self._ctrl_idx_fast] = self._ctrl_values(targets, widths)
+        d.ctrl[self._ctrl_idx] = self.scene.ctrl_values(targets, widths)
         mujoco.mj_step(self.model, d, self.n_substeps)
+        self._tick += 1
 
-        unstable = self._physics_unstable()
-        if unstable:
+        if self._physics_unstable():
             self._needs_reset = True
             logger.warning(
                 "%s: physics became unstable at t=%.3f s; episode truncated",
@@ -261,21 +284,30 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
                 d.time,
             )
             # Never hand out the non-finite state: repeat the last valid observation.
-            assert self._last_obs is not None and self._last_out is not None
-            obs = self._copy_obs(self._last_obs)
-            out = {k: v.copy() for k, v in self._last_out.items()}
-            info = self._info(out, {}, False, clipped=clipped, ik_ok=ik_ok, unstable=True)
-            return obs, 0.0, False, True, info
+            assert self._last is not None
+            last_obs, last_info = self._last
+            info = {
+                **_copy_tree(last_info),
+                "stages": {},
+                "is_success": False,
+                "tcp_wrench": np.zeros(WRENCH_DIM * self.n_arms),
+                "command_clipped": bool(clipped),
+                "ik_converged": bool(ik_ok),
+                "physics_unstable": True,
+            }
+            return _copy_tree(last_obs), 0.0, False, True, info
 
         out = self._stack.observe_qpos(d.qpos)
-        stages, success, reward = self._evaluate()
-        self._last_out = out
-        terminated = bool(success and self.terminate_on_success) or self._failed()
+        task, record = self.task, self.record
+        task.update(d, record)
+        ev = task.evaluate(d, record)
+        terminated = bool(ev.success and task.terminate_on_success) or ev.failed
         if terminated:
             self._needs_reset = True
         obs = self._observation(out)
-        info = self._info(out, stages, success, clipped=clipped, ik_ok=ik_ok, unstable=False)
-        return obs, reward, terminated, False, info
+        info = self._info(out, ev, clipped=clipped, ik_ok=ik_ok, unstable=False)
+        self._last = (obs, info)
+        return obs, ev.reward, terminated, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
@@ -283,25 +315,64 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         return self._render_camera_image(self._render_camera, self._render_size)
 
     def close(self) -> None:
-        for r in self._renderers.values():
-            r.close()
-        self._renderers.clear()
+        _close_all(self._renderers)
 
-    # ------------------------------------------------------------------ internals
-    def _ctrl_values(self, targets: np.ndarray, widths: np.ndarray) -> np.ndarray:
-        if self.n_arms == 1:
-            return self.arms[0].ctrl_values(targets, float(widths[0]))
-        return np.concatenate(
-            [
-                arm.ctrl_values(targets[6 * i : 6 * i + 6], float(widths[i]))
-                for i, arm in enumerate(self.arms)
-            ]
+    # ------------------------------------------------------------------ env state
+    def get_state(self) -> EnvState:
+        """A bit-exact snapshot: the MjData's integration state, the task record, the Rust
+        stack, the episode's settings, noise position and random generator.
+
+        ``env.set_state(state)`` (or a :meth:`fork`'s) then replays exactly as this env would.
+        """
+        physics = np.empty(mujoco.mj_stateSize(self.model, _PHYSICS_STATE))
+        mujoco.mj_getState(self.model, self.data, physics, _PHYSICS_STATE)
+        return EnvState(
+            physics=physics,
+            record=None if self.record is None else self.record.copy(),
+            stack=self._stack.copy(),
+            controller=self.episode_controller,
+            noise=self._noise,  # never written after reset: shared, not copied
+            tick=self._tick,
+            rng_state=self.np_random.bit_generator.state,
+            needs_reset=self._needs_reset,
+            last=None if self._last is None else _copy_tree(self._last),
         )
 
+    def set_state(self, state: EnvState) -> None:
+        """Restore a snapshot from :meth:`get_state` of this env or of one it was forked from."""
+        if not isinstance(state, EnvState):
+            raise TypeError(f"state must be an EnvState, got {type(state).__name__}")
+        if state.stack.n_arms != self.n_arms or state.noise.shape[1] != self.task.task_state_dim:
+            raise ValueError("state comes from an env of another task")
+        m, d = self.model, self.data
+        self.record = None if state.record is None else state.record.copy()
+        if self.record is not None:
+            self._apply_episode_model(self.record, state.controller)
+        self.episode_controller = state.controller
+        mujoco.mj_setState(m, d, state.physics, _PHYSICS_STATE)
+        mujoco.mj_forward(m, d)
+        for arm in self.arms:
+            arm.cache_base_frame(d)
+        self._warnings_seen = int(d.warning.number.sum())
+        self._stack = state.stack.copy()
+        self._noise, self._tick = state.noise, state.tick
+        self.np_random.bit_generator.state = state.rng_state
+        self._needs_reset = state.needs_reset
+        self._last = None if state.last is None else _copy_tree(state.last)
+        self._frames = {}
+
+    def last_step(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Copies of the latest observation and info (of ``reset`` or ``step``)."""
+        if self._last is None:
+            raise RuntimeError("call reset() first")
+        return _copy_tree(self._last)
+
+    # ------------------------------------------------------------------ internals
     def _measured(self) -> tuple[np.ndarray, np.ndarray]:
         qpos = self.data.qpos
-        fingers = qpos[self._finger_idx]
-        return qpos[self._q_idx], fingers[:, 0] + fingers[:, 1]
+        q = np.concatenate([qpos[a.qpos_adr] for a in self.arms])
+        fingers = np.stack([qpos[a.finger_qpos_adr] for a in self.arms])
+        return q, fingers.sum(axis=1)
 
     def _physics_unstable(self) -> bool:
         # MuJoCo checks positions, velocities and accelerations for NaN and overflow itself
@@ -322,32 +393,21 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             obs["command"] = out["command"]
         obs["state"] = out["state"]
         if cfg.task_state:
-            obs["task_state"] = self._task_state()
+            state = self.task.task_state(self.data, self.record)
+            state += self._noise[self._tick % len(self._noise)]
+            obs["task_state"] = state
         if cfg.cameras:
-            obs["images"] = {c: self._render_camera_image(c, cfg.image_size) for c in cfg.cameras}
-        self._last_obs = obs
+            if self._tick % cfg.camera_every == 0 or not self._frames:
+                self._frames = {
+                    c: self._render_camera_image(c, cfg.image_size) for c in cfg.cameras
+                }
+            obs["images"] = {c: f.copy() for c, f in self._frames.items()}
         return obs
 
-    @staticmethod
-    def _copy_obs(obs: dict[str, Any]) -> dict[str, Any]:
-        return {
-            k: ({kk: vv.copy() for kk, vv in v.items()} if isinstance(v, dict) else v.copy())
-            for k, v in obs.items()
-        }
-
     def _info(
-        self,
-        out: dict[str, np.ndarray],
-        stages: dict[str, bool],
-        success: bool,
-        *,
-        clipped: bool,
-        ik_ok: bool,
-        unstable: bool,
+        self, out: dict[str, np.ndarray], ev: Evaluation, *, clipped: bool, ik_ok: bool, unstable
     ) -> dict[str, Any]:
-        if unstable:
-            wrench = np.zeros(WRENCH_DIM * self.n_arms)
-        elif self.n_arms == 1:
+        if self.n_arms == 1:
             wrench = self.arms[0].tcp_wrench(self.data)
         else:
             wrench = np.concatenate([a.tcp_wrench(self.data) for a in self.arms])
@@ -356,8 +416,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             "execution": out["execution_now"],
             "mismatch": out["mismatch"],
             "tcp_wrench": wrench,
-            "stages": stages,
-            "is_success": bool(success),
+            "stages": ev.stages,
+            "is_success": bool(ev.success),
             "command_clipped": bool(clipped),
             "ik_converged": bool(ik_ok),
             "physics_unstable": unstable,
@@ -368,8 +428,21 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         if renderer is None:
             renderer = mujoco.Renderer(self.model, height=size[0], width=size[1])
             self._renderers[size] = renderer
+        if self.record is not None:
+            self.task.apply_visuals(self.model, self.record)
         renderer.update_scene(self.data, camera=camera)
         return renderer.render()
+
+
+def _copy_tree(value: Any) -> Any:
+    """Copies of the arrays in nested dicts and tuples (observations, infos)."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, dict):
+        return {k: _copy_tree(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return tuple(_copy_tree(v) for v in value)
+    return value
 
 
 def as_slice(index: np.ndarray) -> slice | np.ndarray:

@@ -2,37 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
-import mujoco
 import numpy as np
 
-from ec2c_gym.config import check_number
 from ec2c_gym.envs.base import EC2CEnv
-
-#: Nominal microwave position (m, base frame) and the half-ranges of its randomisation (m, rad).
-MICROWAVE_XY = np.array([0.37, 0.0])
-MICROWAVE_RANGE = np.array([0.015, 0.03])
-MICROWAVE_YAW_RANGE = 0.15
-#: Height of the microwave's top above its base frame, i.e. above the table (m).
-TOP_Z = 0.125
-#: Half sizes (m) of the wiper pad's face, along the wiper's x and y axes.
-PAD_HALF = (0.02, 0.025)
-#: Distance (m) from the TCP down to the pad's face.
-PAD_DROP = 0.046
-#: Ink patch: 6 x 8 cells of 15 mm; centre and half sizes (m) in the microwave's frame.
-CELL_PITCH = 0.015
-PATCH_CENTRE = (-0.03, 0.0)
-PATCH_HALF = (0.045, 0.06)
-#: A cell is erased only while the pad presses on the top with at least this normal force (N)
-#: and slides over it at least this fast (m/s, relative to the top).
-ERASE_FORCE_N = 10.0
-SLIDE_SPEED = 0.01
-#: Where the episode starts: the TCP in front of and above the microwave, pointing down (m).
-READY_TCP = (0.20, 0.0, 0.23)
-#: The body counts as pushed away (failure, terminated) beyond this displacement (m).
-PUSH_LIMIT_M = 0.03
+from ec2c_gym.tasks.wipe import WipeTask
 
 
 class WipeEnv(EC2CEnv):
@@ -104,196 +79,45 @@ class WipeEnv(EC2CEnv):
     * v0: initial release.
     """
 
-    xml_file: ClassVar[str] = "tasks/wipe.xml"
-    task_state_dim: ClassVar[int] = 10
-    episode_s: ClassVar[float] = 25.0
-    #: Standard deviation (m) of the task-state's position noise.
-    perception_noise_m: ClassVar[float] = 0.0005
+    task_class: ClassVar[type[WipeTask]] = WipeTask
+    task: WipeTask
 
-    def __init__(self, *, microwave_mass: float = 3.5, wiper_mass: float = 0.1, **kwargs) -> None:
-        self.microwave_mass = check_number("microwave_mass", microwave_mass)
-        if not 1.0 <= self.microwave_mass <= 10.0:
-            raise ValueError(f"microwave_mass must be in [1, 10] kg, got {microwave_mass}")
-        self.wiper_mass = check_number("wiper_mass", wiper_mass)
-        if not 0.02 <= self.wiper_mass <= 0.5:
-            raise ValueError(f"wiper_mass must be in [0.02, 0.5] kg, got {wiper_mass}")
-        super().__init__(**kwargs)
-        m = self.model
-        self._mw_body = m.body("microwave_body").id
-        joint = m.joint("microwave_free")
-        self._mw_qpos = slice(joint.qposadr[0], joint.qposadr[0] + 7)
-        joint = m.joint("wiper_free")
-        self._wiper_qpos = slice(joint.qposadr[0], joint.qposadr[0] + 7)
-        self._wiper_qvel = slice(joint.dofadr[0], joint.dofadr[0] + 6)
-        self._pad = m.geom("wiper_pad").id
-        self._tcp = self.arms[0].tcp_site
-        self._pad_adr = int(m.sensor("wipe_pad_contact").adr[0])
-        arm = self.arms[0]
-        home = m.key("home").qpos[arm.qpos_adr]
-        q, ok, _, _ = arm.kinematics.ik(np.array([*READY_TCP, 0.0, 0.0, 0.0]), home)
-        if not ok:  # pragma: no cover - a fixed, reachable pose
-            raise RuntimeError("wipe: the ready pose is unreachable")
-        self._ready_q = q
-        names = [m.geom(i).name for i in range(m.ngeom)]
-        self._ink = np.array([i for i, n in enumerate(names) if n.startswith("ink_cell")])
-        self._cell_x = m.geom_pos[self._ink, 0].copy()
-        self._cell_y = m.geom_pos[self._ink, 1].copy()
-        self._cells = np.stack((self._cell_x, self._cell_y))
-        self._pad_half = np.array(PAD_HALF)[:, None]
-        self._marks = np.zeros(len(self._ink), dtype=bool)
-        self._remaining = self._marks.copy()
-        self._n_marks = self._n_left = 0
-        self._pushed = False
+    @property
+    def microwave_mass(self) -> float:
+        return self.task.microwave_mass
 
-    def _configure_task(self) -> None:
-        m = self.model
-        # From the nominal (XML) values, once: masses never compound across resets.
-        for body, mass in (("microwave_body", self.microwave_mass), ("wiper", self.wiper_mass)):
-            i = m.body(body).id
-            scale = mass / m.body_mass[i]
-            m.body_mass[i] = mass
-            m.body_inertia[i] *= scale
+    @property
+    def wiper_mass(self) -> float:
+        return self.task.wiper_mass
 
-    def _reset_task(self, rng: np.random.Generator) -> None:
-        m, d = self.model, self.data
-        xy = MICROWAVE_XY + rng.uniform(-MICROWAVE_RANGE, MICROWAVE_RANGE)
-        yaw = rng.uniform(-MICROWAVE_YAW_RANGE, MICROWAVE_YAW_RANGE)
-        d.qpos[self._mw_qpos] = (xy[0], xy[1], 0.0, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        # The arm starts in front of and above the microwave (the home pose's wiper would be
-        # inside the body), holding the wiper: at the TCP's pose in that configuration.
-        arm = self.arms[0]
-        d.qpos[arm.qpos_adr] = self._ready_q
-        d.ctrl[arm.arm_actuators] = self._ready_q
-        mujoco.mj_kinematics(m, d)
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, d.site_xmat[self._tcp])
-        d.qpos[self._wiper_qpos] = np.concatenate((d.site_xpos[self._tcp], quat))
-        d.qvel[self._wiper_qvel] = 0.0
-        # Ink: 2-4 round blots over the patch.
-        marks = np.zeros(len(self._ink), dtype=bool)
-        while marks.sum() < 4:
-            for _ in range(rng.integers(2, 5)):
-                cx = PATCH_CENTRE[0] + rng.uniform(-PATCH_HALF[0], PATCH_HALF[0])
-                cy = PATCH_CENTRE[1] + rng.uniform(-PATCH_HALF[1], PATCH_HALF[1])
-                r = rng.uniform(0.015, 0.03)
-                marks |= (self._cell_x - cx) ** 2 + (self._cell_y - cy) ** 2 < r * r
-        self._marks = marks
-        self._remaining = marks.copy()
-        self._n_marks = self._n_left = int(marks.sum())
-        m.geom_rgba[self._ink, 3] = marks.astype(float)
-        self._update_centroid()
-        self._pushed = False
-        self._prev_pad: tuple[float, float] | None = None
-        steps = self.episode_steps
-        self._noise = rng.normal(0.0, self.perception_noise_m, (steps + 1, 5))
-        self._tick = 0
-
-    def _after_forward(self) -> None:
-        self._start = self.data.xpos[self._mw_body, :2].tolist()
-
-    # ------------------------------------------------------------------ scores
     def fraction_erased(self) -> float:
         """Fraction of the episode's ink cells erased so far."""
-        return 1.0 - self._n_left / self._n_marks
+        return 1.0 - self.record.n_left / self.record.n_marks
 
     def displacement(self) -> float:
         """Distance (m) the microwave body has moved on the table since the reset."""
-        x, y = self.data.xpos[self._mw_body, :2].tolist()
-        return math.hypot(x - self._start[0], y - self._start[1])
+        return self.task.displacement(self.data, self.record)
 
     def pad_force(self) -> np.ndarray:
         """Net contact force (N, base frame) of the microwave's top on the pad (up = +z)."""
-        return -self.data.sensordata[self._pad_adr + 1 : self._pad_adr + 4]
+        return self.task.pad_force(self.data)
+
+    def body_pose(self) -> np.ndarray:
+        """True position (3) and quaternion (4) of the microwave body."""
+        return self.data.qpos[self.task.mw_qpos].copy()
+
+    def body_rotation(self) -> np.ndarray:
+        """Rotation matrix (3, 3) of the microwave body."""
+        return self.data.xmat[self.task.mw_body].reshape(3, 3).copy()
 
     def marks(self) -> np.ndarray:
         """Which ink cells were marked at reset (bool, cell order of the MJCF)."""
-        return self._marks.copy()
+        return self.record.marks.copy()
 
     def remaining(self) -> np.ndarray:
         """Which marked ink cells are still there (bool)."""
-        return self._remaining.copy()
+        return self.record.remaining.copy()
 
     def cell_positions(self) -> np.ndarray:
         """Centres (n, 3) of the ink cells now (m, base frame)."""
-        return self.data.geom_xpos[self._ink].copy()
-
-    def _update_centroid(self) -> None:
-        if self._n_left:
-            self._centroid = (
-                float(self._cell_x[self._remaining].mean()),
-                float(self._cell_y[self._remaining].mean()),
-            )
-        else:
-            self._centroid = PATCH_CENTRE
-
-    def _evaluate(self) -> tuple[dict[str, bool], bool, float]:
-        d = self.data
-        cx, cy, cz = d.xpos[self._mw_body].tolist()
-        r = d.xmat[self._mw_body].tolist()
-        px, py, pz = d.geom_xpos[self._pad].tolist()
-        # Pad centre in the microwave's frame (R^T (p - c)).
-        dx, dy, dz = px - cx, py - cy, pz - cz
-        u = r[0] * dx + r[3] * dy + r[6] * dz
-        v = r[1] * dx + r[4] * dy + r[7] * dz
-        adr = self._pad_adr
-        found, fx, fy, fz = d.sensordata[adr : adr + 4].tolist()
-        # Normal force: the net force along the top's normal (the body's z axis).
-        normal = abs(r[2] * fx + r[5] * fy + r[8] * fz) if found else 0.0
-        pressing = normal >= ERASE_FORCE_N
-        prev = self._prev_pad
-        self._prev_pad = (u, v)
-        if pressing and self._n_left and prev is not None:
-            step = math.hypot(u - prev[0], v - prev[1])
-            if step >= SLIDE_SPEED * self.control_dt:
-                self._erase(u, v)
-        fraction = 1.0 - self._n_left / self._n_marks
-        shift = math.hypot(cx - self._start[0], cy - self._start[1])
-        self._pushed = self._pushed or shift > PUSH_LIMIT_M
-        strict = self._n_left == 0
-        success = strict and not self._pushed
-        gu, gv = self._centroid
-        reward = 5.0 * fraction + (1.0 if pressing else 0.0) - 10.0 * shift
-        reward -= math.hypot(u - gu, v - gv)
-        reward += 10.0 if success else 0.0
-        stages = {
-            "pressing": pressing,
-            "effective": fraction > 0.5,
-            "strict": strict,
-            "pushed_away": self._pushed,
-        }
-        return stages, success, reward
-
-    def _erase(self, u: float, v: float) -> None:
-        # The pad's x axis in the microwave's frame gives their relative yaw.
-        g = self.data.geom_xmat[self._pad].tolist()
-        r = self.data.xmat[self._mw_body].tolist()
-        c = r[0] * g[0] + r[3] * g[3] + r[6] * g[6]
-        s = r[1] * g[0] + r[4] * g[3] + r[7] * g[6]
-        # Cell centres in the pad's frame, tested against the pad's face in one pass.
-        local = np.array(((c, s), (-s, c))) @ (self._cells - np.array(((u,), (v,))))
-        hit = (np.abs(local) < self._pad_half).all(axis=0) & self._remaining
-        n = int(np.count_nonzero(hit))
-        if n:
-            self._remaining &= ~hit
-            self._n_left -= n
-            self.model.geom_rgba[self._ink[hit], 3] = 0.0
-            self._update_centroid()
-
-    def _task_state(self) -> np.ndarray:
-        d = self.data
-        noise = self._noise[self._tick % len(self._noise)]
-        self._tick += 1
-        cx, cy, _ = d.xpos[self._mw_body].tolist()
-        r = d.xmat[self._mw_body].tolist()
-        gu, gv = self._centroid
-        state = np.empty(10)
-        state[:7] = d.qpos[self._mw_qpos]
-        state[7] = cx + r[0] * gu + r[1] * gv + r[2] * TOP_Z
-        state[8] = cy + r[3] * gu + r[4] * gv + r[5] * TOP_Z
-        state[9] = self._n_left / self._n_marks
-        state[:3] += noise[:3]
-        state[7:9] += noise[3:]
-        return state
-
-    def _failed(self) -> bool:
-        return self._pushed
+        return self.data.geom_xpos[self.task.ink].copy()

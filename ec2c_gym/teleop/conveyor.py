@@ -7,7 +7,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ec2c_gym.envs.conveyor import OBJECT_HALF, ConveyorSortEnv
+from ec2c_gym.envs.conveyor import ConveyorSortEnv
+from ec2c_gym.tasks.conveyor import OBJECT_HALF
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 #: Width (m) of the box between the fingers (its y extent).

@@ -109,7 +109,7 @@ class MicrowaveOperator(ScriptedOperator):
         tcp_at_face = button - np.array([0.010, 0.0, 0.0]) - 0.019 * approach
         face_x = tcp_at_face[0]
         press_z = tcp_at_face[2]
-        obj = d.xpos[u._object_body]
+        obj = u.object_position()
         if phase == "to_button":
             self.cmd["right"][6] = 0.0
             turned = self._turn("right", (0.0, pitch, 0.0))

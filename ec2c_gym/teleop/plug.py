@@ -7,7 +7,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ec2c_gym.envs.plug import FACEPLATE_Z, INSERT_DEPTH, PlugEnv
+from ec2c_gym.envs.plug import PlugEnv
+from ec2c_gym.tasks.plug import FACEPLATE_Z, INSERT_DEPTH
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 #: Width (m) of the plug body between the fingers.
@@ -64,8 +65,7 @@ class PlugOperator(ScriptedOperator):
 
     def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         env = self.env
-        d = env.data
-        plug = d.xpos[env._plug_body].copy()
+        plug = env.plug_pose()[:3]
         hole = env.hole_centre()
         tips = env.prong_tips().mean(axis=0)
         self.timer += 1

@@ -8,7 +8,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ec2c_gym.envs.toss import CUBE_HALF, TossEnv
+from ec2c_gym.envs.toss import TossEnv
+from ec2c_gym.tasks.toss import CUBE_HALF
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 #: Edge of the cube (m).
@@ -90,10 +91,10 @@ class TossOperator(ScriptedOperator):
 
     def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         env = self.env
-        cube = env.data.xpos[env._cube_body]
+        cube = env.cube_position()
         self.timer += 1
         if self.phase == "approach":
-            q = env.data.qpos[env._cube_qpos][3:]
+            q = env.cube_quaternion()
             yaw = 2.0 * math.atan2(q[3], q[0])
             self.cube_yaw = (yaw + math.pi / 4) % (math.pi / 2) - math.pi / 4
             self.cmd[6] = CUBE_WIDTH_M + 0.025

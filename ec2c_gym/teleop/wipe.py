@@ -8,7 +8,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ec2c_gym.envs.wipe import PAD_DROP, PATCH_CENTRE, PATCH_HALF, TOP_Z, WipeEnv
+from ec2c_gym.envs.wipe import WipeEnv
+from ec2c_gym.tasks.wipe import PAD_DROP, PATCH_CENTRE, PATCH_HALF, TOP_Z
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 #: Height (m) the TCP travels at when moving over the microwave.
@@ -78,10 +79,8 @@ class WipeOperator(ScriptedOperator):
         return points
 
     def _frame(self) -> tuple[np.ndarray, np.ndarray, float]:
-        d = self.env.data
-        body = self.env._mw_body
-        rot = d.xmat[body].reshape(3, 3)
-        return d.xpos[body].copy(), rot.copy(), math.atan2(rot[1, 0], rot[0, 0])
+        rot = self.env.body_rotation()
+        return self.env.body_pose()[:3], rot, math.atan2(rot[1, 0], rot[0, 0])
 
     def _surface_point(self, u: float, v: float) -> np.ndarray:
         """The TCP position that puts the pad's face on the top at (u, v)."""

@@ -157,7 +157,7 @@ impl ArmKinematics {
 /// The per-step task-space stack for 1 or 2 arms (see the stub file).
 #[pyclass(module = "ec2c_gym._core", name = "ArmStack")]
 pub struct ArmStack {
-    inner: RsArmStack,
+    pub(super) inner: RsArmStack,
 }
 
 #[pymethods]
@@ -248,9 +248,27 @@ impl ArmStack {
         obs_dict(q.py(), &self.inner)
     }
 
+    /// An independent copy: chains, IK warm starts, current C/E and the history window.
+    fn copy(&self) -> Self {
+        ArmStack {
+            inner: self.inner.clone(),
+        }
+    }
+
+    fn __copy__(&self) -> Self {
+        self.copy()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.copy()
+    }
+
     /// The observation of the current state (after ``reset`` or the last ``observe``), without
     /// recording anything: fresh arrays, the same layout as ``observe``.
     fn current<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        if !self.inner.is_reset() {
+            return Err(Error::invalid("current: call reset first").into());
+        }
         obs_dict(py, &self.inner)
     }
 

@@ -2,10 +2,12 @@
 //!
 //! All conversions of [`Error`] to Python exceptions happen in `impl From<Error> for PyErr`
 //! here; the shared input/output helpers live here too. The classes and functions are in
-//! [`arm`] (kinematics, the per-step stack, pose helpers) and [`chunking`] (chunk executor and
+//! [`arm`] (kinematics, the per-step stack, pose helpers), [`batch`] (the stack over N
+//! environments) and [`chunking`] (chunk executor and
 //! latency model), each with a `register` function called by the module initialiser.
 
 mod arm;
+mod batch;
 mod chunking;
 
 use crate::error::Error;
@@ -168,6 +170,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ShapeError", py.get_type::<ShapeError>())?;
     m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
     arm::register(m)?;
+    batch::register(m)?;
     chunking::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

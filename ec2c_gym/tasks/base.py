@@ -1,0 +1,139 @@
+"""The task layer: what a task is, independent of the env that drives it.
+
+A :class:`Task` is configuration (its keyword arguments, validated once) plus ids resolved
+once against the compiled model (:meth:`Task.bind`). It keeps no per-episode state: every
+hook receives the simulation state it works on and the episode's :class:`TaskRecord`:
+
+* ``reset(data, rng, options) -> record``: randomise the scene in place after the home
+  keyframe has been loaded (``data`` is an ``MjData`` or one row of a ``mujoco.batch.Batch``;
+  only state fields are written: ``qpos``, ``qvel``, ``ctrl``, ``mocap_*``, ``eq_active``).
+* ``after_forward(data, record)``: cache what stays fixed for the episode (socket holes...).
+* ``update(data, record)``: the mechanisms after physics, once per tick (latches, erasing,
+  sticky stages). The only hook that changes the record or the state.
+* ``evaluate(data, record) -> Evaluation``: pure; stage flags, success, failure, reward.
+* ``task_state(data, record)``: pure; the noiseless task-state vector. The driver adds the
+  perception noise (:attr:`Task.noise_std`, drawn once per episode, advanced once per tick).
+* ``episode_masses(record)``: body masses (kg) this episode needs set from the nominal model.
+
+The single env (:class:`ec2c_gym.envs.EC2CEnv`) and the vector env
+(:class:`ec2c_gym.vector.EC2CVectorEnv`) are the two drivers of these hooks.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import mujoco
+import numpy as np
+
+from ec2c_gym.config import check_number
+from ec2c_gym.constants import MJCF_DIR
+
+
+@dataclass
+class TaskRecord:
+    """Per-episode state of a task; subclasses add fields. Plain values and arrays only."""
+
+    def copy(self) -> TaskRecord:
+        """An independent copy (arrays copied), for get_state/set_state."""
+        return copy.deepcopy(self)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """What :meth:`Task.evaluate` says about the current state."""
+
+    stages: dict[str, bool]
+    success: bool
+    reward: float
+    #: The task failed irrecoverably (the episode terminates).
+    failed: bool = False
+
+
+def check_range(name: str, value: Any, low: float, high: float, unit: str = "") -> float:
+    """``value`` as a float inside [low, high], or TypeError/ValueError naming ``name``."""
+    v = check_number(name, value)
+    if not low <= v <= high:
+        suffix = f" {unit}" if unit else ""
+        raise ValueError(f"{name} must be in [{low}, {high}]{suffix}, got {value}")
+    return v
+
+
+def sensor_adrs(model: Any, *names: str) -> np.ndarray:
+    """The ``sensordata`` addresses of the named sensors (first value of each)."""
+    return np.array([int(model.sensor(n).adr[0]) for n in names])
+
+
+def free_joint_slices(model: Any, joint: str) -> tuple[slice, slice]:
+    """The ``qpos`` (7) and ``qvel`` (6) slices of a free joint."""
+    j = model.joint(joint)
+    q, v = int(j.qposadr[0]), int(j.dofadr[0])
+    return slice(q, q + 7), slice(v, v + 6)
+
+
+def both_touching(sensordata: np.ndarray, adrs: np.ndarray) -> bool:
+    """Whether both finger touch sensors at ``adrs`` read contact."""
+    a, b = adrs.tolist()
+    return sensordata[a] > 0 and sensordata[b] > 0
+
+
+class Task:
+    """Base class of the tasks; see the module docstring for the hooks."""
+
+    #: MJCF file of the task, relative to the package's ``assets/mjcf`` folder.
+    xml_file: ClassVar[str]
+    #: Name prefix of each arm in the scene, in action order.
+    arm_prefixes: ClassVar[tuple[str, ...]] = ("",)
+    #: Length of the task-state vector.
+    task_state_dim: ClassVar[int]
+    #: Nominal episode length (s): the registered time limit.
+    episode_s: ClassVar[float]
+    #: End the episode (terminated) once the task is solved.
+    terminate_on_success: ClassVar[bool] = True
+    #: ``reset(options=...)`` keys this task understands, with their meaning.
+    reset_options: ClassVar[dict[str, str]] = {}
+    #: Perception noise: standard deviation of each task-state entry (0: exact).
+    noise_std: np.ndarray
+
+    def load_model(self) -> Any:
+        """Compile the task's scene (once per env); a task may build it with ``MjSpec``."""
+        return mujoco.MjModel.from_xml_path(str(MJCF_DIR / self.xml_file))
+
+    def bind(self, model: Any, arms: list[Any]) -> None:
+        """Resolve names to ids (once per model) and apply the task's fixed settings."""
+        raise NotImplementedError
+
+    def static_masses(self) -> dict[str, float]:
+        """Body masses (kg, by body name) the task's keyword arguments fix for every episode."""
+        return {}
+
+    def check_options(self, options: dict[str, Any]) -> None:
+        """Validate this task's reset options (unknown keys are caught by the driver)."""
+
+    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
+        raise NotImplementedError
+
+    def after_forward(self, data: Any, record: Any) -> None:
+        """Cache what stays fixed during the episode (called after the reset's forward pass)."""
+
+    def update(self, data: Any, record: Any) -> None:
+        """Advance the task's mechanisms after physics (once per tick)."""
+
+    def evaluate(self, data: Any, record: Any) -> Evaluation:
+        raise NotImplementedError
+
+    def task_state(self, data: Any, record: Any) -> np.ndarray:
+        raise NotImplementedError
+
+    def apply_visuals(self, model: Any, record: Any) -> None:
+        """Write what the record changes in the scene's looks (called before rendering)."""
+
+    def episode_masses(self, record: Any) -> dict[int, float]:
+        """Body masses (kg, by body id) to set from the nominal model for this episode."""
+        return {}
+
+    def episode_params(self, record: Any) -> dict[str, Any]:
+        """The episode's physical parameters worth recording (masses, mass class)."""
+        return {}

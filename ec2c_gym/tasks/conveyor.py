@@ -1,0 +1,160 @@
+"""Conveyor weight sorting (the paper's Conveyor Weight Sorting): mass from the arm's response."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ec2c_gym.tasks.base import (
+    Evaluation,
+    Task,
+    TaskRecord,
+    both_touching,
+    check_range,
+    free_joint_slices,
+    sensor_adrs,
+)
+
+#: Belt line: the belt's centre line (x, m) and the height of its top surface (m).
+BELT_X = 0.32
+BELT_TOP_Z = 0.045
+#: Half sizes (m) of the object box along x, y (the finger-closing direction) and z.
+OBJECT_HALF = (0.02, 0.0175, 0.025)
+#: Height of the object's centre when it rests on the belt (m).
+OBJECT_REST_Z = BELT_TOP_Z + OBJECT_HALF[2]
+#: Range (m) of the object's start position along the belt (y), upstream of the arm.
+START_Y_RANGE = (0.14, 0.22)
+#: Half-range (m) of the object's lateral start offset from the belt centre line (x).
+LATERAL_RANGE = 0.01
+#: Bin centres (x, y, floor top z; m): light objects go left (+y), heavy ones right (-y).
+LIGHT_BIN = (0.48, 0.12, 0.005)
+HEAVY_BIN = (0.48, -0.12, 0.005)
+#: Inner half-width (m) and wall-top height (m) of both bins.
+BIN_INNER_HALF = 0.055
+BIN_RIM_Z = 0.07
+#: The object counts as lifted once its centre is this far above its resting height (m).
+LIFT_HEIGHT = 0.02
+
+
+@dataclass
+class ConveyorRecord(TaskRecord):
+    heavy: bool = False
+    object_mass: float = 0.05
+
+
+class ConveyorSortTask(Task):
+    """Grasp the box from the belt and drop it into the bin for its mass."""
+
+    xml_file: ClassVar[str] = "tasks/conveyor_sort.xml"
+    task_state_dim: ClassVar[int] = 16
+    episode_s: ClassVar[float] = 10.0
+    reset_options: ClassVar[dict[str, str]] = {"heavy": "bool: force the heavy (True) or light box"}
+    #: Standard deviations of the task-state noise: position (m) and velocity (m/s).
+    perception_noise_m: ClassVar[float] = 0.0005
+    velocity_noise_m_s: ClassVar[float] = 0.002
+
+    def __init__(
+        self,
+        *,
+        conveyor_speed: float = 0.08,
+        object_masses: tuple[float, float] | list[float] = (0.05, 0.35),
+    ) -> None:
+        self.conveyor_speed = check_range("conveyor_speed", conveyor_speed, 0.0, 0.1, "m/s")
+        if isinstance(object_masses, (str, bytes)) or not hasattr(object_masses, "__len__"):
+            raise ValueError(
+                f"object_masses must be a pair (light, heavy) in kg, got {object_masses!r}"
+            )
+        if len(object_masses) != 2:
+            raise ValueError(
+                f"object_masses must be a pair (light, heavy) in kg, got {len(object_masses)} "
+                "values"
+            )
+        light = check_range("object_masses light mass", object_masses[0], 0.01, 1.0, "kg")
+        heavy = check_range("object_masses heavy mass", object_masses[1], 0.01, 1.0, "kg")
+        if not light < heavy:
+            raise ValueError(
+                f"object_masses must be (light, heavy) with light < heavy, got ({light}, {heavy})"
+            )
+        self.object_masses = (light, heavy)
+        std = np.zeros(self.task_state_dim)
+        std[:3] = self.perception_noise_m
+        std[7:10] = self.velocity_noise_m_s
+        self.noise_std = std
+
+    def bind(self, model: Any, arms: list[Any]) -> None:
+        self.obj_body = int(model.body("object").id)
+        self.obj_qpos, obj_qvel = free_joint_slices(model, "object_free")
+        self.obj_pos = slice(self.obj_qpos.start, self.obj_qpos.start + 3)
+        self.obj_qvel = slice(obj_qvel.start, obj_qvel.start + 3)
+        belt = model.joint("belt_slide")
+        self.belt_qpos = int(belt.qposadr[0])
+        self.belt_dof = int(belt.dofadr[0])
+        self.belt_act = int(model.actuator("belt_drive").id)
+        self.touch = sensor_adrs(model, "object_touch_left", "object_touch_right")
+        self.tcp = arms[0].tcp_site
+        self.bins = np.array([*LIGHT_BIN, *HEAVY_BIN])
+
+    def check_options(self, options: dict[str, Any]) -> None:
+        if "heavy" in options and not isinstance(options["heavy"], (bool, np.bool_)):
+            raise ValueError(f"options['heavy'] must be a bool, got {options['heavy']!r}")
+
+    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> ConveyorRecord:
+        heavy = bool(rng.integers(2))
+        y0 = rng.uniform(*START_Y_RANGE)
+        x0 = BELT_X + rng.uniform(-LATERAL_RANGE, LATERAL_RANGE)
+        # Forcing the mass leaves the rest of the scene as the same seed draws it.
+        heavy = bool(options.get("heavy", heavy))
+        # Belt and box move together from the first tick: no slip at the start.
+        v = -self.conveyor_speed
+        data.qpos[self.belt_qpos] = 0.0
+        data.qvel[self.belt_dof] = v
+        data.ctrl[self.belt_act] = v
+        data.qpos[self.obj_qpos] = (x0, y0, OBJECT_REST_Z, 1.0, 0.0, 0.0, 0.0)
+        data.qvel[self.obj_qvel] = (0.0, v, 0.0)
+        return ConveyorRecord(heavy=heavy, object_mass=self.object_masses[int(heavy)])
+
+    def episode_masses(self, record: ConveyorRecord) -> dict[int, float]:
+        return {self.obj_body: record.object_mass}
+
+    def target_bin(self, record: ConveyorRecord) -> np.ndarray:
+        """Centre (x, y, floor z) of the bin this episode's box belongs in (privileged)."""
+        return np.array(HEAVY_BIN if record.heavy else LIGHT_BIN)
+
+    def evaluate(self, data: Any, record: ConveyorRecord) -> Evaluation:
+        x, y, z = data.qpos[self.obj_pos].tolist()
+        touching = both_touching(data.sensordata, self.touch)
+        lift = z - OBJECT_REST_Z
+        lifted = touching and lift > LIFT_HEIGHT
+        in_bin = z < BIN_RIM_Z and not touching
+        in_light = in_bin and _in_bin(x, y, LIGHT_BIN)
+        in_heavy = in_bin and _in_bin(x, y, HEAVY_BIN)
+        placed = in_light or in_heavy
+        sorted_ = in_heavy if record.heavy else in_light
+        target = HEAVY_BIN if record.heavy else LIGHT_BIN
+        if lifted:
+            reward = 2.0 + 10.0 * min(lift, 0.1)
+            reward -= 2.0 * math.hypot(x - target[0], y - target[1])
+        else:
+            tx, ty, tz = data.site_xpos[self.tcp].tolist()
+            reward = -2.0 * math.sqrt((tx - x) ** 2 + (ty - y) ** 2 + (tz - z) ** 2)
+            reward += 1.0 if touching else 0.0
+        reward += (5.0 if placed else 0.0) + (10.0 if sorted_ else 0.0)
+        stages = {"grasped": lifted or placed, "placed": placed, "sorted": sorted_}
+        return Evaluation(stages, sorted_, reward)
+
+    def task_state(self, data: Any, record: ConveyorRecord) -> np.ndarray:
+        return np.concatenate((data.qpos[self.obj_qpos], data.qvel[self.obj_qvel], self.bins))
+
+    def episode_params(self, record: ConveyorRecord) -> dict[str, Any]:
+        return {
+            "object_mass": record.object_mass,
+            "object_masses": list(self.object_masses),
+            "heavy": record.heavy,
+        }
+
+
+def _in_bin(x: float, y: float, bin_xyz: tuple[float, float, float]) -> bool:
+    return abs(x - bin_xyz[0]) < BIN_INNER_HALF and abs(y - bin_xyz[1]) < BIN_INNER_HALF

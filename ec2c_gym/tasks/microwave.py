@@ -1,0 +1,123 @@
+"""Bimanual microwave sequence: press the stiff button, place the object inside, close the door."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ec2c_gym.tasks.base import (
+    Evaluation,
+    Task,
+    TaskRecord,
+    check_range,
+    free_joint_slices,
+    sensor_adrs,
+)
+
+#: Nominal object position on the table (m, world frame) before randomisation.
+OBJECT_XY = np.array([0.22, -0.33])
+OBJECT_REST_Z = 0.025
+#: Button depth (m) at which the latch releases: about 10 N against the preloaded spring.
+BUTTON_TRIGGER_M = 0.0055
+#: Door angle (rad) that counts as open, and below which a door pushed shut latches again.
+DOOR_OPEN_RAD = 0.5
+DOOR_LATCH_RAD = 0.03
+#: The cavity (m, world frame): x, y, z bounds of the space inside the microwave.
+CAVITY_LOW = (0.37, -0.12, 0.02)
+CAVITY_HIGH = (0.57, 0.12, 0.22)
+#: Base position of each arm in the world (m), from microwave.xml's mounts.
+ARM_BASES: dict[str, tuple[float, float, float]] = {
+    "left/": (0.0, 0.25, 0.0),
+    "right/": (0.0, -0.25, 0.0),
+}
+
+
+@dataclass
+class MicrowaveRecord(TaskRecord):
+    """Sticky stages: each, once reached, stays reached for the episode."""
+
+    opened: bool = False
+    grasped: bool = False
+    latched_again: bool = False
+
+
+class MicrowaveTask(Task):
+    """Press the button, place the object inside, close the door (two arms)."""
+
+    xml_file: ClassVar[str] = "tasks/microwave.xml"
+    arm_prefixes: ClassVar[tuple[str, ...]] = ("left/", "right/")
+    task_state_dim: ClassVar[int] = 9
+    episode_s: ClassVar[float] = 30.0
+    #: Standard deviation (m) of the task-state's object-position noise.
+    perception_noise_m: ClassVar[float] = 0.001
+
+    def __init__(self, *, object_mass: float = 0.06) -> None:
+        self.object_mass = check_range("object_mass", object_mass, 0.01, 0.5, "kg")
+        std = np.zeros(self.task_state_dim)
+        std[:3] = self.perception_noise_m
+        self.noise_std = std
+
+    def static_masses(self) -> dict[str, float]:
+        return {"object": self.object_mass}
+
+    def bind(self, model: Any, arms: list[Any]) -> None:
+        self.object_qpos, _ = free_joint_slices(model, "object_free")
+        self.object_body = int(model.body("object").id)
+        self.button_qpos = int(model.joint("button_slide").qposadr[0])
+        self.door_qpos = int(model.joint("door_hinge").qposadr[0])
+        self.latch = int(model.equality("door_latch").id)
+        self.touch = sensor_adrs(model, "object_touch_left", "object_touch_right")
+
+    def reset(
+        self, data: Any, rng: np.random.Generator, options: dict[str, Any]
+    ) -> MicrowaveRecord:
+        xy = OBJECT_XY + rng.uniform(-0.02, 0.02, 2)
+        data.qpos[self.object_qpos] = (xy[0], xy[1], OBJECT_REST_Z, 1.0, 0.0, 0.0, 0.0)
+        data.eq_active[self.latch] = 1
+        return MicrowaveRecord()
+
+    def latched(self, data: Any) -> bool:
+        """Whether the door latch currently holds the door shut."""
+        return bool(data.eq_active[self.latch])
+
+    def object_inside(self, data: Any) -> bool:
+        x, y, z = data.xpos[self.object_body].tolist()
+        lo, hi = CAVITY_LOW, CAVITY_HIGH
+        return lo[0] < x < hi[0] and lo[1] < y < hi[1] and lo[2] < z < hi[2]
+
+    def update(self, data: Any, record: MicrowaveRecord) -> None:
+        qpos = data.qpos
+        door = qpos[self.door_qpos]
+        # The latch mechanism: the button releases it, a door pushed shut re-engages it.
+        if data.eq_active[self.latch]:
+            if qpos[self.button_qpos] >= BUTTON_TRIGGER_M and not record.latched_again:
+                data.eq_active[self.latch] = 0
+        elif record.opened and door < DOOR_LATCH_RAD:
+            data.eq_active[self.latch] = 1
+            record.latched_again = True
+        if door >= DOOR_OPEN_RAD:
+            record.opened = True
+        left, right = data.sensordata[self.touch].tolist()
+        lifted = bool(data.xpos[self.object_body, 2] > OBJECT_REST_Z + 0.02)
+        record.grasped = record.grasped or (left > 0 and right > 0 and lifted)
+
+    def evaluate(self, data: Any, record: MicrowaveRecord) -> Evaluation:
+        left, right = data.sensordata[self.touch].tolist()
+        placed = self.object_inside(data) and not (left > 0 or right > 0)
+        opened, grasped, closed = record.opened, record.grasped, record.latched_again
+        stages = {"open": opened, "grasp": grasped, "place": placed, "close": closed}
+        success = opened and grasped and placed and closed
+        reward = float(opened + grasped + placed + closed) + (10.0 if success else 0.0)
+        return Evaluation(stages, success, reward)
+
+    def task_state(self, data: Any, record: MicrowaveRecord) -> np.ndarray:
+        state = np.empty(9)
+        state[:7] = data.qpos[self.object_qpos]
+        state[7] = data.qpos[self.button_qpos]
+        state[8] = data.qpos[self.door_qpos]
+        return state
+
+    def episode_params(self, record: MicrowaveRecord) -> dict[str, Any]:
+        return {"object_mass": self.object_mass}

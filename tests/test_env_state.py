@@ -1,0 +1,198 @@
+"""The task layer's env state, forks, per-episode settings and reset options."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ec2c_gym
+from ec2c_gym.teleop import make_operator
+
+IDS = sorted(ec2c_gym.ENV_SPECS)
+
+
+def _run(env, operator, obs, info, steps):
+    out = []
+    for _ in range(steps):
+        obs, reward, term, trunc, info = env.step(operator(obs, info))
+        out.append((obs["state"].copy(), obs["task_state"].copy(), reward, info["tcp_wrench"]))
+        if term or trunc:
+            break
+    return out
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_set_state_replays_bit_exactly_on_a_fork(env_id):
+    env = gym.make(env_id)
+    u = env.unwrapped
+    obs, info = env.reset(seed=3)
+    op = make_operator(env_id)
+    op.reset(env, obs, info)
+    for _ in range(40):
+        obs, _, _, _, info = env.step(op(obs, info))
+    state = u.get_state()
+    actions = [op(obs, info)] * 30  # the same actions on both: the env's own state decides
+    fork = u.fork()
+    fork.set_state(state)
+    a = [env.step(x) for x in actions]
+    b = [fork.step(x) for x in actions]
+    for (oa, ra, *_, ia), (ob, rb, *_, ib) in zip(a, b, strict=True):
+        assert ra == rb
+        for key in ("state", "task_state"):
+            assert np.array_equal(oa[key], ob[key])
+        assert np.array_equal(ia["tcp_wrench"], ib["tcp_wrench"])
+        assert ia["stages"] == ib["stages"]
+    # Restoring the same env rewinds it.
+    u.set_state(state)
+    c = [u.step(x) for x in actions]
+    assert all(np.array_equal(x[0]["state"], y[0]["state"]) for x, y in zip(a, c, strict=True))
+
+
+def test_set_state_rejects_another_task():
+    plug = gym.make("EC2C-PlugClear-v0").unwrapped
+    toss = gym.make("EC2C-Toss-v0").unwrapped
+    plug.reset(seed=0)
+    toss.reset(seed=0)
+    with pytest.raises(ValueError, match="another task"):
+        plug.set_state(toss.get_state())
+    with pytest.raises(TypeError, match="EnvState"):
+        plug.set_state({"qpos": 0})
+
+
+def test_task_state_noise_does_not_depend_on_how_often_it_is_read():
+    env = gym.make("EC2C-PlugClear-v0")
+    u = env.unwrapped
+    obs, info = env.reset(seed=1)
+    u.last_step()
+    u.evaluate()
+    first = env.step(info["command"])[0]["task_state"]
+    env.reset(seed=1)
+    again = env.step(info["command"])[0]["task_state"]
+    assert np.array_equal(first, again)
+
+
+@pytest.mark.parametrize(
+    ("options", "error", "match"),
+    [
+        ({"hevy": True}, ValueError, "unknown reset option.*hevy.*known"),
+        (["heavy"], TypeError, "options must be a dict"),
+        ("heavy", TypeError, "options must be a dict"),
+        ({"heavy": "yes"}, ValueError, "heavy"),
+        ({"payload_mass": 3.0}, ValueError, "payload_mass"),
+        ({"gain_scale": "x"}, TypeError, "gain_scale"),
+    ],
+)
+def test_bad_reset_options_are_rejected(options, error, match):
+    env = gym.make("EC2C-ConveyorSort-v0")
+    with pytest.raises(error, match=match):
+        env.reset(seed=0, options=options)
+
+
+def test_payload_per_reset_from_nominal_never_compounding():
+    env = gym.make("EC2C-PlugClear-v0")
+    u = env.unwrapped
+    body = u.arms[0].payload_body
+    inertia = {}
+    for mass in (0.5, 0.2, 0.5, 0.0):
+        env.reset(seed=0, options={"payload_mass": mass})
+        assert u.episode_controller.payload_mass == mass
+        assert u.model.body_mass[body] == pytest.approx(max(mass, 1e-6))
+        inertia.setdefault(mass, u.model.body_inertia[body].copy())
+        assert np.array_equal(u.model.body_inertia[body], inertia[mass])
+    np.testing.assert_allclose(inertia[0.5], 0.4 * 0.5 * 0.02**2)
+    # Without options the env's own setting returns.
+    env.reset(seed=0)
+    assert u.episode_controller == u.controller
+
+
+def test_payload_sags_more_and_can_be_swapped_mid_episode():
+    env = gym.make("EC2C-PlugClear-v0")
+    u = env.unwrapped
+
+    def sag(steps=90):
+        _, info = env.reset(seed=0)
+        for _ in range(steps):
+            _, _, _, _, info = env.step(info["command"])
+        return info["mismatch"][2]
+
+    light = sag()
+    _, info = env.reset(seed=0)
+    hold = info["command"]
+    for _ in range(90):
+        env.step(hold)
+    u.set_payload(0.5)
+    for _ in range(90):
+        _, _, _, _, info = env.step(hold)
+    assert info["mismatch"][2] > light + 0.002  # the wrist sinks by millimetres
+    assert u.episode_controller.payload_mass == 0.5
+    with pytest.raises(ValueError, match="payload_mass"):
+        u.set_payload(-1.0)
+
+
+def test_payload_range_is_drawn_per_episode_without_moving_the_scene():
+    fixed = gym.make("EC2C-PlugClear-v0")
+    ranged = gym.make("EC2C-PlugClear-v0", payload_range=(0.1, 0.6))
+    u = ranged.unwrapped
+    masses = []
+    for seed in range(8):
+        a, _ = fixed.reset(seed=seed)
+        b, _ = ranged.reset(seed=seed)
+        masses.append(u.episode_controller.payload_mass)
+        # The payload is drawn after the scene: same socket, plug and noise.
+        assert np.array_equal(a["task_state"], b["task_state"])
+    assert len(set(masses)) == 8 and all(0.1 <= m <= 0.6 for m in masses)
+    with pytest.raises(ValueError, match="payload_range"):
+        gym.make("EC2C-PlugClear-v0", payload_range=(0.5, 0.1))
+
+
+def test_cameras_render_every_kth_tick_and_repeat_in_between():
+    env = gym.make("EC2C-PlugBlind-v0", cameras=("wrist",), image_size=(32, 32), camera_every=3)
+    u = env.unwrapped
+    calls = []
+    render = u._render_camera_image
+
+    def counting(camera, size):
+        calls.append(u._tick)
+        return render(camera, size)
+
+    u._render_camera_image = counting
+    obs, info = env.reset(seed=0)
+    frames = [obs["images"]["wrist"]]
+    target = info["command"].copy()
+    target[2] -= 0.05
+    for _ in range(6):
+        obs, *_ = env.step(target)
+        frames.append(obs["images"]["wrist"])
+    assert calls == [0, 3, 6]
+    assert np.array_equal(frames[1], frames[0]) and np.array_equal(frames[2], frames[0])
+    assert not np.array_equal(frames[3], frames[0])  # the arm moved: a new frame
+    with pytest.raises(ValueError, match="camera_every"):
+        gym.make("EC2C-PlugBlind-v0", camera_every=0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"cameras": "wrist"}, TypeError, "cameras"),
+        ({"task_state": "no"}, TypeError, "task_state"),
+        ({"render_size": (0, 0)}, ValueError, "render_size"),
+        ({"render_size": (-5, 10)}, ValueError, "render_size"),
+        ({"image_size": (10**6, 8)}, ValueError, "image_size"),
+    ],
+)
+def test_nonsense_keywords_are_rejected(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        gym.make("EC2C-PlugClear-v0", **kwargs)
+
+
+def test_numpy_scalars_are_accepted_for_numeric_keywords():
+    env = gym.make(
+        "EC2C-ConveyorSort-v0",
+        gain_scale=np.float32(1.0),
+        command_delay=np.float64(0.03),
+        obs_history=np.int64(2),
+        conveyor_speed=np.float32(0.05),
+    )
+    assert env.unwrapped.controller.gain_scale == 1.0
+    assert env.unwrapped.obs_config.obs_history == 2
