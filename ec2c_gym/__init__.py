@@ -28,6 +28,7 @@ from ec2c_gym.envs import (
     TossEnv,
     WipeEnv,
 )
+from ec2c_gym.vector import EC2CVectorEnv, vector_entry_point
 
 __version__ = "0.1.0"
 
@@ -46,6 +47,7 @@ for _env_id, _cls in ENV_SPECS.items():
         id=_env_id,
         entry_point=f"{_cls.__module__}:{_cls.__name__}",
         max_episode_steps=round(_cls.task_class.episode_s / CONTROL_DT_S),
+        vector_entry_point=vector_entry_point(_cls),
     )
 
 __all__ = [
@@ -55,6 +57,7 @@ __all__ = [
     "ControllerConfig",
     "ConveyorSortEnv",
     "EC2CEnv",
+    "EC2CVectorEnv",
     "MicrowaveEnv",
     "ObservationConfig",
     "PlugBlindEnv",

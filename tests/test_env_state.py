@@ -12,16 +12,6 @@ from ec2c_gym.teleop import make_operator
 IDS = sorted(ec2c_gym.ENV_SPECS)
 
 
-def _run(env, operator, obs, info, steps):
-    out = []
-    for _ in range(steps):
-        obs, reward, term, trunc, info = env.step(operator(obs, info))
-        out.append((obs["state"].copy(), obs["task_state"].copy(), reward, info["tcp_wrench"]))
-        if term or trunc:
-            break
-    return out
-
-
 @pytest.mark.parametrize("env_id", IDS)
 def test_set_state_replays_bit_exactly_on_a_fork(env_id):
     env = gym.make(env_id)
@@ -63,7 +53,7 @@ def test_set_state_rejects_another_task():
 def test_task_state_noise_does_not_depend_on_how_often_it_is_read():
     env = gym.make("EC2C-PlugClear-v0")
     u = env.unwrapped
-    obs, info = env.reset(seed=1)
+    _, info = env.reset(seed=1)
     u.last_step()
     u.evaluate()
     first = env.step(info["command"])[0]["task_state"]

@@ -1,0 +1,123 @@
+"""The vector env: bit-identical to single envs, Gymnasium's autoreset, batched infos."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import ec2c_gym
+from ec2c_gym.teleop import make_operator
+
+IDS = sorted(ec2c_gym.ENV_SPECS)
+LIMIT = 90  # a short time limit, so that every run crosses an autoreset
+
+
+def _assert_same(vec_obs, vec_info, i, obs, info):
+    for key in obs:
+        assert np.array_equal(vec_obs[key][i], obs[key]), key
+    for key in ("command", "execution", "mismatch", "tcp_wrench"):
+        assert np.array_equal(vec_info[key][i], info[key]), key
+    for key in ("is_success", "command_clipped", "ik_converged", "physics_unstable"):
+        assert vec_info[key][i] == info[key], key
+    for key, value in info["stages"].items():
+        assert vec_info["stages"][key][i] == value, key
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_vector_env_equals_single_envs_through_autoreset(env_id):
+    n = 3
+    venv = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=LIMIT
+    )
+    singles = [gym.make(env_id, max_episode_steps=LIMIT) for _ in range(n)]
+    ops = [make_operator(env_id) for _ in range(n)]
+    vobs, vinfo = venv.reset(seed=7)
+    state = []
+    for i, (env, op) in enumerate(zip(singles, ops, strict=True)):
+        obs, info = env.reset(seed=7 + i)
+        op.reset(env, obs, info)
+        _assert_same(vobs, vinfo, i, obs, info)
+        state.append([obs, info, False])
+    resets = 0
+    for _ in range(2 * LIMIT + 5):
+        actions = np.stack([op(s[0], s[1]) for op, s in zip(ops, state, strict=True)])
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(actions)
+        for i, env in enumerate(singles):
+            if state[i][2]:  # next-step autoreset: this step resets env i
+                obs, info = env.reset()
+                ops[i].reset(env, obs, info)
+                reward, term, trunc = 0.0, False, False
+                resets += 1
+            else:
+                obs, reward, term, trunc, info = env.step(actions[i])
+            _assert_same(vobs, vinfo, i, obs, info)
+            assert (vrew[i], vterm[i], vtrunc[i]) == (reward, term, trunc)
+            state[i] = [obs, info, term or trunc]
+    assert resets >= n  # every environment went through an autoreset
+
+
+def test_same_step_autoreset_reports_the_final_observation():
+    venv = gym.make_vec(
+        "EC2C-PlugClear-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        max_episode_steps=5,
+        autoreset_mode=AutoresetMode.SAME_STEP,
+    )
+    obs, info = venv.reset(seed=0)
+    first = obs["state"].copy()
+    target = info["command"].copy()
+    target[:, 2] -= 0.05
+    for _ in range(5):
+        obs, _, term, trunc, info = venv.step(target)
+    assert trunc.all() and not term.any()
+    assert info["_final_obs"].all()
+    # The final observation is the moved arm's; the returned one is the new episode's start.
+    assert not np.array_equal(info["final_obs"]["state"], obs["state"])
+    np.testing.assert_array_equal(obs["state"], first)
+    # The new episode started in the same step: a fresh, full window at the reset pose.
+    _, _, term, trunc, _ = venv.step(info["command"])
+    assert not (term | trunc).any()
+
+
+def test_per_environment_options_and_reset_mask():
+    venv = gym.make_vec("EC2C-ConveyorSort-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0, options={"heavy": True, "payload_mass": 0.3})
+    u = venv.unwrapped
+    assert [r.heavy for r in u._records] == [True, True]
+    masses = u.batch.expand("body_mass")
+    body = u.task.obj_body
+    assert masses[:, body].tolist() == [0.35, 0.35]
+    u.reset(seed=5, options={"heavy": False, "reset_mask": np.array([False, True])})
+    assert [r.heavy for r in u._records] == [True, False]
+    assert masses[:, body].tolist() == [0.35, 0.05]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"num_envs": 0}, ValueError, "num_envs"),
+        ({"num_envs": 2, "cameras": ("wrist",)}, ValueError, "renders nothing"),
+        ({"num_envs": 2, "nthread": 0}, ValueError, "nthread"),
+    ],
+)
+def test_bad_vector_arguments(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        gym.make_vec("EC2C-PlugClear-v0", vectorization_mode="vector_entry_point", **kwargs)
+
+
+def test_bad_actions_and_seeds_are_rejected():
+    venv = gym.make_vec("EC2C-Toss-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(RuntimeError, match="reset"):
+        venv.step(np.zeros((2, 7)))
+    _, info = venv.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((3, 7)))
+    bad = info["command"].copy()
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match="env 1"):
+        venv.step(bad)
+    with pytest.raises(ValueError, match="seed"):
+        venv.reset(seed=[1, 2, 3])
