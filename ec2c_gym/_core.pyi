@@ -221,6 +221,41 @@ class ArmStack:
         (MuJoCo's ``data.qpos``) through :meth:`set_qpos_layout`. Raises CoreError without a
         layout and ShapeError when ``qpos`` is too short."""
 
+class ArmStackBatch:
+    """One :class:`ArmStack` per environment, stepped in one call each side of the physics
+    (the vector env's robot stack). Environment ``i`` behaves bit for bit like a single stack
+    given row ``i`` of every input. Errors name the environment (``env 3: ...``) and change
+    nothing in any environment."""
+
+    def __init__(self, template: ArmStack, n: int) -> None:
+        """``n >= 1`` copies of ``template`` (with its qpos layout set)."""
+    def __len__(self) -> int: ...
+    @property
+    def n_arms(self) -> int: ...
+    @property
+    def obs_history(self) -> int: ...
+    @property
+    def obs_mode(self) -> str: ...
+    @property
+    def state_dim(self) -> int: ...
+    def reset(self, i: int, q: _ArrayLike, grip: _ArrayLike) -> None:
+        """Start environment ``i``'s episode (see :meth:`ArmStack.reset`)."""
+    def get(self, i: int) -> ArmStack:
+        """A copy of environment ``i``'s stack."""
+    def set(self, i: int, stack: ArmStack) -> None:
+        """Replace environment ``i``'s stack with a copy of ``stack`` (same arms, mode and
+        history)."""
+    def command(
+        self, actions: _ArrayLike
+    ) -> tuple[_F64, _F64, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+        """Commands ``(n, 7 n_arms)`` -> joint targets ``(n, 6 n_arms)``, gripper targets
+        ``(n, n_arms)``, clipped ``(n,)``, ik_converged ``(n,)``."""
+    def observe_qpos(self, qpos: _ArrayLike) -> dict[str, _F64]:
+        """Record every environment's measurement from ``qpos`` ``(n, nq)``; returns the keys of
+        :class:`Observation`, each with a leading ``n`` axis."""
+    def current(self) -> dict[str, _F64]:
+        """The batched observation of the current state, recording nothing."""
+
 def pose_mismatch(c: _ArrayLike, e: _ArrayLike) -> _F64:
     """Mismatch ``c ⊖ e`` ``(7,)`` of two 7-D poses (see the module docstring)."""
 

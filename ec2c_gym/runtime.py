@@ -237,7 +237,7 @@ class ChunkRunner:
     until a chunk takes effect.
 
     Args:
-        env: a single EC2C env (e.g. ``gym.make("EC2C-PlugClear-v0")``; wrappers are fine).
+        env: a single EC2C env (e.g. ``gym.make("EC2C-PlugClear-v1")``; wrappers are fine).
             Vector envs are not supported yet: ``ec2c_gym.vector`` does not exist; when it does,
             it will need the batched executor (DESIGN.md's ``batch`` module) rather than a loop.
         policy: a chunk policy or a LeRobot policy (see the module docstring).

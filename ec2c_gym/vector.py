@@ -36,7 +36,19 @@ from mujoco import batch as mjbatch
 from ec2c_gym import _core
 from ec2c_gym.config import check_int
 from ec2c_gym.constants import WRENCH_DIM
-from ec2c_gym.envs.base import EC2CEnv
+from ec2c_gym.envs.base import EC2CEnv, copy_tree
+
+#: Per-environment info entries besides the stages.
+_INFO_KEYS = (
+    "command",
+    "execution",
+    "mismatch",
+    "tcp_wrench",
+    "is_success",
+    "command_clipped",
+    "ik_converged",
+    "physics_unstable",
+)
 
 #: MjData fields the task hooks and the TCP wrench read (row views of the batch's arrays).
 _ROW_FIELDS = (
@@ -147,7 +159,8 @@ class EC2CVectorEnv(VectorEnv):
         self._warnings_seen = np.zeros(n, dtype=np.int64)
         self._done = np.zeros(n, dtype=bool)
         self._last_obs: dict[str, np.ndarray] | None = None
-        self._last_info: list[dict[str, Any]] = [{} for _ in range(n)]
+        self._last_info: dict[str, Any] = {}
+        self._stage_keys = tuple(scratch.reset(seed=0)[1]["stages"])
         self._obs_keys = list(scratch.observation_space.spaces)
         self._has_task_state = scratch.obs_config.task_state
 
@@ -173,7 +186,6 @@ class EC2CVectorEnv(VectorEnv):
         self._fresh_stacks[i] = st.stack
         self._records[i], self._noise[i], self._ticks[i] = st.record, st.noise, 0
         self._steps[i] = 0
-        self._last_info[i] = info
         return obs, info
 
     def _load_episode_model(self, i: int, signature: Any) -> None:
@@ -216,11 +228,14 @@ class EC2CVectorEnv(VectorEnv):
             seeds = list(seed)
         else:
             raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {seed!r}")
-        results = {i: self._reset_one(i, seeds[i], opts) for i in np.flatnonzero(mask)}
+        results = {i: self._reset_one(i, seeds[i], opts) for i in np.flatnonzero(mask).tolist()}
         self._done[mask] = False
+        infos = [
+            results[i][1] if i in results else self._row_info(self._last_info, i) for i in range(n)
+        ]
         obs = self._gather_obs(results, previous=self._last_obs)
-        self._last_obs = obs
-        return obs, self._batch_infos([self._last_info[i] for i in range(n)])
+        self._last_obs, self._last_info = obs, self._batch_infos(infos)
+        return obs, copy_tree(self._last_info)
 
     # ------------------------------------------------------------------ step
     def step(
@@ -270,68 +285,54 @@ class EC2CVectorEnv(VectorEnv):
             self._stacks.set(i, stack)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
-        truncated = np.zeros(n, dtype=bool)
-        infos: list[dict[str, Any]] = [None] * n  # type: ignore[list-item]
+        truncated = unstable.copy()
         task_states = np.zeros((n, self.task.task_state_dim))
-        task = self.task
-        for i in live_ids:
-            if unstable[i]:
-                infos[i] = {
-                    **self._last_info[i],
-                    "stages": {},
-                    "is_success": False,
-                    "tcp_wrench": np.zeros(WRENCH_DIM * self.n_arms),
-                    "command_clipped": bool(clipped[i]),
-                    "ik_converged": bool(ik_ok[i]),
-                    "physics_unstable": True,
-                }
-                truncated[i] = True
-                task_states[i] = self._last_obs["task_state"][i] if self._has_task_state else 0
-                continue
+        info = self._step_info(out, clipped, ik_ok, unstable)
+        wrench, stages, success = info["tcp_wrench"], info["stages"], info["is_success"]
+        task, arms, limit = self.task, self.scene.arms, self._limit
+        for i in np.flatnonzero(live & ~unstable).tolist():
             row, record = self._rows[i], self._records[i]
             task.update(row, record)
             ev = task.evaluate(row, record)
             rewards[i] = ev.reward
-            terminated[i] = bool(ev.success and task.terminate_on_success) or ev.failed
-            truncated[i] = not terminated[i] and self._steps[i] >= self._limit
+            terminated[i] = (ev.success and task.terminate_on_success) or ev.failed
+            truncated[i] = not terminated[i] and self._steps[i] >= limit
             if self._has_task_state:
                 noise = self._noise[i]
                 task_states[i] = task.task_state(row, record) + noise[self._ticks[i] % len(noise)]
-            infos[i] = self._info(i, out, ev, bool(clipped[i]), bool(ik_ok[i]))
+            for k, arm in enumerate(arms):
+                wrench[i, 6 * k : 6 * k + 6] = arm.tcp_wrench(row)
+            for key, value in ev.stages.items():
+                stages[key][i] = value
+            success[i] = ev.success
         obs = self._batched_obs(out, task_states)
-        for i in np.flatnonzero(unstable):
+        last = self._last_info
+        for i in np.flatnonzero(unstable).tolist():
+            # Never hand out the non-finite state: repeat the last valid observation.
             for key in obs:
                 obs[key][i] = self._last_obs[key][i]
+            for key in ("command", "execution", "mismatch"):
+                info[key][i] = last[key][i]
+            for key in self._stage_keys:
+                stages["_" + key][i] = False
         for i, (r_obs, r_info) in reset_results.items():
-            for key in obs:
-                obs[key][i] = r_obs[key]
-            infos[i] = r_info
+            self._set_row(obs, info, i, r_obs, r_info)
         ended = terminated | truncated
-        final = None
         if self.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP and ended.any():
-            final = ({k: v.copy() for k, v in obs.items()}, [infos[i] for i in range(n)])
-            for i in np.flatnonzero(ended):
-                r_obs, r_info = self._reset_one(i, None, None)
-                for key in obs:
-                    obs[key][i] = r_obs[key]
-                infos[i] = r_info
-        for i in live_ids:
-            self._last_info[i] = infos[i]
-        self._done = ended if final is None else np.zeros(n, dtype=bool)
-        self._last_obs = obs
-        info = self._batch_infos(infos)
-        if final is not None:
-            info["final_obs"] = final[0]
-            info["final_info"] = self._batch_infos(final[1])
+            info["final_obs"] = {k: v.copy() for k, v in obs.items()}
+            info["final_info"] = copy_tree(info)
             info["_final_obs"] = info["_final_info"] = ended
+            for i in np.flatnonzero(ended).tolist():
+                self._set_row(obs, info, i, *self._reset_one(i, None, None))
+            self._done = np.zeros(n, dtype=bool)
+        else:
+            self._done = ended
+        self._last_obs, self._last_info = obs, info
         return obs, rewards, terminated, truncated, info
 
     # ------------------------------------------------------------------ assembly
     def _batched_obs(self, out: dict[str, np.ndarray], task_states: np.ndarray) -> dict[str, Any]:
-        obs: dict[str, Any] = {}
-        for key in self._obs_keys:
-            obs[key] = task_states if key == "task_state" else out[key]
-        return obs
+        return {k: task_states if k == "task_state" else out[k] for k in self._obs_keys}
 
     def _gather_obs(
         self, results: dict[int, tuple[dict[str, Any], dict[str, Any]]], previous: Any
@@ -349,25 +350,45 @@ class EC2CVectorEnv(VectorEnv):
             obs[key] = arr
         return obs
 
-    def _info(self, i: int, out: dict[str, np.ndarray], ev: Any, clipped: bool, ik_ok: bool):
-        row = self._rows[i]
-        arms = self.scene.arms
-        wrench = (
-            arms[0].tcp_wrench(row)
-            if len(arms) == 1
-            else np.concatenate([a.tcp_wrench(row) for a in arms])
-        )
-        return {
-            "command": out["command_now"][i],
-            "execution": out["execution_now"][i],
-            "mismatch": out["mismatch"][i],
-            "tcp_wrench": wrench,
-            "stages": ev.stages,
-            "is_success": bool(ev.success),
+    def _step_info(
+        self, out: dict[str, np.ndarray], clipped: np.ndarray, ik_ok: np.ndarray, unstable
+    ) -> dict[str, Any]:
+        """This step's batched info, filled per environment by :meth:`step`."""
+        n, every = self.num_envs, np.ones(self.num_envs, dtype=bool)
+        info: dict[str, Any] = {
+            "command": out["command_now"],
+            "execution": out["execution_now"],
+            "mismatch": out["mismatch"],
+            "tcp_wrench": np.zeros((n, WRENCH_DIM * self.n_arms)),
+            "stages": {},
+            "is_success": np.zeros(n, dtype=bool),
             "command_clipped": clipped,
             "ik_converged": ik_ok,
-            "physics_unstable": False,
+            "physics_unstable": unstable,
         }
+        for key in list(info):
+            info["_" + key] = every
+        for key in self._stage_keys:
+            info["stages"][key] = np.zeros(n, dtype=bool)
+            info["stages"]["_" + key] = every.copy()
+        return info
+
+    def _set_row(self, obs: dict, info: dict, i: int, r_obs: dict, r_info: dict) -> None:
+        """Write one environment's single-env observation and info into the batched ones."""
+        for key in obs:
+            obs[key][i] = r_obs[key]
+        for key in _INFO_KEYS:
+            info[key][i] = r_info[key]
+        for key in self._stage_keys:
+            info["stages"][key][i] = r_info["stages"].get(key, False)
+            info["stages"]["_" + key][i] = key in r_info["stages"]
+
+    def _row_info(self, info: dict, i: int) -> dict[str, Any]:
+        """Environment ``i``'s info as the single env gives it."""
+        row = {key: copy_tree(info[key][i]) for key in _INFO_KEYS}
+        stages = info["stages"]
+        row["stages"] = {k: bool(stages[k][i]) for k in self._stage_keys if stages["_" + k][i]}
+        return row
 
     def _batch_infos(self, infos: list[dict[str, Any]]) -> dict[str, Any]:
         """Per-environment infos batched the Gymnasium way (arrays plus ``_key`` masks)."""
@@ -380,9 +401,8 @@ class EC2CVectorEnv(VectorEnv):
         for key in ("is_success", "command_clipped", "ik_converged", "physics_unstable"):
             out[key] = np.array([info[key] for info in infos], dtype=bool)
             out["_" + key] = every
-        names = sorted({k for info in infos for k in info["stages"]})
         stages = {}
-        for k in names:
+        for k in self._stage_keys:
             stages[k] = np.array([info["stages"].get(k, False) for info in infos], dtype=bool)
             stages["_" + k] = np.array([k in info["stages"] for info in infos], dtype=bool)
         out["stages"], out["_stages"] = stages, every

@@ -1,6 +1,6 @@
 """Heavy vs light: the vertical command-execution mismatch while lifting (the paper's Fig. 8).
 
-Runs N seeded EC2C-ConveyorSort-v0 episodes with the scripted operator (the env draws each
+Runs N seeded EC2C-ConveyorSort-v1 episodes with the scripted operator (the env draws each
 box's mass), records ``info["mismatch"][2]`` (C - E in z) around the lift, prints the
 distribution of its peak during the lift phase (lift and hold) for light and heavy boxes with two
 separation measures (the gap between the lightest heavy peak and the heaviest light peak, and
@@ -42,7 +42,7 @@ def main() -> None:
     args = parser.parse_args()
 
     env = gym.make(
-        "EC2C-ConveyorSort-v0",
+        "EC2C-ConveyorSort-v1",
         conveyor_speed=args.speed,
         payload_mass=args.payload_mass,
         command_delay=args.command_delay,

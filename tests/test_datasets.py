@@ -22,7 +22,7 @@ from ec2c_gym.datasets.record import STATE_DIR, load_episode_metadata, record
 from ec2c_gym.datasets.simulate import make_env_and_operator, simulate_episode
 from ec2c_gym.datasets.views import TrainingView
 
-ENV = "EC2C-PlugClear-v0"
+ENV = "EC2C-PlugClear-v1"
 CLI = [sys.executable, "-m", "ec2c_gym.cli", "record"]
 
 
@@ -172,7 +172,7 @@ def test_resume_after_kill_gives_exactly_the_requested_episodes(tmp_path, record
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [
-        (["--env", "EC2C-Nope-v0", "--episodes", "2"], "unknown env"),
+        (["--env", "EC2C-Nope-v1", "--episodes", "2"], "unknown env"),
         (["--env", ENV, "--episodes", "0"], "positive integer"),
         (["--env", ENV, "--episodes", "2", "--workers", "0"], "positive integer"),
     ],

@@ -40,8 +40,8 @@ def test_set_state_replays_bit_exactly_on_a_fork(env_id):
 
 
 def test_set_state_rejects_another_task():
-    plug = gym.make("EC2C-PlugClear-v0").unwrapped
-    toss = gym.make("EC2C-Toss-v0").unwrapped
+    plug = gym.make("EC2C-PlugClear-v1").unwrapped
+    toss = gym.make("EC2C-Toss-v1").unwrapped
     plug.reset(seed=0)
     toss.reset(seed=0)
     with pytest.raises(ValueError, match="another task"):
@@ -51,7 +51,7 @@ def test_set_state_rejects_another_task():
 
 
 def test_task_state_noise_does_not_depend_on_how_often_it_is_read():
-    env = gym.make("EC2C-PlugClear-v0")
+    env = gym.make("EC2C-PlugClear-v1")
     u = env.unwrapped
     _, info = env.reset(seed=1)
     u.last_step()
@@ -74,13 +74,13 @@ def test_task_state_noise_does_not_depend_on_how_often_it_is_read():
     ],
 )
 def test_bad_reset_options_are_rejected(options, error, match):
-    env = gym.make("EC2C-ConveyorSort-v0")
+    env = gym.make("EC2C-ConveyorSort-v1")
     with pytest.raises(error, match=match):
         env.reset(seed=0, options=options)
 
 
 def test_payload_per_reset_from_nominal_never_compounding():
-    env = gym.make("EC2C-PlugClear-v0")
+    env = gym.make("EC2C-PlugClear-v1")
     u = env.unwrapped
     body = u.arms[0].payload_body
     inertia = {}
@@ -97,7 +97,7 @@ def test_payload_per_reset_from_nominal_never_compounding():
 
 
 def test_payload_sags_more_and_can_be_swapped_mid_episode():
-    env = gym.make("EC2C-PlugClear-v0")
+    env = gym.make("EC2C-PlugClear-v1")
     u = env.unwrapped
 
     def sag(steps=90):
@@ -121,8 +121,8 @@ def test_payload_sags_more_and_can_be_swapped_mid_episode():
 
 
 def test_payload_range_is_drawn_per_episode_without_moving_the_scene():
-    fixed = gym.make("EC2C-PlugClear-v0")
-    ranged = gym.make("EC2C-PlugClear-v0", payload_range=(0.1, 0.6))
+    fixed = gym.make("EC2C-PlugClear-v1")
+    ranged = gym.make("EC2C-PlugClear-v1", payload_range=(0.1, 0.6))
     u = ranged.unwrapped
     masses = []
     for seed in range(8):
@@ -133,11 +133,11 @@ def test_payload_range_is_drawn_per_episode_without_moving_the_scene():
         assert np.array_equal(a["task_state"], b["task_state"])
     assert len(set(masses)) == 8 and all(0.1 <= m <= 0.6 for m in masses)
     with pytest.raises(ValueError, match="payload_range"):
-        gym.make("EC2C-PlugClear-v0", payload_range=(0.5, 0.1))
+        gym.make("EC2C-PlugClear-v1", payload_range=(0.5, 0.1))
 
 
 def test_cameras_render_every_kth_tick_and_repeat_in_between():
-    env = gym.make("EC2C-PlugBlind-v0", cameras=("wrist",), image_size=(32, 32), camera_every=3)
+    env = gym.make("EC2C-PlugBlind-v1", cameras=("wrist",), image_size=(32, 32), camera_every=3)
     u = env.unwrapped
     calls = []
     render = u._render_camera_image
@@ -158,7 +158,7 @@ def test_cameras_render_every_kth_tick_and_repeat_in_between():
     assert np.array_equal(frames[1], frames[0]) and np.array_equal(frames[2], frames[0])
     assert not np.array_equal(frames[3], frames[0])  # the arm moved: a new frame
     with pytest.raises(ValueError, match="camera_every"):
-        gym.make("EC2C-PlugBlind-v0", camera_every=0)
+        gym.make("EC2C-PlugBlind-v1", camera_every=0)
 
 
 @pytest.mark.parametrize(
@@ -173,12 +173,12 @@ def test_cameras_render_every_kth_tick_and_repeat_in_between():
 )
 def test_nonsense_keywords_are_rejected(kwargs, error, match):
     with pytest.raises(error, match=match):
-        gym.make("EC2C-PlugClear-v0", **kwargs)
+        gym.make("EC2C-PlugClear-v1", **kwargs)
 
 
 def test_numpy_scalars_are_accepted_for_numeric_keywords():
     env = gym.make(
-        "EC2C-ConveyorSort-v0",
+        "EC2C-ConveyorSort-v1",
         gain_scale=np.float32(1.0),
         command_delay=np.float64(0.03),
         obs_history=np.int64(2),

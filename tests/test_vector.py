@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -60,7 +62,7 @@ def test_vector_env_equals_single_envs_through_autoreset(env_id):
 
 def test_same_step_autoreset_reports_the_final_observation():
     venv = gym.make_vec(
-        "EC2C-PlugClear-v0",
+        "EC2C-PlugClear-v1",
         num_envs=2,
         vectorization_mode="vector_entry_point",
         max_episode_steps=5,
@@ -83,7 +85,7 @@ def test_same_step_autoreset_reports_the_final_observation():
 
 
 def test_per_environment_options_and_reset_mask():
-    venv = gym.make_vec("EC2C-ConveyorSort-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("EC2C-ConveyorSort-v1", num_envs=2, vectorization_mode="vector_entry_point")
     venv.reset(seed=0, options={"heavy": True, "payload_mass": 0.3})
     u = venv.unwrapped
     assert [r.heavy for r in u._records] == [True, True]
@@ -105,11 +107,11 @@ def test_per_environment_options_and_reset_mask():
 )
 def test_bad_vector_arguments(kwargs, error, match):
     with pytest.raises(error, match=match):
-        gym.make_vec("EC2C-PlugClear-v0", vectorization_mode="vector_entry_point", **kwargs)
+        gym.make_vec("EC2C-PlugClear-v1", vectorization_mode="vector_entry_point", **kwargs)
 
 
 def test_bad_actions_and_seeds_are_rejected():
-    venv = gym.make_vec("EC2C-Toss-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("EC2C-Toss-v1", num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(RuntimeError, match="reset"):
         venv.step(np.zeros((2, 7)))
     _, info = venv.reset(seed=0)
@@ -121,3 +123,14 @@ def test_bad_actions_and_seeds_are_rejected():
         venv.step(bad)
     with pytest.raises(ValueError, match="seed"):
         venv.reset(seed=[1, 2, 3])
+
+
+def _readme_block(marker: str) -> str:
+    text = (Path(__file__).parents[1] / "README.md").read_text()
+    blocks = text.split("```python\n")[1:]
+    return next(b.split("```")[0] for b in blocks if marker in b)
+
+
+@pytest.mark.parametrize("marker", ["make_vec", "get_state"])
+def test_readme_recipes_run(marker):
+    exec(compile(_readme_block(marker), f"README ({marker})", "exec"), {})

@@ -13,21 +13,21 @@ EPISODES = 50
 
 
 def test_operator_strict_success_rate():
-    env = gym.make("EC2C-Wipe-v0")
+    env = gym.make("EC2C-Wipe-v1")
     strict = effective = pushed = 0
     for seed in range(EPISODES):
         ep = rollout(env, WipeOperator(), seed, record=False)
         strict += ep.success
         effective += ep.stages["effective"]
         pushed += ep.stages["pushed_away"]
-    print(f"EC2C-Wipe-v0: operator strict {strict}/{EPISODES}, effective {effective}/{EPISODES}")
+    print(f"EC2C-Wipe-v1: operator strict {strict}/{EPISODES}, effective {effective}/{EPISODES}")
     assert strict >= 0.8 * EPISODES
     assert pushed == 0
 
 
 def test_wiping_at_the_surface_leaves_residue():
     """Without a pressing offset (command at the surface) the servo's sag alone is too weak."""
-    env = gym.make("EC2C-Wipe-v0")
+    env = gym.make("EC2C-Wipe-v1")
     fractions = []
     for seed in range(3):
         rollout(env, WipeOperator(press_force=None), seed, record=False)
@@ -37,7 +37,7 @@ def test_wiping_at_the_surface_leaves_residue():
 
 
 def test_command_replay_wipes_and_execution_replay_leaves_residue():
-    env = gym.make("EC2C-Wipe-v0")
+    env = gym.make("EC2C-Wipe-v1")
     for seed in range(2):
         ep = rollout(env, WipeOperator(), seed)
         assert ep.success
@@ -48,7 +48,7 @@ def test_command_replay_wipes_and_execution_replay_leaves_residue():
 
 
 def test_erases_only_while_sliding_with_enough_force():
-    env = gym.make("EC2C-Wipe-v0", render_mode="rgb_array", render_size=(64, 64))
+    env = gym.make("EC2C-Wipe-v1", render_mode="rgb_array", render_size=(64, 64))
     obs, info = env.reset(seed=0)
     op = WipeOperator()
     op.reset(env, obs, info)
@@ -77,7 +77,7 @@ def test_erases_only_while_sliding_with_enough_force():
 
 
 def test_pressing_too_hard_pushes_the_body_away_and_fails():
-    env = gym.make("EC2C-Wipe-v0")
+    env = gym.make("EC2C-Wipe-v1")
     obs, info = env.reset(seed=0)
     op = WipeOperator(press_force=40.0)
     op.reset(env, obs, info)
@@ -92,7 +92,7 @@ def test_pressing_too_hard_pushes_the_body_away_and_fails():
 
 
 def test_ink_and_microwave_are_randomised_and_reset():
-    env = gym.make("EC2C-Wipe-v0")
+    env = gym.make("EC2C-Wipe-v1")
     u = env.unwrapped
     seen = []
     for seed in range(5):
@@ -110,7 +110,7 @@ def test_ink_and_microwave_are_randomised_and_reset():
 
 
 def test_masses_come_from_keywords_without_compounding():
-    env = gym.make("EC2C-Wipe-v0", microwave_mass=5.0, wiper_mass=0.2, payload_mass=0.5)
+    env = gym.make("EC2C-Wipe-v1", microwave_mass=5.0, wiper_mass=0.2, payload_mass=0.5)
     u = env.unwrapped
     for seed in range(3):
         env.reset(seed=seed)
@@ -130,11 +130,11 @@ def test_masses_come_from_keywords_without_compounding():
 )
 def test_bad_keyword_arguments_raise_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("EC2C-Wipe-v0", **kwargs)
+        gym.make("EC2C-Wipe-v1", **kwargs)
 
 
 def test_tcp_wrench_sees_the_pressing_force():
-    env = gym.make("EC2C-Wipe-v0")
+    env = gym.make("EC2C-Wipe-v1")
     obs, info = env.reset(seed=0)
     op = WipeOperator()
     op.reset(env, obs, info)

@@ -30,7 +30,7 @@ statistics of the view's keys, from the dataset's own statistics).
 Worked example (record, then build a diffusion policy's data for EC2C at the paper's 20 Hz with
 a 9-step history and a 30-step horizon)::
 
-    ec2c-gym record --env EC2C-ConveyorSort-v0 --episodes 200 --out data/conveyor --workers 2
+    ec2c-gym record --env EC2C-ConveyorSort-v1 --episodes 200 --out data/conveyor --workers 2
 
     import torch
     from ec2c_gym.datasets.views import TrainingView

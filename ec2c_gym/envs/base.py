@@ -287,7 +287,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             assert self._last is not None
             last_obs, last_info = self._last
             info = {
-                **_copy_tree(last_info),
+                **copy_tree(last_info),
                 "stages": {},
                 "is_success": False,
                 "tcp_wrench": np.zeros(WRENCH_DIM * self.n_arms),
@@ -295,7 +295,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
                 "ik_converged": bool(ik_ok),
                 "physics_unstable": True,
             }
-            return _copy_tree(last_obs), 0.0, False, True, info
+            return copy_tree(last_obs), 0.0, False, True, info
 
         out = self._stack.observe_qpos(d.qpos)
         task, record = self.task, self.record
@@ -335,7 +335,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             tick=self._tick,
             rng_state=self.np_random.bit_generator.state,
             needs_reset=self._needs_reset,
-            last=None if self._last is None else _copy_tree(self._last),
+            last=None if self._last is None else copy_tree(self._last),
         )
 
     def set_state(self, state: EnvState) -> None:
@@ -358,14 +358,14 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._noise, self._tick = state.noise, state.tick
         self.np_random.bit_generator.state = state.rng_state
         self._needs_reset = state.needs_reset
-        self._last = None if state.last is None else _copy_tree(state.last)
+        self._last = None if state.last is None else copy_tree(state.last)
         self._frames = {}
 
     def last_step(self) -> tuple[dict[str, Any], dict[str, Any]]:
         """Copies of the latest observation and info (of ``reset`` or ``step``)."""
         if self._last is None:
             raise RuntimeError("call reset() first")
-        return _copy_tree(self._last)
+        return copy_tree(self._last)
 
     # ------------------------------------------------------------------ internals
     def _measured(self) -> tuple[np.ndarray, np.ndarray]:
@@ -434,14 +434,14 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         return renderer.render()
 
 
-def _copy_tree(value: Any) -> Any:
+def copy_tree(value: Any) -> Any:
     """Copies of the arrays in nested dicts and tuples (observations, infos)."""
     if isinstance(value, np.ndarray):
         return value.copy()
     if isinstance(value, dict):
-        return {k: _copy_tree(v) for k, v in value.items()}
+        return {k: copy_tree(v) for k, v in value.items()}
     if isinstance(value, tuple):
-        return tuple(_copy_tree(v) for v in value)
+        return tuple(copy_tree(v) for v in value)
     return value
 
 

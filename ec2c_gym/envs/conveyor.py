@@ -78,6 +78,11 @@ class ConveyorSortEnv(EC2CEnv):
     [0.01, 1.0], light < heavy).
 
     ## Version History
+    * v1: the shared task layer: the task-state noise is drawn by the driver after the scene
+      (so a seed's noise differs from v0), object masses set from the nominal model with their
+      inertia (Microwave's object inertia now scales with its mass), unknown or malformed
+      ``reset`` options raise, per-episode controller options, ``payload_range``,
+      ``camera_every``, ``get_state`` / ``set_state``; the physics is unchanged.
     * v0: initial release.
     """
 
