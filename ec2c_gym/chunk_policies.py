@@ -62,16 +62,14 @@ Toss about 2.3 s per episode against 0.2-0.4 s). :attr:`OperatorChunkPolicy.n_pl
 :attr:`OperatorChunkPolicy.plan_seconds` count them.
 
 **Coupling.** The planning env is an :class:`ec2c_gym.envs.base.EC2CEnv` fork driven through
-its public ``get_state`` / ``set_state`` / ``step``; the operator must keep its current command
-in ``cmd``, an array or a dict of per-arm arrays in action order (every operator in
-:mod:`ec2c_gym.teleop` does; otherwise it keeps its own command memory) and must read the
-world through the env it was reset with (``env.unwrapped``), never through a captured
-``MjData`` other than the planning env's.
+its public ``get_state`` / ``set_state`` / ``step``; the operator is a
+:class:`ec2c_gym.teleop.ScriptedOperator`, forked with its ``copy()`` and given the plan's start
+command with ``set_command()``, and must read the world through the env it was reset with
+(``env.unwrapped``), never through a captured ``MjData`` other than the planning env's.
 """
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from collections.abc import Callable, Iterable
@@ -87,42 +85,6 @@ from ec2c_gym.teleop import OPERATORS, ScriptedOperator, rollout
 
 #: The paper's chunking: prediction horizon, execution horizon, control ticks per model step.
 PAPER_HORIZON, PAPER_EXEC_HORIZON, PAPER_INTERP = 30, 15, 3
-
-
-def _copy_value(value: Any) -> Any:
-    """Copies of arrays and of (nested) containers; any other object is shared."""
-    if isinstance(value, np.ndarray):
-        return value.copy()
-    if isinstance(value, dict):
-        return {k: _copy_value(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_copy_value(v) for v in value]
-    if isinstance(value, set):
-        return set(value)
-    return value
-
-
-def _clone(obj: Any) -> Any:
-    """A shallow copy of ``obj`` whose array and container attributes are copies too."""
-    new = copy.copy(obj)
-    for key, value in vars(obj).items():
-        if isinstance(value, (np.ndarray, dict, list, set)):
-            setattr(new, key, _copy_value(value))
-    return new
-
-
-def _set_command(op: Any, command: np.ndarray) -> None:
-    """Sets the operator's current command: its ``cmd`` array, or a dict of per-arm arrays
-    (in action order, as the bimanual operator keeps it). Anything else is left alone."""
-    cmd = getattr(op, "cmd", None)
-    if isinstance(cmd, np.ndarray) and cmd.size == command.size:
-        op.cmd = command.reshape(cmd.shape).copy()
-    elif isinstance(cmd, dict) and all(isinstance(v, np.ndarray) for v in cmd.values()):
-        if sum(v.size for v in cmd.values()) == command.size:
-            i = 0
-            for key, v in cmd.items():
-                cmd[key] = command[i : i + v.size].reshape(v.shape).copy()
-                i += v.size
 
 
 class OperatorChunkPolicy:
@@ -163,11 +125,16 @@ class OperatorChunkPolicy:
             raise ValueError(f"interp must be an int >= 1, got {interp!r}")
         if exec_horizon > horizon:
             raise ValueError(f"exec_horizon ({exec_horizon}) must be <= horizon ({horizon})")
-        if isinstance(operator, type) or not hasattr(operator, "reset"):
-            self._factory: Callable[[], Any] = operator  # type: ignore[assignment]
-        else:
+        if isinstance(operator, ScriptedOperator):
             proto = operator
-            self._factory = lambda: _clone(proto)
+            self._factory: Callable[[], ScriptedOperator] = proto.copy
+        elif callable(operator):
+            self._factory = operator  # type: ignore[assignment]
+        else:
+            raise TypeError(
+                f"operator must be a ScriptedOperator, its class or a factory, got "
+                f"{type(operator).__name__}"
+            )
         self.horizon = horizon
         self.exec_horizon = exec_horizon
         self.interp = interp
@@ -190,6 +157,11 @@ class OperatorChunkPolicy:
         self._env = u
         self._view.set_state(u.get_state())
         op = self._factory()
+        if not isinstance(op, ScriptedOperator):
+            raise TypeError(
+                f"the operator factory must make ScriptedOperators (copy, set_command), got "
+                f"{type(op).__name__}"
+            )
         op.reset(self._view, obs, info)
         self._fresh = op
         self._snaps = None
@@ -245,22 +217,22 @@ class OperatorChunkPolicy:
 
         resume = self.exec_horizon + n_c
         if self._snaps is None:
-            op = _clone(self._fresh)
+            op = self._fresh.copy()
         else:
             # The snapshot where the previous plan reached model step `resume` (clamped to what
             # it planned: a previous inpainting plan has none before its own committed steps).
             keys = sorted(self._snaps)
             key = min(max(resume, keys[0]), keys[-1])
-            op = _clone(self._snaps[key])
-        _set_command(op, start)
-        snaps = {n_c: _clone(op)}
+            op = self._snaps[key].copy()
+        op.set_command(start)
+        snaps = {n_c: op.copy()}
         for j in range(n_c, h):
             for _ in range(k):
                 cmd = np.array(op(p_obs, p_info), dtype=np.float64).reshape(dim)
                 if alive:
                     p_obs, p_info, alive = self._step(cmd)
             chunk[j] = cmd
-            snaps[j + 1] = _clone(op)
+            snaps[j + 1] = op.copy()
         self._snaps = snaps
         self.n_plans += 1
         self.plan_seconds += time.perf_counter() - t_start

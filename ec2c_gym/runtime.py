@@ -31,6 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym import _core
+from ec2c_gym.episode import run_episode
 
 #: The executor modes, in documentation order.
 MODES: tuple[str, ...] = ("sync", "naive_async", "temporal_ensemble", "inpaint")
@@ -280,8 +281,8 @@ class ChunkRunner:
     ) -> None:
         if isinstance(env, gym.vector.VectorEnv):
             raise TypeError(
-                "ChunkRunner drives a single env; vector envs are not supported yet "
-                "(ec2c_gym.vector does not exist)"
+                "ChunkRunner drives a single env; run one runner per environment of a "
+                "vector env's single-env equivalent (gym.make)"
             )
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -372,48 +373,54 @@ class ChunkRunner:
     # ------------------------------------------------------------------ episodes
     def run_episode(self, seed: int) -> EpisodeReport:
         """Runs one episode from ``env.reset(seed=seed)`` until terminated or truncated."""
-        env, ex = self.env, self.executor
-        self.latency_model.reseed(self._episode_seed(seed))
-        obs, info = env.reset(seed=seed)
-        reset = getattr(self.policy, "reset", None)
-        if callable(reset):
-            reset(env, obs, info)
-        ex.reset(info["command"])
-        n_arms = len(info["execution"]) // 7
-        positions = [np.asarray(info["execution"]).reshape(n_arms, 7)[:, :3]]
-        reached = dict(info["stages"])
+        ex = self.executor
         latencies: list[int] = []
-        success = bool(info["is_success"])
-        steps = 0
-        unstable = False
-        while True:
-            if ex.needs_inference():
-                latencies.append(self._infer(obs))
-            action = ex.tick()
-            obs, _, terminated, truncated, info = env.step(action)
-            steps += 1
-            positions.append(np.asarray(info["execution"]).reshape(n_arms, 7)[:, :3])
-            for k, v in info["stages"].items():
-                reached[k] = reached.get(k, False) or bool(v)
-            success = success or bool(info["is_success"])
-            if terminated or truncated:
-                unstable = bool(info.get("physics_unstable", False))
-                break
+        positions: list[np.ndarray] = []
+        runner = self
+
+        class _Ticks:
+            """The episode loop's policy: an inference where the executor needs one, a tick."""
+
+            def reset(self, env: Any, obs: Any, info: Any) -> None:
+                runner.latency_model.reseed(runner._episode_seed(seed))
+                reset = getattr(runner.policy, "reset", None)
+                if callable(reset):
+                    reset(env, obs, info)
+                ex.reset(info["command"])
+                positions.append(_positions(info))
+
+            def __call__(self, obs: Any, info: Any) -> np.ndarray:
+                if ex.needs_inference():
+                    latencies.append(runner._infer(obs))
+                return ex.tick()
+
+        out = run_episode(
+            self.env,
+            _Ticks(),
+            seed,
+            on_step=lambda _o, _i, _a, _no, next_info: positions.append(_positions(next_info)),
+        )
         jerk, jerk_max = motion_jerk(np.stack(positions), self.control_dt)
         return EpisodeReport(
             seed=seed,
             mode=self.mode,
-            success=success,
-            stages=reached,
-            steps=steps,
+            success=out.success,
+            stages=out.stages,
+            steps=out.steps,
             jerk=jerk,
             jerk_max=jerk_max,
             n_inferences=len(latencies),
             mean_latency_ticks=float(np.mean(latencies)) if latencies else math.nan,
             latency_ticks=latencies,
-            unstable=unstable,
+            unstable=out.unstable,
         )
 
     def run(self, seeds: Any) -> list[EpisodeReport]:
         """:meth:`run_episode` for each seed, in order."""
         return [self.run_episode(int(s)) for s in seeds]
+
+
+def _positions(info: dict[str, Any]) -> np.ndarray:
+    """The executed TCP positions (n_arms, 3) of an info."""
+    e = np.asarray(info["execution"])
+    return e.reshape(len(e) // 7, 7)[:, :3]

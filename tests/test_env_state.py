@@ -186,3 +186,40 @@ def test_numpy_scalars_are_accepted_for_numeric_keywords():
     )
     assert env.unwrapped.controller.gain_scale == 1.0
     assert env.unwrapped.obs_config.obs_history == 2
+
+
+def test_operator_copy_shares_the_env_and_nothing_else():
+    env = gym.make("EC2C-Microwave-v1")
+    obs, info = env.reset(seed=0)
+    op = make_operator("EC2C-Microwave-v1")
+    op.reset(env, obs, info)
+    for _ in range(30):
+        obs, _, _, _, info = env.step(op(obs, info))
+    twin = op.copy()
+    assert twin.env is op.env
+    before = {k: v.copy() for k, v in op.cmd.items()}
+    twin.set_command(np.zeros(14))
+    assert all(np.array_equal(op.cmd[k], before[k]) for k in before)
+    assert np.array_equal(twin.cmd["right"], np.zeros(7))
+    # From the same state, the copy commands what the original would.
+    op2 = op.copy()
+    assert np.array_equal(op(obs, info), op2(obs, info))
+
+
+def test_run_episode_sees_every_transition_and_accumulates_stages():
+    from ec2c_gym.episode import run_episode
+
+    env = gym.make("EC2C-ConveyorSort-v1")
+    seen = []
+    out = run_episode(
+        env,
+        make_operator("EC2C-ConveyorSort-v1"),
+        0,
+        options={"heavy": True},
+        on_step=lambda o, i, a, no, ni: seen.append((i["command"], ni["command"])),
+    )
+    assert len(seen) == out.steps and out.success and out.terminated
+    assert out.stages == {"grasped": True, "placed": True, "sorted": True}
+    # Each transition starts where the previous one ended.
+    assert all(np.array_equal(a[1], b[0]) for a, b in zip(seen, seen[1:]))
+    assert env.unwrapped.heavy

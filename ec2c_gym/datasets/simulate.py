@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from ec2c_gym.episode import run_episode
+
 
 def make_env_and_operator(
     env_id: str,
@@ -50,17 +52,14 @@ def simulate_episode(env: Any, operator: Any, seed: int) -> dict[str, Any]:
     Frame t holds the observation before step t and the command sent at step t (after the
     env's clipping); the observation after the last step has no command and is not kept.
     """
-    obs, info = env.reset(seed=seed)
-    operator.reset(env, obs, info)
     u = env.unwrapped
     cams = tuple(u.obs_config.cameras)
     cols: dict[str, list[np.ndarray]] = {
         k: [] for k in ("execution", "command", "mismatch", "state", "environment_state", "action")
     }
     images: dict[str, list[np.ndarray]] = {c: [] for c in cams}
-    reached = dict(info["stages"])
-    success = terminated = truncated = False
-    while True:
+
+    def hook(obs: Any, info: Any, action: Any, next_obs: Any, next_info: Any) -> None:
         cols["execution"].append(info["execution"])
         cols["command"].append(info["command"])
         cols["mismatch"].append(info["mismatch"])
@@ -68,25 +67,20 @@ def simulate_episode(env: Any, operator: Any, seed: int) -> dict[str, Any]:
         cols["environment_state"].append(obs["task_state"])
         for c in cams:
             images[c].append(obs["images"][c])
-        action = operator(obs, info)
-        obs, _, terminated, truncated, info = env.step(action)
-        cols["action"].append(info["command"])  # as sent: after the workspace clip
-        for k, v in info["stages"].items():
-            reached[k] = bool(reached.get(k, False) or v)
-        success = success or bool(info["is_success"])
-        if terminated or truncated:
-            break
+        cols["action"].append(next_info["command"])  # as sent: after the workspace clip
+
+    out = run_episode(env, operator, seed, on_step=hook)
     frames = {k: np.asarray(v, dtype=np.float64) for k, v in cols.items()}
     for c in cams:
         frames[f"images.{c}"] = np.asarray(images[c], dtype=np.uint8)
     meta = {
         "seed": int(seed),
-        "success": success,
-        "stages": {k: bool(v) for k, v in reached.items()},
-        "steps": len(cols["action"]),
-        "terminated": bool(terminated),
-        "truncated": bool(truncated),
-        "physics_unstable": bool(info["physics_unstable"]),
+        "success": out.success,
+        "stages": out.stages,
+        "steps": out.steps,
+        "terminated": out.terminated,
+        "truncated": out.truncated,
+        "physics_unstable": out.unstable,
         "controller": asdict(u.episode_controller),
         "payload_mass": float(u.episode_controller.payload_mass),
         "object_masses": u.task.episode_params(u.record),

@@ -8,21 +8,40 @@ records what a dataset needs.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.episode import run_episode
+
 
 class ScriptedOperator:
-    """Base class of the task operators."""
+    """Base class of the task operators.
+
+    An operator keeps its current command in ``cmd`` (an array in action order; the bimanual
+    operator a dict of per-arm arrays, which overrides :meth:`set_command`).
+    """
+
+    cmd: Any
 
     def reset(self, env: gym.Env, obs: dict[str, Any], info: dict[str, Any]) -> None:
         raise NotImplementedError
 
     def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         raise NotImplementedError
+
+    def copy(self) -> ScriptedOperator:
+        """An independent copy (phase, timers, command, random state); the env it drives is
+        shared, not copied. A planner forks operators with it."""
+        env = getattr(self, "env", None)
+        return copy.deepcopy(self, {} if env is None else {id(env): env})
+
+    def set_command(self, command: np.ndarray) -> None:
+        """Replace the current command (action order, as the env takes it)."""
+        self.cmd = np.asarray(command, dtype=np.float64).reshape(np.shape(self.cmd)).copy()
 
 
 def move_toward(current: np.ndarray, goal: np.ndarray, max_step: float) -> np.ndarray:
@@ -62,35 +81,26 @@ def rollout(
 ) -> Episode:
     """Run one episode of ``policy`` (an operator, or anything with ``(obs, info) -> action``).
 
-    ``policy.reset(env, obs, info)`` is called first if it exists. ``on_step(env, obs, info)``
-    is called after every step (e.g. to grab video frames). Stage flags are accumulated: a
-    stage counts once it has been reached during the episode.
+    :func:`ec2c_gym.episode.run_episode` with a recorder of the trajectory: ``policy.reset(env,
+    obs, info)`` is called first if it exists; ``on_step(env, obs, info)`` after every step
+    (e.g. to grab video frames). Stage flags are accumulated: a stage counts once it has been
+    reached during the episode.
     """
-    obs, info = env.reset(seed=seed)
-    if hasattr(policy, "reset"):
-        policy.reset(env, obs, info)
-    ep = Episode(seed=seed, initial_execution=info["execution"])
-    reached = dict(info["stages"])
-    while True:
-        action = policy(obs, info)
-        obs, _, terminated, truncated, info = env.step(action)
-        ep.steps += 1
-        for k, v in info["stages"].items():
-            reached[k] = reached.get(k, False) or v
+    ep = Episode(seed=seed)
+
+    def hook(obs: Any, info: Any, action: Any, next_obs: Any, next_info: Any) -> None:
         if record:
             ep.actions.append(np.asarray(action, dtype=np.float64).copy())
-            ep.commands.append(info["command"])
-            ep.executions.append(info["execution"])
-            ep.mismatches.append(info["mismatch"])
-            ep.wrenches.append(info["tcp_wrench"])
+            ep.commands.append(next_info["command"])
+            ep.executions.append(next_info["execution"])
+            ep.mismatches.append(next_info["mismatch"])
+            ep.wrenches.append(next_info["tcp_wrench"])
         if on_step is not None:
-            on_step(env, obs, info)
-        if info["is_success"]:
-            ep.success = True
-        if terminated or truncated:
-            ep.unstable = bool(info["physics_unstable"])
-            break
-    ep.stages = reached
+            on_step(env, next_obs, next_info)
+
+    out = run_episode(env, policy, seed, on_step=hook)
+    ep.initial_execution = out.first_info["execution"]
+    ep.stages, ep.success, ep.steps, ep.unstable = out.stages, out.success, out.steps, out.unstable
     return ep
 
 

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.conveyor import ConveyorSortEnv
+from ec2c_gym.episode import run_episode
 from ec2c_gym.tasks.conveyor import OBJECT_HALF
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
@@ -154,17 +155,15 @@ def lift_mismatch(
     """
     u: ConveyorSortEnv = env.unwrapped  # type: ignore[assignment]
     op = operator if operator is not None else ConveyorOperator()
-    obs, info = env.reset(seed=seed, options=None if heavy is None else {"heavy": heavy})
-    op.reset(env, obs, info)
-    stages = dict(info["stages"])
-    mismatch_z = []
-    while True:
-        obs, _, terminated, truncated, info = env.step(op(obs, info))
-        mismatch_z.append(float(info["mismatch"][2]))
-        for k, v in info["stages"].items():
-            stages[k] = stages[k] or v
-        if terminated or truncated:
-            break
+    mismatch_z: list[float] = []
+    out = run_episode(
+        env,
+        op,
+        seed,
+        options=None if heavy is None else {"heavy": heavy},
+        on_step=lambda _o, _i, _a, _no, info: mismatch_z.append(float(info["mismatch"][2])),
+    )
+    stages = out.stages
     before, after = round(before_s / u.control_dt), round(after_s / u.control_dt)
     trace = np.full(before + after, np.nan)
     if op.lift_tick is None:

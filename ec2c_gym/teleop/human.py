@@ -61,6 +61,7 @@ perturbation), for the dataset's episode metadata.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 from dataclasses import asdict, dataclass
@@ -303,6 +304,16 @@ class HumanOperator(ScriptedOperator):
         )
         self._push_ticks = max(1, round(self.config.perturb_push_s / self.dt))
         self._recover_ticks = max(1, round(p.recover_s / self.dt))
+
+    def copy(self) -> HumanOperator:
+        """An independent copy (the inner operator's state, the human model's random state and
+        delays); the env is shared."""
+        env = getattr(self.inner, "env", None)
+        return copy.deepcopy(self, {} if env is None else {id(env): env})
+
+    def set_command(self, command: np.ndarray) -> None:
+        """Replace the inner operator's command."""
+        self.inner.set_command(command)
 
     def episode_params(self) -> dict[str, Any]:
         """Configuration, sampled values and events of the current episode (JSON-ready)."""

@@ -92,6 +92,11 @@ class MicrowaveOperator(ScriptedOperator):
         return self.hinge + radius * along + (0.016 + offset) * outward
 
     # ------------------------------------------------------------------ policy
+    def set_command(self, command: np.ndarray) -> None:
+        """Replace both arms' commands (left arm first, as the env takes them)."""
+        command = np.asarray(command, dtype=np.float64)
+        self.cmd = {"left": command[:7].copy(), "right": command[7:].copy()}
+
     def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         for side in self.timer:
             self.timer[side] += 1

@@ -1,0 +1,72 @@
+"""The one episode loop: operators, recording, the chunk runner and the studies all run it.
+
+:func:`run_episode` resets the env, resets the policy (``policy.reset(env, obs, info)`` where
+the policy has one), then steps ``policy(obs, info)`` until the episode terminates or
+truncates. Stages are accumulated as the paper scores them: a stage counts once it has been
+reached during the episode. ``on_step(obs, info, action, next_obs, next_info)`` sees every
+transition (the observation and info the action was chosen from, and what followed), so each
+caller records what it needs without a loop of its own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+
+#: ``on_step(obs, info, action, next_obs, next_info)``.
+StepHook = Callable[[dict[str, Any], dict[str, Any], Any, dict[str, Any], dict[str, Any]], None]
+
+
+@dataclass
+class EpisodeOutcome:
+    """How an episode went."""
+
+    seed: int | None
+    steps: int = 0
+    #: Success at any tick of the episode.
+    success: bool = False
+    #: Each stage: reached at any tick (reset included).
+    stages: dict[str, bool] = field(default_factory=dict)
+    terminated: bool = False
+    truncated: bool = False
+    #: The episode was truncated by a physics instability.
+    unstable: bool = False
+    #: The info of reset (the first tick).
+    first_info: dict[str, Any] = field(default_factory=dict)
+    #: The info of the last step.
+    last_info: dict[str, Any] = field(default_factory=dict)
+
+
+def run_episode(
+    env: gym.Env,
+    policy: Any,
+    seed: int | None,
+    *,
+    options: dict[str, Any] | None = None,
+    on_step: StepHook | None = None,
+) -> EpisodeOutcome:
+    """Run one episode of ``policy`` (anything with ``(obs, info) -> action``) on ``env``."""
+    obs, info = env.reset(seed=seed, options=options)
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset(env, obs, info)
+    out = EpisodeOutcome(seed=seed, first_info=info, stages=dict(info["stages"]))
+    out.success = bool(info["is_success"])
+    while True:
+        action = policy(obs, info)
+        next_obs, _, terminated, truncated, next_info = env.step(action)
+        out.steps += 1
+        if on_step is not None:
+            on_step(obs, info, action, next_obs, next_info)
+        obs, info = next_obs, next_info
+        for k, v in info["stages"].items():
+            out.stages[k] = bool(out.stages.get(k, False) or v)
+        out.success = out.success or bool(info["is_success"])
+        if terminated or truncated:
+            out.terminated, out.truncated = bool(terminated), bool(truncated)
+            out.unstable = bool(info.get("physics_unstable", False))
+            out.last_info = info
+            return out
