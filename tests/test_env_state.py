@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -221,5 +223,5 @@ def test_run_episode_sees_every_transition_and_accumulates_stages():
     assert len(seen) == out.steps and out.success and out.terminated
     assert out.stages == {"grasped": True, "placed": True, "sorted": True}
     # Each transition starts where the previous one ended.
-    assert all(np.array_equal(a[1], b[0]) for a, b in zip(seen, seen[1:]))
+    assert all(np.array_equal(a[1], b[0]) for a, b in itertools.pairwise(seen))
     assert env.unwrapped.heavy
