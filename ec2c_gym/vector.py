@@ -36,7 +36,7 @@ from mujoco import batch as mjbatch
 from ec2c_gym import _core
 from ec2c_gym.config import check_int
 from ec2c_gym.constants import WRENCH_DIM
-from ec2c_gym.envs.base import EC2CEnv, copy_tree
+from ec2c_gym.envs.base import EC2CEnv, as_slice, copy_tree
 
 #: Per-environment info entries besides the stages.
 _INFO_KEYS = (
@@ -149,9 +149,10 @@ class EC2CVectorEnv(VectorEnv):
         self._expanded: dict[str, np.ndarray] = {}
         self._episode_sig: list[Any] = [None] * n
         self._stacks = _core.ArmStackBatch(scratch._stack, n)
-        self._ctrl_idx = self.scene.ctrl_idx
+        self._ctrl_idx = as_slice(self.scene.ctrl_idx)
         self._records: list[Any] = [None] * n
-        self._noise: list[np.ndarray] = [np.zeros((1, self.task.task_state_dim))] * n
+        # Every episode's noise table has the same length: one (N, ticks, dim) array.
+        self._noise = np.zeros((n, scratch.noise_ticks, self.task.task_state_dim))
         self._ticks = np.zeros(n, dtype=np.int64)
         self._steps = np.zeros(n, dtype=np.int64)
         self._fresh_stacks: dict[int, Any] = {}
@@ -230,6 +231,7 @@ class EC2CVectorEnv(VectorEnv):
             raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {seed!r}")
         results = {i: self._reset_one(i, seeds[i], opts) for i in np.flatnonzero(mask).tolist()}
         self._done[mask] = False
+        self._fresh_stacks.clear()  # only a step's autoresets put fresh stacks back
         infos = [
             results[i][1] if i in results else self._row_info(self._last_info, i) for i in range(n)
         ]
@@ -243,7 +245,6 @@ class EC2CVectorEnv(VectorEnv):
     ) -> tuple[dict[str, Any], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._last_obs is None:
             raise RuntimeError("call reset() before step()")
-        n = self.num_envs
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape != self.action_space.shape:
             raise ValueError(
@@ -251,70 +252,15 @@ class EC2CVectorEnv(VectorEnv):
                 f"got {actions.shape}"
             )
         next_step = self.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
-        resetting = self._done.copy() if next_step else np.zeros(n, dtype=bool)
-        live = ~resetting
-        self._fresh_stacks.clear()
+        resetting = self._done.copy() if next_step else np.zeros(self.num_envs, dtype=bool)
         reset_results = {i: self._reset_one(i, None, None) for i in np.flatnonzero(resetting)}
-        if resetting.any():
-            # A resetting environment neither takes a command nor steps: it keeps its reset
-            # state, and its stack is put back after the batched calls below.
-            actions = np.where(resetting[:, None], self._stacks.current()["command_now"], actions)
-        targets, widths, clipped, ik_ok = self._stacks.command(actions)
-        ctrl = self.scene.ctrl_values(targets, widths)
-        if resetting.any():
-            ctrl[resetting] = self._ctrl[resetting][:, self._ctrl_idx]
-        self._ctrl[:, self._ctrl_idx] = ctrl
-        live_ids = np.flatnonzero(live)
-        if len(live_ids) == n:
-            self.batch.step(nstep=self.scene.n_substeps)
-        elif len(live_ids):
-            self.batch.step(live_ids, nstep=self.scene.n_substeps)
-        self._ticks[live] += 1
-        self._steps[live] += 1
-        seen = self.batch.warning[:, :, 1].sum(axis=1)
-        unstable = live & (seen != self._warnings_seen)
-        self._warnings_seen[:] = seen
-        qpos = self._qpos
-        if unstable.any() or resetting.any():
-            # MuJoCo resets an unstable simulation itself; a finite stand-in keeps the
-            # batched call valid, and those rows repeat their last observation below.
-            qpos = qpos.copy()
-            qpos[unstable | resetting] = self.model.qpos0
-        out = self._stacks.observe_qpos(qpos)
-        for i, stack in self._fresh_stacks.items():
-            self._stacks.set(i, stack)
-        rewards = np.zeros(n)
-        terminated = np.zeros(n, dtype=bool)
-        truncated = unstable.copy()
-        task_states = np.zeros((n, self.task.task_state_dim))
+        out, clipped, ik_ok, unstable = self._advance(actions, resetting)
         info = self._step_info(out, clipped, ik_ok, unstable)
-        wrench, stages, success = info["tcp_wrench"], info["stages"], info["is_success"]
-        task, arms, limit = self.task, self.scene.arms, self._limit
-        for i in np.flatnonzero(live & ~unstable).tolist():
-            row, record = self._rows[i], self._records[i]
-            task.update(row, record)
-            ev = task.evaluate(row, record)
-            rewards[i] = ev.reward
-            terminated[i] = (ev.success and task.terminate_on_success) or ev.failed
-            truncated[i] = not terminated[i] and self._steps[i] >= limit
-            if self._has_task_state:
-                noise = self._noise[i]
-                task_states[i] = task.task_state(row, record) + noise[self._ticks[i] % len(noise)]
-            for k, arm in enumerate(arms):
-                wrench[i, 6 * k : 6 * k + 6] = arm.tcp_wrench(row)
-            for key, value in ev.stages.items():
-                stages[key][i] = value
-            success[i] = ev.success
+        ok = ~(resetting | unstable)
+        rewards, terminated, task_states = self._run_tasks(np.flatnonzero(ok), info)
+        truncated = unstable | (ok & ~terminated & (self._steps >= self._limit))
         obs = self._batched_obs(out, task_states)
-        last = self._last_info
-        for i in np.flatnonzero(unstable).tolist():
-            # Never hand out the non-finite state: repeat the last valid observation.
-            for key in obs:
-                obs[key][i] = self._last_obs[key][i]
-            for key in ("command", "execution", "mismatch"):
-                info[key][i] = last[key][i]
-            for key in self._stage_keys:
-                stages["_" + key][i] = False
+        self._repeat_last(np.flatnonzero(unstable), obs, info)
         for i, (r_obs, r_info) in reset_results.items():
             self._set_row(obs, info, i, r_obs, r_info)
         ended = terminated | truncated
@@ -324,11 +270,91 @@ class EC2CVectorEnv(VectorEnv):
             info["_final_obs"] = info["_final_info"] = ended
             for i in np.flatnonzero(ended).tolist():
                 self._set_row(obs, info, i, *self._reset_one(i, None, None))
-            self._done = np.zeros(n, dtype=bool)
-        else:
-            self._done = ended
+            ended = np.zeros_like(ended)
+        self._done = ended
         self._last_obs, self._last_info = obs, info
         return obs, rewards, terminated, truncated, info
+
+    def _advance(self, actions: np.ndarray, resetting: np.ndarray) -> tuple:
+        """The batched robot stack and physics: IK, one ``Batch.step``, FK and histories.
+
+        A resetting environment neither takes a command nor steps: it keeps its reset state,
+        and its fresh stack is put back after the batched calls.
+        """
+        stacks, any_reset = self._stacks, bool(resetting.any())
+        if any_reset:
+            actions = np.where(resetting[:, None], stacks.current()["command_now"], actions)
+        targets, widths, clipped, ik_ok = stacks.command(actions)
+        ctrl = self.scene.ctrl_values(targets, widths)
+        if any_reset:
+            ctrl[resetting] = self._ctrl[resetting][:, self._ctrl_idx]
+        self._ctrl[:, self._ctrl_idx] = ctrl
+        live = ~resetting
+        if any_reset:
+            if live.any():
+                self.batch.step(np.flatnonzero(live), nstep=self.scene.n_substeps)
+        else:
+            self.batch.step(nstep=self.scene.n_substeps)
+        self._ticks += live
+        self._steps += live
+        seen = self.batch.warning[:, :, 1].sum(axis=1)
+        unstable = live & (seen != self._warnings_seen)
+        self._warnings_seen[:] = seen
+        qpos = self._qpos
+        if any_reset or unstable.any():
+            # MuJoCo resets an unstable simulation itself; a finite stand-in keeps the
+            # batched call valid, and those rows repeat their last observation.
+            qpos = qpos.copy()
+            qpos[unstable | resetting] = self.model.qpos0
+        out = stacks.observe_qpos(qpos)
+        for i, stack in self._fresh_stacks.items():
+            stacks.set(i, stack)
+        self._fresh_stacks.clear()
+        return out, clipped, ik_ok, unstable
+
+    def _run_tasks(self, ids: np.ndarray, info: dict[str, Any]) -> tuple:
+        """The task hooks of environments ``ids`` on their rows; fills ``info`` in place."""
+        n, task, arms = self.num_envs, self.task, self.scene.arms
+        rows, records = self._rows, self._records
+        evs, states, wrenches = [], [], []
+        for i in ids.tolist():
+            row, record = rows[i], records[i]
+            task.update(row, record)
+            evs.append(task.evaluate(row, record))
+            if self._has_task_state:
+                states.append(task.task_state(row, record))
+            if len(arms) == 1:
+                wrenches.append(arms[0].tcp_wrench(row))
+            else:
+                wrenches.append(np.concatenate([a.tcp_wrench(row) for a in arms]))
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=bool)
+        task_states = np.zeros((n, task.task_state_dim))
+        if not evs:
+            return rewards, terminated, task_states
+        success = np.array([ev.success for ev in evs], dtype=bool)
+        failed = np.array([ev.failed for ev in evs], dtype=bool)
+        rewards[ids] = [ev.reward for ev in evs]
+        terminated[ids] = (success & task.terminate_on_success) | failed
+        info["is_success"][ids] = success
+        info["tcp_wrench"][ids] = wrenches
+        for key in self._stage_keys:
+            info["stages"][key][ids] = [ev.stages[key] for ev in evs]
+        if states:
+            ticks = self._ticks[ids] % self._noise.shape[1]
+            task_states[ids] = np.array(states) + self._noise[ids, ticks]
+        return rewards, terminated, task_states
+
+    def _repeat_last(self, ids: np.ndarray, obs: dict[str, Any], info: dict[str, Any]) -> None:
+        """Never hand out the non-finite state: repeat the last valid observation."""
+        last = self._last_info
+        for i in ids.tolist():
+            for key in obs:
+                obs[key][i] = self._last_obs[key][i]
+            for key in ("command", "execution", "mismatch"):
+                info[key][i] = last[key][i]
+            for key in self._stage_keys:
+                info["stages"]["_" + key][i] = False
 
     # ------------------------------------------------------------------ assembly
     def _batched_obs(self, out: dict[str, np.ndarray], task_states: np.ndarray) -> dict[str, Any]:

@@ -172,6 +172,12 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             return self.spec.max_episode_steps
         return round(self.task.episode_s / self.control_dt)
 
+    @property
+    def noise_ticks(self) -> int:
+        """Rows of the per-episode perception-noise table: the task's nominal episode plus its
+        reset, whatever time limit wraps the env (longer episodes wrap around)."""
+        return round(self.task.episode_s / self.control_dt) + 1
+
     def fork(self, **overrides: Any) -> EC2CEnv:
         """A new env of the same task and settings (``overrides`` replace settings), unreset.
 
@@ -221,7 +227,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         m, d, task, rng = self.model, self.data, self.task, self.np_random
         mujoco.mj_resetDataKeyframe(m, d, self.scene.home_key)
         record = task.reset(d, rng, opts)
-        self._noise = rng.standard_normal((self.episode_steps + 1, task.task_state_dim))
+        self._noise = rng.standard_normal((self.noise_ticks, task.task_state_dim))
         self._noise *= task.noise_std
         self._tick = 0
         controller = self.scene.episode_controller(opts, rng)
