@@ -206,6 +206,10 @@ class ArmStack:
         """Record measured joints ``q`` ``(6 * n_arms,)`` and gripper widths ``grip``
         ``(n_arms,)``: E = FK(q) plus grip per arm, the mismatch C ⊖ E, and push (E, C) into the
         history. Returns fresh arrays (see :class:`Observation`)."""
+    def set_joint_velocity_limits(self, limits: _ArrayLike, dt: float) -> None:
+        """Rate-limit the joint targets as the ARX controller does: each :meth:`command` moves
+        joint j's target by at most ``limits[j] * dt`` (``limits``: rad/s, 6 per arm, positive;
+        ``dt``: the command period, s). The IK warm start stays the IK solution."""
     def copy(self) -> ArmStack:
         """An independent copy (chains, IK warm starts, current C and E, history window)."""
     def __copy__(self) -> ArmStack: ...

@@ -66,6 +66,10 @@ pub struct ArmStack {
     low: Vec<f64>,
     high: Vec<f64>,
     q_warm: Vec<[f64; N_JOINTS]>,
+    /// The joint targets last sent (the rate limiter's state), per arm.
+    q_target: Vec<[f64; N_JOINTS]>,
+    /// Largest joint-target change per command (rad), per arm; None: unlimited.
+    max_step: Option<Vec<[f64; N_JOINTS]>>,
     last_ik: Vec<Option<IkSolution>>,
     history: ObsHistory,
     mode: ObsMode,
@@ -136,6 +140,8 @@ impl ArmStack {
         let history = ObsHistory::new(n, t_obs)?;
         Ok(ArmStack {
             q_warm: chains.iter().map(|c| c.q_mid()).collect(),
+            q_target: chains.iter().map(|c| c.q_mid()).collect(),
+            max_step: None,
             last_ik: vec![None; n_arms],
             chains,
             low: workspace_low.to_vec(),
@@ -362,6 +368,7 @@ impl ArmStack {
             let mut qa: [f64; N_JOINTS] = std::array::from_fn(|k| q[arm * N_JOINTS + k]);
             self.chains[arm].clamp(&mut qa);
             self.q_warm[arm] = qa;
+            self.q_target[arm] = qa;
             self.last_ik[arm] = None;
         }
         self.cmd.copy_from_slice(&self.exe);
@@ -401,6 +408,43 @@ impl ArmStack {
         clipped
     }
 
+    /// Limits the servo's joint velocities as the ARX controller does: each command may move a
+    /// joint's target by at most `limits[j] * dt` from the previous target (`limits`: rad/s, 6
+    /// per arm, positive and finite; `dt`: the command period, s). The IK warm start stays the
+    /// IK solution, so a limited motion keeps its branch; a target that lags catches up over the
+    /// next commands.
+    pub fn set_joint_velocity_limits(&mut self, limits: &[f64], dt: f64) -> Result<()> {
+        let n_arms = self.n_arms();
+        check_len("limits", limits, N_JOINTS * n_arms, "(6 per arm, rad/s)")?;
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(Error::invalid(format!(
+                "dt: must be positive and finite, got {dt}"
+            )));
+        }
+        if let Some(i) = limits.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(Error::invalid(format!(
+                "limits[{i}]: a joint velocity limit must be positive and finite, got {}",
+                limits[i]
+            )));
+        }
+        self.max_step = Some(
+            (0..n_arms)
+                .map(|arm| std::array::from_fn(|j| limits[arm * N_JOINTS + j] * dt))
+                .collect(),
+        );
+        Ok(())
+    }
+
+    fn rate_limited(&self, arm: usize, q: &[f64; N_JOINTS]) -> [f64; N_JOINTS] {
+        match &self.max_step {
+            None => *q,
+            Some(steps) => {
+                let (prev, step) = (&self.q_target[arm], &steps[arm]);
+                std::array::from_fn(|j| prev[j] + (q[j] - prev[j]).clamp(-step[j], step[j]))
+            }
+        }
+    }
+
     /// Whether [`ArmStack::command_into`] would accept `action`: reset done, 7 finite values
     /// per arm. Changes nothing.
     pub fn check_command(&self, action: &[f64]) -> Result<()> {
@@ -436,7 +480,9 @@ impl ArmStack {
                 converged &= s.converged;
                 self.q_warm[arm] = s.q;
                 self.last_ik[arm] = Some(*s);
-                joint_targets[arm * N_JOINTS..(arm + 1) * N_JOINTS].copy_from_slice(&s.q);
+                let target = self.rate_limited(arm, &s.q);
+                self.q_target[arm] = target;
+                joint_targets[arm * N_JOINTS..(arm + 1) * N_JOINTS].copy_from_slice(&target);
                 gripper_targets[arm] = c[arm * POSE_DIM + GRIPPER];
             }
         }
@@ -702,6 +748,40 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("action[9] (arm 1 z)"));
+    }
+
+    #[test]
+    fn velocity_limit_rate_limits_joint_targets() {
+        let mut s = stack(1, 1, ObsMode::EC);
+        let q0 = [0.0, 1.0, 0.8, 0.2, 0.0, 0.0];
+        s.reset(&q0, &[0.02]).unwrap();
+        let mut far = s.command_now().to_vec();
+        far[0] += 0.15; // a big jump: many ticks' worth of joint motion
+        let free = s.clone().command(&far).unwrap().joint_targets;
+        assert!(s.set_joint_velocity_limits(&[4.0; 5], 1.0 / 60.0).is_err());
+        assert!(s
+            .set_joint_velocity_limits(&[4.0, 4.0, 0.0, 4.0, 5.0, 5.0], 0.01)
+            .is_err());
+        s.set_joint_velocity_limits(&[4.0, 4.0, 4.5, 4.5, 5.0, 5.0], 1.0 / 60.0)
+            .unwrap();
+        let limits = [4.0, 4.0, 4.5, 4.5, 5.0, 5.0];
+        let mut prev = q0;
+        let mut reached = false;
+        for _ in 0..60 {
+            let t = s.command(&far).unwrap().joint_targets;
+            for j in 0..6 {
+                assert!((t[j] - prev[j]).abs() <= limits[j] / 60.0 + 1e-12);
+            }
+            prev.copy_from_slice(&t);
+            if t.iter().zip(&free).all(|(a, b)| (a - b).abs() < 1e-12) {
+                reached = true;
+                break;
+            }
+        }
+        assert!(
+            reached,
+            "the limited target catches up with the IK solution"
+        );
     }
 
     #[test]

@@ -47,7 +47,8 @@ def test_the_throw_is_physically_plausible():
         ep, release, peak = _throw(env, seed)
         print(f"seed {seed}: release {release:.2f} m/s, peak {peak:.2f} m/s")
         assert ep.stages["grasped"] and ep.success
-        assert 1.0 < release < 2.5  # a throw a low-cost arm can make
+        # A throw a low-cost arm can make: its joints at most at their velocity limits.
+        assert 1.0 < release < 3.0
         # No tunnelling: the cube moves less than the wall thickness per physics step.
         assert peak * dt < WALL_THICKNESS
         bin_xy = env.unwrapped.bin_centre()[:2]
@@ -56,8 +57,8 @@ def test_the_throw_is_physically_plausible():
 
 def test_release_timing_decides():
     env = gym.make("EC2C-Toss-v1")
-    early = sum(_throw(env, seed, release_before_end=0.25)[0].success for seed in range(4))
-    slow = sum(_throw(env, seed, swing_speed=1.0)[0].success for seed in range(4))
+    early = sum(_throw(env, seed, release_delay_s=-0.1)[0].success for seed in range(4))
+    slow = sum(_throw(env, seed, swing_fraction=0.6)[0].success for seed in range(4))
     print(f"early release {early}/4, slow swing {slow}/4")
     assert early == 0 and slow == 0
 

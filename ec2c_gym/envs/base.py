@@ -20,7 +20,13 @@ import numpy as np
 
 from ec2c_gym import _core
 from ec2c_gym.config import CONTROL_DT_S, ControllerConfig, ObservationConfig
-from ec2c_gym.constants import CTRL_HISTORY_SAMPLES, WORKSPACE_HIGH, WORKSPACE_LOW, WRENCH_DIM
+from ec2c_gym.constants import (
+    CTRL_HISTORY_SAMPLES,
+    JOINT_VELOCITY_LIMITS_RAD_S,
+    WORKSPACE_HIGH,
+    WORKSPACE_LOW,
+    WRENCH_DIM,
+)
 from ec2c_gym.scene import Scene
 from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord
 
@@ -149,6 +155,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             ik_max_seeds=0,
         )
         self._stack.set_qpos_layout(*scene.qpos_layout)
+        self._stack.set_joint_velocity_limits(np.tile(JOINT_VELOCITY_LIMITS_RAD_S, n), CONTROL_DT_S)
         self.action_space = scene.action_space()
         self.observation_space = scene.observation_space(self.obs_config)
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}

@@ -1,4 +1,4 @@
-"""The toss task's scripted operator: grasp, wind up, swing at a practised speed, let go."""
+"""The toss task's scripted operator: grasp, wind up, lob within the joint velocity limits."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.constants import JOINT_VELOCITY_LIMITS_RAD_S
 from ec2c_gym.envs.toss import TossEnv
 from ec2c_gym.tasks.toss import CUBE_HALF
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
@@ -15,55 +16,65 @@ from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 #: Edge of the cube (m).
 CUBE_WIDTH_M = 2 * CUBE_HALF
 GRIPPER_OPEN_M = 0.088
-#: Swing geometry in the throw plane (distance from the base axis r, height z; m): wind-up
-#: point, end of the commanded line, and the distance over which the command accelerates.
-WINDUP_RZ = (0.18, 0.12)
-SWING_END_RZ = (0.55, 0.40)
-ACCEL_DISTANCE = 0.12
-#: The operator's practised throw: cruise speed of the commanded swing (m/s, first row) and
-#: the distance from the base (m, second row) at which the cube then lands, measured on the
-#: nominal scene with the default controller (release 0.08 m before the end of the line; the
-#: landing distance moves in steps of about 6 cm as the release shifts by one 60 Hz tick).
-SWING_TABLE = ((1.30, 1.45, 1.60, 1.72, 1.80), (0.820, 0.905, 0.981, 1.049, 1.114))
+#: The throw, planned in joint space because the joint velocity limits (not the workspace) bound
+#: it: the configuration of release (joints 2-4, rad; joint 1 faces the bin, 5 and 6 stay 0), the
+#: direction each of joints 2-4 turns (an underhand lob: shoulder forward, elbow and wrist
+#: opening), and how long each accelerates to its speed before the release (s; the wrist's
+#: range leaves it the shortest run-up). At full speed the cube would leave at about 2.7 m/s,
+#: 57 degrees up, and reach about 1.03 m at rim height.
+RELEASE_Q = (1.5, 1.17, -1.15)
+SWING_SIGNS = (-1.0, 1.0, 1.0)
+RUNUP_S = (0.3, 0.3, 0.16)
+#: The operator's practised throw: the swing speed as a fraction of the joint velocity limits
+#: (first row) and the distance from the base (m, second row) at which the cube then passes the
+#: bin's rim height, measured on the nominal scene with the default controller.
+SWING_TABLE = (
+    (0.70, 0.74, 0.78, 0.80, 0.82, 0.84, 0.86, 0.90),
+    (0.743, 0.789, 0.838, 0.875, 0.914, 0.931, 0.972, 1.033),
+)
+#: Where the practised throw aims: this far short of the bin's centre at rim height (m), since
+#: the falling cube still travels forward into the bin.
+AIM_SHORT_M = 0.05
 
 
 class TossOperator(ScriptedOperator):
     """Privileged tossing operator (a human who sees the cube and the bin).
 
     Phases: approach above the cube, descend, close to ``grip_width`` (12 mm narrower than the
-    cube: about 6 N per finger), lift, turn toward the bin and wind up with the gripper pitched
-    ``throw_pitch`` (fingers pointing forward-down, so the cube leaves sideways out of the open
-    fingers rather than into the palm), then swing the command along a straight line rising at
-    about 37 degrees, accelerating over 0.12 m to a cruise speed chosen from the bin's distance
-    with :data:`SWING_TABLE` (the practised feel of a human thrower), and open the gripper
-    ``release_before_end`` before the end of the line. The command keeps moving at the cruise
-    speed after the open command (velocity continuity: the command latency and the fingers'
-    opening take about three ticks, and a command that stopped at the release point would brake
-    the hand while the cube is still held).
+    cube: about 6 N per finger), lift, move to the wind-up pose, swing, follow through. The
+    swing is a joint-space lob within the servo's joint velocity limits (:data:`RELEASE_Q`):
+    joints 2-4 accelerate over their run-ups (:data:`RUNUP_S`) to ``swing_fraction`` of their
+    limits, reaching them together at the release configuration, and keep turning at that speed
+    through the follow-through; the command is the forward kinematics of that joint motion (the
+    command is still a TCP pose). The gripper is told to open ``release_delay_s`` after the
+    commanded release configuration, which with the command latency and the servo lag is where
+    the executed arm passes it. The swing speed is chosen from the bin's distance with
+    :data:`SWING_TABLE` (the practised feel of a human thrower). The command keeps moving after
+    the open command (velocity continuity: a command that stopped at the release point would
+    brake the hand while the cube is still held).
 
     Args:
         speed: Free-space speed of the commanded TCP (m/s).
         grip_width: Commanded gripper width while holding (m).
-        swing_speed: Cruise speed of the commanded swing (m/s); None: from the bin distance
-            through :data:`SWING_TABLE`.
-        throw_pitch: Gripper pitch during the throw (rad).
-        release_before_end: The gripper is told to open when the command is this far (m)
-            from the end of the swing line.
+        swing_fraction: The swing's joint speeds as a fraction of the velocity limits; None:
+            from the bin distance through :data:`SWING_TABLE`.
+        release_delay_s: The open command's time after the commanded release configuration (s).
+        follow_s: Duration of the follow-through at swing speed (s).
     """
 
     def __init__(
         self,
         speed: float = 0.3,
         grip_width: float = CUBE_WIDTH_M - 0.012,
-        swing_speed: float | None = None,
-        throw_pitch: float = -0.785,
-        release_before_end: float = 0.08,
+        swing_fraction: float | None = None,
+        release_delay_s: float = 0.05,
+        follow_s: float = 0.15,
     ) -> None:
         self.speed = speed
         self.grip_width = grip_width
-        self.swing_speed = swing_speed
-        self.throw_pitch = throw_pitch
-        self.release_before_end = release_before_end
+        self.swing_fraction = swing_fraction
+        self.release_delay_s = release_delay_s
+        self.follow_s = follow_s
 
     def reset(self, env: gym.Env, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.env: TossEnv = env.unwrapped  # type: ignore[assignment]
@@ -72,20 +83,35 @@ class TossOperator(ScriptedOperator):
         self.phase = "approach"
         self.timer = 0
         bin_xy = self.env.bin_centre()[:2]
-        self.yaw = math.atan2(bin_xy[1], bin_xy[0])
-        self.target_range = float(np.hypot(*bin_xy))
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        self.windup = np.array([WINDUP_RZ[0] * c, WINDUP_RZ[0] * s, WINDUP_RZ[1]])
-        self.swing_end = np.array([SWING_END_RZ[0] * c, SWING_END_RZ[0] * s, SWING_END_RZ[1]])
+        yaw = math.atan2(bin_xy[1], bin_xy[0])
+        target = float(np.hypot(*bin_xy)) - AIM_SHORT_M
+        fraction = self.swing_fraction or float(np.interp(target, *SWING_TABLE[::-1]))
+        kin = self.env.arms[0].kinematics
+        self.q_release = np.array([yaw, *RELEASE_Q, 0.0, 0.0])
+        self.q_rate = np.array([0.0, *SWING_SIGNS, 0.0, 0.0]) * fraction
+        self.q_rate *= np.asarray(JOINT_VELOCITY_LIMITS_RAD_S)
+        self.runup = np.array([0.0, *RUNUP_S, 0.0, 0.0])
+        self.q_low, self.q_high = kin.q_lower, kin.q_upper
+        self.tau = -float(self.runup.max())
+        self.windup = kin.fk(self._swing_q(self.tau))
         self.released = False
         self.cube_yaw = 0.0
+
+    def _swing_q(self, tau: float) -> np.ndarray:
+        """Joint configuration at time ``tau`` (s) from the release: each joint accelerates
+        uniformly over its run-up to its rate at ``tau = 0``, then keeps it."""
+        runup = np.maximum(self.runup, 1e-9)
+        before = np.clip(tau + runup, 0.0, runup)
+        travel = 0.5 * self.q_rate * before**2 / runup - 0.5 * self.q_rate * runup
+        q = self.q_release + travel + self.q_rate * max(tau, 0.0)
+        return np.clip(q, self.q_low, self.q_high)
 
     def _goto(self, xyz: np.ndarray, speed: float) -> bool:
         self.cmd[:3] = move_toward(self.cmd[:3], xyz, speed * self.dt)
         return bool(np.allclose(self.cmd[:3], xyz))
 
-    def _turn(self, rpy: tuple[float, float, float], rate: float = 1.5) -> bool:
-        goal = np.array(rpy)
+    def _turn(self, rpy: Any, rate: float = 1.5) -> bool:
+        goal = np.asarray(rpy, dtype=np.float64)
         self.cmd[3:6] = move_toward(self.cmd[3:6], goal, rate * self.dt)
         return bool(np.allclose(self.cmd[3:6], goal))
 
@@ -114,25 +140,15 @@ class TossOperator(ScriptedOperator):
             if self._goto(np.array([self.cmd[0], self.cmd[1], 0.15]), self.speed):
                 self.phase, self.timer = "windup", 0
         elif self.phase == "windup":
-            turned = self._turn((0.0, self.throw_pitch, self.yaw))
-            if self._goto(self.windup, self.speed) and turned and self.timer > 60:
+            turned = self._turn(self.windup[3:6])
+            if self._goto(self.windup[:3], self.speed) and turned and self.timer > 60:
                 self.phase, self.timer = "swing", 0
-                self.s = 0.0
-                self.v = 0.0
-                self.length = float(np.linalg.norm(self.swing_end - self.windup))
-                self.unit = (self.swing_end - self.windup) / self.length
-                self.cruise = self.swing_speed or float(
-                    np.interp(self.target_range, *SWING_TABLE[::-1])
-                )
-                self.accel = self.cruise**2 / (2.0 * ACCEL_DISTANCE)
         elif self.phase == "swing":
-            self.v = min(self.cruise, self.v + self.accel * self.dt)
-            self.s = min(self.length, self.s + self.v * self.dt)
-            self.cmd[:3] = self.windup + self.unit * self.s
-            if not self.released and self.s >= self.length - self.release_before_end:
+            self.tau += self.dt
+            self.cmd[:6] = self.env.arms[0].kinematics.fk(self._swing_q(self.tau))
+            if self.tau >= self.release_delay_s:
                 self.released = True
-            if self.released:
                 self.cmd[6] = GRIPPER_OPEN_M
-            if self.s >= self.length:
+            if self.tau >= self.follow_s:
                 self.phase, self.timer = "follow", 0
         return self.cmd.copy()

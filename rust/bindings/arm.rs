@@ -248,6 +248,15 @@ impl ArmStack {
         obs_dict(q.py(), &self.inner)
     }
 
+    /// Rate-limit the joint targets: at most ``limits[j] * dt`` rad per command (``limits``
+    /// in rad/s, 6 per arm).
+    fn set_joint_velocity_limits(&mut self, limits: &Bound<'_, PyAny>, dt: f64) -> PyResult<()> {
+        let li = F64Input::new(limits, "limits")?;
+        Ok(self
+            .inner
+            .set_joint_velocity_limits(li.vector("limits")?, dt)?)
+    }
+
     /// An independent copy: chains, IK warm starts, current C/E and the history window.
     fn copy(&self) -> Self {
         ArmStack {
