@@ -159,10 +159,10 @@ class Scene:
         row_high = np.concatenate([bounds[key][1] for key in keys])
         obs["state"] = spaces.Box(np.tile(row_low, t), np.tile(row_high, t), dtype=np.float64)
         if cfg.task_state:
-            # Object poses (m, unit quaternions) in the base frame; objects cannot leave the
-            # table's surroundings, so +-5 bounds every entry.
+            # Object poses and velocities: nothing bounds a free object by construction, so the
+            # space is unbounded, as in Gymnasium's MuJoCo envs.
             obs["task_state"] = spaces.Box(
-                -5.0, 5.0, shape=(self.task.task_state_dim,), dtype=np.float64
+                -np.inf, np.inf, shape=(self.task.task_state_dim,), dtype=np.float64
             )
         if cfg.cameras:
             h, w = cfg.image_size

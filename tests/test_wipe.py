@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
-from ec2c_gym.tasks.wipe import ERASE_FORCE_N, PUSH_LIMIT_M
+from ec2c_gym.tasks.wipe import ERASE_FORCE_N, ERASE_HOLD_TICKS, PUSH_LIMIT_M, TOP_Z
 from ec2c_gym.teleop import Replay, WipeOperator, rollout
 
 EPISODES = 50
@@ -144,3 +146,50 @@ def test_tcp_wrench_sees_the_pressing_force():
     pad = env.unwrapped.pad_force()
     assert info["tcp_wrench"][2] > 0.8 * ERASE_FORCE_N
     assert info["tcp_wrench"][2] == pytest.approx(pad[2], rel=0.05)
+
+
+def _pad_data(u, force_n):
+    """A stand-in for the simulation state: the real scene, with the pad's contact force set."""
+    d = u.data
+    data = SimpleNamespace(
+        xpos=d.xpos.copy(),
+        xmat=d.xmat.copy(),
+        geom_xpos=d.geom_xpos.copy(),
+        geom_xmat=d.geom_xmat.copy(),
+        sensordata=d.sensordata.copy(),
+    )
+    adr = u.task.pad_adr
+    data.sensordata[adr : adr + 4] = (1.0, 0.0, 0.0, -force_n)  # the top pushes the pad up
+    return data
+
+
+@pytest.mark.parametrize(
+    ("force", "ticks", "step_m", "tilt_rad", "erases"),
+    [
+        (20.0, ERASE_HOLD_TICKS - 1, 0.001, 0.0, False),  # not held long enough
+        (20.0, ERASE_HOLD_TICKS + 3, 0.001, 0.0, True),  # a wipe
+        (200.0, 30, 0.001, 0.0, False),  # a strike, harder than anyone wipes
+        (20.0, 30, 0.02, 0.0, False),  # a swipe at 1.2 m/s
+        (20.0, 30, 0.001, 0.6, False),  # the pad on its edge
+    ],
+)
+def test_only_a_sustained_flat_wipe_in_the_force_and_speed_range_erases(
+    force, ticks, step_m, tilt_rad, erases
+):
+    env = gym.make("EC2C-Wipe-v1")
+    env.reset(seed=0)
+    u = env.unwrapped
+    task, record = u.task, u.record
+    data = _pad_data(u, force)
+    # Slide the pad across the first marked cell along the body's y axis, in the body's frame.
+    body = task.mw_body
+    first = task.cells[:, record.marks][:, 0]
+    start = data.xpos[body].copy()
+    rot = data.xmat[body].reshape(3, 3)
+    c, s = np.cos(tilt_rad), np.sin(tilt_rad)
+    data.geom_xmat[task.pad] = (rot @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]])).ravel()
+    for k in range(ticks):
+        uv = first + np.array([0.0, step_m * (k - ticks // 2)])
+        data.geom_xpos[task.pad] = start + rot @ np.array([uv[0], uv[1], TOP_Z])
+        task.update(data, record)
+    assert (u.fraction_erased() > 0.0) == erases

@@ -82,7 +82,8 @@ class ConveyorSortEnv(EC2CEnv):
       (so a seed's noise differs from v0), object masses set from the nominal model with their
       inertia (Microwave's object inertia now scales with its mass), unknown or malformed
       ``reset`` options raise, per-episode controller options, ``payload_range``,
-      ``camera_every``, ``get_state`` / ``set_state``; the physics is unchanged.
+      ``camera_every``, ``get_state`` / ``set_state``; the servo's joint velocity limits (the
+      ARX SDK's 4-5 rad/s, rate-limited joint targets).
     * v0: initial release.
     """
 

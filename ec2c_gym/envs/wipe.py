@@ -18,10 +18,13 @@ class WipeEnv(EC2CEnv):
     sponge pad 46 mm below the TCP). Ink marks cover part of a 90 x 120 mm patch of the top of a
     compact 3.5 kg microwave body (0.24 x 0.36 x 0.12 m) that stands free on the table (plastic
     feet, friction 0.3: about 10 N sideways, plus 0.3 times any downward push, makes it slide).
-    A mark cell (15 mm) is erased only where the pad slides over it (at least 10 mm/s relative
-    to the top) while pressing on the top with a normal force of at least 10 N
-    (``ERASE_FORCE_N``), measured from the pad's contact (``wipe_pad_contact`` sensor, net
-    force along the top's normal). The threshold sits just above what the servo's gravity sag
+    A mark cell (15 mm) is erased only under a sustained wipe: the pad slides over it (between
+    1 and 50 cm/s relative to the top, ``SLIDE_SPEED`` / ``SLIDE_SPEED_MAX``) after pressing
+    flat on it (tilted by at most 20 degrees, ``PAD_TILT_MAX_RAD``) on the top with a normal force between 10 N
+    (``ERASE_FORCE_N``) and 60 N (``ERASE_FORCE_MAX_N``) for at least 0.1 s without a break
+    (``ERASE_HOLD_S``), the force measured from the pad's contact (``wipe_pad_contact`` sensor,
+    net force along the top's normal). A strike (a brief hit, or pressing harder than a person
+    wipes) erases nothing. The lower threshold sits just above what the servo's gravity sag
     alone produces: a pad commanded exactly at the surface presses with about 3 N at rest and
     up to 9 N in stick-slip transients while it slides, and erases nothing. The command must go
     below the surface (the paper's press-then-move strategy) so that the servo's offset
@@ -80,7 +83,9 @@ class WipeEnv(EC2CEnv):
       (so a seed's noise differs from v0), object masses set from the nominal model with their
       inertia (Microwave's object inertia now scales with its mass), unknown or malformed
       ``reset`` options raise, per-episode controller options, ``payload_range``,
-      ``camera_every``, ``get_state`` / ``set_state``; the physics is unchanged.
+      ``camera_every``, ``get_state`` / ``set_state``; the servo's joint velocity limits (the
+      ARX SDK's 4-5 rad/s, rate-limited joint targets); Wipe erases only under a sustained
+      wipe (10-60 N, pad flat, for 0.1 s while sliding at 1-50 cm/s).
     * v0: initial release.
     """
 

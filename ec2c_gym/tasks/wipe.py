@@ -9,6 +9,7 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
+from ec2c_gym.config import CONTROL_DT_S
 from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord, check_range, free_joint_slices
 
 #: Nominal microwave position (m, base frame) and the half-ranges of its randomisation (m, rad).
@@ -25,10 +26,19 @@ PAD_DROP = 0.046
 CELL_PITCH = 0.015
 PATCH_CENTRE = (-0.03, 0.0)
 PATCH_HALF = (0.045, 0.06)
-#: A cell is erased only while the pad presses on the top with at least this normal force (N)
-#: and slides over it at least this fast (m/s, relative to the top).
+#: A cell is erased only under a sustained wipe as a person makes one: the pad has pressed flat on
+#: the top with a normal force between ERASE_FORCE_N and ERASE_FORCE_MAX_N (N; a firm wipe, not a
+#: strike) for at least ERASE_HOLD_S (s) without a break, and slides over the cell between
+#: SLIDE_SPEED and SLIDE_SPEED_MAX (m/s, relative to the top: 1 to 50 cm/s, not a swipe).
 ERASE_FORCE_N = 10.0
+ERASE_FORCE_MAX_N = 60.0
+ERASE_HOLD_S = 0.1
 SLIDE_SPEED = 0.01
+SLIDE_SPEED_MAX = 0.5
+#: ... with the pad's face flat on the top: tilted by at most this much (rad, 20 degrees).
+PAD_TILT_MAX_RAD = math.radians(20.0)
+#: ERASE_HOLD_S in control ticks.
+ERASE_HOLD_TICKS = round(ERASE_HOLD_S / CONTROL_DT_S)
 #: Where the episode starts: the TCP in front of and above the microwave, pointing down (m).
 READY_TCP = (0.20, 0.0, 0.23)
 #: The body counts as pushed away (failure, terminated) beyond this displacement (m).
@@ -47,6 +57,8 @@ class WipeRecord(TaskRecord):
     prev_pad: tuple[float, float] | None = None
     #: Sticky: the body was pushed beyond PUSH_LIMIT_M.
     pushed: bool = False
+    #: Consecutive ticks the pad has pressed within the wiping force range.
+    press_ticks: int = 0
     #: This tick's measurements, written by update for evaluate.
     pressing: bool = False
     shift: float = 0.0
@@ -97,6 +109,7 @@ class WipeTask(Task):
         self.cell_y = model.geom_pos[self.ink, 1].copy()
         self.cells = np.stack((self.cell_x, self.cell_y))
         self.pad_half = np.array(PAD_HALF)[:, None]
+        self.flat_cos = math.cos(PAD_TILT_MAX_RAD)
 
     def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> WipeRecord:
         xy = MICROWAVE_XY + rng.uniform(-MICROWAVE_RANGE, MICROWAVE_RANGE)
@@ -165,11 +178,15 @@ class WipeTask(Task):
         # Normal force: the net force along the top's normal (the body's z axis).
         normal = abs(r[2] * fx + r[5] * fy + r[8] * fz) if found else 0.0
         record.pressing = normal >= ERASE_FORCE_N
+        g = data.geom_xmat[self.pad].tolist()
+        flat = r[2] * g[2] + r[5] * g[5] + r[8] * g[8] >= self.flat_cos
+        wiping = record.pressing and normal <= ERASE_FORCE_MAX_N and flat
+        record.press_ticks = record.press_ticks + 1 if wiping else 0
         prev = record.prev_pad
         record.prev_pad = record.pad_uv = (u, v)
-        if record.pressing and record.n_left and prev is not None:
+        if record.press_ticks >= ERASE_HOLD_TICKS and record.n_left and prev is not None:
             step = math.hypot(u - prev[0], v - prev[1])
-            if step >= SLIDE_SPEED * (1.0 / 60.0):
+            if SLIDE_SPEED * CONTROL_DT_S <= step <= SLIDE_SPEED_MAX * CONTROL_DT_S:
                 self._erase(data, record, u, v)
         record.shift = math.hypot(cx - record.start[0], cy - record.start[1])
         record.pushed = record.pushed or record.shift > PUSH_LIMIT_M
