@@ -204,7 +204,8 @@ def row(c: Cell) -> str:
     keys = f" ({','.join(sorted(c.out_of_space_keys))})" if c.out_of_space_keys else ""
     return (
         f"{c.env_id:22s} {c.driver:7s} {c.steps:9d} {c.episodes:8d} {c.exceptions:4d} "
-        f"{c.non_finite:6d} {c.out_of_space:8d} {c.unstable:8d} {c.flung:6d} {c.far:6d} {c.successes:7d} "
+        f"{c.non_finite:6d} {c.out_of_space:8d} {c.unstable:8d} {c.flung:6d} {c.far:6d} "
+        f"{c.successes:7d} "
         f"{c.max_joint_speed:7.2f} {c.max_object_speed:7.2f} "
         f"{c.finger_range[0]:7.4f}..{c.finger_range[1]:6.4f} {c.rss_growth_mb:7.1f} "
         f"{c.seconds:6.0f}{keys}"

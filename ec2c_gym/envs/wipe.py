@@ -20,10 +20,10 @@ class WipeEnv(EC2CEnv):
     feet, friction 0.3: about 10 N sideways, plus 0.3 times any downward push, makes it slide).
     A mark cell (15 mm) is erased only under a sustained wipe: the pad slides over it (between
     1 and 50 cm/s relative to the top, ``SLIDE_SPEED`` / ``SLIDE_SPEED_MAX``) after pressing
-    flat on it (tilted by at most 20 degrees, ``PAD_TILT_MAX_RAD``) on the top with a normal force between 10 N
-    (``ERASE_FORCE_N``) and 60 N (``ERASE_FORCE_MAX_N``) for at least 0.1 s without a break
-    (``ERASE_HOLD_S``), the force measured from the pad's contact (``wipe_pad_contact`` sensor,
-    net force along the top's normal). A strike (a brief hit, or pressing harder than a person
+    flat on the top (tilted by at most 20 degrees, ``PAD_TILT_MAX_RAD``) with a normal force
+    between 10 N (``ERASE_FORCE_N``) and 60 N (``ERASE_FORCE_MAX_N``) for at least 0.1 s without
+    a break (``ERASE_HOLD_S``), the force measured from the pad's contact (``wipe_pad_contact``
+    sensor, net force along the top's normal). A strike (a brief hit, or pressing harder than a person
     wipes) erases nothing. The lower threshold sits just above what the servo's gravity sag
     alone produces: a pad commanded exactly at the surface presses with about 3 N at rest and
     up to 9 N in stick-slip transients while it slides, and erases nothing. The command must go
