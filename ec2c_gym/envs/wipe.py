@@ -23,8 +23,8 @@ class WipeEnv(EC2CEnv):
     flat on the top (tilted by at most 20 degrees, ``PAD_TILT_MAX_RAD``) with a normal force
     between 10 N (``ERASE_FORCE_N``) and 60 N (``ERASE_FORCE_MAX_N``) for at least 0.1 s without
     a break (``ERASE_HOLD_S``), the force measured from the pad's contact (``wipe_pad_contact``
-    sensor, net force along the top's normal). A strike (a brief hit, or pressing harder than a person
-    wipes) erases nothing. The lower threshold sits just above what the servo's gravity sag
+    sensor, net force along the top's normal). A strike (a brief hit, or pressing harder than a
+    person wipes) erases nothing. The lower threshold sits just above what the servo's gravity sag
     alone produces: a pad commanded exactly at the surface presses with about 3 N at rest and
     up to 9 N in stick-slip transients while it slides, and erases nothing. The command must go
     below the surface (the paper's press-then-move strategy) so that the servo's offset
