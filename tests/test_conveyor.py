@@ -42,8 +42,10 @@ def test_operator_sorts_at_least_90_percent():
     assert 10 <= heavy <= 40  # both masses occur
 
 
-def _put_object(env, xyz):
+def _put_object(env, xyz, carried=True):
+    """Put the box at ``xyz``; ``carried``: as if the arm had lifted it there."""
     u = env.unwrapped
+    u.record.grasped = carried
     u.data.qpos[u.task.obj_qpos] = (*xyz, 1.0, 0.0, 0.0, 0.0)
     u.data.qvel[u.task.obj_qvel] = 0.0
     mujoco.mj_forward(u.model, u.data)
@@ -59,6 +61,9 @@ def test_stages_follow_the_paper(heavy):
     assert not info["is_success"]
     right, wrong = (HEAVY_BIN, LIGHT_BIN) if heavy else (LIGHT_BIN, HEAVY_BIN)
     # In the bin for its mass: placed and sorted (success); the earlier stage is implied.
+    # Knocked into the right bin without being carried: neither placed nor sorted.
+    stages, success, _ = _put_object(env, (right[0], right[1], right[2] + 0.026), carried=False)
+    assert not any(stages.values()) and not success
     stages, success, reward_right = _put_object(env, (right[0], right[1], right[2] + 0.026))
     assert stages == {"grasped": True, "placed": True, "sorted": True} and success
     # In the other bin: placed, not sorted.
@@ -67,12 +72,14 @@ def test_stages_follow_the_paper(heavy):
     assert reward_right > reward_wrong
     # Above the right bin but higher than its rim, or just outside its walls: not placed.
     stages, _, _ = _put_object(env, (right[0], right[1], BIN_RIM_Z + 0.03))
-    assert not any(stages.values())
+    assert not stages["placed"] and not stages["sorted"]
     stages, _, _ = _put_object(env, (right[0] + 0.07, right[1], right[2] + 0.026))
-    assert not any(stages.values())
+    assert not stages["placed"] and not stages["sorted"]
     # Floating above the belt without the gripper: not grasped.
-    stages, _, _ = _put_object(env, (0.32, 0.0, OBJECT_REST_Z + 0.05))
+    stages, _, _ = _put_object(env, (0.32, 0.0, OBJECT_REST_Z + 0.05), carried=False)
     assert not any(stages.values())
+    env.unwrapped.task.update(env.unwrapped.data, env.unwrapped.record)
+    assert not env.unwrapped.record.grasped
 
 
 def test_grasp_stage_needs_the_box_lifted_between_the_fingers():

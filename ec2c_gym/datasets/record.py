@@ -36,10 +36,13 @@ that many processes; one writer in the main process writes, in seed order.
 
 Checkpoints and resume: episodes are written into parts of ``part_size`` episodes under
 ``<out>/.ec2c_record/parts/``; a part counts once LeRobot has finalized it and it is listed in
-``<out>/.ec2c_record/state.json`` (written atomically). A killed run leaves at most one
-unfinished part, which ``resume=True`` deletes before it continues from the first seed after the
-last finished part; the result is the dataset an uninterrupted run would have made. An existing
-``out`` is never overwritten: without ``resume`` it is refused.
+``<out>/.ec2c_record/state.json``. :mod:`ec2c_gym.datasets.store` keeps that state crash-safe
+(the state is written atomically before the moves it describes, every move is idempotent, one
+recorder at a time holds a lock on ``out``): a run killed anywhere, even while it extends a
+finished dataset or merges, resumes with ``resume=True`` from the first seed after the last
+finished part, and the result is the dataset an uninterrupted run would have made. An existing
+``out`` is never overwritten: without ``resume`` it is refused. Disk and permission errors and a
+corrupt state raise :class:`RecordError` (one line) and leave the folder resumable.
 """
 
 from __future__ import annotations
@@ -47,7 +50,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -57,13 +59,15 @@ from typing import Any
 import numpy as np
 
 from ec2c_gym.datasets.simulate import _Simulator
+from ec2c_gym.datasets.store import (
+    EPISODES_SIDECAR,
+    RecordError,
+    Store,
+    fail,
+)
 
 #: The control rate, and so the dataset's frame rate.
 FPS = 60
-#: Folder (inside the output folder) that holds the recorder's own state and the parts.
-STATE_DIR = ".ec2c_record"
-#: Per-episode metadata file, in the dataset's ``meta`` folder.
-EPISODES_SIDECAR = "meta/ec2c_episodes.jsonl"
 LEROBOT_HINT = 'recording needs LeRobot 0.4: pip install "ec2c-gym[lerobot]"'
 
 #: The task string of each id (LeRobot's per-frame language instruction).
@@ -78,10 +82,6 @@ TASKS: dict[str, str] = {
 
 #: Pose component names of one arm.
 POSE_NAMES = ("x", "y", "z", "roll", "pitch", "yaw", "gripper_width")
-
-
-class RecordError(ValueError):
-    """A bad recording request (its message is one line)."""
 
 
 @dataclass
@@ -156,19 +156,14 @@ _FRAME_KEYS = {
 }
 
 
-def _write_json_atomic(path: Path, data: Any) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, path)
-
-
 class _PartWriter:
     """One checkpoint part: a LeRobot dataset of up to ``part_size`` episodes."""
 
-    def __init__(self, lerobot_cls: Any, root: Path, repo_id: str, features: dict, spec: dict):
+    def __init__(self, root: Path, spec: dict[str, Any]) -> None:
         self.root = root
-        self.ds = lerobot_cls.create(
-            repo_id=repo_id,
+        features = spec["features"]
+        self.ds = spec["lerobot"].create(
+            repo_id=f"{spec['repo_id']}-{root.name}",
             fps=FPS,
             features=features,
             root=root,
@@ -198,10 +193,6 @@ class _PartWriter:
     def finalize(self, sidecar: Path) -> None:
         self.ds.finalize()
         sidecar.write_text("".join(json.dumps(m) + "\n" for m in self.meta))
-
-
-def _fail(message: str) -> RecordError:
-    return RecordError(message.replace("\n", " "))
 
 
 def record(
@@ -255,15 +246,15 @@ def record(
 
     # ---- validate everything before touching the disk
     if env_id not in ec2c_gym.ENV_SPECS:
-        raise _fail(f"unknown env {env_id!r}; known: {', '.join(ec2c_gym.ENV_SPECS)}")
+        raise fail(f"unknown env {env_id!r}; known: {', '.join(ec2c_gym.ENV_SPECS)}")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise _fail(f"episodes must be a positive integer, got {episodes!r}")
+        raise fail(f"episodes must be a positive integer, got {episodes!r}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise _fail(f"workers must be a positive integer, got {workers!r}")
+        raise fail(f"workers must be a positive integer, got {workers!r}")
     if isinstance(part_size, bool) or not isinstance(part_size, int) or part_size < 1:
-        raise _fail(f"part_size must be a positive integer, got {part_size!r}")
+        raise fail(f"part_size must be a positive integer, got {part_size!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise _fail(f"seed must be a non-negative integer, got {seed!r}")
+        raise fail(f"seed must be a non-negative integer, got {seed!r}")
     out = Path(out)
     cameras = tuple(cameras)
     settings = {
@@ -276,173 +267,125 @@ def record(
         "human_config": asdict(human_config) if human_config is not None else None,
         "env_kwargs": env_kwargs or {},
     }
-    state_path = out / STATE_DIR / "state.json"
-    if out.exists() and not resume:
-        raise _fail(f"{out} already exists; pass --resume to continue that recording")
-    if resume and out.exists():
-        if not state_path.exists():
-            raise _fail(f"{out} exists but is not an ec2c-gym recording (no {STATE_DIR}/)")
-        state = json.loads(state_path.read_text())
-        if state["settings"] != json.loads(json.dumps(settings)):
-            diff = sorted(k for k in settings if state["settings"].get(k) != settings[k])
-            raise _fail(
-                f"{out} was recorded with other settings ({', '.join(diff)}); cannot resume"
-            )
-    else:
-        state = None
     try:
         probe = gym.make(
             env_id, cameras=cameras, image_size=tuple(image_size), **(env_kwargs or {})
         )
     except (TypeError, ValueError) as exc:
-        raise _fail(f"cannot make {env_id}: {exc}") from None
+        raise fail(f"cannot make {env_id}: {exc}") from None
     features = dataset_features(probe)
     n_arms = probe.unwrapped.n_arms
     probe.close()
     lerobot_cls = _import_lerobot()
-
-    # ---- the recorder's state
-    parts_dir = out / STATE_DIR / "parts"
-    if state is None:
-        parts_dir.mkdir(parents=True)
-        state = {"settings": settings, "parts": [], "complete": False, "episodes": 0}
-        _write_json_atomic(state_path, state)
     repo_id = f"ec2c/{env_id.removeprefix('EC2C-').lower()}"
-    # Drop what a killed run left: unfinished parts (not listed in the state).
-    listed = {p["name"] for p in state["parts"]}
-    for path in parts_dir.iterdir():
-        if path.name.removesuffix(".jsonl") not in listed:
-            shutil.rmtree(path) if path.is_dir() else path.unlink()
-    if state["complete"]:
-        if episodes <= state["episodes"]:
-            return RecordSummary(out, state["episodes"], 0, 0, 0, 0.0)
-        # Extend a finished dataset: it becomes the first part of the new one.
-        base = parts_dir / "part-00000"
-        base.mkdir()
-        for sub in ("meta", "data", "videos"):
-            if (out / sub).exists():
-                os.replace(out / sub, base / sub)
-        os.replace(base / EPISODES_SIDECAR, parts_dir / f"{base.name}.jsonl")
-        state["parts"] = [
-            {"name": base.name, "episodes": state["episodes"], "next_seed": state["next_seed"]}
-        ]
-        state["complete"] = False
-        _write_json_atomic(state_path, state)
-    else:
-        # A half-merged dataset is derived from the parts: made again below.
-        for sub in ("meta", "data", "videos", f"{STATE_DIR}/merged"):
-            if (out / sub).exists():
-                shutil.rmtree(out / sub)
-    done = sum(p["episodes"] for p in state["parts"])
-    if done > episodes:
-        raise _fail(f"{out} already holds {done} episodes, more than the {episodes} requested")
+    store = Store(out, settings, resume)
+    try:
+        store.recover()
+        if store.phase == "complete" and episodes <= store.done:
+            return RecordSummary(out, store.done, 0, 0, 0, 0.0)
+        if store.phase == "complete":
+            store.extend()
+        if store.done > episodes:
+            raise fail(
+                f"{out} already holds {store.done} episodes, more than the {episodes} requested"
+            )
+        spec = {
+            "env_id": env_id,
+            "cameras": cameras,
+            "image_size": tuple(image_size),
+            "human_model": human_model,
+            "human_config": human_config,
+            "env_kwargs": env_kwargs,
+        }
+        writer_spec = {
+            "robot_type": "arx_r5" if n_arms == 1 else f"arx_r5_x{n_arms}",
+            "vcodec": vcodec,
+            "task": TASKS.get(env_id, env_id),
+            "repo_id": repo_id,
+            "features": features,
+            "lerobot": lerobot_cls,
+        }
+        limit = max_tries if max_tries is not None else 20 * episodes
+        summary = _record_parts(
+            store,
+            spec,
+            writer_spec,
+            episodes,
+            workers,
+            keep_failures,
+            part_size,
+            limit,
+            seed,
+            progress,
+        )
+        store.merge(repo_id)
+        return summary
+    except OSError as exc:
+        raise fail(f"cannot write {out}: {exc.strerror or exc}; it can be resumed") from None
+    finally:
+        store.close()
 
-    next_seed = state["parts"][-1]["next_seed"] if state["parts"] else seed
-    spec = {
-        "env_id": env_id,
-        "cameras": cameras,
-        "image_size": tuple(image_size),
-        "human_model": human_model,
-        "human_config": human_config,
-        "env_kwargs": env_kwargs,
-    }
-    writer_spec = {
-        "robot_type": "arx_r5" if n_arms == 1 else f"arx_r5_x{n_arms}",
-        "vcodec": vcodec,
-        "task": TASKS.get(env_id, env_id),
-    }
-    limit = max_tries if max_tries is not None else 20 * episodes
+
+def _record_parts(
+    store: Store,
+    spec: dict[str, Any],
+    writer_spec: dict[str, Any],
+    episodes: int,
+    workers: int,
+    keep_failures: bool,
+    part_size: int,
+    limit: int,
+    first_seed: int,
+    progress: bool,
+) -> RecordSummary:
+    """Simulate episodes in seed order and write the kept ones into parts until ``episodes``."""
+    done = store.done
     tried = successes = new = 0
     seeds: list[int] = []
     start = time.perf_counter()
+    if done >= episodes:
+        return RecordSummary(store.out, done, 0, 0, 0, 0.0)
     bar = None
-    if progress and done < episodes:
+    if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=episodes, initial=done, unit="ep", desc=env_id, file=sys.stderr)
+        bar = tqdm(total=episodes, initial=done, unit="ep", desc=spec["env_id"], file=sys.stderr)
     part: _PartWriter | None = None
-    sim = _Simulator(spec, workers, next_seed) if done < episodes else None
+    sim = _Simulator(spec, workers, store.next_seed(first_seed))
     try:
-        if sim is not None:
-            for ep_seed, episode in sim:
-                tried += 1
-                ok = episode["meta"]["success"]
-                successes += ok
-                if ok or keep_failures:
-                    if part is None:
-                        name = f"part-{len(state['parts']):05d}"
-                        part = _PartWriter(
-                            lerobot_cls,
-                            parts_dir / name,
-                            f"{repo_id}-{name}",
-                            features,
-                            writer_spec,
-                        )
-                    part.add(ep_seed, episode)
-                    done += 1
-                    new += 1
-                    seeds.append(ep_seed)
-                    if bar is not None:
-                        bar.update(1)
+        for ep_seed, episode in sim:
+            tried += 1
+            ok = episode["meta"]["success"]
+            successes += ok
+            if ok or keep_failures:
+                if part is None:
+                    part = _PartWriter(store.part_path(), writer_spec)
+                part.add(ep_seed, episode)
+                done += 1
+                new += 1
+                seeds.append(ep_seed)
                 if bar is not None:
-                    bar.set_postfix_str(f"success {successes}/{tried}", refresh=False)
-                finished = done >= episodes
-                if part is not None and (len(part.meta) >= part_size or finished):
-                    name = part.root.name
-                    part.finalize(parts_dir / f"{name}.jsonl")
-                    state["parts"].append(
-                        {"name": name, "episodes": len(part.meta), "next_seed": ep_seed + 1}
-                    )
-                    _write_json_atomic(state_path, state)
-                    part = None
-                if finished:
-                    break
-                if tried >= limit:
-                    raise _fail(
-                        f"only {done} of {episodes} episodes after {tried} tries "
-                        f"({successes} successful); use --keep-failures or fewer episodes"
-                    )
+                    bar.update(1)
+            if bar is not None:
+                bar.set_postfix_str(f"success {successes}/{tried}", refresh=False)
+            finished = done >= episodes
+            if part is not None and (len(part.meta) >= part_size or finished):
+                part.finalize(store.parts_dir / f"{part.root.name}.jsonl")
+                store.add_part(part.root, len(part.meta), ep_seed + 1)
+                part = None
+            if finished:
+                break
+            if tried >= limit:
+                raise fail(
+                    f"only {done} of {episodes} episodes after {tried} tries "
+                    f"({successes} successful); use --keep-failures or fewer episodes"
+                )
     finally:
         if bar is not None:
             bar.close()
-        if sim is not None:
-            sim.close()
-    _merge(out, parts_dir, state, repo_id)
-    _write_json_atomic(state_path, state)
-    return RecordSummary(out, done, new, tried, successes, time.perf_counter() - start, seeds=seeds)
-
-
-def _merge(out: Path, parts_dir: Path, state: dict[str, Any], repo_id: str) -> None:
-    """Merge the finished parts into ``out`` with LeRobot's aggregate_datasets."""
-    from lerobot.datasets.aggregate import aggregate_datasets
-
-    names = [p["name"] for p in state["parts"]]
-    merged = out / STATE_DIR / "merged"
-    aggregate_datasets(
-        repo_ids=[f"{repo_id}-{n}" for n in names],
-        aggr_repo_id=repo_id,
-        roots=[parts_dir / n for n in names],
-        aggr_root=merged,
-    )
-    lines: list[str] = []
-    for n in names:
-        for line in (parts_dir / f"{n}.jsonl").read_text().splitlines():
-            meta = json.loads(line)
-            meta.pop("episode_index", None)
-            meta = {"episode_index": len(lines), **meta}
-            lines.append(json.dumps(meta))
-    (merged / EPISODES_SIDECAR).write_text("".join(line + "\n" for line in lines))
-    for sub in ("meta", "data", "videos"):
-        if (merged / sub).exists():
-            os.replace(merged / sub, out / sub)
-    state["episodes"] = len(lines)
-    state["next_seed"] = state["parts"][-1]["next_seed"]
-    state["complete"] = True
-    state["parts"] = []
-    _write_json_atomic(out / STATE_DIR / "state.json", state)
-    shutil.rmtree(parts_dir)
-    shutil.rmtree(merged)
-    parts_dir.mkdir()
+        sim.close()
+    seconds = time.perf_counter() - start
+    return RecordSummary(store.out, done, new, tried, successes, seconds, seeds=seeds)
 
 
 def load_episode_metadata(root: str | Path) -> list[dict[str, Any]]:

@@ -67,7 +67,8 @@ class ConveyorSortEnv(EC2CEnv):
     ``info["stages"]`` scores the paper's Table 4: ``grasped`` (Grasp: the box is lifted at least
     2 cm off the belt between both fingers), ``placed`` (Place: it lies in either bin) and
     ``sorted`` (Sort: it lies in the bin for its mass; ``is_success``). Later stages imply the
-    earlier ones.
+    earlier ones: a box counts as placed only if the arm carried it (``grasped`` is sticky), so
+    one knocked off the belt into a bin is neither placed nor sorted.
 
     ## Arguments
     The controller and observation knobs of every EC2C env (``obs_mode="EC"``,
@@ -83,7 +84,7 @@ class ConveyorSortEnv(EC2CEnv):
       inertia (Microwave's object inertia now scales with its mass), unknown or malformed
       ``reset`` options raise, per-episode controller options, ``payload_range``,
       ``camera_every``, ``get_state`` / ``set_state``; the servo's joint velocity limits (the
-      ARX SDK's 4-5 rad/s, rate-limited joint targets).
+      ARX SDK's 4-5 rad/s, rate-limited joint targets); only a carried box is placed.
     * v0: initial release.
     """
 

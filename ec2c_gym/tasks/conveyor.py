@@ -43,6 +43,8 @@ LIFT_HEIGHT = 0.02
 class ConveyorRecord(TaskRecord):
     heavy: bool = False
     object_mass: float = 0.05
+    #: Sticky: the box has been lifted between both fingers (only a carried box is sorted).
+    grasped: bool = False
 
 
 class ConveyorSortTask(Task):
@@ -123,12 +125,17 @@ class ConveyorSortTask(Task):
         """Centre (x, y, floor z) of the bin this episode's box belongs in (privileged)."""
         return np.array(HEAVY_BIN if record.heavy else LIGHT_BIN)
 
+    def update(self, data: Any, record: ConveyorRecord) -> None:
+        lifted = data.qpos[self.obj_pos][2] - OBJECT_REST_Z > LIFT_HEIGHT
+        record.grasped = record.grasped or (lifted and both_touching(data.sensordata, self.touch))
+
     def evaluate(self, data: Any, record: ConveyorRecord) -> Evaluation:
         x, y, z = data.qpos[self.obj_pos].tolist()
         touching = both_touching(data.sensordata, self.touch)
         lift = z - OBJECT_REST_Z
         lifted = touching and lift > LIFT_HEIGHT
-        in_bin = z < BIN_RIM_Z and not touching
+        # Only a box the arm carried there counts: one knocked off the belt was not sorted.
+        in_bin = z < BIN_RIM_Z and not touching and record.grasped
         in_light = in_bin and _in_bin(x, y, LIGHT_BIN)
         in_heavy = in_bin and _in_bin(x, y, HEAVY_BIN)
         placed = in_light or in_heavy
@@ -142,7 +149,7 @@ class ConveyorSortTask(Task):
             reward = -2.0 * math.sqrt((tx - x) ** 2 + (ty - y) ** 2 + (tz - z) ** 2)
             reward += 1.0 if touching else 0.0
         reward += (5.0 if placed else 0.0) + (10.0 if sorted_ else 0.0)
-        stages = {"grasped": lifted or placed, "placed": placed, "sorted": sorted_}
+        stages = {"grasped": record.grasped, "placed": placed, "sorted": sorted_}
         return Evaluation(stages, sorted_, reward)
 
     def task_state(self, data: Any, record: ConveyorRecord) -> np.ndarray:
