@@ -19,8 +19,8 @@ pytest.importorskip("lerobot", reason="needs the lerobot extra")
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from ec2c_gym.datasets.record import load_episode_metadata, record
-from ec2c_gym.datasets.store import STATE_DIR
 from ec2c_gym.datasets.simulate import make_env_and_operator, simulate_episode
+from ec2c_gym.datasets.store import STATE_DIR
 from ec2c_gym.datasets.views import TrainingView
 
 ENV = "EC2C-PlugClear-v1"
