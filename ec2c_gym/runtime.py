@@ -31,6 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym import _core
+from ec2c_gym.config import check_int
 from ec2c_gym.episode import run_episode
 
 #: The executor modes, in documentation order.
@@ -286,6 +287,11 @@ class ChunkRunner:
             )
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        # Checked here: the executor's Rust arguments would overflow on huge ints.
+        check_int("horizon", horizon, 1, 10**6)
+        check_int("interp", interp, 1, 10**6)
+        if exec_horizon is not None:
+            check_int("exec_horizon", exec_horizon, 1, 10**6)
         self.env = env
         self.policy = as_chunk_policy(policy)
         self.mode = mode

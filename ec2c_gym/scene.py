@@ -49,6 +49,24 @@ def check_payload_range(value: Any) -> tuple[float, float] | None:
     return (low, high)
 
 
+def as_action(action: Any, shape: tuple[int, ...], what: str = "action") -> np.ndarray:
+    """``action`` as a float64 array of ``shape``: real numbers only (no bools, complex
+    numbers, strings, objects, or masked arrays, whose mask would be dropped), else a
+    TypeError; a wrong shape is a ValueError. Non-finite values are the Rust stack's to reject.
+    """
+    if isinstance(action, np.ma.MaskedArray):
+        raise TypeError(f"{what}: masked arrays are not accepted (the mask would be dropped)")
+    arr = np.asarray(action)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"{what} must hold real numbers (float or int), got dtype {arr.dtype}")
+    if arr.shape != shape:
+        raise ValueError(
+            f"{what} must have shape {shape} (7 per arm: x, y, z, roll, pitch, yaw, "
+            f"gripper_width), got {arr.shape}"
+        )
+    return arr.astype(np.float64, copy=False)
+
+
 class Scene:
     """The compiled model of ``task`` with its arms, settings and nominal values."""
 

@@ -37,6 +37,7 @@ from ec2c_gym import _core
 from ec2c_gym.config import check_int
 from ec2c_gym.constants import WRENCH_DIM
 from ec2c_gym.envs.base import EC2CEnv, as_slice, copy_tree
+from ec2c_gym.scene import as_action
 
 #: Per-environment info entries besides the stages.
 _INFO_KEYS = (
@@ -245,12 +246,7 @@ class EC2CVectorEnv(VectorEnv):
     ) -> tuple[dict[str, Any], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._last_obs is None:
             raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions, dtype=np.float64)
-        if actions.shape != self.action_space.shape:
-            raise ValueError(
-                f"actions must have shape {self.action_space.shape} (7 per arm per env), "
-                f"got {actions.shape}"
-            )
+        actions = as_action(actions, self.action_space.shape, "actions")
         next_step = self.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
         resetting = self._done.copy() if next_step else np.zeros(self.num_envs, dtype=bool)
         reset_results = {i: self._reset_one(i, None, None) for i in np.flatnonzero(resetting)}

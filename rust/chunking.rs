@@ -70,6 +70,9 @@
 //! prefix repeats the current command and the mask is all zeros. `NaiveAsync` returns the same
 //! prefix and mask as `Inpaint` (it only does not use them).
 //!
+//! Chunk values must be finite and at most [`MAX_CHUNK_MAGNITUDE`] in magnitude (rejected with
+//! an error naming the entry, state unchanged), so no command the executor emits is non-finite.
+//!
 //! # Latency limits (rejected with [`Error::InvalidArgument`], state unchanged)
 //!
 //! * `NaiveAsync`, `Inpaint`: `d <= min(E, H - E) * k`. The old buffer only covers `(H - E) * k`
@@ -83,6 +86,11 @@
 //! allocate: every buffer is sized in [`ChunkExecutor::new`].
 
 use crate::error::{check_finite, check_len, Error, Result};
+
+/// Largest magnitude of a chunk value. Interpolation and the temporal-ensemble mean (of at most
+/// [`MAX_HORIZON`] chunks, weights <= 1) then stay finite; a larger value is rejected, so the
+/// executor never emits a non-finite command from finite input.
+pub const MAX_CHUNK_MAGNITUDE: f64 = 1e300;
 
 /// Largest accepted `horizon` (model steps per chunk).
 pub const MAX_HORIZON: usize = 512;
@@ -625,6 +633,15 @@ impl ChunkExecutor {
                 i % dim
             )));
         }
+        if let Some(i) = chunk.iter().position(|v| v.abs() > MAX_CHUNK_MAGNITUDE) {
+            return Err(Error::invalid(format!(
+                "chunk[{}, {}] = {:e}: magnitude above {MAX_CHUNK_MAGNITUDE:e}, which the \
+                 executor cannot interpolate or average without overflowing",
+                i / dim,
+                i % dim,
+                chunk[i]
+            )));
+        }
         let slot = if self.cfg.mode == ChunkMode::TemporalEnsemble {
             let cap = self.ring.len() as u64;
             let idx = (self.next_deliver % cap) as usize;
@@ -922,6 +939,24 @@ mod tests {
         // E smaller than H - E: one inference at a time is the bound.
         let x = exec(ChunkMode::Inpaint, 10, 2, 3);
         assert_eq!(x.max_latency_ticks(), Some(6));
+    }
+
+    #[test]
+    fn chunks_too_large_to_average_are_rejected_by_entry() {
+        let mut x = exec(ChunkMode::TemporalEnsemble, 4, 1, 1);
+        x.begin_inference(0).unwrap();
+        let mut chunk = vec![1.7e308; 4];
+        chunk[0] = 0.0;
+        let err = x.deliver_chunk(&chunk).unwrap_err().to_string();
+        assert!(err.contains("chunk[1, 0]"), "{err}");
+        x.deliver_chunk(&[1e300, 1e300, -1e300, 0.0]).unwrap();
+        for _ in 0..6 {
+            if x.needs_inference() {
+                x.begin_inference(0).unwrap();
+                x.deliver_chunk(&[1e300; 4]).unwrap();
+            }
+            assert!(x.tick().unwrap().iter().all(|v| v.is_finite()));
+        }
     }
 
     #[test]

@@ -27,7 +27,7 @@ from ec2c_gym.constants import (
     WORKSPACE_LOW,
     WRENCH_DIM,
 )
-from ec2c_gym.scene import Scene
+from ec2c_gym.scene import Scene, as_action
 from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord
 
 logger = logging.getLogger(__name__)
@@ -277,12 +277,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != self.action_space.shape:
-            raise ValueError(
-                f"action must have shape {self.action_space.shape} (7 per arm: x, y, z, roll, "
-                f"pitch, yaw, gripper_width), got {action.shape}"
-            )
+        action = as_action(action, self.action_space.shape)
         targets, widths, clipped, ik_ok = self._stack.command(action)
         d = self.data
         d.ctrl[self._ctrl_idx] = self.scene.ctrl_values(targets, widths)
