@@ -14,6 +14,9 @@ pub mod latency;
 pub mod pose;
 pub mod stack;
 
+#[cfg(test)]
+mod proptests;
+
 #[cfg(feature = "python")]
 mod bindings;
 
