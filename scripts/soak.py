@@ -68,12 +68,13 @@ def _rss_mb() -> float:
 def _free_joints(model: mujoco.MjModel) -> tuple[list[int], list[int]]:
     """qpos and qvel addresses of the loose objects: free joints whose body no weld holds (Wipe's
     wiper is welded to the hand, so it moves as the tool does)."""
-    welded = {
-        int(b)
-        for e in range(model.neq)
-        if model.eq_type[e] == mujoco.mjtEq.mjEQ_WELD
-        for b in (model.eq_obj1id[e], model.eq_obj2id[e])
-    }
+    welded = set()
+    for e in range(model.neq):
+        if model.eq_type[e] != mujoco.mjtEq.mjEQ_WELD:
+            continue
+        for obj in (model.eq_obj1id[e], model.eq_obj2id[e]):
+            site = model.eq_objtype[e] == mujoco.mjtObj.mjOBJ_SITE
+            welded.add(int(model.site_bodyid[obj]) if site else int(obj))
     free = [
         j
         for j in range(model.njnt)
