@@ -55,6 +55,7 @@ class Cell:
     successes: int = 0
     max_joint_speed: float = 0.0
     max_object_speed: float = 0.0
+    max_object_distance: float = 0.0
     finger_range: tuple[float, float] = (np.inf, -np.inf)
     seconds: float = 0.0
     rss_growth_mb: float = 0.0
@@ -185,6 +186,7 @@ def run_cell(env_id: str, driver: str, args: argparse.Namespace, seed: int) -> C
                 speed = np.linalg.norm(qvel[:, va : va + 3], axis=1)
                 dist = np.linalg.norm(qpos[:, qa : qa + 2], axis=1)
                 cell.max_object_speed = max(cell.max_object_speed, float(speed.max()))
+                cell.max_object_distance = max(cell.max_object_distance, float(dist.max()))
                 cell.flung += int((speed > FLING_SPEED_M_S).sum())
                 cell.far += int((dist > FLING_DISTANCE_M).sum())
         cell.steps += steps
@@ -197,7 +199,7 @@ def run_cell(env_id: str, driver: str, args: argparse.Namespace, seed: int) -> C
 HEADER = (
     f"{'env id':22s} {'driver':7s} {'steps':>9s} {'episodes':>8s} {'exc':>4s} {'nonfin':>6s} "
     f"{'outspace':>8s} {'unstable':>8s} {'flung':>6s} {'far':>6s} {'success':>7s} {'max qd':>7s} "
-    f"{'obj m/s':>7s} {'finger m':>15s} {'rss MB':>7s} {'s':>6s}"
+    f"{'obj m/s':>7s} {'obj m':>6s} {'finger m':>15s} {'rss MB':>7s} {'s':>6s}"
 )
 
 
@@ -207,7 +209,7 @@ def row(c: Cell) -> str:
         f"{c.env_id:22s} {c.driver:7s} {c.steps:9d} {c.episodes:8d} {c.exceptions:4d} "
         f"{c.non_finite:6d} {c.out_of_space:8d} {c.unstable:8d} {c.flung:6d} {c.far:6d} "
         f"{c.successes:7d} "
-        f"{c.max_joint_speed:7.2f} {c.max_object_speed:7.2f} "
+        f"{c.max_joint_speed:7.2f} {c.max_object_speed:7.2f} {c.max_object_distance:6.2f} "
         f"{c.finger_range[0]:7.4f}..{c.finger_range[1]:6.4f} {c.rss_growth_mb:7.1f} "
         f"{c.seconds:6.0f}{keys}"
     )

@@ -1,0 +1,36 @@
+"""The soak's short form (CI): random and smooth-random actions on every id; what must never
+happen does not (the full run, 10^6 steps per task, is ``python scripts/soak.py``)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).parents[1] / "scripts" / "soak.py"
+
+
+@pytest.fixture(scope="module")
+def soak():
+    spec = importlib.util.spec_from_file_location("soak", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["soak"] = module  # its dataclasses resolve their module by name
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_short_soak_counts_nothing_that_must_not_happen(soak, capsys):
+    cells = soak.main(["--steps", "8000", "--seconds", "1.6", "--num-envs", "8", "--threads", "1"])
+    print(capsys.readouterr().out)
+    assert len(cells) == 12 and all(c.steps > 0 for c in cells)
+    for c in cells:
+        where = f"{c.env_id} {c.driver}"
+        assert c.exceptions == 0, (where, c.first_exception)
+        assert c.non_finite == 0, where
+        assert c.out_of_space == 0, (where, c.out_of_space_keys)
+        assert c.unstable == 0, where
+        assert c.flung == 0, (where, c.max_object_speed)
+        assert c.successes == 0, where
+        assert c.finger_range[0] > -0.01 and c.finger_range[1] < 0.055, (where, c.finger_range)
