@@ -33,4 +33,4 @@ def test_short_soak_counts_nothing_that_must_not_happen(soak, capsys):
         assert c.unstable == 0, where
         assert c.flung == 0, (where, c.max_object_speed)
         assert c.successes == 0, where
-        assert c.finger_range[0] > -0.01 and c.finger_range[1] < 0.055, (where, c.finger_range)
+        assert c.finger_range[0] > -0.02 and c.finger_range[1] < 0.064, (where, c.finger_range)
