@@ -1,9 +1,10 @@
 """Reliability soak: random actions on every id, counting what must never happen.
 
-For each id, two action drivers run for ``--steps`` env steps each (and at least
+For each id, the action drivers run for ``--steps`` env steps each (and at least
 ``--episodes`` episodes): ``uniform`` (every command drawn uniformly from the workspace box,
-orientations over +-pi: the most violent input there is) and ``smooth`` (a random walk of the
-command, 5 mm and 0.03 rad per tick at most, toward random targets: a clumsy operator). The obs
+orientations over +-pi), ``extreme`` (an adversary: every component at a random end of its
+range, every tick) and ``smooth`` (a random walk of the command, 5 mm and 0.03 rad per tick at
+most, toward random targets: a clumsy operator). The obs
 mode cycles through E, C and EC by environment. Environments are stepped through the vector env
 (bit-identical to single envs, tested), so a million steps per task fits in minutes.
 
@@ -158,6 +159,9 @@ def run_cell(env_id: str, driver: str, args: argparse.Namespace, seed: int) -> C
                 break
             if driver == "uniform":
                 actions = rng.uniform(venv.action_space.low, venv.action_space.high)
+            elif driver == "extreme":
+                corner = rng.integers(0, 2, venv.action_space.shape).astype(bool)
+                actions = np.where(corner, venv.action_space.high, venv.action_space.low)
             else:
                 actions = smooth()
             try:
@@ -218,7 +222,12 @@ def row(c: Cell) -> str:
 def main(argv: list[str] | None = None) -> list[Cell]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--ids", nargs="+", default=sorted(ec2c_gym.ENV_SPECS))
-    parser.add_argument("--drivers", nargs="+", default=["uniform", "smooth"])
+    parser.add_argument(
+        "--drivers",
+        nargs="+",
+        default=["uniform", "extreme", "smooth"],
+        choices=["uniform", "extreme", "smooth"],
+    )
     parser.add_argument("--steps", type=int, default=1_000_000, help="env steps per cell")
     parser.add_argument("--episodes", type=int, default=0, help="at least this many per cell")
     parser.add_argument("--seconds", type=float, default=float("inf"), help="time cap per cell")

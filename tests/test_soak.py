@@ -1,5 +1,6 @@
-"""The soak's short form (CI): random and smooth-random actions on every id; what must never
-happen does not (the full run, 10^6 steps per task, is ``python scripts/soak.py``)."""
+"""The soak's short form (CI): uniform-random, adversarial and smooth-random actions on every
+id; what must never happen does not (the full run, 10^6 steps per task, is
+``python scripts/soak.py``)."""
 
 from __future__ import annotations
 
@@ -22,9 +23,9 @@ def soak():
 
 
 def test_short_soak_counts_nothing_that_must_not_happen(soak, capsys):
-    cells = soak.main(["--steps", "8000", "--seconds", "1.6", "--num-envs", "8", "--threads", "1"])
+    cells = soak.main(["--steps", "6000", "--seconds", "1.1", "--num-envs", "8", "--threads", "1"])
     print(capsys.readouterr().out)
-    assert len(cells) == 12 and all(c.steps > 0 for c in cells)
+    assert len(cells) == 18 and all(c.steps > 0 for c in cells)
     for c in cells:
         where = f"{c.env_id} {c.driver}"
         assert c.exceptions == 0, (where, c.first_exception)
