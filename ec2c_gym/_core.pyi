@@ -161,6 +161,7 @@ class ArmStack:
         ik_tol_rot_rad: float = 1e-5,
         ik_max_iters: int = 100,
         ik_max_seeds: int = 10,
+        history_stride: int = 1,
     ) -> None: ...
     @property
     def n_arms(self) -> int:
@@ -210,6 +211,9 @@ class ArmStack:
         """Rate-limit the joint targets as the ARX controller does: each :meth:`command` moves
         joint j's target by at most ``limits[j] * dt`` (``limits``: rad/s, 6 per arm, positive;
         ``dt``: the command period, s). The IK warm start stays the IK solution."""
+    @property
+    def history_stride(self) -> int:
+        """Observations between the rows of the history window (``history_stride``)."""
     def copy(self) -> ArmStack:
         """An independent copy (chains, IK warm starts, current C and E, history window)."""
     def __copy__(self) -> ArmStack: ...

@@ -92,7 +92,10 @@ class ObservationConfig:
     Attributes:
         obs_mode: ``"E"`` (execution only), ``"C"`` (command only) or ``"EC"`` (both, the
             paper's EC2C input).
-        obs_history: T_obs, the number of control ticks in each proprioceptive window.
+        obs_history: T_obs, the number of rows in each proprioceptive window.
+        history_stride: Control ticks between the window's rows: the window covers ticks
+            t - (T_obs - 1) * stride .. t. The paper's dynamic tasks: ``obs_history=9,
+            history_stride=3`` (9 model steps at 20 Hz, 0.45 s). Range [1, 60].
         cameras: Camera names to render into ``obs["images"]`` (``"wrist"``, ``"head"``); a
             tuple or list (a bare string is rejected: it is not a list of names).
         image_size: (height, width) of camera observations, pixels, each in [8, 2048].
@@ -104,6 +107,7 @@ class ObservationConfig:
 
     obs_mode: str = "EC"
     obs_history: int = 1
+    history_stride: int = 1
     cameras: tuple[str, ...] = ()
     image_size: tuple[int, int] = (96, 96)
     camera_every: int = 1
@@ -113,6 +117,7 @@ class ObservationConfig:
         if self.obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {self.obs_mode!r}")
         check_int("obs_history", self.obs_history, 1, 600)
+        check_int("history_stride", self.history_stride, 1, 60)
         check_int("camera_every", self.camera_every, 1, 60)
         cams = self.cameras
         if isinstance(cams, (str, bytes)) or not isinstance(cams, (tuple, list)):
@@ -126,6 +131,7 @@ class ObservationConfig:
         if not isinstance(self.task_state, (bool, np.bool_)):
             raise TypeError(f"task_state must be a bool, got {self.task_state!r}")
         object.__setattr__(self, "obs_history", int(self.obs_history))
+        object.__setattr__(self, "history_stride", int(self.history_stride))
         object.__setattr__(self, "camera_every", int(self.camera_every))
         object.__setattr__(self, "task_state", bool(self.task_state))
 

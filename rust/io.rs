@@ -80,15 +80,22 @@ impl fmt::Display for ObsMode {
 
 /// History windows of the execution and command streams.
 ///
-/// Stored as contiguous row-major `(t_obs, n)` blocks, oldest row first, shifted on every push
-/// (the windows are small), so [`ObsHistory::execution`] and [`ObsHistory::command`] are plain
-/// slices and nothing allocates after construction.
+/// A window holds `t_obs` rows `stride` pushes apart, oldest first: with stride `s` the rows are
+/// the pushes `t - (t_obs - 1) s, ..., t - s, t` (the paper's 9 model steps at 20 Hz are
+/// `t_obs = 9`, `s = 3` control ticks). Stored as contiguous row-major `(t_obs, n)` blocks, shifted
+/// on every push (the windows are small), so [`ObsHistory::execution`] and
+/// [`ObsHistory::command`] are plain slices; with `s > 1` the last `(t_obs - 1) s + 1` pushes are
+/// kept and the window gathered from them. Nothing allocates after construction.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObsHistory {
     n: usize,
     t_obs: usize,
+    stride: usize,
     e: Vec<f64>,
     c: Vec<f64>,
+    /// The last `(t_obs - 1) * stride + 1` pushes (empty when `stride == 1`).
+    span_e: Vec<f64>,
+    span_c: Vec<f64>,
 }
 
 impl ObsHistory {
@@ -107,9 +114,51 @@ impl ObsHistory {
         Ok(ObsHistory {
             n,
             t_obs,
+            stride: 1,
             e: vec![0.0; len],
             c: vec![0.0; len],
+            span_e: Vec::new(),
+            span_c: Vec::new(),
         })
+    }
+
+    /// As [`ObsHistory::new`], with rows `stride >= 1` pushes apart.
+    pub fn with_stride(n: usize, t_obs: usize, stride: usize) -> Result<ObsHistory> {
+        let mut h = ObsHistory::new(n, t_obs)?;
+        if stride == 0 {
+            return Err(Error::invalid("history_stride: must be at least 1"));
+        }
+        if stride > 1 {
+            let span = (t_obs - 1)
+                .checked_mul(stride)
+                .and_then(|r| (r + 1).checked_mul(n))
+                .filter(|&l| l <= 1 << 24)
+                .ok_or_else(|| Error::invalid("history_stride: window too large"))?;
+            h.stride = stride;
+            h.span_e = vec![0.0; span];
+            h.span_c = vec![0.0; span];
+        }
+        Ok(h)
+    }
+
+    /// Pushes between rows of the window.
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
+    fn shift_in(buf: &mut [f64], n: usize, row: &[f64]) {
+        let len = buf.len();
+        buf.copy_within(n.., 0);
+        buf[len - n..].copy_from_slice(row);
+    }
+
+    fn gather(&mut self) {
+        let (n, s) = (self.n, self.stride);
+        for k in 0..self.t_obs {
+            let src = k * s * n;
+            self.e[k * n..(k + 1) * n].copy_from_slice(&self.span_e[src..src + n]);
+            self.c[k * n..(k + 1) * n].copy_from_slice(&self.span_c[src..src + n]);
+        }
     }
 
     /// Values per stream and step.
@@ -138,6 +187,12 @@ impl ObsHistory {
         for row in self.c.chunks_exact_mut(self.n) {
             row.copy_from_slice(c);
         }
+        for row in self.span_e.chunks_exact_mut(self.n) {
+            row.copy_from_slice(e);
+        }
+        for row in self.span_c.chunks_exact_mut(self.n) {
+            row.copy_from_slice(c);
+        }
         Ok(())
     }
 
@@ -145,11 +200,14 @@ impl ObsHistory {
     pub fn push(&mut self, e: &[f64], c: &[f64]) -> Result<()> {
         self.check(e, c)?;
         let n = self.n;
-        let len = self.e.len();
-        self.e.copy_within(n.., 0);
-        self.e[len - n..].copy_from_slice(e);
-        self.c.copy_within(n.., 0);
-        self.c[len - n..].copy_from_slice(c);
+        if self.stride == 1 {
+            Self::shift_in(&mut self.e, n, e);
+            Self::shift_in(&mut self.c, n, c);
+        } else {
+            Self::shift_in(&mut self.span_e, n, e);
+            Self::shift_in(&mut self.span_c, n, c);
+            self.gather();
+        }
         Ok(())
     }
 
@@ -275,5 +333,20 @@ mod tests {
         assert!(h.reset(&[1.0, 2.0], &[1.0]).is_err());
         let mut out = [0.0; 3];
         assert!(h.write_state(ObsMode::E, &mut out).is_err());
+    }
+
+    #[test]
+    fn strided_windows_take_every_stride_th_push() {
+        let mut h = ObsHistory::with_stride(1, 3, 2).unwrap();
+        assert!(ObsHistory::with_stride(1, 3, 0).is_err());
+        h.reset(&[0.0], &[0.0]).unwrap();
+        for v in 1..=6 {
+            h.push(&[v as f64], &[-(v as f64)]).unwrap();
+        }
+        assert_eq!(h.execution(), &[2.0, 4.0, 6.0]);
+        assert_eq!(h.command(), &[-2.0, -4.0, -6.0]);
+        h.push(&[7.0], &[-7.0]).unwrap();
+        assert_eq!(h.execution(), &[3.0, 5.0, 7.0]);
+        assert_eq!(h.execution_now(), &[7.0]);
     }
 }

@@ -251,6 +251,14 @@ impl ArmStack {
         result
     }
 
+    /// Spaces the observation window's rows `stride` observations apart (see
+    /// [`ObsHistory::with_stride`]); the window is refilled at the next reset.
+    pub fn set_history_stride(&mut self, stride: usize) -> Result<()> {
+        self.history = ObsHistory::with_stride(self.history.n(), self.history.t_obs(), stride)?;
+        self.is_reset = false;
+        Ok(())
+    }
+
     /// Replaces the IK options (validated).
     pub fn set_ik_options(&mut self, opts: IkOptions) -> Result<()> {
         opts.validate()?;

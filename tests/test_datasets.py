@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -213,3 +214,19 @@ def test_existing_folder_is_refused(recorded):
         text=True,
     )
     assert other.returncode == 2 and "other settings" in other.stderr
+
+
+def test_a_strided_env_window_equals_the_training_view(recorded):
+    """obs_history=T, history_stride=s in the env sees what TrainingView(obs_history=T, step=s)
+    gives a policy trained on the recording: the same rows, the same padding at the start."""
+    t_obs, stride = 4, 3
+    view = TrainingView(recorded, "EC2C", obs_history=t_obs, horizon=1, step=stride)
+    meta = load_episode_metadata(recorded)[0]
+    actions = np.stack(_load(recorded).hf_dataset.with_format("numpy")["action"][: meta["steps"]])
+    env = gym.make(ENV, obs_history=t_obs, history_stride=stride)
+    obs, _ = env.reset(seed=meta["seed"])
+    for t in range(0, meta["steps"], 7):
+        while env.unwrapped._tick < t:  # replay the recorded commands up to frame t
+            obs, *_ = env.step(actions[env.unwrapped._tick].astype(np.float64))
+        item = view[t]["observation.state"].numpy()
+        np.testing.assert_allclose(obs["state"].reshape(t_obs, 14), item, atol=2e-6, err_msg=t)

@@ -171,6 +171,8 @@ def test_cameras_render_every_kth_tick_and_repeat_in_between():
         ({"render_size": (0, 0)}, ValueError, "render_size"),
         ({"render_size": (-5, 10)}, ValueError, "render_size"),
         ({"image_size": (10**6, 8)}, ValueError, "image_size"),
+        ({"history_stride": 0}, ValueError, "history_stride"),
+        ({"history_stride": 2.5}, TypeError, "history_stride"),
     ],
 )
 def test_nonsense_keywords_are_rejected(kwargs, error, match):
@@ -225,3 +227,14 @@ def test_run_episode_sees_every_transition_and_accumulates_stages():
     # Each transition starts where the previous one ended.
     assert all(np.array_equal(a[1], b[0]) for a, b in itertools.pairwise(seen))
     assert env.unwrapped.heavy
+
+
+def test_strided_history_rows_are_stride_ticks_apart_and_start_padded():
+    env = gym.make("EC2C-ConveyorSort-v1", obs_history=3, history_stride=3)
+    obs, info = env.reset(seed=0)
+    executions = [info["execution"]]
+    assert np.array_equal(obs["execution"], np.stack(executions * 3))  # padded with the reset
+    for t in range(10):
+        obs, _, _, _, info = env.step(info["command"] + 0.001 * t)
+        executions.append(info["execution"])
+    assert np.array_equal(obs["execution"], np.stack([executions[k] for k in (4, 7, 10)]))

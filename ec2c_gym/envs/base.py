@@ -74,6 +74,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         *,
         obs_mode: str = "EC",
         obs_history: int = 1,
+        history_stride: int = 1,
         cameras: tuple[str, ...] | list[str] = (),
         image_size: tuple[int, int] = (96, 96),
         camera_every: int = 1,
@@ -95,6 +96,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._settings = {
             "obs_mode": obs_mode,
             "obs_history": obs_history,
+            "history_stride": history_stride,
             "cameras": cameras,
             "image_size": image_size,
             "camera_every": camera_every,
@@ -112,6 +114,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.obs_config = ObservationConfig(
             obs_mode=obs_mode,
             obs_history=obs_history,
+            history_stride=history_stride,
             cameras=cameras,  # type: ignore[arg-type]
             image_size=image_size,
             camera_every=camera_every,
@@ -153,6 +156,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             # which a real servo would execute as a violent motion. An unreachable command gets
             # the best effort near the current configuration (info["ik_converged"] False).
             ik_max_seeds=0,
+            history_stride=self.obs_config.history_stride,
         )
         self._stack.set_qpos_layout(*scene.qpos_layout)
         self._stack.set_joint_velocity_limits(np.tile(JOINT_VELOCITY_LIMITS_RAD_S, n), CONTROL_DT_S)

@@ -33,6 +33,12 @@ class ScriptedOperator:
     def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         raise NotImplementedError
 
+    @property
+    def ballistic(self) -> bool:
+        """Whether the operator is executing a practised ballistic motion (a throw): a
+        feed-forward program that a human's tracking smoothing does not apply to."""
+        return False
+
     def copy(self) -> ScriptedOperator:
         """An independent copy (phase, timers, command, random state); the env it drives is
         shared, not copied. A planner forks operators with it."""

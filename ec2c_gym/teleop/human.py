@@ -33,7 +33,9 @@ and turns its demonstrations into something that looks like a person at a leader
    Angles are filtered on their wrapped difference. The gripper width is not low-passed (opening
    and closing are discrete acts; a slowed release would spoil the throw) but delayed by the
    filter's ramp lag, round(2 ``smoothing_s`` / dt) ticks, so that it stays in step with the
-   position.
+   position. A practised ballistic motion (the toss's swing, where the operator says
+   ``ballistic``) is a feed-forward motor program, not tracking: it passes unsmoothed (the filter
+   restarts from it afterwards), as the delay still shifts it.
 4. **Path variation.** A smooth random offset (an Ornstein-Uhlenbeck process per axis, standard
    deviation ``path_noise_m``, correlation time ``path_noise_time_s``) is added to the commanded
    position, gated by the planned speed: it fades in (time constant ``gate_time_s``) only while
@@ -283,6 +285,7 @@ class HumanOperator(ScriptedOperator):
         self.n_arms = len(cmd0) // 7
         self._angles = np.tile(_ANGLES, self.n_arms)
         self._delay: deque[np.ndarray] = deque([cmd0.copy() for _ in range(p.delay_ticks)])
+        self._ballistic_delay: deque[bool] = deque([False] * p.delay_ticks)
         self._plan = cmd0.copy()
         self._y1, self._y2 = cmd0.copy(), cmd0.copy()
         self._prev_delayed = cmd0.copy()
@@ -392,6 +395,8 @@ class HumanOperator(ScriptedOperator):
         # 2. Perception delay: the plan made k ticks ago.
         self._delay.append(self._plan.copy())
         delayed = self._delay.popleft()
+        self._ballistic_delay.append(bool(self.inner.ballistic))
+        ballistic = self._ballistic_delay.popleft()
         # 3. Path variation, gated by the planned speed, and the supervisor's displacement.
         cmd = delayed.copy()
         c = self.config
@@ -411,7 +416,12 @@ class HumanOperator(ScriptedOperator):
         offset = self._gate[:, None] * self._noise + self._displacement()
         cmd.reshape(self.n_arms, 7)[:, :3] += offset
         # 4. Motor smoothing: critically damped second order (two exact first-order stages).
-        if p.smoothing_s > 0.0:
+        if ballistic:
+            out = cmd
+            self._y1[:], self._y2[:] = cmd, cmd
+            for grip in self._grip_delay:
+                grip[:] = cmd[6::7]
+        elif p.smoothing_s > 0.0:
             alpha = 1.0 - math.exp(-self.dt / p.smoothing_s)
             for stage, src in ((1, cmd), (2, None)):
                 y = self._y1 if stage == 1 else self._y2

@@ -97,6 +97,11 @@ class TossOperator(ScriptedOperator):
         self.released = False
         self.cube_yaw = 0.0
 
+    @property
+    def ballistic(self) -> bool:
+        """The swing and its follow-through are a practised feed-forward motion."""
+        return self.phase in ("swing", "follow")
+
     def _swing_q(self, tau: float) -> np.ndarray:
         """Joint configuration at time ``tau`` (s) from the release: each joint accelerates
         uniformly over its run-up to its rate at ``tau = 0``, then keeps it."""

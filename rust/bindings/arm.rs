@@ -165,7 +165,8 @@ impl ArmStack {
     #[new]
     #[pyo3(signature = (
         arms, obs_history, obs_mode, workspace_low, workspace_high,
-        ik_tol_pos_m=1e-5, ik_tol_rot_rad=1e-5, ik_max_iters=100, ik_max_seeds=10
+        ik_tol_pos_m=1e-5, ik_tol_rot_rad=1e-5, ik_max_iters=100, ik_max_seeds=10,
+        history_stride=1
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -178,6 +179,7 @@ impl ArmStack {
         ik_tol_rot_rad: f64,
         ik_max_iters: i64,
         ik_max_seeds: i64,
+        history_stride: i64,
     ) -> PyResult<Self> {
         let n_arms = arms.len();
         if n_arms == 0 || n_arms > MAX_ARMS {
@@ -200,6 +202,7 @@ impl ArmStack {
             max_seeds: non_negative("ik_max_seeds", ik_max_seeds)?,
             ..IkOptions::default()
         })?;
+        inner.set_history_stride(non_negative("history_stride", history_stride)?)?;
         Ok(ArmStack { inner })
     }
 
@@ -308,6 +311,11 @@ impl ArmStack {
     #[getter]
     fn obs_mode(&self) -> &'static str {
         self.inner.mode().as_str()
+    }
+
+    #[getter]
+    fn history_stride(&self) -> usize {
+        self.inner.history().stride()
     }
 
     #[getter]
