@@ -76,6 +76,9 @@ def test_cube_resting_in_the_bin_is_success_and_outside_is_not():
     u = env.unwrapped
     b = u.bin_centre()
     _place_cube(env, (b[0] + 0.05, b[1] - 0.05, BIN_FLOOR_Z + CUBE_HALF))
+    # Never held: swatted there, not thrown.
+    assert u.evaluate().stages["in_bin"] and not u.evaluate().success
+    u.record.grasped = True  # as if the arm had held and thrown it
     ev = u.evaluate()
     stages, success = ev.stages, ev.success
     assert success and stages["in_bin"] and stages["landed"]

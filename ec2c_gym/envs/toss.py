@@ -53,7 +53,8 @@ class TossEnv(EC2CEnv):
 
     ## Episode End
     Terminated on success: the cube's centre inside the bin's inner footprint and below its rim,
-    at rest (speed under 0.05 m/s and 0.5 rad/s). Truncated after 10 s (600 steps) or on a
+    at rest (speed under 0.05 m/s and 0.5 rad/s), after the arm has held it (``grasped`` is
+    sticky for the success: a cube swatted off the table into the bin does not count). Truncated after 10 s (600 steps) or on a
     physics instability. A cube that has come to rest anywhere else is not a success (the
     episode runs on until it is truncated).
 
@@ -70,7 +71,7 @@ class TossEnv(EC2CEnv):
       inertia (Microwave's object inertia now scales with its mass), unknown or malformed
       ``reset`` options raise, per-episode controller options, ``payload_range``,
       ``camera_every``, ``get_state`` / ``set_state``; the servo's joint velocity limits (the
-      ARX SDK's 4-5 rad/s, rate-limited joint targets).
+      ARX SDK's 4-5 rad/s, rate-limited joint targets); only a held cube lands.
     * v0: initial release.
     """
 

@@ -37,6 +37,8 @@ ARM_REACH = 0.70
 @dataclass
 class TossRecord(TaskRecord):
     bin_xy: tuple[float, float] = (0.95, 0.0)
+    #: Sticky: the cube has been lifted between both fingers (only a thrown cube lands).
+    grasped: bool = False
 
 
 class TossTask(Task):
@@ -91,6 +93,12 @@ class TossTask(Task):
         x, y, z = data.xpos[self.cube_body].tolist()
         return _inside(x, y, z, record.bin_xy)
 
+    def update(self, data: Any, record: TossRecord) -> None:
+        held = both_touching(data.sensordata, self.touch)
+        record.grasped = record.grasped or (
+            held and data.xpos[self.cube_body, 2] > CUBE_HALF + 0.01
+        )
+
     def evaluate(self, data: Any, record: TossRecord) -> Evaluation:
         x, y, z = data.xpos[self.cube_body].tolist()
         vx, vy, vz, wx, wy, wz = data.qvel[self.cube_qvel].tolist()
@@ -99,7 +107,8 @@ class TossTask(Task):
         resting = vx * vx + vy * vy + vz * vz < REST_SPEED * REST_SPEED and (
             wx * wx + wy * wy + wz * wz < REST_ANGVEL * REST_ANGVEL
         )
-        success = inside and resting
+        # Only a cube the arm held and threw lands: one swatted off the table does not.
+        success = inside and resting and record.grasped
         bx, by = record.bin_xy
         dx, dy, dz = x - bx, y - by, z - BIN_FLOOR_Z - 0.1
         reward = -math.sqrt(dx * dx + dy * dy + dz * dz)
