@@ -54,9 +54,9 @@ class TossEnv(EC2CEnv):
     ## Episode End
     Terminated on success: the cube's centre inside the bin's inner footprint and below its rim,
     at rest (speed under 0.05 m/s and 0.5 rad/s), after the arm has held it (``grasped`` is
-    sticky for the success: a cube swatted off the table into the bin does not count). Truncated after 10 s (600 steps) or on a
-    physics instability. A cube that has come to rest anywhere else is not a success (the
-    episode runs on until it is truncated).
+    sticky for the success: a cube swatted off the table into the bin does not count).
+    Truncated after 10 s (600 steps) or on a physics instability. A cube that has come to rest
+    anywhere else is not a success (the episode runs on until it is truncated).
 
     ## Arguments
     The controller and observation knobs of every EC2C env (``obs_mode``, ``obs_history``,
