@@ -240,8 +240,7 @@ class ChunkRunner:
 
     Args:
         env: a single EC2C env (e.g. ``gym.make("EC2C-PlugClear-v1")``; wrappers are fine).
-            Vector envs are not supported yet: ``ec2c_gym.vector`` does not exist; when it does,
-            it will need the batched executor (DESIGN.md's ``batch`` module) rather than a loop.
+            For a vector env, :class:`VectorChunkRunner` runs episodes in all its environments.
         policy: a chunk policy or a LeRobot policy (see the module docstring).
         mode: ``"sync"``, ``"naive_async"``, ``"temporal_ensemble"`` or ``"inpaint"``.
         horizon: model steps per chunk (the paper's 30).
@@ -282,8 +281,7 @@ class ChunkRunner:
     ) -> None:
         if isinstance(env, gym.vector.VectorEnv):
             raise TypeError(
-                "ChunkRunner drives a single env; run one runner per environment of a "
-                "vector env's single-env equivalent (gym.make)"
+                "ChunkRunner drives a single env; VectorChunkRunner drives an EC2C vector env"
             )
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")

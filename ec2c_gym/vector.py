@@ -234,7 +234,7 @@ class EC2CVectorEnv(VectorEnv):
         self._done[mask] = False
         self._fresh_stacks.clear()  # only a step's autoresets put fresh stacks back
         infos = [
-            results[i][1] if i in results else self._row_info(self._last_info, i) for i in range(n)
+            results[i][1] if i in results else self.row_info(self._last_info, i) for i in range(n)
         ]
         obs = self._gather_obs(results, previous=self._last_obs)
         self._last_obs, self._last_info = obs, self._batch_infos(infos)
@@ -405,7 +405,11 @@ class EC2CVectorEnv(VectorEnv):
             info["stages"][key][i] = r_info["stages"].get(key, False)
             info["stages"]["_" + key][i] = key in r_info["stages"]
 
-    def _row_info(self, info: dict, i: int) -> dict[str, Any]:
+    def row_obs(self, obs: dict[str, Any], i: int) -> dict[str, Any]:
+        """Environment ``i``'s observation as the single env gives it (copies)."""
+        return {key: value[i].copy() for key, value in obs.items()}
+
+    def row_info(self, info: dict, i: int) -> dict[str, Any]:
         """Environment ``i``'s info as the single env gives it."""
         row = {key: copy_tree(info[key][i]) for key in _INFO_KEYS}
         stages = info["stages"]

@@ -134,3 +134,45 @@ def _readme_block(marker: str) -> str:
 @pytest.mark.parametrize("marker", ["make_vec", "get_state"])
 def test_readme_recipes_run(marker):
     exec(compile(_readme_block(marker), f"README ({marker})", "exec"), {})
+
+
+def _ramp_policy(obs, prefix=None, mask=None):
+    """A deterministic chunk policy: from the current command, a slow ramp down and forward."""
+    start = np.asarray(obs["command"])[-1]
+    steps = np.arange(1, 31)[:, None]
+    chunk = np.tile(start, (30, 1))
+    chunk[:, 0] += 0.002 * steps[:, 0]
+    chunk[:, 2] -= 0.001 * steps[:, 0]
+    return chunk
+
+
+@pytest.mark.parametrize("mode", ["sync", "inpaint", "temporal_ensemble"])
+def test_vector_chunk_runner_equals_the_single_runner(mode):
+    from ec2c_gym.runtime import ChunkRunner
+    from ec2c_gym.runtime_vector import VectorChunkRunner
+
+    seeds = [3, 1, 4, 1, 5]
+    kwargs = {"mode": mode, "latency": 0.1, "seed": 7}
+    single = ChunkRunner(gym.make("EC2C-Toss-v1", max_episode_steps=70), _ramp_policy, **kwargs)
+    venv = gym.make_vec(
+        "EC2C-Toss-v1", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=70
+    )
+    vector = VectorChunkRunner(venv, _ramp_policy, **kwargs)
+    for a, b in zip(single.run(seeds), vector.run(seeds), strict=True):
+        assert (a.seed, a.steps, a.success, a.stages) == (b.seed, b.steps, b.success, b.stages)
+        assert a.latency_ticks == b.latency_ticks
+        assert a.jerk == b.jerk and a.jerk_max == b.jerk_max
+
+
+def test_vector_chunk_runner_refuses_what_it_cannot_run():
+    from ec2c_gym.chunk_policies import OperatorChunkPolicy
+    from ec2c_gym.runtime_vector import VectorChunkRunner
+    from ec2c_gym.teleop import TossOperator
+
+    venv = gym.make_vec("EC2C-Toss-v1", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(TypeError, match="ChunkRunner"):
+        VectorChunkRunner(venv, OperatorChunkPolicy(TossOperator))
+    with pytest.raises(ValueError, match="latency"):
+        VectorChunkRunner(venv, _ramp_policy, measure_latency=True)
+    with pytest.raises(TypeError, match="vector env"):
+        VectorChunkRunner(gym.make("EC2C-Toss-v1"), _ramp_policy)
