@@ -31,9 +31,11 @@ import numpy as np
 import ec2c_gym
 from ec2c_gym.constants import WORKSPACE_HIGH, WORKSPACE_LOW
 
-#: A loose object moving faster than this (m/s) counts as flung; one further than this from the
-#: base (m) is counted apart (a 5 m/s object can roll far off the table).
-FLING_SPEED_M_S = 6.0
+#: A loose object moving faster than this (m/s) counts as flung: the documented bound (the
+#: fastest measured under 10^6 adversarial steps per task is 7.85 m/s, a plug struck by the
+#: hand; before the joint velocity limits, 16 m/s). One further than FLING_DISTANCE_M from the
+#: base (m) is counted apart: a struck object can roll off the table.
+FLING_SPEED_M_S = 8.0
 FLING_DISTANCE_M = 2.0
 #: The smooth driver's largest command change per tick: position (m) and angle (rad).
 SMOOTH_STEP = (0.005, 0.03)
