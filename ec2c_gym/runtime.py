@@ -32,7 +32,7 @@ import numpy as np
 
 from ec2c_gym import _core
 from ec2c_gym.config import check_int
-from ec2c_gym.episode import run_episode
+from ec2c_gym.episode import EpisodeOutcome, run_episode
 
 #: The executor modes, in documentation order.
 MODES: tuple[str, ...] = ("sync", "naive_async", "temporal_ensemble", "inpaint")
@@ -90,6 +90,31 @@ def motion_jerk(positions: np.ndarray, dt: float) -> tuple[float, float]:
         return math.nan, math.nan
     j = np.linalg.norm(np.diff(p, n=3, axis=0), axis=-1) / dt**3
     return float(j.mean()), float(j.max())
+
+
+def episode_report(
+    out: EpisodeOutcome,
+    mode: str,
+    positions: list[np.ndarray],
+    latencies: list[int],
+    dt: float,
+) -> EpisodeReport:
+    """The report of a chunked episode: its outcome, the executed TCP positions (one (n_arms,
+    3) array per tick, reset included) and the inference latencies in ticks."""
+    jerk, jerk_max = motion_jerk(np.stack(positions), dt)
+    return EpisodeReport(
+        seed=int(out.seed),  # a chunked episode always starts from a seed
+        mode=mode,
+        success=out.success,
+        stages=out.stages,
+        steps=out.steps,
+        jerk=jerk,
+        jerk_max=jerk_max,
+        n_inferences=len(latencies),
+        mean_latency_ticks=float(np.mean(latencies)) if latencies else math.nan,
+        latency_ticks=latencies,
+        unstable=out.unstable,
+    )
 
 
 class LeRobotPolicyAdapter:
@@ -404,20 +429,7 @@ class ChunkRunner:
             seed,
             on_step=lambda _o, _i, _a, _no, next_info: positions.append(_positions(next_info)),
         )
-        jerk, jerk_max = motion_jerk(np.stack(positions), self.control_dt)
-        return EpisodeReport(
-            seed=seed,
-            mode=self.mode,
-            success=out.success,
-            stages=out.stages,
-            steps=out.steps,
-            jerk=jerk,
-            jerk_max=jerk_max,
-            n_inferences=len(latencies),
-            mean_latency_ticks=float(np.mean(latencies)) if latencies else math.nan,
-            latency_ticks=latencies,
-            unstable=out.unstable,
-        )
+        return episode_report(out, self.mode, positions, latencies, self.control_dt)
 
     def run(self, seeds: Any) -> list[EpisodeReport]:
         """:meth:`run_episode` for each seed, in order."""

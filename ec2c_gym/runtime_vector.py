@@ -18,32 +18,31 @@ latency is not supported (a vector step is shared by every environment).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
-from ec2c_gym.runtime import ChunkRunner, EpisodeReport, motion_jerk
+from ec2c_gym.episode import EpisodeOutcome
+from ec2c_gym.runtime import ChunkRunner, EpisodeReport, episode_report
 from ec2c_gym.vector import EC2CVectorEnv
 
 
 class _Episode:
-    """One episode in progress in one environment."""
+    """One episode in progress in one environment: its outcome so far, as run_episode keeps it."""
 
     def __init__(self, seed: int, info: dict[str, Any]) -> None:
-        self.seed = seed
+        self.outcome = EpisodeOutcome(seed=seed, first_info=info, stages=dict(info["stages"]))
+        self.outcome.success = bool(info["is_success"])
         self.positions = [_positions(info)]
-        self.reached = dict(info["stages"])
-        self.success = bool(info["is_success"])
-        self.steps = 0
         self.latencies: list[int] = []
 
     def record(self, info: dict[str, Any]) -> None:
-        self.steps += 1
+        out = self.outcome
+        out.steps += 1
         self.positions.append(_positions(info))
         for k, v in info["stages"].items():
-            self.reached[k] = self.reached.get(k, False) or bool(v)
-        self.success = self.success or bool(info["is_success"])
+            out.stages[k] = bool(out.stages.get(k, False) or v)
+        out.success = out.success or bool(info["is_success"])
 
 
 def _positions(info: dict[str, Any]) -> np.ndarray:
@@ -96,21 +95,8 @@ class VectorChunkRunner:
         return _Episode(seed, row_info)
 
     def _report(self, ep: _Episode, unstable: bool) -> EpisodeReport:
-        jerk, jerk_max = motion_jerk(np.stack(ep.positions), self.control_dt)
-        lat = ep.latencies
-        return EpisodeReport(
-            seed=ep.seed,
-            mode=self.mode,
-            success=ep.success,
-            stages=ep.reached,
-            steps=ep.steps,
-            jerk=jerk,
-            jerk_max=jerk_max,
-            n_inferences=len(lat),
-            mean_latency_ticks=float(np.mean(lat)) if lat else math.nan,
-            latency_ticks=lat,
-            unstable=unstable,
-        )
+        ep.outcome.unstable = unstable
+        return episode_report(ep.outcome, self.mode, ep.positions, ep.latencies, self.control_dt)
 
     def run(self, seeds: Any) -> list[EpisodeReport]:
         """One episode per seed, spread over the environments; reports in seed order."""
