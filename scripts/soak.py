@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import mujoco
 import numpy as np
+from tqdm import tqdm
 
 import ec2c_gym
 from ec2c_gym.constants import WORKSPACE_HIGH, WORKSPACE_LOW
@@ -143,6 +144,14 @@ def run_cell(env_id: str, driver: str, args: argparse.Namespace, seed: int) -> C
     rss0, t0 = _rss_mb(), time.perf_counter()
     qadr, vadr = _free_joints(envs[0].unwrapped.model)
     per_mode = max(1, args.steps // len(modes))
+    bar = tqdm(
+        total=args.steps,
+        unit="step",
+        desc=f"{env_id} {driver}",
+        leave=False,
+        file=sys.stderr,
+        disable=args.quiet,
+    )
     for k, venv in enumerate(envs):
         u = venv.unwrapped
         arm_dofs = np.concatenate([a.qpos_adr for a in u.scene.arms])  # hinge: qpos = dof
@@ -175,6 +184,7 @@ def run_cell(env_id: str, driver: str, args: argparse.Namespace, seed: int) -> C
                 smooth = _Smooth(rng, info["command"])
                 continue
             steps += n
+            bar.update(n)
             _check_obs(cell, venv.single_observation_space, obs, n)
             if not np.isfinite(reward).all():
                 cell.non_finite += int((~np.isfinite(reward)).sum())
@@ -197,6 +207,7 @@ def run_cell(env_id: str, driver: str, args: argparse.Namespace, seed: int) -> C
                 cell.far += int((dist > FLING_DISTANCE_M).sum())
         cell.steps += steps
         venv.close()
+    bar.close()
     cell.seconds = time.perf_counter() - t0
     cell.rss_growth_mb = _rss_mb() - rss0
     return cell
@@ -236,6 +247,7 @@ def main(argv: list[str] | None = None) -> list[Cell]:
     parser.add_argument("--num-envs", type=int, default=16)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     print(HEADER, flush=True)
     cells = []

@@ -23,7 +23,9 @@ def soak():
 
 
 def test_short_soak_counts_nothing_that_must_not_happen(soak, capsys):
-    cells = soak.main(["--steps", "6000", "--seconds", "1.1", "--num-envs", "8", "--threads", "1"])
+    cells = soak.main(
+        ["--steps", "6000", "--seconds", "1.1", "--num-envs", "8", "--threads", "1", "--quiet"]
+    )
     print(capsys.readouterr().out)
     assert len(cells) == 18 and all(c.steps > 0 for c in cells)
     for c in cells:
