@@ -73,3 +73,12 @@ def test_arm_stack_refuses_current_before_reset_and_duplicate_layouts():
         stack.current()
     with pytest.raises(ValueError, match="twice"):
         stack.set_qpos_layout([0, 1, 2, 3, 4, 5], [5, 6])
+
+
+@pytest.mark.parametrize("seed", [2**64, -1])
+def test_latency_model_seeds_out_of_range_are_value_errors(seed):
+    with pytest.raises(ValueError, match=r"seed: must be an integer in \[0, 2\*\*64\)"):
+        _core.LatencyModel.fixed(0.1, seed)
+    model = _core.LatencyModel.uniform(0.0, 0.1, 2**64 - 1)
+    with pytest.raises(ValueError, match="seed"):
+        model.reseed(seed)

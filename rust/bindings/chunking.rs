@@ -2,11 +2,12 @@
 //! `LatencyModel`, `latency_to_ticks` (semantics in `rust/chunking.rs`, `rust/latency.rs`
 //! and the stub file).
 
-use super::{fmt_shape, new_array2, non_negative, F64Input};
+use super::{fmt_shape, new_array2, non_negative, CoreError, F64Input};
 use crate::chunking::{ChunkConfig, ChunkExecutor as RsChunkExecutor, ChunkMode};
 use crate::error::Error;
 use crate::latency::{seconds_to_ticks, LatencyDist, LatencyModel as RsLatencyModel};
 use numpy::{PyArray1, PyArray2};
+use pyo3::exceptions::PyOverflowError;
 use pyo3::prelude::*;
 
 /// `(prefix (H, D), mask (H,))` of `begin_inference`.
@@ -16,6 +17,24 @@ type PrefixMask<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
 #[pyclass(module = "ec2c_gym._core", name = "ChunkExecutor")]
 pub struct ChunkExecutor {
     inner: RsChunkExecutor,
+}
+
+/// A seed argument: any Python int in `0 .. 2**64`; out of range is a CoreError (a ValueError)
+/// naming the range, not PyO3's OverflowError.
+struct Seed(u64);
+
+impl FromPyObject<'_, '_> for Seed {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'_, '_, PyAny>) -> Result<Self, Self::Error> {
+        match obj.extract::<u64>() {
+            Ok(v) => Ok(Seed(v)),
+            Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => Err(CoreError::new_err(
+                format!("seed: must be an integer in [0, 2**64), got {}", &*obj),
+            )),
+            Err(e) => Err(e),
+        }
+    }
 }
 
 fn latency_arg(v: i64) -> PyResult<u64> {
@@ -190,29 +209,29 @@ impl LatencyModel {
 impl LatencyModel {
     /// Always `seconds`.
     #[staticmethod]
-    #[pyo3(signature = (seconds, seed=0))]
-    fn fixed(seconds: f64, seed: u64) -> PyResult<Self> {
-        Self::make(LatencyDist::Fixed(seconds), seed)
+    #[pyo3(signature = (seconds, seed=Seed(0)))]
+    fn fixed(seconds: f64, seed: Seed) -> PyResult<Self> {
+        Self::make(LatencyDist::Fixed(seconds), seed.0)
     }
 
     /// Uniform on [lo, hi).
     #[staticmethod]
-    #[pyo3(signature = (lo, hi, seed=0))]
-    fn uniform(lo: f64, hi: f64, seed: u64) -> PyResult<Self> {
-        Self::make(LatencyDist::Uniform { lo, hi }, seed)
+    #[pyo3(signature = (lo, hi, seed=Seed(0)))]
+    fn uniform(lo: f64, hi: f64, seed: Seed) -> PyResult<Self> {
+        Self::make(LatencyDist::Uniform { lo, hi }, seed.0)
     }
 
     /// Gaussian clipped into [lo, hi].
     #[staticmethod]
-    #[pyo3(signature = (mean, std, lo, hi, seed=0))]
-    fn normal(mean: f64, std: f64, lo: f64, hi: f64, seed: u64) -> PyResult<Self> {
-        Self::make(LatencyDist::Normal { mean, std, lo, hi }, seed)
+    #[pyo3(signature = (mean, std, lo, hi, seed=Seed(0)))]
+    fn normal(mean: f64, std: f64, lo: f64, hi: f64, seed: Seed) -> PyResult<Self> {
+        Self::make(LatencyDist::Normal { mean, std, lo, hi }, seed.0)
     }
 
     /// median * exp(sigma * z) clipped into [lo, hi].
     #[staticmethod]
-    #[pyo3(signature = (median, sigma, lo, hi, seed=0))]
-    fn lognormal(median: f64, sigma: f64, lo: f64, hi: f64, seed: u64) -> PyResult<Self> {
+    #[pyo3(signature = (median, sigma, lo, hi, seed=Seed(0)))]
+    fn lognormal(median: f64, sigma: f64, lo: f64, hi: f64, seed: Seed) -> PyResult<Self> {
         Self::make(
             LatencyDist::LogNormal {
                 median,
@@ -220,7 +239,7 @@ impl LatencyModel {
                 lo,
                 hi,
             },
-            seed,
+            seed.0,
         )
     }
 
@@ -235,8 +254,8 @@ impl LatencyModel {
     }
 
     /// Restart the generator from `seed`.
-    fn reseed(&mut self, seed: u64) {
-        self.inner.reseed(seed);
+    fn reseed(&mut self, seed: Seed) {
+        self.inner.reseed(seed.0);
     }
 
     /// An independent copy (same distribution, seed and generator state).
