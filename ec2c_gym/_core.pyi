@@ -224,6 +224,9 @@ class ArmStack:
     def set_qpos_layout(self, joints: Sequence[int], fingers: Sequence[int]) -> None:
         """Declare where the measurement sits in the simulator's position vector: ``joints``
         holds 6 indices per arm, ``fingers`` 2 per arm (the width is their sum)."""
+    def reset_qpos(self, qpos: _ArrayLike) -> None:
+        """:meth:`reset` reading ``q`` and the gripper widths out of ``qpos`` through
+        :meth:`set_qpos_layout` (each width the sum of the arm's two finger slides)."""
     def observe_qpos(self, qpos: _ArrayLike) -> Observation:
         """:meth:`observe` reading ``q`` and the gripper widths straight out of ``qpos``
         (MuJoCo's ``data.qpos``) through :meth:`set_qpos_layout`. Raises CoreError without a

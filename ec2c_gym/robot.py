@@ -97,8 +97,9 @@ class Arm:
     def finger_targets(gripper_width: np.ndarray) -> np.ndarray:
         """The two finger slides' targets for a gripper width (..., 1): half the width each.
 
-        The one owner of the gripper-width rule; the measured width is the sum of the two
-        slides (the Rust stack's qpos layout).
+        The commanded half of the gripper-width rule; the measured width is the sum of the two
+        slides, read by the Rust stack through its qpos layout (``reset_qpos``,
+        ``observe_qpos``).
         """
         half = 0.5 * gripper_width
         return np.concatenate((half, half), axis=-1)

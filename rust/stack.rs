@@ -202,10 +202,14 @@ impl ArmStack {
     /// Whether [`ArmStack::observe_qpos_into`] would accept `qpos`: a layout is set, `qpos`
     /// is long enough and the values it reads are finite. Changes nothing.
     pub fn check_qpos(&self, qpos: &[f64]) -> Result<()> {
+        self.check_qpos_for("observe_qpos", qpos)
+    }
+
+    fn check_qpos_for(&self, what: &str, qpos: &[f64]) -> Result<()> {
         let layout = self
             .layout
             .as_ref()
-            .ok_or_else(|| Error::invalid("observe_qpos: call set_qpos_layout first"))?;
+            .ok_or_else(|| Error::invalid(format!("{what}: call set_qpos_layout first")))?;
         if qpos.len() <= layout.max_index {
             return Err(Error::shape(
                 "qpos",
@@ -224,31 +228,41 @@ impl ArmStack {
         }
     }
 
-    /// [`ArmStack::observe_into`] reading `q` and the gripper widths out of `qpos` through the
-    /// layout given to [`ArmStack::set_qpos_layout`].
-    pub fn observe_qpos_into(&mut self, qpos: &[f64]) -> Result<()> {
-        let mut layout = self
-            .layout
-            .take()
-            .ok_or_else(|| Error::invalid("observe_qpos: call set_qpos_layout first"))?;
-        if qpos.len() <= layout.max_index {
-            let err = Error::shape(
-                "qpos",
-                format!("at least {} values", layout.max_index + 1),
-                qpos.len().to_string(),
-            );
-            self.layout = Some(layout);
-            return Err(err);
-        }
+    /// Reads the joints and gripper widths out of `qpos` through the layout (the width is the
+    /// sum of an arm's two finger slides: the one place that rule is applied) and hands them to
+    /// `apply` (reset or observe).
+    fn with_qpos(
+        &mut self,
+        what: &str,
+        qpos: &[f64],
+        apply: fn(&mut ArmStack, &[f64], &[f64]) -> Result<()>,
+    ) -> Result<()> {
+        self.check_qpos_for(what, qpos)?;
+        let Some(mut layout) = self.layout.take() else {
+            return Err(Error::invalid(format!(
+                "{what}: call set_qpos_layout first"
+            )));
+        };
         for (dst, &i) in layout.q.iter_mut().zip(&layout.joints) {
             *dst = qpos[i];
         }
         for (arm, g) in layout.grip.iter_mut().enumerate() {
             *g = qpos[layout.fingers[2 * arm]] + qpos[layout.fingers[2 * arm + 1]];
         }
-        let result = self.observe_into(&layout.q, &layout.grip);
+        let result = apply(self, &layout.q, &layout.grip);
         self.layout = Some(layout);
         result
+    }
+
+    /// [`ArmStack::observe_into`] reading `q` and the gripper widths out of `qpos` through the
+    /// layout given to [`ArmStack::set_qpos_layout`].
+    pub fn observe_qpos_into(&mut self, qpos: &[f64]) -> Result<()> {
+        self.with_qpos("observe_qpos", qpos, ArmStack::observe_into)
+    }
+
+    /// [`ArmStack::reset`] from the simulator's `qpos` through the layout.
+    pub fn reset_qpos(&mut self, qpos: &[f64]) -> Result<()> {
+        self.with_qpos("reset_qpos", qpos, ArmStack::reset)
     }
 
     /// Spaces the observation window's rows `stride` observations apart (see
@@ -615,6 +629,19 @@ mod tests {
         let e = a.observe_qpos_into(&qpos[..7]).unwrap_err();
         assert!(e.to_string().contains("qpos"), "{e}");
         assert!(a.observe_qpos_into(&qpos).is_ok()); // the layout survives an error
+    }
+
+    #[test]
+    fn reset_qpos_equals_reset_from_the_same_measurement() {
+        let mut a = stack(1, 2, ObsMode::EC);
+        let mut b = stack(1, 2, ObsMode::EC);
+        a.set_qpos_layout(&[0, 1, 2, 3, 4, 5], &[6, 7]).unwrap();
+        let qpos = [0.1, 1.0, 0.8, 0.2, 0.0, 0.3, 0.01, 0.015];
+        assert!(b.reset_qpos(&qpos).is_err()); // no layout
+        a.reset_qpos(&qpos).unwrap();
+        b.reset(&qpos[..6], &[0.025]).unwrap();
+        assert_eq!(a.execution_now(), b.execution_now());
+        assert!(a.reset_qpos(&qpos[..5]).is_err());
     }
 
     #[test]

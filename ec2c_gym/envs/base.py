@@ -258,7 +258,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         task.update(d, record)
         task.apply_visuals(m, record)
         self._warnings_seen = int(d.warning.number.sum())
-        self._stack.reset(*self._measured())
+        self._stack.reset_qpos(d.qpos)
         out = self._stack.current()  # reset filled the window; nothing is pushed twice
         self._needs_reset = False
         ev = task.evaluate(d, record)
@@ -380,12 +380,6 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         return copy_tree(self._last)
 
     # ------------------------------------------------------------------ internals
-    def _measured(self) -> tuple[np.ndarray, np.ndarray]:
-        qpos = self.data.qpos
-        q = np.concatenate([qpos[a.qpos_adr] for a in self.arms])
-        fingers = np.stack([qpos[a.finger_qpos_adr] for a in self.arms])
-        return q, fingers.sum(axis=1)
-
     def _physics_unstable(self) -> bool:
         # MuJoCo checks positions, velocities and accelerations for NaN and overflow itself
         # (mj_checkPos/Vel/Acc); it raises a warning and resets the state. A new warning of any

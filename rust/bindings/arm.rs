@@ -289,6 +289,12 @@ impl ArmStack {
         Ok(self.inner.set_qpos_layout(&joints, &fingers)?)
     }
 
+    /// ``reset`` reading the measurement straight out of the simulator's ``qpos``.
+    fn reset_qpos(&mut self, qpos: &Bound<'_, PyAny>) -> PyResult<()> {
+        let qi = F64Input::new(qpos, "qpos")?;
+        Ok(self.inner.reset_qpos(qi.vector("qpos")?)?)
+    }
+
     /// ``observe`` reading the measurement straight out of the simulator's ``qpos``.
     fn observe_qpos<'py>(&mut self, qpos: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         {
