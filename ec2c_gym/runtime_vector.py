@@ -78,9 +78,11 @@ class VectorChunkRunner:
         if isinstance(policy, OperatorChunkPolicy):
             raise TypeError("OperatorChunkPolicy plans on a fork of a single env: use ChunkRunner")
         self.envs = venv
-        # One runner per environment: its executor and latency model; the scratch single env
-        # of the vector env gives them the task's shapes and control period.
-        self.runners = [ChunkRunner(venv._scratch, policy, **kwargs) for _ in range(venv.num_envs)]
+        # One runner per environment: its executor and latency model; the vector env's single
+        # env gives them the task's shapes and control period.
+        self.runners = [
+            ChunkRunner(venv.single_env, policy, **kwargs) for _ in range(venv.num_envs)
+        ]
         self.mode = self.runners[0].mode
         self.control_dt = venv.control_dt
 

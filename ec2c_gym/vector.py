@@ -149,7 +149,7 @@ class EC2CVectorEnv(VectorEnv):
         self._template = {name: getattr(model, name).copy() for name in _EPISODE_MODEL_FIELDS}
         self._expanded: dict[str, np.ndarray] = {}
         self._episode_sig: list[Any] = [None] * n
-        self._stacks = _core.ArmStackBatch(scratch._stack, n)
+        self._stacks = _core.ArmStackBatch(scratch.get_state().stack, n)
         self._ctrl_idx = as_slice(self.scene.ctrl_idx)
         self._records: list[Any] = [None] * n
         # Every episode's noise table has the same length: one (N, ticks, dim) array.
@@ -175,11 +175,12 @@ class EC2CVectorEnv(VectorEnv):
         if seed is not None or self._rngs[i] is None:
             obs, info = s.reset(seed=seed, options=options)
         else:
-            s._np_random = self._rngs[i]
+            s.np_random = self._rngs[i]  # this environment's generator continues
             obs, info = s.reset(options=options)
         self._rngs[i] = s.np_random
         st = s.get_state()
-        self._load_episode_model(i, (st.controller, tuple(sorted(s._masses.items()))))
+        masses = self.scene.episode_masses(st.record, st.controller)
+        self._load_episode_model(i, (st.controller, tuple(sorted(masses.items()))))
         self.batch.state[i] = st.physics
         self.batch.warning[i, :, 0] = s.data.warning.lastinfo
         self.batch.warning[i, :, 1] = s.data.warning.number
@@ -404,6 +405,12 @@ class EC2CVectorEnv(VectorEnv):
         for key in self._stage_keys:
             info["stages"][key][i] = r_info["stages"].get(key, False)
             info["stages"]["_" + key][i] = key in r_info["stages"]
+
+    @property
+    def single_env(self) -> EC2CEnv:
+        """A single env of the same task and settings (the one the resets run on); its
+        ``control_dt``, spaces and task are those of every environment here."""
+        return self._scratch
 
     def row_obs(self, obs: dict[str, Any], i: int) -> dict[str, Any]:
         """Environment ``i``'s observation as the single env gives it (copies)."""

@@ -90,12 +90,11 @@ def _free_joints(model: mujoco.MjModel) -> tuple[list[int], list[int]]:
 
 class _Smooth:
     def __init__(self, rng: np.random.Generator, start: np.ndarray) -> None:
+        arms = start.shape[1] // 7
         self.rng, self.cmd = rng, start.copy()
-        self.low, self.high = np.tile(WORKSPACE_LOW, start.shape[1] // 7), None
-        self.high = np.tile(WORKSPACE_HIGH, start.shape[1] // 7)
+        self.low, self.high = np.tile(WORKSPACE_LOW, arms), np.tile(WORKSPACE_HIGH, arms)
+        self.step = np.tile([*(SMOOTH_STEP[0],) * 3, *(SMOOTH_STEP[1],) * 3, 0.002], arms)
         self.target = self._draw(len(start))
-        step = np.tile([*(SMOOTH_STEP[0],) * 3, *(SMOOTH_STEP[1],) * 3, 0.002], start.shape[1] // 7)
-        self.step = step
 
     def _draw(self, n: int) -> np.ndarray:
         # Targets in the inner half of the box and within +-1 rad: reachable, mostly.
