@@ -66,6 +66,8 @@ class StiffnessTask(Task):
     state_kinds: ClassVar[str] = ""
     episode_s: ClassVar[float] = 60.0
     terminate_on_success: ClassVar[bool] = False
+    stage_names: ClassVar[tuple[str, ...]] = ()
+    reward_weights: ClassVar[dict[str, float]] = {"success": 0.0}
 
     def __init__(self, pose: str, axis: str) -> None:
         if pose not in POSES:
@@ -122,7 +124,7 @@ class StiffnessTask(Task):
         return TaskRecord()
 
     def evaluate(self, data, record: TaskRecord) -> Evaluation:
-        return Evaluation({}, False, 0.0)
+        return Evaluation({}, False, (0.0,))
 
     def task_state(self, data, record: TaskRecord) -> np.ndarray:
         return np.zeros(0)

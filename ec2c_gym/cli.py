@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         "record",
         help="record teleoperation demos into a LeRobot dataset (needs ec2c-gym[lerobot])",
     )
-    rec.add_argument("--env", required=True, help="task id, e.g. EC2C-PlugBlind-v2")
+    rec.add_argument("--env", required=True, help="task id, e.g. EC2C-PlugBlind-v3")
     rec.add_argument("--episodes", type=_positive_int, required=True, help="episodes to keep")
     rec.add_argument("--out", type=Path, required=True, help="dataset folder (must not exist)")
     rec.add_argument("--workers", type=_positive_int, default=1, help="simulation processes")

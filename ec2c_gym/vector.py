@@ -138,6 +138,8 @@ class EC2CVectorEnv(VectorEnv):
         self.action_space = batch_space(scratch.action_space, n)
         self.observation_space = batch_space(scratch.observation_space, n)
         self.task, self.scene = scratch.task, scratch.scene
+        self.reward = scratch.reward
+        self._info_keys = (*_INFO_KEYS, *self.reward.info_keys)
         self.n_arms = scratch.n_arms
         self.control_dt = scratch.control_dt
 
@@ -326,11 +328,13 @@ class EC2CVectorEnv(VectorEnv):
         """The task hooks of environments ``ids`` on their rows; fills ``info`` in place."""
         n, task, arms = self.num_envs, self.task, self.scene.arms
         rows, records = self._rows, self._records
-        evs, states, wrenches = [], [], []
+        evs, states, wrenches, weighed = [], [], [], []
         for i in ids.tolist():
             row, record = rows[i], records[i]
             task.update(row, record)
-            evs.append(task.evaluate(row, record))
+            ev = task.evaluate(row, record)
+            evs.append(ev)
+            weighed.append(self.reward.weigh(ev.terms))
             if self._has_task_state:
                 states.append(task.task_state(row, record))
             if len(arms) == 1:
@@ -344,7 +348,10 @@ class EC2CVectorEnv(VectorEnv):
             return rewards, terminated, task_states
         success = np.array([ev.success for ev in evs], dtype=bool)
         failed = np.array([ev.failed for ev in evs], dtype=bool)
-        rewards[ids] = [ev.reward for ev in evs]
+        rewards[ids] = [r for r, _ in weighed]
+        weighted = np.array([w for _, w in weighed])
+        for k, key in enumerate(self.reward.info_keys):
+            info[key][ids] = weighted[:, k]
         terminated[ids] = (success & task.terminate_on_success) | failed
         info["is_success"][ids] = success
         info["tcp_wrench"][ids] = wrenches
@@ -403,6 +410,8 @@ class EC2CVectorEnv(VectorEnv):
             "ik_converged": ik_ok,
             "physics_unstable": unstable,
         }
+        for key in self.reward.info_keys:
+            info[key] = np.zeros(n)
         for key in list(info):
             info["_" + key] = every
         for key in self._stage_keys:
@@ -414,7 +423,7 @@ class EC2CVectorEnv(VectorEnv):
         """Write one environment's single-env observation and info into the batched ones."""
         for key in obs:
             obs[key][i] = r_obs[key]
-        for key in _INFO_KEYS:
+        for key in self._info_keys:
             info[key][i] = r_info[key]
         for key in self._stage_keys:
             info["stages"][key][i] = r_info["stages"].get(key, False)
@@ -432,7 +441,7 @@ class EC2CVectorEnv(VectorEnv):
 
     def row_info(self, info: dict, i: int) -> dict[str, Any]:
         """Environment ``i``'s info as the single env gives it."""
-        row = {key: copy_tree(info[key][i]) for key in _INFO_KEYS}
+        row = {key: copy_tree(info[key][i]) for key in self._info_keys}
         stages = info["stages"]
         row["stages"] = {k: bool(stages[k][i]) for k in self._stage_keys if stages["_" + k][i]}
         return row
@@ -447,6 +456,9 @@ class EC2CVectorEnv(VectorEnv):
             out["_" + key] = every
         for key in ("is_success", "command_clipped", "ik_converged", "physics_unstable"):
             out[key] = np.array([info[key] for info in infos], dtype=bool)
+            out["_" + key] = every
+        for key in self.reward.info_keys:
+            out[key] = np.array([info[key] for info in infos], dtype=float)
             out["_" + key] = every
         stages = {}
         for k in self._stage_keys:

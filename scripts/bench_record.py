@@ -1,6 +1,6 @@
 """Recording throughput: episodes per minute, state-only and with one camera, on 1 and 2 workers.
 
-    python scripts/bench_record.py [--env EC2C-PlugClear-v2] [--episodes 12] [--camera wrist]
+    python scripts/bench_record.py [--env EC2C-PlugClear-v3] [--episodes 12] [--camera wrist]
 
 Each configuration records ``--episodes`` successful episodes with the human operator model into
 a fresh temporary LeRobot dataset (end to end: simulation, rendering, LeRobot writing and video
@@ -19,7 +19,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="EC2C-PlugClear-v2")
+    parser.add_argument("--env", default="EC2C-PlugClear-v3")
     parser.add_argument("--episodes", type=int, default=12)
     parser.add_argument("--camera", default="wrist")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])

@@ -9,7 +9,7 @@ import pytest
 from ec2c_gym import _core
 from ec2c_gym.runtime import ChunkRunner
 
-ENV = "EC2C-PlugClear-v2"
+ENV = "EC2C-PlugClear-v3"
 
 
 @pytest.fixture()

@@ -18,7 +18,7 @@ from ec2c_gym.tasks.conveyor import (
 from ec2c_gym.teleop import ConveyorOperator, rollout
 from ec2c_gym.teleop.conveyor import lift_mismatch
 
-ENV_ID = "EC2C-ConveyorSort-v2"
+ENV_ID = "EC2C-ConveyorSort-v3"
 EPISODES = 50
 
 
@@ -50,7 +50,7 @@ def _put_object(env, xyz, carried=True):
     u.data.qvel[u.task.obj_qvel] = 0.0
     mujoco.mj_forward(u.model, u.data)
     ev = u.evaluate()
-    return ev.stages, ev.success, ev.reward
+    return ev.stages, ev.success, u.reward.weigh(ev.terms)[0]
 
 
 @pytest.mark.parametrize("heavy", [False, True])

@@ -24,7 +24,7 @@ from ec2c_gym.datasets.simulate import make_env_and_operator, simulate_episode
 from ec2c_gym.datasets.store import STATE_DIR
 from ec2c_gym.datasets.views import TrainingView
 
-ENV = "EC2C-PlugClear-v2"
+ENV = "EC2C-PlugClear-v3"
 CLI = [sys.executable, "-m", "ec2c_gym.cli", "record"]
 
 
@@ -175,7 +175,7 @@ def test_resume_after_kill_gives_exactly_the_requested_episodes(tmp_path, record
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [
-        (["--env", "EC2C-Nope-v2", "--episodes", "2"], "unknown env"),
+        (["--env", "EC2C-Nope-v3", "--episodes", "2"], "unknown env"),
         (["--env", ENV, "--episodes", "0"], "positive integer"),
         (["--env", ENV, "--episodes", "2", "--workers", "0"], "positive integer"),
     ],

@@ -33,6 +33,7 @@ from ec2c_gym.constants import (
 from ec2c_gym.robot import read_encoders
 from ec2c_gym.scene import Scene, as_action
 from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord
+from ec2c_gym.tasks.reward import Reward
 
 logger = logging.getLogger(__name__)
 
@@ -64,6 +65,9 @@ def _close_all(renderers: dict) -> None:
 
 #: The changes every task shares, newest first; each env's docstring ends with them.
 SHARED_HISTORY: dict[str, str] = {
+    "v3": "dense staged rewards for learning: the task's reward terms (see Rewards) weighed by "
+    "``reward_weights`` (or ``sparse_reward=True``: success only), each weighted term in "
+    "``info['reward_<term>']``; physics, observations and the operators are as in v2.",
     "v2": "the joint encoders: E is the forward kinematics of quantised, noisy arm-joint readings "
     "(``encoder_resolution``, ``encoder_noise``); the task state's noise is a camera model "
     "(per-frame jitter and a per-episode bias per kind of entry, ``perception='exact'`` for the "
@@ -128,6 +132,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         command_delay: float = 0.03,
         payload_mass: float = 0.0,
         payload_range: tuple[float, float] | None = None,
+        reward_weights: dict[str, float] | None = None,
+        sparse_reward: bool = False,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 640),
         render_camera: str = "overview",
@@ -153,6 +159,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             "command_delay": command_delay,
             "payload_mass": payload_mass,
             "payload_range": payload_range,
+            "reward_weights": reward_weights,
+            "sparse_reward": sparse_reward,
             "render_mode": render_mode,
             "render_size": render_size,
             "render_camera": render_camera,
@@ -181,6 +189,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
+        self.reward = Reward.for_task(task.reward_weights, reward_weights, sparse_reward)
         self.render_mode = render_mode
         self._render_size = ObservationConfig.check_size("render_size", render_size)
         self._render_camera = render_camera
@@ -325,7 +334,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._needs_reset = False
         ev = task.evaluate(d, record)
         obs = self._observation(out)
-        info = self._info(out, ev, clipped=False, ik_ok=True, unstable=False)
+        _, info = self._info(out, ev, clipped=False, ik_ok=True, unstable=False)
         self._last = (obs, info)
         return obs, info
 
@@ -369,6 +378,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
                 "ik_converged": bool(ik_ok),
                 "physics_unstable": True,
             }
+            info.update(dict.fromkeys(self.reward.info_keys, 0.0))
             return copy_tree(last_obs), 0.0, False, True, info
 
         out = self._stack.observe_qpos(self._read_encoders(d.qpos))
@@ -379,9 +389,9 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         if terminated:
             self._needs_reset = True
         obs = self._observation(out)
-        info = self._info(out, ev, clipped=clipped, ik_ok=ik_ok, unstable=False)
+        reward, info = self._info(out, ev, clipped=clipped, ik_ok=ik_ok, unstable=False)
         self._last = (obs, info)
-        return obs, ev.reward, terminated, False, info
+        return obs, reward, terminated, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
@@ -482,12 +492,14 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
 
     def _info(
         self, out: dict[str, np.ndarray], ev: Evaluation, *, clipped: bool, ik_ok: bool, unstable
-    ) -> dict[str, Any]:
+    ) -> tuple[float, dict[str, Any]]:
+        """The step's reward and info (the weighted reward terms included)."""
         if self.n_arms == 1:
             wrench = self.arms[0].tcp_wrench(self.data)
         else:
             wrench = np.concatenate([a.tcp_wrench(self.data) for a in self.arms])
-        return {
+        reward, weighted = self.reward.weigh(ev.terms)
+        info = {
             "command": out["command_now"],
             "execution": out["execution_now"],
             "mismatch": out["mismatch"],
@@ -499,6 +511,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             "ik_converged": bool(ik_ok),
             "physics_unstable": unstable,
         }
+        info.update(zip(self.reward.info_keys, weighted))
+        return reward, info
 
     def _render_camera_image(self, camera: str, size: tuple[int, int]) -> np.ndarray:
         renderer = self._renderers.get(size)

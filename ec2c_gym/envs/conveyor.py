@@ -47,10 +47,23 @@ class ConveyorSortEnv(EC2CEnv):
     rendered identically whatever its mass). The paper uses ``obs_history=9`` for this task.
 
     ## Rewards
-    Dense, in stages: before the box is lifted, ``-2 * distance(TCP, box centre)`` plus 1 while
-    both fingers touch the box; once lifted, ``2 + 10 * min(lift height, 0.1 m)
-    - 2 * horizontal distance(box, correct bin)``; plus 5 when the box lies in a bin and another
-    10 when it is the correct one (success).
+    The sum of the weighted terms below; weights, ``sparse_reward`` and the
+    ``info["reward_<term>"]`` entries as :mod:`ec2c_gym.tasks.reward` describes.
+    ``closeness(d, s) = 1 - tanh(d / s)``.
+
+    ============  ======  ==========================================================
+    term          weight  value per step
+    ============  ======  ==========================================================
+    reach         1       closeness(TCP to the box centre, 0.1 m); 1 once the box
+                          has been carried
+    grasp         1       1 while both fingers touch the box
+    lift          1       while touching: the box's lift above the belt / 10 cm, up
+                          to 1
+    carry         2       while lifted (touching, 2 cm up): closeness(box to its
+                          correct bin, horizontally, 0.2 m)
+    place         3       1 while a carried box lies in a bin
+    success       10      1 when it lies in the correct bin (the episode then ends)
+    ============  ======  ==========================================================
 
     ## Starting State
     The arm at its ``home`` keyframe (TCP 0.25 m forward, 0.15 m up, pointing down, gripper

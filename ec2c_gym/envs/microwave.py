@@ -34,7 +34,29 @@ class MicrowaveEnv(EC2CEnv):
     button depth (m) and door angle (rad). Cameras: ``left/wrist``, ``right/wrist``, ``head``.
 
     ## Rewards
-    The number of stages currently satisfied (Open, Grasp, Place, Close), plus 10 on success.
+    The sum of the weighted terms below; weights, ``sparse_reward`` and the
+    ``info["reward_<term>"]`` entries as :mod:`ec2c_gym.tasks.reward` describes.
+    ``closeness(d, s) = 1 - tanh(d / s)``.
+
+    ============  ======  ==========================================================
+    term          weight  value per step
+    ============  ======  ==========================================================
+    reach_button  1       closeness(right TCP to the button, 0.1 m); 1 once the door
+                          has opened
+    button        1       button depth / trigger depth (5.5 mm), up to 1; 1 once the
+                          door has opened
+    open          2       1 once the door has opened (sticky)
+    reach_object  1       closeness(right TCP to the object, 0.1 m); 1 once it has
+                          been grasped
+    grasp         1       1 while both fingers hold the object 2 cm up
+    carry         2       once grasped: closeness(object to the cavity's centre, 0.2
+                          m)
+    place         3       1 while the object lies in the cavity, released
+    close         2       door opened and object inside: 1 - door angle / 0.5 rad
+                          (clipped)
+    closed        3       1 once the door has latched again (sticky)
+    success       10      1 when all four stages hold (the episode then ends)
+    ============  ======  ==========================================================
 
     ## Starting State
     Both arms at ``home``; door shut and latched; object (3 x 3 x 5 cm, 60 g) uniform in

@@ -41,9 +41,21 @@ class PlugEnv(EC2CEnv):
     ``images`` (uint8 RGB).
 
     ## Rewards
-    Dense: ``-10 * distance(prong-tip centre, hole centre above the faceplate)``, plus 1 while
-    the plug is grasped, plus 50 times the insertion depth in metres of the shallower prong
-    (clipped at 0), plus 10 on success.
+    The sum of the weighted terms below; weights, ``sparse_reward`` and the
+    ``info["reward_<term>"]`` entries as :mod:`ec2c_gym.tasks.reward` describes.
+    ``closeness(d, s) = 1 - tanh(d / s)``.
+
+    ==========  ======  =================================================================
+    term        weight  value per step
+    ==========  ======  =================================================================
+    reach       1       closeness(TCP to the plug's grasp point, 0.1 m)
+    grasp       1       1 while both fingers touch the plug
+    lift        1       while touching: the plug's lift above its rest, / 5 cm, up to 1
+    align       2       while touching: closeness(prong-tip centre to 2 mm above the holes,
+                        2 cm)
+    insert      5       insertion depth of the shallower prong / 12 mm, up to 1
+    success     10      1 when inserted (the episode then ends)
+    ==========  ======  =================================================================
 
     ## Starting State
     The arm at its ``home`` keyframe (TCP 0.25 m forward, 0.15 m up, pointing down, gripper

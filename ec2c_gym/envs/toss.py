@@ -42,9 +42,23 @@ class TossEnv(EC2CEnv):
     The paper uses ``obs_history=9`` for this dynamic task.
 
     ## Rewards
-    Dense: ``-distance(cube, point 0.1 m above the bin centre)`` every step, plus 1 while the
-    cube is grasped, plus 2 while it is inside the bin's footprint below the rim, plus 10 on
-    success.
+    The sum of the weighted terms below; weights, ``sparse_reward`` and the
+    ``info["reward_<term>"]`` entries as :mod:`ec2c_gym.tasks.reward` describes.
+    ``closeness(d, s) = 1 - tanh(d / s)``.
+
+    ============  ======  ==========================================================
+    term          weight  value per step
+    ============  ======  ==========================================================
+    reach         1       closeness(TCP to the cube, 0.1 m); 1 once the cube has
+                          been held
+    grasp         1       1 while the cube is held (both fingers, 1 cm up)
+    toward        2       once held: closeness(cube to 0.1 m above the bin centre,
+                          0.2 m)
+    inside        3       1 while the cube is inside the bin's footprint below its
+                          rim
+    success       10      1 when a thrown cube rests in the bin (the episode then
+                          ends)
+    ============  ======  ==========================================================
 
     ## Starting State
     The arm at its ``home`` keyframe (TCP 0.25 m forward, 0.15 m up, gripper 20 mm open). The

@@ -53,9 +53,22 @@ class WipeEnv(EC2CEnv):
     vanish).
 
     ## Rewards
-    Dense: ``5 * fraction_erased``, plus 1 while pressing with at least 10 N, minus
-    ``distance(pad, remaining-ink centroid)``, minus ``10 * displacement`` of the body (m), plus
-    10 on strict success.
+    The sum of the weighted terms below; weights, ``sparse_reward`` and the
+    ``info["reward_<term>"]`` entries as :mod:`ec2c_gym.tasks.reward` describes.
+    ``closeness(d, s) = 1 - tanh(d / s)``.
+
+    ============  ======  ==========================================================
+    term          weight  value per step
+    ============  ======  ==========================================================
+    reach         1       closeness(pad centre to the remaining ink's centroid on
+                          the top, 0.1 m)
+    press         1       pad flat and at most 60 N: normal force / 10 N, up to 1
+    erase         5       the fraction of the ink erased
+    shift         -2      the body's displacement on the table / 30 mm (the failure
+                          limit)
+    success       10      1 when all ink is erased with the body in place (the
+                          episode then ends)
+    ============  ======  ==========================================================
 
     ## Starting State
     The arm holding the wiper with the TCP at ``(0.20, 0.0, 0.23)`` m, pointing down, in front of

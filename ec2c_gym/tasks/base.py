@@ -10,7 +10,8 @@ hook receives the simulation state it works on and the episode's :class:`TaskRec
 * ``after_forward(data, record)``: cache what stays fixed for the episode (socket holes...).
 * ``update(data, record)``: the mechanisms after physics, once per tick (latches, erasing,
   sticky stages). The only hook that changes the record or the state.
-* ``evaluate(data, record) -> Evaluation``: pure; stage flags, success, failure, reward.
+* ``evaluate(data, record) -> Evaluation``: pure; stage flags, success, failure and the
+  reward terms (unweighted; the driver weighs them with :class:`~ec2c_gym.tasks.reward.Reward`).
 * ``task_state(data, record)``: pure; the noiseless task-state vector. The driver adds the
   perception noise (:attr:`Task.noise_std`, drawn once per episode, advanced once per tick).
 * ``episode_masses(record)``: body masses (kg) this episode needs set from the nominal model.
@@ -22,6 +23,7 @@ The single env (:class:`ec2c_gym.envs.EC2CEnv`) and the vector env
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -67,7 +69,8 @@ class Evaluation:
 
     stages: dict[str, bool]
     success: bool
-    reward: float
+    #: The reward terms, unweighted, in :attr:`Task.reward_weights` order.
+    terms: tuple[float, ...]
     #: The task failed irrecoverably (the episode terminates).
     failed: bool = False
 
@@ -79,6 +82,11 @@ def check_range(name: str, value: Any, low: float, high: float, unit: str = "") 
         suffix = f" {unit}" if unit else ""
         raise ValueError(f"{name} must be in [{low}, {high}]{suffix}, got {value}")
     return v
+
+
+def closeness(distance: float, scale: float) -> float:
+    """1 at distance 0, falling smoothly to 0: ``1 - tanh(distance / scale)`` (a reaching term)."""
+    return 1.0 - math.tanh(distance / scale)
 
 
 def sensor_adrs(model: Any, *names: str) -> np.ndarray:
@@ -117,6 +125,9 @@ class Task:
     terminate_on_success: ClassVar[bool] = True
     #: ``reset(options=...)`` keys this task understands, with their meaning.
     reset_options: ClassVar[dict[str, str]] = {}
+    #: The reward terms and their default weights, in order (each term is documented in the
+    #: env's Rewards section; :class:`~ec2c_gym.tasks.reward.Reward` weighs them).
+    reward_weights: ClassVar[dict[str, float]]
     #: What each task-state entry is, one letter per entry (see :data:`CAMERA_NOISE`): the
     #: camera model's noise follows from it.
     state_kinds: ClassVar[str]
@@ -134,6 +145,12 @@ class Task:
     def stages(self, *flags: bool) -> dict[str, bool]:
         """The stage flags, one per :attr:`stage_names` entry, in order."""
         return dict(zip(self.stage_names, (bool(f) for f in flags), strict=True))
+
+    def terms(self, **values: float) -> tuple[float, ...]:
+        """The reward terms as :class:`Evaluation` holds them (keys: :attr:`reward_weights`)."""
+        if values.keys() != self.reward_weights.keys():
+            raise KeyError(f"reward terms {sorted(values)} != {sorted(self.reward_weights)}")
+        return tuple(float(values[k]) for k in self.reward_weights)
 
     def load_model(self) -> Any:
         """Compile the task's scene (once per env); a task may build it with ``MjSpec``."""

@@ -13,6 +13,7 @@ from ec2c_gym.tasks.base import (
     Task,
     TaskRecord,
     both_touching,
+    closeness,
     check_range,
     free_joint_slices,
     sensor_adrs,
@@ -37,6 +38,8 @@ BIN_INNER_HALF = 0.055
 BIN_RIM_Z = 0.07
 #: The object counts as lifted once its centre is this far above its resting height (m).
 LIFT_HEIGHT = 0.02
+#: Lift (m) above the belt at which the reward's lift term is full (the carry clears the bins).
+CARRY_LIFT_M = 0.1
 
 
 @dataclass
@@ -55,6 +58,14 @@ class ConveyorSortTask(Task):
     state_kinds: ClassVar[str] = "pppqqqqvvvxxxxxx"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "placed", "sorted")
     episode_s: ClassVar[float] = 10.0
+    reward_weights: ClassVar[dict[str, float]] = {
+        "reach": 1.0,
+        "grasp": 1.0,
+        "lift": 1.0,
+        "carry": 2.0,
+        "place": 3.0,
+        "success": 10.0,
+    }
     reset_options: ClassVar[dict[str, str]] = {"heavy": "bool: force the heavy (True) or light box"}
 
     def __init__(
@@ -136,16 +147,20 @@ class ConveyorSortTask(Task):
         placed = in_light or in_heavy
         sorted_ = in_heavy if record.heavy else in_light
         target = HEAVY_BIN if record.heavy else LIGHT_BIN
-        if lifted:
-            reward = 2.0 + 10.0 * min(lift, 0.1)
-            reward -= 2.0 * math.hypot(x - target[0], y - target[1])
-        else:
-            tx, ty, tz = data.site_xpos[self.tcp].tolist()
-            reward = -2.0 * math.sqrt((tx - x) ** 2 + (ty - y) ** 2 + (tz - z) ** 2)
-            reward += 1.0 if touching else 0.0
-        reward += (5.0 if placed else 0.0) + (10.0 if sorted_ else 0.0)
+        tx, ty, tz = data.site_xpos[self.tcp].tolist()
+        # Once the box has been carried, reaching for it is done: releasing it over a bin
+        # must not cost the reach term.
+        reach = 1.0 if record.grasped else closeness(math.dist((tx, ty, tz), (x, y, z)), 0.1)
+        terms = self.terms(
+            reach=reach,
+            grasp=float(touching),
+            lift=float(touching) * min(max(lift, 0.0) / CARRY_LIFT_M, 1.0),
+            carry=float(lifted) * closeness(math.hypot(x - target[0], y - target[1]), 0.2),
+            place=float(placed),
+            success=float(sorted_),
+        )
         stages = self.stages(record.grasped, placed, sorted_)
-        return Evaluation(stages, sorted_, reward)
+        return Evaluation(stages, sorted_, terms)
 
     def task_state(self, data: Any, record: ConveyorRecord) -> np.ndarray:
         return np.concatenate((data.qpos[self.obj_qpos], data.qvel[self.obj_qvel], self.bins))

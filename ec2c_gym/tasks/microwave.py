@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -12,6 +13,7 @@ from ec2c_gym.tasks.base import (
     Task,
     TaskRecord,
     check_range,
+    closeness,
     free_joint_slices,
     sensor_adrs,
 )
@@ -27,6 +29,7 @@ DOOR_LATCH_RAD = 0.03
 #: The cavity (m, world frame): x, y, z bounds of the space inside the microwave.
 CAVITY_LOW = (0.37, -0.12, 0.02)
 CAVITY_HIGH = (0.57, 0.12, 0.22)
+CAVITY_CENTRE = tuple(0.5 * (lo + hi) for lo, hi in zip(CAVITY_LOW, CAVITY_HIGH, strict=True))
 #: Base position of each arm in the world (m), from microwave.xml's mounts.
 ARM_BASES: dict[str, tuple[float, float, float]] = {
     "left/": (0.0, 0.25, 0.0),
@@ -52,6 +55,18 @@ class MicrowaveTask(Task):
     state_kinds: ClassVar[str] = "pppqqqqxa"
     stage_names: ClassVar[tuple[str, ...]] = ("open", "grasp", "place", "close")
     episode_s: ClassVar[float] = 30.0
+    reward_weights: ClassVar[dict[str, float]] = {
+        "reach_button": 1.0,
+        "button": 1.0,
+        "open": 2.0,
+        "reach_object": 1.0,
+        "grasp": 1.0,
+        "carry": 2.0,
+        "place": 3.0,
+        "close": 2.0,
+        "closed": 3.0,
+        "success": 10.0,
+    }
 
     def __init__(self, *, object_mass: float = 0.06) -> None:
         self.object_mass = check_range("object_mass", object_mass, 0.01, 0.5, "kg")
@@ -66,6 +81,9 @@ class MicrowaveTask(Task):
         self.door_qpos = int(model.joint("door_hinge").qposadr[0])
         self.latch = int(model.equality("door_latch").id)
         self.touch = sensor_adrs(model, "object_touch_left", "object_touch_right")
+        self.button_body = int(model.body("button").id)
+        # The right arm presses the button and carries the object (the left closes the door).
+        self.right_tcp = int(arms[self.arm_prefixes.index("right/")].tcp_site)
 
     def reset(
         self, data: Any, rng: np.random.Generator, options: dict[str, Any]
@@ -102,12 +120,31 @@ class MicrowaveTask(Task):
 
     def evaluate(self, data: Any, record: MicrowaveRecord) -> Evaluation:
         left, right = data.sensordata[self.touch].tolist()
-        placed = self.object_inside(data) and not (left > 0 or right > 0)
+        touched = left > 0 or right > 0
+        inside = self.object_inside(data)
+        placed = inside and not touched
         opened, grasped, closed = record.opened, record.grasped, record.latched_again
         stages = self.stages(opened, grasped, placed, closed)
         success = opened and grasped and placed and closed
-        reward = float(opened + grasped + placed + closed) + (10.0 if success else 0.0)
-        return Evaluation(stages, success, reward)
+        tcp = data.site_xpos[self.right_tcp].tolist()
+        obj = data.xpos[self.object_body].tolist()
+        holding = left > 0 and right > 0 and obj[2] > OBJECT_REST_Z + 0.02
+        door = float(data.qpos[self.door_qpos])
+        depth = float(data.qpos[self.button_qpos])
+        reach_button = closeness(math.dist(tcp, data.xpos[self.button_body].tolist()), 0.1)
+        terms = self.terms(
+            reach_button=1.0 if opened else reach_button,
+            button=1.0 if opened else min(max(depth, 0.0) / BUTTON_TRIGGER_M, 1.0),
+            open=float(opened),
+            reach_object=1.0 if grasped else closeness(math.dist(tcp, obj), 0.1),
+            grasp=float(holding),
+            carry=float(grasped) * closeness(math.dist(obj, CAVITY_CENTRE), 0.2),
+            place=float(placed),
+            close=float(opened and inside) * (1.0 - min(door / DOOR_OPEN_RAD, 1.0)),
+            closed=float(closed),
+            success=float(success),
+        )
+        return Evaluation(stages, success, terms)
 
     def task_state(self, data: Any, record: MicrowaveRecord) -> np.ndarray:
         state = np.empty(9)

@@ -14,6 +14,7 @@ from ec2c_gym.tasks.base import (
     TaskRecord,
     both_touching,
     check_range,
+    closeness,
     free_joint_slices,
     sensor_adrs,
 )
@@ -30,6 +31,10 @@ FACEPLATE_Z = 0.06
 HOLE_HALF_WIDTH = 0.0025
 #: Prong tips must be this far below the faceplate top for success (m); full insertion is 16 mm.
 INSERT_DEPTH = 0.012
+#: Height (m) of the TCP above the plug's centre in the grasp the operators use.
+GRASP_OFFSET_M = 0.011
+#: Lift (m) of the plug above its rest height at which the reward's lift term is full.
+LIFT_FULL_M = 0.05
 
 
 @dataclass
@@ -51,6 +56,14 @@ class PlugTask(Task):
     state_kinds: ClassVar[str] = "pppqqqqhhha"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "aligned", "inserted")
     episode_s: ClassVar[float] = 15.0
+    reward_weights: ClassVar[dict[str, float]] = {
+        "reach": 1.0,
+        "grasp": 1.0,
+        "lift": 1.0,
+        "align": 2.0,
+        "insert": 5.0,
+        "success": 10.0,
+    }
     blind: ClassVar[bool] = False
     #: Magnitude range (m) of PlugBlind's per-episode hole-position error.
     blind_error_m: ClassVar[tuple[float, float]] = (0.002, 0.004)
@@ -76,6 +89,7 @@ class PlugTask(Task):
         self.tips = slice(ids[0], ids[0] + 2) if ids[1] == ids[0] + 1 else np.array(ids)
         self.holes = np.array([model.site("hole_neg_x").id, model.site("hole_pos_x").id])
         self.touch = sensor_adrs(model, "plug_touch_left", "plug_touch_right")
+        self.tcp = int(arms[0].tcp_site)
 
     def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> PlugRecord:
         socket = SOCKET_XY + rng.uniform(-self.socket_range, self.socket_range, 2)
@@ -123,11 +137,19 @@ class PlugTask(Task):
         dz = 0.5 * (tips[0][2] + tips[1][2] - holes[0][2] - holes[1][2]) - 0.002
         height = max(tips[0][2], tips[1][2]) - holes[0][2]
         aligned = inserted or (math.hypot(dx, dy) < HOLE_HALF_WIDTH and height < 0.005)
-        reward = -10.0 * math.sqrt(dx * dx + dy * dy + dz * dz)
-        reward += (1.0 if touching else 0.0) + 50.0 * max(depth, 0.0)
-        reward += 10.0 if inserted else 0.0
+        px, py, pz = data.xpos[self.plug_body].tolist()
+        tx, ty, tz = data.site_xpos[self.tcp].tolist()
+        held = float(touching)
+        terms = self.terms(
+            reach=closeness(math.dist((tx, ty, tz), (px, py, pz + GRASP_OFFSET_M)), 0.1),
+            grasp=held,
+            lift=held * min(max(pz - PLUG_REST_Z, 0.0) / LIFT_FULL_M, 1.0),
+            align=held * closeness(math.sqrt(dx * dx + dy * dy + dz * dz), 0.02),
+            insert=min(max(depth, 0.0) / INSERT_DEPTH, 1.0),
+            success=float(inserted),
+        )
         stages = self.stages(grasped or inserted, aligned, inserted)
-        return Evaluation(stages, inserted, reward)
+        return Evaluation(stages, inserted, terms)
 
     def task_state(self, data: Any, record: PlugRecord) -> np.ndarray:
         hole = record.hole_centre

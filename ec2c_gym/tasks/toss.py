@@ -14,6 +14,7 @@ from ec2c_gym.tasks.base import (
     TaskRecord,
     both_touching,
     check_range,
+    closeness,
     free_joint_slices,
     sensor_adrs,
 )
@@ -49,6 +50,13 @@ class TossTask(Task):
     state_kinds: ClassVar[str] = "pppqqqqvvvppp"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "in_bin", "resting", "landed")
     episode_s: ClassVar[float] = 10.0
+    reward_weights: ClassVar[dict[str, float]] = {
+        "reach": 1.0,
+        "grasp": 1.0,
+        "toward": 2.0,
+        "inside": 3.0,
+        "success": 10.0,
+    }
 
     def __init__(self, *, object_mass: float = 0.06, bin_range: float = 0.05) -> None:
         self.object_mass = check_range("object_mass", object_mass, 0.01, 0.3, "kg")
@@ -62,6 +70,7 @@ class TossTask(Task):
         self.cube_qpos, self.cube_qvel = free_joint_slices(model, "toss_cube_free")
         self.cube_body = int(model.body("toss_cube").id)
         self.touch = sensor_adrs(model, "cube_touch_left", "cube_touch_right")
+        self.tcp = int(arms[0].tcp_site)
 
     def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TossRecord:
         cube = CUBE_XY + rng.uniform(-0.02, 0.02, 2)
@@ -105,11 +114,19 @@ class TossTask(Task):
         # Only a cube the arm held and threw lands: one swatted off the table does not.
         success = inside and resting and record.grasped
         bx, by = record.bin_xy
-        dx, dy, dz = x - bx, y - by, z - BIN_FLOOR_Z - 0.1
-        reward = -math.sqrt(dx * dx + dy * dy + dz * dz)
-        reward += (1.0 if grasped else 0.0) + (2.0 if inside else 0.0) + (10.0 if success else 0.0)
+        tx, ty, tz = data.site_xpos[self.tcp].tolist()
+        # Once the cube has been held, reaching for it is done: the throw must not cost it.
+        reach = 1.0 if record.grasped else closeness(math.dist((tx, ty, tz), (x, y, z)), 0.1)
+        above_bin = (bx, by, BIN_FLOOR_Z + 0.1)
+        terms = self.terms(
+            reach=reach,
+            grasp=float(grasped),
+            toward=float(record.grasped) * closeness(math.dist((x, y, z), above_bin), 0.2),
+            inside=float(inside),
+            success=float(success),
+        )
         stages = self.stages(grasped, inside, resting, success)
-        return Evaluation(stages, success, reward)
+        return Evaluation(stages, success, terms)
 
     def task_state(self, data: Any, record: TossRecord) -> np.ndarray:
         state = np.empty(13)

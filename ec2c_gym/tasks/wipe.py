@@ -10,7 +10,14 @@ import mujoco
 import numpy as np
 
 from ec2c_gym.config import CONTROL_DT_S
-from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord, check_range, free_joint_slices
+from ec2c_gym.tasks.base import (
+    Evaluation,
+    Task,
+    TaskRecord,
+    check_range,
+    closeness,
+    free_joint_slices,
+)
 
 #: Nominal microwave position (m, base frame) and the half-ranges of its randomisation (m, rad).
 MICROWAVE_XY = np.array([0.37, 0.0])
@@ -61,8 +68,13 @@ class WipeRecord(TaskRecord):
     press_ticks: int = 0
     #: This tick's measurements, written by update for evaluate.
     pressing: bool = False
+    #: The pad's normal force (N) and its flatness on the top this tick.
+    normal_force: float = 0.0
+    flat: bool = False
     shift: float = 0.0
     pad_uv: tuple[float, float] = (0.0, 0.0)
+    #: Height (m) of the pad's centre above the top, in the body's frame.
+    pad_height: float = 1.0
 
 
 class WipeTask(Task):
@@ -73,6 +85,13 @@ class WipeTask(Task):
     state_kinds: ClassVar[str] = "pppqqqqppx"
     stage_names: ClassVar[tuple[str, ...]] = ("pressing", "effective", "strict", "pushed_away")
     episode_s: ClassVar[float] = 25.0
+    reward_weights: ClassVar[dict[str, float]] = {
+        "reach": 1.0,
+        "press": 1.0,
+        "erase": 5.0,
+        "shift": -2.0,
+        "success": 10.0,
+    }
 
     def __init__(self, *, microwave_mass: float = 3.5, wiper_mass: float = 0.1) -> None:
         self.microwave_mass = check_range("microwave_mass", microwave_mass, 1.0, 10.0, "kg")
@@ -170,6 +189,7 @@ class WipeTask(Task):
         dx, dy, dz = px - cx, py - cy, pz - cz
         u = r[0] * dx + r[3] * dy + r[6] * dz
         v = r[1] * dx + r[4] * dy + r[7] * dz
+        record.pad_height = r[2] * dx + r[5] * dy + r[8] * dz - TOP_Z
         adr = self.pad_adr
         found, fx, fy, fz = data.sensordata[adr : adr + 4].tolist()
         # Normal force: the net force along the top's normal (the body's z axis).
@@ -177,6 +197,7 @@ class WipeTask(Task):
         record.pressing = normal >= ERASE_FORCE_N
         g = data.geom_xmat[self.pad].tolist()
         flat = r[2] * g[2] + r[5] * g[5] + r[8] * g[8] >= self.flat_cos
+        record.normal_force, record.flat = normal, flat
         wiping = record.pressing and normal <= ERASE_FORCE_MAX_N and flat
         record.press_ticks = record.press_ticks + 1 if wiping else 0
         prev = record.prev_pad
@@ -209,11 +230,17 @@ class WipeTask(Task):
         success = strict and not record.pushed
         u, v = record.pad_uv
         gu, gv = record.centroid
-        reward = 5.0 * fraction + (1.0 if record.pressing else 0.0) - 10.0 * record.shift
-        reward -= math.hypot(u - gu, v - gv)
-        reward += 10.0 if success else 0.0
+        force = record.normal_force
+        in_band = record.flat and force <= ERASE_FORCE_MAX_N
+        terms = self.terms(
+            reach=closeness(math.hypot(math.hypot(u - gu, v - gv), record.pad_height), 0.1),
+            press=min(force / ERASE_FORCE_N, 1.0) if in_band else 0.0,
+            erase=fraction,
+            shift=record.shift / PUSH_LIMIT_M,
+            success=float(success),
+        )
         stages = self.stages(record.pressing, fraction > 0.5, strict, record.pushed)
-        return Evaluation(stages, success, reward, failed=record.pushed)
+        return Evaluation(stages, success, terms, failed=record.pushed)
 
     def task_state(self, data: Any, record: WipeRecord) -> np.ndarray:
         cx, cy, _ = data.xpos[self.mw_body].tolist()

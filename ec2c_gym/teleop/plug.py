@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.plug import PlugEnv
-from ec2c_gym.tasks.plug import FACEPLATE_Z, INSERT_DEPTH
+from ec2c_gym.tasks.plug import FACEPLATE_Z, GRASP_OFFSET_M, INSERT_DEPTH
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 #: Width (m) of the plug body between the fingers.
@@ -98,7 +98,7 @@ class PlugOperator(ScriptedOperator):
         # Turn the plug to the socket's yaw once it is lifted clear of its holder.
         yaw_goal = env.socket_yaw if self.phase in ("carry", "align", "insert") else 0.0
         self.cmd[5] += float(np.clip(yaw_goal - self.cmd[5], -self.dt, self.dt))
-        grasp_z = plug[2] + 0.011
+        grasp_z = plug[2] + GRASP_OFFSET_M
         if self.phase == "approach":
             self.cmd[6] = PLUG_WIDTH_M + 0.02
             if self._goto(np.array([plug[0], plug[1], grasp_z + 0.06]), self.speed):
