@@ -270,6 +270,11 @@ class ArmStackBatch:
 def pose_mismatch(c: _ArrayLike, e: _ArrayLike) -> _F64:
     """Mismatch ``c ⊖ e`` ``(7,)`` of two 7-D poses (see the module docstring)."""
 
+def apply_pose_delta(poses: _ArrayLike, deltas: _ArrayLike) -> _F64:
+    """Poses moved by relative commands, row by row (``(7 k,)`` or ``(n, 7 k)``, one shape):
+    translation added in the base frame, the rotation vector ``deltas[3:6]`` turned in the tool
+    frame (``R = R_pose exp(d)``), gripper width added. Raises ShapeError, NonFiniteError."""
+
 def wrap_angle(x: float) -> float:
     """Wrap an angle to ``(-pi, pi]``. Raises NonFiniteError for NaN or inf."""
 

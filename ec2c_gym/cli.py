@@ -1,4 +1,4 @@
-"""``ec2c-gym`` command line: ``demo``, ``record``, ``train``, ``eval``."""
+"""``ec2c-gym`` command line: ``demo``, ``record``, ``train``, ``eval``, ``rl``."""
 
 from __future__ import annotations
 
@@ -65,9 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument("--part-size", type=_positive_int, default=25, help="episodes per checkpoint")
     _add_train(sub)
     _add_eval(sub)
+    _add_rl(sub)
     args = parser.parse_args(argv)
     if args.command == "train":
         return _train(parser, args)
+    if args.command == "rl":
+        return _rl(parser, args)
     if args.command == "eval":
         return _eval(parser, args)
     if args.command == "demo":
@@ -153,6 +156,38 @@ def _add_eval(sub: Any) -> None:
     ev.add_argument("--out", type=Path, default=None, help="folder for eval.json / eval.md")
 
 
+def _add_rl(sub: Any) -> None:
+    rl = sub.add_parser("rl", help="train PPO or SAC on the vector env (needs ec2c-gym[rl])")
+    rl.add_argument("--env", required=True, help="task id, e.g. EC2C-PlugClear-v3")
+    rl.add_argument("--algo", required=True, choices=("ppo", "sac"))
+    rl.add_argument("--steps", type=_positive_int, default=200_000, help="environment steps")
+    rl.add_argument("--n-envs", type=_positive_int, default=16, help="parallel environments")
+    rl.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
+    rl.add_argument("--eval-every", type=_positive_int, default=20_000, help="steps")
+    rl.add_argument("--eval-episodes", type=_positive_int, default=20, help="held-out episodes")
+    rl.add_argument("--checkpoint-every", type=_positive_int, default=20_000, help="steps")
+    rl.add_argument("--max-episode-steps", type=_positive_int, default=None, help="time limit")
+    rl.add_argument(
+        "--reward-weights", type=_weights, default=None, help="override weights: reach=2,grasp=1"
+    )
+    rl.add_argument("--sparse-reward", action="store_true", help="reward success only")
+    rl.add_argument("--resume", action="store_true", help="continue the run in --out")
+    rl.add_argument("--out", type=Path, required=True, help="output folder")
+
+
+def _weights(text: str) -> dict[str, float]:
+    weights = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        try:
+            weights[name.strip()] = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected term=weight pairs, got {text!r}") from None
+        if not sep or not math.isfinite(weights[name.strip()]):
+            raise argparse.ArgumentTypeError(f"expected term=weight pairs, got {text!r}")
+    return weights
+
+
 def _seconds(text: str) -> float:
     try:
         value = float(text)
@@ -212,6 +247,45 @@ def _eval(parser: _Parser, args: argparse.Namespace) -> int:
     except EvalError as exc:
         parser.error(f"eval: {exc}")
     print(summary.markdown(), end="")
+    return 0
+
+
+def _rl(parser: _Parser, args: argparse.Namespace) -> int:
+    import gymnasium as gym
+
+    try:
+        from ec2c_gym.rl.train import RLError, train_rl
+    except ImportError as exc:
+        parser.error(f"rl: {exc.name} is missing: pip install -e '.[rl]'")
+    env_kwargs: dict[str, Any] = {}
+    if args.reward_weights is not None:
+        env_kwargs["reward_weights"] = args.reward_weights
+    if args.sparse_reward:
+        env_kwargs["sparse_reward"] = True
+    try:
+        result = train_rl(
+            args.env,
+            args.algo,
+            args.out,
+            steps=args.steps,
+            n_envs=args.n_envs,
+            seed=args.seed,
+            eval_every=args.eval_every,
+            eval_episodes=args.eval_episodes,
+            checkpoint_every=args.checkpoint_every,
+            max_episode_steps=args.max_episode_steps,
+            env_kwargs=env_kwargs,
+            resume=args.resume,
+        )
+    except (RLError, ValueError, TypeError, gym.error.Error) as exc:
+        parser.error(f"rl: {exc}")
+    except KeyboardInterrupt:
+        return _interrupted(args.out)
+    rates = ", ".join(f"{k} {v:.2f}" for k, v in result.final.items() if k.endswith("_rate"))
+    print(
+        f"{result.out}: {result.timesteps} steps in {result.seconds:.0f} s; held-out {rates}; "
+        f"model in {result.out / 'model.zip'}"
+    )
     return 0
 
 

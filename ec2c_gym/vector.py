@@ -278,6 +278,9 @@ class EC2CVectorEnv(VectorEnv):
             info["_final_obs"] = info["_final_info"] = ended
             for i in np.flatnonzero(ended).tolist():
                 self._set_row(obs, info, i, *self._reset_one(i, None, None))
+            # These resets came after the batched calls: their stacks are already in place,
+            # and the next step's observation must not put them back over its own.
+            self._fresh_stacks.clear()
             ended = np.zeros_like(ended)
         self._done = ended
         self._last_obs, self._last_info = obs, info

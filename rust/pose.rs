@@ -12,6 +12,10 @@
 //!   `[p_c - p_e, log(R_c * R_e^T), w_c - w_e]`: the position difference in the base frame, the
 //!   rotation vector (axis times angle, angle in `[0, pi]`, axis in the base frame) of the rotation
 //!   that takes the executed orientation to the commanded one, and the gripper-width difference.
+//! * **Relative command** ([`apply_delta`]) of a delta `d` to a pose `p`:
+//!   `[p_p + d_xyz (base frame), R_p * exp(d_rot) (rotation vector in the tool frame), w_p + d_w]`,
+//!   the orientation re-extracted as above. A delta of zeros returns the pose with its angles in
+//!   the extraction's ranges.
 
 use nalgebra::{Isometry3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
 use std::f64::consts::PI;
@@ -128,10 +132,50 @@ pub fn mismatch(c: &[f64; 7], e: &[f64; 7]) -> [f64; 7] {
     ]
 }
 
+/// The pose `p` moved by the relative command `d` (see the module docs): translation in the base
+/// frame, rotation vector `d[3..6]` in the tool frame (right-multiplied), gripper width added.
+///
+/// Pure arithmetic like [`mismatch`]: callers that take user data check finiteness first.
+pub fn apply_delta(p: &[f64; 7], d: &[f64; 7]) -> [f64; 7] {
+    let r = rpy_to_quat(p[3], p[4], p[5]);
+    let turn = UnitQuaternion::from_scaled_axis(Vector3::new(d[3], d[4], d[5]));
+    let rpy = quat_to_rpy(&(r * turn));
+    [
+        p[0] + d[0],
+        p[1] + d[1],
+        p[2] + d[2],
+        rpy[0],
+        rpy[1],
+        rpy[2],
+        p[GRIPPER] + d[GRIPPER],
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use nalgebra::Vector3;
+
+    #[test]
+    fn delta_turns_in_the_tool_frame_and_inverts_mismatch() {
+        let p = [0.3, -0.1, 0.2, 0.2, -0.4, 1.0, 0.03];
+        let d = [0.01, -0.02, 0.005, 0.05, -0.03, 0.02, -0.004];
+        let q = apply_delta(&p, &d);
+        for i in [0, 1, 2, GRIPPER] {
+            assert!((q[i] - p[i] - d[i]).abs() < 1e-15);
+        }
+        // The turn is about the tool's axes: R_q = R_p * exp(d_rot).
+        let rp = rpy_to_quat(p[3], p[4], p[5]);
+        let rq = rpy_to_quat(q[3], q[4], q[5]);
+        let local = quat_log(&(rp.inverse() * rq));
+        assert!((local - Vector3::new(d[3], d[4], d[5])).norm() < 1e-12);
+        // The mismatch of the moved pose against the original is the turn seen in the base frame.
+        let m = mismatch(&q, &p);
+        let base = rp * Vector3::new(d[3], d[4], d[5]);
+        assert!((Vector3::new(m[3], m[4], m[5]) - base).norm() < 1e-12);
+        let z = apply_delta(&p, &[0.0; 7]);
+        assert!(z.iter().zip(p.iter()).all(|(a, b)| (a - b).abs() < 1e-12));
+    }
 
     fn rx(a: f64) -> Rotation3<f64> {
         Rotation3::from_axis_angle(&Vector3::x_axis(), a)

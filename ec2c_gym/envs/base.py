@@ -511,7 +511,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             "ik_converged": bool(ik_ok),
             "physics_unstable": unstable,
         }
-        info.update(zip(self.reward.info_keys, weighted))
+        info.update(zip(self.reward.info_keys, weighted, strict=True))
         return reward, info
 
     def _render_camera_image(self, camera: str, size: tuple[int, int]) -> np.ndarray:

@@ -13,8 +13,8 @@ from ec2c_gym.tasks.base import (
     Task,
     TaskRecord,
     both_touching,
-    closeness,
     check_range,
+    closeness,
     free_joint_slices,
     sensor_adrs,
 )

@@ -53,8 +53,10 @@ class Reward:
         if sparse:
             values = {k: float(k == SUCCESS_TERM) for k in defaults}
         else:
-            values = {k: check_number(f"reward_weights[{k!r}]", weights.get(k, w)) for k, w in
-                      defaults.items()}
+            values = {
+                k: check_number(f"reward_weights[{k!r}]", weights.get(k, w))
+                for k, w in defaults.items()
+            }
         return cls(tuple(defaults), tuple(values[k] for k in defaults))
 
     @property

@@ -1,13 +1,13 @@
 //! Bindings of the task-space robot stack: `ArmKinematics`, `ArmStack`, `pose_mismatch`,
-//! `wrap_angle`.
+//! `apply_pose_delta`, `wrap_angle`.
 
 use super::{new_array2, non_negative, read_shaped, CoreError, F64Input};
 use crate::error::Error;
 use crate::io::ObsMode;
 use crate::kinematics::{Chain, ChainSpec, IkOptions, N_JOINTS};
-use crate::pose::{mismatch, wrap_angle as wrap_angle_rs};
+use crate::pose::{apply_delta, mismatch, wrap_angle as wrap_angle_rs};
 use crate::stack::{ArmStack as RsArmStack, MAX_ARMS, POSE_DIM};
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
 use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -368,6 +368,38 @@ fn pose_mismatch<'py>(
     Ok(PyArray1::from_slice(c.py(), &mismatch(&pc, &pe)))
 }
 
+/// Poses moved by relative commands (`pose::apply_delta`), row by row: `poses` and `deltas` of
+/// one shape, `(7 k,)` or `(n, 7 k)`; returns a new array of that shape.
+#[pyfunction]
+fn apply_pose_delta<'py>(
+    poses: &Bound<'py, PyAny>,
+    deltas: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let pi = F64Input::new(poses, "poses")?;
+    let di = F64Input::new(deltas, "deltas")?;
+    let shape = pi.shape().to_vec();
+    let width = shape.last().copied().unwrap_or(0);
+    if shape.is_empty() || shape.len() > 2 || width == 0 || width % 7 != 0 {
+        let got = format!("shape {shape:?}");
+        return Err(Error::shape("poses", "(7 k,) or (n, 7 k)", got).into());
+    }
+    if di.shape() != shape.as_slice() {
+        let got = format!("shape {:?}", di.shape());
+        return Err(Error::shape("deltas", format!("the shape of poses, {shape:?}"), got).into());
+    }
+    let (p, d) = (pi.values(), di.values());
+    crate::error::check_finite("poses", p)?;
+    crate::error::check_finite("deltas", d)?;
+    let mut out = vec![0.0; p.len()];
+    for ((o, pc), dc) in out.chunks_exact_mut(7).zip(p.chunks_exact(7)).zip(d.chunks_exact(7)) {
+        let pose: [f64; 7] = std::array::from_fn(|i| pc[i]);
+        let delta: [f64; 7] = std::array::from_fn(|i| dc[i]);
+        o.copy_from_slice(&apply_delta(&pose, &delta));
+    }
+    let arr = PyArray1::from_vec(poses.py(), out);
+    arr.reshape(shape)
+}
+
 /// Wraps an angle to (-pi, pi].
 #[pyfunction]
 fn wrap_angle(x: f64) -> PyResult<f64> {
@@ -381,6 +413,7 @@ pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ArmKinematics>()?;
     m.add_class::<ArmStack>()?;
     m.add_function(wrap_pyfunction!(pose_mismatch, m)?)?;
+    m.add_function(wrap_pyfunction!(apply_pose_delta, m)?)?;
     m.add_function(wrap_pyfunction!(wrap_angle, m)?)?;
     Ok(())
 }

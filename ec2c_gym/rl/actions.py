@@ -1,0 +1,215 @@
+"""Action interfaces for learning: a relative command and a normalised absolute command.
+
+The env's action stays the absolute command C (the paper's). Under a unit Gaussian over that
+Box (mixed units, orientations over +-pi) almost every step asks for an unreachable pose, so
+an RL agent acts through one of these mappings instead; each turns a float32 action in
+``[-1, 1]^(7 n_arms)`` into the command, and works on one action ``(7 n,)`` or a batch
+``(N, 7 n)`` alike (the vector wrappers use the same code):
+
+* :class:`RelativeMapping`, per arm ``[dx, dy, dz, rx, ry, rz, g]``: the command moves from the
+  last one (``info["command"]``, after the env's clipping) by ``a[:3] * max_translation_m`` in
+  the arm's base frame and turns by the rotation vector ``a[3:6] * max_rotation_rad`` in the
+  tool frame (``_core.apply_pose_delta``). The gripper is ``absolute`` (``g`` maps -1..1 to
+  0..88 mm) or ``delta`` (``g * max_gripper_m`` added). The result is clipped to the workspace,
+  so the command an episode accumulates never leaves it.
+* :class:`NormalizedMapping`: the absolute command, ``[-1, 1]`` mapped linearly onto a box:
+  the workspace's position and gripper ranges and, for the orientation, ``+- max_tilt_rad`` of
+  roll and pitch about the pointing-down orientation and ``+- max_yaw_rad`` of yaw.
+
+Defaults, per 60 Hz tick: 5 mm (0.3 m/s) and 0.03 rad (1.8 rad/s), below what the servo's
+joint velocity limits (4-5 rad/s) let the TCP do near the home pose, so a saturated action is
+still followed; 2 mm of gripper per tick in ``delta`` mode; tilt 0.5 rad, yaw 1.5 rad.
+Out-of-range actions are clipped to ``[-1, 1]`` (as SB3 clips its samples); NaN or inf raise
+``ValueError``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector.utils import batch_space
+
+from ec2c_gym import _core
+from ec2c_gym.config import check_int, check_number
+from ec2c_gym.constants import GRIPPER_MAX_WIDTH_M, WORKSPACE_HIGH, WORKSPACE_LOW
+
+#: ``gripper`` modes of :class:`RelativeMapping`.
+GRIPPER_MODES = ("absolute", "delta")
+
+
+def _positive(name: str, value: Any, high: float) -> float:
+    v = check_number(name, value)
+    if not 0.0 < v <= high:
+        raise ValueError(f"{name} must be in (0, {high}], got {value}")
+    return v
+
+
+def _unit_actions(action: Any, dim: int) -> np.ndarray:
+    """``action`` as float64 clipped to [-1, 1], or ValueError naming the problem."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape[-1:] != (dim,) or a.ndim > 2:
+        raise ValueError(f"action must have shape ({dim},) or (N, {dim}), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError("action contains NaN or inf")
+    return np.clip(a, -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class RelativeMapping:
+    """A normalised action as a move of the last command (see the module docstring)."""
+
+    n_arms: int = 1
+    max_translation_m: float = 0.005
+    max_rotation_rad: float = 0.03
+    gripper: str = "absolute"
+    max_gripper_m: float = 0.002
+
+    def __post_init__(self) -> None:
+        check_int("n_arms", self.n_arms, 1, 2)
+        _positive("max_translation_m", self.max_translation_m, 0.05)
+        _positive("max_rotation_rad", self.max_rotation_rad, 0.5)
+        _positive("max_gripper_m", self.max_gripper_m, GRIPPER_MAX_WIDTH_M)
+        if self.gripper not in GRIPPER_MODES:
+            raise ValueError(f"gripper must be one of {GRIPPER_MODES}, got {self.gripper!r}")
+
+    @property
+    def space(self) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, (7 * self.n_arms,), dtype=np.float32)
+
+    def command(self, action: Any, last_command: np.ndarray) -> np.ndarray:
+        """The absolute command(s) for ``action`` from ``last_command`` (same leading shape)."""
+        a = _unit_actions(action, 7 * self.n_arms)
+        t, r = self.max_translation_m, self.max_rotation_rad
+        g = self.max_gripper_m if self.gripper == "delta" else 0.0
+        delta = a * np.tile((t, t, t, r, r, r, g), self.n_arms)
+        cmd = _core.apply_pose_delta(np.broadcast_to(last_command, a.shape), delta)
+        if self.gripper == "absolute":
+            cmd[..., 6::7] = 0.5 * (a[..., 6::7] + 1.0) * GRIPPER_MAX_WIDTH_M
+        return np.clip(cmd, _tiled(WORKSPACE_LOW, self.n_arms), _tiled(WORKSPACE_HIGH, self.n_arms))
+
+
+@dataclass(frozen=True)
+class NormalizedMapping:
+    """A normalised action as an absolute command in a box (see the module docstring)."""
+
+    n_arms: int = 1
+    max_tilt_rad: float = 0.5
+    max_yaw_rad: float = 1.5
+
+    def __post_init__(self) -> None:
+        check_int("n_arms", self.n_arms, 1, 2)
+        _positive("max_tilt_rad", self.max_tilt_rad, math.pi / 2)
+        _positive("max_yaw_rad", self.max_yaw_rad, math.pi)
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The commands of actions -1 and +1, per component."""
+        low, high = np.array(WORKSPACE_LOW), np.array(WORKSPACE_HIGH)
+        tilt, yaw = self.max_tilt_rad, self.max_yaw_rad
+        low[3:6], high[3:6] = (-tilt, -tilt, -yaw), (tilt, tilt, yaw)
+        return _tiled(low, self.n_arms), _tiled(high, self.n_arms)
+
+    @property
+    def space(self) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, (7 * self.n_arms,), dtype=np.float32)
+
+    def command(self, action: Any, last_command: np.ndarray | None = None) -> np.ndarray:
+        """The absolute command(s) for ``action`` (``last_command`` is not used)."""
+        a = _unit_actions(action, 7 * self.n_arms)
+        low, high = self.bounds
+        return low + 0.5 * (a + 1.0) * (high - low)
+
+
+def _tiled(row: Any, n_arms: int) -> np.ndarray:
+    return np.tile(np.asarray(row, dtype=np.float64), n_arms)
+
+
+Mapping = RelativeMapping | NormalizedMapping
+
+
+class CommandWrapper(gym.ActionWrapper):
+    """A single env acting through ``mapping`` (:class:`RelativeMapping` or
+    :class:`NormalizedMapping`); the last command is taken from each step's info."""
+
+    def __init__(self, env: gym.Env, mapping: Mapping) -> None:
+        super().__init__(env)
+        if mapping.n_arms != env.unwrapped.n_arms:
+            raise ValueError(
+                f"mapping is for {mapping.n_arms} arms, the env has {env.unwrapped.n_arms}"
+            )
+        self.mapping = mapping
+        self.action_space = mapping.space
+        self._last: np.ndarray | None = None
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._last = np.array(info["command"])
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(self.action(action))
+        self._last = np.array(info["command"])
+        return obs, reward, terminated, truncated, info
+
+    def action(self, action: Any) -> np.ndarray:
+        if self._last is None:
+            raise RuntimeError("call reset() before step()")
+        return self.mapping.command(action, self._last)
+
+
+class VectorCommandWrapper(gym.vector.VectorActionWrapper):
+    """A vector env (e.g. :class:`~ec2c_gym.vector.EC2CVectorEnv`) acting through ``mapping``:
+    one batched call for all N actions, the last commands taken from each step's info (an
+    autoreset environment's row holds its reset command)."""
+
+    def __init__(self, env: gym.vector.VectorEnv, mapping: Mapping) -> None:
+        super().__init__(env)
+        self.mapping = mapping
+        self.single_action_space = mapping.space
+        self.action_space = batch_space(mapping.space, env.num_envs)
+        self._last: np.ndarray | None = None
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._last = np.array(info["command"])
+        return obs, info
+
+    def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
+        obs, rewards, terminated, truncated, info = self.env.step(self.actions(actions))
+        self._last = np.array(info["command"])
+        return obs, rewards, terminated, truncated, info
+
+    def actions(self, actions: Any) -> np.ndarray:
+        if self._last is None:
+            raise RuntimeError("call reset() before step()")
+        return self.mapping.command(actions, self._last)
+
+
+class RelativeCommand(CommandWrapper):
+    """``env`` acting through a :class:`RelativeMapping` (keyword arguments: its fields)."""
+
+    def __init__(self, env: gym.Env, **kwargs: Any) -> None:
+        super().__init__(env, RelativeMapping(n_arms=env.unwrapped.n_arms, **kwargs))
+
+
+class NormalizedCommand(CommandWrapper):
+    """``env`` acting through a :class:`NormalizedMapping` (keyword arguments: its fields)."""
+
+    def __init__(self, env: gym.Env, **kwargs: Any) -> None:
+        super().__init__(env, NormalizedMapping(n_arms=env.unwrapped.n_arms, **kwargs))
+
+
+__all__ = [
+    "GRIPPER_MODES",
+    "CommandWrapper",
+    "NormalizedCommand",
+    "NormalizedMapping",
+    "RelativeCommand",
+    "RelativeMapping",
+    "VectorCommandWrapper",
+]
