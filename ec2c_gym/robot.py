@@ -7,6 +7,8 @@ turns into slices and the Rust stack's qpos layout once.
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 
@@ -92,6 +94,12 @@ class Arm:
         model.actuator_delay[self.actuators] = (steps - 0.5) * PHYSICS_DT_S if steps else 0.0
         # The payload's mass is an episode setting (ec2c_gym.scene.Scene.episode_masses).
         model.geom_rgba[self.payload_geom, 3] = 1.0 if cfg.payload_mass > 0 else 0.0
+
+    def gripper_width(self, data: Any) -> float:
+        """The measured gripper width (m): the sum of the two finger slides, the rule the Rust
+        stack reads E's width by."""
+        a, b = self.finger_qpos_adr.tolist()
+        return float(data.qpos[a] + data.qpos[b])
 
     @staticmethod
     def finger_targets(gripper_width: np.ndarray) -> np.ndarray:

@@ -117,3 +117,25 @@ def test_vector_env_reward_terms_equal_the_single_env():
             assert vrew[i] == reward
             for key, value in _terms(infos[i]).items():
                 assert vinfo[f"reward_{key}"][i] == value
+
+
+def test_closed_fingers_pressing_on_the_plug_earn_no_grasp():
+    # An RL policy found this: both touch sensors read contact when the closed fingertips press
+    # on the plug's top, so a grasp term on touch alone paid for pushing down.
+    from ec2c_gym.tasks.base import both_touching
+
+    env = gym.make("EC2C-PlugClear-v3")
+    u = env.unwrapped
+    _, info = env.reset(seed=0)
+    plug = u.data.xpos[u.task.plug_body].copy()
+    cmd = info["command"].copy()
+    cmd[:3], cmd[6] = (plug[0], plug[1], plug[2] + 0.05), 0.0
+    touching = 0
+    for t in range(240):
+        if t > 60:
+            cmd[2] = max(plug[2] - 0.03, cmd[2] - 0.001)
+        _, _, _, _, info = env.step(cmd)
+        if both_touching(u.data.sensordata, u.task.touch):
+            touching += 1
+            assert info["reward_grasp"] == 0.0 and info["reward_lift"] == 0.0
+    assert touching > 50

@@ -56,11 +56,12 @@ class ConveyorSortEnv(EC2CEnv):
     ============  ======  ==========================================================
     reach         1       closeness(TCP to the box centre, 0.1 m); 1 once the box
                           has been carried
-    grasp         1       1 while both fingers touch the box
-    lift          1       while touching: the box's lift above the belt / 10 cm, up
+    grasp         1       1 while the box is held (both fingers touch it, open at
+                          least half its width)
+    lift          1       while held: the box's lift above the belt / 10 cm, up
                           to 1
-    carry         2       while lifted (touching, 2 cm up): closeness(box to its
-                          correct bin, horizontally, 0.2 m)
+    carry         2       while held 2 cm up: closeness(box to its correct bin,
+                          horizontally, 0.2 m)
     place         3       1 while a carried box lies in a bin
     success       10      1 when it lies in the correct bin (the episode then ends)
     ============  ======  ==========================================================

@@ -48,7 +48,8 @@ class MicrowaveEnv(EC2CEnv):
     open          2       1 once the door has opened (sticky)
     reach_object  1       closeness(right TCP to the object, 0.1 m); 1 once it has
                           been grasped
-    grasp         1       1 while both fingers hold the object 2 cm up
+    grasp         1       1 while the right gripper holds the object 2 cm up (both
+                          fingers touch it, open at least half its width)
     carry         2       once grasped: closeness(object to the cavity's centre, 0.2
                           m)
     place         3       1 while the object lies in the cavity, released

@@ -49,9 +49,10 @@ class PlugEnv(EC2CEnv):
     term        weight  value per step
     ==========  ======  =================================================================
     reach       1       closeness(TCP to the plug's grasp point, 0.1 m)
-    grasp       1       1 while both fingers touch the plug
-    lift        1       while touching: the plug's lift above its rest, / 5 cm, up to 1
-    align       2       while touching: closeness(prong-tip centre to 2 mm above the holes,
+    grasp       1       1 while the plug is held (both fingers touch it, open at least
+                        half its width)
+    lift        1       while held: the plug's lift above its rest, / 5 cm, up to 1
+    align       2       while held: closeness(prong-tip centre to 2 mm above the holes,
                         2 cm)
     insert      5       insertion depth of the shallower prong / 12 mm, up to 1
     success     10      1 when inserted (the episode then ends)

@@ -51,7 +51,8 @@ class TossEnv(EC2CEnv):
     ============  ======  ==========================================================
     reach         1       closeness(TCP to the cube, 0.1 m); 1 once the cube has
                           been held
-    grasp         1       1 while the cube is held (both fingers, 1 cm up)
+    grasp         1       1 while the cube is held 1 cm up (both fingers touch it,
+                          open at least half its width)
     toward        2       once held: closeness(cube to 0.1 m above the bin centre,
                           0.2 m)
     inside        3       1 while the cube is inside the bin's footprint below its

@@ -107,6 +107,12 @@ def both_touching(sensordata: np.ndarray, adrs: np.ndarray) -> bool:
     return sensordata[a] > 0 and sensordata[b] > 0
 
 
+def holding(data: Any, adrs: np.ndarray, arm: Any, object_width: float) -> bool:
+    """Both fingers touch the object with it between them: the gripper is open at least half
+    the object's width (closed fingers pressing on its top touch it too, without a grasp)."""
+    return both_touching(data.sensordata, adrs) and arm.gripper_width(data) >= 0.5 * object_width
+
+
 class Task:
     """Base class of the tasks; see the module docstring for the hooks."""
 

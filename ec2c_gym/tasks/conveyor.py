@@ -16,6 +16,7 @@ from ec2c_gym.tasks.base import (
     check_range,
     closeness,
     free_joint_slices,
+    holding,
     sensor_adrs,
 )
 
@@ -26,6 +27,8 @@ BELT_TOP_Z = 0.045
 OBJECT_HALF = (0.02, 0.0175, 0.025)
 #: Height of the object's centre when it rests on the belt (m).
 OBJECT_REST_Z = BELT_TOP_Z + OBJECT_HALF[2]
+#: The box's width across the fingers (m).
+OBJECT_WIDTH_M = 2 * OBJECT_HALF[1]
 #: Range (m) of the object's start position along the belt (y), upstream of the arm.
 START_Y_RANGE = (0.14, 0.22)
 #: Half-range (m) of the object's lateral start offset from the belt centre line (x).
@@ -103,6 +106,7 @@ class ConveyorSortTask(Task):
         self.belt_act = int(model.actuator("belt_drive").id)
         self.touch = sensor_adrs(model, "object_touch_left", "object_touch_right")
         self.tcp = arms[0].tcp_site
+        self.arm = arms[0]
         self.bins = np.array([*LIGHT_BIN, *HEAVY_BIN])
 
     def check_options(self, options: dict[str, Any]) -> None:
@@ -139,7 +143,6 @@ class ConveyorSortTask(Task):
         x, y, z = data.qpos[self.obj_pos].tolist()
         touching = both_touching(data.sensordata, self.touch)
         lift = z - OBJECT_REST_Z
-        lifted = touching and lift > LIFT_HEIGHT
         # Only a box the arm carried there counts: one knocked off the belt was not sorted.
         in_bin = z < BIN_RIM_Z and not touching and record.grasped
         in_light = in_bin and _in_bin(x, y, LIGHT_BIN)
@@ -150,12 +153,14 @@ class ConveyorSortTask(Task):
         tx, ty, tz = data.site_xpos[self.tcp].tolist()
         # Once the box has been carried, reaching for it is done: releasing it over a bin
         # must not cost the reach term.
+        held = holding(data, self.touch, self.arm, OBJECT_WIDTH_M)
+        to_bin = math.hypot(x - target[0], y - target[1])
         reach = 1.0 if record.grasped else closeness(math.dist((tx, ty, tz), (x, y, z)), 0.1)
         terms = self.terms(
             reach=reach,
-            grasp=float(touching),
-            lift=float(touching) * min(max(lift, 0.0) / CARRY_LIFT_M, 1.0),
-            carry=float(lifted) * closeness(math.hypot(x - target[0], y - target[1]), 0.2),
+            grasp=float(held),
+            lift=float(held) * min(max(lift, 0.0) / CARRY_LIFT_M, 1.0),
+            carry=float(held and lift > LIFT_HEIGHT) * closeness(to_bin, 0.2),
             place=float(placed),
             success=float(sorted_),
         )

@@ -15,12 +15,15 @@ from ec2c_gym.tasks.base import (
     check_range,
     closeness,
     free_joint_slices,
+    holding,
     sensor_adrs,
 )
 
 #: Nominal object position on the table (m, world frame) before randomisation.
 OBJECT_XY = np.array([0.22, -0.33])
 OBJECT_REST_Z = 0.025
+#: The object's width across the fingers (m).
+OBJECT_WIDTH_M = 0.03
 #: Button depth (m) at which the latch releases: about 10 N against the preloaded spring.
 BUTTON_TRIGGER_M = 0.0055
 #: Door angle (rad) that counts as open, and below which a door pushed shut latches again.
@@ -83,7 +86,8 @@ class MicrowaveTask(Task):
         self.touch = sensor_adrs(model, "object_touch_left", "object_touch_right")
         self.button_body = int(model.body("button").id)
         # The right arm presses the button and carries the object (the left closes the door).
-        self.right_tcp = int(arms[self.arm_prefixes.index("right/")].tcp_site)
+        self.right = arms[self.arm_prefixes.index("right/")]
+        self.right_tcp = int(self.right.tcp_site)
 
     def reset(
         self, data: Any, rng: np.random.Generator, options: dict[str, Any]
@@ -128,7 +132,9 @@ class MicrowaveTask(Task):
         success = opened and grasped and placed and closed
         tcp = data.site_xpos[self.right_tcp].tolist()
         obj = data.xpos[self.object_body].tolist()
-        holding = left > 0 and right > 0 and obj[2] > OBJECT_REST_Z + 0.02
+        held = obj[2] > OBJECT_REST_Z + 0.02 and holding(
+            data, self.touch, self.right, OBJECT_WIDTH_M
+        )
         door = float(data.qpos[self.door_qpos])
         depth = float(data.qpos[self.button_qpos])
         reach_button = closeness(math.dist(tcp, data.xpos[self.button_body].tolist()), 0.1)
@@ -137,7 +143,7 @@ class MicrowaveTask(Task):
             button=1.0 if opened else min(max(depth, 0.0) / BUTTON_TRIGGER_M, 1.0),
             open=float(opened),
             reach_object=1.0 if grasped else closeness(math.dist(tcp, obj), 0.1),
-            grasp=float(holding),
+            grasp=float(held),
             carry=float(grasped) * closeness(math.dist(obj, CAVITY_CENTRE), 0.2),
             place=float(placed),
             close=float(opened and inside) * (1.0 - min(door / DOOR_OPEN_RAD, 1.0)),

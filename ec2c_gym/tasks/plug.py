@@ -16,6 +16,7 @@ from ec2c_gym.tasks.base import (
     check_range,
     closeness,
     free_joint_slices,
+    holding,
     sensor_adrs,
 )
 
@@ -31,6 +32,8 @@ FACEPLATE_Z = 0.06
 HOLE_HALF_WIDTH = 0.0025
 #: Prong tips must be this far below the faceplate top for success (m); full insertion is 16 mm.
 INSERT_DEPTH = 0.012
+#: The plug's width across the fingers (m).
+PLUG_WIDTH_M = 0.018
 #: Height (m) of the TCP above the plug's centre in the grasp the operators use.
 GRASP_OFFSET_M = 0.011
 #: Lift (m) of the plug above its rest height at which the reward's lift term is full.
@@ -90,6 +93,7 @@ class PlugTask(Task):
         self.holes = np.array([model.site("hole_neg_x").id, model.site("hole_pos_x").id])
         self.touch = sensor_adrs(model, "plug_touch_left", "plug_touch_right")
         self.tcp = int(arms[0].tcp_site)
+        self.arm = arms[0]
 
     def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> PlugRecord:
         socket = SOCKET_XY + rng.uniform(-self.socket_range, self.socket_range, 2)
@@ -139,7 +143,7 @@ class PlugTask(Task):
         aligned = inserted or (math.hypot(dx, dy) < HOLE_HALF_WIDTH and height < 0.005)
         px, py, pz = data.xpos[self.plug_body].tolist()
         tx, ty, tz = data.site_xpos[self.tcp].tolist()
-        held = float(touching)
+        held = float(holding(data, self.touch, self.arm, PLUG_WIDTH_M))
         terms = self.terms(
             reach=closeness(math.dist((tx, ty, tz), (px, py, pz + GRASP_OFFSET_M)), 0.1),
             grasp=held,

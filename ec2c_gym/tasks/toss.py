@@ -16,12 +16,15 @@ from ec2c_gym.tasks.base import (
     check_range,
     closeness,
     free_joint_slices,
+    holding,
     sensor_adrs,
 )
 
 #: Nominal cube position on the table (m, base frame) and its half size (m).
 CUBE_XY = np.array([0.28, -0.10])
 CUBE_HALF = 0.02
+#: Edge of the cube (m): its width across the fingers.
+CUBE_WIDTH_M = 2 * CUBE_HALF
 #: Nominal bin centre (m, base frame) before randomisation.
 BIN_XY = np.array([0.95, 0.0])
 #: Inner half-width of the bin (m), the height of its floor's top and of its rim (m).
@@ -71,6 +74,7 @@ class TossTask(Task):
         self.cube_body = int(model.body("toss_cube").id)
         self.touch = sensor_adrs(model, "cube_touch_left", "cube_touch_right")
         self.tcp = int(arms[0].tcp_site)
+        self.arm = arms[0]
 
     def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TossRecord:
         cube = CUBE_XY + rng.uniform(-0.02, 0.02, 2)
@@ -120,7 +124,7 @@ class TossTask(Task):
         above_bin = (bx, by, BIN_FLOOR_Z + 0.1)
         terms = self.terms(
             reach=reach,
-            grasp=float(grasped),
+            grasp=float(grasped and holding(data, self.touch, self.arm, CUBE_WIDTH_M)),
             toward=float(record.grasped) * closeness(math.dist((x, y, z), above_bin), 0.2),
             inside=float(inside),
             success=float(success),

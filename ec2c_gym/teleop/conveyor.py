@@ -9,11 +9,8 @@ import numpy as np
 
 from ec2c_gym.envs.conveyor import ConveyorSortEnv
 from ec2c_gym.episode import run_episode
-from ec2c_gym.tasks.conveyor import OBJECT_HALF
+from ec2c_gym.tasks.conveyor import OBJECT_WIDTH_M
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
-
-#: Width (m) of the box between the fingers (its y extent).
-OBJECT_WIDTH_M = 2 * OBJECT_HALF[1]
 
 
 class ConveyorOperator(ScriptedOperator):

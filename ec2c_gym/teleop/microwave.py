@@ -8,10 +8,8 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.microwave import MicrowaveEnv
+from ec2c_gym.tasks.microwave import OBJECT_WIDTH_M
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
-
-#: Width (m) of the object between the fingers.
-OBJECT_WIDTH_M = 0.03
 
 
 class MicrowaveOperator(ScriptedOperator):

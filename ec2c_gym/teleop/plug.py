@@ -8,11 +8,8 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.plug import PlugEnv
-from ec2c_gym.tasks.plug import FACEPLATE_Z, GRASP_OFFSET_M, INSERT_DEPTH
+from ec2c_gym.tasks.plug import FACEPLATE_Z, GRASP_OFFSET_M, INSERT_DEPTH, PLUG_WIDTH_M
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
-
-#: Width (m) of the plug body between the fingers.
-PLUG_WIDTH_M = 0.018
 
 
 class PlugOperator(ScriptedOperator):

@@ -10,11 +10,9 @@ import numpy as np
 
 from ec2c_gym.constants import JOINT_VELOCITY_LIMITS_RAD_S
 from ec2c_gym.envs.toss import TossEnv
-from ec2c_gym.tasks.toss import CUBE_HALF
+from ec2c_gym.tasks.toss import CUBE_HALF, CUBE_WIDTH_M
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
-#: Edge of the cube (m).
-CUBE_WIDTH_M = 2 * CUBE_HALF
 GRIPPER_OPEN_M = 0.088
 #: The throw, planned in joint space because the joint velocity limits (not the workspace) bound
 #: it: the configuration of release (joints 2-4, rad; joint 1 faces the bin, 5 and 6 stay 0), the
