@@ -231,3 +231,29 @@ def test_training_seeds_that_could_reach_the_held_out_ones_raise(seed, n_envs, t
 
 def test_registered_ids_are_v3():
     assert all(i.endswith("-v3") for i in ec2c_gym.ENV_SPECS)
+
+
+@pytest.mark.parametrize("gripper", ["absolute", "delta"])
+def test_action_for_inverts_the_relative_mapping(gripper):
+    m = RelativeMapping(gripper=gripper)
+    a = np.random.default_rng(3).uniform(-1, 1, 7)
+    np.testing.assert_allclose(m.action_for(m.command(a, POSE), POSE), a, atol=1e-6)
+
+
+def test_operator_demonstrations_fill_a_sac_replay_buffer(tmp_path):
+    from stable_baselines3 import SAC
+
+    from ec2c_gym.rl.demos import add_demonstrations, operator_transitions
+
+    venv = make_vec_env("EC2C-PlugClear-v3", 2, flatten_obs=True)
+    model = SAC("MlpPolicy", venv, buffer_size=5_000, device="cpu")
+    transitions = list(operator_transitions("EC2C-PlugClear-v3", 2, RelativeMapping()))
+    # The operator still inserts the plug through the learner's one-tick action limits.
+    assert sum(t[6] for t in transitions) == 2
+    assert all(venv.observation_space.contains(t[0]) for t in transitions[::50])
+    stats = add_demonstrations(model, iter(transitions))
+    assert (stats.episodes, stats.successes) == (2, 2)
+    assert stats.transitions == len(transitions) - len(transitions) % 2
+    assert model.replay_buffer.size() == stats.transitions // 2
+    np.testing.assert_array_equal(model.replay_buffer.actions[0, 0], transitions[0][2])
+    np.testing.assert_array_equal(model.replay_buffer.observations[0, 1], transitions[1][0])

@@ -92,6 +92,24 @@ class RelativeMapping:
             cmd[..., 6::7] = 0.5 * (a[..., 6::7] + 1.0) * GRIPPER_MAX_WIDTH_M
         return np.clip(cmd, _tiled(WORKSPACE_LOW, self.n_arms), _tiled(WORKSPACE_HIGH, self.n_arms))
 
+    def action_for(self, command: np.ndarray, last_command: np.ndarray) -> np.ndarray:
+        """The action (float32, clipped to [-1, 1]) that moves ``last_command`` towards
+        ``command`` for one arm set (``(7 n,)``): the inverse of :meth:`command` where the move
+        fits in one tick. Used to put an operator's demonstrations into an RL replay buffer."""
+        c = np.asarray(command, dtype=np.float64).reshape(self.n_arms, 7)
+        last = np.asarray(last_command, dtype=np.float64).reshape(self.n_arms, 7)
+        a = np.empty((self.n_arms, 7))
+        for i in range(self.n_arms):
+            m = _core.pose_mismatch(c[i], last[i])
+            a[i, :3] = m[:3] / self.max_translation_m
+            # The mismatch's rotation vector is in the base frame; the action's in the tool's.
+            a[i, 3:6] = _rpy_matrix(last[i, 3:6]).T @ m[3:6] / self.max_rotation_rad
+            if self.gripper == "absolute":
+                a[i, 6] = 2.0 * c[i, 6] / GRIPPER_MAX_WIDTH_M - 1.0
+            else:
+                a[i, 6] = m[6] / self.max_gripper_m
+        return np.clip(a.ravel(), -1.0, 1.0).astype(np.float32)
+
 
 @dataclass(frozen=True)
 class NormalizedMapping:
@@ -123,6 +141,18 @@ class NormalizedMapping:
         a = _unit_actions(action, 7 * self.n_arms)
         low, high = self.bounds
         return low + 0.5 * (a + 1.0) * (high - low)
+
+
+def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
+    """``Rz(yaw) Ry(pitch) Rx(roll)``, the pose convention of ``rust/pose.rs``."""
+    (cr, cp, cy), (sr, sp, sy) = np.cos(rpy), np.sin(rpy)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def _tiled(row: Any, n_arms: int) -> np.ndarray:

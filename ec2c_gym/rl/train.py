@@ -14,7 +14,9 @@ The output folder holds:
   (:class:`~ec2c_gym.rl.evaluation.StageEvaluator`);
 * ``checkpoints/last.zip`` with ``last_vecnormalize.pkl`` (and ``last_replay_buffer.pkl`` for
   SAC), replaced atomically every ``checkpoint_every`` steps and on Ctrl-C;
-* ``model.zip`` and ``vecnormalize.pkl`` at the end; ``curve.png``, the evaluation curve.
+* ``model.zip`` and ``vecnormalize.pkl`` at the end; ``curve.png``, the evaluation curve;
+* with ``demos`` (SAC), ``demos.json``: the operator episodes put into the replay buffer before
+  the first step (:mod:`ec2c_gym.rl.demos`), their successes and transitions.
 
 ``resume=True`` continues from the last checkpoint up to ``steps`` in all. Defaults
 (:data:`ALGO_DEFAULTS`) are sized for this project's 2-core machine: one torch thread,
@@ -83,6 +85,7 @@ def train_rl(
     checkpoint_every: int = 20_000,
     max_episode_steps: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
+    demos: int = 0,
     resume: bool = False,
     progress: bool = True,
 ) -> RLResult:
@@ -94,6 +97,11 @@ def train_rl(
     """
     if algo not in ALGO_DEFAULTS:
         raise RLError(f"algo must be one of {sorted(ALGO_DEFAULTS)}, got {algo!r}")
+    if not isinstance(demos, int) or demos < 0 or (demos and algo != "sac"):
+        raise RLError(
+            f"demos must be an integer >= 0, and only with sac (a replay buffer); got "
+            f"{demos!r} with {algo}"
+        )
     for name, value in (
         ("steps", steps),
         ("n_envs", n_envs),
@@ -128,6 +136,7 @@ def train_rl(
         "checkpoint_every": checkpoint_every,
         "max_episode_steps": max_episode_steps,
         "env_kwargs": env_kwargs or {},
+        "demos": demos,
         "hyperparameters": copy.deepcopy(ALGO_DEFAULTS[algo]),
     }
     _check_out(out, settings, resume)
@@ -191,6 +200,8 @@ class _Run:
                 # A copy: SB3 adds its own entries to policy_kwargs.
                 **copy.deepcopy(ALGO_DEFAULTS[algo]),
             )
+            if settings["demos"]:
+                self._add_demos()
         self.model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"]))
         self.evaluator = StageEvaluator(
             lambda n: self._make_env(n, None), settings["eval_episodes"]
@@ -210,6 +221,25 @@ class _Run:
             max_episode_steps=s["max_episode_steps"],
             **s["env_kwargs"],
         )
+
+    def _add_demos(self) -> None:
+        """The operator's first ``demos`` episodes (seeds 0 ..) in the replay buffer."""
+        from ec2c_gym.rl.actions import RelativeMapping
+        from ec2c_gym.rl.demos import add_demonstrations, operator_transitions
+
+        s = self.settings
+        mapping = RelativeMapping(n_arms=self.env.get_attr("n_arms")[0])
+        stats = add_demonstrations(
+            self.model,
+            operator_transitions(
+                s["env_id"],
+                s["demos"],
+                mapping,
+                max_episode_steps=s["max_episode_steps"],
+                env_kwargs=s["env_kwargs"],
+            ),
+        )
+        (self.out / "demos.json").write_text(json.dumps(stats.__dict__, indent=1))
 
     def learn(self, progress: bool) -> None:
         from stable_baselines3.common.callbacks import CallbackList
