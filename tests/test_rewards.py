@@ -8,11 +8,10 @@ import re
 import gymnasium as gym
 import numpy as np
 import pytest
+from readme_blocks import README
 
 import ec2c_gym
-from ec2c_gym.episode import run_episode
 from ec2c_gym.teleop import make_operator
-from readme_blocks import README
 
 IDS = list(ec2c_gym.ENV_SPECS)
 
@@ -60,7 +59,9 @@ def test_reward_weights_scale_their_terms_and_sparse_keeps_success(env_id):
     (_, r0, *_, i0), (_, r1, *_, i1), (_, r2, *_, i2) = infos
     first = f"reward_{names[0]}"
     assert i0[first] != 0.0
-    assert i1[first] == pytest.approx(3.0 * i0[first] / base.unwrapped.task.reward_weights[names[0]])
+    assert i1[first] == pytest.approx(
+        3.0 * i0[first] / base.unwrapped.task.reward_weights[names[0]]
+    )
     assert r1 - i1[first] == pytest.approx(r0 - i0[first])
     assert r2 == 0.0 and all(v == 0.0 for v in _terms(i2).values())
 
@@ -105,7 +106,7 @@ def test_vector_env_reward_terms_equal_the_single_env():
     n, steps = 3, 40
     venv = gym.make_vec("EC2C-ConveyorSort-v3", num_envs=n, vectorization_mode="vector_entry_point")
     envs = [gym.make("EC2C-ConveyorSort-v3") for _ in range(n)]
-    vobs, vinfo = venv.reset(seed=5)
+    venv.reset(seed=5)
     infos = [env.reset(seed=5 + i)[1] for i, env in enumerate(envs)]
     rng = np.random.default_rng(0)
     for _ in range(steps):

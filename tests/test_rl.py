@@ -8,6 +8,8 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from stable_baselines3.common.env_checker import check_env
+from stable_baselines3.common.vec_env import VecNormalize
 
 import ec2c_gym
 from ec2c_gym import _core
@@ -20,14 +22,8 @@ from ec2c_gym.rl import (
     RelativeMapping,
     select_observation,
 )
-
-pytest.importorskip("stable_baselines3")
-
-from stable_baselines3.common.env_checker import check_env  # noqa: E402
-from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
-
-from ec2c_gym.rl.sb3 import make_vec_env  # noqa: E402
-from ec2c_gym.rl.train import RLError, train_rl  # noqa: E402
+from ec2c_gym.rl.sb3 import make_vec_env
+from ec2c_gym.rl.train import RLError, train_rl
 
 POSE = np.array([0.3, -0.05, 0.2, 0.1, -0.2, 0.4, 0.03])
 
@@ -45,7 +41,7 @@ def test_relative_mapping_moves_in_the_base_frame_and_turns_in_the_tool_frame():
     m = RelativeMapping(max_translation_m=0.005, max_rotation_rad=0.03)
     a = np.array([1.0, -0.5, 0.2, 0.0, 0.0, 1.0, 0.0])
     cmd = m.command(a, POSE)
-    np.testing.assert_allclose(cmd[:3], POSE[:3] + [0.005, -0.0025, 0.001], atol=1e-15)
+    np.testing.assert_allclose(cmd[:3], POSE[:3] + np.array([0.005, -0.0025, 0.001]), atol=1e-15)
     # A yaw action turns about the tool's own z axis: R_new = R_old Rz(0.03).
     expected = _rotation(POSE[3:6]) @ _rotation((0.0, 0.0, 0.03))
     np.testing.assert_allclose(_rotation(cmd[3:6]), expected, atol=1e-12)
