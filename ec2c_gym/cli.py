@@ -171,6 +171,9 @@ def _add_rl(sub: Any) -> None:
         "--reward-weights", type=_weights, default=None, help="override weights: reach=2,grasp=1"
     )
     rl.add_argument("--sparse-reward", action="store_true", help="reward success only")
+    rl.add_argument(
+        "--demos", type=_non_negative_int, default=0, help="SAC: operator episodes in the buffer"
+    )
     rl.add_argument("--resume", action="store_true", help="continue the run in --out")
     rl.add_argument("--out", type=Path, required=True, help="output folder")
 
@@ -275,6 +278,7 @@ def _rl(parser: _Parser, args: argparse.Namespace) -> int:
             checkpoint_every=args.checkpoint_every,
             max_episode_steps=args.max_episode_steps,
             env_kwargs=env_kwargs,
+            demos=args.demos,
             resume=args.resume,
         )
     except (RLError, ValueError, TypeError, gym.error.Error) as exc:

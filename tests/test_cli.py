@@ -22,6 +22,11 @@ def _run(*args: str) -> subprocess.CompletedProcess:
         ("demo", "--bogus"),
         ("nonsense",),
         (),
+        ("rl", "--env", "EC2C-Wipe-v3", "--algo", "dqn", "--out", "x"),
+        ("rl", "--env", "EC2C-Wipe-v3", "--algo", "ppo", "--reward-weights", "press", "--out", "x"),
+        ("rl", "--env", "EC2C-Wipe-v3", "--algo", "ppo", "--demos", "2", "--out", "x"),
+        ("rl", "--env", "EC2C-Nope-v3", "--algo", "ppo", "--out", "x"),
+        ("rl", "--env", "EC2C-Wipe-v3", "--algo", "ppo", "--reward-weights", "fly=1", "--out", "x"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args):
