@@ -24,14 +24,33 @@ import sys
 import time
 from pathlib import Path
 
-#: target -> env, followed stage, algorithm, steps per seed, episode length (steps).
+#: target -> env, followed stage, the next stage (reported beside it), algorithm, steps per
+#: seed, episode length (steps).
 TARGETS: dict[str, dict] = {
-    "plug_grasp": {"env": "EC2C-PlugClear-v3", "stage": "grasped", "algo": "ppo",
-                   "steps": 1_500_000, "episode_steps": 300},
-    "wipe_press": {"env": "EC2C-Wipe-v3", "stage": "pressing", "algo": "ppo",
-                   "steps": 300_000, "episode_steps": 300},
-    "conveyor_grasp": {"env": "EC2C-ConveyorSort-v3", "stage": "grasped", "algo": "ppo",
-                       "steps": 1_500_000, "episode_steps": 360},
+    "plug_grasp": {
+        "env": "EC2C-PlugClear-v3",
+        "stage": "grasped",
+        "next": "aligned",
+        "algo": "ppo",
+        "steps": 1_500_000,
+        "episode_steps": 300,
+    },
+    "wipe_press": {
+        "env": "EC2C-Wipe-v3",
+        "stage": "pressing",
+        "next": "effective",
+        "algo": "ppo",
+        "steps": 300_000,
+        "episode_steps": 300,
+    },
+    "conveyor_grasp": {
+        "env": "EC2C-ConveyorSort-v3",
+        "stage": "grasped",
+        "next": "placed",
+        "algo": "ppo",
+        "steps": 1_500_000,
+        "episode_steps": 360,
+    },
 }
 
 
@@ -68,7 +87,9 @@ def run(args: argparse.Namespace) -> None:
                 running.remove(item)
     folder = args.out / args.target
     folder.mkdir(parents=True, exist_ok=True)
-    old = json.loads((folder / "times.json").read_text()) if (folder / "times.json").exists() else {}
+    old = (
+        json.loads((folder / "times.json").read_text()) if (folder / "times.json").exists() else {}
+    )
     (folder / "times.json").write_text(json.dumps({**old, **{str(k): v for k, v in times.items()}}))
 
 
@@ -84,14 +105,20 @@ def report(out: Path, doc: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    lines = ["| target | env | stage | seed | start | end | best | wall time (s) |",
-             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    header = (
+        "| target | env | stage | seed | start | end | best | next stage at the end | wall (s) |"
+    )
+    lines = [header, "|---|---|---|---|---|---|---|---|---|"]
     for target, t in TARGETS.items():
         folder = out / target
         seeds = sorted(folder.glob("seed*/eval.csv"))
         if not seeds:
             continue
-        times = json.loads((folder / "times.json").read_text()) if (folder / "times.json").exists() else {}
+        times = (
+            json.loads((folder / "times.json").read_text())
+            if (folder / "times.json").exists()
+            else {}
+        )
         key = f"{t['stage']}_rate"
         fig, ax = plt.subplots(figsize=(6, 3.5))
         ends, starts = [], []
@@ -104,16 +131,18 @@ def report(out: Path, doc: Path) -> None:
             starts.append(y[0])
             ends.append(y[-1])
             wall = times.get(seed)
+            nxt = f"{t['next']} {float(rows[-1][t['next'] + '_rate']):.2f}"
             lines.append(
                 f"| {target} | {t['env']} | {t['stage']} | {seed} | {y[0]:.2f} | {y[-1]:.2f} | "
-                f"{max(y):.2f} | {'' if wall is None else f'{wall:.0f}'} |"
+                f"{max(y):.2f} | {nxt} | {'' if wall is None else f'{wall:.0f}'} |"
             )
         lines.append(
             f"| {target} | | | mean +- sd | {np.mean(starts):.2f} +- {np.std(starts):.2f} | "
-            f"{np.mean(ends):.2f} +- {np.std(ends):.2f} | | |"
+            f"{np.mean(ends):.2f} +- {np.std(ends):.2f} | | | |"
         )
-        ax.set(xlabel="timesteps", ylabel=f"{t['stage']} rate (20 held-out episodes)",
-               title=f"{t['env']}: {t['stage']} (PPO from scratch)", ylim=(-0.02, 1.02))  # fmt: skip
+        title = f"{t['env']}: {t['stage']} (PPO from scratch)"
+        ax.set(xlabel="timesteps", ylabel=f"{t['stage']} rate (held-out)", title=title)
+        ax.set_ylim(-0.02, 1.02)
         ax.legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(doc.parent / f"rl_curve_{target}.png", dpi=100)

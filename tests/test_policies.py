@@ -66,6 +66,15 @@ def test_view_statistics_are_floored_tiled_and_include_the_task_state(data):
     assert view.stats["action"]["std"][3] == pytest.approx(1e-3)
     rel = TrainingView(data, "E2C", 1, 30, step=3, relative_targets=True)
     assert rel.stats["action"]["std"][0] < view.stats["action"]["std"][0]
+    # Per row: the first row of a relative chunk spans less than the pooled rows do.
+    rows = TrainingView(data, "E2C", 1, 30, step=3, relative_targets=True, row_stats=True)
+    per_row, pooled = rows.stats["action"], rel.stats["action"]
+    assert per_row["min"].shape == (30, 7)
+    span = per_row["max"] - per_row["min"]
+    assert (span[0, :3] < span[-1, :3]).all()
+    np.testing.assert_allclose(per_row["max"].max(0), pooled["max"], rtol=1e-6)
+    with pytest.raises(ValueError, match="row_stats needs relative_targets"):
+        TrainingView(data, "E2C", 1, 30, step=3, row_stats=True)
 
 
 def test_targets_lie_on_the_executors_grid(data):

@@ -253,3 +253,25 @@ def test_operator_demonstrations_fill_a_sac_replay_buffer(tmp_path):
     assert model.replay_buffer.size() == stats.transitions // 2
     np.testing.assert_array_equal(model.replay_buffer.actions[0, 0], transitions[0][2])
     np.testing.assert_array_equal(model.replay_buffer.observations[0, 1], transitions[1][0])
+
+
+def test_learning_curve_script_quick_run_and_report(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "scripts" / "rl_curves.py"
+    run = [sys.executable, str(script), "--target", "wipe_press", "--seeds", "0", "1", "--quick"]
+    out = ["--out", str(tmp_path / "runs")]
+    proc = subprocess.run([*run, *out], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    doc = tmp_path / "curves.md"
+    doc.write_text("# curves\n<!-- table -->\nold\n<!-- /table -->\nafter\n")
+    report = [sys.executable, str(script), "--report", *out, "--doc", str(doc)]
+    proc = subprocess.run(report, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    text = doc.read_text()
+    assert "old" not in text and text.endswith("<!-- /table -->\nafter\n")
+    rows = [r for r in text.splitlines() if r.startswith("| wipe_press |")]
+    assert len(rows) == 3 and "mean +- sd" in rows[-1]  # two seeds and their summary
+    assert (tmp_path / "rl_curve_wipe_press.png").is_file()

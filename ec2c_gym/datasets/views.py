@@ -106,6 +106,10 @@ def _lerobot() -> Any:
     return torch, LeRobotDataset, FeatureType, PolicyFeature
 
 
+def _moments(x: np.ndarray) -> dict[str, np.ndarray]:
+    return {"mean": x.mean(0), "std": x.std(0), "min": x.min(0), "max": x.max(0)}
+
+
 def _stats(raw: dict[str, Any], floor: float, tile: int) -> dict[str, np.ndarray]:
     out = {}
     for name in ("mean", "std", "min", "max"):
@@ -131,6 +135,10 @@ class TrainingView:
         flatten_history: ``observation.state`` as one ``(T_obs * d,)`` vector.
         relative_targets: targets (and ``action_previous``) minus the I/O's anchor pose at
             frame t (:data:`ANCHORS`), with statistics of the relative targets.
+        row_stats: with ``relative_targets``, the action statistics per row of the chunk,
+            shape ``(horizon, D)``: each row is scaled by the spread that row has in the
+            demonstrations (the first rows move millimetres, the last ones centimetres), so
+            a normalised error costs the near rows, which run first, less.
         episodes: Only these episode indices (LeRobot's ``episodes``).
         std_floor: The smallest std of the normalisation statistics.
         video_backend: LeRobot's decoder (``"pyav"``).
@@ -152,6 +160,7 @@ class TrainingView:
         window_environment_state: bool = False,
         flatten_history: bool = False,
         relative_targets: bool = False,
+        row_stats: bool = False,
         episodes: list[int] | None = None,
         std_floor: float = 1e-3,
         video_backend: str = "pyav",
@@ -161,6 +170,8 @@ class TrainingView:
         for name, value in (("obs_history", obs_history), ("horizon", horizon), ("step", step)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if row_stats and not relative_targets:
+            raise ValueError("row_stats needs relative_targets (absolute rows share one range)")
         if not (isinstance(std_floor, (int, float)) and std_floor > 0):
             raise ValueError(f"std_floor must be a positive number, got {std_floor!r}")
         torch, LeRobotDataset, FeatureType, PolicyFeature = _lerobot()
@@ -232,19 +243,24 @@ class TrainingView:
             keys.add(ENV_STATE)
         #: The columns behind :meth:`batch` (:class:`~ec2c_gym.datasets.windows.EpisodeWindows`).
         self.windows = EpisodeWindows(self.dataset, tuple(sorted(keys)))
+        self.row_stats = bool(row_stats)
         if self.relative_targets:
-            self.stats[ACTION] = self._relative_target_stats(std_floor)
+            self.stats[ACTION] = self._relative_target_stats(std_floor, self.row_stats)
 
-    def _relative_target_stats(self, floor: float) -> dict[str, np.ndarray]:
-        """Mean, std, min and max of the relative targets over every window of the view."""
+    def _relative_target_stats(self, floor: float, per_row: bool) -> dict[str, np.ndarray]:
+        """Mean, std, min and max of the relative targets over every window of the view:
+        pooled over the rows, or per row (``(horizon, D)``)."""
         torch = self._torch
-        rows = []
+        chunks, pads = [], []
         for items in torch.split(torch.arange(len(self)), 4096):
             b = self.batch(items)
-            rows.append(b[ACTION][~b["action_is_pad"]])
-        rel = torch.cat(rows).double().numpy()
-        raw = {"mean": rel.mean(0), "std": rel.std(0), "min": rel.min(0), "max": rel.max(0)}
-        return _stats(raw, floor, 1)
+            chunks.append(b[ACTION])
+            pads.append(b["action_is_pad"])
+        rel, pad = torch.cat(chunks).double().numpy(), torch.cat(pads).numpy()
+        if not per_row:
+            return _stats(_moments(rel[~pad]), floor, 1)
+        rows = [_stats(_moments(rel[~pad[:, j], j]), floor, 1) for j in range(rel.shape[1])]
+        return {k: np.stack([r[k] for r in rows]) for k in rows[0]}
 
     @property
     def meta(self) -> Any:

@@ -247,6 +247,7 @@ def train(
     step: int = 3,
     inpaint: bool = False,
     relative_targets: bool = True,
+    row_stats: bool = False,
     steps: int | None = None,
     seed: int = 0,
     batch_size: int = 64,
@@ -282,6 +283,7 @@ def train(
         "val_fraction": val_fraction,
         "eval_every": eval_every,
         "patience": patience,
+        "row_stats": bool(row_stats),
     }
     _check_out(out, settings, resume)
     torch.set_num_threads(threads)
@@ -294,6 +296,7 @@ def train(
         environment_state=True,
         flatten_history=spec.flatten_history,
         relative_targets=spec.relative_targets,
+        row_stats=row_stats,
     )
     run = _Run(spec, view, seed, val_fraction, patience)
     run.make_scheduler(steps)
