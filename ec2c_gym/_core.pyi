@@ -224,13 +224,22 @@ class ArmStack:
     def set_qpos_layout(self, joints: Sequence[int], fingers: Sequence[int]) -> None:
         """Declare where the measurement sits in the simulator's position vector: ``joints``
         holds 6 indices per arm, ``fingers`` 2 per arm (the width is their sum)."""
-    def reset_qpos(self, qpos: _ArrayLike) -> None:
-        """:meth:`reset` reading ``q`` and the gripper widths out of ``qpos`` through
-        :meth:`set_qpos_layout` (each width the sum of the arm's two finger slides)."""
-    def observe_qpos(self, qpos: _ArrayLike) -> Observation:
-        """:meth:`observe` reading ``q`` and the gripper widths straight out of ``qpos``
-        (MuJoCo's ``data.qpos``) through :meth:`set_qpos_layout`. Raises CoreError without a
-        layout and ShapeError when ``qpos`` is too short."""
+    def set_encoder_resolution(self, step: float) -> None:
+        """The arm joints' encoder quantisation step (rad, finite, >= 0; 0: exact): the
+        ``*_qpos`` methods read each joint as ``round_half_even(q / step) * step + noise``.
+        Raises CoreError for a negative or non-finite step."""
+    @property
+    def encoder_resolution(self) -> float:
+        """The arm joints' encoder quantisation step (rad)."""
+    def reset_qpos(self, qpos: _ArrayLike, noise: _ArrayLike | None = None) -> None:
+        """:meth:`reset` reading ``q`` (as the encoders do, plus ``noise``: 6 per arm) and the
+        gripper widths (each the sum of the arm's two finger slides) out of ``qpos`` through
+        :meth:`set_qpos_layout`."""
+    def observe_qpos(self, qpos: _ArrayLike, noise: _ArrayLike | None = None) -> Observation:
+        """:meth:`observe` reading ``q`` (as the encoders do, plus ``noise``: 6 per arm) and
+        the gripper widths straight out of ``qpos`` (MuJoCo's ``data.qpos``) through
+        :meth:`set_qpos_layout`. Raises CoreError without a layout, ShapeError when ``qpos`` is
+        too short or ``noise`` has the wrong length, NonFiniteError for NaN."""
 
 class ArmStackBatch:
     """One :class:`ArmStack` per environment, stepped in one call each side of the physics
@@ -261,8 +270,11 @@ class ArmStackBatch:
     ) -> tuple[_F64, _F64, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
         """Commands ``(n, 7 n_arms)`` -> joint targets ``(n, 6 n_arms)``, gripper targets
         ``(n, n_arms)``, clipped ``(n,)``, ik_converged ``(n,)``."""
-    def observe_qpos(self, qpos: _ArrayLike) -> dict[str, _F64]:
-        """Record every environment's measurement from ``qpos`` ``(n, nq)``; returns the keys of
+    def observe_qpos(
+        self, qpos: _ArrayLike, noise: _ArrayLike | None = None
+    ) -> dict[str, _F64]:
+        """Record every environment's measurement from ``qpos`` ``(n, nq)``, the arm joints as
+        the encoders read them (plus ``noise`` ``(n, 6 n_arms)``); returns the keys of
         :class:`Observation`, each with a leading ``n`` axis."""
     def current(self) -> dict[str, _F64]:
         """The batched observation of the current state, recording nothing."""

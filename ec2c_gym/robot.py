@@ -152,18 +152,3 @@ class Arm:
         """Remember the base's orientation (fixed bodies: call once after ``mj_forward``)."""
         rot = data.xmat[self.base_body].reshape(3, 3).copy()
         self.base_rotation = None if np.allclose(rot, np.eye(3), atol=1e-12) else rot
-
-
-def read_encoders(
-    qpos: np.ndarray, out: np.ndarray, adr: np.ndarray, resolution: float, noise: np.ndarray
-) -> np.ndarray:
-    """What the joint encoders read: ``qpos`` (``(nq,)``, or ``(N, nq)`` for a batch) with the
-    arm joints at ``adr`` quantised to ``resolution`` (rad; 0: exact) plus ``noise`` (their
-    white noise this tick); written into ``out`` and returned. Both drivers call this, so the
-    single and the vector env read the same values."""
-    np.copyto(out, qpos)
-    q = qpos[..., adr]
-    if resolution > 0.0:
-        q = np.round(q / resolution) * resolution
-    out[..., adr] = q + noise
-    return out

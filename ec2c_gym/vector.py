@@ -37,7 +37,6 @@ from ec2c_gym import _core
 from ec2c_gym.config import check_int
 from ec2c_gym.constants import WRENCH_DIM
 from ec2c_gym.envs.base import EC2CEnv, as_slice, copy_tree
-from ec2c_gym.robot import read_encoders
 from ec2c_gym.scene import as_action
 
 #: Per-environment info entries besides the stages.
@@ -161,8 +160,6 @@ class EC2CVectorEnv(VectorEnv):
         self._tcp_sites = np.array([a.tcp_site for a in self.scene.arms], dtype=np.int64)
         self._encoder_adr = np.array(self.scene.qpos_layout[0], dtype=np.int64)
         self._encoder_noise = np.zeros((n, scratch.noise_ticks, len(self._encoder_adr)))
-        self._encoder_resolution = scratch.obs_config.encoder_resolution
-        self._measured = np.zeros_like(self._qpos)
         self._env_rows = np.arange(n)
         self._ticks = np.zeros(n, dtype=np.int64)
         self._steps = np.zeros(n, dtype=np.int64)
@@ -318,10 +315,7 @@ class EC2CVectorEnv(VectorEnv):
             qpos = qpos.copy()
             qpos[unstable | resetting] = self.model.qpos0
         noise = self._encoder_noise[self._env_rows, self._ticks % self._encoder_noise.shape[1]]
-        measured = read_encoders(
-            qpos, self._measured, self._encoder_adr, self._encoder_resolution, noise
-        )
-        out = stacks.observe_qpos(measured)
+        out = stacks.observe_qpos(qpos, noise)
         for i, stack in self._fresh_stacks.items():
             stacks.set(i, stack)
         self._fresh_stacks.clear()

@@ -154,8 +154,9 @@ impl StackBatch {
         Ok(())
     }
 
-    /// Records every environment's measurement from its row of `qpos` (`(N, nq)`).
-    pub fn observe_qpos_into(&mut self, qpos: &[f64]) -> Result<()> {
+    /// Records every environment's measurement from its row of `qpos` (`(N, nq)`), with its
+    /// row of the encoders' `noise` (`(N, 6 n_arms)`, if given) added to the arm joints.
+    pub fn observe_qpos_into(&mut self, qpos: &[f64], noise: Option<&[f64]>) -> Result<()> {
         let n = self.len();
         if qpos.is_empty() || !qpos.len().is_multiple_of(n) {
             return Err(Error::shape(
@@ -165,6 +166,16 @@ impl StackBatch {
             ));
         }
         let nq = qpos.len() / n;
+        let nj = N_JOINTS * self.first().n_arms();
+        if let Some(noise) = noise {
+            check_len(
+                "noise",
+                noise,
+                n * nj,
+                "one row of 6 values per arm per environment",
+            )?;
+        }
+        let noise_row = |i: usize| noise.map(|v| &v[i * nj..(i + 1) * nj]);
         for (i, (stack, row)) in self.stacks.iter().zip(qpos.chunks_exact(nq)).enumerate() {
             if !stack.is_reset() {
                 return Err(Self::env_error(
@@ -172,7 +183,9 @@ impl StackBatch {
                     Error::invalid("observe: call reset first"),
                 ));
             }
-            stack.check_qpos(row).map_err(|e| Self::env_error(i, e))?;
+            stack
+                .check_qpos(row, noise_row(i))
+                .map_err(|e| Self::env_error(i, e))?;
         }
         for (i, (stack, row)) in self
             .stacks
@@ -181,7 +194,7 @@ impl StackBatch {
             .enumerate()
         {
             stack
-                .observe_qpos_into(row)
+                .observe_qpos_into(row, noise_row(i))
                 .map_err(|e| Self::env_error(i, e))?;
         }
         Ok(())
@@ -278,9 +291,9 @@ mod tests {
             assert_eq!(&jt[6 * i..6 * i + 6], &out.joint_targets[..]);
         }
         let qpos: Vec<f64> = (0..3).flat_map(|_| HOME).collect();
-        batch.observe_qpos_into(&qpos).unwrap();
+        batch.observe_qpos_into(&qpos, None).unwrap();
         for s in singles.iter_mut() {
-            s.observe_qpos_into(&HOME).unwrap();
+            s.observe_qpos_into(&HOME, None).unwrap();
         }
         let out = outputs(&batch);
         for (i, s) in singles.iter().enumerate() {
@@ -304,7 +317,7 @@ mod tests {
         assert!(StackBatch::new(&template(), 0).is_err());
         let mut batch = StackBatch::new(&template(), 2).unwrap();
         assert!(batch.reset(2, &HOME[..6], &[0.02]).is_err());
-        assert!(batch.observe_qpos_into(&HOME).is_err()); // not reset
+        assert!(batch.observe_qpos_into(&HOME, None).is_err()); // not reset
         batch.reset(0, &HOME[..6], &[0.02]).unwrap();
         let (mut jt, mut gt) = (vec![0.0; 12], vec![0.0; 2]);
         let (mut cl, mut ok) = (vec![false; 2], vec![false; 2]);

@@ -13,7 +13,7 @@
 //! Nothing allocates after construction except the convenience methods that return vectors
 //! ([`ArmStack::command`], [`ArmStack::observe`]); the `_into` variants write into caller buffers.
 
-use crate::error::{check_len, Error, Result};
+use crate::error::{check_finite, check_len, Error, Result};
 use crate::io::{ObsHistory, ObsMode};
 use crate::kinematics::{Chain, IkOptions, IkSolution, N_JOINTS};
 use crate::pose::{isometry_to_pose6, mismatch, wrap_angle, COMPONENT_NAMES, GRIPPER};
@@ -79,6 +79,8 @@ pub struct ArmStack {
     ik: IkOptions,
     is_reset: bool,
     layout: Option<QposLayout>,
+    /// Quantisation step (rad) of the arm joints' encoders read through the layout; 0: exact.
+    encoder_resolution: f64,
 }
 
 /// Where each arm's joints and fingers sit in a simulator's position vector (MuJoCo's
@@ -154,6 +156,7 @@ impl ArmStack {
             ik: IkOptions::default(),
             is_reset: false,
             layout: None,
+            encoder_resolution: 0.0,
         })
     }
 
@@ -194,18 +197,43 @@ impl ArmStack {
         Ok(())
     }
 
+    /// Sets the joint encoders' quantisation step (rad, finite, >= 0; 0: exact readings) that
+    /// [`ArmStack::observe_qpos_into`] and [`ArmStack::reset_qpos`] apply to the arm joints:
+    /// `round_half_even(q / step) * step`, then the tick's noise is added. The fingers are read
+    /// exactly.
+    pub fn set_encoder_resolution(&mut self, step: f64) -> Result<()> {
+        if !step.is_finite() || step < 0.0 {
+            return Err(Error::invalid(format!(
+                "encoder resolution must be finite and >= 0, got {step}"
+            )));
+        }
+        self.encoder_resolution = step;
+        Ok(())
+    }
+
+    /// The joint encoders' quantisation step (rad; 0: exact).
+    pub fn encoder_resolution(&self) -> f64 {
+        self.encoder_resolution
+    }
+
     /// Whether [`ArmStack::reset`] has started an episode.
     pub fn is_reset(&self) -> bool {
         self.is_reset
     }
 
-    /// Whether [`ArmStack::observe_qpos_into`] would accept `qpos`: a layout is set, `qpos`
-    /// is long enough and the values it reads are finite. Changes nothing.
-    pub fn check_qpos(&self, qpos: &[f64]) -> Result<()> {
-        self.check_qpos_for("observe_qpos", qpos)
+    /// Whether [`ArmStack::observe_qpos_into`] would accept `qpos` and `noise`: a layout is
+    /// set, `qpos` is long enough, the values it reads are finite, and `noise` (if any) holds
+    /// one finite value per arm joint. Changes nothing.
+    pub fn check_qpos(&self, qpos: &[f64], noise: Option<&[f64]>) -> Result<()> {
+        self.check_qpos_for("observe_qpos", qpos, noise)
     }
 
-    fn check_qpos_for(&self, what: &str, qpos: &[f64]) -> Result<()> {
+    fn check_qpos_for(&self, what: &str, qpos: &[f64], noise: Option<&[f64]>) -> Result<()> {
+        if let Some(noise) = noise {
+            let n = N_JOINTS * self.n_arms();
+            check_len("noise", noise, n, "one value per arm joint (6 per arm)")?;
+            check_finite("noise", noise)?;
+        }
         let layout = self
             .layout
             .as_ref()
@@ -228,23 +256,31 @@ impl ArmStack {
         }
     }
 
-    /// Reads the joints and gripper widths out of `qpos` through the layout (the width is the
-    /// sum of an arm's two finger slides: the one place that rule is applied) and hands them to
-    /// `apply` (reset or observe).
+    /// Reads the joints (as the encoders do: quantised, plus `noise`) and gripper widths out of
+    /// `qpos` through the layout (the width is the sum of an arm's two finger slides: the one
+    /// place that rule is applied) and hands them to `apply` (reset or observe).
     fn with_qpos(
         &mut self,
         what: &str,
         qpos: &[f64],
+        noise: Option<&[f64]>,
         apply: fn(&mut ArmStack, &[f64], &[f64]) -> Result<()>,
     ) -> Result<()> {
-        self.check_qpos_for(what, qpos)?;
+        self.check_qpos_for(what, qpos, noise)?;
         let Some(mut layout) = self.layout.take() else {
             return Err(Error::invalid(format!(
                 "{what}: call set_qpos_layout first"
             )));
         };
-        for (dst, &i) in layout.q.iter_mut().zip(&layout.joints) {
-            *dst = qpos[i];
+        let step = self.encoder_resolution;
+        for (j, (dst, &i)) in layout.q.iter_mut().zip(&layout.joints).enumerate() {
+            // The same operations as numpy's `round(q / step) * step + noise` (ties to even).
+            let q = if step > 0.0 {
+                (qpos[i] / step).round_ties_even() * step
+            } else {
+                qpos[i]
+            };
+            *dst = q + noise.map_or(0.0, |n| n[j]);
         }
         for (arm, g) in layout.grip.iter_mut().enumerate() {
             *g = qpos[layout.fingers[2 * arm]] + qpos[layout.fingers[2 * arm + 1]];
@@ -255,14 +291,16 @@ impl ArmStack {
     }
 
     /// [`ArmStack::observe_into`] reading `q` and the gripper widths out of `qpos` through the
-    /// layout given to [`ArmStack::set_qpos_layout`].
-    pub fn observe_qpos_into(&mut self, qpos: &[f64]) -> Result<()> {
-        self.with_qpos("observe_qpos", qpos, ArmStack::observe_into)
+    /// layout given to [`ArmStack::set_qpos_layout`], the joints as the encoders read them
+    /// (see [`ArmStack::set_encoder_resolution`]) with this tick's `noise` (6 per arm) added.
+    pub fn observe_qpos_into(&mut self, qpos: &[f64], noise: Option<&[f64]>) -> Result<()> {
+        self.with_qpos("observe_qpos", qpos, noise, ArmStack::observe_into)
     }
 
-    /// [`ArmStack::reset`] from the simulator's `qpos` through the layout.
-    pub fn reset_qpos(&mut self, qpos: &[f64]) -> Result<()> {
-        self.with_qpos("reset_qpos", qpos, ArmStack::reset)
+    /// [`ArmStack::reset`] from the simulator's `qpos` through the layout (encoders as in
+    /// [`ArmStack::observe_qpos_into`]).
+    pub fn reset_qpos(&mut self, qpos: &[f64], noise: Option<&[f64]>) -> Result<()> {
+        self.with_qpos("reset_qpos", qpos, noise, ArmStack::reset)
     }
 
     /// Spaces the observation window's rows `stride` observations apart (see
@@ -611,7 +649,7 @@ mod tests {
     fn observe_qpos_reads_through_the_layout() {
         let mut a = stack(1, 1, ObsMode::E);
         let mut b = stack(1, 1, ObsMode::E);
-        assert!(a.observe_qpos_into(&[0.0; 8]).is_err()); // no layout yet
+        assert!(a.observe_qpos_into(&[0.0; 8], None).is_err()); // no layout yet
         assert!(a.set_qpos_layout(&[0, 1, 2], &[3, 4]).is_err());
         // Joints stored reversed at 7..=2, fingers at 0 and 1.
         a.set_qpos_layout(&[7, 6, 5, 4, 3, 2], &[0, 1]).unwrap();
@@ -623,12 +661,12 @@ mod tests {
         qpos[1] = 0.015;
         a.reset(&Q0, &[0.025]).unwrap();
         b.reset(&Q0, &[0.025]).unwrap();
-        a.observe_qpos_into(&qpos).unwrap();
+        a.observe_qpos_into(&qpos, None).unwrap();
         b.observe_into(&Q0, &[0.025]).unwrap();
         assert_eq!(a.execution_now(), b.execution_now());
-        let e = a.observe_qpos_into(&qpos[..7]).unwrap_err();
+        let e = a.observe_qpos_into(&qpos[..7], None).unwrap_err();
         assert!(e.to_string().contains("qpos"), "{e}");
-        assert!(a.observe_qpos_into(&qpos).is_ok()); // the layout survives an error
+        assert!(a.observe_qpos_into(&qpos, None).is_ok()); // the layout survives an error
     }
 
     #[test]
@@ -637,11 +675,33 @@ mod tests {
         let mut b = stack(1, 2, ObsMode::EC);
         a.set_qpos_layout(&[0, 1, 2, 3, 4, 5], &[6, 7]).unwrap();
         let qpos = [0.1, 1.0, 0.8, 0.2, 0.0, 0.3, 0.01, 0.015];
-        assert!(b.reset_qpos(&qpos).is_err()); // no layout
-        a.reset_qpos(&qpos).unwrap();
+        assert!(b.reset_qpos(&qpos, None).is_err()); // no layout
+        a.reset_qpos(&qpos, None).unwrap();
         b.reset(&qpos[..6], &[0.025]).unwrap();
         assert_eq!(a.execution_now(), b.execution_now());
-        assert!(a.reset_qpos(&qpos[..5]).is_err());
+        assert!(a.reset_qpos(&qpos[..5], None).is_err());
+    }
+
+    #[test]
+    fn encoders_quantise_ties_to_even_and_add_the_noise() {
+        let mut a = stack(1, 1, ObsMode::E);
+        let mut b = stack(1, 1, ObsMode::E);
+        a.set_qpos_layout(&[0, 1, 2, 3, 4, 5], &[6, 7]).unwrap();
+        assert!(a.set_encoder_resolution(-1.0).is_err());
+        assert!(a.set_encoder_resolution(f64::NAN).is_err());
+        a.set_encoder_resolution(0.01).unwrap();
+        // 0.125 / 0.01 = 12.5 exactly halfway: ties to even (12), as numpy rounds.
+        let qpos = [0.125, 1.0, 0.8, 0.2, 0.0, 0.3, 0.01, 0.015];
+        let noise = [0.001, 0.0, 0.0, -0.002, 0.0, 0.0];
+        a.reset_qpos(&qpos, Some(&noise)).unwrap();
+        let q: Vec<f64> = (0..6)
+            .map(|j| (qpos[j] / 0.01_f64).round_ties_even() * 0.01 + noise[j])
+            .collect();
+        b.reset(&q, &[0.025]).unwrap();
+        assert_eq!(a.execution_now(), b.execution_now());
+        assert!(a.reset_qpos(&qpos, Some(&noise[..5])).is_err());
+        let nan = [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0];
+        assert!(a.observe_qpos_into(&qpos, Some(&nan)).is_err());
     }
 
     #[test]

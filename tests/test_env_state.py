@@ -267,15 +267,26 @@ def test_the_task_state_follows_the_camera_model():
 
 
 def test_encoders_quantise_and_add_noise_to_the_arm_joints_only():
-    from ec2c_gym.robot import read_encoders
+    from ec2c_gym import _core
 
-    qpos = np.array([0.1234, -0.5, 0.02, 0.7])
-    out = np.zeros(4)
-    adr = np.array([0, 1, 3])
-    read_encoders(qpos, out, adr, 0.01, np.array([0.0, 0.001, 0.0]))
-    np.testing.assert_allclose(out, [0.12, -0.499, 0.02, 0.7], atol=1e-12)  # joint 2 untouched
-    batch = np.tile(qpos, (2, 1))
-    read_encoders(batch, np.zeros_like(batch), adr, 0.0, np.zeros((2, 3)))  # the batched form
+    # The Rust stack reads the encoders: numpy's round(q / step) * step + noise, bit for bit.
+    env = gym.make("EC2C-PlugClear-v3").unwrapped
+    env.reset(seed=0)
+    stack, exact = env.get_state().stack, env.get_state().stack
+    exact.set_encoder_resolution(0.0)
+    qpos = env.data.qpos.copy()
+    joints = np.array(env.scene.qpos_layout[0])
+    qpos[joints] += np.linspace(-0.3, 0.3, 6)
+    noise = np.linspace(-1e-3, 1e-3, 6)
+    measured = qpos.copy()
+    measured[joints] = np.round(qpos[joints] / stack.encoder_resolution) * stack.encoder_resolution
+    measured[joints] += noise
+    stack.reset_qpos(qpos, noise)
+    exact.reset_qpos(measured)
+    assert np.array_equal(stack.current()["execution_now"], exact.current()["execution_now"])
+    batch = _core.ArmStackBatch(stack, 2)
+    with pytest.raises(_core.ShapeError, match="noise"):
+        batch.observe_qpos(np.tile(qpos, (2, 1)), np.zeros((2, 5)))
 
     noisy = gym.make("EC2C-PlugClear-v3")
     exact = gym.make("EC2C-PlugClear-v3", encoder_resolution=0.0, encoder_noise=0.0)

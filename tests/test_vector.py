@@ -125,7 +125,7 @@ def test_bad_actions_and_seeds_are_rejected():
         venv.reset(seed=[1, 2, 3])
 
 
-@pytest.mark.parametrize("marker", ["make_vec", "get_state"])
+@pytest.mark.parametrize("marker", ["gym.make_vec(", "get_state"])
 def test_readme_recipes_run(marker):
     (block,) = readme_blocks("python", marker)
     exec(compile(block, f"README ({marker})", "exec"), {})

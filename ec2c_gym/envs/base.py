@@ -30,7 +30,6 @@ from ec2c_gym.constants import (
     WORKSPACE_LOW,
     WRENCH_DIM,
 )
-from ec2c_gym.robot import read_encoders
 from ec2c_gym.scene import Scene, as_action
 from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord
 from ec2c_gym.tasks.reward import Reward
@@ -218,6 +217,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             history_stride=self.obs_config.history_stride,
         )
         self._stack.set_qpos_layout(*scene.qpos_layout)
+        self._stack.set_encoder_resolution(self.obs_config.encoder_resolution)
         self._stack.set_joint_velocity_limits(np.tile(JOINT_VELOCITY_LIMITS_RAD_S, n), CONTROL_DT_S)
         self.action_space = scene.action_space()
         self.observation_space = scene.observation_space(self.obs_config)
@@ -233,7 +233,6 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._tcp_sites = np.array([a.tcp_site for a in self.arms], dtype=np.int64)
         self._encoder_adr = np.array(scene.qpos_layout[0], dtype=np.int64)
         self._encoder_noise = np.zeros((1, len(self._encoder_adr)))
-        self._measured = np.zeros(self.model.nq)
         self._tick = 0
         self._warnings_seen = 0
         self._needs_reset = True
@@ -329,7 +328,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         task.update(d, record)
         task.apply_visuals(m, record)
         self._warnings_seen = int(d.warning.number.sum())
-        self._stack.reset_qpos(self._read_encoders(d.qpos))
+        self._stack.reset_qpos(d.qpos, self._encoder_row())
         out = self._stack.current()  # reset filled the window; nothing is pushed twice
         self._needs_reset = False
         ev = task.evaluate(d, record)
@@ -381,7 +380,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             info.update(dict.fromkeys(self.reward.info_keys, 0.0))
             return copy_tree(last_obs), 0.0, False, True, info
 
-        out = self._stack.observe_qpos(self._read_encoders(d.qpos))
+        out = self._stack.observe_qpos(d.qpos, self._encoder_row())
         task, record = self.task, self.record
         task.update(d, record)
         ev = task.evaluate(d, record)
@@ -454,11 +453,9 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         return copy_tree(self._last)
 
     # ------------------------------------------------------------------ internals
-    def _read_encoders(self, qpos: np.ndarray) -> np.ndarray:
-        """The joints as the encoders read them this tick (quantised, noisy arm joints)."""
-        noise = self._encoder_noise[self._tick % len(self._encoder_noise)]
-        cfg = self.obs_config
-        return read_encoders(qpos, self._measured, self._encoder_adr, cfg.encoder_resolution, noise)
+    def _encoder_row(self) -> np.ndarray:
+        """This tick's encoder noise (the Rust stack quantises the joints and adds it)."""
+        return self._encoder_noise[self._tick % len(self._encoder_noise)]
 
     def _physics_unstable(self) -> bool:
         # MuJoCo checks positions, velocities and accelerations for NaN and overflow itself

@@ -289,17 +289,44 @@ impl ArmStack {
         Ok(self.inner.set_qpos_layout(&joints, &fingers)?)
     }
 
-    /// ``reset`` reading the measurement straight out of the simulator's ``qpos``.
-    fn reset_qpos(&mut self, qpos: &Bound<'_, PyAny>) -> PyResult<()> {
-        let qi = F64Input::new(qpos, "qpos")?;
-        Ok(self.inner.reset_qpos(qi.vector("qpos")?)?)
+    /// The arm joints' encoder quantisation step (rad, >= 0; 0: exact readings).
+    fn set_encoder_resolution(&mut self, step: f64) -> PyResult<()> {
+        Ok(self.inner.set_encoder_resolution(step)?)
     }
 
-    /// ``observe`` reading the measurement straight out of the simulator's ``qpos``.
-    fn observe_qpos<'py>(&mut self, qpos: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    /// The arm joints' encoder quantisation step (rad).
+    #[getter]
+    fn encoder_resolution(&self) -> f64 {
+        self.inner.encoder_resolution()
+    }
+
+    /// ``reset`` reading the measurement straight out of the simulator's ``qpos``, the arm
+    /// joints as the encoders read them (quantised, plus ``noise``: 6 per arm, or None).
+    #[pyo3(signature = (qpos, noise=None))]
+    fn reset_qpos(
+        &mut self,
+        qpos: &Bound<'_, PyAny>,
+        noise: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let qi = F64Input::new(qpos, "qpos")?;
+        let ni = noise.map(|n| F64Input::new(n, "noise")).transpose()?;
+        let nv = ni.as_ref().map(|n| n.vector("noise")).transpose()?;
+        Ok(self.inner.reset_qpos(qi.vector("qpos")?, nv)?)
+    }
+
+    /// ``observe`` reading the measurement straight out of the simulator's ``qpos``, the arm
+    /// joints as the encoders read them (quantised, plus ``noise``: 6 per arm, or None).
+    #[pyo3(signature = (qpos, noise=None))]
+    fn observe_qpos<'py>(
+        &mut self,
+        qpos: &Bound<'py, PyAny>,
+        noise: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         {
             let qi = F64Input::new(qpos, "qpos")?;
-            self.inner.observe_qpos_into(qi.vector("qpos")?)?;
+            let ni = noise.map(|n| F64Input::new(n, "noise")).transpose()?;
+            let nv = ni.as_ref().map(|n| n.vector("noise")).transpose()?;
+            self.inner.observe_qpos_into(qi.vector("qpos")?, nv)?;
         }
         obs_dict(qpos.py(), &self.inner)
     }
@@ -391,7 +418,11 @@ fn apply_pose_delta<'py>(
     crate::error::check_finite("poses", p)?;
     crate::error::check_finite("deltas", d)?;
     let mut out = vec![0.0; p.len()];
-    for ((o, pc), dc) in out.chunks_exact_mut(7).zip(p.chunks_exact(7)).zip(d.chunks_exact(7)) {
+    for ((o, pc), dc) in out
+        .chunks_exact_mut(7)
+        .zip(p.chunks_exact(7))
+        .zip(d.chunks_exact(7))
+    {
         let pose: [f64; 7] = std::array::from_fn(|i| pc[i]);
         let delta: [f64; 7] = std::array::from_fn(|i| dc[i]);
         o.copy_from_slice(&apply_delta(&pose, &delta));

@@ -138,13 +138,24 @@ impl ArmStackBatch {
         ))
     }
 
-    /// Record every environment's measurement from ``qpos`` ``(n, nq)``; returns the batched
-    /// observation (the keys of ``ArmStack.observe``, each with a leading ``n`` axis).
-    fn observe_qpos<'py>(&mut self, qpos: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    /// Record every environment's measurement from ``qpos`` ``(n, nq)``, the arm joints as the
+    /// encoders read them (quantised, plus ``noise`` ``(n, 6 n_arms)``, or None); returns the
+    /// batched observation (the keys of ``ArmStack.observe``, each with a leading ``n`` axis).
+    #[pyo3(signature = (qpos, noise=None))]
+    fn observe_qpos<'py>(
+        &mut self,
+        qpos: &Bound<'py, PyAny>,
+        noise: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         {
             let inp = F64Input::new(qpos, "qpos")?;
             self.rows("qpos", &inp, 0)?;
-            self.inner.observe_qpos_into(inp.values())?;
+            let ni = noise.map(|n| F64Input::new(n, "noise")).transpose()?;
+            if let Some(n) = &ni {
+                self.rows("noise", n, N_JOINTS * self.inner.first().n_arms())?;
+            }
+            self.inner
+                .observe_qpos_into(inp.values(), ni.as_ref().map(|n| n.values()))?;
         }
         self.current(qpos.py())
     }
