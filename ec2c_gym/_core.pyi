@@ -270,9 +270,7 @@ class ArmStackBatch:
     ) -> tuple[_F64, _F64, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
         """Commands ``(n, 7 n_arms)`` -> joint targets ``(n, 6 n_arms)``, gripper targets
         ``(n, n_arms)``, clipped ``(n,)``, ik_converged ``(n,)``."""
-    def observe_qpos(
-        self, qpos: _ArrayLike, noise: _ArrayLike | None = None
-    ) -> dict[str, _F64]:
+    def observe_qpos(self, qpos: _ArrayLike, noise: _ArrayLike | None = None) -> dict[str, _F64]:
         """Record every environment's measurement from ``qpos`` ``(n, nq)``, the arm joints as
         the encoders read them (plus ``noise`` ``(n, 6 n_arms)``); returns the keys of
         :class:`Observation`, each with a leading ``n`` axis."""
