@@ -169,6 +169,27 @@ def test_sb3_vec_env_equals_the_vector_env_step_for_step():
     assert ended == 2 * n
 
 
+def test_multi_input_and_mlp_policies_work_out_of_the_box():
+    from stable_baselines3 import PPO
+
+    for flat, policy in ((False, "MultiInputPolicy"), (True, "MlpPolicy")):
+        venv = make_vec_env("EC2C-Toss-v3", 2, seed=0, flatten_obs=flat, max_episode_steps=40)
+        model = PPO(policy, venv, n_steps=64, batch_size=64, n_epochs=1, device="cpu")
+        model.learn(256)
+        assert model.num_timesteps >= 256
+
+
+def test_gymnasium_normalize_observation_on_the_flattened_keys():
+    env = gym.wrappers.NormalizeObservation(
+        select_observation(RelativeCommand(gym.make("EC2C-ConveyorSort-v3")), flat=True)
+    )
+    obs, _ = env.reset(seed=0)
+    for _ in range(50):
+        obs, *_ = env.step(env.action_space.sample())
+    assert obs.dtype == np.float32 or obs.dtype == np.float64
+    assert np.isfinite(obs).all() and np.abs(obs).max() < 50
+
+
 def test_vec_normalize_sees_every_float_key():
     venv = VecNormalize(make_vec_env("EC2C-ConveyorSort-v3", 2, seed=0))
     obs = venv.reset()
