@@ -95,35 +95,7 @@ def train_rl(
         RLError: bad arguments, an output folder that exists without ``resume`` (or holds a
             run with other settings with it).
     """
-    if algo not in ALGO_DEFAULTS:
-        raise RLError(f"algo must be one of {sorted(ALGO_DEFAULTS)}, got {algo!r}")
-    if not isinstance(demos, int) or demos < 0 or (demos and algo != "sac"):
-        raise RLError(
-            f"demos must be an integer >= 0, and only with sac (a replay buffer); got "
-            f"{demos!r} with {algo}"
-        )
-    for name, value in (
-        ("steps", steps),
-        ("n_envs", n_envs),
-        ("eval_every", eval_every),
-        ("eval_episodes", eval_episodes),
-        ("checkpoint_every", checkpoint_every),
-    ):
-        if not isinstance(value, int) or value < 1:
-            raise RLError(f"{name} must be a positive integer, got {value!r}")
-    from ec2c_gym.policies.evaluate import EVAL_SEED_START
-
-    if (
-        not isinstance(seed, int)
-        or seed < 0
-        or n_envs > TRAIN_SEED_STRIDE
-        or (TRAIN_SEED_STRIDE * seed + n_envs > EVAL_SEED_START)
-    ):
-        raise RLError(
-            f"seed must be an integer in 0..{EVAL_SEED_START // TRAIN_SEED_STRIDE - 1} and "
-            f"n_envs at most {TRAIN_SEED_STRIDE}, so that training seeds stay below the "
-            f"held-out ones ({EVAL_SEED_START}..); got seed {seed!r}, n_envs {n_envs}"
-        )
+    _check_args(algo, demos, seed, n_envs, steps, eval_every, eval_episodes, checkpoint_every)
     out = Path(out)
     settings = {
         "env_id": env_id,
@@ -152,6 +124,35 @@ def train_rl(
     finally:
         run.close()
     return RLResult(out, run.model.num_timesteps, run.seconds, run.last_eval)
+
+
+def _check_args(algo: str, demos: Any, seed: Any, n_envs: Any, *counts: Any) -> None:
+    """RLError for an unknown algorithm, demonstrations without a replay buffer, a count that
+    is not a positive integer, or training seeds that could reach the held-out ones."""
+    from ec2c_gym.policies.evaluate import EVAL_SEED_START
+
+    if algo not in ALGO_DEFAULTS:
+        raise RLError(f"algo must be one of {sorted(ALGO_DEFAULTS)}, got {algo!r}")
+    if not isinstance(demos, int) or demos < 0 or (demos and algo != "sac"):
+        raise RLError(
+            f"demos must be an integer >= 0, and only with sac (a replay buffer); got "
+            f"{demos!r} with {algo}"
+        )
+    names = ("n_envs", "steps", "eval_every", "eval_episodes", "checkpoint_every")
+    for name, value in zip(names, (n_envs, *counts), strict=True):
+        if not isinstance(value, int) or value < 1:
+            raise RLError(f"{name} must be a positive integer, got {value!r}")
+    if (
+        not isinstance(seed, int)
+        or seed < 0
+        or n_envs > TRAIN_SEED_STRIDE
+        or (TRAIN_SEED_STRIDE * seed + n_envs > EVAL_SEED_START)
+    ):
+        raise RLError(
+            f"seed must be an integer in 0..{EVAL_SEED_START // TRAIN_SEED_STRIDE - 1} and "
+            f"n_envs at most {TRAIN_SEED_STRIDE}, so that training seeds stay below the "
+            f"held-out ones ({EVAL_SEED_START}..); got seed {seed!r}, n_envs {n_envs}"
+        )
 
 
 def _check_out(out: Path, settings: dict[str, Any], resume: bool) -> None:
