@@ -153,6 +153,7 @@ def _add_eval(sub: Any) -> None:
     ev.add_argument("--seed-start", type=_non_negative_int, default=None, help="first seed")
     ev.add_argument("--start-stage", default=None, help="start where the operator begins it")
     ev.add_argument("--video", type=_non_negative_int, default=0, help="GIFs of the first N")
+    ev.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
     ev.add_argument("--out", type=Path, default=None, help="folder for eval.json / eval.md")
 
 
@@ -233,8 +234,12 @@ def _train(parser: _Parser, args: argparse.Namespace) -> int:
 
 
 def _eval(parser: _Parser, args: argparse.Namespace) -> int:
+    import torch
+
     from ec2c_gym.policies.evaluate import EVAL_SEED_START, EvalError, evaluate
 
+    # One thread per process is fastest on a small machine (two evaluations side by side).
+    torch.set_num_threads(args.threads)
     try:
         summary = evaluate(
             args.policy,
