@@ -7,7 +7,8 @@ backbone      model (defaults)                                        state hist
 ``act``       LeRobot's ACT: dim 128, feed-forward 512, 2 encoder /   flattened            30
               1 decoder layers, no VAE, no pretrained backbone
 ``diffusion`` :class:`InpaintDiffusionPolicy`: U-Net (64, 128, 256),  (T_obs, d) rows       32
-              DDIM 10 of 100 steps, prefix channels with --inpaint
+              DDIM 10 of 100 steps, Adam 1e-3, prefix channels with
+              --inpaint
 ============  =====================================================  ===================  =======
 
 LeRobot's processors normalise state, task state and action with the view's statistics: by mean

@@ -5,7 +5,8 @@ subclass, so LeRobot's Diffusion processors serve it. Defaults are sized for one
 (``scripts/bench_policy.py`` measures them): U-Net ``down_dims`` (64, 128, 256), DDIM with 10
 inference steps of 100 training steps, horizon 32 (a multiple of 2^3; the runner executes the
 paper's T_pred = 30 first rows), MIN_MAX normalisation of state, task state and action (the
-range LeRobot's sampler clips to).
+range LeRobot's sampler clips to), learning rate 1e-3 (LeRobot's default, 1e-4, is for far
+longer training than a CPU affords; see ``optimizer_lr``).
 """
 
 from __future__ import annotations
@@ -56,6 +57,10 @@ class InpaintDiffusionConfig(DiffusionConfig):
     num_train_timesteps: int = 100
     num_inference_steps: int | None = 10
     do_mask_loss_for_padding: bool = True
+    # LeRobot's 1e-4 is for 100 k+ GPU steps; the CPU budget here is 3,000. At 3,000 steps on
+    # the PlugClear demonstrations, 1e-3 reached a validation loss of 0.0074 against 0.0185 and
+    # a first-row error of 5.3 mm against 22.5 mm (median, held-out windows).
+    optimizer_lr: float = 1e-3
     inpaint_k_max: int = 10
 
     def __post_init__(self) -> None:
