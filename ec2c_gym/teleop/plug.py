@@ -160,22 +160,24 @@ class PlugBlindOperator(PlugOperator):
     that reaches its radius lifts, realigns and starts again. ``corrections`` counts the
     searches (recorded per episode).
 
-    Not yet the recording default (``OPERATORS`` keeps :class:`PlugOperator` for PlugBlind): at
-    these settings it inserts 4 of 12 seeds without the human model. Pressed on the faceplate,
-    friction holds the plug against the arm's low lateral stiffness (y: 313-795 N/m, Table 2),
-    so the sliding plug lags the spiral by millimetres; a search that works within the 15 s
-    episode is open work.
+    Not yet the recording default (``OPERATORS`` keeps :class:`PlugOperator` for PlugBlind). At
+    these settings it inserts 19 of 30 fresh seeds (200-229) bare and 9 of 30 with the human
+    model, every episode with at least one search (2.3 and 5.0 on average). The settings came
+    from a sweep on seeds 0-11 (4/12 at the first ones): pressed on the faceplate, friction
+    holds the plug against the arm's low lateral stiffness (y: 313-795 N/m, Table 2), so a
+    light press (0.8 mm) and a fast, coarse spiral (3 cm/s, 1.5 mm a turn, out to 6 mm) let the
+    plug follow, and the drop that ends a search must be smaller than the press (0.5 mm).
     """
 
     def __init__(
         self,
         estimate_s: float = 0.2,
-        search_pitch_m: float = 0.001,
-        search_speed: float = 0.008,
-        search_radius_m: float = 0.005,
-        press_m: float = 0.001,
-        drop_m: float = 0.0007,
-        jam_s: float = 0.3,
+        search_pitch_m: float = 0.0015,
+        search_speed: float = 0.03,
+        search_radius_m: float = 0.006,
+        press_m: float = 0.0008,
+        drop_m: float = 0.0005,
+        jam_s: float = 0.15,
         **kwargs: Any,
     ) -> None:
         super().__init__(jam_s=jam_s, **kwargs)
