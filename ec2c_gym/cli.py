@@ -132,6 +132,7 @@ def _add_train(sub: Any) -> None:
     tr.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion"))
     tr.add_argument("--obs-history", type=_positive_int, default=1, help="T_obs, 20 Hz steps")
     tr.add_argument("--inpaint", action="store_true", help="train with the committed prefix")
+    tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
     tr.add_argument("--steps", type=_positive_int, default=None, help="training steps")
     tr.add_argument("--batch", type=_positive_int, default=64, help="batch size")
     tr.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
@@ -213,6 +214,7 @@ def _train(parser: _Parser, args: argparse.Namespace) -> int:
             policy=args.policy,
             obs_history=args.obs_history,
             inpaint=args.inpaint,
+            row_stats=args.row_stats,
             steps=args.steps,
             seed=args.seed,
             batch_size=args.batch,

@@ -80,6 +80,11 @@ def main() -> None:
     parser.add_argument("--reeval", action="store_true", help="evaluate again, ignoring caches")
     args = parser.parse_args()
 
+    import torch
+
+    # One thread: evaluating without training first (--reeval) would otherwise run torch on
+    # two, many times slower beside any other process on this 2-core machine.
+    torch.set_num_threads(1)
     from ec2c_gym.datasets.record import record
     from ec2c_gym.policies.evaluate import evaluate
     from ec2c_gym.policies.train import train

@@ -311,6 +311,11 @@ def test_bad_training_and_evaluation_arguments(data, tmp_path):
     with pytest.raises(EvalError, match="not an ec2c-gym policy"):
         evaluate(tmp_path)
     cli = [sys.executable, "-m", "ec2c_gym.cli"]
+    rows = ["train", "--dataset", str(data), "--io", "EC2C", "--policy", "diffusion"]
+    rows += ["--row-stats", "--steps", "2", "--eval-every", "1", "--out", str(tmp_path / "r")]
+    proc = subprocess.run(cli + rows, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads((tmp_path / "r" / "train_settings.json").read_text())["row_stats"]
     for args in (
         ["train", "--dataset", str(tmp_path / "nothing"), "--io", "EC2C", "--out", "x"],
         ["train", "--dataset", str(data), "--io", "EC2C", "--steps", "0", "--out", "x"],
