@@ -285,6 +285,12 @@ def apply_pose_delta(poses: _ArrayLike, deltas: _ArrayLike) -> _F64:
     translation added in the base frame, the rotation vector ``deltas[3:6]`` turned in the tool
     frame (``R = R_pose exp(d)``), gripper width added. Raises ShapeError, NonFiniteError."""
 
+def pose_delta(poses: _ArrayLike, targets: _ArrayLike) -> _F64:
+    """The relative commands that take ``poses`` to ``targets`` (the inverse of
+    :func:`apply_pose_delta`), row by row: position difference in the base frame, the rotation
+    vector of ``R_pose^T R_target`` (tool frame), width difference. Raises ShapeError,
+    NonFiniteError."""
+
 def wrap_angle(x: float) -> float:
     """Wrap an angle to ``(-pi, pi]``. Raises NonFiniteError for NaN or inf."""
 

@@ -15,7 +15,8 @@
 //! * **Relative command** ([`apply_delta`]) of a delta `d` to a pose `p`:
 //!   `[p_p + d_xyz (base frame), R_p * exp(d_rot) (rotation vector in the tool frame), w_p + d_w]`,
 //!   the orientation re-extracted as above. A delta of zeros returns the pose with its angles in
-//!   the extraction's ranges.
+//!   the extraction's ranges. [`delta_between`] is its inverse: the delta that takes `p` to `q`,
+//!   `[p_q - p_p, log(R_p^T * R_q) (tool frame), w_q - w_p]`.
 
 use nalgebra::{Isometry3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
 use std::f64::consts::PI;
@@ -151,6 +152,25 @@ pub fn apply_delta(p: &[f64; 7], d: &[f64; 7]) -> [f64; 7] {
     ]
 }
 
+/// The relative command that takes `p` to `q`: the inverse of [`apply_delta`],
+/// `apply_delta(p, delta_between(p, q)) == q` up to the angles' extraction ranges.
+///
+/// Pure arithmetic like [`mismatch`].
+pub fn delta_between(p: &[f64; 7], q: &[f64; 7]) -> [f64; 7] {
+    let rp = rpy_to_quat(p[3], p[4], p[5]);
+    let rq = rpy_to_quat(q[3], q[4], q[5]);
+    let rv = quat_log(&(rp.inverse() * rq));
+    [
+        q[0] - p[0],
+        q[1] - p[1],
+        q[2] - p[2],
+        rv.x,
+        rv.y,
+        rv.z,
+        q[GRIPPER] - p[GRIPPER],
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -173,6 +193,11 @@ mod tests {
         let m = mismatch(&q, &p);
         let base = rp * Vector3::new(d[3], d[4], d[5]);
         assert!((Vector3::new(m[3], m[4], m[5]) - base).norm() < 1e-12);
+        let back = delta_between(&p, &q);
+        assert!(back
+            .iter()
+            .zip(d.iter())
+            .all(|(a, b)| (a - b).abs() < 1e-12));
         let z = apply_delta(&p, &[0.0; 7]);
         assert!(z.iter().zip(p.iter()).all(|(a, b)| (a - b).abs() < 1e-12));
     }

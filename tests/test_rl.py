@@ -91,6 +91,10 @@ def test_bad_actions_raise():
         m.command(np.zeros(6), POSE)
     with pytest.raises(_core.ShapeError):
         _core.apply_pose_delta(np.zeros(6), np.zeros(6))
+    with pytest.raises(_core.ShapeError, match="targets"):
+        _core.pose_delta(np.zeros(7), np.zeros(14))
+    with pytest.raises(_core.NonFiniteError):
+        _core.pose_delta(np.zeros(7), np.r_[np.nan, np.zeros(6)])
 
 
 @pytest.mark.parametrize("env_id", ["EC2C-PlugClear-v3", "EC2C-Microwave-v3"])

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import gymnasium as gym
@@ -60,10 +61,20 @@ def _unit_actions(action: Any, dim: int) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class RelativeMapping:
-    """A normalised action as a move of the last command (see the module docstring)."""
+class _UnitMapping:
+    """What both mappings share: ``n_arms`` arms, a float32 action in [-1, 1] per component."""
 
     n_arms: int = 1
+
+    @property
+    def space(self) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, (7 * self.n_arms,), dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class RelativeMapping(_UnitMapping):
+    """A normalised action as a move of the last command (see the module docstring)."""
+
     max_translation_m: float = 0.005
     max_rotation_rad: float = 0.03
     gripper: str = "absolute"
@@ -77,45 +88,48 @@ class RelativeMapping:
         if self.gripper not in GRIPPER_MODES:
             raise ValueError(f"gripper must be one of {GRIPPER_MODES}, got {self.gripper!r}")
 
-    @property
-    def space(self) -> spaces.Box:
-        return spaces.Box(-1.0, 1.0, (7 * self.n_arms,), dtype=np.float32)
+    @cached_property
+    def _unit(self) -> np.ndarray:
+        """The delta of action 1 per component (the gripper's in ``delta`` mode)."""
+        t, r, g = self.max_translation_m, self.max_rotation_rad, self.max_gripper_m
+        return _tiled((t, t, t, r, r, r, g), self.n_arms)
+
+    @cached_property
+    def _workspace(self) -> tuple[np.ndarray, np.ndarray]:
+        return _tiled(WORKSPACE_LOW, self.n_arms), _tiled(WORKSPACE_HIGH, self.n_arms)
+
+    @cached_property
+    def _scale(self) -> np.ndarray:
+        """The delta per unit of action: :attr:`_unit`, the gripper's 0 in ``absolute`` mode."""
+        scale = self._unit.copy()
+        if self.gripper == "absolute":
+            scale[6::7] = 0.0
+        return scale
 
     def command(self, action: Any, last_command: np.ndarray) -> np.ndarray:
         """The absolute command(s) for ``action`` from ``last_command`` (same leading shape)."""
         a = _unit_actions(action, 7 * self.n_arms)
-        t, r = self.max_translation_m, self.max_rotation_rad
-        g = self.max_gripper_m if self.gripper == "delta" else 0.0
-        delta = a * np.tile((t, t, t, r, r, r, g), self.n_arms)
-        cmd = _core.apply_pose_delta(np.broadcast_to(last_command, a.shape), delta)
+        cmd = _core.apply_pose_delta(np.broadcast_to(last_command, a.shape), a * self._scale)
         if self.gripper == "absolute":
             cmd[..., 6::7] = 0.5 * (a[..., 6::7] + 1.0) * GRIPPER_MAX_WIDTH_M
-        return np.clip(cmd, _tiled(WORKSPACE_LOW, self.n_arms), _tiled(WORKSPACE_HIGH, self.n_arms))
+        return np.clip(cmd, *self._workspace)
 
     def action_for(self, command: np.ndarray, last_command: np.ndarray) -> np.ndarray:
         """The action (float32, clipped to [-1, 1]) that moves ``last_command`` towards
-        ``command`` for one arm set (``(7 n,)``): the inverse of :meth:`command` where the move
-        fits in one tick. Used to put an operator's demonstrations into an RL replay buffer."""
-        c = np.asarray(command, dtype=np.float64).reshape(self.n_arms, 7)
-        last = np.asarray(last_command, dtype=np.float64).reshape(self.n_arms, 7)
-        a = np.empty((self.n_arms, 7))
-        for i in range(self.n_arms):
-            m = _core.pose_mismatch(c[i], last[i])
-            a[i, :3] = m[:3] / self.max_translation_m
-            # The mismatch's rotation vector is in the base frame; the action's in the tool's.
-            a[i, 3:6] = _rpy_matrix(last[i, 3:6]).T @ m[3:6] / self.max_rotation_rad
-            if self.gripper == "absolute":
-                a[i, 6] = 2.0 * c[i, 6] / GRIPPER_MAX_WIDTH_M - 1.0
-            else:
-                a[i, 6] = m[6] / self.max_gripper_m
-        return np.clip(a.ravel(), -1.0, 1.0).astype(np.float32)
+        ``command`` (same shape): the inverse of :meth:`command` where the move fits in one
+        tick (``_core.pose_delta``). Used to put an operator's demonstrations into an RL replay
+        buffer."""
+        c = np.asarray(command, dtype=np.float64)
+        a = _core.pose_delta(np.asarray(last_command, dtype=np.float64), c) / self._unit
+        if self.gripper == "absolute":
+            a[..., 6::7] = 2.0 * c[..., 6::7] / GRIPPER_MAX_WIDTH_M - 1.0
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
 
 
 @dataclass(frozen=True)
-class NormalizedMapping:
+class NormalizedMapping(_UnitMapping):
     """A normalised action as an absolute command in a box (see the module docstring)."""
 
-    n_arms: int = 1
     max_tilt_rad: float = 0.5
     max_yaw_rad: float = 1.5
 
@@ -124,7 +138,7 @@ class NormalizedMapping:
         _positive("max_tilt_rad", self.max_tilt_rad, math.pi / 2)
         _positive("max_yaw_rad", self.max_yaw_rad, math.pi)
 
-    @property
+    @cached_property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The commands of actions -1 and +1, per component."""
         low, high = np.array(WORKSPACE_LOW), np.array(WORKSPACE_HIGH)
@@ -132,27 +146,11 @@ class NormalizedMapping:
         low[3:6], high[3:6] = (-tilt, -tilt, -yaw), (tilt, tilt, yaw)
         return _tiled(low, self.n_arms), _tiled(high, self.n_arms)
 
-    @property
-    def space(self) -> spaces.Box:
-        return spaces.Box(-1.0, 1.0, (7 * self.n_arms,), dtype=np.float32)
-
     def command(self, action: Any, last_command: np.ndarray | None = None) -> np.ndarray:
         """The absolute command(s) for ``action`` (``last_command`` is not used)."""
         a = _unit_actions(action, 7 * self.n_arms)
         low, high = self.bounds
         return low + 0.5 * (a + 1.0) * (high - low)
-
-
-def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
-    """``Rz(yaw) Ry(pitch) Rx(roll)``, the pose convention of ``rust/pose.rs``."""
-    (cr, cp, cy), (sr, sp, sy) = np.cos(rpy), np.sin(rpy)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
 
 
 def _tiled(row: Any, n_arms: int) -> np.ndarray:

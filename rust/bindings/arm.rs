@@ -1,11 +1,11 @@
 //! Bindings of the task-space robot stack: `ArmKinematics`, `ArmStack`, `pose_mismatch`,
-//! `apply_pose_delta`, `wrap_angle`.
+//! `apply_pose_delta`, `pose_delta`, `wrap_angle`.
 
 use super::{new_array2, non_negative, read_shaped, CoreError, F64Input};
 use crate::error::Error;
 use crate::io::ObsMode;
 use crate::kinematics::{Chain, ChainSpec, IkOptions, N_JOINTS};
-use crate::pose::{apply_delta, mismatch, wrap_angle as wrap_angle_rs};
+use crate::pose::{apply_delta, delta_between, mismatch, wrap_angle as wrap_angle_rs};
 use crate::stack::{ArmStack as RsArmStack, MAX_ARMS, POSE_DIM};
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
 use pyo3::intern;
@@ -395,6 +395,43 @@ fn pose_mismatch<'py>(
     Ok(PyArray1::from_slice(c.py(), &mismatch(&pc, &pe)))
 }
 
+/// `f` applied to every 7-value row of two inputs of one shape, `(7 k,)` or `(n, 7 k)` (named
+/// `names` in errors); a new array of that shape.
+fn pose_rows<'py>(
+    a: &Bound<'py, PyAny>,
+    b: &Bound<'py, PyAny>,
+    names: [&str; 2],
+    f: fn(&[f64; 7], &[f64; 7]) -> [f64; 7],
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let ai = F64Input::new(a, names[0])?;
+    let bi = F64Input::new(b, names[1])?;
+    let shape = ai.shape().to_vec();
+    let width = shape.last().copied().unwrap_or(0);
+    if shape.is_empty() || shape.len() > 2 || width == 0 || width % 7 != 0 {
+        let got = format!("shape {shape:?}");
+        return Err(Error::shape(names[0], "(7 k,) or (n, 7 k)", got).into());
+    }
+    if bi.shape() != shape.as_slice() {
+        let got = format!("shape {:?}", bi.shape());
+        let want = format!("the shape of {}, {shape:?}", names[0]);
+        return Err(Error::shape(names[1], want, got).into());
+    }
+    let (av, bv) = (ai.values(), bi.values());
+    crate::error::check_finite(names[0], av)?;
+    crate::error::check_finite(names[1], bv)?;
+    let mut out = vec![0.0; av.len()];
+    for ((o, ar), br) in out
+        .chunks_exact_mut(7)
+        .zip(av.chunks_exact(7))
+        .zip(bv.chunks_exact(7))
+    {
+        let x: [f64; 7] = std::array::from_fn(|i| ar[i]);
+        let y: [f64; 7] = std::array::from_fn(|i| br[i]);
+        o.copy_from_slice(&f(&x, &y));
+    }
+    PyArray1::from_vec(a.py(), out).reshape(shape)
+}
+
 /// Poses moved by relative commands (`pose::apply_delta`), row by row: `poses` and `deltas` of
 /// one shape, `(7 k,)` or `(n, 7 k)`; returns a new array of that shape.
 #[pyfunction]
@@ -402,33 +439,17 @@ fn apply_pose_delta<'py>(
     poses: &Bound<'py, PyAny>,
     deltas: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let pi = F64Input::new(poses, "poses")?;
-    let di = F64Input::new(deltas, "deltas")?;
-    let shape = pi.shape().to_vec();
-    let width = shape.last().copied().unwrap_or(0);
-    if shape.is_empty() || shape.len() > 2 || width == 0 || width % 7 != 0 {
-        let got = format!("shape {shape:?}");
-        return Err(Error::shape("poses", "(7 k,) or (n, 7 k)", got).into());
-    }
-    if di.shape() != shape.as_slice() {
-        let got = format!("shape {:?}", di.shape());
-        return Err(Error::shape("deltas", format!("the shape of poses, {shape:?}"), got).into());
-    }
-    let (p, d) = (pi.values(), di.values());
-    crate::error::check_finite("poses", p)?;
-    crate::error::check_finite("deltas", d)?;
-    let mut out = vec![0.0; p.len()];
-    for ((o, pc), dc) in out
-        .chunks_exact_mut(7)
-        .zip(p.chunks_exact(7))
-        .zip(d.chunks_exact(7))
-    {
-        let pose: [f64; 7] = std::array::from_fn(|i| pc[i]);
-        let delta: [f64; 7] = std::array::from_fn(|i| dc[i]);
-        o.copy_from_slice(&apply_delta(&pose, &delta));
-    }
-    let arr = PyArray1::from_vec(poses.py(), out);
-    arr.reshape(shape)
+    pose_rows(poses, deltas, ["poses", "deltas"], apply_delta)
+}
+
+/// The relative commands that take `poses` to `targets` (`pose::delta_between`, the inverse of
+/// `apply_pose_delta`), row by row; shapes as `apply_pose_delta`'s.
+#[pyfunction]
+fn pose_delta<'py>(
+    poses: &Bound<'py, PyAny>,
+    targets: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    pose_rows(poses, targets, ["poses", "targets"], delta_between)
 }
 
 /// Wraps an angle to (-pi, pi].
@@ -445,6 +466,7 @@ pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ArmStack>()?;
     m.add_function(wrap_pyfunction!(pose_mismatch, m)?)?;
     m.add_function(wrap_pyfunction!(apply_pose_delta, m)?)?;
+    m.add_function(wrap_pyfunction!(pose_delta, m)?)?;
     m.add_function(wrap_pyfunction!(wrap_angle, m)?)?;
     Ok(())
 }
