@@ -68,8 +68,9 @@ class SB3VecEnv(VecEnv):
     def step_wait(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
         dones = terminated | truncated
-        self._stages |= self._stage_array(info.get("final_info", info))
-        self._success |= info.get("final_info", info)["is_success"]
+        ended = info.get("final_info", info)  # the ended episodes' last step, before resets
+        self._stages |= self._stage_array(ended)
+        self._success |= ended["is_success"]
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if dones.any():
             final = info["final_obs"]

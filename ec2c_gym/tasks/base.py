@@ -107,10 +107,10 @@ def both_touching(sensordata: np.ndarray, adrs: np.ndarray) -> bool:
     return sensordata[a] > 0 and sensordata[b] > 0
 
 
-def holding(data: Any, adrs: np.ndarray, arm: Any, object_width: float) -> bool:
-    """Both fingers touch the object with it between them: the gripper is open at least half
-    the object's width (closed fingers pressing on its top touch it too, without a grasp)."""
-    return both_touching(data.sensordata, adrs) and arm.gripper_width(data) >= 0.5 * object_width
+def around(data: Any, arm: Any, object_width: float) -> bool:
+    """Whether the gripper is open at least half the object's width: with both fingers touching,
+    the object is between them (closed fingers pressing on its top touch it too, no grasp)."""
+    return arm.gripper_width(data) >= 0.5 * object_width
 
 
 class Task:

@@ -12,11 +12,11 @@ from ec2c_gym.tasks.base import (
     Evaluation,
     Task,
     TaskRecord,
+    around,
     both_touching,
     check_range,
     closeness,
     free_joint_slices,
-    holding,
     sensor_adrs,
 )
 
@@ -153,7 +153,7 @@ class ConveyorSortTask(Task):
         tx, ty, tz = data.site_xpos[self.tcp].tolist()
         # Once the box has been carried, reaching for it is done: releasing it over a bin
         # must not cost the reach term.
-        held = holding(data, self.touch, self.arm, OBJECT_WIDTH_M)
+        held = touching and around(data, self.arm, OBJECT_WIDTH_M)
         to_bin = math.hypot(x - target[0], y - target[1])
         reach = 1.0 if record.grasped else closeness(math.dist((tx, ty, tz), (x, y, z)), 0.1)
         terms = self.terms(

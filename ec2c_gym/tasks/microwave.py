@@ -12,10 +12,10 @@ from ec2c_gym.tasks.base import (
     Evaluation,
     Task,
     TaskRecord,
+    around,
     check_range,
     closeness,
     free_joint_slices,
-    holding,
     sensor_adrs,
 )
 
@@ -132,9 +132,8 @@ class MicrowaveTask(Task):
         success = opened and grasped and placed and closed
         tcp = data.site_xpos[self.right_tcp].tolist()
         obj = data.xpos[self.object_body].tolist()
-        held = obj[2] > OBJECT_REST_Z + 0.02 and holding(
-            data, self.touch, self.right, OBJECT_WIDTH_M
-        )
+        lifted = obj[2] > OBJECT_REST_Z + 0.02
+        held = left > 0 and right > 0 and lifted and around(data, self.right, OBJECT_WIDTH_M)
         door = float(data.qpos[self.door_qpos])
         depth = float(data.qpos[self.button_qpos])
         reach_button = closeness(math.dist(tcp, data.xpos[self.button_body].tolist()), 0.1)

@@ -12,11 +12,11 @@ from ec2c_gym.tasks.base import (
     Evaluation,
     Task,
     TaskRecord,
+    around,
     both_touching,
     check_range,
     closeness,
     free_joint_slices,
-    holding,
     sensor_adrs,
 )
 
@@ -143,7 +143,7 @@ class PlugTask(Task):
         aligned = inserted or (math.hypot(dx, dy) < HOLE_HALF_WIDTH and height < 0.005)
         px, py, pz = data.xpos[self.plug_body].tolist()
         tx, ty, tz = data.site_xpos[self.tcp].tolist()
-        held = float(holding(data, self.touch, self.arm, PLUG_WIDTH_M))
+        held = float(touching and around(data, self.arm, PLUG_WIDTH_M))
         terms = self.terms(
             reach=closeness(math.dist((tx, ty, tz), (px, py, pz + GRASP_OFFSET_M)), 0.1),
             grasp=held,

@@ -12,11 +12,11 @@ from ec2c_gym.tasks.base import (
     Evaluation,
     Task,
     TaskRecord,
+    around,
     both_touching,
     check_range,
     closeness,
     free_joint_slices,
-    holding,
     sensor_adrs,
 )
 
@@ -124,7 +124,7 @@ class TossTask(Task):
         above_bin = (bx, by, BIN_FLOOR_Z + 0.1)
         terms = self.terms(
             reach=reach,
-            grasp=float(grasped and holding(data, self.touch, self.arm, CUBE_WIDTH_M)),
+            grasp=float(grasped and around(data, self.arm, CUBE_WIDTH_M)),
             toward=float(record.grasped) * closeness(math.dist((x, y, z), above_bin), 0.2),
             inside=float(inside),
             success=float(success),
