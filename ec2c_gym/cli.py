@@ -1,4 +1,4 @@
-"""``ec2c-gym`` command line: ``demo``, ``record``, ``train``, ``eval``, ``rl``."""
+"""``ec2c-gym`` command line: ``demo``, ``record``, ``train``, ``eval``, ``rl``, ``reproduce``."""
 
 from __future__ import annotations
 
@@ -66,7 +66,10 @@ def main(argv: list[str] | None = None) -> int:
     _add_train(sub)
     _add_eval(sub)
     _add_rl(sub)
+    _add_reproduce(sub)
     args = parser.parse_args(argv)
+    if args.command == "reproduce":
+        return _reproduce(parser, args)
     if args.command == "train":
         return _train(parser, args)
     if args.command == "rl":
@@ -178,6 +181,42 @@ def _add_rl(sub: Any) -> None:
     )
     rl.add_argument("--resume", action="store_true", help="continue the run in --out")
     rl.add_argument("--out", type=Path, required=True, help="output folder")
+
+
+def _add_reproduce(sub: Any) -> None:
+    from ec2c_gym.studies.tables import TABLES
+
+    rp = sub.add_parser(
+        "reproduce", help="record, train and evaluate one of the paper's tables (ec2c-gym[lerobot])"
+    )
+    rp.add_argument("table", choices=(*TABLES, "all"), help="the paper's table label, or all")
+    rp.add_argument("--out", type=Path, default=Path("reproduce_out"), help="cache and results")
+    rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per cell")
+    rp.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion"))
+    rp.add_argument("--quick", action="store_true", help="tiny data, steps and episodes")
+
+
+def _reproduce(parser: _Parser, args: argparse.Namespace) -> int:
+    import torch
+
+    from ec2c_gym.studies.reproduce import ReproduceError, reproduce
+    from ec2c_gym.studies.tables import TABLES
+
+    # One thread: training and evaluation are fastest so on a small machine.
+    torch.set_num_threads(1)
+    names = list(TABLES) if args.table == "all" else [args.table]
+    try:
+        for name in names:
+            result = reproduce(
+                name, args.out, seeds=args.seeds, quick=args.quick, backbone=args.policy
+            )
+            print(result.markdown)
+    except ReproduceError as exc:
+        parser.error(f"reproduce: {exc}")
+    except KeyboardInterrupt:
+        sys.stderr.write("ec2c-gym: interrupted; run the same command again to continue\n")
+        return 130
+    return 0
 
 
 def _weights(text: str) -> dict[str, float]:

@@ -62,6 +62,9 @@ class EpisodeReport:
             largest per-tick change of the commanded TCP position (any arm) in the model step
             after the new chunk takes effect, in mm (see :func:`switch_jumps`).
         switch_jump_max_mm: the largest of them.
+        first_switch_jump_mm: the jump at the first switch alone (the second inference): the
+            switch from the chunk planned at rest, where a naive executor's jump was largest
+            in the planner study.
     """
 
     seed: int
@@ -77,6 +80,7 @@ class EpisodeReport:
     unstable: bool = False
     switch_jump_mm: float = math.nan
     switch_jump_max_mm: float = math.nan
+    first_switch_jump_mm: float = math.nan
 
 
 def motion_jerk(positions: np.ndarray, dt: float) -> tuple[float, float]:
@@ -102,15 +106,15 @@ def motion_jerk(positions: np.ndarray, dt: float) -> tuple[float, float]:
 
 def switch_jumps(
     commands: np.ndarray, starts: list[int], latencies: list[int], interp: int
-) -> tuple[float, float]:
-    """Mean and maximum jump (mm) of the commanded TCP position at the chunk switches.
+) -> tuple[float, float, float]:
+    """Mean, maximum and first jump (mm) of the commanded TCP position at the chunk switches.
 
     ``commands`` is ``(T + 1, n_arms, 3)``: the commanded TCP position at reset and after each
     of ``T`` ticks. An inference begun at tick ``t0`` with latency ``d`` switches to its chunk
     at tick ``t0 + d``; its jump is the largest per-tick change ``|c[i] - c[i - 1]|`` over the
     ``interp`` ticks from there (a model step), which includes the motion itself (about the
     speed times the 16.7 ms tick). The first inference replaces the reset hold, not a chunk,
-    and is left out; NaN without a switch.
+    and is left out; NaN (all three) without a switch.
     """
     c = np.asarray(commands, dtype=np.float64)
     step = np.linalg.norm(np.diff(c, axis=0), axis=-1).max(axis=-1)  # (T,): tick i -> i + 1
@@ -120,8 +124,8 @@ def switch_jumps(
         if len(window):
             jumps.append(1000.0 * float(window.max()))
     if not jumps:
-        return math.nan, math.nan
-    return float(np.mean(jumps)), float(np.max(jumps))
+        return math.nan, math.nan, math.nan
+    return float(np.mean(jumps)), float(np.max(jumps)), jumps[0]
 
 
 class ChunkTrace:
@@ -155,7 +159,8 @@ def episode_report(
     """The report of a chunked episode from its outcome and its :class:`ChunkTrace`."""
     latencies = trace.latencies
     jerk, jerk_max = motion_jerk(np.stack(trace.executed), dt)
-    jump, jump_max = switch_jumps(np.stack(trace.commanded), trace.starts, latencies, interp)
+    commanded = np.stack(trace.commanded)
+    jump, jump_max, jump_first = switch_jumps(commanded, trace.starts, latencies, interp)
     return EpisodeReport(
         seed=int(out.seed),  # a chunked episode always starts from a seed
         mode=mode,
@@ -170,6 +175,7 @@ def episode_report(
         unstable=out.unstable,
         switch_jump_mm=jump,
         switch_jump_max_mm=jump_max,
+        first_switch_jump_mm=jump_first,
     )
 
 

@@ -27,6 +27,9 @@ def _run(*args: str) -> subprocess.CompletedProcess:
         ("rl", "--env", "EC2C-Wipe-v3", "--algo", "ppo", "--demos", "2", "--out", "x"),
         ("rl", "--env", "EC2C-Nope-v3", "--algo", "ppo", "--out", "x"),
         ("rl", "--env", "EC2C-Wipe-v3", "--algo", "ppo", "--reward-weights", "fly=1", "--out", "x"),
+        ("reproduce", "table9"),
+        ("reproduce", "main_results", "--seeds", "0"),
+        ("reproduce", "main_results", "--policy", "pi0"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args):

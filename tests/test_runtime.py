@@ -561,9 +561,12 @@ def test_switch_jumps_measure_the_step_where_a_chunk_takes_effect():
     c = np.zeros((20, 1, 3))
     c[12:, 0, 0] = 0.004  # a 4 mm step at tick 11 -> 12
     # Inferences at ticks 0 and 9 with latency 2: the second switches at tick 11.
-    mean, top = switch_jumps(c, [0, 9], [2, 2], interp=3)
-    assert mean == pytest.approx(4.0) and top == pytest.approx(4.0)
+    mean, top, first = switch_jumps(c, [0, 9], [2, 2], interp=3)
+    assert mean == pytest.approx(4.0) and top == pytest.approx(4.0) and first == top
     # The same step outside the model step after the switch is not a switch jump.
-    mean, _ = switch_jumps(c, [0, 3], [2, 2], interp=3)
+    mean, _, _ = switch_jumps(c, [0, 3], [2, 2], interp=3)
     assert mean == 0.0
-    assert np.isnan(switch_jumps(c, [0], [2], interp=3)[0])  # no switch
+    # Two switches: the first is reported on its own as well.
+    mean, top, first = switch_jumps(c, [0, 3, 9], [2, 2, 2], interp=3)
+    assert first == 0.0 and top == pytest.approx(4.0) and mean == pytest.approx(2.0)
+    assert all(np.isnan(switch_jumps(c, [0], [2], interp=3)))  # no switch

@@ -256,29 +256,23 @@ class Store:
 
     def merge(self, repo_id: str) -> None:
         """Merge the finished parts into the dataset with LeRobot's ``aggregate_datasets``."""
-        from lerobot.datasets.aggregate import aggregate_datasets
+        from ec2c_gym.datasets.merge import aggregate_recordings
 
         self._set_phase("merging")
         names = [p["name"] for p in self.parts]
-        aggregate_datasets(
-            repo_ids=[f"{repo_id}-{n}" for n in names],
-            aggr_repo_id=repo_id,
-            roots=[self.parts_dir / n for n in names],
-            aggr_root=self.merged,
+        episodes = aggregate_recordings(
+            [self.parts_dir / n for n in names],
+            [self.parts_dir / f"{n}.jsonl" for n in names],
+            [f"{repo_id}-{n}" for n in names],
+            repo_id,
+            self.merged,
         )
-        lines: list[str] = []
-        for n in names:
-            for line in (self.parts_dir / f"{n}.jsonl").read_text().splitlines():
-                meta = json.loads(line)
-                meta.pop("episode_index", None)
-                lines.append(json.dumps({"episode_index": len(lines), **meta}))
-        (self.merged / EPISODES_SIDECAR).write_text("".join(line + "\n" for line in lines))
         _transition("merged")
         for sub in DATASET_DIRS:
             _move(self.merged / sub, self.out / sub)
             _transition(f"merge-moved-{sub}")
         self._set_phase(
-            "complete", episodes=len(lines), next_seed=self.parts[-1]["next_seed"], parts=[]
+            "complete", episodes=episodes, next_seed=self.parts[-1]["next_seed"], parts=[]
         )
         self._clean_up()
 

@@ -16,7 +16,8 @@ policy was trained on: an overlap is an error, so evaluation seeds never overlap
 
 The summary gives, per stage and for success, the count over episodes and its Wilson 95 %
 interval, the mean jerk of the executed TCP path, the mean of each episode's largest jerk, and the
-jump of the commanded TCP position at the chunk switches (mean and largest, mm; see
+jump of the commanded TCP position at the chunk switches (mean, largest, and the first switch's
+alone, mm; see
 :func:`ec2c_gym.runtime.switch_jumps`), as JSON (``<out>/eval.json``, with every
 episode's report) and as a markdown table (``<out>/eval.md``).
 """
@@ -85,6 +86,7 @@ class EvalSummary:
     jerk_max: float
     switch_jump_mm: float
     switch_jump_max_mm: float
+    first_switch_jump_mm: float
     unstable: int
     reports: list[dict[str, Any]] = field(default_factory=list)
 
@@ -126,6 +128,7 @@ def evaluate(
     latency: float = 0.1,
     seed_start: int = EVAL_SEED_START,
     start_stage: str | None = None,
+    env_kwargs: dict[str, Any] | None = None,
     video: int = 0,
     out: str | Path | None = None,
     progress: bool = True,
@@ -142,6 +145,9 @@ def evaluate(
         start_stage: start every episode where the scripted operator begins this stage
             (:class:`~ec2c_gym.teleop.stages.StageStart`); the summary then scores this stage
             and the later ones.
+        env_kwargs: further ``gym.make`` keywords of the evaluation env (a payload, a belt
+            speed: a shift from training); the observation keywords are the checkpoint's and
+            cannot be given here.
         video: record the first ``video`` episodes as ``<out>/video_<seed>.gif`` (20 fps,
             240 x 320, the overview camera).
         out: folder for ``eval.json``, ``eval.md`` and the videos (none written without it).
@@ -173,7 +179,11 @@ def evaluate(
     seeds = list(range(seed_start, seed_start + episodes))
     _check_seeds(seeds, spec.train_seeds)
     env_id = env_id or spec.env_id
-    env = _make_env(env_id, spec.env_kwargs(), start_stage, video)
+    observation = spec.env_kwargs()
+    clash = sorted(set(env_kwargs or {}) & set(observation))
+    if clash:
+        raise EvalError(f"env_kwargs cannot set the checkpoint's observation keywords {clash}")
+    env = _make_env(env_id, {**observation, **(env_kwargs or {})}, start_stage, video)
     runner = ChunkRunner(
         env, chunk_policy, mode=mode, horizon=spec.t_pred, interp=spec.step, latency=latency
     )
@@ -199,6 +209,7 @@ def evaluate(
         jerk_max=float(np.mean([r.jerk_max for r in reports])),
         switch_jump_mm=_nan_stat(np.nanmean, [r.switch_jump_mm for r in reports]),
         switch_jump_max_mm=_nan_stat(np.nanmax, [r.switch_jump_max_mm for r in reports]),
+        first_switch_jump_mm=_nan_stat(np.nanmean, [r.first_switch_jump_mm for r in reports]),
         unstable=sum(r.unstable for r in reports),
         reports=[asdict(r) for r in reports],
     )
@@ -215,7 +226,7 @@ def _make_env(env_id: str, kwargs: dict[str, Any], start_stage: str | None, vide
     render = {"render_mode": "rgb_array", "render_size": (240, 320)} if video else {}
     try:
         env = gym.make(env_id, **kwargs, **render)
-    except gym.error.Error as exc:
+    except (gym.error.Error, TypeError, ValueError) as exc:
         raise EvalError(f"cannot make {env_id!r}: {exc}") from None
     if start_stage is not None:
         from ec2c_gym.teleop.stages import StageStart

@@ -1,0 +1,217 @@
+"""The three kinds of work a study is made of, each cached by its settings.
+
+A study cell is a :class:`Trial`: a :class:`Policy` evaluated in one env setting, mode and
+latency; a policy is a backbone trained for one I/O on :class:`Demos`, a recording (or the
+union of several, :attr:`Demos.parts`). All three are frozen dataclasses, hashable, and their
+settings decide their cache folder under a study's output folder (:class:`Cache`):
+
+* ``data/<env>-<episodes>-<key>``: the LeRobot dataset, recorded by
+  :func:`ec2c_gym.datasets.record.record` (an interrupted recording resumes);
+* ``runs/<env>-<backbone>-<io>-T<obs>-s<seed>-<key>``: the training run of
+  :func:`ec2c_gym.policies.train.train` (an interrupted run resumes from its last checkpoint;
+  ``done.json`` marks a finished one);
+* ``<run>/eval-<mode>-<key>/eval.json``: the summary of
+  :func:`ec2c_gym.policies.evaluate.evaluate`.
+
+``<key>`` is the first 10 hex digits of the SHA-1 of the settings as sorted JSON, so two cells
+that share demonstrations or a policy share the work, and a second run of a study only
+evaluates what is not cached. Every folder holds its ``settings.json``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+Kwargs = tuple[tuple[str, Any], ...]
+
+
+def kwargs(**values: Any) -> Kwargs:
+    """Keyword arguments as a sorted tuple of pairs, so that a frozen dataclass can hold them."""
+    return tuple(sorted(values.items()))
+
+
+def _key(settings: dict[str, Any]) -> str:
+    text = json.dumps(settings, sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:10]
+
+
+def _short(env_id: str) -> str:
+    """``EC2C-PlugClear-v3`` -> ``PlugClear``."""
+    return env_id.split("-")[1] if env_id.count("-") >= 2 else env_id
+
+
+@dataclass(frozen=True)
+class Demos:
+    """Recorded demonstrations: ``episodes`` successful episodes from seed ``seed`` on.
+
+    ``env_kwargs`` are the recording env's ``gym.make`` keywords (a payload, a belt speed).
+    With ``parts``, the demonstrations are the union of those recordings (same env id, merged
+    with LeRobot's dataset aggregation); ``episodes`` and ``env_kwargs`` are then unused.
+    """
+
+    env_id: str
+    episodes: int = 100
+    seed: int = 0
+    env_kwargs: Kwargs = ()
+    parts: tuple[Demos, ...] = ()
+
+    @property
+    def total(self) -> int:
+        return sum(p.total for p in self.parts) if self.parts else self.episodes
+
+    def folder(self, root: Path) -> Path:
+        return root / "data" / f"{_short(self.env_id)}-{self.total}-{_key(asdict(self))}"
+
+
+@dataclass(frozen=True)
+class Policy:
+    """A training run: ``backbone`` for ``io`` on ``demos`` (``steps`` None: the default)."""
+
+    demos: Demos
+    io: str
+    backbone: str = "mlp"
+    obs_history: int = 1
+    inpaint: bool = False
+    seed: int = 0
+    steps: int | None = None
+
+    def folder(self, root: Path) -> Path:
+        name = f"{_short(self.demos.env_id)}-{self.backbone}-{self.io}"
+        name += f"{'-inpaint' if self.inpaint else ''}-T{self.obs_history}-s{self.seed}"
+        return root / "runs" / f"{name}-{_key(asdict(self))}"
+
+
+@dataclass(frozen=True)
+class Trial:
+    """An evaluation: ``policy`` on ``episodes`` held-out seeds, in ``mode`` at ``latency`` (s).
+
+    ``env_kwargs`` shift the evaluation env from the recording's (default: the recording's own
+    keywords); ``start_stage`` starts each episode where the operator begins that stage.
+    """
+
+    policy: Policy
+    mode: str = "sync"
+    latency: float = 0.1
+    episodes: int = 50
+    env_kwargs: Kwargs | None = None
+    start_stage: str | None = None
+
+    @property
+    def eval_kwargs(self) -> dict[str, Any]:
+        demos = self.policy.demos
+        chosen = self.env_kwargs
+        if chosen is None:
+            chosen = demos.parts[0].env_kwargs if demos.parts else demos.env_kwargs
+        return dict(chosen)
+
+    def folder(self, root: Path) -> Path:
+        return self.policy.folder(root) / f"eval-{self.mode}-{_key(asdict(self))}"
+
+
+@dataclass
+class Timings:
+    """Seconds spent per kind of work in one study run (cached work costs nothing)."""
+
+    record: float = 0.0
+    train: float = 0.0
+    evaluate: float = 0.0
+    done: dict[str, int] = field(default_factory=lambda: {"record": 0, "train": 0, "evaluate": 0})
+
+    def add(self, kind: str, seconds: float) -> None:
+        setattr(self, kind, getattr(self, kind) + seconds)
+        self.done[kind] += 1
+
+
+class Cache:
+    """Does a study's work under ``root``, each piece once (see the module doc)."""
+
+    def __init__(self, root: str | Path, progress: bool = True) -> None:
+        self.root = Path(root)
+        self.progress = progress
+        self.timings = Timings()
+
+    def demos(self, demos: Demos) -> Path:
+        """The dataset folder of ``demos``, recorded (or merged) first if it is not complete."""
+        from ec2c_gym.datasets.merge import merge_recordings
+        from ec2c_gym.datasets.record import record
+
+        out = demos.folder(self.root)
+        if (out / "settings.json").is_file():
+            return out
+        t = time.perf_counter()
+        if demos.parts:
+            merge_recordings([self.demos(p) for p in demos.parts], out)
+        else:
+            record(
+                demos.env_id,
+                demos.episodes,
+                out,
+                seed=demos.seed,
+                env_kwargs=dict(demos.env_kwargs),
+                resume=out.exists(),
+                progress=self.progress,
+            )
+        (out / "settings.json").write_text(json.dumps(asdict(demos), indent=1, default=str))
+        self.timings.add("record", time.perf_counter() - t)
+        return out
+
+    def policy(self, policy: Policy) -> Path:
+        """The run folder of ``policy``, trained (or its training resumed) first if needed."""
+        from ec2c_gym.policies.train import train
+
+        out = policy.folder(self.root)
+        done = out / "done.json"
+        if done.is_file():
+            return out
+        data = self.demos(policy.demos)
+        t = time.perf_counter()
+        result = train(
+            data,
+            policy.io,
+            out,
+            policy=policy.backbone,
+            obs_history=policy.obs_history,
+            inpaint=policy.inpaint,
+            steps=policy.steps,
+            seed=policy.seed,
+            eval_every=250 if policy.steps is None else max(1, min(250, policy.steps // 2)),
+            resume=out.exists(),
+            progress=self.progress,
+        )
+        (out / "settings.json").write_text(json.dumps(asdict(policy), indent=1, default=str))
+        summary = {k: v for k, v in asdict(result).items() if k != "out"}
+        done.write_text(json.dumps(summary, indent=1))
+        self.timings.add("train", time.perf_counter() - t)
+        return out
+
+    def trial(self, trial: Trial) -> dict[str, Any]:
+        """The evaluation summary of ``trial`` (``eval.json``'s content), evaluated if needed."""
+        from ec2c_gym.policies.evaluate import evaluate
+
+        out = trial.folder(self.root)
+        cached = out / "eval.json"
+        if cached.is_file():
+            return json.loads(cached.read_text())
+        run = self.policy(trial.policy)
+        t = time.perf_counter()
+        evaluate(
+            run,
+            episodes=trial.episodes,
+            mode=trial.mode,
+            latency=trial.latency,
+            start_stage=trial.start_stage,
+            env_kwargs=trial.eval_kwargs,
+            out=out,
+            progress=self.progress,
+        )
+        (out / "settings.json").write_text(json.dumps(asdict(trial), indent=1, default=str))
+        self.timings.add("evaluate", time.perf_counter() - t)
+        return json.loads(cached.read_text())
+
+
+__all__ = ["Cache", "Demos", "Kwargs", "Policy", "Timings", "Trial", "kwargs"]

@@ -1,0 +1,177 @@
+"""``ec2c-gym reproduce``: run one of the paper's tables and print ours beside the paper's.
+
+:func:`reproduce` builds the table (:mod:`ec2c_gym.studies.tables`) for each training seed,
+does every cell's work through the :class:`~ec2c_gym.studies.cells.Cache` (record, train,
+evaluate; each piece once, cached by its settings, so a second run only reads results), then
+writes ``<out>/<table>.md`` (our numbers with the paper's beside them, the expected outcome,
+the notes and the time taken) and ``<out>/<table>.json`` (every cell's numbers per seed).
+
+A count cell reads ``k/n [low, high]`` with its Wilson 95 % interval for one training seed; over
+several seeds it reads ``mean ± sd / n`` of the per-seed counts (sample standard deviation)
+followed by each seed's count. A value cell (jerk, jumps) gives the mean over seeds (± sd).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ec2c_gym.studies.cells import Cache
+from ec2c_gym.studies.tables import TABLES, Budget, Cell, Table
+
+
+class ReproduceError(ValueError):
+    """A reproduction cannot run: an unknown table, backbone or seed count."""
+
+
+@dataclass
+class Result:
+    """One reproduced table: its markdown, its cells' numbers, and the seconds it took."""
+
+    table: Table
+    markdown: str
+    cells: list[dict[str, Any]]
+    seconds: float
+
+
+def _count(summary: dict[str, Any], cell: Cell) -> tuple[int, int]:
+    """(successes, episodes) of a count cell, among the ``given`` stage's episodes if any."""
+    reports = summary["reports"]
+    if cell.given is not None:
+        reports = [r for r in reports if r["stages"][cell.given]]
+    if cell.read == "success":
+        flags = [r["success"] for r in reports]
+    else:
+        flags = [r["stages"][cell.read] for r in reports]
+    return sum(flags), len(flags)
+
+
+def _is_count(cell: Cell) -> bool:
+    """Success and stages are counts; anything else is a summary value (jerk, a jump)."""
+    from ec2c_gym import ENV_SPECS
+
+    stages = ENV_SPECS[cell.trial.policy.demos.env_id].task_class.stage_names
+    return cell.read == "success" or cell.read in stages
+
+
+def _format(cell: Cell, summaries: list[dict[str, Any]]) -> tuple[str, dict[str, Any]]:
+    """The cell's text and its numbers, from one evaluation summary per training seed."""
+    from ec2c_gym.policies.evaluate import wilson
+
+    if _is_count(cell):
+        counts = [_count(s, cell) for s in summaries]
+        ks, ns = [k for k, _ in counts], [n for _, n in counts]
+        if len(counts) == 1:
+            k, n = counts[0]
+            low, high = wilson(k, n)
+            text = f"{k}/{n}" + (f" [{low:.2f}, {high:.2f}]" if n else "")
+        else:
+            mean, sd = statistics.mean(ks), statistics.stdev(ks)
+            shown = "/".join(str(n) for n in sorted(set(ns)))
+            text = f"{mean:.1f} ± {sd:.1f} / {shown} ({', '.join(map(str, ks))})"
+        return text, {"counts": ks, "episodes": ns}
+    values = [float(s[cell.read]) for s in summaries]
+    finite = [v for v in values if math.isfinite(v)]
+    if not finite:
+        return "-", {"values": values}
+    text = f"{statistics.mean(finite):.1f}"
+    if len(finite) > 1:
+        text += f" ± {statistics.stdev(finite):.1f}"
+    return text, {"values": values}
+
+
+def _markdown(table: Table, texts: list[list[str]], seeds: int, budget: Budget, seconds: float):
+    header = "| | " + " | ".join(table.columns) + " |"
+    lines = [
+        f"## {table.name}: {table.title}",
+        "",
+        f"Backbone {budget.backbone}, {seeds} training seed(s); each cell: ours (paper).",
+        "",
+        header,
+        "|---" * (len(table.columns) + 1) + "|",
+    ]
+    for row, row_texts in zip(table.rows, texts, strict=True):
+        shown = [
+            f"{t} ({c.paper})" if c.paper else t for t, c in zip(row_texts, row.cells, strict=True)
+        ]
+        lines.append(f"| {row.label} | " + " | ".join(shown) + " |")
+    lines += ["", f"Expected before the run: {table.expected}"]
+    if table.notes:
+        lines += ["", f"Notes: {table.notes}"]
+    lines += ["", f"Took {seconds / 60:.1f} min here (cached work counts nothing)."]
+    return "\n".join(lines) + "\n"
+
+
+def reproduce(
+    name: str,
+    out: str | Path,
+    *,
+    seeds: int = 1,
+    quick: bool = False,
+    backbone: str = "mlp",
+    progress: bool = True,
+) -> Result:
+    """Runs table ``name`` (a key of :data:`~ec2c_gym.studies.tables.TABLES`); see the module doc.
+
+    Raises:
+        ReproduceError: an unknown table or backbone, or ``seeds`` < 1.
+    """
+    from ec2c_gym.policies.backbones import BACKBONES
+
+    if name not in TABLES:
+        raise ReproduceError(f"table must be one of {', '.join(TABLES)}, got {name!r}")
+    if backbone not in BACKBONES:
+        raise ReproduceError(f"backbone must be one of {', '.join(BACKBONES)}, got {backbone!r}")
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise ReproduceError(f"seeds must be a positive integer, got {seeds!r}")
+    budget = Budget(backbone=backbone, quick=quick)
+    out = Path(out)
+    cache = Cache(out, progress=progress)
+    t0 = time.perf_counter()
+    tables = [TABLES[name](budget).with_seed(s) for s in range(seeds)]
+    trials = [t for table in tables for t in table.trials()]
+    for i, trial in enumerate(dict.fromkeys(trials), 1):
+        if progress:
+            policy = trial.policy
+            print(
+                f"[{name} {i}/{len(set(trials))}] {policy.demos.env_id} {policy.backbone} "
+                f"{policy.io} T{policy.obs_history} seed {policy.seed} {trial.mode} "
+                f"{trial.latency:g} s {trial.start_stage or ''}",
+                flush=True,
+            )
+        cache.trial(trial)
+    seconds = time.perf_counter() - t0
+    texts, cells = [], []
+    for r, row in enumerate(tables[0].rows):
+        row_texts = []
+        for c, cell in enumerate(row.cells):
+            per_seed = [cache.trial(table.rows[r].cells[c].trial) for table in tables]
+            text, numbers = _format(cell, per_seed)
+            row_texts.append(text)
+            column = tables[0].columns[c]
+            cells.append({"row": row.label, "column": column, "text": text, **numbers})
+        texts.append(row_texts)
+    markdown = _markdown(tables[0], texts, seeds, budget, seconds)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{name}.md").write_text(markdown)
+    timing = {k: getattr(cache.timings, k) for k in ("record", "train", "evaluate")}
+    record = {
+        "table": name,
+        "backbone": backbone,
+        "seeds": seeds,
+        "quick": quick,
+        "seconds": seconds,
+        "seconds_by_kind": timing,
+        "work_done": cache.timings.done,
+        "cells": cells,
+    }
+    (out / f"{name}.json").write_text(json.dumps(record, indent=1))
+    return Result(tables[0], markdown, cells, seconds)
+
+
+__all__ = ["ReproduceError", "Result", "reproduce"]

@@ -1,0 +1,352 @@
+"""The paper's learned-policy tables as data: which trial fills each cell, beside the paper's.
+
+Each builder takes a :class:`Budget` and returns a :class:`Table`; ``ec2c-gym reproduce``
+(:mod:`ec2c_gym.studies.reproduce`) runs its cells. The settings are the paper's where it states
+them (T_pred 30, T_exec 15, T_obs 1 and synchronous inference for the quasi-static tasks, T_obs
+9 and inpainting for the dynamic ones, observations at 20 Hz); where it does not, they are the
+project's documented defaults: 100 demonstrations (150 on ConveyorSort, whose two masses halve
+each class), a simulated inference latency of 0.1 s, the task state standing in for vision.
+Evaluation episodes are the paper's count per cell (20 on the quasi-static tasks and Toss, 50
+on ConveyorSort), from seed 1,000,000 on: never a training seed.
+
+Every expected outcome below was written before the first run of the table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
+
+PLUG_CLEAR, PLUG_BLIND = "EC2C-PlugClear-v3", "EC2C-PlugBlind-v3"
+CONVEYOR, WIPE, TOSS, MICROWAVE = (
+    "EC2C-ConveyorSort-v3",
+    "EC2C-Wipe-v3",
+    "EC2C-Toss-v3",
+    "EC2C-Microwave-v3",
+)
+#: Demonstrations per task (ConveyorSort: 75 of each mass on average).
+DEMOS = {PLUG_CLEAR: 100, PLUG_BLIND: 100, CONVEYOR: 150, WIPE: 100, TOSS: 100, MICROWAVE: 100}
+#: The payload of the system-dynamics shift (kg; the paper's 500 g).
+PAYLOAD_KG = 0.5
+#: First recording seed of the payload demonstrations, so that a union with the nominal ones
+#: has no seed twice.
+PAYLOAD_SEED = 100_000
+#: The latencies of the latency table (s).
+LATENCIES_S = (0.1, 0.2, 0.3, 0.4)
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How large a study runs: the full settings, or ``quick`` (minutes, for tests).
+
+    ``backbone`` is the policy every cell trains (``mlp``, ``act`` or ``diffusion``).
+    """
+
+    backbone: str = "mlp"
+    quick: bool = False
+
+    def demos(self, env_id: str, **settings: object) -> Demos:
+        n = 3 if self.quick else DEMOS[env_id]
+        seed = int(settings.pop("seed", 0))  # type: ignore[call-overload]
+        return Demos(env_id, n, seed, kwargs(**settings))
+
+    def policy(self, demos: Demos, io: str, obs_history: int = 1, inpaint: bool = False) -> Policy:
+        steps = 20 if self.quick else None
+        return Policy(demos, io, self.backbone, obs_history, inpaint, 0, steps)
+
+    def episodes(self, n: int) -> int:
+        return 2 if self.quick else n
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One number: ``read`` of ``trial`` (``success``, a stage, or a summary field such as
+    ``jerk``); with ``given``, counted among the episodes that reached that stage (the paper's
+    ``33 / 36``)."""
+
+    trial: Trial
+    read: str = "success"
+    given: str | None = None
+    paper: str = ""
+
+
+@dataclass(frozen=True)
+class Row:
+    label: str
+    cells: tuple[Cell, ...]
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table: its rows of cells under ``columns``, and what was expected of it."""
+
+    name: str
+    title: str
+    columns: tuple[str, ...]
+    rows: tuple[Row, ...]
+    expected: str
+    notes: str = ""
+
+    def trials(self) -> list[Trial]:
+        seen: dict[Trial, None] = {}
+        for row in self.rows:
+            for cell in row.cells:
+                seen.setdefault(cell.trial)
+        return list(seen)
+
+    def with_seed(self, seed: int) -> Table:
+        """The same table with every policy trained from training seed ``seed``."""
+
+        def reseed(cell: Cell) -> Cell:
+            policy = replace(cell.trial.policy, seed=seed)
+            return replace(cell, trial=replace(cell.trial, policy=policy))
+
+        rows = tuple(Row(r.label, tuple(reseed(c) for c in r.cells)) for r in self.rows)
+        return replace(self, rows=rows)
+
+
+IOS = ("E2E", "E2C", "EC2C", "C2C")
+
+# The paper's numbers, as "DP ... / pi0 ..." where it reports both backbones.
+_MAIN_PAPER = {
+    "E2E": ("0/20 · 0/20", "11/20 · 19/20", "15/20 · 17/20", "14/20 · 13/20", "- · 0/20",
+            "- · 0/20", "0/20 · 1/20", "0/20 · 4/20"),
+    "E2C": ("14/20 · 18/20", "11/20 · 18/20", "12/20 · 20/20", "12/20 · 18/20", "- · 19/20",
+            "- · 8/20", "4/20 · 4/20", "9/20 · 13/20"),
+    "EC2C": ("20/20 · 20/20", "12/20 · 19/20", "17/20 · 20/20", "20/20 · 19/20", "- · 19/20",
+             "- · 16/20", "13/20 · 18/20", "17/20 · 20/20"),
+}  # fmt: skip
+
+
+def main_results(budget: Budget) -> Table:
+    """[tab:main_results] Microwave stage-wise, PlugClear, PlugBlind, Wipe strict/effective."""
+    n = budget.episodes(20)
+    microwave, clear, blind, wipe = (
+        budget.demos(e) for e in (MICROWAVE, PLUG_CLEAR, PLUG_BLIND, WIPE)
+    )
+    rows = []
+    for io in IOS:
+        paper = _MAIN_PAPER.get(io, ("",) * 8)
+        mw = budget.policy(microwave, io)
+        cells = [
+            Cell(Trial(mw, episodes=n, start_stage=stage), stage)
+            for stage in ("open", "grasp", "place", "close")
+        ]
+        cells += [
+            Cell(Trial(budget.policy(clear, io), episodes=n)),
+            Cell(Trial(budget.policy(blind, io), episodes=n)),
+        ]
+        wipe_trial = Trial(budget.policy(wipe, io), episodes=n)
+        cells += [Cell(wipe_trial, "strict"), Cell(wipe_trial, "effective")]
+        rows.append(Row(io, tuple(replace(c, paper=p) for c, p in zip(cells, paper, strict=True))))
+    return Table(
+        "main_results",
+        "Manipulation capability (paper: DP · pi0)",
+        ("Microwave Open", "Grasp", "Place", "Close", "Plug (Clear)", "Plug (Blind)",
+         "Wipe strict", "Wipe effective"),
+        tuple(rows),
+        expected=(
+            "E2E fails the force stages: Microwave Open (the button needs the command beyond "
+            "the surface), Wipe strict (no pressing offset) and the plug insertions (under-"
+            "clamped grasp); E2C and EC2C open the door and wipe. EC2C >= E2C on PlugBlind and "
+            "Wipe strict, where contact timing matters; on the motion stages (Grasp, Place) "
+            "all I/Os are alike. C2C, without the execution, close to E2C. Absolute rates "
+            "below the paper's: 100 state-only demonstrations and a small CPU policy."
+        ),
+        notes=(
+            "Each Microwave stage is scored from where the scripted operator begins it "
+            "(start_stage), as the paper scores the stages independently. The PlugBlind "
+            "demonstrations come from the default operator, which sees the true hole (the "
+            "by-feel operator is not yet reliable under the human model)."
+        ),
+    )  # fmt: skip
+
+
+def _dynamic_rows(budget: Budget) -> list[tuple[str, Policy | None, str, Policy | None, str]]:
+    """(label, ConveyorSort policy, mode, Toss policy, mode) for the dynamic-task rows."""
+    conveyor, toss = budget.demos(CONVEYOR), budget.demos(TOSS)
+
+    def pair(io: str, inpaint: bool = False) -> tuple[Policy, Policy]:
+        return (
+            budget.policy(conveyor, io, 9, inpaint),
+            budget.policy(toss, io, 9, inpaint),
+        )
+
+    rows = []
+    for label, io, inpaint, mode in (
+        ("E2E naive async", "E2E", False, "naive_async"),
+        ("E2C naive async", "E2C", False, "naive_async"),
+        ("EC2C naive async", "EC2C", False, "naive_async"),
+        ("EC2C sync", "EC2C", True, "sync"),
+        ("EC2C inpainting", "EC2C", True, "inpaint"),
+        ("C2C naive async", "C2C", False, "naive_async"),
+    ):
+        c, t = pair(io, inpaint)
+        rows.append((label, c, mode, t, mode))
+    return rows
+
+
+_DYNAMIC_PAPER = {
+    "E2E naive async": ("DP 36/50 · pi0 35/50", "33/36 · 32/35", "17/33 · 16/32", "- · 17/20"),
+    "E2C naive async": ("DP 44/50 · pi0 46/50", "36/44 · 45/46", "20/36 · 28/45", "- · 17/20"),
+    "EC2C naive async": ("DP 46/50", "46/46", "41/46", "-"),
+    "EC2C sync": ("pi0 0/50", "-", "-", "pi0 14/20"),
+    "EC2C inpainting": ("pi0 50/50", "49/50", "48/49", "pi0 18/20"),
+}
+
+
+def dynamic_tasks(budget: Budget) -> Table:
+    """[tab:dynamic_tasks] ConveyorSort (Grasp, Place | Grasp, Sort | Place) and Toss."""
+    n_conveyor, n_toss = budget.episodes(50), budget.episodes(20)
+    rows = []
+    for label, conveyor, mode, toss, toss_mode in _dynamic_rows(budget):
+        paper = _DYNAMIC_PAPER.get(label, ("",) * 4)
+        c = Trial(conveyor, mode=mode, episodes=n_conveyor)  # type: ignore[arg-type]
+        cells = (
+            Cell(c, "grasped", paper=paper[0]),
+            Cell(c, "placed", given="grasped", paper=paper[1]),
+            Cell(c, "sorted", given="placed", paper=paper[2]),
+            Cell(Trial(toss, mode=toss_mode, episodes=n_toss), paper=paper[3]),  # type: ignore[arg-type]
+        )
+        rows.append(Row(label, cells))
+    return Table(
+        "dynamic_tasks",
+        "Dynamic manipulation, T_obs 9 (Place and Sort counted among the episodes that "
+        "grasped / placed, as the paper does)",
+        ("Conveyor Grasp", "Place", "Sort", "Toss"),
+        tuple(rows),
+        expected=(
+            "Sort is where EC2C should beat E2E and E2C: the mass shows in the mismatch. With "
+            "encoder noise and operator variability in the demonstrations (the learned-policy "
+            "issue's probe: E alone separated the masses in 80-97 % of windows before them), "
+            "E2C may still sort above chance. Sync below the async modes on the moving box; "
+            "inpainting at least as good as naive async at 0.1 s latency (2 committed model "
+            "steps). Toss: all I/Os alike (no contact cue), sync lowest."
+        ),
+        notes=(
+            "The EC2C sync and inpainting rows are one checkpoint trained with committed "
+            "prefixes (inpainting); the naive-async rows are trained without."
+        ),
+    )
+
+
+def horizon_ablation(budget: Budget) -> Table:
+    """[tab:horizon_ablation] EC2C with T_obs 1 vs 9 on PlugClear, PlugBlind, ConveyorSort."""
+    rows = []
+    for label, env_id, n, inpaint, mode, paper in (
+        ("Plug (Clear)", PLUG_CLEAR, 20, False, "sync", ("19/20", "12/20")),
+        ("Plug (Blind)", PLUG_BLIND, 20, False, "sync", ("16/20", "12/20")),
+        ("Weight Sorting", CONVEYOR, 50, True, "inpaint", ("18/30", "48/49")),
+    ):
+        demos = budget.demos(env_id)
+        cells = tuple(
+            Cell(
+                Trial(budget.policy(demos, "EC2C", t, inpaint), mode, episodes=budget.episodes(n)),
+                paper=p,
+            )
+            for t, p in zip((1, 9), paper, strict=True)
+        )
+        rows.append(Row(label, cells))
+    return Table(
+        "horizon_ablation",
+        "Observation horizon, EC2C (paper: pi0)",
+        ("T_obs = 1", "T_obs = 9"),
+        tuple(rows),
+        expected=(
+            "T_obs 9 no better than 1 on the plug tasks (the history shortcut) and better on "
+            "Weight Sorting, whose mass cue is the mismatch peak during the lift."
+        ),
+    )
+
+
+def latency_results(budget: Budget) -> Table:
+    """[tab:latency_results] naive async vs inpainting on ConveyorSort at 0.1-0.4 s."""
+    demos = budget.demos(CONVEYOR)
+    inpainting = budget.policy(demos, "EC2C", 9, inpaint=True)
+    n = budget.episodes(50)
+    paper = {  # (success, jerk) per latency
+        "naive_async": (("50/50", "0.75"), ("47/50", "0.80"), ("45/50", "1.01"), ("40/50", "1.28")),
+        "inpaint": (("50/50", "0.75"), ("48/50", "0.78"), ("48/50", "0.82"), ("45/50", "0.88")),
+    }
+    rows = []
+    for label, mode in (("Naive async", "naive_async"), ("Inpainting (ours)", "inpaint")):
+        cells: list[Cell] = []
+        for latency, (success, jerk) in zip(LATENCIES_S, paper[mode], strict=True):
+            trial = Trial(inpainting, mode, latency, n)
+            cells += [
+                Cell(trial, paper=success),
+                Cell(trial, "jerk", paper=jerk),
+                Cell(trial, "switch_jump_mm"),
+                Cell(trial, "first_switch_jump_mm"),
+            ]
+        rows.append(Row(label, tuple(cells)))
+    what = ("succ", "jerk", "jump", "1st jump")
+    columns = tuple(f"{round(1000 * s)} ms {w}" for s in LATENCIES_S for w in what)
+    return Table(
+        "latency_results",
+        "Inference latency on ConveyorSort, EC2C T_obs 9, one checkpoint trained with "
+        "inpainting (jerk in m/s^3 of the executed TCP; jump: commanded TCP jump at chunk "
+        "switches, mm; paper: pi0, its jerk in its own units)",
+        columns,
+        tuple(rows),
+        expected=(
+            "Inpainting's success falls less with latency than naive async's, and its switch "
+            "jump stays smaller as latency grows; the first switch carries the largest jump "
+            "for naive async (as with the planner)."
+        ),
+    )
+
+
+def payload_generalization(budget: Budget) -> Table:
+    """[tab:payload_generalization] Microwave, nominal (A) vs 0.5 kg payload (B), E2C and EC2C."""
+    a = budget.demos(MICROWAVE)
+    b = budget.demos(MICROWAVE, payload_mass=PAYLOAD_KG, seed=PAYLOAD_SEED)
+    both = Demos(MICROWAVE, parts=(a, b))
+    on_a, on_b = kwargs(payload_mass=0.0), kwargs(payload_mass=PAYLOAD_KG)
+    paper = {
+        "E2C": ("18/20", "0/10", "7/10", "0/10", "10/10"),
+        "EC2C": ("20/20", "8/10", "8/10", "10/10", "10/10"),
+    }
+    rows = []
+    for io in ("E2C", "EC2C", "C2C"):
+        cells = []
+        for demos, shift, n in (
+            (a, on_a, 20),
+            (a, on_b, 10),
+            (b, on_b, 10),
+            (both, on_a, 10),
+            (both, on_b, 10),
+        ):
+            trial = Trial(budget.policy(demos, io), episodes=budget.episodes(n), env_kwargs=shift)
+            cells.append(Cell(trial))
+        marks = paper.get(io, ("",) * 5)
+        rows.append(Row(io, tuple(replace(c, paper=p) for c, p in zip(cells, marks, strict=True))))
+    return Table(
+        "payload_generalization",
+        "System-dynamics shift on Microwave: A nominal, B a 0.5 kg payload on the wrist "
+        "(paper: pi0; its visual variants 1/2 are not modelled, see the notes)",
+        ("A -> A", "A -> B", "B -> B", "A+B -> A", "A+B -> B"),
+        tuple(rows),
+        expected=(
+            "EC2C above E2C on A -> B (the payload shows in the mismatch before the task "
+            "fails); trained on both, both I/Os recover. C2C like E2C."
+        ),
+        notes=(
+            "The paper's subscripts are two visual scenes; the policies here see the task "
+            "state, not images, so a visual shift leaves their inputs unchanged and its cells "
+            "(A1 B2 -> A2, A1 A2 B2 -> A2) reduce to A+B -> A. The payload is on every arm's "
+            "wrist (payload_mass)."
+        ),
+    )  # fmt: skip
+
+
+TABLES = {
+    "main_results": main_results,
+    "dynamic_tasks": dynamic_tasks,
+    "horizon_ablation": horizon_ablation,
+    "payload_generalization": payload_generalization,
+    "latency_results": latency_results,
+}
+
+__all__ = ["TABLES", "Budget", "Cell", "Row", "Table"]

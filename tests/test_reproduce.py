@@ -1,0 +1,169 @@
+"""``ec2c-gym reproduce``: every table runs in its quick form, caches its work, and reads right."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from readme_blocks import readme_blocks
+
+from ec2c_gym.studies import TABLES, Budget, Cell, Demos, Policy, Trial
+from ec2c_gym.studies.cells import kwargs
+
+
+def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "ec2c_gym.cli", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=1800)
+
+
+@pytest.fixture(scope="module")
+def quick_all(tmp_path_factory):
+    """The README's reproduction recipe, in its quick form: every table, one training seed."""
+    (recipe,) = readme_blocks("bash", "ec2c-gym reproduce all")
+    line = recipe.strip().splitlines()[0]
+    argv = shlex.split(line)
+    assert argv[:3] == ["ec2c-gym", "reproduce", "all"], line
+    cwd = tmp_path_factory.mktemp("reproduce")
+    proc = _cli(*argv[1:], "--quick", cwd=cwd)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = cwd / argv[argv.index("--out") + 1]
+    return cwd, argv, out, proc.stdout
+
+
+def _load(out, name):
+    return json.loads((out / f"{name}.json").read_text())
+
+
+def test_every_table_runs_and_prints_ours_beside_the_papers(quick_all):
+    _, _, out, stdout = quick_all
+    for name, build in TABLES.items():
+        table = build(Budget(quick=True))
+        record = _load(out, name)
+        assert len(record["cells"]) == sum(len(r.cells) for r in table.rows)
+        specs = [c for r in table.rows for c in r.cells]
+        for cell, spec in zip(record["cells"], specs, strict=True):
+            if "counts" in cell:
+                (k,), (n,) = cell["counts"], cell["episodes"]
+                assert 0 <= k <= n <= 2
+            else:
+                assert spec.read in ("jerk", "switch_jump_mm", "first_switch_jump_mm")
+        md = (out / f"{name}.md").read_text()
+        assert f"## {name}" in md and "Expected before the run" in md and md in stdout
+        for row in table.rows:
+            assert f"| {row.label} |" in md
+            for cell in row.cells:
+                if cell.paper:
+                    assert f"({cell.paper})" in md
+
+
+def test_a_second_run_only_reads_the_cache(quick_all):
+    cwd, argv, out, _ = quick_all
+    before = {n: (out / f"{n}.md").read_text() for n in TABLES}
+    proc = _cli(*argv[1:], "--quick", cwd=cwd)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for name in TABLES:
+        record = _load(out, name)
+        assert record["work_done"] == {"record": 0, "train": 0, "evaluate": 0}
+        strip = lambda md: md.split("Took")[0]  # noqa: E731
+        assert strip((out / f"{name}.md").read_text()) == strip(before[name])
+
+
+def test_several_training_seeds_give_mean_and_spread(quick_all):
+    out = quick_all[2]
+    single = _load(out, "horizon_ablation")["cells"]
+    proc = _cli("reproduce", "horizon_ablation", "--quick", "--seeds", "2", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    record = _load(out, "horizon_ablation")
+    assert record["work_done"]["train"] == len(single)  # seed 1 trained, seed 0 cached
+    for one, two in zip(single, record["cells"], strict=True):
+        assert len(two["counts"]) == 2 and two["counts"][0] == one["counts"][0]
+        assert "±" in two["text"]
+
+
+def test_cache_folders_follow_the_settings(tmp_path):
+    demos = Demos("EC2C-PlugClear-v3", 3)
+    policy = Policy(demos, "EC2C")
+    assert policy.folder(tmp_path) == Policy(Demos("EC2C-PlugClear-v3", 3), "EC2C").folder(tmp_path)
+    assert policy.folder(tmp_path) != replace(policy, seed=1).folder(tmp_path)
+    assert policy.folder(tmp_path) != replace(policy, io="E2C").folder(tmp_path)
+    heavy = Demos("EC2C-PlugClear-v3", 3, env_kwargs=kwargs(payload_mass=0.5))
+    assert demos.folder(tmp_path) != heavy.folder(tmp_path)
+    trial = Trial(policy)
+    assert trial.folder(tmp_path) != replace(trial, latency=0.2).folder(tmp_path)
+    assert trial.folder(tmp_path).parent == policy.folder(tmp_path)
+
+
+def test_a_trial_evaluates_on_its_recordings_settings_unless_shifted():
+    a = Demos("EC2C-Microwave-v3", 3)
+    b = Demos("EC2C-Microwave-v3", 3, 100, kwargs(payload_mass=0.5))
+    assert Trial(Policy(b, "EC2C")).eval_kwargs == {"payload_mass": 0.5}
+    assert Trial(Policy(a, "EC2C")).eval_kwargs == {}
+    shifted = Trial(Policy(a, "EC2C"), env_kwargs=kwargs(payload_mass=0.5))
+    assert shifted.eval_kwargs == {"payload_mass": 0.5}
+    both = Demos("EC2C-Microwave-v3", parts=(a, b))
+    assert both.total == 6 and Trial(Policy(both, "EC2C")).eval_kwargs == {}
+
+
+def test_conditional_counts_read_among_the_earlier_stage():
+    from ec2c_gym.studies.reproduce import _format
+
+    stages = [(True, True, False), (True, False, False), (False, False, False), (True, True, True)]
+    reports = [
+        {"success": s[2], "stages": dict(zip(("grasped", "placed", "sorted"), s, strict=True))}
+        for s in stages
+    ]
+    policy = Policy(Demos("EC2C-ConveyorSort-v3", 3), "EC2C")
+    trial = Trial(policy)
+    text, numbers = _format(Cell(trial, "placed", given="grasped"), [{"reports": reports}])
+    assert numbers == {"counts": [2], "episodes": [3]} and text.startswith("2/3 [")
+    text, numbers = _format(Cell(trial, "grasped"), [{"reports": reports}] * 2)
+    assert numbers["counts"] == [3, 3] and text.startswith("3.0 ± 0.0 / 4")
+
+
+def test_evaluation_refuses_to_override_the_checkpoints_observation(quick_all):
+    from ec2c_gym.policies.evaluate import EvalError, evaluate
+
+    _, _, out, _ = quick_all
+    run = next(p for p in (out / "runs").iterdir() if (p / "done.json").is_file())
+    with pytest.raises(EvalError, match="observation keywords"):
+        evaluate(run, episodes=1, env_kwargs={"obs_mode": "E"}, progress=False)
+    with pytest.raises(EvalError, match="cannot make"):
+        evaluate(run, episodes=1, env_kwargs={"no_such_keyword": 1}, progress=False)
+
+
+def test_merged_recordings_hold_both_in_order(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from ec2c_gym.datasets.merge import merge_recordings
+    from ec2c_gym.datasets.record import RecordError, load_episode_metadata, record
+
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    record("EC2C-PlugClear-v3", 1, a, seed=0, progress=False)
+    record("EC2C-PlugClear-v3", 1, b, seed=50, env_kwargs={"payload_mass": 0.5}, progress=False)
+    assert merge_recordings([a, b], c) == 2
+    meta = load_episode_metadata(c)
+    assert [m["episode_index"] for m in meta] == [0, 1]
+    assert [m["seed"] for m in meta] == [m["seed"] for m in load_episode_metadata(a)] + [
+        m["seed"] for m in load_episode_metadata(b)
+    ]
+    merged = LeRobotDataset("ec2c/merged", root=c, video_backend="pyav")
+    parts = [LeRobotDataset(f"ec2c/{p.name}", root=p, video_backend="pyav") for p in (a, b)]
+    assert len(merged) == sum(len(p) for p in parts)
+    offset = 0
+    for part in parts:
+        for i in (0, len(part) - 1):
+            got, want = merged[offset + i], part[i]
+            assert np.array_equal(got["observation.state"], want["observation.state"])
+            assert np.array_equal(got["action"], want["action"])
+        offset += len(part)
+    with pytest.raises(RecordError, match="exists"):
+        merge_recordings([a, b], c)
+    with pytest.raises(RecordError, match="share episode seeds"):
+        merge_recordings([a, a], tmp_path / "d")
+    with pytest.raises(RecordError, match="at least two"):
+        merge_recordings([a], tmp_path / "e")
