@@ -184,12 +184,16 @@ def _add_rl(sub: Any) -> None:
 
 
 def _add_reproduce(sub: Any) -> None:
-    from ec2c_gym.studies.tables import TABLES
+    from ec2c_gym.studies.reproduce import STUDIES
 
     rp = sub.add_parser(
         "reproduce", help="record, train and evaluate one of the paper's tables (ec2c-gym[lerobot])"
     )
-    rp.add_argument("table", choices=(*TABLES, "all"), help="the paper's table label, or all")
+    rp.add_argument(
+        "table",
+        choices=(*STUDIES, "all", "sweeps"),
+        help="a paper table's label or a sweep; all: the paper's tables; sweeps: every sweep",
+    )
     rp.add_argument("--out", type=Path, default=Path("reproduce_out"), help="cache and results")
     rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per cell")
     rp.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion"))
@@ -200,11 +204,13 @@ def _reproduce(parser: _Parser, args: argparse.Namespace) -> int:
     import torch
 
     from ec2c_gym.studies.reproduce import ReproduceError, reproduce
+    from ec2c_gym.studies.sweeps import SWEEPS
     from ec2c_gym.studies.tables import TABLES
 
     # One thread: training and evaluation are fastest so on a small machine.
     torch.set_num_threads(1)
-    names = list(TABLES) if args.table == "all" else [args.table]
+    groups = {"all": list(TABLES), "sweeps": list(SWEEPS)}
+    names = groups.get(args.table, [args.table])
     try:
         for name in names:
             result = reproduce(

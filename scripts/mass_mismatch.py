@@ -45,13 +45,9 @@ def lift_windows(
     """Per episode: the E and C windows (9, 7) 30 frames after the top of the lift, and the
     label (heavy); episodes whose operator never lifted are left out."""
     from ec2c_gym.episode import run_episode
-    from ec2c_gym.teleop.human import HumanModelConfig, HumanOperator
+    from ec2c_gym.teleop.human import NO_VARIATION, HumanModelConfig, HumanOperator
 
-    config = HumanModelConfig()
-    if not variation:  # the v1 operator: the same lift and a level wrist every episode
-        config = HumanModelConfig(
-            lift_scale_range=(1.0, 1.0), lift_time_scale_range=(1.0, 1.0), wrist_tilt_max_rad=0.0
-        )
+    config = HumanModelConfig() if variation else HumanModelConfig(**NO_VARIATION)
 
     env = gym.make(env_id, obs_mode="EC", obs_history=9, history_stride=3, **env_kwargs)
     e_rows, c_rows, labels = [], [], []

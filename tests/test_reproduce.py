@@ -35,6 +35,18 @@ def quick_all(tmp_path_factory):
     return cwd, argv, out, proc.stdout
 
 
+@pytest.fixture(scope="module")
+def quick_sweeps(quick_all):
+    """The README's sweep recipe, quick, into the same cache."""
+    cwd, _, out, _ = quick_all
+    (recipe,) = readme_blocks("bash", "ec2c-gym reproduce sweeps")
+    argv = shlex.split(recipe.strip().splitlines()[1])
+    assert argv[:3] == ["ec2c-gym", "reproduce", "sweeps"]
+    proc = _cli(*argv[1:], "--quick", cwd=cwd)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out
+
+
 def _load(out, name):
     return json.loads((out / f"{name}.json").read_text())
 
@@ -59,6 +71,30 @@ def test_every_table_runs_and_prints_ours_beside_the_papers(quick_all):
             for cell in row.cells:
                 if cell.paper:
                     assert f"({cell.paper})" in md
+
+
+def test_every_sweep_runs_and_is_plotted(quick_sweeps):
+    from ec2c_gym.studies import SWEEPS
+
+    for name, build in SWEEPS.items():
+        table = build(Budget(quick=True))
+        assert len(table.x_values) == len(table.columns) >= 2
+        record = _load(quick_sweeps, name)
+        assert len(record["cells"]) == len(table.rows) * len(table.columns)
+        assert all(c["episodes"] == [2] for c in record["cells"])
+        assert (quick_sweeps / f"{name}.png").stat().st_size > 5000
+
+
+def test_a_sweep_records_at_each_value_when_the_value_changes_the_system():
+    from ec2c_gym.studies.sweeps import sweep_belt_speed, sweep_latency
+
+    speeds = sweep_belt_speed(Budget())
+    demos = {c.trial.policy.demos for c in speeds.rows[0].cells}
+    seen = sorted(dict(d.env_kwargs)["conveyor_speed"] for d in demos)
+    assert seen == list(speeds.x_values)
+    latency = sweep_latency(Budget())
+    assert len({c.trial.policy for c in latency.rows[0].cells}) == 1
+    assert [c.trial.latency for c in latency.rows[0].cells] == list(latency.x_values)
 
 
 def test_a_second_run_only_reads_the_cache(quick_all):

@@ -193,3 +193,19 @@ def test_only_a_sustained_flat_wipe_in_the_force_and_speed_range_erases(
         data.geom_xpos[task.pad] = start + rot @ np.array([uv[0], uv[1], TOP_Z])
         task.update(data, record)
     assert (u.fraction_erased() > 0.0) == erases
+
+
+def test_the_erase_threshold_is_a_keyword_that_decides_erasing():
+    from ec2c_gym.episode import run_episode
+    from ec2c_gym.teleop import make_operator
+
+    outcomes = {}
+    for force in (10.0, 25.0):
+        env = gym.make("EC2C-Wipe-v3", erase_force=force)
+        assert env.unwrapped.task.erase_force == force
+        outcomes[force] = run_episode(env, make_operator("EC2C-Wipe-v3"), seed=1)
+    # The scripted press erases at the default threshold and leaves the ink at 25 N.
+    assert outcomes[10.0].success and not outcomes[25.0].success
+    assert not outcomes[25.0].stages["effective"]
+    with pytest.raises(ValueError, match="erase_force"):
+        gym.make("EC2C-Wipe-v3", erase_force=1.0)

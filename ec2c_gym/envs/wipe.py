@@ -62,7 +62,7 @@ class WipeEnv(EC2CEnv):
     ============  ======  ==========================================================
     reach         1       closeness(pad centre to the remaining ink's centroid on
                           the top, 0.1 m)
-    press         1       pad flat and at most 60 N: normal force / 10 N, up to 1
+    press         1       pad flat, at most 60 N: normal force / erase_force, up to 1
     erase         5       the fraction of the ink erased
     shift         -2      the body's displacement on the table / 30 mm (the failure
                           limit)
@@ -89,7 +89,9 @@ class WipeEnv(EC2CEnv):
     The controller and observation knobs of every EC2C env (``obs_mode``, ``obs_history``,
     ``cameras``, ``image_size``, ``task_state``, ``gain_scale``, ``gravcomp_scale``,
     ``command_delay``, ``payload_mass``, ``render_mode``...), plus ``microwave_mass`` (kg,
-    default 3.5, in [1, 10]) and ``wiper_mass`` (kg, default 0.1, in [0.02, 0.5]).
+    default 3.5, in [1, 10]), ``wiper_mass`` (kg, default 0.1, in [0.02, 0.5]) and
+    ``erase_force`` (N, default 10, in [2, 30]: the lower erase threshold, swept by the
+    studies).
     """
 
     __doc__ += version_history(

@@ -15,11 +15,15 @@ settings decide their cache folder under a study's output folder (:class:`Cache`
 
 ``<key>`` is the first 10 hex digits of the SHA-1 of the settings as sorted JSON, so two cells
 that share demonstrations or a policy share the work, and a second run of a study only
-evaluates what is not cached. Every folder holds its ``settings.json``.
+evaluates what is not cached. Every folder holds its ``settings.json``. The key leaves out
+fields at their default value, so that a field added later does not orphan the caches made
+before it; changing a default therefore changes what a cached folder means, and needs a new
+``--out``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import time
@@ -35,8 +39,21 @@ def kwargs(**values: Any) -> Kwargs:
     return tuple(sorted(values.items()))
 
 
-def _key(settings: dict[str, Any]) -> str:
-    text = json.dumps(settings, sort_keys=True, default=str)
+def _settings(value: Any) -> Any:
+    """A dataclass as a dict of its non-default fields, recursively (what the key hashes)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {
+            f.name: _settings(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if getattr(value, f.name) != f.default
+        }
+    if isinstance(value, tuple):
+        return [_settings(v) for v in value]
+    return value
+
+
+def _key(obj: Any) -> str:
+    text = json.dumps(_settings(obj), sort_keys=True, default=str)
     return hashlib.sha1(text.encode()).hexdigest()[:10]
 
 
@@ -50,8 +67,10 @@ class Demos:
     """Recorded demonstrations: ``episodes`` successful episodes from seed ``seed`` on.
 
     ``env_kwargs`` are the recording env's ``gym.make`` keywords (a payload, a belt speed).
-    With ``parts``, the demonstrations are the union of those recordings (same env id, merged
-    with LeRobot's dataset aggregation); ``episodes`` and ``env_kwargs`` are then unused.
+    ``human`` overrides fields of the operator's :class:`~ec2c_gym.teleop.human.HumanModelConfig`
+    (``kwargs(**NO_VARIATION)``: the same lift every episode). With ``parts``, the
+    demonstrations are the union of those recordings (same env id, merged with LeRobot's dataset
+    aggregation); ``episodes``, ``env_kwargs`` and ``human`` are then unused.
     """
 
     env_id: str
@@ -59,13 +78,14 @@ class Demos:
     seed: int = 0
     env_kwargs: Kwargs = ()
     parts: tuple[Demos, ...] = ()
+    human: Kwargs = ()
 
     @property
     def total(self) -> int:
         return sum(p.total for p in self.parts) if self.parts else self.episodes
 
     def folder(self, root: Path) -> Path:
-        return root / "data" / f"{_short(self.env_id)}-{self.total}-{_key(asdict(self))}"
+        return root / "data" / f"{_short(self.env_id)}-{self.total}-{_key(self)}"
 
 
 @dataclass(frozen=True)
@@ -83,7 +103,7 @@ class Policy:
     def folder(self, root: Path) -> Path:
         name = f"{_short(self.demos.env_id)}-{self.backbone}-{self.io}"
         name += f"{'-inpaint' if self.inpaint else ''}-T{self.obs_history}-s{self.seed}"
-        return root / "runs" / f"{name}-{_key(asdict(self))}"
+        return root / "runs" / f"{name}-{_key(self)}"
 
 
 @dataclass(frozen=True)
@@ -110,7 +130,7 @@ class Trial:
         return dict(chosen)
 
     def folder(self, root: Path) -> Path:
-        return self.policy.folder(root) / f"eval-{self.mode}-{_key(asdict(self))}"
+        return self.policy.folder(root) / f"eval-{self.mode}-{_key(self)}"
 
 
 @dataclass
@@ -139,6 +159,7 @@ class Cache:
         """The dataset folder of ``demos``, recorded (or merged) first if it is not complete."""
         from ec2c_gym.datasets.merge import merge_recordings
         from ec2c_gym.datasets.record import record
+        from ec2c_gym.teleop.human import HumanModelConfig
 
         out = demos.folder(self.root)
         if (out / "settings.json").is_file():
@@ -152,6 +173,7 @@ class Cache:
                 demos.episodes,
                 out,
                 seed=demos.seed,
+                human_config=HumanModelConfig(**dict(demos.human)),
                 env_kwargs=dict(demos.env_kwargs),
                 resume=out.exists(),
                 progress=self.progress,

@@ -79,7 +79,11 @@ class Row:
 
 @dataclass(frozen=True)
 class Table:
-    """A table: its rows of cells under ``columns``, and what was expected of it."""
+    """A table: its rows of cells under ``columns``, and what was expected of it.
+
+    A sweep's columns are the values ``x_values`` of one parameter (``x_label``): its rows are
+    also plotted against them.
+    """
 
     name: str
     title: str
@@ -87,6 +91,8 @@ class Table:
     rows: tuple[Row, ...]
     expected: str
     notes: str = ""
+    x_values: tuple[float, ...] = ()
+    x_label: str = ""
 
     def trials(self) -> list[Trial]:
         seen: dict[Trial, None] = {}

@@ -93,9 +93,18 @@ class WipeTask(Task):
         "success": 10.0,
     }
 
-    def __init__(self, *, microwave_mass: float = 3.5, wiper_mass: float = 0.1) -> None:
+    def __init__(
+        self,
+        *,
+        microwave_mass: float = 3.5,
+        wiper_mass: float = 0.1,
+        erase_force: float = ERASE_FORCE_N,
+    ) -> None:
         self.microwave_mass = check_range("microwave_mass", microwave_mass, 1.0, 10.0, "kg")
         self.wiper_mass = check_range("wiper_mass", wiper_mass, 0.02, 0.5, "kg")
+        # The lower erase threshold is a modelling choice (just above the gravity sag's 3-9 N),
+        # so it is a keyword that the studies sweep rather than a fixed constant.
+        self.erase_force = check_range("erase_force", erase_force, 2.0, 30.0, "N")
 
     def static_masses(self) -> dict[str, float]:
         return {"microwave_body": self.microwave_mass, "wiper": self.wiper_mass}
@@ -194,7 +203,7 @@ class WipeTask(Task):
         found, fx, fy, fz = data.sensordata[adr : adr + 4].tolist()
         # Normal force: the net force along the top's normal (the body's z axis).
         normal = abs(r[2] * fx + r[5] * fy + r[8] * fz) if found else 0.0
-        record.pressing = normal >= ERASE_FORCE_N
+        record.pressing = normal >= self.erase_force
         g = data.geom_xmat[self.pad].tolist()
         flat = r[2] * g[2] + r[5] * g[5] + r[8] * g[8] >= self.flat_cos
         record.normal_force, record.flat = normal, flat
@@ -234,7 +243,7 @@ class WipeTask(Task):
         in_band = record.flat and force <= ERASE_FORCE_MAX_N
         terms = self.terms(
             reach=closeness(math.hypot(math.hypot(u - gu, v - gv), record.pad_height), 0.1),
-            press=min(force / ERASE_FORCE_N, 1.0) if in_band else 0.0,
+            press=min(force / self.erase_force, 1.0) if in_band else 0.0,
             erase=fraction,
             shift=record.shift / PUSH_LIMIT_M,
             success=float(success),
@@ -254,4 +263,8 @@ class WipeTask(Task):
         return state
 
     def episode_params(self, record: WipeRecord) -> dict[str, Any]:
-        return {"microwave_mass": self.microwave_mass, "wiper_mass": self.wiper_mass}
+        return {
+            "microwave_mass": self.microwave_mass,
+            "wiper_mass": self.wiper_mass,
+            "erase_force": self.erase_force,
+        }

@@ -192,6 +192,15 @@ class HumanModelConfig:
             object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
 
 
+#: :class:`HumanModelConfig` fields that switch the per-episode lift and wrist variation off (the
+#: first operator model: the same lift and a level wrist every episode).
+NO_VARIATION: dict[str, Any] = {
+    "lift_scale_range": (1.0, 1.0),
+    "lift_time_scale_range": (1.0, 1.0),
+    "wrist_tilt_max_rad": 0.0,
+}
+
+
 @dataclass(frozen=True)
 class OperatorVariation:
     """How a person's execution of the script varies in one episode.

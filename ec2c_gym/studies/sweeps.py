@@ -1,0 +1,308 @@
+"""Sweeps past the paper: where EC2C's advantage over E2C appears, grows and vanishes.
+
+Each sweep is a :class:`~ec2c_gym.studies.tables.Table` whose columns are the values of one
+parameter (``x_values``, plotted) and whose rows are I/O variants, with the same statistics as
+the tables (held-out seeds, Wilson 95 % intervals, the paper's episode counts). Where the
+parameter changes the system (the erase threshold, the belt speed, the servo gains, the
+encoders, the operator), demonstrations are recorded, and policies trained, at each value;
+where it is a deployment condition (a payload, the latency), one policy trained at the nominal
+setting is evaluated at each value. ConveyorSort is the sweeps' task wherever the paper's
+question is the mass cue (its EC2C advantage is the mismatch during the lift); the Wipe
+threshold sweep answers the review's question about the 10 N choice.
+
+Every expected outcome was written before the sweep's first run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
+from ec2c_gym.studies.tables import CONVEYOR, WIPE, Budget, Cell, Row, Table
+
+#: ConveyorSort's I/O variants: (label, I/O, trained with inpainting, executor mode).
+CONVEYOR_ROWS = (
+    ("E2C naive async", "E2C", False, "naive_async"),
+    ("EC2C naive async", "EC2C", False, "naive_async"),
+    ("EC2C inpainting", "EC2C", True, "inpaint"),
+    ("C2C naive async", "C2C", False, "naive_async"),
+)
+
+
+def _conveyor_table(
+    name: str,
+    title: str,
+    budget: Budget,
+    x_values: tuple[float, ...],
+    x_label: str,
+    policy_at: object,
+    trial_at: object = None,
+    *,
+    expected: str,
+    notes: str = "",
+    rows: tuple[tuple[str, str, bool, str], ...] = CONVEYOR_ROWS,
+) -> Table:
+    """ConveyorSort success per I/O variant over ``x_values``.
+
+    ``policy_at(x, io, inpaint)`` gives the policy for a value, ``trial_at(policy, mode, x)``
+    its trial (default: 50 held-out episodes at 0.1 s latency in that mode).
+    """
+    n = budget.episodes(50)
+
+    def default_trial(policy: Policy, mode: str, x: float) -> Trial:
+        return Trial(policy, mode, episodes=n)
+
+    make_trial = trial_at or default_trial
+    table_rows = []
+    for label, io, inpaint, mode in rows:
+        cells = tuple(
+            Cell(make_trial(policy_at(x, io, inpaint), mode, x))  # type: ignore[operator]
+            for x in x_values
+        )
+        table_rows.append(Row(label, cells))
+    columns = tuple(f"{x_label} {x:g}" for x in x_values)
+    return Table(name, title, columns, tuple(table_rows), expected, notes, x_values, x_label)
+
+
+def _conveyor_policy(budget: Budget, demos: Demos, io: str, inpaint: bool, **changes) -> Policy:
+    return replace(budget.policy(demos, io, 9, inpaint), **changes)
+
+
+def sweep_belt_speed(budget: Budget) -> Table:
+    speeds = (0.04, 0.06, 0.08, 0.10)
+
+    def policy_at(x: float, io: str, inpaint: bool) -> Policy:
+        demos = budget.demos(CONVEYOR, conveyor_speed=x)
+        return _conveyor_policy(budget, demos, io, inpaint)
+
+    return _conveyor_table(
+        "sweep_belt_speed",
+        "ConveyorSort success vs belt speed (m/s; demonstrations, training and evaluation at "
+        "each speed)",
+        budget,
+        speeds,
+        "belt m/s",
+        policy_at,
+        expected=(
+            "Success falls with speed for every I/O (a moving grasp under 0.1 s latency); the "
+            "EC2C-E2C gap is the mass cue and should not depend much on the speed; inpainting "
+            "gains over naive async grow with speed."
+        ),
+        notes="The default 8 cm/s was chosen so that sync degrades (a review finding).",
+    )
+
+
+def sweep_payload(budget: Budget) -> Table:
+    payloads = (0.0, 0.25, 0.5, 0.75, 1.0)
+    demos = budget.demos(CONVEYOR)
+
+    def trial_at(policy: Policy, mode: str, x: float) -> Trial:
+        return Trial(policy, mode, episodes=budget.episodes(50), env_kwargs=kwargs(payload_mass=x))
+
+    return _conveyor_table(
+        "sweep_payload",
+        "ConveyorSort success vs an unseen wrist payload (kg; trained on the nominal arm)",
+        budget,
+        payloads,
+        "payload kg",
+        lambda x, io, inpaint: _conveyor_policy(budget, demos, io, inpaint),
+        trial_at,
+        expected=(
+            "A payload adds to the lift's mismatch, so EC2C, which reads the mass from it, "
+            "should start sorting light boxes as heavy as the payload grows: its advantage "
+            "shrinks and may reverse; E2C degrades less on sorting (it never used the cue) "
+            "but both lose grasps as the sag grows."
+        ),
+        notes=(
+            "On ConveyorSort the payload confounds the very cue EC2C uses; the paper's payload "
+            "table (Microwave) is `payload_generalization`."
+        ),
+    )
+
+
+def sweep_latency(budget: Budget) -> Table:
+    latencies = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
+    demos = budget.demos(CONVEYOR)
+
+    def trial_at(policy: Policy, mode: str, x: float) -> Trial:
+        return Trial(policy, mode, x, budget.episodes(50))
+
+    return _conveyor_table(
+        "sweep_latency",
+        "ConveyorSort success vs inference latency (s)",
+        budget,
+        latencies,
+        "latency s",
+        lambda x, io, inpaint: _conveyor_policy(budget, demos, io, inpaint),
+        trial_at,
+        expected=(
+            "Every variant degrades with latency; inpainting least, up to the 0.5 s (10 model "
+            "steps) it was trained on; beyond that its prefix is longer than any in training."
+        ),
+        notes="Inpainting trains with committed prefixes of 0-10 model steps (0-0.5 s).",
+    )
+
+
+def sweep_gain(budget: Budget) -> Table:
+    gains = (0.5, 0.75, 1.0, 1.5, 2.0)
+
+    def policy_at(x: float, io: str, inpaint: bool) -> Policy:
+        return _conveyor_policy(budget, budget.demos(CONVEYOR, gain_scale=x), io, inpaint)
+
+    return _conveyor_table(
+        "sweep_gain",
+        "ConveyorSort success vs servo gain scale (kp and kv; demonstrations at each)",
+        budget,
+        gains,
+        "gain x",
+        policy_at,
+        expected=(
+            "Stiffer servos shrink the mismatch, so the mass cue fades: the EC2C-E2C gap "
+            "should be largest at low gains and vanish towards 2x."
+        ),
+        rows=CONVEYOR_ROWS[:2] + CONVEYOR_ROWS[3:],
+    )
+
+
+ENCODERS = {  # x (noise std, mrad) -> keywords
+    0.0: {"encoder_noise": 0.0, "encoder_resolution": 0.0},
+    0.38: {},
+    1.52: {"encoder_noise": 0.00152, "encoder_resolution": 0.00152},
+}
+
+
+def sweep_encoders(budget: Budget) -> Table:
+    def policy_at(x: float, io: str, inpaint: bool) -> Policy:
+        demos = budget.demos(CONVEYOR, **ENCODERS[x])
+        return _conveyor_policy(budget, demos, io, inpaint)
+
+    return _conveyor_table(
+        "sweep_encoders",
+        "ConveyorSort success vs the encoders (noise std = quantisation step, mrad: exact, "
+        "the default, 4x coarser; demonstrations at each)",
+        budget,
+        tuple(ENCODERS),
+        "encoder mrad",
+        policy_at,
+        expected=(
+            "Exact encoders let E alone carry the mass (the classifier probe), so E2C gains "
+            "most there; coarser encoders blur E's cue more than the mismatch's, widening "
+            "EC2C's advantage."
+        ),
+        rows=CONVEYOR_ROWS[:2] + CONVEYOR_ROWS[3:],
+    )
+
+
+def sweep_operator(budget: Budget) -> Table:
+    from ec2c_gym.teleop.human import NO_VARIATION
+
+    variation = {0.0: kwargs(**NO_VARIATION), 1.0: ()}
+
+    def policy_at(x: float, io: str, inpaint: bool) -> Policy:
+        demos = replace(budget.demos(CONVEYOR), human=variation[x])
+        return _conveyor_policy(budget, demos, io, inpaint)
+
+    return _conveyor_table(
+        "sweep_operator",
+        "ConveyorSort success without (0) and with (1) the operator's per-episode lift and "
+        "wrist variation in the demonstrations",
+        budget,
+        tuple(variation),
+        "variation",
+        policy_at,
+        expected=(
+            "Without variation the lift is the same every episode, so E's carry height and "
+            "wrist pitch reveal the mass and E2C sorts nearly as well as EC2C; with it, E2C "
+            "falls behind."
+        ),
+        rows=CONVEYOR_ROWS[:2] + CONVEYOR_ROWS[3:],
+    )
+
+
+def sweep_demos(budget: Budget) -> Table:
+    counts = (25, 50, 100, 150)
+
+    def policy_at(x: float, io: str, inpaint: bool) -> Policy:
+        demos = budget.demos(CONVEYOR)
+        demos = replace(demos, episodes=min(int(x), demos.episodes))
+        return _conveyor_policy(budget, demos, io, inpaint)
+
+    return _conveyor_table(
+        "sweep_demos",
+        "ConveyorSort success vs the number of demonstrations",
+        budget,
+        counts,
+        "demos",
+        policy_at,
+        expected=(
+            "Success grows with demonstrations for both; EC2C ahead with few (the cue is one "
+            "channel), the gap narrowing as E2C finds E's weaker correlates."
+        ),
+        rows=CONVEYOR_ROWS[:2] + CONVEYOR_ROWS[3:],
+    )
+
+
+def sweep_steps(budget: Budget) -> Table:
+    steps = (250, 500, 1000, 2000, 4000)
+
+    def policy_at(x: float, io: str, inpaint: bool) -> Policy:
+        policy = _conveyor_policy(budget, budget.demos(CONVEYOR), io, inpaint)
+        return replace(policy, steps=min(int(x), policy.steps or int(x)))
+
+    return _conveyor_table(
+        "sweep_steps",
+        "ConveyorSort success vs training steps (early stopping on the validation loss "
+        "still applies)",
+        budget,
+        steps,
+        "steps",
+        policy_at,
+        expected=(
+            "A learning-speed gap: EC2C reaches its plateau in fewer steps than E2C (the "
+            "feasibility probe: 40/40 vs 24/38 sorted after 1,000 steps, both 40/40 at 3,000)."
+        ),
+        rows=CONVEYOR_ROWS[:2] + CONVEYOR_ROWS[3:],
+    )
+
+
+def sweep_erase_force(budget: Budget) -> Table:
+    forces = (6.0, 8.0, 10.0, 12.0, 14.0)
+    n = budget.episodes(20)
+    rows = []
+    for io in ("E2E", "E2C", "EC2C", "C2C"):
+        cells = []
+        for force in forces:
+            demos = budget.demos(WIPE, erase_force=force)
+            cells.append(Cell(Trial(budget.policy(demos, io), episodes=n)))
+        rows.append(Row(io, tuple(cells)))
+    return Table(
+        "sweep_erase_force",
+        "Wipe strict success vs the erase threshold (N; demonstrations at each)",
+        tuple(f"{f:g} N" for f in forces),
+        tuple(rows),
+        expected=(
+            "At 6 N the gravity sag alone (3-9 N) erases part of the ink, so E2E, which "
+            "clones the executed surface height, approaches the others; the higher the "
+            "threshold, the more the commanded press below the surface matters and the more "
+            "E2E falls behind E2C and EC2C. The scripted operator itself fails more often at "
+            "14 N (its press is only just enough)."
+        ),
+        notes="The default 10 N was chosen just above the gravity sag alone (a review finding).",
+        x_values=forces,
+        x_label="erase N",
+    )
+
+
+SWEEPS = {
+    "sweep_erase_force": sweep_erase_force,
+    "sweep_belt_speed": sweep_belt_speed,
+    "sweep_payload": sweep_payload,
+    "sweep_latency": sweep_latency,
+    "sweep_gain": sweep_gain,
+    "sweep_encoders": sweep_encoders,
+    "sweep_operator": sweep_operator,
+    "sweep_demos": sweep_demos,
+    "sweep_steps": sweep_steps,
+}
+
+__all__ = ["SWEEPS"]
