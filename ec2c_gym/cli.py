@@ -63,6 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     rec.add_argument("--resume", action="store_true", help="continue an interrupted recording")
     rec.add_argument("--part-size", type=_positive_int, default=25, help="episodes per checkpoint")
+    _add_ray(rec)
     _add_train(sub)
     _add_eval(sub)
     _add_rl(sub)
@@ -83,6 +84,19 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "record":
         return _record(parser, args)
     return 0
+
+
+def _add_ray(parser: Any) -> None:
+    from ec2c_gym.cluster import LOCAL
+
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const=LOCAL,
+        default=None,
+        metavar="ADDRESS",
+        help="run on Ray: a local runtime, or the cluster at ADDRESS (needs ec2c-gym[ray])",
+    )
 
 
 def _interrupted(out: Path) -> int:
@@ -108,6 +122,7 @@ def _record(parser: _Parser, args: argparse.Namespace) -> int:
             human_model=not args.no_human_model,
             resume=args.resume,
             part_size=args.part_size,
+            ray=args.ray,
         )
     except RecordError as exc:
         parser.error(f"record: {exc}")
@@ -159,6 +174,7 @@ def _add_eval(sub: Any) -> None:
     ev.add_argument("--video", type=_non_negative_int, default=0, help="GIFs of the first N")
     ev.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
     ev.add_argument("--out", type=Path, default=None, help="folder for eval.json / eval.md")
+    _add_ray(ev)
 
 
 def _add_rl(sub: Any) -> None:
@@ -198,6 +214,7 @@ def _add_reproduce(sub: Any) -> None:
     rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per cell")
     rp.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion"))
     rp.add_argument("--quick", action="store_true", help="tiny data, steps and episodes")
+    _add_ray(rp)
 
 
 def _reproduce(parser: _Parser, args: argparse.Namespace) -> int:
@@ -214,7 +231,12 @@ def _reproduce(parser: _Parser, args: argparse.Namespace) -> int:
     try:
         for name in names:
             result = reproduce(
-                name, args.out, seeds=args.seeds, quick=args.quick, backbone=args.policy
+                name,
+                args.out,
+                seeds=args.seeds,
+                quick=args.quick,
+                backbone=args.policy,
+                ray=args.ray,
             )
             print(result.markdown)
     except ReproduceError as exc:
@@ -298,6 +320,7 @@ def _eval(parser: _Parser, args: argparse.Namespace) -> int:
             start_stage=args.start_stage,
             video=args.video,
             out=args.out,
+            ray=args.ray,
         )
     except EvalError as exc:
         parser.error(f"eval: {exc}")

@@ -59,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from ec2c_gym.datasets.simulate import _Simulator
+from ec2c_gym.datasets.simulate import _RaySimulator, _Simulator
 from ec2c_gym.datasets.store import (
     EPISODES_SIDECAR,
     RecordError,
@@ -213,6 +213,7 @@ def record(
     part_size: int = 25,
     max_tries: int | None = None,
     vcodec: str = "libsvtav1",
+    ray: str | None = None,
     progress: bool = True,
 ) -> RecordSummary:
     """Record ``episodes`` demonstrations of ``env_id`` into the LeRobot dataset at ``out``.
@@ -236,6 +237,10 @@ def record(
         part_size: Episodes per checkpoint (what a killed run can lose at most).
         max_tries: Give up after this many simulated episodes (default 20 x ``episodes``).
         vcodec: LeRobot's video codec.
+        ray: Simulate on Ray (:mod:`ec2c_gym.cluster`): ``"local"`` for a local runtime, or a
+            cluster's address; ``workers`` is then unused (two blocks of 4 seeds per cluster
+            CPU are in flight). This process writes every part, so the dataset is the one a
+            local recording with the same settings writes, episode for episode.
         progress: Show a progress bar (on stderr).
 
     Raises:
@@ -256,6 +261,14 @@ def record(
         raise fail(f"part_size must be a positive integer, got {part_size!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise fail(f"seed must be a non-negative integer, got {seed!r}")
+    ray_module = None
+    if ray is not None:
+        from ec2c_gym.cluster import ClusterError, connect
+
+        try:
+            ray_module = connect(ray)
+        except ClusterError as exc:
+            raise fail(str(exc)) from None
     out = Path(out)
     cameras = tuple(cameras)
     settings = {
@@ -318,6 +331,7 @@ def record(
             limit,
             seed,
             progress,
+            ray_module,
         )
         store.merge(repo_id)
         return summary
@@ -338,6 +352,7 @@ def _record_parts(
     limit: int,
     first_seed: int,
     progress: bool,
+    ray_module: Any = None,
 ) -> RecordSummary:
     """Simulate episodes in seed order and write the kept ones into parts until ``episodes``."""
     done = store.done
@@ -352,7 +367,11 @@ def _record_parts(
 
         bar = tqdm(total=episodes, initial=done, unit="ep", desc=spec["env_id"], file=sys.stderr)
     part: _PartWriter | None = None
-    sim = _Simulator(spec, workers, store.next_seed(first_seed))
+    next_seed = store.next_seed(first_seed)
+    if ray_module is not None:
+        sim: Any = _RaySimulator(spec, ray_module, next_seed)
+    else:
+        sim = _Simulator(spec, workers, next_seed)
     try:
         for ep_seed, episode in sim:
             tried += 1

@@ -34,6 +34,8 @@ import numpy as np
 
 #: The first evaluation seed by default.
 EVAL_SEED_START = 1_000_000
+#: Episodes per Ray task.
+RAY_BLOCK = 5
 #: z of a two-sided 95 % interval.
 Z95 = 1.959963984540054
 
@@ -131,6 +133,7 @@ def evaluate(
     env_kwargs: dict[str, Any] | None = None,
     video: int = 0,
     out: str | Path | None = None,
+    ray: str | None = None,
     progress: bool = True,
 ) -> EvalSummary:
     """Runs ``episodes`` held-out episodes of the checkpoint ``policy``; see the module doc.
@@ -151,12 +154,16 @@ def evaluate(
         video: record the first ``video`` episodes as ``<out>/video_<seed>.gif`` (20 fps,
             240 x 320, the overview camera).
         out: folder for ``eval.json``, ``eval.md`` and the videos (none written without it).
+        ray: run the episodes as Ray tasks of :data:`RAY_BLOCK` seeds (``"local"``: a local
+            runtime, or a cluster's address; :mod:`ec2c_gym.cluster`); every worker reads the
+            checkpoint from ``policy``, so on a cluster it must be on shared storage. The
+            summary equals a local run's: every episode depends on its seed alone.
 
     Raises:
         EvalError: bad arguments, or evaluation seeds among the training seeds.
     """
     from ec2c_gym.policies.checkpoint import CheckpointPolicy
-    from ec2c_gym.runtime import MODES, ChunkRunner
+    from ec2c_gym.runtime import MODES
 
     if mode not in MODES:
         raise EvalError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -168,6 +175,13 @@ def evaluate(
         raise EvalError(f"video must be an integer >= 0, got {video!r}")
     if video and out is None:
         raise EvalError("video needs an output folder (out)")
+    if ray is not None:
+        from ec2c_gym.cluster import ClusterError, check
+
+        try:
+            check(ray)
+        except ClusterError as exc:
+            raise EvalError(str(exc)) from None
     policy = Path(policy)
     if (policy / "pretrained_model").is_dir():  # a training run's folder
         policy = policy / "pretrained_model"
@@ -183,21 +197,34 @@ def evaluate(
     clash = sorted(set(env_kwargs or {}) & set(observation))
     if clash:
         raise EvalError(f"env_kwargs cannot set the checkpoint's observation keywords {clash}")
-    env = _make_env(env_id, {**observation, **(env_kwargs or {})}, start_stage, video)
-    runner = ChunkRunner(
-        env, chunk_policy, mode=mode, horizon=spec.t_pred, interp=spec.step, latency=latency
-    )
+    kwargs = {**observation, **(env_kwargs or {})}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-    desc = f"eval {policy.parent.name}"
-    reports = _run(runner, env, seeds, video, out, desc, progress)
-    env.close()
+    setting = (env_id, kwargs, start_stage, mode, latency)
+    if ray is not None:
+        if video:
+            raise EvalError("videos are written locally: evaluate without --ray to record them")
+        _make_env(env_id, kwargs, start_stage, 0).close()  # bad keywords fail here, not remotely
+        reports = _on_ray(ray, policy, setting, seeds, progress)
+    else:
+        env, runner = _runner(chunk_policy, *setting, video)
+        reports = _run(runner, env, seeds, video, out, f"eval {policy.parent.name}", progress)
+        env.close()
+    summary = _summarise(str(policy), setting, seeds, reports)
+    if out is not None:
+        (out / "eval.json").write_text(json.dumps(asdict(summary), indent=1))
+        (out / "eval.md").write_text(summary.markdown())
+    return summary
+
+
+def _summarise(policy: str, setting: tuple, seeds: list[int], reports: list[Any]) -> EvalSummary:
+    env_id, _, start_stage, mode, latency = setting
     stage_names = list(reports[0].stages)
     if start_stage is not None:
         stage_names = stage_names[stage_names.index(start_stage) :]
-    summary = EvalSummary(
-        policy=str(policy),
+    return EvalSummary(
+        policy=policy,
         env_id=env_id,
         mode=mode,
         latency_s=float(latency),
@@ -213,10 +240,66 @@ def evaluate(
         unstable=sum(r.unstable for r in reports),
         reports=[asdict(r) for r in reports],
     )
-    if out is not None:
-        (out / "eval.json").write_text(json.dumps(asdict(summary), indent=1))
-        (out / "eval.md").write_text(summary.markdown())
-    return summary
+
+
+def _runner(
+    chunk_policy: Any,
+    env_id: str,
+    kwargs: dict[str, Any],
+    start_stage: str | None,
+    mode: str,
+    latency: float,
+    video: int = 0,
+) -> tuple[Any, Any]:
+    """The evaluation env and the chunk runner of ``chunk_policy`` on it."""
+    from ec2c_gym.runtime import ChunkRunner
+
+    spec = chunk_policy.spec
+    env = _make_env(env_id, kwargs, start_stage, video)
+    runner = ChunkRunner(
+        env, chunk_policy, mode=mode, horizon=spec.t_pred, interp=spec.step, latency=latency
+    )
+    return env, runner
+
+
+def evaluate_block(policy: str, setting: tuple, seeds: list[int]) -> list[dict[str, Any]]:
+    """The episode reports of ``seeds`` (as dicts), from a fresh runner: a Ray task."""
+    from ec2c_gym.cluster import one_thread
+    from ec2c_gym.policies.checkpoint import CheckpointPolicy
+
+    one_thread()
+    env, runner = _runner(CheckpointPolicy(policy), *setting)
+    try:
+        return [asdict(runner.run_episode(seed)) for seed in seeds]
+    finally:
+        env.close()
+
+
+def _on_ray(
+    address: str, policy: Path, setting: tuple, seeds: list[int], progress: bool
+) -> list[Any]:
+    """The episodes of ``seeds`` as Ray tasks of :data:`RAY_BLOCK` seeds, in seed order."""
+    from tqdm import tqdm
+
+    from ec2c_gym.cluster import ClusterError, connect, remote
+    from ec2c_gym.runtime import EpisodeReport
+
+    try:
+        ray = connect(address)
+    except ClusterError as exc:
+        raise EvalError(str(exc)) from None
+    task = remote(ray, evaluate_block)
+    blocks = [seeds[i : i + RAY_BLOCK] for i in range(0, len(seeds), RAY_BLOCK)]
+    refs = [task.remote(str(policy), setting, block) for block in blocks]
+    reports: list[Any] = []
+    with tqdm(
+        total=len(seeds), desc=f"eval {policy.parent.name} (Ray)", disable=not progress
+    ) as bar:
+        for ref in refs:
+            block = ray.get(ref)
+            reports += [EpisodeReport(**r) for r in block]
+            bar.update(len(block))
+    return reports
 
 
 def _make_env(env_id: str, kwargs: dict[str, Any], start_stage: str | None, video: int) -> Any:

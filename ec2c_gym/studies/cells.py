@@ -146,6 +146,12 @@ class Timings:
         setattr(self, kind, getattr(self, kind) + seconds)
         self.done[kind] += 1
 
+    def merge(self, other: Timings) -> None:
+        """Adds the work another cache did (a Ray task's)."""
+        for kind, count in other.done.items():
+            setattr(self, kind, getattr(self, kind) + getattr(other, kind))
+            self.done[kind] += count
+
 
 class Cache:
     """Does a study's work under ``root``, each piece once (see the module doc)."""
@@ -154,6 +160,15 @@ class Cache:
         self.root = Path(root)
         self.progress = progress
         self.timings = Timings()
+
+    def has(self, item: Demos | Policy | Trial) -> bool:
+        """Whether ``item``'s work is done (its result is in the cache)."""
+        marker = {Demos: "settings.json", Policy: "done.json", Trial: "eval.json"}[type(item)]
+        return (item.folder(self.root) / marker).is_file()
+
+    def ensure(self, item: Demos | Policy | Trial) -> None:
+        """Does ``item``'s work unless it is cached (its inputs' work first)."""
+        {Demos: self.demos, Policy: self.policy, Trial: self.trial}[type(item)](item)  # type: ignore[operator]
 
     def demos(self, demos: Demos) -> Path:
         """The dataset folder of ``demos``, recorded (or merged) first if it is not complete."""

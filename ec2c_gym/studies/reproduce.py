@@ -154,12 +154,17 @@ def reproduce(
     seeds: int = 1,
     quick: bool = False,
     backbone: str = "mlp",
+    ray: str | None = None,
     progress: bool = True,
 ) -> Result:
     """Runs study ``name`` (a key of :data:`STUDIES`); see the module doc.
 
+    ``ray`` (``"local"`` or a cluster's address) does the work as Ray tasks first
+    (:mod:`ec2c_gym.studies.distributed`); the table is then read from the cache as locally.
+
     Raises:
-        ReproduceError: an unknown table or backbone, or ``seeds`` < 1.
+        ReproduceError: an unknown table or backbone, ``seeds`` < 1, or a Ray that cannot be
+            reached.
     """
     from ec2c_gym.policies.backbones import BACKBONES
 
@@ -169,12 +174,27 @@ def reproduce(
         raise ReproduceError(f"backbone must be one of {', '.join(BACKBONES)}, got {backbone!r}")
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ReproduceError(f"seeds must be a positive integer, got {seeds!r}")
+    if ray is not None:
+        from ec2c_gym.cluster import ClusterError, check
+
+        try:
+            check(ray)
+        except ClusterError as exc:
+            raise ReproduceError(str(exc)) from None
     budget = Budget(backbone=backbone, quick=quick)
     out = Path(out)
     cache = Cache(out, progress=progress)
     t0 = time.perf_counter()
     tables = [STUDIES[name](budget).with_seed(s) for s in range(seeds)]
     trials = [t for table in tables for t in table.trials()]
+    if ray is not None:
+        from ec2c_gym.cluster import ClusterError
+        from ec2c_gym.studies.distributed import run_on_ray
+
+        try:
+            run_on_ray(cache, trials, ray, progress)
+        except ClusterError as exc:
+            raise ReproduceError(str(exc)) from None
     for i, trial in enumerate(dict.fromkeys(trials), 1):
         if progress:
             policy = trial.policy

@@ -1,0 +1,128 @@
+"""Ray scale-out on a local runtime started here: results identical to local runs, retries."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+ENV = "EC2C-PlugClear-v3"
+
+
+@pytest.fixture(scope="module")
+def ray_runtime():
+    """A local Ray runtime: 2 CPUs, no dashboard, no usage stats; shut down after the module."""
+    os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def _dataset(root: Path) -> tuple[list, str]:
+    """The frames of every data file, in order, and the episode metadata."""
+    tables = [pq.read_table(f).to_pylist() for f in sorted((root / "data").rglob("*.parquet"))]
+    return tables, (root / "meta" / "ec2c_episodes.jsonl").read_text()
+
+
+def test_a_ray_recording_equals_the_local_one(tmp_path, ray_runtime):
+    from ec2c_gym.datasets.record import record
+
+    local = record(ENV, 6, tmp_path / "local", part_size=4, progress=False)
+    remote = record(ENV, 6, tmp_path / "ray", part_size=4, ray="local", progress=False)
+    assert remote.seeds == local.seeds and len(local.seeds) == 6
+    assert _dataset(tmp_path / "ray") == _dataset(tmp_path / "local")
+
+
+def test_a_killed_worker_is_retried_and_loses_nothing(tmp_path, ray_runtime):
+    import psutil
+
+    from ec2c_gym.datasets.record import record
+
+    killed: list[int] = []
+    done = threading.Event()
+
+    def kill_one_simulating_worker() -> None:
+        while not done.is_set() and not killed:
+            for proc in psutil.process_iter(["pid", "cmdline"]):
+                if "simulate_block" in " ".join(proc.info["cmdline"] or []):
+                    proc.kill()
+                    killed.append(proc.info["pid"])
+                    break
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_one_simulating_worker)
+    killer.start()
+    try:
+        remote = record(ENV, 8, tmp_path / "ray", part_size=4, ray="local", progress=False)
+    finally:
+        done.set()
+        killer.join()
+    assert killed, "no worker was caught simulating"
+    local = record(ENV, 8, tmp_path / "local", part_size=4, progress=False)
+    assert remote.seeds == local.seeds
+    assert _dataset(tmp_path / "ray") == _dataset(tmp_path / "local")
+
+
+def test_a_ray_evaluation_equals_the_local_one(tmp_path, ray_runtime):
+    from ec2c_gym.datasets.record import record
+    from ec2c_gym.policies.evaluate import evaluate
+    from ec2c_gym.policies.train import train
+
+    record(ENV, 3, tmp_path / "data", progress=False)
+    train(tmp_path / "data", "EC2C", tmp_path / "run", steps=20, eval_every=10, progress=False)
+    kwargs = {"episodes": 7, "mode": "naive_async", "progress": False}
+    local = evaluate(tmp_path / "run", out=tmp_path / "local", **kwargs)
+    remote = evaluate(tmp_path / "run", out=tmp_path / "ray", ray="local", **kwargs)
+    assert remote == local  # every field: rates, jerk, jumps, each episode's report
+    assert json.loads((tmp_path / "ray" / "eval.json").read_text()) == json.loads(
+        (tmp_path / "local" / "eval.json").read_text()
+    )
+
+
+def test_a_reproduction_on_ray_equals_the_local_one(tmp_path, ray_runtime):
+    from ec2c_gym.studies import reproduce
+
+    local = reproduce("horizon_ablation", tmp_path / "local", quick=True, progress=False)
+    remote = reproduce(
+        "horizon_ablation", tmp_path / "ray", quick=True, ray="local", progress=False
+    )
+    assert remote.cells == local.cells
+    evals = {}
+    for side in ("local", "ray"):
+        for path in sorted((tmp_path / side / "runs").rglob("eval.json")):
+            summary = json.loads(path.read_text())
+            summary.pop("policy")  # the folder differs, nothing else may
+            evals.setdefault(path.relative_to(tmp_path / side), []).append(summary)
+    assert len(evals) == 6 and all(a == b for a, b in evals.values())
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("record", "--env", ENV, "--episodes", "1", "--out", "x", "--ray", "nonsense"),
+        ("record", "--env", ENV, "--episodes", "1", "--out", "x", "--ray", "127.0.0.1:1"),
+        ("eval", "--policy", "x", "--ray", "ray://127.0.0.1:99999"),
+        ("reproduce", "horizon_ablation", "--quick", "--ray", "127.0.0.1:1"),
+    ],
+)
+def test_bad_addresses_exit_2_with_one_line(tmp_path, args):
+    proc = subprocess.run(
+        [sys.executable, "-m", "ec2c_gym.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Ray" in lines[0], lines
+    assert not (tmp_path / "x").exists()
