@@ -53,7 +53,7 @@ def test_a_killed_worker_is_retried_and_loses_nothing(tmp_path, ray_runtime):
     def kill_one_simulating_worker() -> None:
         while not done.is_set() and not killed:
             for proc in psutil.process_iter(["pid", "cmdline"]):
-                if "simulate_block" in " ".join(proc.info["cmdline"] or []):
+                if "record_block" in " ".join(proc.info["cmdline"] or []):
                     proc.kill()
                     killed.append(proc.info["pid"])
                     break
@@ -126,3 +126,35 @@ def test_bad_addresses_exit_2_with_one_line(tmp_path, args):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Ray" in lines[0], lines
     assert not (tmp_path / "x").exists()
+
+
+def test_the_readme_ray_recipes_run_as_written(tmp_path):
+    """The README's Ray block, each command on its own local runtime, sizes shrunk."""
+    import shlex
+
+    from readme_blocks import readme_blocks
+
+    (block,) = readme_blocks("bash", "--ray")
+    lines = block.strip().splitlines()
+    shrink = {"record": ["--episodes", "3"], "eval": ["--episodes", "3"], "reproduce": ["--quick"]}
+    for line in lines:
+        argv = shlex.split(line)
+        assert argv[0] == "ec2c-gym" and "--ray" in argv, line
+        if argv[1] == "eval":  # the policy it names, trained on the recording above
+            train = ["train", "--dataset", "data/plugclear-ray", "--io", "EC2C", "--steps", "20"]
+            train += ["--out", argv[argv.index("--policy") + 1]]
+            _cli(tmp_path, *train)
+        _cli(tmp_path, *argv[1:], *shrink[argv[1]])
+    assert (tmp_path / "runs/plugclear-ec2c-mlp/eval-ray/eval.json").is_file()
+    assert (tmp_path / "reproduce_out/horizon_ablation.md").is_file()
+
+
+def _cli(cwd: Path, *args: str) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "ec2c_gym.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=900,
+    )
+    assert proc.returncode == 0, (args, proc.stderr[-2000:])

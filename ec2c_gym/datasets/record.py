@@ -59,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from ec2c_gym.datasets.simulate import _RaySimulator, _Simulator
+from ec2c_gym.datasets.simulate import _Simulator
 from ec2c_gym.datasets.store import (
     EPISODES_SIDECAR,
     RecordError,
@@ -87,7 +87,12 @@ POSE_NAMES = ("x", "y", "z", "roll", "pitch", "yaw", "gripper_width")
 
 @dataclass
 class RecordSummary:
-    """What a call to :func:`record` did."""
+    """What a call to :func:`record` did.
+
+    ``seconds`` is the simulate-and-write loop; ``write_seconds`` the part of it this process
+    spent writing through LeRobot (0 on Ray, where the workers write), ``merge_seconds`` the
+    final merge of the parts.
+    """
 
     out: Path
     episodes: int
@@ -96,6 +101,8 @@ class RecordSummary:
     successes: int
     seconds: float
     seeds: list[int] = field(default_factory=list)
+    write_seconds: float = 0.0
+    merge_seconds: float = 0.0
 
     @property
     def episodes_per_minute(self) -> float:
@@ -237,10 +244,11 @@ def record(
         part_size: Episodes per checkpoint (what a killed run can lose at most).
         max_tries: Give up after this many simulated episodes (default 20 x ``episodes``).
         vcodec: LeRobot's video codec.
-        ray: Simulate on Ray (:mod:`ec2c_gym.cluster`): ``"local"`` for a local runtime, or a
-            cluster's address; ``workers`` is then unused (two blocks of 4 seeds per cluster
-            CPU are in flight). This process writes every part, so the dataset is the one a
-            local recording with the same settings writes, episode for episode.
+        ray: Record on Ray (:mod:`ec2c_gym.cluster`): ``"local"`` for a local runtime, or a
+            cluster's address; ``workers`` and ``part_size`` are then unused: each Ray task
+            simulates a block of seeds and writes it as a part
+            (:mod:`ec2c_gym.datasets.record_ray`), and the dataset is the one a local
+            recording with the same settings writes, episode for episode.
         progress: Show a progress bar (on stderr).
 
     Raises:
@@ -320,20 +328,28 @@ def record(
             "lerobot": lerobot_cls,
         }
         limit = max_tries if max_tries is not None else 20 * episodes
-        summary = _record_parts(
-            store,
-            spec,
-            writer_spec,
-            episodes,
-            workers,
-            keep_failures,
-            part_size,
-            limit,
-            seed,
-            progress,
-            ray_module,
-        )
+        if ray_module is not None:
+            from ec2c_gym.datasets.record_ray import record_parts_on_ray
+
+            summary = record_parts_on_ray(
+                ray_module, store, spec, writer_spec, episodes, keep_failures, limit, seed, progress
+            )
+        else:
+            summary = _record_parts(
+                store,
+                spec,
+                writer_spec,
+                episodes,
+                workers,
+                keep_failures,
+                part_size,
+                limit,
+                seed,
+                progress,
+            )
+        t = time.perf_counter()
         store.merge(repo_id)
+        summary.merge_seconds = time.perf_counter() - t
         return summary
     except OSError as exc:
         raise fail(f"cannot write {out}: {exc.strerror or exc}; it can be resumed") from None
@@ -352,7 +368,6 @@ def _record_parts(
     limit: int,
     first_seed: int,
     progress: bool,
-    ray_module: Any = None,
 ) -> RecordSummary:
     """Simulate episodes in seed order and write the kept ones into parts until ``episodes``."""
     done = store.done
@@ -367,20 +382,19 @@ def _record_parts(
 
         bar = tqdm(total=episodes, initial=done, unit="ep", desc=spec["env_id"], file=sys.stderr)
     part: _PartWriter | None = None
-    next_seed = store.next_seed(first_seed)
-    if ray_module is not None:
-        sim: Any = _RaySimulator(spec, ray_module, next_seed)
-    else:
-        sim = _Simulator(spec, workers, next_seed)
+    writing = 0.0
+    sim = _Simulator(spec, workers, store.next_seed(first_seed))
     try:
         for ep_seed, episode in sim:
             tried += 1
             ok = episode["meta"]["success"]
             successes += ok
             if ok or keep_failures:
+                t = time.perf_counter()
                 if part is None:
                     part = _PartWriter(store.part_path(), writer_spec)
                 part.add(ep_seed, episode)
+                writing += time.perf_counter() - t
                 done += 1
                 new += 1
                 seeds.append(ep_seed)
@@ -390,8 +404,10 @@ def _record_parts(
                 bar.set_postfix_str(f"success {successes}/{tried}", refresh=False)
             finished = done >= episodes
             if part is not None and (len(part.meta) >= part_size or finished):
+                t = time.perf_counter()
                 part.finalize(store.parts_dir / f"{part.root.name}.jsonl")
                 store.add_part(part.root, len(part.meta), ep_seed + 1)
+                writing += time.perf_counter() - t
                 part = None
             if finished:
                 break
@@ -405,7 +421,9 @@ def _record_parts(
             bar.close()
         sim.close()
     seconds = time.perf_counter() - start
-    return RecordSummary(store.out, done, new, tried, successes, seconds, seeds=seeds)
+    return RecordSummary(
+        store.out, done, new, tried, successes, seconds, seeds=seeds, write_seconds=writing
+    )
 
 
 def load_episode_metadata(root: str | Path) -> list[dict[str, Any]]:

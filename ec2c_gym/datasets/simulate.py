@@ -2,10 +2,8 @@
 
 Needs only ec2c-gym itself (no LeRobot): :func:`simulate_episode` returns the frames and the
 episode's metadata as plain numpy arrays and dicts, which :mod:`ec2c_gym.datasets.record`
-writes through LeRobot's API. ``_Simulator`` runs it in worker processes, in seed order;
-``_RaySimulator`` runs blocks of consecutive seeds as Ray tasks (:func:`simulate_block`) and
-yields their episodes in the same seed order, so a Ray recording writes exactly the episodes a
-local one writes.
+writes through LeRobot's API. ``_Simulator`` runs it in worker processes, in seed order
+(:mod:`ec2c_gym.datasets.record_ray` runs it on Ray).
 """
 
 from __future__ import annotations
@@ -110,46 +108,6 @@ def _worker_init(spec: dict[str, Any]) -> None:
 
 def _worker_run(seed: int) -> dict[str, Any]:
     return simulate_episode(_WORKER["env"], _WORKER["operator"], seed)
-
-
-def simulate_block(spec: dict[str, Any], seeds: list[int]) -> list[dict[str, Any]]:
-    """The episodes of ``seeds``, in order, from a fresh env and operator (a Ray task)."""
-    from ec2c_gym.cluster import one_thread
-
-    one_thread()
-    env, operator = make_env_and_operator(**spec)
-    try:
-        return [simulate_episode(env, operator, seed) for seed in seeds]
-    finally:
-        env.close()
-
-
-class _RaySimulator:
-    """Episodes of consecutive seeds, in seed order, simulated in blocks of ``block`` seeds as
-    Ray tasks; two blocks per cluster CPU are in flight."""
-
-    def __init__(self, spec: dict[str, Any], ray: Any, first_seed: int, block: int = 4) -> None:
-        from ec2c_gym.cluster import cpus, remote
-
-        self.ray, self.spec, self.block = ray, spec, block
-        self.next_seed = first_seed
-        self.task = remote(ray, simulate_block)
-        self.in_flight = 2 * cpus(ray)
-        self.pending: deque[tuple[list[int], Any]] = deque()
-
-    def __iter__(self):
-        while True:
-            while len(self.pending) < self.in_flight:
-                seeds = list(range(self.next_seed, self.next_seed + self.block))
-                self.pending.append((seeds, self.task.remote(self.spec, seeds)))
-                self.next_seed += self.block
-            seeds, ref = self.pending.popleft()
-            yield from zip(seeds, self.ray.get(ref), strict=True)
-
-    def close(self) -> None:
-        for _, ref in self.pending:
-            self.ray.cancel(ref, force=True)
-        self.pending.clear()
 
 
 class _Simulator:

@@ -1,0 +1,151 @@
+"""Recording on Ray: seed blocks simulated and written as LeRobot shards by the workers.
+
+The local recorder (:func:`ec2c_gym.datasets.record._record_parts`) keeps the first
+``episodes`` successful seeds from ``first_seed`` on, in seed order. This one keeps the same
+episodes:
+
+* the seeds are cut into blocks of :data:`BLOCK` consecutive seeds; block ``b`` is one Ray task
+  (:func:`record_block`) that simulates its seeds in order and writes the kept episodes into
+  its own checkpoint part (a LeRobot dataset and its episode sidecar) in the recorder's
+  ``parts`` folder, named after its first seed; two blocks per cluster CPU are in flight;
+* this process lists the finished parts in the recorder's state strictly in block order (a
+  block that finishes early waits for the blocks before it), counting kept episodes;
+* the block that would overshoot ``episodes`` is written again by a task told to stop after
+  the episodes still needed (its seeds are simulated again: a small price at the very end),
+  so the last part ends on the same seed as a local recording's;
+* the parts are merged by the recorder's usual LeRobot aggregation.
+
+The workers write, so the writing (LeRobot's per-frame API and parquet encoding, which on
+this machine costs more than simulating) scales with the workers; on a cluster the output
+folder must be on storage every worker can write. Crash safety is the recorder's own: a part is
+an episode source only once it is listed, and unlisted parts a killed run left behind are
+deleted on resume; a task whose worker dies is retried from its seeds by Ray.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+#: Seeds per Ray task.
+BLOCK = 10
+
+
+def record_block(
+    spec: dict[str, Any],
+    writer_spec: dict[str, Any],
+    root: str,
+    seeds: list[int],
+    keep_failures: bool,
+    keep_at_most: int | None = None,
+) -> dict[str, Any]:
+    """A Ray task: simulate ``seeds`` in order and write the kept episodes into a part at
+    ``root`` (none if nothing is kept), stopping after ``keep_at_most`` kept ones.
+
+    Returns the kept seeds, the seeds tried and the successes among them.
+    """
+    from ec2c_gym.cluster import one_thread
+    from ec2c_gym.datasets.record import _PartWriter
+    from ec2c_gym.datasets.simulate import make_env_and_operator, simulate_episode
+
+    one_thread()
+    env, operator = make_env_and_operator(**spec)
+    part, kept, tried, successes = None, [], 0, 0
+    try:
+        for seed in seeds:
+            if keep_at_most is not None and len(kept) >= keep_at_most:
+                break
+            episode = simulate_episode(env, operator, seed)
+            tried += 1
+            ok = episode["meta"]["success"]
+            successes += ok
+            if ok or keep_failures:
+                if part is None:
+                    part = _PartWriter(Path(root), writer_spec)
+                part.add(seed, episode)
+                kept.append(seed)
+        if part is not None:
+            part.finalize(Path(root).with_name(Path(root).name + ".jsonl"))
+    finally:
+        env.close()
+    return {"kept": kept, "tried": tried, "successes": successes}
+
+
+def record_parts_on_ray(
+    ray: Any,
+    store: Any,
+    spec: dict[str, Any],
+    writer_spec: dict[str, Any],
+    episodes: int,
+    keep_failures: bool,
+    limit: int,
+    first_seed: int,
+    progress: bool,
+) -> Any:
+    """Records until ``store`` holds ``episodes``; returns a ``RecordSummary``."""
+    from ec2c_gym.cluster import cpus, remote
+    from ec2c_gym.datasets.record import RecordSummary
+    from ec2c_gym.datasets.store import _remove, fail
+
+    task = remote(ray, record_block)
+    done, tried, successes, new, seeds_kept = store.done, 0, 0, 0, []
+    start = time.perf_counter()
+    next_seed = store.next_seed(first_seed)
+    pending: deque[tuple[list[int], Path, Any]] = deque()
+    bar = None
+    if progress and done < episodes:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, initial=done, unit="ep", desc=spec["env_id"], file=sys.stderr)
+
+    def submit() -> None:
+        nonlocal next_seed
+        seeds = list(range(next_seed, next_seed + BLOCK))
+        root = store.parts_dir / f"part-s{seeds[0]:09d}"
+        pending.append(
+            (seeds, root, task.remote(spec, writer_spec, str(root), seeds, keep_failures))
+        )
+        next_seed += BLOCK
+
+    try:
+        while done < episodes:
+            while len(pending) < 2 * cpus(ray):
+                submit()
+            seeds, root, ref = pending.popleft()
+            result = ray.get(ref)
+            needed = episodes - done
+            if len(result["kept"]) > needed:  # the last block: write only what is needed
+                _remove(root)
+                _remove(root.with_name(root.name + ".jsonl"))
+                ref = task.remote(spec, writer_spec, str(root), seeds, keep_failures, needed)
+                result = ray.get(ref)
+            tried += result["tried"]
+            successes += result["successes"]
+            kept = result["kept"]
+            if kept:
+                last = seeds[-1] if len(kept) < needed else kept[-1]
+                store.add_part(root, len(kept), last + 1)
+                done, new = done + len(kept), new + len(kept)
+                seeds_kept += kept
+                if bar is not None:
+                    bar.update(len(kept))
+            if bar is not None:
+                bar.set_postfix_str(f"success {successes}/{tried}", refresh=False)
+            if done < episodes and tried >= limit:
+                raise fail(
+                    f"only {done} of {episodes} episodes after {tried} tries "
+                    f"({successes} successful); use --keep-failures or fewer episodes"
+                )
+    finally:
+        for _, _, ref in pending:
+            ray.cancel(ref, force=True)
+        if bar is not None:
+            bar.close()
+    seconds = time.perf_counter() - start
+    return RecordSummary(store.out, done, new, tried, successes, seconds, seeds=seeds_kept)
+
+
+__all__ = ["BLOCK", "record_block", "record_parts_on_ray"]
