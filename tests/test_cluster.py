@@ -72,6 +72,35 @@ def test_a_killed_worker_is_retried_and_loses_nothing(tmp_path, ray_runtime):
     assert _dataset(tmp_path / "ray") == _dataset(tmp_path / "local")
 
 
+def test_a_ray_recording_interrupted_after_a_part_resumes_exactly(
+    tmp_path, ray_runtime, monkeypatch
+):
+    """The driver fails right after listing its second part, with later blocks written or in
+    flight; resuming (on Ray) gives the local dataset: nothing lost, nothing twice."""
+    from ec2c_gym.datasets import store as store_module
+    from ec2c_gym.datasets.record import record
+
+    class Injected(RuntimeError):
+        pass
+
+    listed = {"n": 0}
+
+    def transition(at: str) -> None:
+        if at == "part-listed":
+            listed["n"] += 1
+            if listed["n"] == 2:
+                raise Injected(at)
+
+    monkeypatch.setattr(store_module, "_transition", transition)
+    with pytest.raises(Injected):
+        record(ENV, 25, tmp_path / "ray", ray="local", progress=False)
+    monkeypatch.undo()
+    resumed = record(ENV, 25, tmp_path / "ray", ray="local", resume=True, progress=False)
+    assert resumed.new_episodes < 25  # the listed parts were kept
+    record(ENV, 25, tmp_path / "local", progress=False)
+    assert _dataset(tmp_path / "ray") == _dataset(tmp_path / "local")
+
+
 def test_a_ray_evaluation_equals_the_local_one(tmp_path, ray_runtime):
     from ec2c_gym.datasets.record import record
     from ec2c_gym.policies.evaluate import evaluate

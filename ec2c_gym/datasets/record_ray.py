@@ -7,7 +7,8 @@ episodes:
 * the seeds are cut into blocks of :data:`BLOCK` consecutive seeds; block ``b`` is one Ray task
   (:func:`record_block`) that simulates its seeds in order and writes the kept episodes into
   its own checkpoint part (a LeRobot dataset and its episode sidecar) in the recorder's
-  ``parts`` folder, named after its first seed; two blocks per cluster CPU are in flight;
+  ``parts`` folder, named after its first seed and this run; two blocks per cluster CPU are in
+  flight;
 * this process lists the finished parts in the recorder's state strictly in block order (a
   block that finishes early waits for the blocks before it), counting kept episodes;
 * the block that would overshoot ``episodes`` is written again by a task told to stop after
@@ -24,6 +25,7 @@ deleted on resume; a task whose worker dies is retried from its seeds by Ray.
 
 from __future__ import annotations
 
+import secrets
 import sys
 import time
 from collections import deque
@@ -94,6 +96,9 @@ def record_parts_on_ray(
     done, tried, successes, new, seeds_kept = store.done, 0, 0, 0, []
     start = time.perf_counter()
     next_seed = store.next_seed(first_seed)
+    # Part names unique to this run: a task of a killed run that is still writing on a cluster
+    # cannot write into a part of the run that resumed it.
+    run = secrets.token_hex(4)
     pending: deque[tuple[list[int], Path, Any]] = deque()
     bar = None
     if progress and done < episodes:
@@ -104,7 +109,7 @@ def record_parts_on_ray(
     def submit() -> None:
         nonlocal next_seed
         seeds = list(range(next_seed, next_seed + BLOCK))
-        root = store.parts_dir / f"part-s{seeds[0]:09d}"
+        root = store.parts_dir / f"part-s{seeds[0]:09d}-{run}"
         pending.append(
             (seeds, root, task.remote(spec, writer_spec, str(root), seeds, keep_failures))
         )
@@ -140,8 +145,11 @@ def record_parts_on_ray(
                     f"({successes} successful); use --keep-failures or fewer episodes"
                 )
     finally:
-        for _, _, ref in pending:
+        refs = [ref for _, _, ref in pending]
+        for ref in refs:
             ray.cancel(ref, force=True)
+        if refs:  # let the cancelled writers stop before anyone resumes into the folder
+            ray.wait(refs, num_returns=len(refs), timeout=30)
         if bar is not None:
             bar.close()
     seconds = time.perf_counter() - start
