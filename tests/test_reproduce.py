@@ -97,6 +97,19 @@ def test_a_sweep_records_at_each_value_when_the_value_changes_the_system():
     assert [c.trial.latency for c in latency.rows[0].cells] == list(latency.x_values)
 
 
+def test_the_plot_takes_every_count_from_none_to_all(tmp_path):
+    from ec2c_gym.studies.reproduce import _plot
+    from ec2c_gym.studies.sweeps import sweep_latency
+
+    table = sweep_latency(Budget(quick=True))
+    n_cells = len(table.rows) * len(table.columns)
+    cells = [{"counts": [0], "episodes": [50]} for _ in range(n_cells)]
+    # Every episode out of 10: the Wilson bound rounds to just below the rate.
+    cells[0] = {"counts": [10], "episodes": [10]}
+    _plot(table, cells, tmp_path / "plot.png")
+    assert (tmp_path / "plot.png").stat().st_size > 5000
+
+
 def test_a_second_run_only_reads_the_cache(quick_all):
     cwd, argv, out, _ = quick_all
     before = {n: (out / f"{n}.md").read_text() for n in TABLES}

@@ -133,8 +133,9 @@ def _plot(table: Table, cells: list[dict[str, Any]], path: Path) -> None:
             lo, hi = wilson(k, n)
             p = k / n if n else math.nan
             rate.append(p)
-            low.append(p - lo)
-            high.append(hi - p)
+            # Clamped: at k = n the bound can fall a rounding error short of the rate.
+            low.append(max(0.0, p - lo))
+            high.append(max(0.0, hi - p))
         x = [v + (r - (n_rows - 1) / 2) * spread for v in table.x_values]
         ax.errorbar(x, rate, yerr=[low, high], marker="o", capsize=3, label=row.label)
     ax.set_xlabel(table.x_label)
