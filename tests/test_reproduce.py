@@ -171,7 +171,7 @@ def test_conditional_counts_read_among_the_earlier_stage():
     text, numbers = _format(Cell(trial, "placed", given="grasped"), [{"reports": reports}])
     assert numbers == {"counts": [2], "episodes": [3]} and text.startswith("2/3 [")
     text, numbers = _format(Cell(trial, "grasped"), [{"reports": reports}] * 2)
-    assert numbers["counts"] == [3, 3] and text.startswith("3.0 ± 0.0 / 4")
+    assert numbers["counts"] == [3, 3] and text.startswith("3.0 ± 0.0 (3, 3); pooled 6/8 [")
 
 
 def test_evaluation_refuses_to_override_the_checkpoints_observation(quick_all):

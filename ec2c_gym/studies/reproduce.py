@@ -8,8 +8,11 @@ the notes and the time taken), ``<out>/<table>.json`` (every cell's numbers per 
 a sweep, ``<out>/<table>.png`` (each row's rate against the swept value, with its interval).
 
 A count cell reads ``k/n [low, high]`` with its Wilson 95 % interval for one training seed; over
-several seeds it reads ``mean ± sd / n`` of the per-seed counts (sample standard deviation)
-followed by each seed's count. A value cell (jerk, jumps) gives the mean over seeds (± sd).
+several seeds it reads the mean ± sd of the per-seed counts (sample standard deviation), each
+seed's count, and the count pooled over the seeds out of the pooled episodes with its Wilson
+interval (for a conditional cell, such as Sort among the placed, the pooled rate is the one to
+compare: its denominators differ between seeds). A value cell (jerk, jumps) gives the mean
+over seeds (± sd).
 """
 
 from __future__ import annotations
@@ -71,14 +74,14 @@ def _format(cell: Cell, summaries: list[dict[str, Any]]) -> tuple[str, dict[str,
     if _is_count(cell):
         counts = [_count(s, cell) for s in summaries]
         ks, ns = [k for k, _ in counts], [n for _, n in counts]
+        k, n = sum(ks), sum(ns)
+        low, high = wilson(k, n)
+        pooled = f"{k}/{n}" + (f" [{low:.2f}, {high:.2f}]" if n else "")
         if len(counts) == 1:
-            k, n = counts[0]
-            low, high = wilson(k, n)
-            text = f"{k}/{n}" + (f" [{low:.2f}, {high:.2f}]" if n else "")
+            text = pooled
         else:
             mean, sd = statistics.mean(ks), statistics.stdev(ks)
-            shown = "/".join(str(n) for n in sorted(set(ns)))
-            text = f"{mean:.1f} ± {sd:.1f} / {shown} ({', '.join(map(str, ks))})"
+            text = f"{mean:.1f} ± {sd:.1f} ({', '.join(map(str, ks))}); pooled {pooled}"
         return text, {"counts": ks, "episodes": ns}
     values = [float(s[cell.read]) for s in summaries]
     finite = [v for v in values if math.isfinite(v)]
