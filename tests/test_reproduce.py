@@ -64,6 +64,7 @@ def test_every_table_runs_and_prints_ours_beside_the_papers(quick_all):
                 assert 0 <= k <= n <= 2
             else:
                 assert spec.read in ("jerk", "switch_jump_mm", "first_switch_jump_mm")
+        assert (out / f"{name}.png").stat().st_size > 5000
         md = (out / f"{name}.md").read_text()
         assert f"## {name}" in md and "Expected before the run" in md and md in stdout
         for row in table.rows:
@@ -98,7 +99,7 @@ def test_a_sweep_records_at_each_value_when_the_value_changes_the_system():
 
 
 def test_the_plot_takes_every_count_from_none_to_all(tmp_path):
-    from ec2c_gym.studies.reproduce import _plot
+    from ec2c_gym.studies.figures import plot
     from ec2c_gym.studies.sweeps import sweep_latency
 
     table = sweep_latency(Budget(quick=True))
@@ -106,7 +107,7 @@ def test_the_plot_takes_every_count_from_none_to_all(tmp_path):
     cells = [{"counts": [0], "episodes": [50]} for _ in range(n_cells)]
     # Every episode out of 10: the Wilson bound rounds to just below the rate.
     cells[0] = {"counts": [10], "episodes": [10]}
-    _plot(table, cells, tmp_path / "plot.png")
+    plot(table, cells, tmp_path / "plot.png")
     assert (tmp_path / "plot.png").stat().st_size > 5000
 
 

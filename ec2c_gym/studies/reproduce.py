@@ -4,8 +4,9 @@
 does every cell's work through the :class:`~ec2c_gym.studies.cells.Cache` (record, train,
 evaluate; each piece once, cached by its settings, so a second run only reads results), then
 writes ``<out>/<table>.md`` (our numbers with the paper's beside them, the expected outcome,
-the notes and the time taken), ``<out>/<table>.json`` (every cell's numbers per seed) and, for
-a sweep, ``<out>/<table>.png`` (each row's rate against the swept value, with its interval).
+the notes and the time taken), ``<out>/<table>.json`` (every cell's numbers per seed) and
+``<out>/<table>.png`` (:mod:`.figures`: a sweep's rows against the swept value, a table's as
+bars).
 
 A count cell reads ``k/n [low, high]`` with its Wilson 95 % interval for one training seed; over
 several seeds it reads the mean ± sd of the per-seed counts (sample standard deviation), each
@@ -26,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ec2c_gym.studies.cells import Cache
+from ec2c_gym.studies.figures import plot
 from ec2c_gym.studies.sweeps import SWEEPS
 from ec2c_gym.studies.tables import TABLES, Budget, Cell, Table
 
@@ -115,42 +117,6 @@ def _markdown(table: Table, texts: list[list[str]], seeds: int, budget: Budget, 
     return "\n".join(lines) + "\n"
 
 
-def _plot(table: Table, cells: list[dict[str, Any]], path: Path) -> None:
-    """Each row's pooled rate over the training seeds against the swept value, with the Wilson
-    95 % interval of the pooled count."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ec2c_gym.policies.evaluate import wilson
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    n_cols, n_rows = len(table.columns), len(table.rows)
-    # Rows side by side around each value, so that their intervals do not hide each other.
-    spread = 0.012 * (max(table.x_values) - min(table.x_values) or 1.0)
-    for r, row in enumerate(table.rows):
-        rate, low, high = [], [], []
-        for cell in cells[r * n_cols : (r + 1) * n_cols]:
-            k, n = sum(cell["counts"]), sum(cell["episodes"])
-            lo, hi = wilson(k, n)
-            p = k / n if n else math.nan
-            rate.append(p)
-            # Clamped: at k = n the bound can fall a rounding error short of the rate.
-            low.append(max(0.0, p - lo))
-            high.append(max(0.0, hi - p))
-        x = [v + (r - (n_rows - 1) / 2) * spread for v in table.x_values]
-        ax.errorbar(x, rate, yerr=[low, high], marker="o", capsize=3, label=row.label)
-    ax.set_xlabel(table.x_label)
-    ax.set_ylabel("success rate (Wilson 95 %)")
-    ax.set_ylim(-0.02, 1.02)
-    ax.set_title(table.name)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
 def reproduce(
     name: str,
     out: str | Path,
@@ -235,8 +201,7 @@ def reproduce(
         "cells": cells,
     }
     (out / f"{name}.json").write_text(json.dumps(record, indent=1))
-    if tables[0].x_values:
-        _plot(tables[0], cells, out / f"{name}.png")
+    plot(tables[0], cells, out / f"{name}.png")
     return Result(tables[0], markdown, cells, seconds)
 
 
