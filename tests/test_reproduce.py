@@ -7,6 +7,7 @@ import shlex
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,8 @@ from readme_blocks import readme_blocks
 
 from ec2c_gym.studies import TABLES, Budget, Cell, Demos, Policy, Trial
 from ec2c_gym.studies.cells import kwargs
+
+_ROOT = Path(__file__).parents[1]
 
 
 def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
@@ -217,3 +220,23 @@ def test_merged_recordings_hold_both_in_order(tmp_path):
         merge_recordings([a, a], tmp_path / "d")
     with pytest.raises(RecordError, match="at least two"):
         merge_recordings([a], tmp_path / "e")
+
+
+def test_the_results_page_is_regenerated_below_its_marker(quick_sweeps, tmp_path):
+    from ec2c_gym.studies import STUDIES
+
+    page = tmp_path / "docs" / "results.md"
+    page.parent.mkdir()
+    page.write_text("# Results\n\nThe discussion, kept.\n")
+    script = [sys.executable, "scripts/results_page.py", "--out", str(quick_sweeps)]
+    for _ in range(2):  # a second run replaces the generated part, it does not append
+        proc = subprocess.run(
+            [*script, "--page", str(page)], capture_output=True, text=True, cwd=_ROOT
+        )
+        assert proc.returncode == 0, proc.stderr[-2000:]
+    text = page.read_text()
+    assert text.startswith("# Results\n\nThe discussion, kept.\n")
+    assert text.count("Everything below is generated") == 1
+    for name in STUDIES:
+        assert f"## {name}" in text and f"reproduce {name} --policy mlp" in text
+        assert (tmp_path / "docs" / "results" / "reproduce" / f"{name}.png").is_file()
