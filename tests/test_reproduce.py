@@ -240,3 +240,14 @@ def test_the_results_page_is_regenerated_below_its_marker(quick_sweeps, tmp_path
     for name in STUDIES:
         assert f"## {name}" in text and f"reproduce {name} --policy mlp" in text
         assert (tmp_path / "docs" / "results" / "reproduce" / f"{name}.png").is_file()
+
+
+def test_the_papers_backbone_runs_a_table_through_the_same_path(tmp_path):
+    proc = _cli("reproduce", "latency_results", "--quick", "--policy", "diffusion", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    record = _load(tmp_path / "reproduce_out", "latency_results")
+    assert record["backbone"] == "diffusion" and record["work_done"]["train"] == 1
+    (run,) = (tmp_path / "reproduce_out" / "runs").iterdir()
+    assert "-diffusion-EC2C-inpaint-T9-" in run.name
+    spec = json.loads((run / "pretrained_model" / "ec2c_policy.json").read_text())
+    assert spec["backbone"] == "diffusion" and spec["inpaint_k_max"] > 0
