@@ -85,7 +85,8 @@ def cpus(ray: Any) -> int:
 
 
 def one_thread() -> None:
-    """Torch to one thread in a task (one CPU each; faster than two beside another task)."""
+    """Torch to one thread in a worker process (a Ray task, a recording pool worker): one CPU
+    each, and one thread beside another worker is faster than two."""
     try:
         import torch
 

@@ -357,6 +357,21 @@ def record(
         store.close()
 
 
+def progress_bar(env_id: str, episodes: int, done: int) -> Any:
+    """The recording's progress bar (kept episodes, on stderr)."""
+    from tqdm import tqdm
+
+    return tqdm(total=episodes, initial=done, unit="ep", desc=env_id, file=sys.stderr)
+
+
+def gave_up(done: int, episodes: int, tried: int, successes: int) -> RecordError:
+    """The error of a recording that reached its try limit before ``episodes``."""
+    return fail(
+        f"only {done} of {episodes} episodes after {tried} tries "
+        f"({successes} successful); use --keep-failures or fewer episodes"
+    )
+
+
 def _record_parts(
     store: Store,
     spec: dict[str, Any],
@@ -376,11 +391,7 @@ def _record_parts(
     start = time.perf_counter()
     if done >= episodes:
         return RecordSummary(store.out, done, 0, 0, 0, 0.0)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=episodes, initial=done, unit="ep", desc=spec["env_id"], file=sys.stderr)
+    bar = progress_bar(spec["env_id"], episodes, done) if progress else None
     part: _PartWriter | None = None
     writing = 0.0
     sim = _Simulator(spec, workers, store.next_seed(first_seed))
@@ -412,10 +423,7 @@ def _record_parts(
             if finished:
                 break
             if tried >= limit:
-                raise fail(
-                    f"only {done} of {episodes} episodes after {tried} tries "
-                    f"({successes} successful); use --keep-failures or fewer episodes"
-                )
+                raise gave_up(done, episodes, tried, successes)
     finally:
         if bar is not None:
             bar.close()

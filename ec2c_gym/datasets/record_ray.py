@@ -26,7 +26,6 @@ deleted on resume; a task whose worker dies is retried from its seeds by Ray.
 from __future__ import annotations
 
 import secrets
-import sys
 import time
 from collections import deque
 from pathlib import Path
@@ -89,8 +88,8 @@ def record_parts_on_ray(
 ) -> Any:
     """Records until ``store`` holds ``episodes``; returns a ``RecordSummary``."""
     from ec2c_gym.cluster import cpus, remote
-    from ec2c_gym.datasets.record import RecordSummary
-    from ec2c_gym.datasets.store import _remove, fail
+    from ec2c_gym.datasets.record import RecordSummary, gave_up, progress_bar
+    from ec2c_gym.datasets.store import _remove
 
     task = remote(ray, record_block)
     done, tried, successes, new, seeds_kept = store.done, 0, 0, 0, []
@@ -100,11 +99,7 @@ def record_parts_on_ray(
     # cannot write into a part of the run that resumed it.
     run = secrets.token_hex(4)
     pending: deque[tuple[list[int], Path, Any]] = deque()
-    bar = None
-    if progress and done < episodes:
-        from tqdm import tqdm
-
-        bar = tqdm(total=episodes, initial=done, unit="ep", desc=spec["env_id"], file=sys.stderr)
+    bar = progress_bar(spec["env_id"], episodes, done) if progress and done < episodes else None
 
     def submit() -> None:
         nonlocal next_seed
@@ -140,10 +135,7 @@ def record_parts_on_ray(
             if bar is not None:
                 bar.set_postfix_str(f"success {successes}/{tried}", refresh=False)
             if done < episodes and tried >= limit:
-                raise fail(
-                    f"only {done} of {episodes} episodes after {tried} tries "
-                    f"({successes} successful); use --keep-failures or fewer episodes"
-                )
+                raise gave_up(done, episodes, tried, successes)
     finally:
         refs = [ref for _, _, ref in pending]
         for ref in refs:

@@ -97,12 +97,9 @@ _WORKER: dict[str, Any] = {}
 
 
 def _worker_init(spec: dict[str, Any]) -> None:
-    try:
-        import torch
+    from ec2c_gym.cluster import one_thread
 
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - the worker does not need torch
-        pass
+    one_thread()
     _WORKER["env"], _WORKER["operator"] = make_env_and_operator(**spec)
 
 

@@ -153,6 +153,10 @@ class Timings:
             self.done[kind] += count
 
 
+#: The file each kind of work writes last: its presence means the work is done.
+_MARKERS: dict[type, str] = {Demos: "settings.json", Policy: "done.json", Trial: "eval.json"}
+
+
 class Cache:
     """Does a study's work under ``root``, each piece once (see the module doc)."""
 
@@ -162,9 +166,8 @@ class Cache:
         self.timings = Timings()
 
     def has(self, item: Demos | Policy | Trial) -> bool:
-        """Whether ``item``'s work is done (its result is in the cache)."""
-        marker = {Demos: "settings.json", Policy: "done.json", Trial: "eval.json"}[type(item)]
-        return (item.folder(self.root) / marker).is_file()
+        """Whether ``item``'s work is done: its folder holds its marker, written last."""
+        return (item.folder(self.root) / _MARKERS[type(item)]).is_file()
 
     def ensure(self, item: Demos | Policy | Trial) -> None:
         """Does ``item``'s work unless it is cached (its inputs' work first)."""
@@ -177,7 +180,7 @@ class Cache:
         from ec2c_gym.teleop.human import HumanModelConfig
 
         out = demos.folder(self.root)
-        if (out / "settings.json").is_file():
+        if self.has(demos):
             return out
         t = time.perf_counter()
         if demos.parts:
@@ -193,7 +196,7 @@ class Cache:
                 resume=out.exists(),
                 progress=self.progress,
             )
-        (out / "settings.json").write_text(json.dumps(asdict(demos), indent=1, default=str))
+        (out / _MARKERS[Demos]).write_text(json.dumps(asdict(demos), indent=1, default=str))
         self.timings.add("record", time.perf_counter() - t)
         return out
 
@@ -202,8 +205,7 @@ class Cache:
         from ec2c_gym.policies.train import train
 
         out = policy.folder(self.root)
-        done = out / "done.json"
-        if done.is_file():
+        if self.has(policy):
             return out
         data = self.demos(policy.demos)
         t = time.perf_counter()
@@ -222,7 +224,7 @@ class Cache:
         )
         (out / "settings.json").write_text(json.dumps(asdict(policy), indent=1, default=str))
         summary = {k: v for k, v in asdict(result).items() if k != "out"}
-        done.write_text(json.dumps(summary, indent=1))
+        (out / _MARKERS[Policy]).write_text(json.dumps(summary, indent=1))
         self.timings.add("train", time.perf_counter() - t)
         return out
 
@@ -231,8 +233,8 @@ class Cache:
         from ec2c_gym.policies.evaluate import evaluate
 
         out = trial.folder(self.root)
-        cached = out / "eval.json"
-        if cached.is_file():
+        cached = out / _MARKERS[Trial]
+        if self.has(trial):
             return json.loads(cached.read_text())
         run = self.policy(trial.policy)
         t = time.perf_counter()

@@ -27,6 +27,8 @@ CONVEYOR_ROWS = (
     ("EC2C inpainting", "EC2C", True, "inpaint"),
     ("C2C naive async", "C2C", False, "naive_async"),
 )
+#: The same without the inpainting row, for the sweeps that record and train at every value.
+WITHOUT_INPAINTING = tuple(row for row in CONVEYOR_ROWS if not row[2])
 
 
 def _conveyor_table(
@@ -160,7 +162,7 @@ def sweep_gain(budget: Budget) -> Table:
             "Stiffer servos shrink the mismatch, so the mass cue fades: the EC2C-E2C gap "
             "should be largest at low gains and vanish towards 2x."
         ),
-        rows=CONVEYOR_ROWS[:2] + CONVEYOR_ROWS[3:],
+        rows=WITHOUT_INPAINTING,
     )
 
 
@@ -189,7 +191,7 @@ def sweep_encoders(budget: Budget) -> Table:
             "most there; coarser encoders blur E's cue more than the mismatch's, widening "
             "EC2C's advantage."
         ),
-        rows=CONVEYOR_ROWS[:2] + CONVEYOR_ROWS[3:],
+        rows=WITHOUT_INPAINTING,
     )
 
 
@@ -215,7 +217,7 @@ def sweep_operator(budget: Budget) -> Table:
             "wrist pitch reveal the mass and E2C sorts nearly as well as EC2C; with it, E2C "
             "falls behind."
         ),
-        rows=CONVEYOR_ROWS[:2] + CONVEYOR_ROWS[3:],
+        rows=WITHOUT_INPAINTING,
     )
 
 
@@ -238,7 +240,7 @@ def sweep_demos(budget: Budget) -> Table:
             "Success grows with demonstrations for both; EC2C ahead with few (the cue is one "
             "channel), the gap narrowing as E2C finds E's weaker correlates."
         ),
-        rows=CONVEYOR_ROWS[:2] + CONVEYOR_ROWS[3:],
+        rows=WITHOUT_INPAINTING,
     )
 
 
@@ -261,7 +263,7 @@ def sweep_steps(budget: Budget) -> Table:
             "A learning-speed gap: EC2C reaches its plateau in fewer steps than E2C (the "
             "feasibility probe: 40/40 vs 24/38 sorted after 1,000 steps, both 40/40 at 3,000)."
         ),
-        rows=CONVEYOR_ROWS[:2] + CONVEYOR_ROWS[3:],
+        rows=WITHOUT_INPAINTING,
     )
 
 

@@ -46,10 +46,9 @@ class Budget:
     backbone: str = "mlp"
     quick: bool = False
 
-    def demos(self, env_id: str, **settings: object) -> Demos:
+    def demos(self, env_id: str, seed: int = 0, **env_kwargs: object) -> Demos:
         n = 3 if self.quick else DEMOS[env_id]
-        seed = int(settings.pop("seed", 0))  # type: ignore[call-overload]
-        return Demos(env_id, n, seed, kwargs(**settings))
+        return Demos(env_id, n, seed, kwargs(**env_kwargs))
 
     def policy(self, demos: Demos, io: str, obs_history: int = 1, inpaint: bool = False) -> Policy:
         steps = 20 if self.quick else None
