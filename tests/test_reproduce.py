@@ -127,15 +127,22 @@ def test_a_second_run_only_reads_the_cache(quick_all):
 
 
 def test_several_training_seeds_give_mean_and_spread(quick_all):
-    out = quick_all[2]
-    single = _load(out, "horizon_ablation")["cells"]
-    proc = _cli("reproduce", "horizon_ablation", "--quick", "--seeds", "2", "--out", str(out))
+    """The README's several-seed recipe, quick, over the one-seed run's cache."""
+    cwd, _, out, _ = quick_all
+    (recipe,) = readme_blocks("bash", "ec2c-gym reproduce all")
+    argv = shlex.split(recipe.strip().splitlines()[2])
+    assert argv[:3] == ["ec2c-gym", "reproduce", "dynamic_tasks"], argv
+    seeds = int(argv[argv.index("--seeds") + 1])
+    assert seeds > 1
+    single = _load(out, "dynamic_tasks")["cells"]
+    proc = _cli(*argv[1:], "--quick", cwd=cwd)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    record = _load(out, "horizon_ablation")
-    assert record["work_done"]["train"] == len(single)  # seed 1 trained, seed 0 cached
-    for one, two in zip(single, record["cells"], strict=True):
-        assert len(two["counts"]) == 2 and two["counts"][0] == one["counts"][0]
-        assert "±" in two["text"]
+    record = _load(out, "dynamic_tasks")
+    policies = {t.policy for t in TABLES["dynamic_tasks"](Budget(quick=True)).trials()}
+    assert record["work_done"]["train"] == (seeds - 1) * len(policies)  # seed 0 cached
+    for one, many in zip(single, record["cells"], strict=True):
+        assert len(many["counts"]) == seeds and many["counts"][0] == one["counts"][0]
+        assert "±" in many["text"] and "pooled" in many["text"]
 
 
 def test_cache_folders_follow_the_settings(tmp_path):
