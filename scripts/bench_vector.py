@@ -12,8 +12,11 @@ environment counted):
   thread count (the physics alone);
 
 and the ratios the issue names (vector / loop, vector / raw). Then one single env with a
-96 x 96 wrist camera rendered every tick (60 Hz) and every third tick (20 Hz). The actions are
-the home command plus small pre-generated noise, within one episode (no resets timed).
+96 x 96 wrist camera rendered every tick (60 Hz) and every third tick (20 Hz): once in this
+process (Mesa's llvmpipe with its default worker threads, so on both cores) and once in a
+child process pinned to one core with ``LP_NUM_THREADS=0`` (the rasteriser on the env's own
+thread, as :func:`ec2c_gym.cluster.one_thread` sets it in workers). The actions are the home
+command plus small pre-generated noise, within one episode (no resets timed).
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import subprocess
+import sys
 import time
 
 # MuJoCo picks its GL backend when it is imported: headless before the imports below.
@@ -110,12 +115,33 @@ def bench_camera(env_id: str, every: int, steps: int) -> float:
     return rate
 
 
+def camera_line(env_id: str, steps: int) -> str:
+    cam60 = bench_camera(env_id, 1, steps)
+    cam20 = bench_camera(env_id, 3, steps)
+    return f"60 Hz {cam60:.0f} steps/s, 20 Hz {cam20:.0f} steps/s"
+
+
+def camera_one_core(env_id: str, steps: int) -> str:
+    """The camera cells in a child process on one core, llvmpipe on the calling thread."""
+    env = {**os.environ, "LP_NUM_THREADS": "0"}
+    cmd = [sys.executable, __file__, "--camera-only", "--env", env_id, "--steps", str(steps)]
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return out.stdout.strip()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--env", default="EC2C-PlugClear-v3", choices=sorted(ec2c_gym.ENV_SPECS))
     parser.add_argument("--steps", type=int, default=300, help="vector steps per measurement")
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 4, 16, 64])
+    parser.add_argument(
+        "--camera-only", action="store_true", help="only the camera cells, pinned to one core"
+    )
     args = parser.parse_args()
+    if args.camera_only:
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+        print(camera_line(args.env, args.steps))
+        return
     print(
         f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}"
     )
@@ -136,10 +162,12 @@ def main() -> None:
             f"{v2 / loop:9.2f} {v1 / r1:9.2f} {v2 / r2:9.2f}",
             flush=True,
         )
-    cam60 = bench_camera(args.env, 1, args.steps)
-    cam20 = bench_camera(args.env, 3, args.steps)
     print(
-        f"single env, one 96x96 wrist camera: 60 Hz {cam60:.0f} steps/s, 20 Hz {cam20:.0f} steps/s"
+        f"single env, one 96x96 wrist camera, llvmpipe threads: {camera_line(args.env, args.steps)}"
+    )
+    print(
+        f"single env, one 96x96 wrist camera, one core (LP_NUM_THREADS=0): "
+        f"{camera_one_core(args.env, args.steps)}"
     )
 
 

@@ -170,15 +170,41 @@ def test_insertion_is_judged_in_the_socket_frame():
     assert max(u.insertion_depths()) == 0.0
 
 
-def test_the_blind_operator_aims_at_the_estimate_and_counts_its_searches():
+def test_the_blind_operator_aims_at_the_estimate_and_corrects_after_a_felt_jam():
     from ec2c_gym.episode import run_episode
-    from ec2c_gym.teleop import PlugBlindOperator
+    from ec2c_gym.teleop import PlugBlindOperator, make_operator
 
-    env = gym.make("EC2C-PlugBlind-v3", max_episode_steps=600)
+    assert type(make_operator("EC2C-PlugBlind-v3")) is PlugBlindOperator  # the recording default
+    env = gym.make("EC2C-PlugBlind-v3")
     op = PlugBlindOperator()
-    run_episode(env, op, 0)
+    jams = []
+    original = op.on_jam
+
+    def on_jam():
+        u = env.unwrapped
+        jams.append((op.side_view, float(u.prong_tips()[:, 2].max() - u.hole_centre()[2])))
+        original()
+
+    op.on_jam = on_jam
+    out = run_episode(env, op, 0)
     u = env.unwrapped
     # It acted on the task state's estimate, which near the faceplate is off by the blind error.
     off = np.linalg.norm((op.estimate - u.hole_centre())[:2])
     assert 0.0015 < off < 0.0045
-    assert op.corrections >= 1 and op.episode_stats()["corrections"] == op.corrections
+    # The first jam is felt on the faceplate (the prongs stopped on it, not in the air), before
+    # the side view; the correction then inserts the plug.
+    assert jams and jams[0][0] is False and abs(jams[0][1]) < 0.002
+    assert op.side_view and out.success
+    assert op.corrections == len(jams) and op.episode_stats()["corrections"] == op.corrections
+
+
+def test_the_blind_operator_searches_by_feel_on_request():
+    from ec2c_gym.episode import run_episode
+    from ec2c_gym.teleop import PlugBlindOperator
+
+    with pytest.raises(ValueError, match="correction"):
+        PlugBlindOperator(correction="guess")
+    env = gym.make("EC2C-PlugBlind-v3", max_episode_steps=600)
+    op = PlugBlindOperator(correction="spiral")
+    run_episode(env, op, 0)
+    assert not op.side_view and op.corrections >= 1

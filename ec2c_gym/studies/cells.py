@@ -52,8 +52,15 @@ def _settings(value: Any) -> Any:
     return value
 
 
+#: Part of every key: bumped whenever what a recording holds changes without a setting changing
+#: (a scripted operator's behaviour), so a cache never serves demonstrations of the old one.
+#: 2: PlugBlind recorded by PlugBlindOperator, and PlugOperator backing off after a jam.
+RECORDING_REVISION = 2
+
+
 def _key(obj: Any) -> str:
-    text = json.dumps(_settings(obj), sort_keys=True, default=str)
+    settings = _settings(obj)
+    text = json.dumps([settings, RECORDING_REVISION], sort_keys=True, default=str)
     return hashlib.sha1(text.encode()).hexdigest()[:10]
 
 

@@ -162,8 +162,9 @@ def main_results(budget: Budget) -> Table:
         notes=(
             "Each Microwave stage is scored from where the scripted operator begins it "
             "(start_stage), as the paper scores the stages independently. The PlugBlind "
-            "demonstrations come from the default operator, which sees the true hole (the "
-            "by-feel operator is not yet reliable under the human model)."
+            "demonstrations come from PlugBlindOperator: it aims at the policy's estimate, "
+            "feels the jam on the faceplate and corrects with a side view, as the paper's "
+            "operators did."
         ),
     )  # fmt: skip
 

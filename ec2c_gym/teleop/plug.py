@@ -11,6 +11,14 @@ from ec2c_gym.envs.plug import PlugEnv
 from ec2c_gym.tasks.plug import FACEPLATE_Z, GRASP_OFFSET_M, INSERT_DEPTH, PLUG_WIDTH_M
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
+#: :class:`PlugBlindOperator`'s corrections after a felt jam.
+CORRECTIONS = ("side_view", "spiral")
+#: How far (m) the side-view correction lifts the hand after a jam before it realigns: about the
+#: height its first insertion starts from. Starting at 4 mm, the sideways drift with which the
+#: descent begins (about 1 mm) reached the faceplate before the alignment could take it out:
+#: with the human model 2 of 14 seeds inserted, against 7 of 14 from 15 mm.
+SIDE_VIEW_PULL_OUT_M = 0.015
+
 
 class PlugOperator(ScriptedOperator):
     """Privileged plug-insertion operator (a human with a side view).
@@ -42,17 +50,20 @@ class PlugOperator(ScriptedOperator):
         grip_width: float = PLUG_WIDTH_M - 0.012,
         push_depth: float = 0.012,
         jam_s: float = 0.75,
+        back_off_s: float = 0.2,
     ) -> None:
         self.speed = speed
         self.insert_speed = insert_speed
         self.grip_width = grip_width
         self.push_depth = push_depth
         self.jam_s = jam_s
+        self.back_off_s = back_off_s
 
     def reset(self, env: gym.Env, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.env: PlugEnv = env.unwrapped  # type: ignore[assignment]
         self.dt = self.env.control_dt
         self.jam_ticks = round(self.jam_s / self.dt)
+        self.back_off_ticks = round(self.back_off_s / self.dt)
         self.cmd = info["command"].copy()
         self.phase = "approach"
         self.timer = 0
@@ -75,8 +86,13 @@ class PlugOperator(ScriptedOperator):
         """How far (m) above the hand the command goes after a jam: out of the holes."""
         return self.best_depth + 0.006
 
+    def pressing(self, info: dict[str, Any]) -> bool:
+        """Whether the prongs press on something: a stall counts as a jam only then (this
+        operator sees the prongs stop on the faceplate)."""
+        return True
+
     def on_jam(self) -> None:
-        """Called when the prongs jam, before the operator realigns."""
+        """Called when the prongs jam, before the operator pulls them out and realigns."""
 
     def episode_stats(self) -> dict[str, int]:
         return {"retries": self.retries}
@@ -135,52 +151,77 @@ class PlugOperator(ScriptedOperator):
                 self.best_depth, self.stalled = depth, 0
             else:
                 self.stalled += 1
-            if self.stalled > self.jam_ticks and self.best_depth < self.full_depth():
+            if (
+                self.stalled > self.jam_ticks
+                and self.best_depth < self.full_depth()
+                and self.pressing(info)
+            ):
                 # Jammed short of the depth, as a person would feel it: pull the prongs out of
                 # the holes (from where the hand is, not from the command pushing below it)
                 # and realign.
-                self.cmd[2] = info["execution"][2] + self.pull_out()
-                self.phase, self.timer, self.align_ok = "align", 0, 0
-                self.retries += 1
                 self.on_jam()
+                self.cmd[2] = info["execution"][2] + self.pull_out()
+                self.phase, self.timer = "back_off", 0
+                self.retries += 1
+        elif self.phase == "back_off":
+            # A free motion, not a fine correction: the realignment starts afresh after it.
+            if self.timer > self.back_off_ticks:
+                self.phase, self.timer, self.align_ok = "align", 0, 0
         return self.cmd.copy()
 
 
 class PlugBlindOperator(PlugOperator):
-    """PlugBlind's operator: it sees what the policy sees and corrects by feel.
+    """PlugBlind's operator: it aims where the policy's view says and corrects once it feels a jam.
 
     It aims at the task state's hole estimate (``obs["task_state"][7:10]``: the camera's jitter
     and, within 2 cm of the faceplate, PlugBlind's 2-4 mm error), low-passed with time constant
     ``estimate_s`` as a person's judgement of a jittery view, and judges progress by the measured
-    TCP height (E), not by seeing the prongs enter. A jam (the command pushing below a hand that
-    no longer descends, the mismatch, for ``jam_s``) starts a search by feel: pressing
-    ``press_m`` below the contact height, it slides the plug over the faceplate along an outward
-    spiral (``search_pitch_m`` per turn, at ``search_speed`` m/s, out to ``search_radius_m``)
-    until the hand drops ``drop_m`` (the prongs found the holes), then pushes them home. A search
-    that reaches its radius lifts, realigns and starts again. ``corrections`` counts the
-    searches (recorded per episode).
+    TCP height (E), not by seeing the prongs enter. The error is larger than the 0.5 mm
+    clearance, so the first attempt lands on the faceplate. A jam (the command pushing below a
+    hand that no longer descends, the mismatch, for ``jam_s``, while the wrench reads more than
+    ``jam_force_n`` of downward push) triggers a correction, counted
+    in ``corrections`` (recorded per episode as ``operator_stats``):
 
-    Not yet the recording default (``OPERATORS`` keeps :class:`PlugOperator` for PlugBlind). At
-    these settings it inserts 19 of 30 fresh seeds (200-229) bare and 9 of 30 with the human
-    model, every episode with at least one search (2.3 and 5.0 on average). The settings came
-    from a sweep on seeds 0-11 (4/12 at the first ones): pressed on the faceplate, friction
-    holds the plug against the arm's low lateral stiffness (y: 313-795 N/m, Table 2), so a
-    light press (0.8 mm) and a fast, coarse spiral (3 cm/s, 1.5 mm a turn, out to 6 mm) let the
-    plug follow, and the drop that ends a search must be smaller than the press (0.5 mm).
+    * ``correction="side_view"`` (the default, the recording operator): lift the prongs clear,
+      realign them on the true holes and push again, from then on watching the prongs as
+      :class:`PlugOperator` does (its progress and its ``side_view_jam_s`` jam time). The
+      paper's operators had "side views for contact-heavy tasks such as Blind Plug Insertion"
+      (privileged context the policy does not get); the demonstrations hold the collision with
+      the faceplate, the felt jam and the correction after it. Seeds 0-49: 50/50 bare, 33/50
+      with the human model, 36 corrections in those 33 (``scripts/operator_success.py``).
+    * ``correction="spiral"``: search by feel alone. Pressing ``press_m`` below the contact
+      height, it slides the plug over the faceplate along an outward spiral
+      (``search_pitch_m`` per turn, at ``search_speed`` m/s, out to ``search_radius_m``) until
+      the hand drops ``drop_m`` (the prongs found the holes), then pushes them home; a search
+      that reaches its radius lifts, realigns on the estimate and starts again. It inserts 18
+      of 30 fresh seeds (200-229) bare and 13 of 30 with the human model: pressed on the
+      faceplate, friction holds the plug against the arm's low lateral stiffness (y: 313-795
+      N/m, Table 2), so the plug lags the spiral. The settings came from a sweep on seeds 0-11
+      (4/12 at the first ones): a light press (0.8 mm) and a fast, coarse spiral (3 cm/s,
+      1.5 mm a turn, out to 6 mm) let the plug follow best, and the drop that ends a search
+      must be smaller than the press (0.5 mm).
     """
 
     def __init__(
         self,
         estimate_s: float = 0.2,
+        correction: str = "side_view",
         search_pitch_m: float = 0.0015,
         search_speed: float = 0.03,
         search_radius_m: float = 0.006,
         press_m: float = 0.0008,
         drop_m: float = 0.0005,
         jam_s: float = 0.15,
+        jam_force_n: float = 2.0,
+        side_view_jam_s: float = 0.75,
         **kwargs: Any,
     ) -> None:
         super().__init__(jam_s=jam_s, **kwargs)
+        self.jam_force_n = jam_force_n
+        self.side_view_jam_s = side_view_jam_s
+        if correction not in CORRECTIONS:
+            raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}")
+        self.correction = correction
         self.estimate_s = estimate_s
         self.search_pitch_m = search_pitch_m
         self.search_speed = search_speed
@@ -193,20 +234,37 @@ class PlugBlindOperator(PlugOperator):
         self.estimate = np.asarray(obs["task_state"][7:10], dtype=np.float64).copy()
         self.corrections = 0
         self.search: dict[str, Any] | None = None
+        self.side_view = False
 
     def hole_target(self, obs: dict[str, Any]) -> np.ndarray:
         a = self.dt / (self.estimate_s + self.dt)
         self.estimate += a * (np.asarray(obs["task_state"][7:10]) - self.estimate)
-        return self.estimate
+        return super().hole_target(obs) if self.side_view else self.estimate
 
     def progress(self, info: dict[str, Any], tips: np.ndarray) -> float:
+        if self.side_view:
+            return super().progress(info, tips)
         return -float(info["execution"][2])
 
     def full_depth(self) -> float:
+        if self.side_view:
+            return super().full_depth()
         return np.inf  # it cannot see the depth; a full insertion ends the episode anyway
 
+    def pressing(self, info: dict[str, Any]) -> bool:
+        # By feel: the hand presses down (a slow, delayed descent in the air is no jam).
+        return self.side_view or float(info["tcp_wrench"][2]) > self.jam_force_n
+
     def pull_out(self) -> float:
+        if self.side_view:
+            return SIDE_VIEW_PULL_OUT_M
         return 0.012  # it cannot see how deep the prongs are: lift clear of any
+
+    def on_jam(self) -> None:
+        if self.correction == "side_view" and not self.side_view:
+            # From now on it watches the prongs from the side, as the privileged operator does.
+            self.side_view = True
+            self.jam_ticks = round(self.side_view_jam_s / self.dt)
 
     def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         if self.search is not None:
@@ -214,12 +272,14 @@ class PlugBlindOperator(PlugOperator):
         jams = self.retries
         cmd = super().__call__(obs, info)
         if self.retries > jams:
-            # The base operator just pulled out to realign: search by feel instead.
+            self.corrections += 1
+            if self.correction == "side_view":
+                return cmd  # the base operator pulled out to realign (see on_jam)
+            # Search by feel instead of realigning.
             self.retries -= 1
             self.phase = "insert"
             z = float(info["execution"][2])
             self.search = {"centre": self.cmd[:2].copy(), "z": z, "angle": 0.0}
-            self.corrections += 1
             return self._slide(info)
         return cmd
 
@@ -234,7 +294,7 @@ class PlugBlindOperator(PlugOperator):
         if radius > self.search_radius_m:  # not found: lift, realign, try again
             self.search = None
             self.cmd[2] = s["z"] + self.pull_out()
-            self.phase, self.timer, self.align_ok = "align", 0, 0
+            self.phase, self.timer = "back_off", 0
             self.retries += 1
             return self.cmd.copy()
         s["angle"] += self.search_speed * self.dt / radius
