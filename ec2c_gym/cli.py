@@ -50,6 +50,12 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument("--episodes", type=_positive_int, required=True, help="episodes to keep")
     rec.add_argument("--out", type=Path, required=True, help="dataset folder (must not exist)")
     rec.add_argument("--workers", type=_positive_int, default=1, help="simulation processes")
+    rec.add_argument(
+        "--num-envs",
+        type=_positive_int,
+        default=1,
+        help="episodes simulated at once on the vector env, in this process (no cameras)",
+    )
     rec.add_argument("--keep-failures", action="store_true", help="keep failed episodes too")
     rec.add_argument(
         "--cameras", default="", help="comma-separated cameras to record as video (wrist,head)"
@@ -115,6 +121,7 @@ def _record(parser: _Parser, args: argparse.Namespace) -> int:
             args.episodes,
             args.out,
             workers=args.workers,
+            num_envs=args.num_envs,
             keep_failures=args.keep_failures,
             cameras=cameras,
             image_size=tuple(args.image_size),

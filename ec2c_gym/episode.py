@@ -39,6 +39,26 @@ class EpisodeOutcome:
     #: The info of the last step.
     last_info: dict[str, Any] = field(default_factory=dict)
 
+    @classmethod
+    def start(cls, seed: int | None, info: dict[str, Any]) -> EpisodeOutcome:
+        """An episode's outcome at its reset (``info`` is the reset's)."""
+        out = cls(seed=seed, first_info=info, stages=dict(info["stages"]))
+        out.success = bool(info["is_success"])
+        return out
+
+    def tick(self, info: dict[str, Any]) -> None:
+        """Count one step whose info is ``info``: a stage or success reached stays reached."""
+        self.steps += 1
+        for k, v in info["stages"].items():
+            self.stages[k] = bool(self.stages.get(k, False) or v)
+        self.success = self.success or bool(info["is_success"])
+
+    def end(self, terminated: bool, truncated: bool, info: dict[str, Any]) -> None:
+        """Close the episode on its last step's flags and info."""
+        self.terminated, self.truncated = bool(terminated), bool(truncated)
+        self.unstable = bool(info.get("physics_unstable", False))
+        self.last_info = info
+
 
 def run_episode(
     env: gym.Env,
@@ -53,20 +73,14 @@ def run_episode(
     reset = getattr(policy, "reset", None)
     if callable(reset):
         reset(env, obs, info)
-    out = EpisodeOutcome(seed=seed, first_info=info, stages=dict(info["stages"]))
-    out.success = bool(info["is_success"])
+    out = EpisodeOutcome.start(seed, info)
     while True:
         action = policy(obs, info)
         next_obs, _, terminated, truncated, next_info = env.step(action)
-        out.steps += 1
         if on_step is not None:
             on_step(obs, info, action, next_obs, next_info)
         obs, info = next_obs, next_info
-        for k, v in info["stages"].items():
-            out.stages[k] = bool(out.stages.get(k, False) or v)
-        out.success = out.success or bool(info["is_success"])
+        out.tick(info)
         if terminated or truncated:
-            out.terminated, out.truncated = bool(terminated), bool(truncated)
-            out.unstable = bool(info.get("physics_unstable", False))
-            out.last_info = info
+            out.end(terminated, truncated, info)
             return out

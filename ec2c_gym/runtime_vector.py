@@ -31,17 +31,12 @@ class _Episode:
     """One episode in progress in one environment: its outcome so far, as run_episode keeps it."""
 
     def __init__(self, seed: int, info: dict[str, Any]) -> None:
-        self.outcome = EpisodeOutcome(seed=seed, first_info=info, stages=dict(info["stages"]))
-        self.outcome.success = bool(info["is_success"])
+        self.outcome = EpisodeOutcome.start(seed, info)
         self.trace = ChunkTrace(info)
 
     def record(self, info: dict[str, Any]) -> None:
-        out = self.outcome
-        out.steps += 1
+        self.outcome.tick(info)
         self.trace.tick(info)
-        for k, v in info["stages"].items():
-            out.stages[k] = bool(out.stages.get(k, False) or v)
-        out.success = out.success or bool(info["is_success"])
 
 
 class VectorChunkRunner:

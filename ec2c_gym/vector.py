@@ -18,6 +18,10 @@ record, noise, stack and episode model fields (masses, controller settings) are 
 into the environment's row (``Batch.expand`` for per-simulation model fields, ``set_const`` for
 the constants they derive).
 
+:meth:`EC2CVectorEnv.row_env` shows environment ``i`` as its single env, read-only (the row's
+data, task record, controller and seed, the task's accessors), so that a scripted operator
+drives it as it drives a single env: the recorder's ``num_envs`` runs on it.
+
 Autoreset follows Gymnasium: ``NEXT_STEP`` (the default: the step after an episode ends resets
 that environment and returns its first observation with reward 0) or ``SAME_STEP`` (the final
 observation and info go to ``info["final_obs"]`` / ``info["final_info"]``).
@@ -28,6 +32,7 @@ from __future__ import annotations
 import os
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -165,6 +170,9 @@ class EC2CVectorEnv(VectorEnv):
         self._steps = np.zeros(n, dtype=np.int64)
         self._fresh_stacks: dict[int, Any] = {}
         self._rngs: list[np.random.Generator | None] = [None] * n
+        self._seeds: list[int | None] = [None] * n
+        self._controllers: list[Any] = [None] * n
+        self._views: list[EC2CEnv | None] = [None] * n
         self._warnings_seen = np.zeros(n, dtype=np.int64)
         self._done = np.zeros(n, dtype=bool)
         self._last_obs: dict[str, np.ndarray] | None = None
@@ -185,10 +193,15 @@ class EC2CVectorEnv(VectorEnv):
             s.np_random = self._rngs[i]  # this environment's generator continues
             obs, info = s.reset(options=options)
         self._rngs[i] = s.np_random
+        self._seeds[i] = s.np_random_seed
         st = s.get_state()
+        self._controllers[i] = st.controller
         masses = self.scene.episode_masses(st.record, st.controller)
         self._load_episode_model(i, (st.controller, tuple(sorted(masses.items()))))
         self.batch.state[i] = st.physics
+        # The state does not hold what the reset's forward pass computed (body and site poses,
+        # sensors); the row's own forward pass does, so the row reads as its single env.
+        self.batch.forward([i])
         self.batch.warning[i, :, 0] = s.data.warning.lastinfo
         self.batch.warning[i, :, 1] = s.data.warning.number
         self._warnings_seen[i] = int(s.data.warning.number.sum())
@@ -426,6 +439,23 @@ class EC2CVectorEnv(VectorEnv):
             info["stages"][key][i] = r_info["stages"].get(key, False)
             info["stages"]["_" + key][i] = key in r_info["stages"]
 
+    def row_env(self, i: int) -> EC2CEnv:
+        """Environment ``i`` seen as a single env, read-only: for scripted operators.
+
+        The view is an instance of the single env's class that shares this vector env's
+        arrays: ``data`` is row ``i`` of the batch (the MjData fields the tasks and operators
+        read), ``record`` the row's task record, ``episode_controller`` and
+        ``np_random_seed`` those of its current episode, and the task's accessors
+        (``hole_centre()``, ``object_position()``...) read them live. It cannot be stepped or
+        reset: the vector env steps it.
+        """
+        i = check_int("i", i, 0, self.num_envs - 1)
+        view = self._views[i]
+        if view is None:
+            cls = _row_view_class(type(self._scratch))
+            view = self._views[i] = cls(self, i)
+        return view
+
     @property
     def single_env(self) -> EC2CEnv:
         """A single env of the same task and settings (the one the resets run on); its
@@ -466,6 +496,57 @@ class EC2CVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self._scratch.close()
+
+
+class _RowView:
+    """The state half of a single env over one row of a vector env (see ``row_env``)."""
+
+    def __init__(self, venv: EC2CVectorEnv, i: int) -> None:
+        single = venv.single_env
+        self._venv, self._i = venv, i
+        self.model, self.task, self.scene = single.model, single.task, single.scene
+        self.arms, self.n_arms, self.control_dt = single.arms, single.n_arms, single.control_dt
+        self.obs_config = single.obs_config
+        # The registered single-env spec of the id make_vec made (the scratch env has none).
+        vspec = getattr(venv, "spec", None)
+        self.spec = gym.spec(vspec.id) if vspec is not None else single.spec
+
+    @property
+    def data(self) -> Any:
+        return self._venv._rows[self._i]
+
+    @property
+    def record(self) -> Any:
+        return self._venv._records[self._i]
+
+    @property
+    def episode_controller(self) -> Any:
+        return self._venv._controllers[self._i]
+
+    @property
+    def np_random_seed(self) -> int | None:
+        return self._venv._seeds[self._i]
+
+    def step(self, action: Any) -> Any:
+        raise TypeError("a row of a vector env is stepped by the vector env, not by itself")
+
+    def reset(self, **kwargs: Any) -> Any:
+        raise TypeError("a row of a vector env is reset by the vector env, not by itself")
+
+    def close(self) -> None:
+        pass
+
+
+_ROW_VIEW_CLASSES: dict[type, type] = {}
+
+
+def _row_view_class(env_class: type[EC2CEnv]) -> type:
+    """``env_class`` with its state read from a vector env's row (one class per env class)."""
+    cls = _ROW_VIEW_CLASSES.get(env_class)
+    if cls is None:
+        cls = type(f"{env_class.__name__}Row", (_RowView, env_class), {})
+        _ROW_VIEW_CLASSES[env_class] = cls
+    return cls
 
 
 def vector_entry_point(env_class: type[EC2CEnv]):

@@ -1,6 +1,8 @@
-"""Recording throughput: episodes per minute, state-only and with one camera, on 1 and 2 workers.
+"""Recording throughput: episodes per minute, state-only and with one camera, on 1 and 2 workers,
+and state-only on the vector env (``num_envs``, one process).
 
     python scripts/bench_record.py [--env EC2C-PlugClear-v3] [--episodes 12] [--camera wrist]
+        [--workers 1 2] [--num-envs 4]
 
 Each configuration records ``--episodes`` successful episodes with the human operator model into
 a fresh temporary LeRobot dataset (end to end: simulation, rendering, LeRobot writing and video
@@ -23,6 +25,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=12)
     parser.add_argument("--camera", default="wrist")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--num-envs", type=int, nargs="*", default=[4])
     args = parser.parse_args()
 
     import torch
@@ -31,20 +34,24 @@ def main() -> None:
 
     torch.set_num_threads(1)
     rows = []
-    for cameras in ((), (args.camera,)):
-        for workers in args.workers:
-            with tempfile.TemporaryDirectory() as tmp:
-                s = record(
-                    args.env,
-                    args.episodes,
-                    Path(tmp) / "ds",
-                    workers=workers,
-                    cameras=cameras,
-                    progress=False,
-                )
-            label = "state only" if not cameras else f"camera {cameras[0]} 96x96"
-            rows.append((label, workers, s.new_episodes, s.tried, s.seconds, s.episodes_per_minute))
-            print(f"done: {label}, {workers} worker(s)", flush=True)
+    configs = [((), w, 1) for w in args.workers] + [((), 1, n) for n in args.num_envs]
+    configs += [((args.camera,), w, 1) for w in args.workers]
+    for cameras, workers, num_envs in configs:
+        with tempfile.TemporaryDirectory() as tmp:
+            s = record(
+                args.env,
+                args.episodes,
+                Path(tmp) / "ds",
+                workers=workers,
+                num_envs=num_envs,
+                cameras=cameras,
+                progress=False,
+            )
+        label = "state only" if not cameras else f"camera {cameras[0]} 96x96"
+        if num_envs > 1:
+            label += f", {num_envs} envs"
+        rows.append((label, workers, s.new_episodes, s.tried, s.seconds, s.episodes_per_minute))
+        print(f"done: {label}, {workers} worker(s)", flush=True)
     print(f"\n{args.env}, {os.cpu_count()} CPUs, human operator model on")
     print(
         f"{'recording':22s} {'workers':>7s} {'episodes':>8s} {'tried':>5s} {'s':>7s} {'ep/min':>7s}"

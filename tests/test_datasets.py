@@ -178,6 +178,8 @@ def test_resume_after_kill_gives_exactly_the_requested_episodes(tmp_path, record
         (["--env", "EC2C-Nope-v3", "--episodes", "2"], "unknown env"),
         (["--env", ENV, "--episodes", "0"], "positive integer"),
         (["--env", ENV, "--episodes", "2", "--workers", "0"], "positive integer"),
+        (["--env", ENV, "--episodes", "2", "--num-envs", "2", "--workers", "2"], "vector env"),
+        (["--env", ENV, "--episodes", "2", "--num-envs", "2", "--cameras", "wrist"], "cameras"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(tmp_path, extra, needle):
@@ -186,6 +188,26 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, extra, needle):
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and needle in result.stderr
     assert not out.exists()
+
+
+def _files(root: Path) -> tuple[list, str]:
+    """The frames of every data file, in order, and the episode metadata."""
+    import pyarrow.parquet as pq
+
+    tables = [pq.read_table(f).to_pylist() for f in sorted((root / "data").rglob("*.parquet"))]
+    return tables, (root / "meta" / "ec2c_episodes.jsonl").read_text()
+
+
+def test_a_vector_recording_equals_the_single_env_one(tmp_path, recorded):
+    vector = record(ENV, 3, tmp_path / "vec", part_size=2, num_envs=2, progress=False)
+    assert vector.seeds == [m["seed"] for m in load_episode_metadata(recorded)]
+    assert _files(tmp_path / "vec") == _files(recorded)
+    # PlugBlind: episodes fail and end at different ticks, so they finish out of seed order.
+    blind = "EC2C-PlugBlind-v3"
+    single = record(blind, 3, tmp_path / "b1", progress=False)
+    three = record(blind, 3, tmp_path / "b3", num_envs=3, progress=False)
+    assert single.tried > 3 and three.seeds == single.seeds
+    assert _files(tmp_path / "b3") == _files(tmp_path / "b1")
 
 
 def test_existing_folder_is_refused(recorded):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -303,3 +304,14 @@ def test_encoders_quantise_and_add_noise_to_the_arm_joints_only():
     assert 1e-5 < err.mean() < 5e-4  # a few tenths of a millimetre at the TCP
     with pytest.raises(ValueError, match="encoder_noise"):
         gym.make("EC2C-PlugClear-v3", encoder_noise=-1.0)
+
+
+def test_a_worker_renders_on_its_own_thread_unless_told_otherwise(monkeypatch):
+    from ec2c_gym.cluster import one_thread
+
+    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
+    one_thread()
+    assert os.environ["LP_NUM_THREADS"] == "0"  # llvmpipe without its worker threads
+    monkeypatch.setenv("LP_NUM_THREADS", "4")
+    one_thread()
+    assert os.environ["LP_NUM_THREADS"] == "4"  # a user's own setting is kept

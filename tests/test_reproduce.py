@@ -158,6 +158,18 @@ def test_cache_folders_follow_the_settings(tmp_path):
     assert trial.folder(tmp_path).parent == policy.folder(tmp_path)
 
 
+def test_a_recording_revision_renames_that_tasks_cells_only(tmp_path, monkeypatch):
+    from ec2c_gym.studies import cells
+
+    plug, sort = Demos("EC2C-PlugBlind-v3", 3), Demos("EC2C-ConveyorSort-v3", 3)
+    before = [x.folder(tmp_path) for x in (plug, sort, Trial(Policy(plug, "EC2C")))]
+    revisions = {**cells.RECORDING_REVISIONS, "EC2C-PlugBlind-v3": 3}
+    monkeypatch.setattr(cells, "RECORDING_REVISIONS", revisions)
+    after = [x.folder(tmp_path) for x in (plug, sort, Trial(Policy(plug, "EC2C")))]
+    assert after[0] != before[0] and after[2] != before[2]  # the demos and what they made
+    assert after[1] == before[1]  # another task's cache stays valid
+
+
 def test_a_trial_evaluates_on_its_recordings_settings_unless_shifted():
     a = Demos("EC2C-Microwave-v3", 3)
     b = Demos("EC2C-Microwave-v3", 3, 100, kwargs(payload_mass=0.5))

@@ -171,3 +171,33 @@ def test_vector_chunk_runner_refuses_what_it_cannot_run():
         VectorChunkRunner(venv, _ramp_policy, measure_latency=True)
     with pytest.raises(TypeError, match="vector env"):
         VectorChunkRunner(gym.make("EC2C-Toss-v3"), _ramp_policy)
+
+
+@pytest.mark.parametrize("env_id", ["EC2C-Microwave-v3", "EC2C-Wipe-v3"])
+def test_a_row_env_is_the_single_env_an_operator_drives(env_id):
+    """A scripted operator on a row view sends what it sends on a single env (same seeds)."""
+    n, seed, steps = 2, 40, 90
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point").unwrapped
+    obs, info = venv.reset(seed=seed)
+    single = gym.make(env_id)
+    s_obs, s_info = single.reset(seed=seed + 1)
+    row = venv.row_env(1)
+    assert isinstance(row, type(single.unwrapped)) and row.np_random_seed == seed + 1
+    assert row.spec.id == env_id and row.episode_controller == single.unwrapped.episode_controller
+    ops = [make_operator(env_id) for _ in range(n)]
+    for i, op in enumerate(ops):
+        op.reset(venv.row_env(i), venv.row_obs(obs, i), venv.row_info(info, i))
+    mine = make_operator(env_id)
+    mine.reset(single, s_obs, s_info)
+    for _ in range(steps):
+        actions = np.stack(
+            [op(venv.row_obs(obs, i), venv.row_info(info, i)) for i, op in enumerate(ops)]
+        )
+        action = mine(s_obs, s_info)
+        np.testing.assert_array_equal(actions[1], action)
+        obs, _, _, _, info = venv.step(actions)
+        s_obs, _, _, _, s_info = single.step(action)
+    with pytest.raises(TypeError, match="vector env"):
+        row.step(action)
+    with pytest.raises(ValueError, match="i must be"):
+        venv.row_env(n)

@@ -209,6 +209,7 @@ def record(
     out: str | Path,
     *,
     workers: int = 1,
+    num_envs: int = 1,
     keep_failures: bool = False,
     cameras: tuple[str, ...] | list[str] = (),
     image_size: tuple[int, int] = (96, 96),
@@ -230,6 +231,10 @@ def record(
         episodes: How many episodes the dataset holds in the end (>= 1).
         out: The dataset folder (the LeRobot ``root``); it must not exist unless ``resume``.
         workers: Simulation processes (1: simulate in this process).
+        num_envs: Simulate this many episodes at once in this process, on the vector env
+            (:class:`ec2c_gym.vector.EC2CVectorEnv`, one operator per environment); the dataset
+            is the one a single env records, episode for episode. Not with ``workers`` > 1,
+            cameras or ``ray``.
         keep_failures: Keep failed episodes too (default: successful ones only).
         cameras: Cameras to record as videos (``"wrist"``, ``"head"``).
         image_size: (H, W) of the camera images.
@@ -265,6 +270,10 @@ def record(
         raise fail(f"episodes must be a positive integer, got {episodes!r}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise fail(f"workers must be a positive integer, got {workers!r}")
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+        raise fail(f"num_envs must be a positive integer, got {num_envs!r}")
+    if num_envs > 1 and (workers > 1 or cameras or ray is not None):
+        raise fail("num_envs > 1 records on one vector env: not with workers, cameras or ray")
     if isinstance(part_size, bool) or not isinstance(part_size, int) or part_size < 1:
         raise fail(f"part_size must be a positive integer, got {part_size!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -340,7 +349,7 @@ def record(
                 spec,
                 writer_spec,
                 episodes,
-                workers,
+                (workers, num_envs),
                 keep_failures,
                 part_size,
                 limit,
@@ -377,7 +386,7 @@ def _record_parts(
     spec: dict[str, Any],
     writer_spec: dict[str, Any],
     episodes: int,
-    workers: int,
+    parallel: tuple[int, int],
     keep_failures: bool,
     part_size: int,
     limit: int,
@@ -394,7 +403,8 @@ def _record_parts(
     bar = progress_bar(spec["env_id"], episodes, done) if progress else None
     part: _PartWriter | None = None
     writing = 0.0
-    sim = _Simulator(spec, workers, store.next_seed(first_seed))
+    workers, num_envs = parallel
+    sim = _Simulator(spec, workers, store.next_seed(first_seed), num_envs)
     try:
         for ep_seed, episode in sim:
             tried += 1

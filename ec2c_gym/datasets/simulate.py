@@ -9,12 +9,13 @@ writes through LeRobot's API. ``_Simulator`` runs it in worker processes, in see
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterator
 from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
-from ec2c_gym.episode import run_episode
+from ec2c_gym.episode import EpisodeOutcome, run_episode
 
 
 def make_env_and_operator(
@@ -25,26 +26,77 @@ def make_env_and_operator(
     human_model: bool = True,
     human_config: Any = None,
     env_kwargs: dict[str, Any] | None = None,
+    num_envs: int = 1,
 ) -> tuple[Any, Any]:
-    """The env (EC, T_obs = 1) and operator a recording uses."""
+    """The env (EC, T_obs = 1) and operator a recording uses; with ``num_envs`` > 1 the vector
+    env (no cameras) and one operator per environment."""
     import gymnasium as gym
 
     import ec2c_gym  # noqa: F401  (registers the ids)
     from ec2c_gym.teleop import make_operator
     from ec2c_gym.teleop.human import HumanOperator
 
-    env = gym.make(
-        env_id,
-        obs_mode="EC",
-        obs_history=1,
-        cameras=tuple(cameras),
-        image_size=tuple(image_size),
-        **(env_kwargs or {}),
-    )
-    operator = make_operator(env_id)
+    kwargs = dict(obs_mode="EC", obs_history=1, **(env_kwargs or {}))
+    if num_envs == 1:
+        env = gym.make(env_id, cameras=tuple(cameras), image_size=tuple(image_size), **kwargs)
+    else:
+        env = gym.make_vec(
+            env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+        )
+    operators = [make_operator(env_id) for _ in range(num_envs)]
     if human_model:
-        operator = HumanOperator(operator, human_config)
-    return env, operator
+        operators = [HumanOperator(op, human_config) for op in operators]
+    return env, operators[0] if num_envs == 1 else operators
+
+
+class _Frames:
+    """One episode's frames, one row per step: the observation and info the command was sent
+    from, and the command as sent (after the env's workspace clip: the next info's command)."""
+
+    def __init__(self, cameras: tuple[str, ...]) -> None:
+        self.cameras = cameras
+        self.cols: dict[str, list[np.ndarray]] = {k: [] for k in _FRAME_KEYS}
+        self.images: dict[str, list[np.ndarray]] = {c: [] for c in cameras}
+
+    def add(self, obs: Any, info: Any, next_info: Any) -> None:
+        cols = self.cols
+        cols["execution"].append(info["execution"])
+        cols["command"].append(info["command"])
+        cols["mismatch"].append(info["mismatch"])
+        cols["state"].append(obs["state"])
+        cols["environment_state"].append(obs["task_state"])
+        for c in self.cameras:
+            self.images[c].append(obs["images"][c])
+        cols["action"].append(next_info["command"])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        frames = {k: np.asarray(v, dtype=np.float64) for k, v in self.cols.items()}
+        for c in self.cameras:
+            frames[f"images.{c}"] = np.asarray(self.images[c], dtype=np.uint8)
+        return frames
+
+
+_FRAME_KEYS = ("execution", "command", "mismatch", "state", "environment_state", "action")
+
+
+def _meta(env: Any, operator: Any, out: Any) -> dict[str, Any]:
+    """An episode's metadata; ``env`` is the unwrapped env (or vector row) it ran on."""
+    return {
+        "env_id": env.spec.id if env.spec is not None else None,
+        "seed": int(out.seed),
+        "success": out.success,
+        "stages": out.stages,
+        "steps": out.steps,
+        "terminated": out.terminated,
+        "truncated": out.truncated,
+        "physics_unstable": out.unstable,
+        "controller": asdict(env.episode_controller),
+        "payload_mass": float(env.episode_controller.payload_mass),
+        "object_masses": env.task.episode_params(env.record),
+        "operator": type(getattr(operator, "inner", operator)).__name__,
+        "operator_stats": operator.episode_stats(),
+        "human_model": operator.episode_params() if hasattr(operator, "episode_params") else None,
+    }
 
 
 def simulate_episode(env: Any, operator: Any, seed: int) -> dict[str, Any]:
@@ -54,43 +106,68 @@ def simulate_episode(env: Any, operator: Any, seed: int) -> dict[str, Any]:
     env's clipping); the observation after the last step has no command and is not kept.
     """
     u = env.unwrapped
-    cams = tuple(u.obs_config.cameras)
-    cols: dict[str, list[np.ndarray]] = {
-        k: [] for k in ("execution", "command", "mismatch", "state", "environment_state", "action")
-    }
-    images: dict[str, list[np.ndarray]] = {c: [] for c in cams}
+    frames = _Frames(tuple(u.obs_config.cameras))
+    out = run_episode(env, operator, seed, on_step=lambda o, i, a, no, ni: frames.add(o, i, ni))
+    return {"frames": frames.arrays(), "meta": _meta(u, operator, out)}
 
-    def hook(obs: Any, info: Any, action: Any, next_obs: Any, next_info: Any) -> None:
-        cols["execution"].append(info["execution"])
-        cols["command"].append(info["command"])
-        cols["mismatch"].append(info["mismatch"])
-        cols["state"].append(obs["state"])
-        cols["environment_state"].append(obs["task_state"])
-        for c in cams:
-            images[c].append(obs["images"][c])
-        cols["action"].append(next_info["command"])  # as sent: after the workspace clip
 
-    out = run_episode(env, operator, seed, on_step=hook)
-    frames = {k: np.asarray(v, dtype=np.float64) for k, v in cols.items()}
-    for c in cams:
-        frames[f"images.{c}"] = np.asarray(images[c], dtype=np.uint8)
-    meta = {
-        "env_id": env.spec.id if env.spec is not None else None,
-        "seed": int(seed),
-        "success": out.success,
-        "stages": out.stages,
-        "steps": out.steps,
-        "terminated": out.terminated,
-        "truncated": out.truncated,
-        "physics_unstable": out.unstable,
-        "controller": asdict(u.episode_controller),
-        "payload_mass": float(u.episode_controller.payload_mass),
-        "object_masses": u.task.episode_params(u.record),
-        "operator": type(getattr(operator, "inner", operator)).__name__,
-        "operator_stats": operator.episode_stats(),
-        "human_model": operator.episode_params() if hasattr(operator, "episode_params") else None,
-    }
-    return {"frames": frames, "meta": meta}
+class _Slot:
+    """One environment of a vector recording: its operator and the episode in progress."""
+
+    def __init__(self, venv: Any, i: int, operator: Any) -> None:
+        self.venv, self.i, self.operator = venv, i, operator
+
+    def start(self, seed: int, obs: dict[str, Any], info: dict[str, Any]) -> None:
+        self.obs, self.info = self.venv.row_obs(obs, self.i), self.venv.row_info(info, self.i)
+        self.operator.reset(self.venv.row_env(self.i), self.obs, self.info)
+        self.frames = _Frames(())
+        self.outcome = EpisodeOutcome.start(seed, self.info)
+
+    def step(self, obs: dict[str, Any], info: dict[str, Any], ended: bool, flags: tuple):
+        """Log the step; the finished episode once it ended, else None."""
+        row_obs, row_info = self.venv.row_obs(obs, self.i), self.venv.row_info(info, self.i)
+        self.frames.add(self.obs, self.info, row_info)
+        self.outcome.tick(row_info)
+        self.obs, self.info = row_obs, row_info
+        if not ended:
+            return None
+        self.outcome.end(*flags, row_info)
+        meta = _meta(self.venv.row_env(self.i), self.operator, self.outcome)
+        return {"frames": self.frames.arrays(), "meta": meta}
+
+
+def simulate_vector(venv: Any, operators: list[Any], first_seed: int) -> Iterator[tuple]:
+    """Episodes of seeds ``first_seed, first_seed + 1, ...`` on an EC2C vector env, in seed
+    order: each environment runs one episode at a time with its own operator, and a finished
+    one starts the next seed. Episode for episode what :func:`simulate_episode` gives."""
+    n = venv.num_envs
+    slots = [_Slot(venv, i, op) for i, op in enumerate(operators)]
+    seeds = list(range(first_seed, first_seed + n))
+    next_seed, wanted, ready = first_seed + n, first_seed, {}
+    obs, info = venv.reset(seed=seeds)
+    for slot, seed in zip(slots, seeds, strict=True):
+        slot.start(seed, obs, info)
+    while True:
+        actions = np.stack([slot.operator(slot.obs, slot.info) for slot in slots])
+        obs, _, terminated, truncated, info = venv.step(actions)
+        restart: dict[int, int] = {}
+        for slot in slots:
+            i = slot.i
+            flags = (bool(terminated[i]), bool(truncated[i]))
+            episode = slot.step(obs, info, any(flags), flags)
+            if episode is not None:
+                ready[episode["meta"]["seed"]] = episode
+                restart[i], next_seed = next_seed, next_seed + 1
+        if restart:
+            mask = np.zeros(n, dtype=bool)
+            mask[list(restart)] = True
+            now = [restart.get(i) for i in range(n)]
+            obs, info = venv.reset(seed=now, options={"reset_mask": mask})
+            for i, seed in restart.items():
+                slots[i].start(seed, obs, info)
+        while wanted in ready:
+            yield wanted, ready.pop(wanted)
+            wanted += 1
 
 
 _WORKER: dict[str, Any] = {}
@@ -108,13 +185,20 @@ def _worker_run(seed: int) -> dict[str, Any]:
 
 
 class _Simulator:
-    """Episodes of consecutive seeds, in seed order, from the main process or a worker pool."""
+    """Episodes of consecutive seeds, in seed order, from the main process (one env, or the
+    vector env with ``num_envs`` > 1) or a worker pool."""
 
-    def __init__(self, spec: dict[str, Any], workers: int, first_seed: int) -> None:
+    def __init__(
+        self, spec: dict[str, Any], workers: int, first_seed: int, num_envs: int = 1
+    ) -> None:
         self.next_seed = first_seed
         self.workers = workers
         self.pool = None
-        if workers > 1:
+        self.vector = None
+        if num_envs > 1:
+            self.env, operators = make_env_and_operator(**spec, num_envs=num_envs)
+            self.vector = simulate_vector(self.env.unwrapped, operators, first_seed)
+        elif workers > 1:
             import multiprocessing as mp
 
             # spawn: the main process holds torch / LeRobot threads, which fork would copy.
@@ -124,6 +208,9 @@ class _Simulator:
             self.env, self.operator = make_env_and_operator(**spec)
 
     def __iter__(self):
+        if self.vector is not None:
+            yield from self.vector
+            return
         while True:
             if self.pool is None:
                 seed = self.next_seed
@@ -144,7 +231,6 @@ class _Simulator:
             self.pool.join()
             self.pool = None
         else:
+            if self.vector is not None:
+                self.vector.close()
             self.env.close()
-
-
-# ---------------------------------------------------------------------- LeRobot side

@@ -42,25 +42,29 @@ def kwargs(**values: Any) -> Kwargs:
 def _settings(value: Any) -> Any:
     """A dataclass as a dict of its non-default fields, recursively (what the key hashes)."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {
+        settings = {
             f.name: _settings(getattr(value, f.name))
             for f in dataclasses.fields(value)
             if getattr(value, f.name) != f.default
         }
+        revision = RECORDING_REVISIONS.get(value.env_id, 1) if isinstance(value, Demos) else 1
+        if revision != 1:
+            settings["recording_revision"] = revision
+        return settings
     if isinstance(value, tuple):
         return [_settings(v) for v in value]
     return value
 
 
-#: Part of every key: bumped whenever what a recording holds changes without a setting changing
-#: (a scripted operator's behaviour), so a cache never serves demonstrations of the old one.
+#: Bumped for a task whenever what its recordings hold changes without a setting changing (a
+#: scripted operator's behaviour), so a cache never serves demonstrations of the old one; a
+#: revision above 1 is part of the key of its demonstrations and of everything made from them.
 #: 2: PlugBlind recorded by PlugBlindOperator, and PlugOperator backing off after a jam.
-RECORDING_REVISION = 2
+RECORDING_REVISIONS: dict[str, int] = {"EC2C-PlugClear-v3": 2, "EC2C-PlugBlind-v3": 2}
 
 
 def _key(obj: Any) -> str:
-    settings = _settings(obj)
-    text = json.dumps([settings, RECORDING_REVISION], sort_keys=True, default=str)
+    text = json.dumps(_settings(obj), sort_keys=True, default=str)
     return hashlib.sha1(text.encode()).hexdigest()[:10]
 
 
