@@ -43,6 +43,7 @@ from ec2c_gym.config import check_int
 from ec2c_gym.constants import WRENCH_DIM
 from ec2c_gym.envs.base import EC2CEnv, as_slice, copy_tree
 from ec2c_gym.scene import as_action
+from ec2c_gym.vector_rows import ROW_FIELDS, BatchRow, RowEpisode, row_view
 
 #: Per-environment info entries besides the stages.
 _INFO_KEYS = (
@@ -57,22 +58,6 @@ _INFO_KEYS = (
     "physics_unstable",
 )
 
-#: MjData fields the task hooks and the TCP wrench read (row views of the batch's arrays).
-_ROW_FIELDS = (
-    "qpos",
-    "qvel",
-    "ctrl",
-    "mocap_pos",
-    "mocap_quat",
-    "eq_active",
-    "xpos",
-    "xmat",
-    "site_xpos",
-    "site_xmat",
-    "geom_xpos",
-    "geom_xmat",
-    "sensordata",
-)
 #: Model fields an episode may change (masses, controller settings): per simulation.
 _EPISODE_MODEL_FIELDS = (
     "body_mass",
@@ -82,16 +67,6 @@ _EPISODE_MODEL_FIELDS = (
     "actuator_biasprm",
     "actuator_delay",
 )
-
-
-class _Row:
-    """One simulation of the batch seen as an ``MjData``: the fields the hooks use."""
-
-    __slots__ = _ROW_FIELDS
-
-    def __init__(self, arrays: dict[str, np.ndarray], i: int) -> None:
-        for name in _ROW_FIELDS:
-            setattr(self, name, arrays[name][i])
 
 
 class EC2CVectorEnv(VectorEnv):
@@ -150,16 +125,16 @@ class EC2CVectorEnv(VectorEnv):
         model = scratch.model
         self.model = model
         self.batch = mjbatch.Batch(model, nsim=n, nthread=threads)
-        self._arrays = {name: self.batch.bind(name) for name in _ROW_FIELDS}
+        self._arrays = {name: self.batch.bind(name) for name in ROW_FIELDS}
         self._qpos = self._arrays["qpos"]
         self._ctrl = self._arrays["ctrl"]
-        self._rows = [_Row(self._arrays, i) for i in range(n)]
+        self._rows = [BatchRow(self._arrays, i) for i in range(n)]
         self._template = {name: getattr(model, name).copy() for name in _EPISODE_MODEL_FIELDS}
         self._expanded: dict[str, np.ndarray] = {}
         self._episode_sig: list[Any] = [None] * n
         self._stacks = _core.ArmStackBatch(scratch.get_state().stack, n)
         self._ctrl_idx = as_slice(self.scene.ctrl_idx)
-        self._records: list[Any] = [None] * n
+        self._episodes = [RowEpisode() for _ in range(n)]
         # Every episode's noise table has the same length: one (N, ticks, dim) array.
         self._noise = np.zeros((n, scratch.noise_ticks, self.task.task_state_dim))
         self._tcp_sites = np.array([a.tcp_site for a in self.scene.arms], dtype=np.int64)
@@ -170,8 +145,6 @@ class EC2CVectorEnv(VectorEnv):
         self._steps = np.zeros(n, dtype=np.int64)
         self._fresh_stacks: dict[int, Any] = {}
         self._rngs: list[np.random.Generator | None] = [None] * n
-        self._seeds: list[int | None] = [None] * n
-        self._controllers: list[Any] = [None] * n
         self._views: list[EC2CEnv | None] = [None] * n
         self._warnings_seen = np.zeros(n, dtype=np.int64)
         self._done = np.zeros(n, dtype=bool)
@@ -193,9 +166,7 @@ class EC2CVectorEnv(VectorEnv):
             s.np_random = self._rngs[i]  # this environment's generator continues
             obs, info = s.reset(options=options)
         self._rngs[i] = s.np_random
-        self._seeds[i] = s.np_random_seed
         st = s.get_state()
-        self._controllers[i] = st.controller
         masses = self.scene.episode_masses(st.record, st.controller)
         self._load_episode_model(i, (st.controller, tuple(sorted(masses.items()))))
         self.batch.state[i] = st.physics
@@ -207,7 +178,13 @@ class EC2CVectorEnv(VectorEnv):
         self._warnings_seen[i] = int(s.data.warning.number.sum())
         self._stacks.set(i, st.stack)
         self._fresh_stacks[i] = st.stack
-        self._records[i], self._noise[i], self._ticks[i] = st.record, st.noise, 0
+        episode = self._episodes[i]
+        episode.record, episode.controller, episode.seed = (
+            st.record,
+            st.controller,
+            s.np_random_seed,
+        )
+        self._noise[i], self._ticks[i] = st.noise, 0
         self._encoder_noise[i] = st.encoder_noise
         self._steps[i] = 0
         return obs, info
@@ -337,10 +314,10 @@ class EC2CVectorEnv(VectorEnv):
     def _run_tasks(self, ids: np.ndarray, info: dict[str, Any]) -> tuple:
         """The task hooks of environments ``ids`` on their rows; fills ``info`` in place."""
         n, task, arms = self.num_envs, self.task, self.scene.arms
-        rows, records = self._rows, self._records
+        rows, episodes = self._rows, self._episodes
         evs, states, wrenches, weighed = [], [], [], []
         for i in ids.tolist():
-            row, record = rows[i], records[i]
+            row, record = rows[i], episodes[i].record
             task.update(row, record)
             ev = task.evaluate(row, record)
             evs.append(ev)
@@ -452,8 +429,10 @@ class EC2CVectorEnv(VectorEnv):
         i = check_int("i", i, 0, self.num_envs - 1)
         view = self._views[i]
         if view is None:
-            cls = _row_view_class(type(self._scratch))
-            view = self._views[i] = cls(self, i)
+            # The registered single-env spec of the id make_vec made (the scratch env has none).
+            spec = gym.spec(self.spec.id) if self.spec is not None else None
+            view = row_view(self._scratch, spec, self._rows[i], self._episodes[i])
+            self._views[i] = view
         return view
 
     @property
@@ -496,57 +475,6 @@ class EC2CVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self._scratch.close()
-
-
-class _RowView:
-    """The state half of a single env over one row of a vector env (see ``row_env``)."""
-
-    def __init__(self, venv: EC2CVectorEnv, i: int) -> None:
-        single = venv.single_env
-        self._venv, self._i = venv, i
-        self.model, self.task, self.scene = single.model, single.task, single.scene
-        self.arms, self.n_arms, self.control_dt = single.arms, single.n_arms, single.control_dt
-        self.obs_config = single.obs_config
-        # The registered single-env spec of the id make_vec made (the scratch env has none).
-        vspec = getattr(venv, "spec", None)
-        self.spec = gym.spec(vspec.id) if vspec is not None else single.spec
-
-    @property
-    def data(self) -> Any:
-        return self._venv._rows[self._i]
-
-    @property
-    def record(self) -> Any:
-        return self._venv._records[self._i]
-
-    @property
-    def episode_controller(self) -> Any:
-        return self._venv._controllers[self._i]
-
-    @property
-    def np_random_seed(self) -> int | None:
-        return self._venv._seeds[self._i]
-
-    def step(self, action: Any) -> Any:
-        raise TypeError("a row of a vector env is stepped by the vector env, not by itself")
-
-    def reset(self, **kwargs: Any) -> Any:
-        raise TypeError("a row of a vector env is reset by the vector env, not by itself")
-
-    def close(self) -> None:
-        pass
-
-
-_ROW_VIEW_CLASSES: dict[type, type] = {}
-
-
-def _row_view_class(env_class: type[EC2CEnv]) -> type:
-    """``env_class`` with its state read from a vector env's row (one class per env class)."""
-    cls = _ROW_VIEW_CLASSES.get(env_class)
-    if cls is None:
-        cls = type(f"{env_class.__name__}Row", (_RowView, env_class), {})
-        _ROW_VIEW_CLASSES[env_class] = cls
-    return cls
 
 
 def vector_entry_point(env_class: type[EC2CEnv]):

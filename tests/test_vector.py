@@ -88,12 +88,12 @@ def test_per_environment_options_and_reset_mask():
     venv = gym.make_vec("EC2C-ConveyorSort-v3", num_envs=2, vectorization_mode="vector_entry_point")
     venv.reset(seed=0, options={"heavy": True, "payload_mass": 0.3})
     u = venv.unwrapped
-    assert [r.heavy for r in u._records] == [True, True]
+    assert [u.row_env(i).heavy for i in range(2)] == [True, True]
     masses = u.batch.expand("body_mass")
     body = u.task.obj_body
     assert masses[:, body].tolist() == [0.35, 0.35]
     u.reset(seed=5, options={"heavy": False, "reset_mask": np.array([False, True])})
-    assert [r.heavy for r in u._records] == [True, False]
+    assert [u.row_env(i).heavy for i in range(2)] == [True, False]
     assert masses[:, body].tolist() == [0.35, 0.05]
 
 
