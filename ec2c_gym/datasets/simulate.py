@@ -1,9 +1,11 @@
-"""The simulation side of recording: one env and operator per process, one episode per seed.
+"""The simulation side of recording: one episode per seed, with the task's operator.
 
 Needs only ec2c-gym itself (no LeRobot): :func:`simulate_episode` returns the frames and the
 episode's metadata as plain numpy arrays and dicts, which :mod:`ec2c_gym.datasets.record`
-writes through LeRobot's API. ``_Simulator`` runs it in worker processes, in seed order
-(:mod:`ec2c_gym.datasets.record_ray` runs it on Ray).
+writes through LeRobot's API. ``_Simulator`` runs it in this process or in worker processes, in
+seed order (:mod:`ec2c_gym.datasets.record_ray` runs it on Ray); :func:`simulate_vector` runs
+N episodes at once on the vector env, one operator per environment, and gives the same
+episodes in the same order.
 """
 
 from __future__ import annotations
@@ -123,13 +125,14 @@ class _Slot:
         self.frames = _Frames(())
         self.outcome = EpisodeOutcome.start(seed, self.info)
 
-    def step(self, obs: dict[str, Any], info: dict[str, Any], ended: bool, flags: tuple):
-        """Log the step; the finished episode once it ended, else None."""
+    def step(self, obs: dict[str, Any], info: dict[str, Any], flags: tuple[bool, bool]):
+        """Log the step (``flags``: terminated, truncated); the finished episode once it
+        ended, else None."""
         row_obs, row_info = self.venv.row_obs(obs, self.i), self.venv.row_info(info, self.i)
         self.frames.add(self.obs, self.info, row_info)
         self.outcome.tick(row_info)
         self.obs, self.info = row_obs, row_info
-        if not ended:
+        if not any(flags):
             return None
         self.outcome.end(*flags, row_info)
         meta = _meta(self.venv.row_env(self.i), self.operator, self.outcome)
@@ -154,7 +157,7 @@ def simulate_vector(venv: Any, operators: list[Any], first_seed: int) -> Iterato
         for slot in slots:
             i = slot.i
             flags = (bool(terminated[i]), bool(truncated[i]))
-            episode = slot.step(obs, info, any(flags), flags)
+            episode = slot.step(obs, info, flags)
             if episode is not None:
                 ready[episode["meta"]["seed"]] = episode
                 restart[i], next_seed = next_seed, next_seed + 1
