@@ -1,6 +1,6 @@
 """ec2c-gym: Gymnasium environments with the command-execution gap of a low-cost arm.
 
-Importing the package registers the environment ids (``gym.make("EC2C-PlugBlind-v3")``).
+Importing the package registers the environment ids (``gym.make("EC2C-PlugBlind-v4")``).
 """
 
 from __future__ import annotations
@@ -34,12 +34,12 @@ __version__ = "0.1.0"
 
 #: Registered ids and their env classes (each task's ``episode_s`` sets the time limit).
 ENV_SPECS: dict[str, type[EC2CEnv]] = {
-    "EC2C-PlugClear-v3": PlugClearEnv,
-    "EC2C-PlugBlind-v3": PlugBlindEnv,
-    "EC2C-ConveyorSort-v3": ConveyorSortEnv,
-    "EC2C-Wipe-v3": WipeEnv,
-    "EC2C-Toss-v3": TossEnv,
-    "EC2C-Microwave-v3": MicrowaveEnv,
+    "EC2C-PlugClear-v4": PlugClearEnv,
+    "EC2C-PlugBlind-v4": PlugBlindEnv,
+    "EC2C-ConveyorSort-v4": ConveyorSortEnv,
+    "EC2C-Wipe-v4": WipeEnv,
+    "EC2C-Toss-v4": TossEnv,
+    "EC2C-Microwave-v4": MicrowaveEnv,
 }
 
 for _env_id, _cls in ENV_SPECS.items():

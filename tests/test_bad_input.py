@@ -9,7 +9,7 @@ import pytest
 from ec2c_gym import _core
 from ec2c_gym.runtime import ChunkRunner
 
-ENV = "EC2C-PlugClear-v3"
+ENV = "EC2C-PlugClear-v4"
 
 
 @pytest.fixture()

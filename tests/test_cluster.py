@@ -13,7 +13,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-ENV = "EC2C-PlugClear-v3"
+ENV = "EC2C-PlugClear-v4"
 
 
 @pytest.fixture(scope="module")

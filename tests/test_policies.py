@@ -25,7 +25,7 @@ from ec2c_gym.policies.spec import PolicySpec
 from ec2c_gym.policies.train import TrainError, train
 from ec2c_gym.runtime import ChunkRunner
 
-ENV = "EC2C-PlugClear-v3"
+ENV = "EC2C-PlugClear-v4"
 
 
 @pytest.fixture(scope="module")

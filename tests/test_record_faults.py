@@ -25,7 +25,7 @@ from ec2c_gym.datasets.store import STATE_DIR, Store
 
 record_module = importlib.import_module("ec2c_gym.datasets.record")
 
-ENV = "EC2C-PlugClear-v3"
+ENV = "EC2C-PlugClear-v4"
 KW = {"part_size": 1, "progress": False, "human_model": False}
 #: Transitions of a fresh 3-episode recording (part size 1), and of extending 2 to 3 episodes.
 FRESH = ["created", "part-finished", "part-listed", "phase-merging", "merged"]

@@ -396,7 +396,7 @@ class LinePolicy:
 
 @pytest.fixture(scope="module")
 def env():
-    e = gym.make("EC2C-PlugClear-v3", max_episode_steps=STEPS)
+    e = gym.make("EC2C-PlugClear-v4", max_episode_steps=STEPS)
     yield e
     e.close()
 

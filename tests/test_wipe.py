@@ -15,21 +15,21 @@ EPISODES = 50
 
 
 def test_operator_strict_success_rate():
-    env = gym.make("EC2C-Wipe-v3")
+    env = gym.make("EC2C-Wipe-v4")
     strict = effective = pushed = 0
     for seed in range(EPISODES):
         ep = rollout(env, WipeOperator(), seed, record=False)
         strict += ep.success
         effective += ep.stages["effective"]
         pushed += ep.stages["pushed_away"]
-    print(f"EC2C-Wipe-v3: operator strict {strict}/{EPISODES}, effective {effective}/{EPISODES}")
+    print(f"EC2C-Wipe-v4: operator strict {strict}/{EPISODES}, effective {effective}/{EPISODES}")
     assert strict >= 0.8 * EPISODES
     assert pushed == 0
 
 
 def test_wiping_at_the_surface_leaves_residue():
     """Without a pressing offset (command at the surface) the servo's sag alone is too weak."""
-    env = gym.make("EC2C-Wipe-v3")
+    env = gym.make("EC2C-Wipe-v4")
     fractions = []
     for seed in range(3):
         rollout(env, WipeOperator(press_force=None), seed, record=False)
@@ -39,7 +39,7 @@ def test_wiping_at_the_surface_leaves_residue():
 
 
 def test_command_replay_wipes_and_execution_replay_leaves_residue():
-    env = gym.make("EC2C-Wipe-v3")
+    env = gym.make("EC2C-Wipe-v4")
     for seed in range(2):
         ep = rollout(env, WipeOperator(), seed)
         assert ep.success
@@ -50,7 +50,7 @@ def test_command_replay_wipes_and_execution_replay_leaves_residue():
 
 
 def test_erases_only_while_sliding_with_enough_force():
-    env = gym.make("EC2C-Wipe-v3", render_mode="rgb_array", render_size=(64, 64))
+    env = gym.make("EC2C-Wipe-v4", render_mode="rgb_array", render_size=(64, 64))
     obs, info = env.reset(seed=0)
     op = WipeOperator()
     op.reset(env, obs, info)
@@ -79,7 +79,7 @@ def test_erases_only_while_sliding_with_enough_force():
 
 
 def test_pressing_too_hard_pushes_the_body_away_and_fails():
-    env = gym.make("EC2C-Wipe-v3")
+    env = gym.make("EC2C-Wipe-v4")
     obs, info = env.reset(seed=0)
     op = WipeOperator(press_force=40.0)
     op.reset(env, obs, info)
@@ -94,7 +94,7 @@ def test_pressing_too_hard_pushes_the_body_away_and_fails():
 
 
 def test_ink_and_microwave_are_randomised_and_reset():
-    env = gym.make("EC2C-Wipe-v3")
+    env = gym.make("EC2C-Wipe-v4")
     u = env.unwrapped
     seen = []
     for seed in range(5):
@@ -112,7 +112,7 @@ def test_ink_and_microwave_are_randomised_and_reset():
 
 
 def test_masses_come_from_keywords_without_compounding():
-    env = gym.make("EC2C-Wipe-v3", microwave_mass=5.0, wiper_mass=0.2, payload_mass=0.5)
+    env = gym.make("EC2C-Wipe-v4", microwave_mass=5.0, wiper_mass=0.2, payload_mass=0.5)
     u = env.unwrapped
     for seed in range(3):
         env.reset(seed=seed)
@@ -132,11 +132,11 @@ def test_masses_come_from_keywords_without_compounding():
 )
 def test_bad_keyword_arguments_raise_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("EC2C-Wipe-v3", **kwargs)
+        gym.make("EC2C-Wipe-v4", **kwargs)
 
 
 def test_tcp_wrench_sees_the_pressing_force():
-    env = gym.make("EC2C-Wipe-v3")
+    env = gym.make("EC2C-Wipe-v4")
     obs, info = env.reset(seed=0)
     op = WipeOperator()
     op.reset(env, obs, info)
@@ -176,7 +176,7 @@ def _pad_data(u, force_n):
 def test_only_a_sustained_flat_wipe_in_the_force_and_speed_range_erases(
     force, ticks, step_m, tilt_rad, erases
 ):
-    env = gym.make("EC2C-Wipe-v3")
+    env = gym.make("EC2C-Wipe-v4")
     env.reset(seed=0)
     u = env.unwrapped
     task, record = u.task, u.record
@@ -201,11 +201,11 @@ def test_the_erase_threshold_is_a_keyword_that_decides_erasing():
 
     outcomes = {}
     for force in (10.0, 25.0):
-        env = gym.make("EC2C-Wipe-v3", erase_force=force)
+        env = gym.make("EC2C-Wipe-v4", erase_force=force)
         assert env.unwrapped.task.erase_force == force
-        outcomes[force] = run_episode(env, make_operator("EC2C-Wipe-v3"), seed=1)
+        outcomes[force] = run_episode(env, make_operator("EC2C-Wipe-v4"), seed=1)
     # The scripted press erases at the default threshold and leaves the ink at 25 N.
     assert outcomes[10.0].success and not outcomes[25.0].success
     assert not outcomes[25.0].stages["effective"]
     with pytest.raises(ValueError, match="erase_force"):
-        gym.make("EC2C-Wipe-v3", erase_force=1.0)
+        gym.make("EC2C-Wipe-v4", erase_force=1.0)

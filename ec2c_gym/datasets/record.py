@@ -73,12 +73,12 @@ LEROBOT_HINT = 'recording needs LeRobot 0.4: pip install "ec2c-gym[lerobot]"'
 
 #: The task string of each id (LeRobot's per-frame language instruction).
 TASKS: dict[str, str] = {
-    "EC2C-PlugClear-v3": "Grasp the two-prong plug and insert it into the socket.",
-    "EC2C-PlugBlind-v3": "Grasp the flanged plug and insert it into the socket.",
-    "EC2C-ConveyorSort-v3": "Pick the box from the conveyor and drop it in the bin for its weight.",
-    "EC2C-Wipe-v3": "Wipe the ink off the top of the microwave.",
-    "EC2C-Toss-v3": "Grasp the cube and toss it into the bin.",
-    "EC2C-Microwave-v3": "Press the button to open the microwave, put the object inside, close it.",
+    "EC2C-PlugClear-v4": "Grasp the two-prong plug and insert it into the socket.",
+    "EC2C-PlugBlind-v4": "Grasp the flanged plug and insert it into the socket.",
+    "EC2C-ConveyorSort-v4": "Pick the box from the conveyor and drop it in the bin for its weight.",
+    "EC2C-Wipe-v4": "Wipe the ink off the top of the microwave.",
+    "EC2C-Toss-v4": "Grasp the cube and toss it into the bin.",
+    "EC2C-Microwave-v4": "Press the button to open the microwave, put the object inside, close it.",
 }
 
 #: Pose component names of one arm.

@@ -44,7 +44,7 @@ it) and the task state included.
 Worked example (record, then the data of an EC2C policy at the paper's 20 Hz with a 9-step
 history and a 30-step horizon)::
 
-    ec2c-gym record --env EC2C-ConveyorSort-v3 --episodes 200 --out data/conveyor --workers 2
+    ec2c-gym record --env EC2C-ConveyorSort-v4 --episodes 200 --out data/conveyor --workers 2
 
     from ec2c_gym.datasets.views import TrainingView
 

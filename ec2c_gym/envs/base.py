@@ -64,6 +64,10 @@ def _close_all(renderers: dict) -> None:
 
 #: The changes every task shares, newest first; each env's docstring ends with them.
 SHARED_HISTORY: dict[str, str] = {
+    "v4": "the table's render grid is 5 cm (was 1 cm): a 96 x 96 frame renders in about 1.1 ms "
+    "instead of 3 ms on a software renderer, and camera pixels differ from v3's by at most a "
+    "few intensity levels where the light falls on the table; physics, state observations, "
+    "rewards and the operators are as in v3.",
     "v3": "dense staged rewards for learning: the task's reward terms (see Rewards) weighed by "
     "``reward_weights`` (or ``sparse_reward=True``: success only), each weighted term in "
     "``info['reward_<term>']``; physics, observations and the operators are as in v2.",

@@ -60,7 +60,7 @@ def _settings(value: Any) -> Any:
 #: scripted operator's behaviour), so a cache never serves demonstrations of the old one; a
 #: revision above 1 is part of the key of its demonstrations and of everything made from them.
 #: 2: PlugBlind recorded by PlugBlindOperator, and PlugOperator backing off after a jam.
-RECORDING_REVISIONS: dict[str, int] = {"EC2C-PlugClear-v3": 2, "EC2C-PlugBlind-v3": 2}
+RECORDING_REVISIONS: dict[str, int] = {"EC2C-PlugClear-v4": 2, "EC2C-PlugBlind-v4": 2}
 
 
 def _key(obj: Any) -> str:
@@ -69,7 +69,7 @@ def _key(obj: Any) -> str:
 
 
 def _short(env_id: str) -> str:
-    """``EC2C-PlugClear-v3`` -> ``PlugClear``."""
+    """``EC2C-PlugClear-v4`` -> ``PlugClear``."""
     return env_id.split("-")[1] if env_id.count("-") >= 2 else env_id
 
 

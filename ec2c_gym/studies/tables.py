@@ -18,12 +18,12 @@ from dataclasses import dataclass, replace
 
 from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
 
-PLUG_CLEAR, PLUG_BLIND = "EC2C-PlugClear-v3", "EC2C-PlugBlind-v3"
+PLUG_CLEAR, PLUG_BLIND = "EC2C-PlugClear-v4", "EC2C-PlugBlind-v4"
 CONVEYOR, WIPE, TOSS, MICROWAVE = (
-    "EC2C-ConveyorSort-v3",
-    "EC2C-Wipe-v3",
-    "EC2C-Toss-v3",
-    "EC2C-Microwave-v3",
+    "EC2C-ConveyorSort-v4",
+    "EC2C-Wipe-v4",
+    "EC2C-Toss-v4",
+    "EC2C-Microwave-v4",
 )
 #: Demonstrations per task (ConveyorSort: 75 of each mass on average).
 DEMOS = {PLUG_CLEAR: 100, PLUG_BLIND: 100, CONVEYOR: 150, WIPE: 100, TOSS: 100, MICROWAVE: 100}

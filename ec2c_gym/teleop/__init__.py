@@ -9,12 +9,12 @@ from ec2c_gym.teleop.wipe import WipeOperator
 
 #: The scripted operator of each registered task id.
 OPERATORS: dict[str, type[ScriptedOperator]] = {
-    "EC2C-PlugClear-v3": PlugOperator,
-    "EC2C-PlugBlind-v3": PlugBlindOperator,
-    "EC2C-ConveyorSort-v3": ConveyorOperator,
-    "EC2C-Wipe-v3": WipeOperator,
-    "EC2C-Toss-v3": TossOperator,
-    "EC2C-Microwave-v3": MicrowaveOperator,
+    "EC2C-PlugClear-v4": PlugOperator,
+    "EC2C-PlugBlind-v4": PlugBlindOperator,
+    "EC2C-ConveyorSort-v4": ConveyorOperator,
+    "EC2C-Wipe-v4": WipeOperator,
+    "EC2C-Toss-v4": TossOperator,
+    "EC2C-Microwave-v4": MicrowaveOperator,
 }
 
 

@@ -31,6 +31,9 @@
 
   <worldbody>
     <light name="key" pos="0.3 -0.5 1.2" dir="0 0.4 -1" castshadow="false" diffuse="0.5 0.5 0.5"/>
-    <geom name="table" class="world" type="plane" size="1.0 1.0 0.01" material="table"/>
+    <!-- The third size is the render grid (MuJoCo lights planes per vertex): 5 cm, as
+         Menagerie's floors. A 1 cm grid made the table 40,000 quads, 1.5 of the 3 ms that a
+         96 x 96 frame took on a software renderer. -->
+    <geom name="table" class="world" type="plane" size="1.0 1.0 0.05" material="table"/>
   </worldbody>
 </mujoco>
