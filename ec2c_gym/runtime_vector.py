@@ -123,10 +123,7 @@ class VectorChunkRunner:
                     if queue:
                         restart[slot] = queue.pop(0)
             if restart:
-                mask = np.zeros(n, dtype=bool)
-                mask[list(restart)] = True
-                seeds_now = [restart[i][1] if i in restart else None for i in range(n)]
-                obs, info = venv.reset(seed=seeds_now, options={"reset_mask": mask})
+                obs, info = venv.reset_rows({i: seed for i, (_, seed) in restart.items()})
                 for slot, (k, seed) in restart.items():
                     running[slot] = (k, self._start(slot, seed, obs, info))
         return [reports[k] for k in range(len(reports))]

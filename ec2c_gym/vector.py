@@ -239,6 +239,14 @@ class EC2CVectorEnv(VectorEnv):
         self._last_obs, self._last_info = obs, self._batch_infos(infos)
         return obs, copy_tree(self._last_info)
 
+    def reset_rows(self, seeds: dict[int, int]) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Reset environments ``i`` with seeds ``seeds[i]`` only (the others keep running):
+        :meth:`reset` with those seeds and a ``reset_mask``."""
+        mask = np.zeros(self.num_envs, dtype=bool)
+        mask[list(seeds)] = True
+        now = [seeds.get(i) for i in range(self.num_envs)]
+        return self.reset(seed=now, options={"reset_mask": mask})
+
     # ------------------------------------------------------------------ step
     def step(
         self, actions: np.ndarray

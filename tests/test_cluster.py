@@ -144,13 +144,7 @@ def test_a_reproduction_on_ray_equals_the_local_one(tmp_path, ray_runtime):
     ],
 )
 def test_bad_addresses_exit_2_with_one_line(tmp_path, args):
-    proc = subprocess.run(
-        [sys.executable, "-m", "ec2c_gym.cli", *args],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=120,
-    )
+    proc = _run(tmp_path, *args, timeout=120)
     assert proc.returncode == 2, proc.stderr[-2000:]
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Ray" in lines[0], lines
@@ -178,12 +172,17 @@ def test_the_readme_ray_recipes_run_as_written(tmp_path):
     assert (tmp_path / "reproduce_out/horizon_ablation.md").is_file()
 
 
-def _cli(cwd: Path, *args: str) -> None:
-    proc = subprocess.run(
+def _run(cwd: Path, *args: str, timeout: float) -> subprocess.CompletedProcess:
+    """``ec2c-gym ARGS`` in ``cwd``, its output captured."""
+    return subprocess.run(
         [sys.executable, "-m", "ec2c_gym.cli", *args],
         capture_output=True,
         text=True,
         cwd=cwd,
-        timeout=900,
+        timeout=timeout,
     )
+
+
+def _cli(cwd: Path, *args: str) -> None:
+    proc = _run(cwd, *args, timeout=900)
     assert proc.returncode == 0, (args, proc.stderr[-2000:])

@@ -162,10 +162,7 @@ def simulate_vector(venv: Any, operators: list[Any], first_seed: int) -> Iterato
                 ready[episode["meta"]["seed"]] = episode
                 restart[i], next_seed = next_seed, next_seed + 1
         if restart:
-            mask = np.zeros(n, dtype=bool)
-            mask[list(restart)] = True
-            now = [restart.get(i) for i in range(n)]
-            obs, info = venv.reset(seed=now, options={"reset_mask": mask})
+            obs, info = venv.reset_rows(restart)
             for i, seed in restart.items():
                 slots[i].start(seed, obs, info)
         while wanted in ready:

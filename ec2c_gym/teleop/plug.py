@@ -261,6 +261,7 @@ class PlugBlindOperator(PlugOperator):
         return 0.012  # it cannot see how deep the prongs are: lift clear of any
 
     def on_jam(self) -> None:
+        self.corrections += 1
         if self.correction == "side_view" and not self.side_view:
             # From now on it watches the prongs from the side, as the privileged operator does.
             self.side_view = True
@@ -271,11 +272,8 @@ class PlugBlindOperator(PlugOperator):
             return self._slide(info)
         jams = self.retries
         cmd = super().__call__(obs, info)
-        if self.retries > jams:
-            self.corrections += 1
-            if self.correction == "side_view":
-                return cmd  # the base operator pulled out to realign (see on_jam)
-            # Search by feel instead of realigning.
+        if self.retries > jams and self.correction == "spiral":
+            # The base operator felt a jam and pulled out to realign: search by feel instead.
             self.retries -= 1
             self.phase = "insert"
             z = float(info["execution"][2])
