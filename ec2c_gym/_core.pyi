@@ -15,8 +15,8 @@ Conventions
   :class:`NonFiniteError`; inputs that cannot be converted to float64 raise :class:`TypeError`.
 """
 
-from collections.abc import Sequence
-from typing import Literal, TypedDict
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal, TypedDict
 
 import numpy as np
 import numpy.typing as npt
@@ -276,6 +276,65 @@ class ArmStackBatch:
         :class:`Observation`, each with a leading ``n`` axis."""
     def current(self) -> dict[str, _F64]:
         """The batched observation of the current state, recording nothing."""
+
+class TaskHooks:
+    """One task's compiled hooks (``rust/tasks/``): the mechanisms, the evaluation, the task
+    state, the TCP wrench and the reward of one tick, over one simulation or N at once. Both
+    envs call :meth:`tick` once per step. Built by :meth:`ec2c_gym.tasks.Task.bind`."""
+
+    def __init__(self, kind: str, config: Mapping[str, float | Sequence[float]]) -> None:
+        """The hooks of ``kind`` (``plug``, ``conveyor``, ``microwave``, ``toss``, ``wipe`` or
+        ``fixture``) from its ids and constants by name; every name must be used (a misspelt
+        or missing one raises :class:`CoreError`). Pickling rebuilds them from both."""
+    def __reduce__(self) -> tuple[type[TaskHooks], tuple[str, dict[str, list[float]]]]: ...
+    @property
+    def kind(self) -> str: ...
+    @property
+    def stage_names(self) -> list[str]: ...
+    @property
+    def term_names(self) -> list[str]: ...
+    @property
+    def measure_names(self) -> list[str]: ...
+    @property
+    def state_dim(self) -> int: ...
+    @property
+    def n_arms(self) -> int: ...
+    def layout(self) -> dict[str, list[tuple[str, int, int, str]]]:
+        """``{"params": [...], "live": [...]}``: each record field as ``(name, offset, length,
+        kind)``, kind ``f`` (real), ``b`` (flag, 0 or 1) or ``i`` (whole number)."""
+    def tick(
+        self,
+        fields: tuple[_F64, ...],
+        eq_active: npt.NDArray[Any],
+        params: _F64,
+        live: _F64,
+        ids: npt.NDArray[np.int64] | None,
+        update: bool,
+        weights: Sequence[float],
+        noise: _F64,
+        ticks: npt.NDArray[np.int64],
+    ) -> tuple[
+        _F64,
+        _F64,
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        _F64,
+        _F64,
+        _F64,
+    ]:
+        """One tick of environments ``ids`` (strictly increasing; None: all).
+
+        ``fields``: the MjData fields ``qpos, qvel, xpos, xmat, site_xpos, geom_xpos,
+        geom_xmat, sensordata``, each with a leading N axis and C-contiguous rows (a
+        ``mujoco.batch`` view or an MjData field's ``[None]``); ``eq_active`` (N, neq), written
+        where a latch changes; ``params`` and ``live`` (N, ...) or, with N = 1, 1-D; ``noise``
+        (N, T, state_dim) and ``ticks`` (N,): row ``ticks[i] % T`` is added to the task state.
+        With ``update`` the mechanisms run first (they write ``live`` and ``eq_active``).
+
+        Returns ``(reward (N,), weighted terms (N, K), stages (N, S), success (N,), failed
+        (N,), measures (N, M), task state (N, D), TCP wrench (N, 6 n_arms))``, zero outside
+        ``ids``. Raises :class:`ShapeError` / :class:`CoreError` before writing anything."""
 
 def pose_mismatch(c: _ArrayLike, e: _ArrayLike) -> _F64:
     """Mismatch ``c ⊖ e`` ``(7,)`` of two 7-D poses (see the module docstring)."""

@@ -19,7 +19,7 @@ import numpy as np
 
 from ec2c_gym.constants import MJCF_DIR, TCP_SITE, WRIST_BODY
 from ec2c_gym.envs.base import EC2CEnv
-from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord
+from ec2c_gym.tasks.base import Task, TaskRecord
 
 #: The paper's two test configurations (joint angles, rad) and Table 2.
 POSES: dict[str, tuple[float, ...]] = {
@@ -61,6 +61,7 @@ class StiffnessResult:
 class StiffnessTask(Task):
     """The bare arm with a probe and a wall (not a task to solve; the characterisation's rig)."""
 
+    kind: ClassVar[str] = "fixture"
     xml_file: ClassVar[str] = "arx_r5/scene.xml"
     task_state_dim: ClassVar[int] = 0
     state_kinds: ClassVar[str] = ""
@@ -115,19 +116,13 @@ class StiffnessTask(Task):
         model.key_ctrl[k, 6:8] = 0.0
         return model
 
-    def bind(self, model: mujoco.MjModel, arms: list) -> None:
+    def resolve(self, model: mujoco.MjModel, arms: list) -> None:
         self.wall_mocap = int(model.body("wall").mocapid[0])
         self.probe = int(model.geom("probe").id)
 
     def reset(self, data, rng: np.random.Generator, options: dict) -> TaskRecord:
         data.mocap_pos[self.wall_mocap] = (0.0, 0.0, -1.0)
-        return TaskRecord()
-
-    def evaluate(self, data, record: TaskRecord) -> Evaluation:
-        return Evaluation({}, False, (0.0,))
-
-    def task_state(self, data, record: TaskRecord) -> np.ndarray:
-        return np.zeros(0)
+        return self.new_record()
 
 
 class StiffnessRig(EC2CEnv):

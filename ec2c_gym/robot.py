@@ -62,8 +62,6 @@ class Arm:
         #: sensordata addresses of the contact sensors summed into the TCP wrench.
         self.sensor_adrs = tuple(int(model.sensor(s).adr[0]) for s in sensors)
         self.kinematics = self._kinematics(model, joints)
-        #: Base orientation in the world (None: identity), see :meth:`cache_base_frame`.
-        self.base_rotation: np.ndarray | None = None
         # Nominal gains, read once so that scaling never compounds.
         self.nominal_kp = model.actuator_gainprm[self.arm_actuators, 0].copy()
         self.nominal_kv = -model.actuator_biasprm[self.arm_actuators, 2].copy()
@@ -117,38 +115,3 @@ class Arm:
         so that scaling the inertia with the mass keeps it one."""
         mass = float(model.body_mass[self.payload_body])
         return mass, np.full(3, 0.4 * mass * _PAYLOAD_RADIUS_M**2)
-
-    def tcp_wrench(self, data: mujoco.MjData) -> np.ndarray:
-        """Net contact wrench that the environment exerts on the gripper (and a held tool).
-
-        Force (N) then torque (N m) about the TCP point, both in the arm's base frame. Pressing
-        down on a table reads a positive z force.
-        """
-        px, py, pz = data.site_xpos[self.tcp_site].tolist()
-        w = [0.0] * 6
-        found = False
-        for adr in self.sensor_adrs:
-            s = data.sensordata[adr : adr + 10].tolist()
-            if s[0] == 0.0:
-                continue
-            found = True
-            # The sensor reports what the gripper exerts on the rest (at the force centroid
-            # s[7:10]); negate for the reaction and move the torque to the TCP. Scalar
-            # arithmetic: numpy's per-call overhead on 3-vectors would dominate the step.
-            fx, fy, fz = -s[1], -s[2], -s[3]
-            rx, ry, rz = s[7] - px, s[8] - py, s[9] - pz
-            w[0] += fx
-            w[1] += fy
-            w[2] += fz
-            w[3] += -s[4] + ry * fz - rz * fy
-            w[4] += -s[5] + rz * fx - rx * fz
-            w[5] += -s[6] + rx * fy - ry * fx
-        wrench = np.array(w)
-        if not found or self.base_rotation is None:
-            return wrench
-        return (wrench.reshape(2, 3) @ self.base_rotation).ravel()
-
-    def cache_base_frame(self, data: mujoco.MjData) -> None:
-        """Remember the base's orientation (fixed bodies: call once after ``mj_forward``)."""
-        rot = data.xmat[self.base_body].reshape(3, 3).copy()
-        self.base_rotation = None if np.allclose(rot, np.eye(3), atol=1e-12) else rot

@@ -5,12 +5,12 @@
 env made with ``gym.make(id, ...)``, reset with seed ``seed + i`` and given row ``i`` of every
 action (tested for every id).
 
-Per step there is no Python loop over environments in the physics and robot-stack path: one
-``ArmStackBatch.command`` call (IK of all N commands), one ``Batch.step`` (all N simulations on
-the batch's thread pool, the GIL released), one ``ArmStackBatch.observe_qpos`` call (FK,
-mismatch and history of all N arms). The task hooks (mechanisms, evaluation, task state) run
-per environment on row views of the batch's arrays, as the single env runs them on its
-``MjData``.
+Per step there is no Python loop over environments: one ``ArmStackBatch.command`` call (IK of
+all N commands), one ``Batch.step`` (all N simulations on the batch's thread pool, the GIL
+released), one ``ArmStackBatch.observe_qpos`` call (FK, mismatch and history of all N arms) and
+one ``TaskHooks.tick`` call (the compiled task hooks: mechanisms, evaluation, task state with
+its noise, TCP wrench and reward of all N environments, on the batch's arrays), the call the
+single env makes on its ``MjData``. The N task records are rows of two (N, ...) arrays.
 
 Resets run the single env's own reset on a private scratch env (same task and settings), so
 every episode is drawn exactly as a single env draws it; the scratch's integration state, task
@@ -40,9 +40,9 @@ from mujoco import batch as mjbatch
 
 from ec2c_gym import _core
 from ec2c_gym.config import check_int
-from ec2c_gym.constants import WRENCH_DIM
 from ec2c_gym.envs.base import EC2CEnv, as_slice, copy_tree
 from ec2c_gym.scene import as_action
+from ec2c_gym.tasks.base import HOOK_FIELDS
 from ec2c_gym.vector_rows import ROW_FIELDS, BatchRow, RowEpisode, row_view
 
 #: Per-environment info entries besides the stages.
@@ -129,6 +129,12 @@ class EC2CVectorEnv(VectorEnv):
         self._qpos = self._arrays["qpos"]
         self._ctrl = self._arrays["ctrl"]
         self._rows = [BatchRow(self._arrays, i) for i in range(n)]
+        self._hook_fields = tuple(self._arrays[name] for name in HOOK_FIELDS)
+        # The task records of the N environments: rows of these, seen through fixed views.
+        first = scratch.task.new_record()
+        self._params = np.zeros((n, first.params.size))
+        self._live = np.zeros((n, first.live.size))
+        self._records = [first.view(self._params[i], self._live[i]) for i in range(n)]
         self._template = {name: getattr(model, name).copy() for name in _EPISODE_MODEL_FIELDS}
         self._expanded: dict[str, np.ndarray] = {}
         self._episode_sig: list[Any] = [None] * n
@@ -178,9 +184,10 @@ class EC2CVectorEnv(VectorEnv):
         self._warnings_seen[i] = int(s.data.warning.number.sum())
         self._stacks.set(i, st.stack)
         self._fresh_stacks[i] = st.stack
+        self._params[i], self._live[i] = st.record.params, st.record.live
         episode = self._episodes[i]
         episode.record, episode.controller, episode.seed = (
-            st.record,
+            self._records[i],
             st.controller,
             s.np_random_seed,
         )
@@ -258,9 +265,11 @@ class EC2CVectorEnv(VectorEnv):
         resetting = self._done.copy() if next_step else np.zeros(self.num_envs, dtype=bool)
         reset_results = {i: self._reset_one(i, None, None) for i in np.flatnonzero(resetting)}
         out, clipped, ik_ok, unstable = self._advance(actions, resetting)
-        info = self._step_info(out, clipped, ik_ok, unstable)
         ok = ~(resetting | unstable)
-        rewards, terminated, task_states = self._run_tasks(np.flatnonzero(ok), info)
+        hooks = self._run_hooks(np.flatnonzero(ok))
+        rewards, _, _, success, failed, _, task_states, _ = hooks
+        info = self._step_info(out, clipped, ik_ok, unstable, hooks)
+        terminated = (success & self.task.terminate_on_success) | failed
         truncated = unstable | (ok & ~terminated & (self._steps >= self._limit))
         obs = self._batched_obs(out, task_states)
         self._repeat_last(np.flatnonzero(unstable), obs, info)
@@ -319,43 +328,23 @@ class EC2CVectorEnv(VectorEnv):
         self._fresh_stacks.clear()
         return out, clipped, ik_ok, unstable
 
-    def _run_tasks(self, ids: np.ndarray, info: dict[str, Any]) -> tuple:
-        """The task hooks of environments ``ids`` on their rows; fills ``info`` in place."""
-        n, task, arms = self.num_envs, self.task, self.scene.arms
-        rows, episodes = self._rows, self._episodes
-        evs, states, wrenches, weighed = [], [], [], []
-        for i in ids.tolist():
-            row, record = rows[i], episodes[i].record
-            task.update(row, record)
-            ev = task.evaluate(row, record)
-            evs.append(ev)
-            weighed.append(self.reward.weigh(ev.terms))
-            if self._has_task_state:
-                states.append(task.task_state(row, record))
-            if len(arms) == 1:
-                wrenches.append(arms[0].tcp_wrench(row))
-            else:
-                wrenches.append(np.concatenate([a.tcp_wrench(row) for a in arms]))
-        rewards = np.zeros(n)
-        terminated = np.zeros(n, dtype=bool)
-        task_states = np.zeros((n, task.task_state_dim))
-        if not evs:
-            return rewards, terminated, task_states
-        success = np.array([ev.success for ev in evs], dtype=bool)
-        failed = np.array([ev.failed for ev in evs], dtype=bool)
-        rewards[ids] = [r for r, _ in weighed]
-        weighted = np.array([w for _, w in weighed])
-        for k, key in enumerate(self.reward.info_keys):
-            info[key][ids] = weighted[:, k]
-        terminated[ids] = (success & task.terminate_on_success) | failed
-        info["is_success"][ids] = success
-        info["tcp_wrench"][ids] = wrenches
-        for key in self._stage_keys:
-            info["stages"][key][ids] = [ev.stages[key] for ev in evs]
-        if states:
-            ticks = self._ticks[ids] % self._noise.shape[1]
-            task_states[ids] = np.array(states) + self._noise[ids, ticks]
-        return rewards, terminated, task_states
+    def _run_hooks(self, ids: np.ndarray) -> tuple:
+        """The compiled task hooks of environments ``ids``, one call (``TaskHooks.tick``).
+
+        The other environments' rewards, flags and task states are 0: their rows are reset
+        or repeat their last observation.
+        """
+        return self.task.hooks.tick(
+            self._hook_fields,
+            self._arrays["eq_active"],
+            self._params,
+            self._live,
+            ids,
+            True,
+            self.reward.weights,
+            self._noise,
+            self._ticks,
+        )
 
     def _repeat_last(self, ids: np.ndarray, obs: dict[str, Any], info: dict[str, Any]) -> None:
         """Never hand out the non-finite state: repeat the last valid observation."""
@@ -389,29 +378,31 @@ class EC2CVectorEnv(VectorEnv):
         return obs
 
     def _step_info(
-        self, out: dict[str, np.ndarray], clipped: np.ndarray, ik_ok: np.ndarray, unstable
+        self, out: dict[str, np.ndarray], clipped: np.ndarray, ik_ok: np.ndarray, unstable, hooks
     ) -> dict[str, Any]:
-        """This step's batched info, filled per environment by :meth:`step`."""
+        """This step's batched info from the stack's and the hooks' outputs."""
         n, every = self.num_envs, np.ones(self.num_envs, dtype=bool)
+        _, weighted, stages, success, _, _, _, wrench = hooks
         info: dict[str, Any] = {
             "command": out["command_now"],
             "execution": out["execution_now"],
             "mismatch": out["mismatch"],
-            "tcp_wrench": np.zeros((n, WRENCH_DIM * self.n_arms)),
+            "tcp_wrench": wrench,
             "tcp_position": self._arrays["site_xpos"][:, self._tcp_sites].reshape(n, -1),
-            "stages": {},
-            "is_success": np.zeros(n, dtype=bool),
+            "is_success": success,
             "command_clipped": clipped,
             "ik_converged": ik_ok,
             "physics_unstable": unstable,
         }
-        for key in self.reward.info_keys:
-            info[key] = np.zeros(n)
+        info.update(zip(self.reward.info_keys, weighted.T.copy(), strict=True))
         for key in list(info):
             info["_" + key] = every
-        for key in self._stage_keys:
-            info["stages"][key] = np.zeros(n, dtype=bool)
-            info["stages"]["_" + key] = every.copy()
+        flags, masks = stages.T.copy(), np.ones((len(self._stage_keys), n), dtype=bool)
+        info["stages"] = {}
+        for j, key in enumerate(self._stage_keys):
+            info["stages"][key] = flags[j]
+            info["stages"]["_" + key] = masks[j]
+        info["_stages"] = every
         return info
 
     def _set_row(self, obs: dict, info: dict, i: int, r_obs: dict, r_info: dict) -> None:

@@ -13,6 +13,7 @@ pub mod kinematics;
 pub mod latency;
 pub mod pose;
 pub mod stack;
+pub mod tasks;
 
 #[cfg(test)]
 mod proptests;

@@ -50,7 +50,11 @@ def _put_object(env, xyz, carried=True):
     u.data.qvel[u.task.obj_qvel] = 0.0
     mujoco.mj_forward(u.model, u.data)
     ev = u.evaluate()
-    return ev.stages, ev.success, u.reward.weigh(ev.terms)[0]
+    return (
+        ev.stages,
+        ev.success,
+        sum(w * t for w, t in zip(u.reward.weights, ev.terms, strict=True)),
+    )
 
 
 @pytest.mark.parametrize("heavy", [False, True])

@@ -123,8 +123,6 @@ def test_vector_env_reward_terms_equal_the_single_env():
 def test_closed_fingers_pressing_on_the_plug_earn_no_grasp():
     # An RL policy found this: both touch sensors read contact when the closed fingertips press
     # on the plug's top, so a grasp term on touch alone paid for pushing down.
-    from ec2c_gym.tasks.base import both_touching
-
     env = gym.make("EC2C-PlugClear-v4")
     u = env.unwrapped
     _, info = env.reset(seed=0)
@@ -136,7 +134,7 @@ def test_closed_fingers_pressing_on_the_plug_earn_no_grasp():
         if t > 60:
             cmd[2] = max(plug[2] - 0.03, cmd[2] - 0.001)
         _, _, _, _, info = env.step(cmd)
-        if both_touching(u.data.sensordata, u.task.touch):
+        if (u.data.sensordata[u.task.touch] > 0).all():
             touching += 1
             assert info["reward_grasp"] == 0.0 and info["reward_lift"] == 0.0
     assert touching > 50

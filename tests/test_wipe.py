@@ -152,6 +152,10 @@ def _pad_data(u, force_n):
     """A stand-in for the simulation state: the real scene, with the pad's contact force set."""
     d = u.data
     data = SimpleNamespace(
+        qpos=d.qpos.copy(),
+        qvel=d.qvel.copy(),
+        eq_active=d.eq_active.copy(),
+        site_xpos=d.site_xpos.copy(),
         xpos=d.xpos.copy(),
         xmat=d.xmat.copy(),
         geom_xpos=d.geom_xpos.copy(),
@@ -183,7 +187,7 @@ def test_only_a_sustained_flat_wipe_in_the_force_and_speed_range_erases(
     data = _pad_data(u, force)
     # Slide the pad across the first marked cell along the body's y axis, in the body's frame.
     body = task.mw_body
-    first = task.cells[:, record.marks][:, 0]
+    first = np.stack((task.cell_x, task.cell_y))[:, record.marks][:, 0]
     start = data.xpos[body].copy()
     rot = data.xmat[body].reshape(3, 3)
     c, s = np.cos(tilt_rad), np.sin(tilt_rad)

@@ -31,7 +31,7 @@ from ec2c_gym.constants import (
     WRENCH_DIM,
 )
 from ec2c_gym.scene import Scene, as_action
-from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord
+from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord, hook_fields
 from ec2c_gym.tasks.reward import Reward
 
 logger = logging.getLogger(__name__)
@@ -67,7 +67,10 @@ SHARED_HISTORY: dict[str, str] = {
     "v4": "the table's render grid is 5 cm (was 1 cm): a 96 x 96 frame renders in about 1.1 ms "
     "instead of 3 ms on a software renderer, and camera pixels differ from v3's by at most a "
     "few intensity levels where the light falls on the table; physics, state observations, "
-    "rewards and the operators are as in v3.",
+    "rewards and the operators are as in v3. Later v4 builds run the per-tick task hooks "
+    "compiled (one call per step for one env or N): observations, stages, terminations and "
+    "the wrench are bit for bit those of the first v4 build, and the reward terms that "
+    "measure a distance may differ from it in the last bit (at most 7e-16).",
     "v3": "dense staged rewards for learning: the task's reward terms (see Rewards) weighed by "
     "``reward_weights`` (or ``sparse_reward=True``: success only), each weighted term in "
     "``info['reward_<term>']``; physics, observations and the operators are as in v2.",
@@ -238,6 +241,10 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._encoder_adr = np.array(scene.qpos_layout[0], dtype=np.int64)
         self._encoder_noise = np.zeros((1, len(self._encoder_adr)))
         self._tick = 0
+        # The compiled task hooks read the MjData through these views (one row each).
+        self._hook_fields = hook_fields(self.data)
+        self._hook_eq = self.data.eq_active[None]
+        self._hook_tick = np.zeros(1, dtype=np.int64)
         self._warnings_seen = 0
         self._needs_reset = True
         self._last: tuple[dict[str, Any], dict[str, Any]] | None = None
@@ -326,18 +333,15 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
                 m, d, int(act), None, np.full((CTRL_HISTORY_SAMPLES, 1), d.ctrl[act])
             )
         mujoco.mj_forward(m, d)
-        for arm in self.arms:
-            arm.cache_base_frame(d)
         task.after_forward(d, record)
-        task.update(d, record)
+        hooks = self._run_hooks()
         task.apply_visuals(m, record)
         self._warnings_seen = int(d.warning.number.sum())
         self._stack.reset_qpos(d.qpos, self._encoder_row())
         out = self._stack.current()  # reset filled the window; nothing is pushed twice
         self._needs_reset = False
-        ev = task.evaluate(d, record)
-        obs = self._observation(out)
-        _, info = self._info(out, ev, clipped=False, ik_ok=True, unstable=False)
+        obs = self._observation(out, hooks[6][0])
+        _, info = self._info(out, hooks, clipped=False, ik_ok=True)
         self._last = (obs, info)
         return obs, info
 
@@ -385,14 +389,13 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             return copy_tree(last_obs), 0.0, False, True, info
 
         out = self._stack.observe_qpos(d.qpos, self._encoder_row())
-        task, record = self.task, self.record
-        task.update(d, record)
-        ev = task.evaluate(d, record)
-        terminated = bool(ev.success and task.terminate_on_success) or ev.failed
+        hooks = self._run_hooks()
+        success, failed = bool(hooks[3][0]), bool(hooks[4][0])
+        terminated = (success and self.task.terminate_on_success) or failed
         if terminated:
             self._needs_reset = True
-        obs = self._observation(out)
-        reward, info = self._info(out, ev, clipped=clipped, ik_ok=ik_ok, unstable=False)
+        obs = self._observation(out, hooks[6][0])
+        reward, info = self._info(out, hooks, clipped=clipped, ik_ok=ik_ok)
         self._last = (obs, info)
         return obs, reward, terminated, False, info
 
@@ -439,8 +442,6 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.episode_controller = state.controller
         mujoco.mj_setState(m, d, state.physics, _PHYSICS_STATE)
         mujoco.mj_forward(m, d)
-        for arm in self.arms:
-            arm.cache_base_frame(d)
         self._warnings_seen = int(d.warning.number.sum())
         self._stack = state.stack.copy()
         self._noise, self._tick = state.noise, state.tick
@@ -471,7 +472,24 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             return True
         return False
 
-    def _observation(self, out: dict[str, np.ndarray]) -> dict[str, Any]:
+    def _run_hooks(self) -> tuple:
+        """The compiled task hooks on this tick: mechanisms, evaluation, the task state with
+        this tick's noise, the TCP wrench and the weighted reward (``TaskHooks.tick``)."""
+        self._hook_tick[0] = self._tick
+        record = self.record
+        return self.task.hooks.tick(
+            self._hook_fields,
+            self._hook_eq,
+            record.params,
+            record.live,
+            None,
+            True,
+            self.reward.weights,
+            self._noise[None],
+            self._hook_tick,
+        )
+
+    def _observation(self, out: dict[str, np.ndarray], task_state: np.ndarray) -> dict[str, Any]:
         cfg = self.obs_config
         obs: dict[str, Any] = {}
         if "E" in cfg.obs_mode:
@@ -480,9 +498,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             obs["command"] = out["command"]
         obs["state"] = out["state"]
         if cfg.task_state:
-            state = self.task.task_state(self.data, self.record)
-            state += self._noise[self._tick % len(self._noise)]
-            obs["task_state"] = state
+            obs["task_state"] = task_state
         if cfg.cameras:
             if self._tick % cfg.camera_every == 0 or not self._frames:
                 self._frames = {
@@ -492,28 +508,25 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         return obs
 
     def _info(
-        self, out: dict[str, np.ndarray], ev: Evaluation, *, clipped: bool, ik_ok: bool, unstable
+        self, out: dict[str, np.ndarray], hooks: tuple, *, clipped: bool, ik_ok: bool
     ) -> tuple[float, dict[str, Any]]:
-        """The step's reward and info (the weighted reward terms included)."""
-        if self.n_arms == 1:
-            wrench = self.arms[0].tcp_wrench(self.data)
-        else:
-            wrench = np.concatenate([a.tcp_wrench(self.data) for a in self.arms])
-        reward, weighted = self.reward.weigh(ev.terms)
+        """The step's reward and info (the weighted reward terms included) from the hooks'
+        outputs (:meth:`_run_hooks`)."""
+        reward, weighted, stages, success, _, _, _, wrench = hooks
         info = {
             "command": out["command_now"],
             "execution": out["execution_now"],
             "mismatch": out["mismatch"],
-            "tcp_wrench": wrench,
+            "tcp_wrench": wrench[0],
             "tcp_position": self.data.site_xpos[self._tcp_sites].ravel(),
-            "stages": ev.stages,
-            "is_success": bool(ev.success),
+            "stages": dict(zip(self.task.stage_names, stages[0].tolist(), strict=True)),
+            "is_success": bool(success[0]),
             "command_clipped": bool(clipped),
             "ik_converged": bool(ik_ok),
-            "physics_unstable": unstable,
+            "physics_unstable": False,
         }
-        info.update(zip(self.reward.info_keys, weighted, strict=True))
-        return reward, info
+        info.update(zip(self.reward.info_keys, weighted[0].tolist(), strict=True))
+        return float(reward[0]), info
 
     def _render_camera_image(self, camera: str, size: tuple[int, int]) -> np.ndarray:
         renderer = self._renderers.get(size)

@@ -97,4 +97,4 @@ class MicrowaveEnv(EC2CEnv):
         return self.data.xpos[self.task.object_body].copy()
 
     def object_inside(self) -> bool:
-        return self.task.object_inside(self.data)
+        return self.task.object_inside(self.data, self.record)

@@ -116,7 +116,7 @@ class WipeEnv(EC2CEnv):
 
     def displacement(self) -> float:
         """Distance (m) the microwave body has moved on the table since the reset."""
-        return self.task.displacement(self.data, self.record)
+        return self.record.shift
 
     def pad_force(self) -> np.ndarray:
         """Net contact force (N, base frame) of the microwave's top on the pad (up = +z)."""

@@ -1,35 +1,44 @@
 """The task layer: what a task is, independent of the env that drives it.
 
 A :class:`Task` is configuration (its keyword arguments, validated once) plus ids resolved
-once against the compiled model (:meth:`Task.bind`). It keeps no per-episode state: every
-hook receives the simulation state it works on and the episode's :class:`TaskRecord`:
+once against the compiled model (:meth:`Task.bind`). It keeps no per-episode state: its hooks
+receive the simulation state they work on and the episode's :class:`TaskRecord`.
+
+Written in Python, once per episode:
 
 * ``reset(data, rng, options) -> record``: randomise the scene in place after the home
   keyframe has been loaded (``data`` is an ``MjData`` or one row of a ``mujoco.batch.Batch``;
-  only state fields are written: ``qpos``, ``qvel``, ``ctrl``, ``mocap_*``, ``eq_active``).
-* ``after_forward(data, record)``: cache what stays fixed for the episode (socket holes...).
-* ``update(data, record)``: the mechanisms after physics, once per tick (latches, erasing,
-  sticky stages). The only hook that changes the record or the state.
-* ``evaluate(data, record) -> Evaluation``: pure; stage flags, success, failure and the
-  reward terms (unweighted; the driver weighs them with :class:`~ec2c_gym.tasks.reward.Reward`).
-* ``task_state(data, record)``: pure; the noiseless task-state vector. The driver adds the
-  perception noise (:attr:`Task.noise_std`, drawn once per episode, advanced once per tick).
+  only state fields are written: ``qpos``, ``qvel``, ``ctrl``, ``mocap_*``, ``eq_active``) and
+  return the record (:meth:`Task.new_record`) with the episode's params filled in;
+* ``after_forward(data, record)``: cache what stays fixed for the episode (socket holes...);
 * ``episode_masses(record)``: body masses (kg) this episode needs set from the nominal model.
 
+Compiled (``ec2c_gym._core.TaskHooks``, built by :meth:`Task.bind` from
+:meth:`Task.hooks_config`), once per tick, over one simulation or N at once:
+
+* the mechanisms after physics (latches, erasing, sticky stages): the only hook that writes
+  the record's ``live`` fields or the state (``eq_active``);
+* the evaluation, pure: stage flags, success, failure and the reward terms (unweighted; the
+  driver's :class:`~ec2c_gym.tasks.reward.Reward` weights go into the same call);
+* the noiseless task state, plus the perception noise the driver drew for the episode
+  (:attr:`Task.noise_std`, advanced once per tick);
+* the TCP wrench of every arm.
+
 The single env (:class:`ec2c_gym.envs.EC2CEnv`) and the vector env
-(:class:`ec2c_gym.vector.EC2CVectorEnv`) are the two drivers of these hooks.
+(:class:`ec2c_gym.vector.EC2CVectorEnv`) are the two drivers of these hooks: one ``tick`` call
+per step, over one row or all N. :meth:`Task.update`, :meth:`Task.evaluate` and
+:meth:`Task.task_state` run them on one ``MjData`` for tests and tools.
 """
 
 from __future__ import annotations
 
-import copy
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
 
+from ec2c_gym import _core
 from ec2c_gym.config import check_number
 from ec2c_gym.constants import MJCF_DIR
 
@@ -54,13 +63,87 @@ CAMERA_NOISE: dict[str, tuple[float, float]] = {
 }
 
 
-@dataclass
+#: The MjData fields the compiled hooks read, in the order ``TaskHooks.tick`` takes them.
+HOOK_FIELDS = (
+    "qpos",
+    "qvel",
+    "xpos",
+    "xmat",
+    "site_xpos",
+    "geom_xpos",
+    "geom_xmat",
+    "sensordata",
+)
+
+
+def hook_fields(data: Any) -> tuple[np.ndarray, ...]:
+    """The :data:`HOOK_FIELDS` of one ``MjData`` (or batch row) with a leading axis of 1."""
+    return tuple(getattr(data, name)[None] for name in HOOK_FIELDS)
+
+
+@dataclass(frozen=True)
+class RecordField:
+    """Where one named field lives in a record's ``params`` or ``live`` vector."""
+
+    vector: str
+    offset: int
+    length: int
+    #: ``f`` a real number, ``b`` a flag (0 / 1), ``i`` a whole number.
+    kind: str
+
+
 class TaskRecord:
-    """Per-episode state of a task; subclasses add fields. Plain values and arrays only."""
+    """Per-episode state of a task: two float vectors whose named fields the compiled hooks'
+    layout gives (``TaskHooks.layout()``, listed in each task module's docstring).
+
+    * ``params``: fixed for the episode, written by the task's ``reset`` and ``after_forward``;
+    * ``live``: carried from tick to tick, written only by the compiled mechanisms.
+
+    A field reads as a float, a bool or an int (one value) or as an array (a view for real
+    numbers, a copy for flags); assigning a field writes it (tests use it to set a stage).
+    The vectors may be rows of a vector env's (N, ...) arrays: the record then follows them.
+    """
+
+    __slots__ = ("_fields", "live", "params")
+
+    def __init__(self, fields: dict[str, RecordField], params: np.ndarray, live: np.ndarray):
+        object.__setattr__(self, "_fields", fields)
+        object.__setattr__(self, "params", params)
+        object.__setattr__(self, "live", live)
+
+    def _slot(self, name: str) -> tuple[RecordField, np.ndarray]:
+        try:
+            f = self._fields[name]
+        except KeyError:
+            raise AttributeError(f"this task's record has no field {name!r}") from None
+        return f, self.params if f.vector == "params" else self.live
+
+    def __getattr__(self, name: str) -> Any:
+        f, vec = self._slot(name)
+        values = vec[f.offset : f.offset + f.length]
+        if f.length == 1:
+            v = float(values[0])
+            return bool(v) if f.kind == "b" else int(v) if f.kind == "i" else v
+        return values > 0.5 if f.kind == "b" else values
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        f, vec = self._slot(name)
+        vec[f.offset : f.offset + f.length] = np.asarray(value, dtype=float).ravel()
+
+    def __repr__(self) -> str:
+        values = ", ".join(f"{k}={getattr(self, k)!r}" for k in self._fields)
+        return f"TaskRecord({values})"
+
+    def __reduce__(self) -> tuple:
+        return (TaskRecord, (self._fields, self.params, self.live))
 
     def copy(self) -> TaskRecord:
-        """An independent copy (arrays copied), for get_state/set_state."""
-        return copy.deepcopy(self)
+        """An independent copy (for get_state/set_state)."""
+        return TaskRecord(self._fields, self.params.copy(), self.live.copy())
+
+    def view(self, params: np.ndarray, live: np.ndarray) -> TaskRecord:
+        """A record of the same task over other vectors (a vector env's rows)."""
+        return TaskRecord(self._fields, params, live)
 
 
 @dataclass(frozen=True)
@@ -73,6 +156,9 @@ class Evaluation:
     terms: tuple[float, ...]
     #: The task failed irrecoverably (the episode terminates).
     failed: bool = False
+    #: The task's measurements by name (``TaskHooks.measure_names``: the plug's insertion
+    #: depths).
+    measures: dict[str, float] = field(default_factory=dict)
 
 
 def check_range(name: str, value: Any, low: float, high: float, unit: str = "") -> float:
@@ -82,11 +168,6 @@ def check_range(name: str, value: Any, low: float, high: float, unit: str = "") 
         suffix = f" {unit}" if unit else ""
         raise ValueError(f"{name} must be in [{low}, {high}]{suffix}, got {value}")
     return v
-
-
-def closeness(distance: float, scale: float) -> float:
-    """1 at distance 0, falling smoothly to 0: ``1 - tanh(distance / scale)`` (a reaching term)."""
-    return 1.0 - math.tanh(distance / scale)
 
 
 def sensor_adrs(model: Any, *names: str) -> np.ndarray:
@@ -101,21 +182,35 @@ def free_joint_slices(model: Any, joint: str) -> tuple[slice, slice]:
     return slice(q, q + 7), slice(v, v + 6)
 
 
-def both_touching(sensordata: np.ndarray, adrs: np.ndarray) -> bool:
-    """Whether both finger touch sensors at ``adrs`` read contact."""
-    a, b = adrs.tolist()
-    return sensordata[a] > 0 and sensordata[b] > 0
+def arms_config(arms: list[Any]) -> dict[str, Any]:
+    """The TCP-wrench inputs of the arms, as every task's hooks config holds them."""
+    return {
+        "arm_tcp": [int(a.tcp_site) for a in arms],
+        "arm_base": [int(a.base_body) for a in arms],
+        "arm_sensor_counts": [len(a.sensor_adrs) for a in arms],
+        "arm_sensors": [adr for a in arms for adr in a.sensor_adrs],
+    }
 
 
-def around(data: Any, arm: Any, object_width: float) -> bool:
-    """Whether the gripper is open at least half the object's width: with both fingers touching,
-    the object is between them (closed fingers pressing on its top touch it too, no grasp)."""
-    return arm.gripper_width(data) >= 0.5 * object_width
+def grip_config(arm: Any, touch: np.ndarray, tcp: int) -> dict[str, Any]:
+    """The grasp inputs of the arm that grasps: its finger slides (whose sum is the gripper
+    width), the touch sensors on the object and the TCP site.
+
+    A grasp is both touch sensors reading contact with the gripper open at least half the
+    object's width: closed fingers pressing on the object's top touch it too, no grasp.
+    """
+    return {
+        "fingers": [int(a) for a in arm.finger_qpos_adr],
+        "touch": [int(a) for a in touch],
+        "tcp": int(tcp),
+    }
 
 
 class Task:
     """Base class of the tasks; see the module docstring for the hooks."""
 
+    #: The compiled hooks' kind (``ec2c_gym._core.TaskHooks``).
+    kind: ClassVar[str]
     #: MJCF file of the task, relative to the package's ``assets/mjcf`` folder.
     xml_file: ClassVar[str]
     #: Name prefix of each arm in the scene, in action order.
@@ -152,19 +247,73 @@ class Task:
         """The stage flags, one per :attr:`stage_names` entry, in order."""
         return dict(zip(self.stage_names, (bool(f) for f in flags), strict=True))
 
-    def terms(self, **values: float) -> tuple[float, ...]:
-        """The reward terms as :class:`Evaluation` holds them (keys: :attr:`reward_weights`)."""
-        if values.keys() != self.reward_weights.keys():
-            raise KeyError(f"reward terms {sorted(values)} != {sorted(self.reward_weights)}")
-        return tuple(float(values[k]) for k in self.reward_weights)
-
     def load_model(self) -> Any:
         """Compile the task's scene (once per env); a task may build it with ``MjSpec``."""
         return mujoco.MjModel.from_xml_path(str(MJCF_DIR / self.xml_file))
 
     def bind(self, model: Any, arms: list[Any]) -> None:
-        """Resolve names to ids (once per model) and apply the task's fixed settings."""
-        raise NotImplementedError
+        """Resolve names to ids (once per model) and build the compiled hooks."""
+        self.resolve(model, arms)
+        hooks = _core.TaskHooks(self.kind, {**arms_config(arms), **self.hooks_config()})
+        expected = (tuple(hooks.stage_names), tuple(hooks.term_names), hooks.state_dim)
+        declared = (self.stage_names, tuple(self.reward_weights), self.task_state_dim)
+        if expected != declared:
+            raise RuntimeError(f"{type(self).__name__} declares {declared}, its hooks {expected}")
+        layout = hooks.layout()
+        self._record_fields = {
+            name: RecordField(vector, offset, length, kind)
+            for vector in ("params", "live")
+            for name, offset, length, kind in layout[vector]
+        }
+        self._record_sizes = {v: sum(f[2] for f in layout[v]) for v in ("params", "live")}
+        self.hooks = hooks
+
+    def resolve(self, model: Any, arms: list[Any]) -> None:
+        """Resolve the names the task's Python hooks and accessors use to ids."""
+
+    def hooks_config(self) -> dict[str, Any]:
+        """The ids and constants of the compiled hooks (after :meth:`resolve`)."""
+        return {}
+
+    def new_record(self, **params: Any) -> TaskRecord:
+        """A fresh record: every field 0, then the given params fields set."""
+        record = TaskRecord(
+            self._record_fields,
+            np.zeros(self._record_sizes["params"]),
+            np.zeros(self._record_sizes["live"]),
+        )
+        for name, value in params.items():
+            setattr(record, name, value)
+        return record
+
+    def run_hooks(self, data: Any, record: TaskRecord, update: bool) -> tuple:
+        """The compiled hooks once on one ``MjData``, weights 1 and no noise (for tools)."""
+        eq = data.eq_active[None]
+        noise = np.zeros((1, 1, self.task_state_dim))
+        ticks = np.zeros(1, dtype=np.int64)
+        weights = (1.0,) * len(self.reward_weights)
+        return self.hooks.tick(
+            hook_fields(data), eq, record.params, record.live, None, update, weights, noise, ticks
+        )
+
+    def update(self, data: Any, record: TaskRecord) -> None:
+        """Advance the task's mechanisms after physics (what a step does before evaluating)."""
+        self.run_hooks(data, record, update=True)
+
+    def evaluate(self, data: Any, record: TaskRecord) -> Evaluation:
+        """The task's verdict on ``data`` (pure)."""
+        _, terms, stages, success, failed, measures, _, _ = self.run_hooks(data, record, False)
+        return Evaluation(
+            self.stages(*stages[0]),
+            bool(success[0]),
+            tuple(terms[0].tolist()),
+            bool(failed[0]),
+            dict(zip(self.hooks.measure_names, measures[0].tolist(), strict=True)),
+        )
+
+    def task_state(self, data: Any, record: TaskRecord) -> np.ndarray:
+        """The noiseless task state of ``data``."""
+        return self.run_hooks(data, record, update=False)[6][0]
 
     def static_masses(self) -> dict[str, float]:
         """Body masses (kg, by body name) the task's keyword arguments fix for every episode."""
@@ -178,15 +327,6 @@ class Task:
 
     def after_forward(self, data: Any, record: Any) -> None:
         """Cache what stays fixed during the episode (called after the reset's forward pass)."""
-
-    def update(self, data: Any, record: Any) -> None:
-        """Advance the task's mechanisms after physics (once per tick)."""
-
-    def evaluate(self, data: Any, record: Any) -> Evaluation:
-        raise NotImplementedError
-
-    def task_state(self, data: Any, record: Any) -> np.ndarray:
-        raise NotImplementedError
 
     def apply_visuals(self, model: Any, record: Any) -> None:
         """Write what the record changes in the scene's looks (called before rendering)."""

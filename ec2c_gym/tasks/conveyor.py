@@ -1,22 +1,22 @@
-"""Conveyor weight sorting (the paper's Conveyor Weight Sorting): mass from the arm's response."""
+"""Conveyor weight sorting (the paper's Conveyor Weight Sorting): mass from the arm's response.
+
+The compiled hooks are ``rust/tasks/conveyor.rs``. The record's params: ``heavy`` (the box's
+mass class), ``object_mass`` (kg); live: ``grasped`` (sticky: the box has been lifted between
+both fingers; only a carried box is sorted).
+"""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ec2c_gym.tasks.base import (
-    Evaluation,
     Task,
     TaskRecord,
-    around,
-    both_touching,
     check_range,
-    closeness,
     free_joint_slices,
+    grip_config,
     sensor_adrs,
 )
 
@@ -45,17 +45,10 @@ LIFT_HEIGHT = 0.02
 CARRY_LIFT_M = 0.1
 
 
-@dataclass
-class ConveyorRecord(TaskRecord):
-    heavy: bool = False
-    object_mass: float = 0.05
-    #: Sticky: the box has been lifted between both fingers (only a carried box is sorted).
-    grasped: bool = False
-
-
 class ConveyorSortTask(Task):
     """Grasp the box from the belt and drop it into the bin for its mass."""
 
+    kind: ClassVar[str] = "conveyor"
     xml_file: ClassVar[str] = "tasks/conveyor_sort.xml"
     task_state_dim: ClassVar[int] = 16
     state_kinds: ClassVar[str] = "pppqqqqvvvxxxxxx"
@@ -95,7 +88,7 @@ class ConveyorSortTask(Task):
             )
         self.object_masses = (light, heavy)
 
-    def bind(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: Any, arms: list[Any]) -> None:
         self.obj_body = int(model.body("object").id)
         self.obj_qpos, obj_qvel = free_joint_slices(model, "object_free")
         self.obj_pos = slice(self.obj_qpos.start, self.obj_qpos.start + 3)
@@ -107,13 +100,26 @@ class ConveyorSortTask(Task):
         self.touch = sensor_adrs(model, "object_touch_left", "object_touch_right")
         self.tcp = arms[0].tcp_site
         self.arm = arms[0]
-        self.bins = np.array([*LIGHT_BIN, *HEAVY_BIN])
+
+    def hooks_config(self) -> dict[str, Any]:
+        return {
+            **grip_config(self.arm, self.touch, self.tcp),
+            "object_qpos": self.obj_qpos.start,
+            "object_qvel": self.obj_qvel.start,
+            "rest_z": OBJECT_REST_Z,
+            "lift_height": LIFT_HEIGHT,
+            "carry_lift": CARRY_LIFT_M,
+            "rim_z": BIN_RIM_Z,
+            "bin_half": BIN_INNER_HALF,
+            "object_width": OBJECT_WIDTH_M,
+            "bins": [*LIGHT_BIN, *HEAVY_BIN],
+        }
 
     def check_options(self, options: dict[str, Any]) -> None:
         if "heavy" in options and not isinstance(options["heavy"], (bool, np.bool_)):
             raise ValueError(f"options['heavy'] must be a bool, got {options['heavy']!r}")
 
-    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> ConveyorRecord:
+    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
         heavy = bool(rng.integers(2))
         y0 = rng.uniform(*START_Y_RANGE)
         x0 = BELT_X + rng.uniform(-LATERAL_RANGE, LATERAL_RANGE)
@@ -126,57 +132,18 @@ class ConveyorSortTask(Task):
         data.ctrl[self.belt_act] = v
         data.qpos[self.obj_qpos] = (x0, y0, OBJECT_REST_Z, 1.0, 0.0, 0.0, 0.0)
         data.qvel[self.obj_qvel] = (0.0, v, 0.0)
-        return ConveyorRecord(heavy=heavy, object_mass=self.object_masses[int(heavy)])
+        return self.new_record(heavy=heavy, object_mass=self.object_masses[int(heavy)])
 
-    def episode_masses(self, record: ConveyorRecord) -> dict[int, float]:
+    def episode_masses(self, record: TaskRecord) -> dict[int, float]:
         return {self.obj_body: record.object_mass}
 
-    def target_bin(self, record: ConveyorRecord) -> np.ndarray:
+    def target_bin(self, record: TaskRecord) -> np.ndarray:
         """Centre (x, y, floor z) of the bin this episode's box belongs in (privileged)."""
         return np.array(HEAVY_BIN if record.heavy else LIGHT_BIN)
 
-    def update(self, data: Any, record: ConveyorRecord) -> None:
-        lifted = data.qpos[self.obj_pos][2] - OBJECT_REST_Z > LIFT_HEIGHT
-        record.grasped = record.grasped or (lifted and both_touching(data.sensordata, self.touch))
-
-    def evaluate(self, data: Any, record: ConveyorRecord) -> Evaluation:
-        x, y, z = data.qpos[self.obj_pos].tolist()
-        touching = both_touching(data.sensordata, self.touch)
-        lift = z - OBJECT_REST_Z
-        # Only a box the arm carried there counts: one knocked off the belt was not sorted.
-        in_bin = z < BIN_RIM_Z and not touching and record.grasped
-        in_light = in_bin and _in_bin(x, y, LIGHT_BIN)
-        in_heavy = in_bin and _in_bin(x, y, HEAVY_BIN)
-        placed = in_light or in_heavy
-        sorted_ = in_heavy if record.heavy else in_light
-        target = HEAVY_BIN if record.heavy else LIGHT_BIN
-        tx, ty, tz = data.site_xpos[self.tcp].tolist()
-        # Once the box has been carried, reaching for it is done: releasing it over a bin
-        # must not cost the reach term.
-        held = touching and around(data, self.arm, OBJECT_WIDTH_M)
-        to_bin = math.hypot(x - target[0], y - target[1])
-        reach = 1.0 if record.grasped else closeness(math.dist((tx, ty, tz), (x, y, z)), 0.1)
-        terms = self.terms(
-            reach=reach,
-            grasp=float(held),
-            lift=float(held) * min(max(lift, 0.0) / CARRY_LIFT_M, 1.0),
-            carry=float(held and lift > LIFT_HEIGHT) * closeness(to_bin, 0.2),
-            place=float(placed),
-            success=float(sorted_),
-        )
-        stages = self.stages(record.grasped, placed, sorted_)
-        return Evaluation(stages, sorted_, terms)
-
-    def task_state(self, data: Any, record: ConveyorRecord) -> np.ndarray:
-        return np.concatenate((data.qpos[self.obj_qpos], data.qvel[self.obj_qvel], self.bins))
-
-    def episode_params(self, record: ConveyorRecord) -> dict[str, Any]:
+    def episode_params(self, record: TaskRecord) -> dict[str, Any]:
         return {
             "object_mass": record.object_mass,
             "object_masses": list(self.object_masses),
             "heavy": record.heavy,
         }
-
-
-def _in_bin(x: float, y: float, bin_xyz: tuple[float, float, float]) -> bool:
-    return abs(x - bin_xyz[0]) < BIN_INNER_HALF and abs(y - bin_xyz[1]) < BIN_INNER_HALF

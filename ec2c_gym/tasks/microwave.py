@@ -1,21 +1,23 @@
-"""Bimanual microwave sequence: press the stiff button, place the object inside, close the door."""
+"""Bimanual microwave sequence: press the stiff button, place the object inside, close the door.
+
+The compiled hooks are ``rust/tasks/microwave.rs``, the latch mechanism included: the button
+pressed to its trigger depth releases the latch (an equality constraint), and a door pushed
+shut after it had been opened re-engages it. The record has no params; live, each sticky once
+reached: ``opened``, ``grasped`` (the object lifted between both fingers), ``latched_again``.
+"""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ec2c_gym.tasks.base import (
-    Evaluation,
     Task,
     TaskRecord,
-    around,
     check_range,
-    closeness,
     free_joint_slices,
+    grip_config,
     sensor_adrs,
 )
 
@@ -40,18 +42,10 @@ ARM_BASES: dict[str, tuple[float, float, float]] = {
 }
 
 
-@dataclass
-class MicrowaveRecord(TaskRecord):
-    """Sticky stages: each, once reached, stays reached for the episode."""
-
-    opened: bool = False
-    grasped: bool = False
-    latched_again: bool = False
-
-
 class MicrowaveTask(Task):
     """Press the button, place the object inside, close the door (two arms)."""
 
+    kind: ClassVar[str] = "microwave"
     xml_file: ClassVar[str] = "tasks/microwave.xml"
     arm_prefixes: ClassVar[tuple[str, ...]] = ("left/", "right/")
     task_state_dim: ClassVar[int] = 9
@@ -77,7 +71,7 @@ class MicrowaveTask(Task):
     def static_masses(self) -> dict[str, float]:
         return {"object": self.object_mass}
 
-    def bind(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: Any, arms: list[Any]) -> None:
         self.object_qpos, _ = free_joint_slices(model, "object_free")
         self.object_body = int(model.body("object").id)
         self.button_qpos = int(model.joint("button_slide").qposadr[0])
@@ -89,74 +83,38 @@ class MicrowaveTask(Task):
         self.right = arms[self.arm_prefixes.index("right/")]
         self.right_tcp = int(self.right.tcp_site)
 
-    def reset(
-        self, data: Any, rng: np.random.Generator, options: dict[str, Any]
-    ) -> MicrowaveRecord:
+    def hooks_config(self) -> dict[str, Any]:
+        return {
+            **grip_config(self.right, self.touch, self.right_tcp),
+            "object_qpos": self.object_qpos.start,
+            "object_body": self.object_body,
+            "button_qpos": self.button_qpos,
+            "door_qpos": self.door_qpos,
+            "latch": self.latch,
+            "button_body": self.button_body,
+            "button_trigger": BUTTON_TRIGGER_M,
+            "door_open": DOOR_OPEN_RAD,
+            "door_latch": DOOR_LATCH_RAD,
+            "cavity_low": CAVITY_LOW,
+            "cavity_high": CAVITY_HIGH,
+            "cavity_centre": CAVITY_CENTRE,
+            "rest_z": OBJECT_REST_Z,
+            "object_width": OBJECT_WIDTH_M,
+        }
+
+    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
         xy = OBJECT_XY + rng.uniform(-0.02, 0.02, 2)
         data.qpos[self.object_qpos] = (xy[0], xy[1], OBJECT_REST_Z, 1.0, 0.0, 0.0, 0.0)
         data.eq_active[self.latch] = 1
-        return MicrowaveRecord()
+        return self.new_record()
 
     def latched(self, data: Any) -> bool:
         """Whether the door latch currently holds the door shut."""
         return bool(data.eq_active[self.latch])
 
-    def object_inside(self, data: Any) -> bool:
-        x, y, z = data.xpos[self.object_body].tolist()
-        lo, hi = CAVITY_LOW, CAVITY_HIGH
-        return lo[0] < x < hi[0] and lo[1] < y < hi[1] and lo[2] < z < hi[2]
+    def object_inside(self, data: Any, record: TaskRecord) -> bool:
+        """Whether the object's centre is inside the cavity."""
+        return self.evaluate(data, record).measures["inside"] > 0.0
 
-    def update(self, data: Any, record: MicrowaveRecord) -> None:
-        qpos = data.qpos
-        door = qpos[self.door_qpos]
-        # The latch mechanism: the button releases it, a door pushed shut re-engages it.
-        if data.eq_active[self.latch]:
-            if qpos[self.button_qpos] >= BUTTON_TRIGGER_M and not record.latched_again:
-                data.eq_active[self.latch] = 0
-        elif record.opened and door < DOOR_LATCH_RAD:
-            data.eq_active[self.latch] = 1
-            record.latched_again = True
-        if door >= DOOR_OPEN_RAD:
-            record.opened = True
-        left, right = data.sensordata[self.touch].tolist()
-        lifted = bool(data.xpos[self.object_body, 2] > OBJECT_REST_Z + 0.02)
-        record.grasped = record.grasped or (left > 0 and right > 0 and lifted)
-
-    def evaluate(self, data: Any, record: MicrowaveRecord) -> Evaluation:
-        left, right = data.sensordata[self.touch].tolist()
-        touched = left > 0 or right > 0
-        inside = self.object_inside(data)
-        placed = inside and not touched
-        opened, grasped, closed = record.opened, record.grasped, record.latched_again
-        stages = self.stages(opened, grasped, placed, closed)
-        success = opened and grasped and placed and closed
-        tcp = data.site_xpos[self.right_tcp].tolist()
-        obj = data.xpos[self.object_body].tolist()
-        lifted = obj[2] > OBJECT_REST_Z + 0.02
-        held = left > 0 and right > 0 and lifted and around(data, self.right, OBJECT_WIDTH_M)
-        door = float(data.qpos[self.door_qpos])
-        depth = float(data.qpos[self.button_qpos])
-        reach_button = closeness(math.dist(tcp, data.xpos[self.button_body].tolist()), 0.1)
-        terms = self.terms(
-            reach_button=1.0 if opened else reach_button,
-            button=1.0 if opened else min(max(depth, 0.0) / BUTTON_TRIGGER_M, 1.0),
-            open=float(opened),
-            reach_object=1.0 if grasped else closeness(math.dist(tcp, obj), 0.1),
-            grasp=float(held),
-            carry=float(grasped) * closeness(math.dist(obj, CAVITY_CENTRE), 0.2),
-            place=float(placed),
-            close=float(opened and inside) * (1.0 - min(door / DOOR_OPEN_RAD, 1.0)),
-            closed=float(closed),
-            success=float(success),
-        )
-        return Evaluation(stages, success, terms)
-
-    def task_state(self, data: Any, record: MicrowaveRecord) -> np.ndarray:
-        state = np.empty(9)
-        state[:7] = data.qpos[self.object_qpos]
-        state[7] = data.qpos[self.button_qpos]
-        state[8] = data.qpos[self.door_qpos]
-        return state
-
-    def episode_params(self, record: MicrowaveRecord) -> dict[str, Any]:
+    def episode_params(self, record: TaskRecord) -> dict[str, Any]:
         return {"object_mass": self.object_mass}

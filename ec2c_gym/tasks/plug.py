@@ -1,22 +1,25 @@
-"""Two-prong plug insertion, clear and blind (the paper's Plug (Clear) / Plug (Blind))."""
+"""Two-prong plug insertion, clear and blind (the paper's Plug (Clear) / Plug (Blind)).
+
+The compiled hooks are ``rust/tasks/plug.rs``. The record's params: ``socket_yaw``, ``yaw_cs``
+(its cosine and sine), ``blind_error`` (PlugBlind's hole error, m), ``hole_xyz`` (2 x 3, the
+holes' tops, m), ``hole_centre`` (m); live: ``tip_height`` (the lowest prong tip above the
+faceplate, m). The evaluation measures ``depth_0`` and ``depth_1``, each prong tip's depth
+below its hole's top (0 outside it; the better of the two prong-to-hole pairings).
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ec2c_gym.tasks.base import (
-    Evaluation,
     Task,
     TaskRecord,
-    around,
-    both_touching,
     check_range,
-    closeness,
     free_joint_slices,
+    grip_config,
     sensor_adrs,
 )
 
@@ -40,20 +43,10 @@ GRASP_OFFSET_M = 0.011
 LIFT_FULL_M = 0.05
 
 
-@dataclass
-class PlugRecord(TaskRecord):
-    socket_yaw: float = 0.0
-    yaw_cs: tuple[float, float] = (1.0, 0.0)
-    blind_error: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    hole_xyz: list = field(default_factory=list)
-    hole_centre: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    #: Lowest prong tip above the faceplate (m), updated every tick.
-    tip_height: float = 1.0
-
-
 class PlugTask(Task):
     """Grasp the plug from its holder and insert both prongs (see :class:`PlugEnv`)."""
 
+    kind: ClassVar[str] = "plug"
     xml_file: ClassVar[str] = "tasks/plug_clear.xml"
     task_state_dim: ClassVar[int] = 11
     state_kinds: ClassVar[str] = "pppqqqqhhha"
@@ -83,19 +76,36 @@ class PlugTask(Task):
     def static_masses(self) -> dict[str, float]:
         return {"plug": self.plug_mass}
 
-    def bind(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: Any, arms: list[Any]) -> None:
         self.socket_mocap = int(model.body("socket").mocapid[0])
         self.holder_mocap = int(model.body("plug_holder").mocapid[0])
         self.plug_qpos, _ = free_joint_slices(model, "plug_free")
         self.plug_body = int(model.body("plug").id)
         ids = [model.site("prong_tip_neg_x").id, model.site("prong_tip_pos_x").id]
         self.tips = slice(ids[0], ids[0] + 2) if ids[1] == ids[0] + 1 else np.array(ids)
+        self.tip_ids = [int(i) for i in ids]
         self.holes = np.array([model.site("hole_neg_x").id, model.site("hole_pos_x").id])
         self.touch = sensor_adrs(model, "plug_touch_left", "plug_touch_right")
         self.tcp = int(arms[0].tcp_site)
         self.arm = arms[0]
 
-    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> PlugRecord:
+    def hooks_config(self) -> dict[str, Any]:
+        return {
+            **grip_config(self.arm, self.touch, self.tcp),
+            "plug_qpos": self.plug_qpos.start,
+            "plug_body": self.plug_body,
+            "tips": self.tip_ids,
+            "blind": float(self.blind),
+            "blind_radius": self.blind_radius_m,
+            "rest_z": PLUG_REST_Z,
+            "hole_half_width": HOLE_HALF_WIDTH,
+            "insert_depth": INSERT_DEPTH,
+            "plug_width": PLUG_WIDTH_M,
+            "grasp_offset": GRASP_OFFSET_M,
+            "lift_full": LIFT_FULL_M,
+        }
+
+    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
         socket = SOCKET_XY + rng.uniform(-self.socket_range, self.socket_range, 2)
         holder = HOLDER_XY + rng.uniform(-HOLDER_RANGE, HOLDER_RANGE, 2)
         data.mocap_pos[self.socket_mocap, :2] = socket
@@ -106,86 +116,29 @@ class PlugTask(Task):
         yaw = float(rng.uniform(-self.socket_yaw_range, self.socket_yaw_range))
         half = 0.5 * yaw
         data.mocap_quat[self.socket_mocap] = (math.cos(half), 0.0, 0.0, math.sin(half))
-        return PlugRecord(socket_yaw=yaw, yaw_cs=(math.cos(yaw), math.sin(yaw)), blind_error=error)
+        return self.new_record(
+            socket_yaw=yaw, yaw_cs=(math.cos(yaw), math.sin(yaw)), blind_error=error
+        )
 
-    def after_forward(self, data: Any, record: PlugRecord) -> None:
+    def after_forward(self, data: Any, record: TaskRecord) -> None:
         # The socket is fixed during an episode: its hole positions are read once.
         holes = data.site_xpos[self.holes]
-        record.hole_xyz = holes.tolist()
+        record.hole_xyz = holes
         record.hole_centre = holes.mean(axis=0)
-        record.tip_height = float(data.site_xpos[self.tips][:, 2].min() - record.hole_centre[2])
-
-    def update(self, data: Any, record: PlugRecord) -> None:
-        # PlugBlind's task state depends on how close the plug is to the faceplate.
-        tips = data.site_xpos[self.tips]
-        record.tip_height = float(min(tips[0, 2], tips[1, 2]) - record.hole_xyz[0][2])
 
     def prong_tips(self, data: Any) -> np.ndarray:
         """Positions (2, 3) of the two prong tips (m)."""
         return data.site_xpos[self.tips]
 
-    def insertion_depths(self, data: Any, record: PlugRecord) -> tuple[float, float]:
+    def insertion_depths(self, data: Any, record: TaskRecord) -> tuple[float, float]:
         """Depth (m) below the faceplate top of each prong tip inside its hole (0 outside)."""
-        return _insertion_depths(data.site_xpos[self.tips].tolist(), record.hole_xyz, record.yaw_cs)
+        m = self.evaluate(data, record).measures
+        return m["depth_0"], m["depth_1"]
 
-    def evaluate(self, data: Any, record: PlugRecord) -> Evaluation:
-        touching = both_touching(data.sensordata, self.touch)
-        grasped = touching and data.xpos[self.plug_body, 2] > PLUG_REST_Z + 0.01
-        tips = data.site_xpos[self.tips].tolist()
-        holes = record.hole_xyz
-        depth = min(_insertion_depths(tips, holes, record.yaw_cs))
-        inserted = depth >= INSERT_DEPTH
-        # Prong-tip centre relative to the hole centre 2 mm above the faceplate.
-        dx = 0.5 * (tips[0][0] + tips[1][0] - holes[0][0] - holes[1][0])
-        dy = 0.5 * (tips[0][1] + tips[1][1] - holes[0][1] - holes[1][1])
-        dz = 0.5 * (tips[0][2] + tips[1][2] - holes[0][2] - holes[1][2]) - 0.002
-        height = max(tips[0][2], tips[1][2]) - holes[0][2]
-        aligned = inserted or (math.hypot(dx, dy) < HOLE_HALF_WIDTH and height < 0.005)
-        px, py, pz = data.xpos[self.plug_body].tolist()
-        tx, ty, tz = data.site_xpos[self.tcp].tolist()
-        held = float(touching and around(data, self.arm, PLUG_WIDTH_M))
-        terms = self.terms(
-            reach=closeness(math.dist((tx, ty, tz), (px, py, pz + GRASP_OFFSET_M)), 0.1),
-            grasp=held,
-            lift=held * min(max(pz - PLUG_REST_Z, 0.0) / LIFT_FULL_M, 1.0),
-            align=held * closeness(math.sqrt(dx * dx + dy * dy + dz * dz), 0.02),
-            insert=min(max(depth, 0.0) / INSERT_DEPTH, 1.0),
-            success=float(inserted),
-        )
-        stages = self.stages(grasped or inserted, aligned, inserted)
-        return Evaluation(stages, inserted, terms)
-
-    def task_state(self, data: Any, record: PlugRecord) -> np.ndarray:
-        hole = record.hole_centre
-        if self.blind and record.tip_height < self.blind_radius_m:
-            hole = hole + record.blind_error
-        return np.concatenate((data.qpos[self.plug_qpos], hole, (record.socket_yaw,)))
-
-    def episode_params(self, record: PlugRecord) -> dict[str, Any]:
+    def episode_params(self, record: TaskRecord) -> dict[str, Any]:
         return {"plug_mass": self.plug_mass}
 
 
 class PlugBlindTask(PlugTask):
     xml_file: ClassVar[str] = "tasks/plug_blind.xml"
     blind: ClassVar[bool] = True
-
-
-def _insertion_depths(tips: list, holes: list, yaw_cs: tuple[float, float]) -> tuple[float, float]:
-    """Depth of each tip below its hole's top, 0 outside the hole; the better pairing wins.
-
-    The lateral test is in the socket's frame (the square holes turn with its yaw). The plug is
-    symmetric, so the better of the two prong-to-hole pairings is used.
-    """
-    best = (0.0, 0.0)
-    (t0, t1), w, (c, s) = tips, HOLE_HALF_WIDTH, yaw_cs
-
-    def depth(t: list, h: list) -> float:
-        dx, dy = t[0] - h[0], t[1] - h[1]
-        inside = abs(c * dx + s * dy) < w and abs(c * dy - s * dx) < w
-        return h[2] - t[2] if inside else 0.0
-
-    for h0, h1 in ((holes[0], holes[1]), (holes[1], holes[0])):
-        d0, d1 = depth(t0, h0), depth(t1, h1)
-        if min(d0, d1) > min(best):
-            best = (d0, d1)
-    return best

@@ -9,7 +9,9 @@ holds the weights an env was made with:
   an RL user asks for when shaping is unwanted.
 
 Per step the env's reward is ``sum(w_k * t_k)``, and ``info["reward_<term>"]`` holds each
-weighted ``w_k * t_k`` (Gymnasium's MuJoCo v5 convention), so the terms sum to the reward.
+weighted ``w_k * t_k`` (Gymnasium's MuJoCo v5 convention), so the terms sum to the reward. The
+compiled task hooks weigh them in the call that evaluates them (``TaskHooks.tick`` takes
+:attr:`Reward.weights`).
 """
 
 from __future__ import annotations
@@ -63,11 +65,6 @@ class Reward:
     def info_keys(self) -> tuple[str, ...]:
         """The ``info`` keys of the weighted terms, ``reward_<term>``."""
         return tuple(f"reward_{name}" for name in self.names)
-
-    def weigh(self, terms: tuple[float, ...]) -> tuple[float, list[float]]:
-        """The reward and the weighted terms of one evaluation."""
-        weighted = [w * t for w, t in zip(self.weights, terms, strict=True)]
-        return sum(weighted), weighted
 
 
 __all__ = ["SUCCESS_TERM", "Reward"]

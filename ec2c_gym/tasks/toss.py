@@ -1,22 +1,23 @@
-"""Dynamic tossing (the paper's Dynamic Tossing): throw a cube into a bin beyond reach."""
+"""Dynamic tossing (the paper's Dynamic Tossing): throw a cube into a bin beyond reach.
+
+The compiled hooks are ``rust/tasks/toss.rs``. The record's params: ``bin_xy`` (the bin's
+centre, m); live: ``grasped`` (sticky: the cube has been lifted between both fingers; only a
+thrown cube lands).
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ec2c_gym.tasks.base import (
-    Evaluation,
     Task,
     TaskRecord,
-    around,
-    both_touching,
     check_range,
-    closeness,
     free_joint_slices,
+    grip_config,
     sensor_adrs,
 )
 
@@ -38,16 +39,10 @@ REST_ANGVEL = 0.5
 ARM_REACH = 0.70
 
 
-@dataclass
-class TossRecord(TaskRecord):
-    bin_xy: tuple[float, float] = (0.95, 0.0)
-    #: Sticky: the cube has been lifted between both fingers (only a thrown cube lands).
-    grasped: bool = False
-
-
 class TossTask(Task):
     """Grasp the cube and throw it into the bin beyond the arm's reach."""
 
+    kind: ClassVar[str] = "toss"
     xml_file: ClassVar[str] = "tasks/toss.xml"
     task_state_dim: ClassVar[int] = 13
     state_kinds: ClassVar[str] = "pppqqqqvvvppp"
@@ -68,7 +63,7 @@ class TossTask(Task):
     def static_masses(self) -> dict[str, float]:
         return {"toss_cube": self.object_mass}
 
-    def bind(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: Any, arms: list[Any]) -> None:
         self.bin_mocap = int(model.body("bin").mocapid[0])
         self.cube_qpos, self.cube_qvel = free_joint_slices(model, "toss_cube_free")
         self.cube_body = int(model.body("toss_cube").id)
@@ -76,7 +71,22 @@ class TossTask(Task):
         self.tcp = int(arms[0].tcp_site)
         self.arm = arms[0]
 
-    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TossRecord:
+    def hooks_config(self) -> dict[str, Any]:
+        return {
+            **grip_config(self.arm, self.touch, self.tcp),
+            "cube_qpos": self.cube_qpos.start,
+            "cube_qvel": self.cube_qvel.start,
+            "cube_body": self.cube_body,
+            "cube_half": CUBE_HALF,
+            "bin_half": BIN_INNER_HALF,
+            "floor_z": BIN_FLOOR_Z,
+            "rim_z": BIN_RIM_Z,
+            "rest_speed": REST_SPEED,
+            "rest_angvel": REST_ANGVEL,
+            "cube_width": CUBE_WIDTH_M,
+        }
+
+    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
         cube = CUBE_XY + rng.uniform(-0.02, 0.02, 2)
         half_yaw = 0.5 * rng.uniform(-0.3, 0.3)
         data.qpos[self.cube_qpos] = (
@@ -90,62 +100,15 @@ class TossTask(Task):
         )
         bin_xy = BIN_XY + rng.uniform(-self.bin_range, self.bin_range, 2)
         data.mocap_pos[self.bin_mocap, :2] = bin_xy
-        return TossRecord(bin_xy=(float(bin_xy[0]), float(bin_xy[1])))
+        return self.new_record(bin_xy=bin_xy)
 
-    def bin_centre(self, record: TossRecord) -> np.ndarray:
+    def bin_centre(self, record: TaskRecord) -> np.ndarray:
         """True centre of the bin's floor top (m, base frame)."""
         return np.array([*record.bin_xy, BIN_FLOOR_Z])
 
-    def in_bin(self, data: Any, record: TossRecord) -> bool:
+    def in_bin(self, data: Any, record: TaskRecord) -> bool:
         """Whether the cube's centre is inside the bin's inner footprint and below its rim."""
-        x, y, z = data.xpos[self.cube_body].tolist()
-        return _inside(x, y, z, record.bin_xy)
+        return self.evaluate(data, record).stages["in_bin"]
 
-    def update(self, data: Any, record: TossRecord) -> None:
-        held = both_touching(data.sensordata, self.touch)
-        record.grasped = record.grasped or (
-            held and data.xpos[self.cube_body, 2] > CUBE_HALF + 0.01
-        )
-
-    def evaluate(self, data: Any, record: TossRecord) -> Evaluation:
-        x, y, z = data.xpos[self.cube_body].tolist()
-        vx, vy, vz, wx, wy, wz = data.qvel[self.cube_qvel].tolist()
-        grasped = both_touching(data.sensordata, self.touch) and z > CUBE_HALF + 0.01
-        inside = _inside(x, y, z, record.bin_xy)
-        resting = vx * vx + vy * vy + vz * vz < REST_SPEED * REST_SPEED and (
-            wx * wx + wy * wy + wz * wz < REST_ANGVEL * REST_ANGVEL
-        )
-        # Only a cube the arm held and threw lands: one swatted off the table does not.
-        success = inside and resting and record.grasped
-        bx, by = record.bin_xy
-        tx, ty, tz = data.site_xpos[self.tcp].tolist()
-        # Once the cube has been held, reaching for it is done: the throw must not cost it.
-        reach = 1.0 if record.grasped else closeness(math.dist((tx, ty, tz), (x, y, z)), 0.1)
-        above_bin = (bx, by, BIN_FLOOR_Z + 0.1)
-        terms = self.terms(
-            reach=reach,
-            grasp=float(grasped and around(data, self.arm, CUBE_WIDTH_M)),
-            toward=float(record.grasped) * closeness(math.dist((x, y, z), above_bin), 0.2),
-            inside=float(inside),
-            success=float(success),
-        )
-        stages = self.stages(grasped, inside, resting, success)
-        return Evaluation(stages, success, terms)
-
-    def task_state(self, data: Any, record: TossRecord) -> np.ndarray:
-        state = np.empty(13)
-        state[:7] = data.qpos[self.cube_qpos]
-        state[7:10] = data.qvel[self.cube_qvel][:3]
-        state[10:] = (*record.bin_xy, BIN_FLOOR_Z)
-        return state
-
-    def episode_params(self, record: TossRecord) -> dict[str, Any]:
+    def episode_params(self, record: TaskRecord) -> dict[str, Any]:
         return {"object_mass": self.object_mass}
-
-
-def _inside(x: float, y: float, z: float, bin_xy: tuple[float, float]) -> bool:
-    return (
-        abs(x - bin_xy[0]) < BIN_INNER_HALF
-        and abs(y - bin_xy[1]) < BIN_INNER_HALF
-        and BIN_FLOOR_Z < z < BIN_RIM_Z
-    )

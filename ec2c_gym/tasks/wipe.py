@@ -1,23 +1,23 @@
-"""Surface wiping (the paper's Surface Wiping): erase ink from an unsecured microwave body."""
+"""Surface wiping (the paper's Surface Wiping): erase ink from an unsecured microwave body.
+
+The compiled hooks are ``rust/tasks/wipe.rs``, erasing included. The record's params: ``marks``
+(one flag per ink cell), ``n_marks``, ``start`` (the body's x, y at the reset, m); live:
+``remaining`` (one flag per cell), ``n_left``, ``centroid`` (of the remaining cells in the
+body's frame, m), ``prev_pad`` / ``has_prev``, ``pushed`` (sticky), ``press_ticks``, and this
+tick's ``pressing``, ``normal_force`` (N), ``flat``, ``shift`` (m), ``pad_uv`` (m) and
+``pad_height`` (m).
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
 
 from ec2c_gym.config import CONTROL_DT_S
-from ec2c_gym.tasks.base import (
-    Evaluation,
-    Task,
-    TaskRecord,
-    check_range,
-    closeness,
-    free_joint_slices,
-)
+from ec2c_gym.tasks.base import Task, TaskRecord, check_range, free_joint_slices
 
 #: Nominal microwave position (m, base frame) and the half-ranges of its randomisation (m, rad).
 MICROWAVE_XY = np.array([0.37, 0.0])
@@ -52,34 +52,10 @@ READY_TCP = (0.20, 0.0, 0.23)
 PUSH_LIMIT_M = 0.03
 
 
-@dataclass
-class WipeRecord(TaskRecord):
-    marks: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    remaining: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    n_marks: int = 1
-    n_left: int = 0
-    centroid: tuple[float, float] = PATCH_CENTRE
-    start: tuple[float, float] = (0.0, 0.0)
-    #: Pad centre in the body's frame at the previous tick (None before the first).
-    prev_pad: tuple[float, float] | None = None
-    #: Sticky: the body was pushed beyond PUSH_LIMIT_M.
-    pushed: bool = False
-    #: Consecutive ticks the pad has pressed within the wiping force range.
-    press_ticks: int = 0
-    #: This tick's measurements, written by update for evaluate.
-    pressing: bool = False
-    #: The pad's normal force (N) and its flatness on the top this tick.
-    normal_force: float = 0.0
-    flat: bool = False
-    shift: float = 0.0
-    pad_uv: tuple[float, float] = (0.0, 0.0)
-    #: Height (m) of the pad's centre above the top, in the body's frame.
-    pad_height: float = 1.0
-
-
 class WipeTask(Task):
     """Erase the ink from the top of the free microwave body with the held wiper."""
 
+    kind: ClassVar[str] = "wipe"
     xml_file: ClassVar[str] = "tasks/wipe.xml"
     task_state_dim: ClassVar[int] = 10
     state_kinds: ClassVar[str] = "pppqqqqppx"
@@ -109,7 +85,7 @@ class WipeTask(Task):
     def static_masses(self) -> dict[str, float]:
         return {"microwave_body": self.microwave_mass, "wiper": self.wiper_mass}
 
-    def bind(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: Any, arms: list[Any]) -> None:
         self.mw_body = int(model.body("microwave_body").id)
         self.mw_qpos, _ = free_joint_slices(model, "microwave_free")
         self.wiper_qpos, self.wiper_qvel = free_joint_slices(model, "wiper_free")
@@ -132,11 +108,28 @@ class WipeTask(Task):
         self.ink = np.array([i for i, n in enumerate(names) if n.startswith("ink_cell")])
         self.cell_x = model.geom_pos[self.ink, 0].copy()
         self.cell_y = model.geom_pos[self.ink, 1].copy()
-        self.cells = np.stack((self.cell_x, self.cell_y))
-        self.pad_half = np.array(PAD_HALF)[:, None]
-        self.flat_cos = math.cos(PAD_TILT_MAX_RAD)
 
-    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> WipeRecord:
+    def hooks_config(self) -> dict[str, Any]:
+        return {
+            "body": self.mw_body,
+            "body_qpos": self.mw_qpos.start,
+            "pad": self.pad,
+            "pad_sensor": self.pad_adr,
+            "cell_x": self.cell_x.tolist(),
+            "cell_y": self.cell_y.tolist(),
+            "pad_half": PAD_HALF,
+            "flat_cos": math.cos(PAD_TILT_MAX_RAD),
+            "erase_force": self.erase_force,
+            "erase_force_max": ERASE_FORCE_MAX_N,
+            "hold_ticks": ERASE_HOLD_TICKS,
+            "slide_min_step": SLIDE_SPEED * CONTROL_DT_S,
+            "slide_max_step": SLIDE_SPEED_MAX * CONTROL_DT_S,
+            "push_limit": PUSH_LIMIT_M,
+            "top_z": TOP_Z,
+            "patch_centre": PATCH_CENTRE,
+        }
+
+    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
         xy = MICROWAVE_XY + rng.uniform(-MICROWAVE_RANGE, MICROWAVE_RANGE)
         yaw = rng.uniform(-MICROWAVE_YAW_RANGE, MICROWAVE_YAW_RANGE)
         data.qpos[self.mw_qpos] = (
@@ -163,106 +156,24 @@ class WipeTask(Task):
                 r = rng.uniform(0.015, 0.03)
                 marks |= (self.cell_x - cx) ** 2 + (self.cell_y - cy) ** 2 < r * r
         n = int(marks.sum())
-        record = WipeRecord(marks=marks, remaining=marks.copy(), n_marks=n, n_left=n)
-        record.centroid = self._centroid(record)
+        record = self.new_record(marks=marks, n_marks=n)
+        # The live fields start where the ink is; the reset's first update takes it from here.
+        record.remaining, record.n_left = marks, n
         return record
 
-    def after_forward(self, data: Any, record: WipeRecord) -> None:
-        record.start = tuple(data.xpos[self.mw_body, :2].tolist())
+    def after_forward(self, data: Any, record: TaskRecord) -> None:
+        record.start = data.xpos[self.mw_body, :2]
 
-    def apply_visuals(self, model: Any, record: WipeRecord) -> None:
+    def apply_visuals(self, model: Any, record: TaskRecord) -> None:
         """Show the remaining ink (the cells' alpha) before rendering."""
         model.geom_rgba[self.ink, 3] = record.remaining.astype(float)
 
     # ------------------------------------------------------------------ measurements
-    def displacement(self, data: Any, record: WipeRecord) -> float:
-        """Distance (m) the microwave body has moved on the table since the reset."""
-        x, y = data.xpos[self.mw_body, :2].tolist()
-        return math.hypot(x - record.start[0], y - record.start[1])
-
     def pad_force(self, data: Any) -> np.ndarray:
         """Net contact force (N, base frame) of the microwave's top on the pad (up = +z)."""
         return -data.sensordata[self.pad_adr + 1 : self.pad_adr + 4]
 
-    def _centroid(self, record: WipeRecord) -> tuple[float, float]:
-        if not record.n_left:
-            return PATCH_CENTRE
-        rem = record.remaining
-        return float(self.cell_x[rem].mean()), float(self.cell_y[rem].mean())
-
-    def update(self, data: Any, record: WipeRecord) -> None:
-        cx, cy, cz = data.xpos[self.mw_body].tolist()
-        r = data.xmat[self.mw_body].tolist()
-        px, py, pz = data.geom_xpos[self.pad].tolist()
-        # Pad centre in the microwave's frame (R^T (p - c)).
-        dx, dy, dz = px - cx, py - cy, pz - cz
-        u = r[0] * dx + r[3] * dy + r[6] * dz
-        v = r[1] * dx + r[4] * dy + r[7] * dz
-        record.pad_height = r[2] * dx + r[5] * dy + r[8] * dz - TOP_Z
-        adr = self.pad_adr
-        found, fx, fy, fz = data.sensordata[adr : adr + 4].tolist()
-        # Normal force: the net force along the top's normal (the body's z axis).
-        normal = abs(r[2] * fx + r[5] * fy + r[8] * fz) if found else 0.0
-        record.pressing = normal >= self.erase_force
-        g = data.geom_xmat[self.pad].tolist()
-        flat = r[2] * g[2] + r[5] * g[5] + r[8] * g[8] >= self.flat_cos
-        record.normal_force, record.flat = normal, flat
-        wiping = record.pressing and normal <= ERASE_FORCE_MAX_N and flat
-        record.press_ticks = record.press_ticks + 1 if wiping else 0
-        prev = record.prev_pad
-        record.prev_pad = record.pad_uv = (u, v)
-        if record.press_ticks >= ERASE_HOLD_TICKS and record.n_left and prev is not None:
-            step = math.hypot(u - prev[0], v - prev[1])
-            if SLIDE_SPEED * CONTROL_DT_S <= step <= SLIDE_SPEED_MAX * CONTROL_DT_S:
-                self._erase(data, record, u, v)
-        record.shift = math.hypot(cx - record.start[0], cy - record.start[1])
-        record.pushed = record.pushed or record.shift > PUSH_LIMIT_M
-
-    def _erase(self, data: Any, record: WipeRecord, u: float, v: float) -> None:
-        # The pad's x axis in the microwave's frame gives their relative yaw.
-        g = data.geom_xmat[self.pad].tolist()
-        r = data.xmat[self.mw_body].tolist()
-        c = r[0] * g[0] + r[3] * g[3] + r[6] * g[6]
-        s = r[1] * g[0] + r[4] * g[3] + r[7] * g[6]
-        # Cell centres in the pad's frame, tested against the pad's face in one pass.
-        local = np.array(((c, s), (-s, c))) @ (self.cells - np.array(((u,), (v,))))
-        hit = (np.abs(local) < self.pad_half).all(axis=0) & record.remaining
-        n = int(np.count_nonzero(hit))
-        if n:
-            record.remaining &= ~hit
-            record.n_left -= n
-            record.centroid = self._centroid(record)
-
-    def evaluate(self, data: Any, record: WipeRecord) -> Evaluation:
-        fraction = 1.0 - record.n_left / record.n_marks
-        strict = record.n_left == 0
-        success = strict and not record.pushed
-        u, v = record.pad_uv
-        gu, gv = record.centroid
-        force = record.normal_force
-        in_band = record.flat and force <= ERASE_FORCE_MAX_N
-        terms = self.terms(
-            reach=closeness(math.hypot(math.hypot(u - gu, v - gv), record.pad_height), 0.1),
-            press=min(force / self.erase_force, 1.0) if in_band else 0.0,
-            erase=fraction,
-            shift=record.shift / PUSH_LIMIT_M,
-            success=float(success),
-        )
-        stages = self.stages(record.pressing, fraction > 0.5, strict, record.pushed)
-        return Evaluation(stages, success, terms, failed=record.pushed)
-
-    def task_state(self, data: Any, record: WipeRecord) -> np.ndarray:
-        cx, cy, _ = data.xpos[self.mw_body].tolist()
-        r = data.xmat[self.mw_body].tolist()
-        gu, gv = record.centroid
-        state = np.empty(10)
-        state[:7] = data.qpos[self.mw_qpos]
-        state[7] = cx + r[0] * gu + r[1] * gv + r[2] * TOP_Z
-        state[8] = cy + r[3] * gu + r[4] * gv + r[5] * TOP_Z
-        state[9] = record.n_left / record.n_marks
-        return state
-
-    def episode_params(self, record: WipeRecord) -> dict[str, Any]:
+    def episode_params(self, record: TaskRecord) -> dict[str, Any]:
         return {
             "microwave_mass": self.microwave_mass,
             "wiper_mass": self.wiper_mass,

@@ -9,6 +9,7 @@
 mod arm;
 mod batch;
 mod chunking;
+mod tasks;
 
 use crate::error::Error;
 use numpy::{PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -172,6 +173,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     arm::register(m)?;
     batch::register(m)?;
     chunking::register(m)?;
+    tasks::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

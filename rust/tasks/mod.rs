@@ -1,0 +1,883 @@
+//! Task hooks, compiled: what a task does after each physics tick, over N simulations at once.
+//!
+//! A task (plug insertion, conveyor sorting, microwave, tossing, wiping, or the characterisation
+//! rig's `fixture`) is built once per model from a [`Config`]: the ids its hooks read (bodies,
+//! sites, geoms, sensor addresses, `qpos` addresses) and the constants the Python task layer owns
+//! (heights, bin centres, thresholds), by name. Its per-episode state is two flat `f64` vectors
+//! per simulation whose named fields the task's [`Layout`] lists:
+//!
+//! * `params`: fixed for the episode, written by the Python reset (socket yaw, hole positions,
+//!   the ink marks...); the hooks only read them;
+//! * `live`: what the mechanisms carry from tick to tick (sticky stages, the door latch's
+//!   history, erased cells...); only [`Task::tick`] with `update` writes them.
+//!
+//! Booleans are stored as 0.0 / 1.0 and counts as whole numbers, so a record is one array that
+//! copies, compares and slices like any other.
+//!
+//! # One tick of environment `i` ([`Task::tick`])
+//!
+//! 1. with `update`: the mechanisms (`live[i]`, and `eq_active[i]` for a latch);
+//! 2. the evaluation, pure: the stage flags in [`Task::stage_names`] order, success, failure
+//!    (the episode terminates), the reward terms in [`Task::term_names`] order (unweighted), and
+//!    the task's measurements ([`Task::measure_names`]);
+//! 3. the noiseless task state plus row `ticks[i] % T` of environment `i`'s noise table;
+//! 4. the TCP wrench of every arm (force, then torque about the TCP point, in the arm's base
+//!    frame): the negated sum of the arm's contact sensors (`[found, force 3, torque 3,
+//!    centroid 3]` in the world frame, what the gripper exerts on the rest);
+//! 5. the reward: `sum(w_k * t_k)` and each weighted term, summed left to right.
+//!
+//! Only the environments in `ids` (strictly increasing) are touched; the outputs of the others
+//! stay as the caller passed them. Every input is validated (field widths against the ids the
+//! task reads, the record's length, the outputs' sizes, the noise table, the weights) before
+//! anything is written, so an error leaves every array as it was, and no index can panic.
+//!
+//! # Arrays
+//!
+//! [`Rows`] are the MjData fields of the N simulations: row `i` is `data[i * stride ..][..width]`
+//! (the vector env's `mujoco.batch` views, or one `MjData`'s field as a single row). Positions
+//! are `3 * id` into `xpos`, `site_xpos`, `geom_xpos`; rotation matrices `9 * id` (row-major)
+//! into `xmat`, `geom_xmat`.
+
+mod conveyor;
+mod microwave;
+mod plug;
+mod toss;
+pub(crate) mod wipe;
+
+use crate::error::{Error, Result};
+use std::collections::BTreeMap;
+
+/// What a record field holds (its values are `f64` in any case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// A real number.
+    Float,
+    /// 0.0 or 1.0.
+    Bool,
+    /// A whole number.
+    Int,
+}
+
+impl Kind {
+    /// One letter: `f`, `b` or `i`.
+    pub fn letter(self) -> char {
+        match self {
+            Kind::Float => 'f',
+            Kind::Bool => 'b',
+            Kind::Int => 'i',
+        }
+    }
+}
+
+/// One named field of a record vector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field {
+    /// The name the Python record exposes.
+    pub name: &'static str,
+    /// First index in the vector.
+    pub offset: usize,
+    /// Number of values.
+    pub len: usize,
+    /// What the values are.
+    pub kind: Kind,
+}
+
+/// The fields of one record vector, laid out contiguously in the order they were added.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Fields {
+    fields: Vec<Field>,
+    len: usize,
+}
+
+impl Fields {
+    /// Adds a field and returns its offset.
+    pub fn add(&mut self, name: &'static str, len: usize, kind: Kind) -> usize {
+        let offset = self.len;
+        self.fields.push(Field {
+            name,
+            offset,
+            len,
+            kind,
+        });
+        self.len += len;
+        offset
+    }
+
+    /// The fields, in order.
+    pub fn fields(&self) -> &[Field] {
+        &self.fields
+    }
+
+    /// Total number of values.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the vector holds no value.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// A task's two record vectors.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Layout {
+    /// Fixed for the episode (written by the reset).
+    pub params: Fields,
+    /// Carried from tick to tick (written by the mechanisms).
+    pub live: Fields,
+}
+
+/// A task's ids and constants by name, as the Python task layer gives them. Every key must be
+/// taken exactly once: [`Config::finish`] rejects the ones left over (a misspelt name).
+#[derive(Debug, Clone, Default)]
+pub struct Config {
+    values: BTreeMap<String, Vec<f64>>,
+}
+
+impl Config {
+    /// A config from `(name, values)` pairs.
+    pub fn new(values: impl IntoIterator<Item = (String, Vec<f64>)>) -> Config {
+        Config {
+            values: values.into_iter().collect(),
+        }
+    }
+
+    fn take(&mut self, key: &str) -> Result<Vec<f64>> {
+        let v = self
+            .values
+            .remove(key)
+            .ok_or_else(|| Error::invalid(format!("task config: missing {key:?}")))?;
+        if let Some(bad) = v.iter().position(|x| !x.is_finite()) {
+            return Err(Error::non_finite(format!("task config {key:?}[{bad}]")));
+        }
+        Ok(v)
+    }
+
+    /// `n` real numbers.
+    pub fn floats(&mut self, key: &str, n: usize) -> Result<Vec<f64>> {
+        let v = self.take(key)?;
+        if v.len() != n {
+            return Err(Error::shape(
+                format!("task config {key:?}"),
+                format!("{n} values"),
+                v.len().to_string(),
+            ));
+        }
+        Ok(v)
+    }
+
+    /// Any number of real numbers.
+    pub fn float_list(&mut self, key: &str) -> Result<Vec<f64>> {
+        self.take(key)
+    }
+
+    /// One real number.
+    pub fn float(&mut self, key: &str) -> Result<f64> {
+        Ok(self.floats(key, 1)?[0])
+    }
+
+    /// Any number of ids (non-negative whole numbers).
+    pub fn id_list(&mut self, key: &str) -> Result<Vec<usize>> {
+        let v = self.take(key)?;
+        v.iter()
+            .map(|&x| {
+                if x >= 0.0 && x.fract() == 0.0 && x < 1e9 {
+                    Ok(x as usize)
+                } else {
+                    Err(Error::invalid(format!(
+                        "task config {key:?}: ids must be non-negative whole numbers, got {x}"
+                    )))
+                }
+            })
+            .collect()
+    }
+
+    /// Exactly `n` ids.
+    pub fn ids(&mut self, key: &str, n: usize) -> Result<Vec<usize>> {
+        let v = self.id_list(key)?;
+        if v.len() != n {
+            return Err(Error::shape(
+                format!("task config {key:?}"),
+                format!("{n} ids"),
+                v.len().to_string(),
+            ));
+        }
+        Ok(v)
+    }
+
+    /// One id.
+    pub fn id(&mut self, key: &str) -> Result<usize> {
+        Ok(self.ids(key, 1)?[0])
+    }
+
+    /// Rejects the keys no task took.
+    pub fn finish(self) -> Result<()> {
+        match self.values.keys().next() {
+            None => Ok(()),
+            Some(k) => Err(Error::invalid(format!("task config: unknown key {k:?}"))),
+        }
+    }
+}
+
+/// Rows of one field over N simulations: row `i` is `data[i * stride ..][..width]`.
+#[derive(Debug, Clone, Copy)]
+pub struct Rows<'a> {
+    data: &'a [f64],
+    n: usize,
+    stride: usize,
+    width: usize,
+}
+
+fn check_rows(what: &str, len: usize, n: usize, stride: usize, width: usize) -> Result<()> {
+    let span = if n == 0 { 0 } else { (n - 1) * stride + width };
+    if (n > 1 && stride < width) || len < span {
+        return Err(Error::shape(
+            what,
+            format!("{n} rows of {width} values, {stride} apart"),
+            format!("{len} values"),
+        ));
+    }
+    Ok(())
+}
+
+impl<'a> Rows<'a> {
+    /// `n` rows of `width` values, `stride` apart, in `data`.
+    pub fn new(what: &str, data: &'a [f64], n: usize, stride: usize, width: usize) -> Result<Self> {
+        check_rows(what, data.len(), n, stride, width)?;
+        Ok(Rows {
+            data,
+            n,
+            stride,
+            width,
+        })
+    }
+
+    /// All of `data` as one row.
+    pub fn single(data: &'a [f64]) -> Self {
+        Rows {
+            data,
+            n: 1,
+            stride: data.len(),
+            width: data.len(),
+        }
+    }
+
+    fn row(&self, i: usize) -> &'a [f64] {
+        &self.data[i * self.stride..][..self.width]
+    }
+}
+
+/// Mutable rows (the record vectors, `eq_active`).
+#[derive(Debug)]
+pub struct RowsMut<'a> {
+    data: &'a mut [f64],
+    n: usize,
+    stride: usize,
+    width: usize,
+}
+
+impl<'a> RowsMut<'a> {
+    /// `n` rows of `width` values, `stride` apart, in `data`.
+    pub fn new(
+        what: &str,
+        data: &'a mut [f64],
+        n: usize,
+        stride: usize,
+        width: usize,
+    ) -> Result<Self> {
+        check_rows(what, data.len(), n, stride, width)?;
+        Ok(RowsMut {
+            data,
+            n,
+            stride,
+            width,
+        })
+    }
+
+    /// All of `data` as one row.
+    pub fn single(data: &'a mut [f64]) -> Self {
+        let len = data.len();
+        RowsMut {
+            data,
+            n: 1,
+            stride: len,
+            width: len,
+        }
+    }
+
+    fn row(&mut self, i: usize) -> &mut [f64] {
+        &mut self.data[i * self.stride..][..self.width]
+    }
+}
+
+/// The MjData fields the hooks read, over N simulations.
+#[derive(Debug, Clone, Copy)]
+pub struct Sim<'a> {
+    pub qpos: Rows<'a>,
+    pub qvel: Rows<'a>,
+    pub xpos: Rows<'a>,
+    pub xmat: Rows<'a>,
+    pub site_xpos: Rows<'a>,
+    pub geom_xpos: Rows<'a>,
+    pub geom_xmat: Rows<'a>,
+    pub sensordata: Rows<'a>,
+}
+
+/// One simulation's fields (see the module docs for the indexing).
+#[derive(Debug, Clone, Copy)]
+pub struct Row<'a> {
+    pub qpos: &'a [f64],
+    pub qvel: &'a [f64],
+    xpos: &'a [f64],
+    xmat: &'a [f64],
+    site_xpos: &'a [f64],
+    geom_xpos: &'a [f64],
+    geom_xmat: &'a [f64],
+    pub sensordata: &'a [f64],
+}
+
+fn vec3(a: &[f64], id: usize) -> [f64; 3] {
+    [a[3 * id], a[3 * id + 1], a[3 * id + 2]]
+}
+
+fn mat9(a: &[f64], id: usize) -> [f64; 9] {
+    let mut m = [0.0; 9];
+    m.copy_from_slice(&a[9 * id..9 * id + 9]);
+    m
+}
+
+impl Row<'_> {
+    /// A body's position.
+    pub fn body(&self, id: usize) -> [f64; 3] {
+        vec3(self.xpos, id)
+    }
+    /// A body's rotation matrix.
+    pub fn body_mat(&self, id: usize) -> [f64; 9] {
+        mat9(self.xmat, id)
+    }
+    /// A site's position.
+    pub fn site(&self, id: usize) -> [f64; 3] {
+        vec3(self.site_xpos, id)
+    }
+    /// A geom's position.
+    pub fn geom(&self, id: usize) -> [f64; 3] {
+        vec3(self.geom_xpos, id)
+    }
+    /// A geom's rotation matrix.
+    pub fn geom_mat(&self, id: usize) -> [f64; 9] {
+        mat9(self.geom_xmat, id)
+    }
+    /// Whether both touch sensors at `adrs` read contact.
+    pub fn both_touching(&self, adrs: [usize; 2]) -> bool {
+        self.sensordata[adrs[0]] > 0.0 && self.sensordata[adrs[1]] > 0.0
+    }
+    /// The measured gripper width: the sum of the two finger slides (the rule the robot stack
+    /// reads E's width by).
+    pub fn gripper_width(&self, fingers: [usize; 2]) -> f64 {
+        self.qpos[fingers[0]] + self.qpos[fingers[1]]
+    }
+}
+
+/// The minimum width of each field a task reads (one past its largest index).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Needs {
+    pub qpos: usize,
+    pub qvel: usize,
+    pub xpos: usize,
+    pub xmat: usize,
+    pub site_xpos: usize,
+    pub geom_xpos: usize,
+    pub geom_xmat: usize,
+    pub sensordata: usize,
+    pub eq_active: usize,
+}
+
+fn grow(field: &mut usize, end: usize) {
+    *field = (*field).max(end);
+}
+
+impl Needs {
+    pub fn body(&mut self, id: usize) {
+        grow(&mut self.xpos, 3 * id + 3);
+    }
+    pub fn body_mat(&mut self, id: usize) {
+        grow(&mut self.xmat, 9 * id + 9);
+    }
+    pub fn site(&mut self, id: usize) {
+        grow(&mut self.site_xpos, 3 * id + 3);
+    }
+    pub fn geom(&mut self, id: usize) {
+        grow(&mut self.geom_xpos, 3 * id + 3);
+        grow(&mut self.geom_xmat, 9 * id + 9);
+    }
+    pub fn qpos(&mut self, adr: usize, len: usize) {
+        grow(&mut self.qpos, adr + len);
+    }
+    pub fn qvel(&mut self, adr: usize, len: usize) {
+        grow(&mut self.qvel, adr + len);
+    }
+    pub fn sensor(&mut self, adr: usize, len: usize) {
+        grow(&mut self.sensordata, adr + len);
+    }
+    pub fn eq(&mut self, id: usize) {
+        grow(&mut self.eq_active, id + 1);
+    }
+}
+
+/// What the evaluation of one environment writes.
+#[derive(Debug)]
+pub struct Verdict<'a> {
+    /// Stage flags, [`Task::stage_names`] order.
+    pub stages: &'a mut [bool],
+    /// Reward terms, unweighted, [`Task::term_names`] order.
+    pub terms: &'a mut [f64],
+    /// Measurements, [`Task::measure_names`] order.
+    pub measures: &'a mut [f64],
+    pub success: bool,
+    pub failed: bool,
+}
+
+/// The hooks of one kind of task; the dispatch behind [`Task`].
+trait Hooks: Send + Sync {
+    fn stage_names(&self) -> &'static [&'static str];
+    fn term_names(&self) -> &'static [&'static str];
+    fn measure_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+    fn state_dim(&self) -> usize;
+    fn layout(&self) -> &Layout;
+    fn needs(&self) -> Needs;
+    /// The mechanisms: may write `live` and `eq`.
+    fn update(&self, row: &Row, eq: &mut [f64], params: &[f64], live: &mut [f64]);
+    fn evaluate(&self, row: &Row, params: &[f64], live: &[f64], out: &mut Verdict);
+    fn task_state(&self, row: &Row, params: &[f64], live: &[f64], state: &mut [f64]);
+}
+
+/// 1 at distance 0, falling smoothly to 0: `1 - tanh(distance / scale)` (a reaching term).
+fn closeness(distance: f64, scale: f64) -> f64 {
+    1.0 - (distance / scale).tanh()
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let (x, y, z) = (a[0] - b[0], a[1] - b[1], a[2] - b[2]);
+    (x * x + y * y + z * z).sqrt()
+}
+
+fn flag(on: bool) -> f64 {
+    if on {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// The TCP-wrench inputs of one arm.
+#[derive(Debug, Clone)]
+struct WrenchArm {
+    tcp_site: usize,
+    base_body: usize,
+    sensors: Vec<usize>,
+}
+
+/// Size of one contact sensor's output: found, force 3, torque 3, centroid 3.
+const CONTACT_SENSOR_DIM: usize = 10;
+
+/// The fixture: a rig without a task (nothing to evaluate, one zero `success` term).
+struct Fixture {
+    layout: Layout,
+}
+
+impl Hooks for Fixture {
+    fn stage_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+    fn term_names(&self) -> &'static [&'static str] {
+        &["success"]
+    }
+    fn state_dim(&self) -> usize {
+        0
+    }
+    fn layout(&self) -> &Layout {
+        &self.layout
+    }
+    fn needs(&self) -> Needs {
+        Needs::default()
+    }
+    fn update(&self, _: &Row, _: &mut [f64], _: &[f64], _: &mut [f64]) {}
+    fn evaluate(&self, _: &Row, _: &[f64], _: &[f64], out: &mut Verdict) {
+        out.terms[0] = 0.0;
+    }
+    fn task_state(&self, _: &Row, _: &[f64], _: &[f64], _: &mut [f64]) {}
+}
+
+/// Where [`Task::tick`] writes, N rows each (the caller's arrays).
+#[derive(Debug)]
+pub struct TickOutputs<'a> {
+    /// (N,)
+    pub reward: &'a mut [f64],
+    /// (N, terms)
+    pub weighted: &'a mut [f64],
+    /// (N, stages)
+    pub stages: &'a mut [bool],
+    /// (N,)
+    pub success: &'a mut [bool],
+    /// (N,)
+    pub failed: &'a mut [bool],
+    /// (N, measures)
+    pub measures: &'a mut [f64],
+    /// (N, state_dim)
+    pub state: &'a mut [f64],
+    /// (N, 6 * arms)
+    pub wrench: &'a mut [f64],
+}
+
+/// The perception noise: (N, T, state_dim) tables and each environment's tick.
+#[derive(Debug, Clone, Copy)]
+pub struct Noise<'a> {
+    pub table: &'a [f64],
+    pub ticks_per_table: usize,
+    pub ticks: &'a [i64],
+}
+
+/// What [`Task::tick`] reads.
+#[derive(Debug, Clone, Copy)]
+pub struct TickInputs<'a> {
+    pub sim: Sim<'a>,
+    /// (N, params)
+    pub params: Rows<'a>,
+    /// The environments to run, strictly increasing.
+    pub ids: &'a [usize],
+    /// Run the mechanisms first (a step); without, the evaluation alone (pure).
+    pub update: bool,
+    /// The reward weights, one per term.
+    pub weights: &'a [f64],
+    pub noise: Noise<'a>,
+}
+
+/// One kind of task bound to one model: see the module docs.
+pub struct Task {
+    kind: String,
+    hooks: Box<dyn Hooks>,
+    arms: Vec<WrenchArm>,
+    needs: Needs,
+}
+
+impl std::fmt::Debug for Task {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Task({:?})", self.kind)
+    }
+}
+
+/// The task kinds [`Task::new`] knows.
+pub const KINDS: [&str; 6] = ["plug", "conveyor", "microwave", "toss", "wipe", "fixture"];
+
+impl Task {
+    /// The task `kind` (one of [`KINDS`]) from its config. Besides the kind's own keys, every
+    /// config holds the arms' wrench inputs: `arm_tcp` and `arm_base` (one site / body id per
+    /// arm), `arm_sensor_counts` (contact sensors per arm) and `arm_sensors` (their
+    /// `sensordata` addresses, arm after arm).
+    pub fn new(kind: &str, mut config: Config) -> Result<Task> {
+        let tcp = config.id_list("arm_tcp")?;
+        let n_arms = tcp.len();
+        let base = config.ids("arm_base", n_arms)?;
+        let counts = config.ids("arm_sensor_counts", n_arms)?;
+        let total: usize = counts.iter().sum();
+        let adrs = config.ids("arm_sensors", total)?;
+        let mut arms = Vec::with_capacity(n_arms);
+        let mut next = 0;
+        for a in 0..n_arms {
+            arms.push(WrenchArm {
+                tcp_site: tcp[a],
+                base_body: base[a],
+                sensors: adrs[next..next + counts[a]].to_vec(),
+            });
+            next += counts[a];
+        }
+        let hooks: Box<dyn Hooks> = match kind {
+            "plug" => Box::new(plug::Plug::new(&mut config)?),
+            "conveyor" => Box::new(conveyor::Conveyor::new(&mut config)?),
+            "microwave" => Box::new(microwave::Microwave::new(&mut config)?),
+            "toss" => Box::new(toss::Toss::new(&mut config)?),
+            "wipe" => Box::new(wipe::Wipe::new(&mut config)?),
+            "fixture" => Box::new(Fixture {
+                layout: Layout::default(),
+            }),
+            _ => {
+                return Err(Error::invalid(format!(
+                    "unknown task kind {kind:?}; known: {KINDS:?}"
+                )))
+            }
+        };
+        config.finish()?;
+        let mut needs = hooks.needs();
+        for arm in &arms {
+            needs.site(arm.tcp_site);
+            needs.body_mat(arm.base_body);
+            for &s in &arm.sensors {
+                needs.sensor(s, CONTACT_SENSOR_DIM);
+            }
+        }
+        Ok(Task {
+            kind: kind.to_string(),
+            hooks,
+            arms,
+            needs,
+        })
+    }
+
+    pub fn kind(&self) -> &str {
+        &self.kind
+    }
+    pub fn stage_names(&self) -> &'static [&'static str] {
+        self.hooks.stage_names()
+    }
+    pub fn term_names(&self) -> &'static [&'static str] {
+        self.hooks.term_names()
+    }
+    pub fn measure_names(&self) -> &'static [&'static str] {
+        self.hooks.measure_names()
+    }
+    pub fn state_dim(&self) -> usize {
+        self.hooks.state_dim()
+    }
+    pub fn layout(&self) -> &Layout {
+        self.hooks.layout()
+    }
+    pub fn n_arms(&self) -> usize {
+        self.arms.len()
+    }
+    /// The minimum field widths (one past the largest index the hooks read).
+    pub fn needs(&self) -> Needs {
+        self.needs
+    }
+
+    fn check(
+        &self,
+        input: &TickInputs,
+        eq: &RowsMut,
+        live: &RowsMut,
+        out: &TickOutputs,
+    ) -> Result<usize> {
+        let TickInputs {
+            sim,
+            params,
+            ids,
+            weights,
+            noise,
+            ..
+        } = *input;
+        let n = sim.qpos.n;
+        let nd = self.needs;
+        let fields = [
+            ("qpos", sim.qpos, nd.qpos),
+            ("qvel", sim.qvel, nd.qvel),
+            ("xpos", sim.xpos, nd.xpos),
+            ("xmat", sim.xmat, nd.xmat),
+            ("site_xpos", sim.site_xpos, nd.site_xpos),
+            ("geom_xpos", sim.geom_xpos, nd.geom_xpos),
+            ("geom_xmat", sim.geom_xmat, nd.geom_xmat),
+            ("sensordata", sim.sensordata, nd.sensordata),
+        ];
+        for (what, rows, need) in fields {
+            if rows.n != n || rows.width < need {
+                return Err(Error::shape(
+                    what,
+                    format!("{n} rows of at least {need} values"),
+                    format!("{} rows of {}", rows.n, rows.width),
+                ));
+            }
+        }
+        let layout = self.layout();
+        let sized = [
+            ("eq_active", eq.n, eq.width, nd.eq_active, false),
+            ("params", params.n, params.width, layout.params.len(), true),
+            ("live", live.n, live.width, layout.live.len(), true),
+        ];
+        for (what, rows, width, need, exact) in sized {
+            if rows != n || width < need || (exact && width != need) {
+                return Err(Error::shape(
+                    what,
+                    format!("{n} rows of {need} values"),
+                    format!("{rows} rows of {width}"),
+                ));
+            }
+        }
+        let mut last = None;
+        for &i in ids {
+            if i >= n || last.is_some_and(|l| i <= l) {
+                return Err(Error::invalid(format!(
+                    "ids must be strictly increasing and below {n}, got {i} after {last:?}"
+                )));
+            }
+            last = Some(i);
+        }
+        let k = self.term_names().len();
+        if weights.len() != k {
+            return Err(Error::shape(
+                "weights",
+                format!("{k} values"),
+                weights.len().to_string(),
+            ));
+        }
+        let d = self.state_dim();
+        let t = noise.ticks_per_table;
+        if t == 0 || noise.table.len() != n * t * d || noise.ticks.len() != n {
+            return Err(Error::shape(
+                "noise",
+                format!("a ({n}, T >= 1, {d}) table and {n} ticks"),
+                format!(
+                    "{} values, T = {t}, {} ticks",
+                    noise.table.len(),
+                    noise.ticks.len()
+                ),
+            ));
+        }
+        if let Some(&i) = ids.iter().find(|&&i| noise.ticks[i] < 0) {
+            return Err(Error::invalid(format!("ticks[{i}] is negative")));
+        }
+        let sizes = [
+            ("reward", out.reward.len(), n),
+            ("weighted", out.weighted.len(), n * k),
+            ("stages", out.stages.len(), n * self.stage_names().len()),
+            ("success", out.success.len(), n),
+            ("failed", out.failed.len(), n),
+            (
+                "measures",
+                out.measures.len(),
+                n * self.measure_names().len(),
+            ),
+            ("state", out.state.len(), n * d),
+            ("wrench", out.wrench.len(), n * 6 * self.arms.len()),
+        ];
+        for (what, got, want) in sizes {
+            if got != want {
+                return Err(Error::shape(
+                    what,
+                    format!("{want} values"),
+                    got.to_string(),
+                ));
+            }
+        }
+        Ok(n)
+    }
+
+    /// One tick of the environments `input.ids`: see the module docs. `eq` is `eq_active`
+    /// as `f64`.
+    pub fn tick(
+        &self,
+        input: &TickInputs,
+        eq: &mut RowsMut,
+        live: &mut RowsMut,
+        out: TickOutputs,
+    ) -> Result<()> {
+        self.check(input, eq, live, &out)?;
+        let TickInputs {
+            sim,
+            params,
+            ids,
+            update,
+            weights,
+            noise,
+        } = *input;
+        let (s, k, m, d) = (
+            self.stage_names().len(),
+            weights.len(),
+            self.measure_names().len(),
+            self.state_dim(),
+        );
+        let a6 = 6 * self.arms.len();
+        for &i in ids {
+            let row = Row {
+                qpos: sim.qpos.row(i),
+                qvel: sim.qvel.row(i),
+                xpos: sim.xpos.row(i),
+                xmat: sim.xmat.row(i),
+                site_xpos: sim.site_xpos.row(i),
+                geom_xpos: sim.geom_xpos.row(i),
+                geom_xmat: sim.geom_xmat.row(i),
+                sensordata: sim.sensordata.row(i),
+            };
+            let p = params.row(i);
+            let l = live.row(i);
+            if update {
+                self.hooks.update(&row, eq.row(i), p, l);
+            }
+            let terms = &mut out.weighted[i * k..][..k];
+            let mut verdict = Verdict {
+                stages: &mut out.stages[i * s..][..s],
+                terms,
+                measures: &mut out.measures[i * m..][..m],
+                success: false,
+                failed: false,
+            };
+            self.hooks.evaluate(&row, p, l, &mut verdict);
+            out.success[i] = verdict.success;
+            out.failed[i] = verdict.failed;
+            let mut reward = 0.0;
+            for (t, w) in verdict.terms.iter_mut().zip(weights) {
+                *t *= w;
+                reward += *t;
+            }
+            out.reward[i] = reward;
+            let state = &mut out.state[i * d..][..d];
+            self.hooks.task_state(&row, p, l, state);
+            let t = noise.ticks[i] as usize % noise.ticks_per_table;
+            let jitter = &noise.table[(i * noise.ticks_per_table + t) * d..][..d];
+            for (x, e) in state.iter_mut().zip(jitter) {
+                *x += e;
+            }
+            for (a, arm) in self.arms.iter().enumerate() {
+                tcp_wrench(&row, arm, &mut out.wrench[i * a6 + 6 * a..][..6]);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Whether a rotation matrix is the identity (as numpy's `allclose` with `atol=1e-12` sees it):
+/// a base that is not turned needs no rotation of the wrench.
+fn is_identity(r: &[f64; 9]) -> bool {
+    r.iter().enumerate().all(|(j, &x)| {
+        let want = if j % 4 == 0 { 1.0 } else { 0.0 };
+        (x - want).abs() <= 1e-12 + 1e-5 * want
+    })
+}
+
+fn tcp_wrench(row: &Row, arm: &WrenchArm, out: &mut [f64]) {
+    let [px, py, pz] = row.site(arm.tcp_site);
+    let mut w = [0.0; 6];
+    let mut found = false;
+    for &adr in &arm.sensors {
+        let s = &row.sensordata[adr..adr + CONTACT_SENSOR_DIM];
+        if s[0] == 0.0 {
+            continue;
+        }
+        found = true;
+        // The sensor reports what the gripper exerts on the rest, at the force centroid:
+        // negate for the reaction and move the torque to the TCP.
+        let (fx, fy, fz) = (-s[1], -s[2], -s[3]);
+        let (rx, ry, rz) = (s[7] - px, s[8] - py, s[9] - pz);
+        w[0] += fx;
+        w[1] += fy;
+        w[2] += fz;
+        w[3] += -s[4] + ry * fz - rz * fy;
+        w[4] += -s[5] + rz * fx - rx * fz;
+        w[5] += -s[6] + rx * fy - ry * fx;
+    }
+    let r = row.body_mat(arm.base_body);
+    if found && !is_identity(&r) {
+        // World to base frame: each 3-vector v becomes R^T v.
+        for half in 0..2 {
+            let v = [w[3 * half], w[3 * half + 1], w[3 * half + 2]];
+            for j in 0..3 {
+                out[3 * half + j] = v[0] * r[j] + v[1] * r[3 + j] + v[2] * r[6 + j];
+            }
+        }
+    } else {
+        out.copy_from_slice(&w);
+    }
+}
+
+#[cfg(test)]
+mod tests;
