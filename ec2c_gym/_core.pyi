@@ -332,9 +332,9 @@ class TaskHooks:
         (N, T, state_dim) and ``ticks`` (N,): row ``ticks[i] % T`` is added to the task state.
         With ``update`` the mechanisms run first (they write ``live`` and ``eq_active``).
 
-        Returns ``(reward (N,), weighted terms (N, K), stages (N, S), success (N,), failed
+        Returns ``(reward (N,), weighted terms (K, N), stages (S, N), success (N,), failed
         (N,), measures (N, M), task state (N, D), TCP wrench (N, 6 n_arms))``, zero outside
-        ``ids``. Raises :class:`ShapeError` / :class:`CoreError` before writing anything."""
+        ``ids``; the terms and stages are term-major (one row per term or stage). Raises :class:`ShapeError` / :class:`CoreError` before writing anything."""
 
 def pose_mismatch(c: _ArrayLike, e: _ArrayLike) -> _F64:
     """Mismatch ``c ⊖ e`` ``(7,)`` of two 7-D poses (see the module docstring)."""

@@ -118,7 +118,8 @@ class EC2CVectorEnv(VectorEnv):
         self.observation_space = batch_space(scratch.observation_space, n)
         self.task, self.scene = scratch.task, scratch.scene
         self.reward = scratch.reward
-        self._info_keys = (*_INFO_KEYS, *self.reward.info_keys)
+        self._reward_keys = self.reward.info_keys
+        self._info_keys = (*_INFO_KEYS, *self._reward_keys)
         self.n_arms = scratch.n_arms
         self.control_dt = scratch.control_dt
 
@@ -147,6 +148,7 @@ class EC2CVectorEnv(VectorEnv):
         self._encoder_adr = np.array(self.scene.qpos_layout[0], dtype=np.int64)
         self._encoder_noise = np.zeros((n, scratch.noise_ticks, len(self._encoder_adr)))
         self._env_rows = np.arange(n)
+        self._every_row = np.ones(n, dtype=bool)
         self._ticks = np.zeros(n, dtype=np.int64)
         self._steps = np.zeros(n, dtype=np.int64)
         self._fresh_stacks: dict[int, Any] = {}
@@ -263,16 +265,26 @@ class EC2CVectorEnv(VectorEnv):
         actions = as_action(actions, self.action_space.shape, "actions")
         next_step = self.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
         resetting = self._done.copy() if next_step else np.zeros(self.num_envs, dtype=bool)
-        reset_results = {i: self._reset_one(i, None, None) for i in np.flatnonzero(resetting)}
-        out, clipped, ik_ok, unstable = self._advance(actions, resetting)
-        ok = ~(resetting | unstable)
-        hooks = self._run_hooks(np.flatnonzero(ok))
+        any_reset = bool(resetting.any())
+        reset_results = (
+            {i: self._reset_one(i, None, None) for i in np.flatnonzero(resetting).tolist()}
+            if any_reset
+            else {}
+        )
+        out, clipped, ik_ok, unstable = self._advance(actions, resetting, any_reset)
+        any_unstable = bool(unstable.any())
+        if any_reset or any_unstable:
+            ok = ~(resetting | unstable)
+            hooks = self._run_hooks(np.flatnonzero(ok))
+        else:
+            ok, hooks = self._every_row, self._run_hooks(self._env_rows)
         rewards, _, _, success, failed, _, task_states, _ = hooks
         info = self._step_info(out, clipped, ik_ok, unstable, hooks)
         terminated = (success & self.task.terminate_on_success) | failed
         truncated = unstable | (ok & ~terminated & (self._steps >= self._limit))
         obs = self._batched_obs(out, task_states)
-        self._repeat_last(np.flatnonzero(unstable), obs, info)
+        if any_unstable:
+            self._repeat_last(np.flatnonzero(unstable), obs, info)
         for i, (r_obs, r_info) in reset_results.items():
             self._set_row(obs, info, i, r_obs, r_info)
         ended = terminated | truncated
@@ -290,13 +302,13 @@ class EC2CVectorEnv(VectorEnv):
         self._last_obs, self._last_info = obs, info
         return obs, rewards, terminated, truncated, info
 
-    def _advance(self, actions: np.ndarray, resetting: np.ndarray) -> tuple:
+    def _advance(self, actions: np.ndarray, resetting: np.ndarray, any_reset: bool) -> tuple:
         """The batched robot stack and physics: IK, one ``Batch.step``, FK and histories.
 
         A resetting environment neither takes a command nor steps: it keeps its reset state,
         and its fresh stack is put back after the batched calls.
         """
-        stacks, any_reset = self._stacks, bool(resetting.any())
+        stacks = self._stacks
         if any_reset:
             actions = np.where(resetting[:, None], stacks.current()["command_now"], actions)
         targets, widths, clipped, ik_ok = stacks.command(actions)
@@ -304,14 +316,17 @@ class EC2CVectorEnv(VectorEnv):
         if any_reset:
             ctrl[resetting] = self._ctrl[resetting][:, self._ctrl_idx]
         self._ctrl[:, self._ctrl_idx] = ctrl
-        live = ~resetting
         if any_reset:
+            live = ~resetting
             if live.any():
                 self.batch.step(np.flatnonzero(live), nstep=self.scene.n_substeps)
+            self._ticks += live
+            self._steps += live
         else:
+            live = self._every_row
             self.batch.step(nstep=self.scene.n_substeps)
-        self._ticks += live
-        self._steps += live
+            self._ticks += 1
+            self._steps += 1
         seen = self.batch.warning[:, :, 1].sum(axis=1)
         unstable = live & (seen != self._warnings_seen)
         self._warnings_seen[:] = seen
@@ -394,13 +409,13 @@ class EC2CVectorEnv(VectorEnv):
             "ik_converged": ik_ok,
             "physics_unstable": unstable,
         }
-        info.update(zip(self.reward.info_keys, weighted.T.copy(), strict=True))
+        info.update(zip(self._reward_keys, weighted, strict=True))
         for key in list(info):
             info["_" + key] = every
-        flags, masks = stages.T.copy(), np.ones((len(self._stage_keys), n), dtype=bool)
+        masks = np.ones((len(self._stage_keys), n), dtype=bool)
         info["stages"] = {}
         for j, key in enumerate(self._stage_keys):
-            info["stages"][key] = flags[j]
+            info["stages"][key] = stages[j]
             info["stages"]["_" + key] = masks[j]
         info["_stages"] = every
         return info

@@ -9,7 +9,8 @@ environment counted):
 * ``sync``: Gymnasium's ``SyncVectorEnv``; ``async``: ``AsyncVectorEnv`` (one process per
   environment, so only for N <= 4 on this 2-core machine);
 * ``raw``: ``mujoco.batch.Batch.step`` replaying the controls the vector env wrote, on the same
-  thread count (the physics alone);
+  thread count (the physics alone); vector and raw are timed in ``--repeats`` interleaved runs
+  and the best of each is kept, as ``bench_step.py`` does (the VM's speed swings between runs);
 
 and the ratios the issue names (vector / loop, vector / raw). Then one single env with a
 96 x 96 wrist camera rendered every tick (60 Hz) and every third tick (20 Hz): once in this
@@ -49,34 +50,40 @@ def _actions(env_id: str, n: int, steps: int) -> np.ndarray:
     return home + walk
 
 
-def bench_vector(env_id: str, actions: np.ndarray, nthread: int) -> tuple[float, float]:
+def bench_vector(
+    env_id: str, actions: np.ndarray, nthread: int, repeats: int
+) -> tuple[float, float]:
+    """The vector env and raw batch stepping of the controls it wrote, best of ``repeats``
+    interleaved runs each (the VM's speed swings between runs)."""
     steps, n, _ = actions.shape
     venv = gym.make_vec(
         env_id, num_envs=n, vectorization_mode="vector_entry_point", nthread=nthread
     )
-    venv.reset(seed=0)
     u = venv.unwrapped
+    venv.reset(seed=0)
     start = u.batch.state.copy()
     ctrls = np.empty((steps, *u.batch.bind("ctrl").shape))
-    t0 = time.perf_counter()
-    for t in range(steps):
-        venv.step(actions[t])
-    vec_s = time.perf_counter() - t0
-    # Raw: the same controls replayed from the same start on a batch of the same model.
-    venv.reset(seed=0)
     for t in range(steps):
         venv.step(actions[t])
         ctrls[t] = u.batch.bind("ctrl")
     raw = mjbatch.Batch(u.model, nsim=n, nthread=nthread)
-    raw.state[:] = start
     ctrl = raw.bind("ctrl")
-    t0 = time.perf_counter()
-    for t in range(steps):
-        ctrl[:] = ctrls[t]
-        raw.step(nstep=u.scene.n_substeps)
-    raw_s = time.perf_counter() - t0
+    vec_s, raw_s = [], []
+    for _ in range(repeats):
+        venv.reset(seed=0)
+        t0 = time.perf_counter()
+        for t in range(steps):
+            venv.step(actions[t])
+        vec_s.append(time.perf_counter() - t0)
+        # Raw: the same controls replayed from the same start on a batch of the same model.
+        raw.state[:] = start
+        t0 = time.perf_counter()
+        for t in range(steps):
+            ctrl[:] = ctrls[t]
+            raw.step(nstep=u.scene.n_substeps)
+        raw_s.append(time.perf_counter() - t0)
     venv.close()
-    return n * steps / vec_s, n * steps / raw_s
+    return n * steps / min(vec_s), n * steps / min(raw_s)
 
 
 def bench_loop(env_id: str, actions: np.ndarray) -> float:
@@ -135,6 +142,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300, help="vector steps per measurement")
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 4, 16, 64])
     parser.add_argument(
+        "--repeats", type=int, default=3, help="interleaved vector / raw runs (best of each)"
+    )
+    parser.add_argument(
         "--camera-only", action="store_true", help="only the camera cells, pinned to one core"
     )
     args = parser.parse_args()
@@ -155,8 +165,8 @@ def main() -> None:
         loop = bench_loop(args.env, actions)
         sync = bench_gym_vector(args.env, actions, "sync")
         asyn = bench_gym_vector(args.env, actions, "async") if n <= 4 else float("nan")
-        v1, r1 = bench_vector(args.env, actions, 1)
-        v2, r2 = bench_vector(args.env, actions, 2)
+        v1, r1 = bench_vector(args.env, actions, 1, args.repeats)
+        v2, r2 = bench_vector(args.env, actions, 2, args.repeats)
         print(
             f"{n:3d} {loop:8.0f} {sync:8.0f} {asyn:8.0f} {v1:8.0f} {r1:8.0f} {v2:8.0f} {r2:8.0f} "
             f"{v2 / loop:9.2f} {v1 / r1:9.2f} {v2 / r2:9.2f}",

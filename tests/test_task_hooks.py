@@ -90,7 +90,7 @@ def test_tick_rejects_bad_input_and_changes_nothing():
     assert np.array_equal(record.live, live)
     out = tick()
     assert out[0].shape == (1,) and out[6].shape == (1, task.task_state_dim)
-    assert out[0][0] == pytest.approx(float(out[1][0].sum()), abs=0.0)
+    assert out[0][0] == pytest.approx(float(out[1][:, 0].sum()), abs=0.0)
 
 
 def test_record_fields_read_as_their_kind_and_write_through():

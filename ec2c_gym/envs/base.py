@@ -196,6 +196,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
                 f"got {render_mode!r}"
             )
         self.reward = Reward.for_task(task.reward_weights, reward_weights, sparse_reward)
+        self._reward_keys = self.reward.info_keys
         self.render_mode = render_mode
         self._render_size = ObservationConfig.check_size("render_size", render_size)
         self._render_camera = render_camera
@@ -519,13 +520,13 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             "mismatch": out["mismatch"],
             "tcp_wrench": wrench[0],
             "tcp_position": self.data.site_xpos[self._tcp_sites].ravel(),
-            "stages": dict(zip(self.task.stage_names, stages[0].tolist(), strict=True)),
+            "stages": dict(zip(self.task.stage_names, stages[:, 0].tolist(), strict=True)),
             "is_success": bool(success[0]),
             "command_clipped": bool(clipped),
             "ik_converged": bool(ik_ok),
             "physics_unstable": False,
         }
-        info.update(zip(self.reward.info_keys, weighted[0].tolist(), strict=True))
+        info.update(zip(self._reward_keys, weighted[:, 0].tolist(), strict=True))
         return float(reward[0]), info
 
     def _render_camera_image(self, camera: str, size: tuple[int, int]) -> np.ndarray:

@@ -304,9 +304,9 @@ class Task:
         """The task's verdict on ``data`` (pure)."""
         _, terms, stages, success, failed, measures, _, _ = self.run_hooks(data, record, False)
         return Evaluation(
-            self.stages(*stages[0]),
+            self.stages(*stages[:, 0]),
             bool(success[0]),
-            tuple(terms[0].tolist()),
+            tuple(terms[:, 0].tolist()),
             bool(failed[0]),
             dict(zip(self.hooks.measure_names, measures[0].tolist(), strict=True)),
         )

@@ -360,15 +360,12 @@ impl TaskHooks {
         let arr = |v: Vec<f64>, cols: usize| -> PyResult<Bound<'py, PyAny>> {
             Ok(PyArray1::from_vec(py, v).reshape([n, cols])?.into_any())
         };
-        let flags = |v: Vec<bool>, cols: usize| -> PyResult<Bound<'py, PyAny>> {
-            Ok(PyArray1::from_vec(py, v).reshape([n, cols])?.into_any())
-        };
         PyTuple::new(
             py,
             [
                 PyArray1::from_vec(py, reward).into_any(),
-                arr(weighted, k)?,
-                flags(stages, s)?,
+                PyArray1::from_vec(py, weighted).reshape([k, n])?.into_any(),
+                PyArray1::from_vec(py, stages).reshape([s, n])?.into_any(),
                 PyArray1::from_vec(py, success).into_any(),
                 PyArray1::from_vec(py, failed).into_any(),
                 arr(measures, m)?,

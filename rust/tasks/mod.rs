@@ -26,6 +26,9 @@
 //!    centroid 3]` in the world frame, what the gripper exerts on the rest);
 //! 5. the reward: `sum(w_k * t_k)` and each weighted term, summed left to right.
 //!
+//! The weighted terms and the stage flags are written term-major, `(K, N)` and `(S, N)`: each
+//! term's or stage's N values are one contiguous row, as a vector env's info holds them.
+//!
 //! Only the environments in `ids` (strictly increasing) are touched; the outputs of the others
 //! stay as the caller passed them. Every input is validated (field widths against the ids the
 //! task reads, the record's length, the outputs' sizes, the noise table, the weights) before
@@ -516,9 +519,9 @@ impl Hooks for Fixture {
 pub struct TickOutputs<'a> {
     /// (N,)
     pub reward: &'a mut [f64],
-    /// (N, terms)
+    /// (terms, N): term-major, so that each term's N values are one contiguous row
     pub weighted: &'a mut [f64],
-    /// (N, stages)
+    /// (stages, N): stage-major, likewise
     pub stages: &'a mut [bool],
     /// (N,)
     pub success: &'a mut [bool],
@@ -569,6 +572,9 @@ impl std::fmt::Debug for Task {
     }
 }
 
+/// The most stages or reward terms a task may have.
+const MAX_TERMS: usize = 16;
+
 /// The task kinds [`Task::new`] knows.
 pub const KINDS: [&str; 6] = ["plug", "conveyor", "microwave", "toss", "wipe", "fixture"];
 
@@ -610,6 +616,11 @@ impl Task {
             }
         };
         config.finish()?;
+        if hooks.term_names().len() > MAX_TERMS || hooks.stage_names().len() > MAX_TERMS {
+            return Err(Error::invalid(format!(
+                "a task has at most {MAX_TERMS} terms and stages"
+            )));
+        }
         let mut needs = hooks.needs();
         for arm in &arms {
             needs.site(arm.tcp_site);
@@ -771,7 +782,7 @@ impl Task {
         live: &mut RowsMut,
         out: TickOutputs,
     ) -> Result<()> {
-        self.check(input, eq, live, &out)?;
+        let n = self.check(input, eq, live, &out)?;
         let TickInputs {
             sim,
             params,
@@ -803,10 +814,10 @@ impl Task {
             if update {
                 self.hooks.update(&row, eq.row(i), p, l);
             }
-            let terms = &mut out.weighted[i * k..][..k];
+            let (mut terms, mut stages) = ([0.0; MAX_TERMS], [false; MAX_TERMS]);
             let mut verdict = Verdict {
-                stages: &mut out.stages[i * s..][..s],
-                terms,
+                stages: &mut stages[..s],
+                terms: &mut terms[..k],
                 measures: &mut out.measures[i * m..][..m],
                 success: false,
                 failed: false,
@@ -815,11 +826,15 @@ impl Task {
             out.success[i] = verdict.success;
             out.failed[i] = verdict.failed;
             let mut reward = 0.0;
-            for (t, w) in verdict.terms.iter_mut().zip(weights) {
-                *t *= w;
-                reward += *t;
+            for (j, (t, w)) in terms[..k].iter().zip(weights).enumerate() {
+                let weighted = t * w;
+                out.weighted[j * n + i] = weighted;
+                reward += weighted;
             }
             out.reward[i] = reward;
+            for (j, &flag) in stages[..s].iter().enumerate() {
+                out.stages[j * n + i] = flag;
+            }
             let state = &mut out.state[i * d..][..d];
             self.hooks.task_state(&row, p, l, state);
             let t = noise.ticks[i] as usize % noise.ticks_per_table;

@@ -185,11 +185,13 @@ fn toss_sticky_grasp_and_landing() {
     let mut live = [0.0, 1.0];
     let out = run(&task, &fake, &params, &mut live, &[0, 1]).unwrap();
     assert_eq!(live, [1.0, 1.0]); // env 0 grasped now, env 1's grasp is sticky
-    assert_eq!(&out.stages[..4], &[true, false, true, false]);
+                                  // Stage-major: stage j of env i at j * 2 + i.
+    let env = |i: usize| (0..4).map(|j| out.stages[j * 2 + i]).collect::<Vec<_>>();
+    assert_eq!(env(0), [true, false, true, false]);
     // Env 1: not held now, in the bin, resting, and grasped before: landed.
-    assert_eq!(&out.stages[4..8], &[false, true, true, true]);
+    assert_eq!(env(1), [false, true, true, true]);
     assert!(out.success[1] && !out.success[0]);
-    let sum: f64 = out.weighted[5..10].iter().sum();
+    let sum: f64 = (0..5).map(|k| out.weighted[k * 2 + 1]).sum();
     assert_eq!(out.reward[1], sum);
     // The task state: cube pose, velocity, bin centre and floor.
     assert_eq!(&out.state[13 + 10..13 + 13], &[0.9, 0.0, 0.01]);
