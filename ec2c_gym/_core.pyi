@@ -334,7 +334,8 @@ class TaskHooks:
 
         Returns ``(reward (N,), weighted terms (K, N), stages (S, N), success (N,), failed
         (N,), measures (N, M), task state (N, D), TCP wrench (N, 6 n_arms))``, zero outside
-        ``ids``; the terms and stages are term-major (one row per term or stage). Raises :class:`ShapeError` / :class:`CoreError` before writing anything."""
+        ``ids``; the terms and stages are term-major (one row per term or stage). Raises
+        :class:`ShapeError` / :class:`CoreError` before writing anything."""
 
 def pose_mismatch(c: _ArrayLike, e: _ArrayLike) -> _F64:
     """Mismatch ``c ⊖ e`` ``(7,)`` of two 7-D poses (see the module docstring)."""

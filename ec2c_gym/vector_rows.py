@@ -1,10 +1,11 @@
 """One simulation of a vector env seen two ways: as an ``MjData`` and as its single env.
 
-* :class:`BatchRow` holds row ``i`` of the ``mujoco.batch.Batch`` arrays that the task hooks,
-  the TCP wrench and the scripted operators read (:data:`ROW_FIELDS`), as views: it follows
-  the batch without copying.
-* :class:`RowEpisode` is what the row's current episode was reset with: its task record, its
-  controller settings and its seed. The vector env updates it in place at every reset.
+* :class:`BatchRow` holds row ``i`` of the ``mujoco.batch.Batch`` arrays that the task's
+  accessors and the scripted operators read (:data:`ROW_FIELDS`), as views: it follows the
+  batch without copying. (The compiled task hooks read the whole (N, ...) arrays at once.)
+* :class:`RowEpisode` is what the row's current episode was reset with: its task record (a
+  view of the row's record vectors), its controller settings and its seed. The vector env
+  updates it in place at every reset.
 * :func:`row_view` builds the read-only single env of a row: an instance of the single env's
   class whose ``data`` is the :class:`BatchRow` and whose ``record``, ``episode_controller``
   and ``np_random_seed`` come from the :class:`RowEpisode`, so that the task's accessors
@@ -19,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-#: MjData fields the task hooks, the TCP wrench and the operators read.
+#: MjData fields the task hooks, the task's accessors and the operators read.
 ROW_FIELDS = (
     "qpos",
     "qvel",
