@@ -16,7 +16,7 @@ Conventions
 """
 
 from collections.abc import Mapping, Sequence
-from typing import Any, Literal, TypedDict
+from typing import Any, ClassVar, Literal, TypedDict
 
 import numpy as np
 import numpy.typing as npt
@@ -286,6 +286,8 @@ class TaskHooks:
         """The hooks of ``kind`` (``plug``, ``conveyor``, ``microwave``, ``toss``, ``wipe`` or
         ``fixture``) from its ids and constants by name; every name must be used (a misspelt
         or missing one raises :class:`CoreError`). Pickling rebuilds them from both."""
+    FIELDS: ClassVar[list[str]]
+    """The MjData fields :meth:`tick` reads, in the order it takes them."""
     def __reduce__(self) -> tuple[type[TaskHooks], tuple[str, dict[str, list[float]]]]: ...
     @property
     def kind(self) -> str: ...

@@ -7,8 +7,6 @@ turns into slices and the Rust stack's qpos layout once.
 
 from __future__ import annotations
 
-from typing import Any
-
 import mujoco
 import numpy as np
 
@@ -93,19 +91,13 @@ class Arm:
         # The payload's mass is an episode setting (ec2c_gym.scene.Scene.episode_masses).
         model.geom_rgba[self.payload_geom, 3] = 1.0 if cfg.payload_mass > 0 else 0.0
 
-    def gripper_width(self, data: Any) -> float:
-        """The measured gripper width (m): the sum of the two finger slides, the rule the Rust
-        stack reads E's width by."""
-        a, b = self.finger_qpos_adr.tolist()
-        return float(data.qpos[a] + data.qpos[b])
-
     @staticmethod
     def finger_targets(gripper_width: np.ndarray) -> np.ndarray:
         """The two finger slides' targets for a gripper width (..., 1): half the width each.
 
         The commanded half of the gripper-width rule; the measured width is the sum of the two
-        slides, read by the Rust stack through its qpos layout (``reset_qpos``,
-        ``observe_qpos``).
+        slides (``rust/stack.rs`` ``gripper_width``, which the robot stack reads E's width by and
+        the compiled task hooks judge a grasp by).
         """
         half = 0.5 * gripper_width
         return np.concatenate((half, half), axis=-1)

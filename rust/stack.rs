@@ -83,6 +83,12 @@ pub struct ArmStack {
     encoder_resolution: f64,
 }
 
+/// The measured gripper width: the sum of the two finger slides at `fingers` in `qpos` (the
+/// commanded width gives each finger half, `ec2c_gym.robot.Arm.finger_targets`).
+pub fn gripper_width(qpos: &[f64], fingers: [usize; 2]) -> f64 {
+    qpos[fingers[0]] + qpos[fingers[1]]
+}
+
 /// Where each arm's joints and fingers sit in a simulator's position vector (MuJoCo's
 /// `qpos`), so that [`ArmStack::observe_qpos_into`] can read the measurement in one call.
 #[derive(Debug, Clone)]
@@ -283,7 +289,7 @@ impl ArmStack {
             *dst = q + noise.map_or(0.0, |n| n[j]);
         }
         for (arm, g) in layout.grip.iter_mut().enumerate() {
-            *g = qpos[layout.fingers[2 * arm]] + qpos[layout.fingers[2 * arm + 1]];
+            *g = gripper_width(qpos, [layout.fingers[2 * arm], layout.fingers[2 * arm + 1]]);
         }
         let result = apply(self, &layout.q, &layout.grip);
         self.layout = Some(layout);

@@ -21,11 +21,14 @@ def _stub_names() -> tuple[dict[str, set[str]], set[str]]:
         if isinstance(node, ast.ClassDef):
             if any(isinstance(b, ast.Name) and b.id == "TypedDict" for b in node.bases):
                 continue  # a typing aid (the dicts the stack returns), not a runtime class
-            classes[node.name] = {
-                n.name
+            methods = {n.name for n in node.body if isinstance(n, ast.FunctionDef)}
+            # Class attributes are stubbed as annotations (``FIELDS: ClassVar[...]``).
+            attributes = {
+                n.target.id
                 for n in node.body
-                if isinstance(n, ast.FunctionDef) and not n.name.startswith("_")
+                if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)
             }
+            classes[node.name] = {m for m in methods | attributes if not m.startswith("_")}
         elif isinstance(node, ast.FunctionDef) and not node.name.startswith("_"):
             functions.add(node.name)
     return classes, functions

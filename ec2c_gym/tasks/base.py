@@ -64,16 +64,7 @@ CAMERA_NOISE: dict[str, tuple[float, float]] = {
 
 
 #: The MjData fields the compiled hooks read, in the order ``TaskHooks.tick`` takes them.
-HOOK_FIELDS = (
-    "qpos",
-    "qvel",
-    "xpos",
-    "xmat",
-    "site_xpos",
-    "geom_xpos",
-    "geom_xmat",
-    "sensordata",
-)
+HOOK_FIELDS: tuple[str, ...] = tuple(_core.TaskHooks.FIELDS)
 
 
 def hook_fields(data: Any) -> tuple[np.ndarray, ...]:
@@ -192,9 +183,10 @@ def arms_config(arms: list[Any]) -> dict[str, Any]:
     }
 
 
-def grip_config(arm: Any, touch: np.ndarray, tcp: int) -> dict[str, Any]:
-    """The grasp inputs of the arm that grasps: its finger slides (whose sum is the gripper
-    width), the touch sensors on the object and the TCP site.
+def grip_config(arm: Any, touch: np.ndarray, tcp: int, object_width: float) -> dict[str, Any]:
+    """The grasp inputs of the arm that grasps (``rust/tasks/grip.rs``): its finger slides
+    (whose sum is the gripper width), the touch sensors on the object, the TCP site and the
+    object's width across the fingers (m).
 
     A grasp is both touch sensors reading contact with the gripper open at least half the
     object's width: closed fingers pressing on the object's top touch it too, no grasp.
@@ -203,6 +195,7 @@ def grip_config(arm: Any, touch: np.ndarray, tcp: int) -> dict[str, Any]:
         "fingers": [int(a) for a in arm.finger_qpos_adr],
         "touch": [int(a) for a in touch],
         "tcp": int(tcp),
+        "object_width": object_width,
     }
 
 

@@ -103,7 +103,7 @@ class ConveyorSortTask(Task):
 
     def hooks_config(self) -> dict[str, Any]:
         return {
-            **grip_config(self.arm, self.touch, self.tcp),
+            **grip_config(self.arm, self.touch, self.tcp, OBJECT_WIDTH_M),
             "object_qpos": self.obj_qpos.start,
             "object_qvel": self.obj_qvel.start,
             "rest_z": OBJECT_REST_Z,
@@ -111,7 +111,6 @@ class ConveyorSortTask(Task):
             "carry_lift": CARRY_LIFT_M,
             "rim_z": BIN_RIM_Z,
             "bin_half": BIN_INNER_HALF,
-            "object_width": OBJECT_WIDTH_M,
             "bins": [*LIGHT_BIN, *HEAVY_BIN],
         }
 

@@ -85,7 +85,7 @@ class MicrowaveTask(Task):
 
     def hooks_config(self) -> dict[str, Any]:
         return {
-            **grip_config(self.right, self.touch, self.right_tcp),
+            **grip_config(self.right, self.touch, self.right_tcp, OBJECT_WIDTH_M),
             "object_qpos": self.object_qpos.start,
             "object_body": self.object_body,
             "button_qpos": self.button_qpos,
@@ -99,7 +99,6 @@ class MicrowaveTask(Task):
             "cavity_high": CAVITY_HIGH,
             "cavity_centre": CAVITY_CENTRE,
             "rest_z": OBJECT_REST_Z,
-            "object_width": OBJECT_WIDTH_M,
         }
 
     def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:

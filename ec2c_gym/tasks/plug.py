@@ -91,7 +91,7 @@ class PlugTask(Task):
 
     def hooks_config(self) -> dict[str, Any]:
         return {
-            **grip_config(self.arm, self.touch, self.tcp),
+            **grip_config(self.arm, self.touch, self.tcp, PLUG_WIDTH_M),
             "plug_qpos": self.plug_qpos.start,
             "plug_body": self.plug_body,
             "tips": self.tip_ids,
@@ -100,7 +100,6 @@ class PlugTask(Task):
             "rest_z": PLUG_REST_Z,
             "hole_half_width": HOLE_HALF_WIDTH,
             "insert_depth": INSERT_DEPTH,
-            "plug_width": PLUG_WIDTH_M,
             "grasp_offset": GRASP_OFFSET_M,
             "lift_full": LIFT_FULL_M,
         }

@@ -73,7 +73,7 @@ class TossTask(Task):
 
     def hooks_config(self) -> dict[str, Any]:
         return {
-            **grip_config(self.arm, self.touch, self.tcp),
+            **grip_config(self.arm, self.touch, self.tcp, CUBE_WIDTH_M),
             "cube_qpos": self.cube_qpos.start,
             "cube_qvel": self.cube_qvel.start,
             "cube_body": self.cube_body,
@@ -83,7 +83,6 @@ class TossTask(Task):
             "rim_z": BIN_RIM_Z,
             "rest_speed": REST_SPEED,
             "rest_angvel": REST_ANGVEL,
-            "cube_width": CUBE_WIDTH_M,
         }
 
     def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:

@@ -184,6 +184,13 @@ impl TaskHooks {
         ))
     }
 
+    /// The MjData fields `tick` reads, in the order it takes them.
+    #[classattr]
+    #[pyo3(name = "FIELDS")]
+    fn fields() -> Vec<&'static str> {
+        FIELDS.to_vec()
+    }
+
     #[getter]
     fn kind(&self) -> &str {
         self.inner.kind()

@@ -151,15 +151,6 @@ impl Row<'_> {
     pub fn geom_mat(&self, id: usize) -> [f64; 9] {
         mat9(self.geom_xmat, id)
     }
-    /// Whether both touch sensors at `adrs` read contact.
-    pub fn both_touching(&self, adrs: [usize; 2]) -> bool {
-        self.sensordata[adrs[0]] > 0.0 && self.sensordata[adrs[1]] > 0.0
-    }
-    /// The measured gripper width: the sum of the two finger slides (the rule the robot stack
-    /// reads E's width by).
-    pub fn gripper_width(&self, fingers: [usize; 2]) -> f64 {
-        self.qpos[fingers[0]] + self.qpos[fingers[1]]
-    }
 }
 
 /// The minimum width of each field a task reads (one past its largest index).

@@ -3,6 +3,7 @@
 //! Params: `heavy` (the box's mass class), `object_mass` (kg). Live: `grasped` (sticky: the box
 //! has been lifted between both fingers; only a carried box is sorted).
 
+use super::grip::Grip;
 use super::{closeness, dist, flag, Config, Fields, Hooks, Kind, Layout, Needs, Row, Verdict};
 use crate::error::Result;
 
@@ -13,15 +14,12 @@ const CARRY_SCALE_M: f64 = 0.2;
 pub(super) struct Conveyor {
     obj_qpos: usize,
     obj_qvel: usize,
-    touch: [usize; 2],
-    tcp: usize,
-    fingers: [usize; 2],
+    grip: Grip,
     rest_z: f64,
     lift_height: f64,
     carry_lift: f64,
     rim_z: f64,
     bin_half: f64,
-    width: f64,
     /// Light bin then heavy bin: centre x, y and floor z each.
     bins: [f64; 6],
     layout: Layout,
@@ -36,22 +34,17 @@ impl Conveyor {
         params.add("object_mass", 1, Kind::Float);
         let mut live = Fields::default();
         let grasped = live.add("grasped", 1, Kind::Bool);
-        let touch = c.ids("touch", 2)?;
-        let fingers = c.ids("fingers", 2)?;
         let mut bins = [0.0; 6];
         bins.copy_from_slice(&c.floats("bins", 6)?);
         Ok(Conveyor {
             obj_qpos: c.id("object_qpos")?,
             obj_qvel: c.id("object_qvel")?,
-            touch: [touch[0], touch[1]],
-            tcp: c.id("tcp")?,
-            fingers: [fingers[0], fingers[1]],
+            grip: Grip::new(c)?,
             rest_z: c.float("rest_z")?,
             lift_height: c.float("lift_height")?,
             carry_lift: c.float("carry_lift")?,
             rim_z: c.float("rim_z")?,
             bin_half: c.float("bin_half")?,
-            width: c.float("object_width")?,
             bins,
             layout: Layout { params, live },
             heavy,
@@ -82,24 +75,20 @@ impl Hooks for Conveyor {
         let mut n = Needs::default();
         n.qpos(self.obj_qpos, 7);
         n.qvel(self.obj_qvel, 3);
-        n.sensor(self.touch[0], 1);
-        n.sensor(self.touch[1], 1);
-        n.site(self.tcp);
-        n.qpos(self.fingers[0], 1);
-        n.qpos(self.fingers[1], 1);
+        self.grip.needs(&mut n);
         n
     }
 
     fn update(&self, row: &Row, _: &mut [f64], _: &[f64], live: &mut [f64]) {
         let lifted = row.qpos[self.obj_qpos + 2] - self.rest_z > self.lift_height;
-        let grasped = live[self.grasped] != 0.0 || (lifted && row.both_touching(self.touch));
+        let grasped = live[self.grasped] != 0.0 || (lifted && self.grip.touching(row));
         live[self.grasped] = flag(grasped);
     }
 
     fn evaluate(&self, row: &Row, params: &[f64], live: &[f64], out: &mut Verdict) {
         let q = &row.qpos[self.obj_qpos..];
         let (x, y, z) = (q[0], q[1], q[2]);
-        let touching = row.both_touching(self.touch);
+        let touching = self.grip.touching(row);
         let carried = live[self.grasped] != 0.0;
         let heavy = params[self.heavy] != 0.0;
         let lift = z - self.rest_z;
@@ -112,12 +101,12 @@ impl Hooks for Conveyor {
         let target = &self.bins[if heavy { 3 } else { 0 }..];
         // Once the box has been carried, reaching for it is done: releasing it over a bin
         // must not cost the reach term.
-        let held = touching && row.gripper_width(self.fingers) >= 0.5 * self.width;
+        let held = touching && self.grip.around(row);
         let to_bin = (x - target[0]).hypot(y - target[1]);
         let reach = if carried {
             1.0
         } else {
-            closeness(dist(row.site(self.tcp), [x, y, z]), REACH_SCALE_M)
+            closeness(dist(self.grip.tcp(row), [x, y, z]), REACH_SCALE_M)
         };
         out.terms.copy_from_slice(&[
             reach,

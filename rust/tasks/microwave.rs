@@ -6,6 +6,7 @@
 //! the cavity). The mechanism is the latch (an equality constraint): the
 //! button pressed to its trigger depth releases it, a door pushed shut after opening re-engages it.
 
+use super::grip::Grip;
 use super::{closeness, dist, flag, Config, Fields, Hooks, Kind, Layout, Needs, Row, Verdict};
 use crate::error::Result;
 
@@ -21,10 +22,8 @@ pub(super) struct Microwave {
     button_qpos: usize,
     door_qpos: usize,
     latch: usize,
-    touch: [usize; 2],
     button_body: usize,
-    tcp: usize,
-    fingers: [usize; 2],
+    grip: Grip,
     trigger: f64,
     open_rad: f64,
     latch_rad: f64,
@@ -32,7 +31,6 @@ pub(super) struct Microwave {
     cavity_high: [f64; 3],
     cavity_centre: [f64; 3],
     rest_z: f64,
-    width: f64,
     layout: Layout,
     opened: usize,
     grasped: usize,
@@ -49,18 +47,14 @@ impl Microwave {
         let opened = live.add("opened", 1, Kind::Bool);
         let grasped = live.add("grasped", 1, Kind::Bool);
         let latched_again = live.add("latched_again", 1, Kind::Bool);
-        let touch = c.ids("touch", 2)?;
-        let fingers = c.ids("fingers", 2)?;
         Ok(Microwave {
             object_qpos: c.id("object_qpos")?,
             object_body: c.id("object_body")?,
             button_qpos: c.id("button_qpos")?,
             door_qpos: c.id("door_qpos")?,
             latch: c.id("latch")?,
-            touch: [touch[0], touch[1]],
             button_body: c.id("button_body")?,
-            tcp: c.id("tcp")?,
-            fingers: [fingers[0], fingers[1]],
+            grip: Grip::new(c)?,
             trigger: c.float("button_trigger")?,
             open_rad: c.float("door_open")?,
             latch_rad: c.float("door_latch")?,
@@ -68,7 +62,6 @@ impl Microwave {
             cavity_high: three(c.floats("cavity_high", 3)?),
             cavity_centre: three(c.floats("cavity_centre", 3)?),
             rest_z: c.float("rest_z")?,
-            width: c.float("object_width")?,
             layout: Layout {
                 params: Fields::default(),
                 live,
@@ -116,13 +109,9 @@ impl Hooks for Microwave {
         n.qpos(self.object_qpos, 7);
         n.qpos(self.button_qpos, 1);
         n.qpos(self.door_qpos, 1);
-        n.qpos(self.fingers[0], 1);
-        n.qpos(self.fingers[1], 1);
         n.body(self.object_body);
         n.body(self.button_body);
-        n.site(self.tcp);
-        n.sensor(self.touch[0], 1);
-        n.sensor(self.touch[1], 1);
+        self.grip.needs(&mut n);
         n.eq(self.latch);
         n
     }
@@ -141,14 +130,13 @@ impl Hooks for Microwave {
             live[self.opened] = 1.0;
         }
         let lifted = row.body(self.object_body)[2] > self.rest_z + GRASPED_LIFT_M;
-        if row.both_touching(self.touch) && lifted {
+        if self.grip.touching(row) && lifted {
             live[self.grasped] = 1.0;
         }
     }
 
     fn evaluate(&self, row: &Row, _: &[f64], live: &[f64], out: &mut Verdict) {
-        let (left, right) = (row.sensordata[self.touch[0]], row.sensordata[self.touch[1]]);
-        let touched = left > 0.0 || right > 0.0;
+        let touched = self.grip.touched(row);
         let obj = row.body(self.object_body);
         let inside = self.inside(obj);
         let placed = inside && !touched;
@@ -156,10 +144,9 @@ impl Hooks for Microwave {
         let grasped = live[self.grasped] != 0.0;
         let closed = live[self.latched_again] != 0.0;
         let success = opened && grasped && placed && closed;
-        let tcp = row.site(self.tcp);
+        let tcp = self.grip.tcp(row);
         let lifted = obj[2] > self.rest_z + GRASPED_LIFT_M;
-        let around = row.gripper_width(self.fingers) >= 0.5 * self.width;
-        let held = left > 0.0 && right > 0.0 && lifted && around;
+        let held = lifted && self.grip.held(row);
         let door = row.qpos[self.door_qpos];
         let depth = row.qpos[self.button_qpos];
         let reach_button = closeness(dist(tcp, row.body(self.button_body)), REACH_SCALE_M);

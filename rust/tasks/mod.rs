@@ -43,6 +43,7 @@
 
 mod arrays;
 mod conveyor;
+mod grip;
 mod microwave;
 mod plug;
 mod record;

@@ -5,6 +5,7 @@
 //! prong tip above the faceplate, m). Measurements: `depth_0`, `depth_1`, each prong tip's depth
 //! below its hole's top (0 outside the hole; the better of the two prong-to-hole pairings).
 
+use super::grip::Grip;
 use super::{closeness, dist, flag, Config, Fields, Hooks, Kind, Layout, Needs, Row, Verdict};
 use crate::error::Result;
 
@@ -22,15 +23,12 @@ pub(super) struct Plug {
     plug_qpos: usize,
     plug_body: usize,
     tips: [usize; 2],
-    touch: [usize; 2],
-    tcp: usize,
-    fingers: [usize; 2],
+    grip: Grip,
     blind: bool,
     blind_radius: f64,
     rest_z: f64,
     hole_half_width: f64,
     insert_depth: f64,
-    plug_width: f64,
     grasp_offset: f64,
     lift_full: f64,
     layout: Layout,
@@ -44,10 +42,6 @@ struct Offsets {
     blind_error: usize,
     hole_xyz: usize,
     hole_centre: usize,
-}
-
-fn pair(v: Vec<usize>) -> [usize; 2] {
-    [v[0], v[1]]
 }
 
 impl Plug {
@@ -65,16 +59,13 @@ impl Plug {
         Ok(Plug {
             plug_qpos: c.id("plug_qpos")?,
             plug_body: c.id("plug_body")?,
-            tips: pair(c.ids("tips", 2)?),
-            touch: pair(c.ids("touch", 2)?),
-            tcp: c.id("tcp")?,
-            fingers: pair(c.ids("fingers", 2)?),
+            tips: c.id_pair("tips")?,
+            grip: Grip::new(c)?,
             blind: c.float("blind")? != 0.0,
             blind_radius: c.float("blind_radius")?,
             rest_z: c.float("rest_z")?,
             hole_half_width: c.float("hole_half_width")?,
             insert_depth: c.float("insert_depth")?,
-            plug_width: c.float("plug_width")?,
             grasp_offset: c.float("grasp_offset")?,
             lift_full: c.float("lift_full")?,
             layout: Layout { params, live },
@@ -135,11 +126,7 @@ impl Hooks for Plug {
         n.body(self.plug_body);
         n.site(self.tips[0]);
         n.site(self.tips[1]);
-        n.site(self.tcp);
-        n.sensor(self.touch[0], 1);
-        n.sensor(self.touch[1], 1);
-        n.qpos(self.fingers[0], 1);
-        n.qpos(self.fingers[1], 1);
+        self.grip.needs(&mut n);
         n
     }
 
@@ -150,7 +137,7 @@ impl Hooks for Plug {
     }
 
     fn evaluate(&self, row: &Row, params: &[f64], _: &[f64], out: &mut Verdict) {
-        let touching = row.both_touching(self.touch);
+        let touching = self.grip.touching(row);
         let plug = row.body(self.plug_body);
         let grasped = touching && plug[2] > self.rest_z + GRASPED_LIFT_M;
         let tips = [row.site(self.tips[0]), row.site(self.tips[1])];
@@ -164,9 +151,8 @@ impl Hooks for Plug {
         let dz = 0.5 * (tips[0][2] + tips[1][2] - holes[0][2] - holes[1][2]) - ALIGN_ABOVE_M;
         let height = tips[0][2].max(tips[1][2]) - holes[0][2];
         let aligned = inserted || (dx.hypot(dy) < self.hole_half_width && height < ALIGN_HEIGHT_M);
-        let tcp = row.site(self.tcp);
-        let around = row.gripper_width(self.fingers) >= 0.5 * self.plug_width;
-        let held = flag(touching && around);
+        let tcp = self.grip.tcp(row);
+        let held = flag(touching && self.grip.around(row));
         let above = [plug[0], plug[1], plug[2] + self.grasp_offset];
         out.terms.copy_from_slice(&[
             closeness(dist(tcp, above), REACH_SCALE_M),

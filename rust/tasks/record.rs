@@ -149,6 +149,12 @@ impl Config {
         exactly(key, v, n, "ids")
     }
 
+    /// Two ids (a pair of sensors, fingers, sites).
+    pub fn id_pair(&mut self, key: &str) -> Result<[usize; 2]> {
+        let v = self.ids(key, 2)?;
+        Ok([v[0], v[1]])
+    }
+
     /// One id.
     pub fn id(&mut self, key: &str) -> Result<usize> {
         Ok(self.ids(key, 1)?[0])

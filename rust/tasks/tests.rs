@@ -25,7 +25,7 @@ fn toss_config() -> Config {
             ("rim_z", v(&[0.08])),
             ("rest_speed", v(&[0.05])),
             ("rest_angvel", v(&[0.5])),
-            ("cube_width", v(&[0.04])),
+            ("object_width", v(&[0.04])),
         ]
         .map(|(k, v)| (k.to_string(), v)),
     )

@@ -3,6 +3,7 @@
 //! Params: `bin_xy` (the bin's centre, m). Live: `grasped` (sticky: the cube has been lifted
 //! between both fingers; only a thrown cube lands).
 
+use super::grip::Grip;
 use super::{closeness, dist, flag, Config, Fields, Hooks, Kind, Layout, Needs, Row, Verdict};
 use crate::error::Result;
 
@@ -18,16 +19,13 @@ pub(super) struct Toss {
     cube_qpos: usize,
     cube_qvel: usize,
     cube_body: usize,
-    touch: [usize; 2],
-    tcp: usize,
-    fingers: [usize; 2],
+    grip: Grip,
     cube_half: f64,
     bin_half: f64,
     floor_z: f64,
     rim_z: f64,
     rest_speed: f64,
     rest_angvel: f64,
-    width: f64,
     layout: Layout,
     bin_xy: usize,
     grasped: usize,
@@ -39,22 +37,17 @@ impl Toss {
         let bin_xy = params.add("bin_xy", 2, Kind::Float);
         let mut live = Fields::default();
         let grasped = live.add("grasped", 1, Kind::Bool);
-        let touch = c.ids("touch", 2)?;
-        let fingers = c.ids("fingers", 2)?;
         Ok(Toss {
             cube_qpos: c.id("cube_qpos")?,
             cube_qvel: c.id("cube_qvel")?,
             cube_body: c.id("cube_body")?,
-            touch: [touch[0], touch[1]],
-            tcp: c.id("tcp")?,
-            fingers: [fingers[0], fingers[1]],
+            grip: Grip::new(c)?,
             cube_half: c.float("cube_half")?,
             bin_half: c.float("bin_half")?,
             floor_z: c.float("floor_z")?,
             rim_z: c.float("rim_z")?,
             rest_speed: c.float("rest_speed")?,
             rest_angvel: c.float("rest_angvel")?,
-            width: c.float("cube_width")?,
             layout: Layout { params, live },
             bin_xy,
             grasped,
@@ -80,17 +73,13 @@ impl Hooks for Toss {
         n.qpos(self.cube_qpos, 7);
         n.qvel(self.cube_qvel, 6);
         n.body(self.cube_body);
-        n.sensor(self.touch[0], 1);
-        n.sensor(self.touch[1], 1);
-        n.site(self.tcp);
-        n.qpos(self.fingers[0], 1);
-        n.qpos(self.fingers[1], 1);
+        self.grip.needs(&mut n);
         n
     }
 
     fn update(&self, row: &Row, _: &mut [f64], _: &[f64], live: &mut [f64]) {
         let lifted = row.body(self.cube_body)[2] > self.cube_half + GRASPED_LIFT_M;
-        if row.both_touching(self.touch) && lifted {
+        if self.grip.touching(row) && lifted {
             live[self.grasped] = 1.0;
         }
     }
@@ -99,7 +88,7 @@ impl Hooks for Toss {
         let cube = row.body(self.cube_body);
         let [x, y, z] = cube;
         let v = &row.qvel[self.cube_qvel..self.cube_qvel + 6];
-        let grasped = row.both_touching(self.touch) && z > self.cube_half + GRASPED_LIFT_M;
+        let grasped = self.grip.touching(row) && z > self.cube_half + GRASPED_LIFT_M;
         let (bx, by) = (params[self.bin_xy], params[self.bin_xy + 1]);
         let inside = (x - bx).abs() < self.bin_half
             && (y - by).abs() < self.bin_half
@@ -114,13 +103,12 @@ impl Hooks for Toss {
         let reach = if thrown {
             1.0
         } else {
-            closeness(dist(row.site(self.tcp), cube), REACH_SCALE_M)
+            closeness(dist(self.grip.tcp(row), cube), REACH_SCALE_M)
         };
-        let around = row.gripper_width(self.fingers) >= 0.5 * self.width;
         let aim = [bx, by, self.floor_z + AIM_ABOVE_FLOOR_M];
         out.terms.copy_from_slice(&[
             reach,
-            flag(grasped && around),
+            flag(grasped && self.grip.around(row)),
             flag(thrown) * closeness(dist(cube, aim), TOWARD_SCALE_M),
             flag(inside),
             flag(success),
