@@ -1,13 +1,15 @@
 """Joint speeds under uniform-random actions, against the servo targets' rated speeds.
 
     python scripts/joint_speeds.py [--env ID ...] [--steps 3000] [--seed 3] [--no-contacts]
+                                   [--knee RAD_S] [--lag S]
 
 For each id: ``--steps`` control ticks of actions drawn uniformly from the action space (reset
 with the next seed whenever an episode ends), and per arm joint the largest speed of its
 servo target (the rate-limited joint target sent to the position actuator, per tick) and the
 99.5th percentile and maximum of the joint's own speed, read at every control tick, with the
 ratios to the rated limit (``JOINT_VELOCITY_LIMITS_RAD_S``). ``--no-contacts`` disables contact
-in the model. The baseline of the joint-speed issue (ids at -v4).
+in the model. ``--knee`` and ``--lag`` override the drives' velocity-envelope knee (rad/s) and
+torque lag (s) of ``arx_r5.xml`` (docs/robot.md: the two chosen values and their sweep).
 """
 
 from __future__ import annotations
@@ -19,14 +21,23 @@ import mujoco
 import numpy as np
 
 import ec2c_gym
+from ec2c_gym.robot.arm import set_drive_envelope
 from ec2c_gym.robot.constants import JOINT_VELOCITY_LIMITS_RAD_S
 
 
-def measure(env_id: str, steps: int, seed: int, contacts: bool) -> dict[str, np.ndarray]:
+def measure(
+    env_id: str,
+    steps: int,
+    seed: int,
+    contacts: bool,
+    knee: float | None = None,
+    lag: float | None = None,
+) -> dict[str, np.ndarray]:
     env = gym.make(env_id)
     u = env.unwrapped
     if not contacts:
         u.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    set_drive_envelope(u.model, np.concatenate([arm.arm_actuators for arm in u.arms]), knee, lag)
     qpos_adr = np.array(u.scene.qpos_layout[0])
     dof = np.array(
         [u.model.jnt_dofadr[np.flatnonzero(u.model.jnt_qposadr == a)[0]] for a in qpos_adr]
@@ -62,12 +73,18 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--seed", type=int, default=3)
     parser.add_argument("--no-contacts", action="store_true")
+    parser.add_argument("--knee", type=float, help="velocity-envelope knee (rad/s)")
+    parser.add_argument("--lag", type=float, help="drive torque lag (s)")
     args = parser.parse_args()
     for env_id in args.env or list(ec2c_gym.REGISTRY):
-        r = measure(env_id, args.steps, args.seed, not args.no_contacts)
+        r = measure(env_id, args.steps, args.seed, not args.no_contacts, args.knee, args.lag)
         n = len(r["max"])
         limits = np.tile(JOINT_VELOCITY_LIMITS_RAD_S, n // 6)
-        print(f"{env_id} ({args.steps} steps, seed {args.seed}, contacts {not args.no_contacts})")
+        drive = (
+            "" if args.knee is None and args.lag is None else f", knee {args.knee}, lag {args.lag}"
+        )
+        contacts = not args.no_contacts
+        print(f"{env_id} ({args.steps} steps, seed {args.seed}, contacts {contacts}{drive})")
         print("  joint            " + " ".join(f"{j % 6 + 1:>6d}" for j in range(n)))
         for key, label in (
             ("target_max", "target max"),

@@ -134,24 +134,76 @@ def test_force_is_linear_in_mismatch_and_near_table_2(stiffness, axis):
     assert stiffness[(axis, "extended")].k_n_per_m < stiffness[(axis, "contracted")].k_n_per_m
 
 
-def test_the_joint_speed_script_sees_rate_limited_targets_and_the_joints_above_them():
-    """scripts/joint_speeds.py, short: the servo targets move at most at the rated speeds (the
-    stack's rate limit); the joints themselves are measured, not assumed (the joint-speed
-    issue's baseline: under random actions they exceed the targets' speed)."""
+def _joint_speed_rows(*extra: str) -> dict[str, list[list[float]]]:
     import subprocess
     import sys
     from pathlib import Path
 
     script = Path(__file__).parents[1] / "scripts" / "joint_speeds.py"
-    args = [sys.executable, str(script), "--env", "EC2C-PlugClear-v4", "--steps", "120"]
+    args = [sys.executable, str(script), "--env", "EC2C-PlugClear-v4", "--steps", "240", *extra]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    rows = {}
+    rows: dict[str, list[list[float]]] = {}
     for line in proc.stdout.splitlines()[2:]:
         label, *values = line.rsplit(maxsplit=6)
         if len(values) == 6 and not label.strip().startswith("ticks"):
             rows.setdefault(label.strip(), []).append([float(v) for v in values])
-    target, ratio = rows["target max"][0], rows["/ rated"][0]
-    assert max(ratio) <= 1.01 and min(target) > 0.0
-    speed_max = rows["speed max"][0]
-    assert all(s >= 0.0 for s in speed_max) and max(speed_max) > 0.0
+    return rows
+
+
+def test_random_actions_keep_the_joints_near_their_rated_speeds():
+    """scripts/joint_speeds.py, short, contacts off: the servo targets move at most at the rated
+    speeds (the stack's rate limit) and the joints themselves, held by their reflected rotor
+    inertia and the drives' velocity envelope, stay within 1.2x of them (before the envelope,
+    the base joint reached 3.5x)."""
+    rows = _joint_speed_rows("--no-contacts")
+    target_ratio, speed_ratio = rows["/ rated"][0], rows["/ rated"][2]
+    assert max(target_ratio) <= 1.01 and min(rows["target max"][0]) > 0.0
+    assert max(speed_ratio) <= 1.2, speed_ratio
+    assert min(rows["speed max"][0]) > 0.5  # every joint moved
+
+
+@pytest.mark.parametrize("joint", [0, 4])
+def test_the_drive_envelope_holds_a_joint_at_its_velocity_limit(joint):
+    """A joint target jumped far away (straight into ``ctrl``, past the stack's rate limit):
+    the drive runs the joint at its velocity limit, within 5 %; with the envelope's clamp
+    lifted (Vmax 1000 rad/s) the same jump drives it past 1.5x."""
+    from ec2c_gym.robot.constants import JOINT_VELOCITY_LIMITS_RAD_S
+
+    def peak(vmax: float | None) -> float:
+        env = gym.make("EC2C-PlugClear-v4")
+        u = env.unwrapped
+        env.reset(seed=0)
+        u.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        act = u.arms[0].arm_actuators[joint]
+        if vmax is not None:
+            u.model.actuator_gainprm[act, 7] = vmax
+        dof = u.model.jnt_dofadr[u.model.actuator_trnid[act, 0]]
+        u.data.ctrl[act] += 1.0 if u.data.ctrl[act] < 0 else -1.0
+        speeds = []
+        for _ in range(240):
+            mujoco.mj_step(u.model, u.data)
+            speeds.append(abs(u.data.qvel[dof]))
+        return max(speeds) / JOINT_VELOCITY_LIMITS_RAD_S[joint]
+
+    assert 0.9 < peak(None) <= 1.05
+    assert peak(1000.0) > 1.5
+
+
+def test_the_arm_drives_are_dcmotors_with_the_gain_layout_the_arm_writes():
+    """``Arm`` scales kp and kd in a dcmotor's ``gainprm`` at DCMOTOR_KP/KD: the layout of the
+    MuJoCo build at hand (a compiled actuator with known gains), and the drives of arx_r5.xml
+    carry the rated speeds as their velocity limits."""
+    from ec2c_gym.robot.arm import DCMOTOR_KD, DCMOTOR_KP
+    from ec2c_gym.robot.constants import JOINT_VELOCITY_LIMITS_RAD_S, MJCF_DIR
+
+    probe = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body><joint name="j"/><geom size="0.1" mass="1"/></body>'
+        '</worldbody><actuator><dcmotor joint="j" input="pos" motorconst="1" resistance="0.1"'
+        ' controller="7 0 3 0 0 5"/></actuator></mujoco>'
+    )
+    assert probe.actuator_gainprm[0, DCMOTOR_KP] == 7.0
+    assert probe.actuator_gainprm[0, DCMOTOR_KD] == 3.0
+    model = mujoco.MjModel.from_xml_path(str(MJCF_DIR / "arx_r5" / "arx_r5.xml"))
+    np.testing.assert_allclose(model.actuator_gainprm[:6, 7], JOINT_VELOCITY_LIMITS_RAD_S)
+    np.testing.assert_allclose(model.dof_armature[:6], [0.032] * 3 + [0.0018] * 3)

@@ -30,6 +30,24 @@ from ec2c_gym.robot.constants import (
 #: Radius (m) of the solid sphere used for the payload's inertia.
 _PAYLOAD_RADIUS_M = 0.02
 
+#: Where MuJoCo's compiled ``dcmotor`` keeps its on-board controller's position and velocity
+#: gains (kp, kd) in ``actuator_gainprm``: after resistance, motor constant and two reserved
+#: slots (``tests/test_controller.py`` checks the layout against a compiled actuator).
+DCMOTOR_KP, DCMOTOR_KD = 4, 6
+
+
+def set_drive_envelope(
+    model: mujoco.MjModel, actuators: np.ndarray, knee: float | None, lag: float | None
+) -> None:
+    """Rewrite the arm drives' velocity-envelope knee (rad/s) and torque lag (s) in ``model``
+    (None: keep ``arx_r5.xml``'s): the resistance is knee / torque limit (motorconst 1,
+    ``gainprm[0]``), the lag the dcmotor's electrical time constant (``dynprm[0]``). A study
+    knob (``scripts/joint_speeds.py``, ``scripts/drive_envelope.py`` sweep them)."""
+    if knee is not None:
+        model.actuator_gainprm[actuators, 0] = knee / model.actuator_forcerange[actuators, 1]
+    if lag is not None:
+        model.actuator_dynprm[actuators, 0] = lag
+
 
 class Arm:
     """Index arrays and kinematics of one arm; ``prefix`` selects it in a bimanual scene."""
@@ -60,9 +78,12 @@ class Arm:
         #: sensordata addresses of the contact sensors summed into the TCP wrench.
         self.sensor_adrs = tuple(int(model.sensor(s).adr[0]) for s in sensors)
         self.kinematics = self._kinematics(model, joints)
+        dcmotor = int(mujoco.mjtGain.mjGAIN_DCMOTOR)
+        if np.any(model.actuator_gaintype[self.arm_actuators] != dcmotor):
+            raise ValueError("the arm joints' actuators must be dcmotor servos (arx_r5.xml)")
         # Nominal gains, read once so that scaling never compounds.
-        self.nominal_kp = model.actuator_gainprm[self.arm_actuators, 0].copy()
-        self.nominal_kv = -model.actuator_biasprm[self.arm_actuators, 2].copy()
+        self.nominal_kp = model.actuator_gainprm[self.arm_actuators, DCMOTOR_KP].copy()
+        self.nominal_kv = model.actuator_gainprm[self.arm_actuators, DCMOTOR_KD].copy()
 
     def _kinematics(self, model: mujoco.MjModel, joints: list) -> _core.ArmKinematics:
         bodies = [j.bodyid[0] for j in joints]
@@ -78,11 +99,8 @@ class Arm:
 
     def apply_controller(self, model: mujoco.MjModel, cfg: ControllerConfig) -> None:
         """Write the servo settings into ``model`` (from nominal values, never compounding)."""
-        kp = self.nominal_kp * cfg.gain_scale
-        kv = self.nominal_kv * cfg.gain_scale
-        model.actuator_gainprm[self.arm_actuators, 0] = kp
-        model.actuator_biasprm[self.arm_actuators, 1] = -kp
-        model.actuator_biasprm[self.arm_actuators, 2] = -kv
+        model.actuator_gainprm[self.arm_actuators, DCMOTOR_KP] = self.nominal_kp * cfg.gain_scale
+        model.actuator_gainprm[self.arm_actuators, DCMOTOR_KD] = self.nominal_kv * cfg.gain_scale
         model.body_gravcomp[self.compensated_bodies] = cfg.gravcomp_scale
         # Half a step short of the whole number of steps, so that floating-point rounding of
         # ``time - delay`` never selects the sample one step too old.
