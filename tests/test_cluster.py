@@ -23,7 +23,7 @@ pytestmark = [
     pytest.mark.xdist_group("ray"),
 ]
 
-ENV = "EC2C-PlugClear-v4"
+ENV = "EC2C-PlugClear-v5"
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ MARKERS = ("hole_marker_neg_y", "hole_marker_pos_y", "hole_marker_neg_x", "hole_
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("env_id", "min_rate"), [("EC2C-PlugClear-v4", 0.9), ("EC2C-PlugBlind-v4", 0.8)]
+    ("env_id", "min_rate"), [("EC2C-PlugClear-v5", 0.9), ("EC2C-PlugBlind-v5", 0.8)]
 )
 def test_operator_success_rate(env_id, min_rate):
     env = gym.make(env_id)
@@ -29,7 +29,7 @@ def test_operator_success_rate(env_id, min_rate):
 
 @pytest.mark.slow
 def test_command_replay_succeeds_and_execution_replay_fails():
-    env = gym.make("EC2C-PlugClear-v4")
+    env = gym.make("EC2C-PlugClear-v5")
     cmd_ok = exe_ok = 0
     exe_grasped = 0
     for seed in range(10):
@@ -47,7 +47,7 @@ def test_command_replay_succeeds_and_execution_replay_fails():
 
 def test_execution_under_clamps_the_plug():
     """E2E clones the executed gripper width, which is the plug's width: no clamping force."""
-    env = gym.make("EC2C-PlugClear-v4")
+    env = gym.make("EC2C-PlugClear-v5")
     ep = rollout(env, PlugOperator(), 0)
     widths_c = np.array(ep.commands)[:, 6]
     widths_e = np.array(ep.executions)[:, 6]
@@ -75,11 +75,11 @@ def _approach_contact(env_id, seed):
 
 def test_blind_hole_estimate_is_off_by_millimetres_near_the_faceplate():
     for seed in range(3):
-        env, obs, far = _approach_contact("EC2C-PlugBlind-v4", seed)
+        env, obs, far = _approach_contact("EC2C-PlugBlind-v5", seed)
         near = obs["task_state"][7:10] - env.unwrapped.task.hole_centre(env.unwrapped.record)
         assert np.linalg.norm(far[:2]) < 0.002
         assert 0.0015 < np.linalg.norm(near[:2]) < 0.0055
-        env_c, obs_c, _ = _approach_contact("EC2C-PlugClear-v4", seed)
+        env_c, obs_c, _ = _approach_contact("EC2C-PlugClear-v5", seed)
         uc = env_c.unwrapped
         near_c = obs_c["task_state"][7:10] - uc.task.hole_centre(uc.record)
         assert np.linalg.norm(near_c[:2]) < 0.002
@@ -97,27 +97,27 @@ def _marker_pixels(env) -> int:
 
 def test_wrist_camera_loses_the_holes_only_in_blind():
     for seed in range(2):
-        env_b, _, _ = _approach_contact("EC2C-PlugBlind-v4", seed)
-        env_c, _, _ = _approach_contact("EC2C-PlugClear-v4", seed)
+        env_b, _, _ = _approach_contact("EC2C-PlugBlind-v5", seed)
+        env_c, _, _ = _approach_contact("EC2C-PlugClear-v5", seed)
         assert _marker_pixels(env_b) == 0
         assert _marker_pixels(env_c) > 50
 
 
 def test_camera_observation_is_an_image():
-    env = gym.make("EC2C-PlugClear-v4", cameras=("wrist", "head"), image_size=(64, 80))
+    env = gym.make("EC2C-PlugClear-v5", cameras=("wrist", "head"), image_size=(64, 80))
     obs, _ = env.reset(seed=0)
     for cam in ("wrist", "head"):
         img = obs["images"][cam]
         assert img.shape == (64, 80, 3) and img.dtype == np.uint8
         assert img.std() > 5  # not a blank frame
     assert env.observation_space.contains(obs)
-    env_r = gym.make("EC2C-PlugClear-v4", render_mode="rgb_array", render_size=(120, 160))
+    env_r = gym.make("EC2C-PlugClear-v5", render_mode="rgb_array", render_size=(120, 160))
     env_r.reset(seed=0)
     assert env_r.render().shape == (120, 160, 3)
 
 
 def test_resting_on_the_faceplate_is_not_inserted():
-    env = gym.make("EC2C-PlugClear-v4", socket_yaw_range=0.0)
+    env = gym.make("EC2C-PlugClear-v5", socket_yaw_range=0.0)
     env.reset(seed=0)
     u = env.unwrapped
     hole = u.task.hole_centre(u.record)
@@ -135,7 +135,7 @@ def test_resting_on_the_faceplate_is_not_inserted():
 
 
 def test_socket_pose_is_randomised_within_its_range():
-    env = gym.make("EC2C-PlugClear-v4", perception="exact")
+    env = gym.make("EC2C-PlugClear-v5", perception="exact")
     centres, yaws = [], []
     for seed in range(20):
         obs, _ = env.reset(seed=seed)
@@ -154,7 +154,7 @@ def test_socket_pose_is_randomised_within_its_range():
 
 
 def test_insertion_is_judged_in_the_socket_frame():
-    env = gym.make("EC2C-PlugClear-v4")
+    env = gym.make("EC2C-PlugClear-v5")
     u = env.unwrapped
     for seed in range(50):
         env.reset(seed=seed)
@@ -177,8 +177,8 @@ def test_the_blind_operator_aims_at_the_estimate_and_corrects_after_a_felt_jam()
     from ec2c_gym.envs.episode import run_episode
     from ec2c_gym.teleop import PlugBlindOperator, make_operator
 
-    assert type(make_operator("EC2C-PlugBlind-v4")) is PlugBlindOperator  # the recording default
-    env = gym.make("EC2C-PlugBlind-v4")
+    assert type(make_operator("EC2C-PlugBlind-v5")) is PlugBlindOperator  # the recording default
+    env = gym.make("EC2C-PlugBlind-v5")
     op = PlugBlindOperator()
     jams = []
     original = op.on_jam
@@ -212,7 +212,7 @@ def test_the_blind_operator_searches_by_feel_on_request():
 
     with pytest.raises(ValueError, match="correction"):
         PlugBlindOperator(correction="guess")
-    env = gym.make("EC2C-PlugBlind-v4", max_episode_steps=600)
+    env = gym.make("EC2C-PlugBlind-v5", max_episode_steps=600)
     op = PlugBlindOperator(correction="spiral")
     run_episode(env, op, 0)
     assert not op.side_view and op.corrections >= 1

@@ -14,7 +14,7 @@ from ec2c_gym.tasks.base import arms_config, hook_fields
 
 
 def _plug():
-    env = gym.make("EC2C-PlugClear-v4")
+    env = gym.make("EC2C-PlugClear-v5")
     env.reset(seed=0)
     return env.unwrapped
 
@@ -95,7 +95,7 @@ def test_tick_rejects_bad_input_and_changes_nothing():
 
 
 def test_tick_takes_its_settings_by_name():
-    env = gym.make("EC2C-PlugClear-v4")
+    env = gym.make("EC2C-PlugClear-v5")
     env.reset(seed=0)
     u = env.unwrapped
     with pytest.raises(TypeError):
@@ -105,7 +105,7 @@ def test_tick_takes_its_settings_by_name():
 
 
 def test_record_fields_read_as_their_kind_and_write_through():
-    env = gym.make("EC2C-Wipe-v4")
+    env = gym.make("EC2C-Wipe-v5")
     env.reset(seed=3)
     record = env.unwrapped.record
     assert isinstance(record.n_left, int) and record.n_left == record.n_marks > 0
@@ -125,7 +125,7 @@ def test_record_fields_read_as_their_kind_and_write_through():
 
 
 def test_microwave_latch_is_a_mechanism_of_the_compiled_update():
-    env = gym.make("EC2C-Microwave-v4")
+    env = gym.make("EC2C-Microwave-v5")
     env.reset(seed=0)
     u = env.unwrapped
     task = u.task

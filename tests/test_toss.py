@@ -17,11 +17,11 @@ WALL_THICKNESS = 0.015
 
 @pytest.mark.slow
 def test_operator_success_rate():
-    env = gym.make("EC2C-Toss-v4")
+    env = gym.make("EC2C-Toss-v5")
     successes = sum(
         rollout(env, TossOperator(), seed, record=False).success for seed in range(EPISODES)
     )
-    print(f"EC2C-Toss-v4: operator {successes}/{EPISODES}")
+    print(f"EC2C-Toss-v5: operator {successes}/{EPISODES}")
     assert successes >= 0.8 * EPISODES
 
 
@@ -42,7 +42,7 @@ def _throw(env, seed, **kwargs):
 
 
 def test_the_throw_is_physically_plausible():
-    env = gym.make("EC2C-Toss-v4")
+    env = gym.make("EC2C-Toss-v5")
     dt = env.unwrapped.model.opt.timestep
     for seed in range(3):
         ep, release, peak = _throw(env, seed)
@@ -57,7 +57,7 @@ def test_the_throw_is_physically_plausible():
 
 
 def test_release_timing_decides():
-    env = gym.make("EC2C-Toss-v4")
+    env = gym.make("EC2C-Toss-v5")
     early = sum(_throw(env, seed, release_delay_s=-0.1)[0].success for seed in range(4))
     slow = sum(_throw(env, seed, swing_fraction=0.6)[0].success for seed in range(4))
     print(f"early release {early}/4, slow swing {slow}/4")
@@ -72,7 +72,7 @@ def _place_cube(env, xyz):
 
 
 def test_cube_resting_in_the_bin_is_success_and_outside_is_not():
-    env = gym.make("EC2C-Toss-v4")
+    env = gym.make("EC2C-Toss-v5")
     env.reset(seed=0)
     u = env.unwrapped
     b = u.task.bin_centre(u.record)
@@ -98,7 +98,7 @@ def test_cube_resting_in_the_bin_is_success_and_outside_is_not():
 
 
 def test_a_cube_dropped_outside_never_succeeds():
-    env = gym.make("EC2C-Toss-v4")
+    env = gym.make("EC2C-Toss-v5")
     _, info = env.reset(seed=0)
     for _ in range(120):  # the cube stays on the table where it started
         _, _, term, _, info = env.step(info["command"])
@@ -106,7 +106,7 @@ def test_a_cube_dropped_outside_never_succeeds():
 
 
 def test_bin_is_randomised_within_its_range():
-    env = gym.make("EC2C-Toss-v4", bin_range=0.04, perception="exact")
+    env = gym.make("EC2C-Toss-v5", bin_range=0.04, perception="exact")
     centres = []
     for seed in range(20):
         obs, _ = env.reset(seed=seed)
@@ -118,7 +118,7 @@ def test_bin_is_randomised_within_its_range():
 
 
 def test_object_mass_comes_from_the_keyword_without_compounding():
-    env = gym.make("EC2C-Toss-v4", object_mass=0.1, payload_mass=0.5)
+    env = gym.make("EC2C-Toss-v5", object_mass=0.1, payload_mass=0.5)
     u = env.unwrapped
     for seed in range(3):
         env.reset(seed=seed)
@@ -137,4 +137,4 @@ def test_object_mass_comes_from_the_keyword_without_compounding():
 )
 def test_bad_keyword_arguments_raise_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("EC2C-Toss-v4", **kwargs)
+        gym.make("EC2C-Toss-v5", **kwargs)

@@ -6,6 +6,12 @@ import textwrap
 
 #: The changes every task shares, newest first; each env's docstring ends with them.
 SHARED_HISTORY: dict[str, str] = {
+    "v5": "the arm's drives: each joint's servo is a MuJoCo ``dcmotor`` with the motors' "
+    "reflected rotor inertia (armature 0.032 kg m^2 on joints 1-3, 0.0018 on joints 4-6; was "
+    "0.01), the driver's velocity limit as a torque-speed envelope at the rated joint speeds "
+    "and a 1 ms torque lag; the gains and torque limits are as in v4. Joints no longer outrun "
+    "their rated speeds under random commands (the base joint reached 3.5x); task state, "
+    "rewards and the operators are as in v4.",
     "v4": "the table's render grid is 5 cm (was 1 cm): a 96 x 96 frame renders in about 1.1 ms "
     "instead of 3 ms on a software renderer, and camera pixels differ from v3's by at most a "
     "few intensity levels where the light falls on the table; physics, state observations, "

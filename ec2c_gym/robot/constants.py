@@ -50,8 +50,9 @@ POSE_DIM = 7
 #: Values per arm in a wrench: force (N) then torque (N m).
 WRENCH_DIM = 6
 GRIPPER_MAX_WIDTH_M = 0.088
-#: The ARX SDK's joint velocity limits (rad/s, joints 1-6): the servo's joint targets move at
-#: most this fast (ec2c_gym._core.ArmStack.set_joint_velocity_limits).
+#: The ARX SDK's joint velocity limits (rad/s, joints 1-6): the joint targets move at most this
+#: fast (ec2c_gym._core.ArmStack.set_joint_velocity_limits), and the drives' velocity envelope
+#: in arx_r5.xml (controller Vmax) holds the joints near them (tests/test_controller.py).
 JOINT_VELOCITY_LIMITS_RAD_S: tuple[float, ...] = (4.0, 4.0, 4.5, 4.5, 5.0, 5.0)
 
 #: The joint encoders behind the measured pose E: quantisation step (rad) of the arm joints'
