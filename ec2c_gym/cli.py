@@ -217,17 +217,41 @@ def _add_reproduce(sub: Any) -> None:
     )
     rp.add_argument(
         "table",
-        choices=(*STUDIES, "all", "sweeps"),
-        help="a paper table's label or a sweep; all: the paper's tables; sweeps: every sweep",
+        choices=(*STUDIES, "all", "sweeps", "ceilings"),
+        help="a paper table's label or a sweep; all: the paper's tables; sweeps: every sweep; "
+        "ceilings: the scripted operators from the true state and from the observation",
     )
     rp.add_argument("--out", type=Path, default=Path("reproduce_out"), help="cache and results")
     rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per cell")
     rp.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion"))
     rp.add_argument("--quick", action="store_true", help="tiny data, steps and episodes")
+    rp.add_argument(
+        "--episodes", type=_positive_int, default=None, help="ceilings: episodes a cell (50)"
+    )
     _add_ray(rp)
 
 
+def _ceilings(parser: _Parser, args: argparse.Namespace) -> int:
+    from ec2c_gym.studies.ceilings import CeilingsError, ceilings
+
+    # Options of the learned tables mean nothing to the scripted operators' ceilings.
+    if args.seeds != 1 or args.policy != "mlp" or args.ray is not None:
+        parser.error("reproduce: ceilings train nothing: --seeds, --policy and --ray do not apply")
+    try:
+        print(ceilings(args.out, episodes=args.episodes, quick=args.quick))
+    except CeilingsError as exc:
+        parser.error(f"reproduce: {exc}")
+    except KeyboardInterrupt:
+        sys.stderr.write("ec2c-gym: interrupted\n")
+        return 130
+    return 0
+
+
 def _reproduce(parser: _Parser, args: argparse.Namespace) -> int:
+    if args.table == "ceilings":
+        return _ceilings(parser, args)
+    if args.episodes is not None:
+        parser.error("reproduce: --episodes applies to ceilings only")
     import torch
 
     # One thread: training and evaluation are fastest so on a small machine.

@@ -28,7 +28,9 @@ import numpy as np
 from ec2c_gym import _core
 from ec2c_gym.chunking.report import EpisodeReport, motion_jerk
 from ec2c_gym.chunking.runner import MODES, ChunkRunner
+from ec2c_gym.envs.beliefs import believe_state
 from ec2c_gym.robot.config import check_int
+from ec2c_gym.tasks.observed import Observed
 from ec2c_gym.teleop.base import ScriptedOperator, rollout
 from ec2c_gym.teleop.lookup import operator_class
 
@@ -37,6 +39,27 @@ if TYPE_CHECKING:
 
 #: The paper's chunking: prediction horizon, execution horizon, control ticks per model step.
 PAPER_HORIZON, PAPER_EXEC_HORIZON, PAPER_INTERP = 30, 15, 3
+
+
+class TrueStart:
+    """Where a plan starts: the real env's whole state, bit-exactly (the privileged planner)."""
+
+    def reset(self, obs: dict[str, Any]) -> None:
+        """A new episode begins with ``obs``."""
+
+    def __call__(self, env: EC2CEnv, plan_env: EC2CEnv, obs: dict[str, Any]) -> None:
+        plan_env.set_state(env.get_state())
+
+
+class ObservedStart(TrueStart):
+    """Where a plan starts: the inference tick as its observation shows it
+    (:func:`ec2c_gym.envs.beliefs.believe_state`; the observation-only planner)."""
+
+    def reset(self, obs: dict[str, Any]) -> None:
+        self.first = np.asarray(obs["task_state"], dtype=np.float64).copy()
+
+    def __call__(self, env: EC2CEnv, plan_env: EC2CEnv, obs: dict[str, Any]) -> None:
+        believe_state(env, plan_env, Observed.of(obs, self.first))
 
 
 class OperatorChunkPolicy:
@@ -56,6 +79,8 @@ class OperatorChunkPolicy:
         interp: k, control ticks per model step (the runner's ``interp``).
         continue_prefix: in ``"inpaint"`` mode, plan from the end of the committed prefix (the
             default, the paper's inpainting); ``False`` ignores the prefix (naive async).
+        start: how the planning env is brought to the inference tick: :class:`TrueStart` (the
+            default: the true state) or :class:`ObservedStart` (what the observation shows).
 
     Raises:
         ValueError: invalid horizons, or ``exec_horizon > horizon``.
@@ -69,6 +94,7 @@ class OperatorChunkPolicy:
         exec_horizon: int = PAPER_EXEC_HORIZON,
         interp: int = PAPER_INTERP,
         continue_prefix: bool = True,
+        start: TrueStart | None = None,
     ) -> None:
         for name, value in (
             ("horizon", horizon),
@@ -92,6 +118,7 @@ class OperatorChunkPolicy:
         self.exec_horizon = exec_horizon
         self.interp = interp
         self.continue_prefix = bool(continue_prefix)
+        self.start = TrueStart() if start is None else start
         #: Plans made and the wall-clock seconds spent in them since construction.
         self.n_plans = 0
         self.plan_seconds = 0.0
@@ -108,7 +135,8 @@ class OperatorChunkPolicy:
             # The planning copy renders nothing: cameras off.
             self._plan_env = u.fork(cameras=(), render_mode=None)
         self._env = u
-        self._plan_env.set_state(u.get_state())
+        self.start.reset(obs)
+        self.start(u, self._plan_env, obs)
         op = self._factory()
         if not isinstance(op, ScriptedOperator):
             raise TypeError(
@@ -140,8 +168,9 @@ class OperatorChunkPolicy:
         t_start = time.perf_counter()
         plan_env = self._plan_env
         h, k = self.horizon, self.interp
-        # The planning env forks the real one's whole state (physics, task record, stack).
-        plan_env.set_state(self._env.get_state())
+        # The planning env forks the real one's state (physics, task record, stack), or what
+        # the observation shows of it.
+        self.start(self._env, plan_env, obs)
         current = np.asarray(obs["command"], dtype=np.float64)[-1].reshape(-1).copy()
         dim = current.shape[0]
         p_obs = obs
@@ -233,13 +262,17 @@ def operator_chunk_runner(
     interp: int = PAPER_INTERP,
     seed: int = 0,
     ensemble_m: float = 0.01,
+    start: TrueStart | None = None,
 ) -> tuple[ChunkRunner, OperatorChunkPolicy]:
     """A :class:`ChunkRunner` driving an :class:`OperatorChunkPolicy` with matching horizons.
 
-    ``exec_horizon=None`` picks the executor's default (15, or 1 for temporal ensembling).
+    ``exec_horizon=None`` picks the executor's default (15, or 1 for temporal ensembling);
+    ``start`` is the policy's (:class:`OperatorChunkPolicy`).
     Returns the runner and its policy (for :attr:`OperatorChunkPolicy.plan_seconds`).
     """
-    policy = OperatorChunkPolicy(operator, horizon=horizon, exec_horizon=1, interp=interp)
+    policy = OperatorChunkPolicy(
+        operator, horizon=horizon, exec_horizon=1, interp=interp, start=start
+    )
     runner = ChunkRunner(
         env,
         policy,
@@ -367,7 +400,9 @@ __all__ = [
     "PAPER_INTERP",
     "CellResult",
     "CommandRecorder",
+    "ObservedStart",
     "OperatorChunkPolicy",
+    "TrueStart",
     "max_command_step",
     "operator_chunk_runner",
     "run_cell",

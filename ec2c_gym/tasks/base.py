@@ -26,6 +26,7 @@ import numpy as np
 from ec2c_gym import _core
 from ec2c_gym.robot.config import check_number
 from ec2c_gym.robot.constants import MJCF_DIR
+from ec2c_gym.tasks.observed import Observed
 
 #: The task state stands in for a camera's estimate. Per kind of entry: the std of its
 #: per-frame jitter and of its per-episode bias (a calibration error: it stays for the episode).
@@ -210,6 +211,10 @@ class Task:
     #: What each task-state entry is, one letter per entry (see :data:`CAMERA_NOISE`): the
     #: camera model's noise follows from it.
     state_kinds: ClassVar[str]
+    #: The vertical contact force an observer infers from the servo's offset, ``(N per m of
+    #: E_z - C_z, N)`` (:func:`~ec2c_gym.tasks.observed.felt_force`), fitted on the operator's
+    #: episodes; None where no operator needs a force.
+    force_law: ClassVar[tuple[float, float] | None] = None
 
     @property
     def noise_std(self) -> np.ndarray:
@@ -309,6 +314,13 @@ class Task:
 
     def after_forward(self, data: Any, record: Any) -> None:
         """Cache what stays fixed during the episode (called after the reset's forward pass)."""
+
+    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+        """Write what an observation implies into ``data`` (an ``MjData`` of this task's model)
+        and ``record`` (a record of this task): the objects at the task state's estimates, and
+        the record fields and fixtures the accessors read, from what the observation holds
+        (:mod:`ec2c_gym.tasks.observed`). The caller runs the kinematics afterwards."""
+        raise NotImplementedError(f"{type(self).__name__} has no belief hook")
 
     def apply_visuals(self, model: Any, record: Any) -> None:
         """Write what the record changes in the scene's looks (called before rendering)."""

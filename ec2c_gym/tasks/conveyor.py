@@ -19,6 +19,7 @@ from ec2c_gym.tasks.base import (
     grip_config,
     sensor_adrs,
 )
+from ec2c_gym.tasks.observed import Observed, pose
 
 #: Belt line: the belt's centre line (x, m) and the height of its top surface (m).
 BELT_X = 0.32
@@ -43,6 +44,13 @@ BIN_RIM_Z = 0.07
 LIFT_HEIGHT = 0.02
 #: Lift (m) above the belt at which the reward's lift term is full (the carry clears the bins).
 CARRY_LIFT_M = 0.1
+#: The vertical mismatch C - E (m) above which an observer takes a lifted box for the heavy one:
+#: the arm sags further under it. Midway between the classes' static sag at the end of the
+#: operator's hold, where it picks the bin (seeds 0-15, bare operator: light 1.85-1.98 mm, heavy
+#: 4.19-4.82 mm; with the human model, judged while the delayed hand still rises, they overlap:
+#: light 1.51-4.02, heavy 2.44-5.86). The peak during the lift (16 against 18 mm bare) overlaps
+#: far more under the human model's lift-time variation.
+HEAVY_SAG_M = 0.0031
 
 
 class ConveyorSortTask(Task):
@@ -135,6 +143,18 @@ class ConveyorSortTask(Task):
 
     def episode_masses(self, record: TaskRecord) -> dict[int, float]:
         return {self.obj_body: record.object_mass}
+
+    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+        """The box at its estimated pose and linear velocity, the belt at its configured speed
+        (a setting of the scene, like the bins), and the mass class from the arm's sag while the
+        box is seen lifted (:data:`HEAVY_SAG_M`; light before it is lifted)."""
+        s = seen.task_state
+        data.qpos[self.obj_qpos] = pose(s)
+        data.qvel[self.obj_qvel] = s[7:10]
+        data.qvel[self.belt_dof] = -self.conveyor_speed
+        lifted = float(s[2]) > OBJECT_REST_Z + LIFT_HEIGHT
+        heavy = lifted and float(seen.mismatch()[2]) > HEAVY_SAG_M
+        record.heavy, record.object_mass = heavy, self.object_masses[int(heavy)]
 
     # ------------------------------------------------------------------ accessors
     def object_position(self, data: Any) -> np.ndarray:

@@ -20,6 +20,7 @@ from ec2c_gym.tasks.base import (
     grip_config,
     sensor_adrs,
 )
+from ec2c_gym.tasks.observed import Observed, pose
 
 #: Nominal object position on the table (m, world frame) before randomisation.
 OBJECT_XY = np.array([0.22, -0.33])
@@ -72,7 +73,9 @@ class MicrowaveTask(Task):
         return {"object": self.object_mass}
 
     def resolve(self, model: Any, arms: list[Any]) -> None:
-        self.object_qpos, _ = free_joint_slices(model, "object_free")
+        self.object_qpos, self.object_qvel = free_joint_slices(model, "object_free")
+        self.button_dof = int(model.joint("button_slide").dofadr[0])
+        self.door_dof = int(model.joint("door_hinge").dofadr[0])
         self.object_body = int(model.body("object").id)
         self.button_qpos = int(model.joint("button_slide").qposadr[0])
         self.door_qpos = int(model.joint("door_hinge").qposadr[0])
@@ -107,6 +110,19 @@ class MicrowaveTask(Task):
         data.qpos[self.object_qpos] = (xy[0], xy[1], OBJECT_REST_Z, 1.0, 0.0, 0.0, 0.0)
         data.eq_active[self.latch] = 1
         return self.new_record()
+
+    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+        """The object, the button and the door at their estimates (no velocity is estimated:
+        0), and the latch as its mechanism implies from them: holding while the door is shut
+        and the button short of its trigger depth (a door pushed shut after the button came
+        back out has latched again)."""
+        s = seen.task_state
+        data.qpos[self.object_qpos] = pose(s)
+        data.qvel[self.object_qvel] = 0.0
+        data.qpos[self.button_qpos], data.qpos[self.door_qpos] = s[7], s[8]
+        data.qvel[self.button_dof] = data.qvel[self.door_dof] = 0.0
+        shut = float(s[8]) < DOOR_LATCH_RAD
+        data.eq_active[self.latch] = int(shut and float(s[7]) < BUTTON_TRIGGER_M)
 
     # ------------------------------------------------------------------ accessors
     def door_angle(self, data: Any) -> float:

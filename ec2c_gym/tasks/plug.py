@@ -22,6 +22,7 @@ from ec2c_gym.tasks.base import (
     grip_config,
     sensor_adrs,
 )
+from ec2c_gym.tasks.observed import Observed, pose
 
 #: Nominal socket and holder positions (m, base frame) before randomisation.
 SOCKET_XY = np.array([0.32, -0.08])
@@ -41,6 +42,11 @@ PLUG_WIDTH_M = 0.018
 GRASP_OFFSET_M = 0.011
 #: Lift (m) of the plug above its rest height at which the reward's lift term is full.
 LIFT_FULL_M = 0.05
+#: The TCP's vertical contact force as an observer infers it from the servo's offset (N per m
+#: of E_z - C_z, and N): a least-squares fit of ``info["tcp_wrench"][2]`` on the mismatch over
+#: every tick of PlugBlindOperator's episodes, seeds 0-4 (residual 1.6 N: the mismatch of the
+#: slow insertion is mostly the servo's lag, so a press on the faceplate hardly shows in it).
+FORCE_LAW = (81.9, 0.07)
 
 
 class PlugTask(Task):
@@ -50,6 +56,7 @@ class PlugTask(Task):
     xml_file: ClassVar[str] = "tasks/plug_clear.xml"
     task_state_dim: ClassVar[int] = 11
     state_kinds: ClassVar[str] = "pppqqqqhhha"
+    force_law: ClassVar[tuple[float, float] | None] = FORCE_LAW
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "aligned", "inserted")
     episode_s: ClassVar[float] = 15.0
     reward_weights: ClassVar[dict[str, float]] = {
@@ -85,6 +92,9 @@ class PlugTask(Task):
         self.tips = slice(ids[0], ids[0] + 2) if ids[1] == ids[0] + 1 else np.array(ids)
         self.tip_ids = [int(i) for i in ids]
         self.holes = np.array([model.site("hole_neg_x").id, model.site("hole_pos_x").id])
+        # The holes in the socket's frame, to place a believed socket under believed holes.
+        self.hole_local = model.site_pos[self.holes].copy()
+        self.plug_qvel = free_joint_slices(model, "plug_free")[1]
         self.touch = sensor_adrs(model, "plug_touch_left", "plug_touch_right")
         self.tcp = int(arms[0].tcp_site)
         self.arm = arms[0]
@@ -124,6 +134,25 @@ class PlugTask(Task):
         holes = data.site_xpos[self.holes]
         record.hole_xyz = holes
         record.hole_centre = holes.mean(axis=0)
+
+    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+        """The plug at its estimate (at rest: no velocity is estimated), the socket under the
+        estimated hole centre at the estimated yaw, the record's holes from them; PlugBlind's
+        error is unknown to the observer (0). The holder is not in the task state: unchanged."""
+        s = seen.task_state
+        data.qpos[self.plug_qpos] = pose(s)
+        data.qvel[self.plug_qvel] = 0.0
+        yaw, centre = float(s[10]), s[7:10]
+        cs = np.array([math.cos(yaw), math.sin(yaw)])
+        rot = np.array([[cs[0], -cs[1]], [cs[1], cs[0]]])
+        socket_xy = centre[:2] - rot @ self.hole_local[:, :2].mean(axis=0)
+        data.mocap_pos[self.socket_mocap, :2] = socket_xy
+        data.mocap_quat[self.socket_mocap] = (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+        holes = self.hole_local.copy()
+        holes[:, :2] = socket_xy + self.hole_local[:, :2] @ rot.T
+        holes[:, 2] += data.mocap_pos[self.socket_mocap, 2]
+        record.socket_yaw, record.yaw_cs, record.blind_error = yaw, cs, np.zeros(3)
+        record.hole_xyz, record.hole_centre = holes, centre
 
     # ------------------------------------------------------------------ accessors
     def plug_pose(self, data: Any) -> np.ndarray:

@@ -20,6 +20,7 @@ from ec2c_gym.tasks.base import (
     grip_config,
     sensor_adrs,
 )
+from ec2c_gym.tasks.observed import Observed, pose
 
 #: Nominal cube position on the table (m, base frame) and its half size (m).
 CUBE_XY = np.array([0.28, -0.10])
@@ -100,6 +101,15 @@ class TossTask(Task):
         bin_xy = BIN_XY + rng.uniform(-self.bin_range, self.bin_range, 2)
         data.mocap_pos[self.bin_mocap, :2] = bin_xy
         return self.new_record(bin_xy=bin_xy)
+
+    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+        """The cube at its estimated pose and linear velocity (its spin is not estimated: 0),
+        the bin at its estimated centre."""
+        s = seen.task_state
+        data.qpos[self.cube_qpos] = pose(s)
+        data.qvel[self.cube_qvel] = (*s[7:10], 0.0, 0.0, 0.0)
+        data.mocap_pos[self.bin_mocap, :2] = s[10:12]
+        record.bin_xy = s[10:12]
 
     # ------------------------------------------------------------------ accessors
     def cube_position(self, data: Any) -> np.ndarray:

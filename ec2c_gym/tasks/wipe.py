@@ -18,6 +18,7 @@ import numpy as np
 
 from ec2c_gym.robot.config import CONTROL_DT_S
 from ec2c_gym.tasks.base import Task, TaskRecord, check_range, free_joint_slices
+from ec2c_gym.tasks.observed import Observed, felt_force, pose
 
 #: Nominal microwave position (m, base frame) and the half-ranges of its randomisation (m, rad).
 MICROWAVE_XY = np.array([0.37, 0.0])
@@ -50,6 +51,11 @@ ERASE_HOLD_TICKS = round(ERASE_HOLD_S / CONTROL_DT_S)
 READY_TCP = (0.20, 0.0, 0.23)
 #: The body counts as pushed away (failure, terminated) beyond this displacement (m).
 PUSH_LIMIT_M = 0.03
+#: The pad's normal force as an observer infers it from the servo's offset (N per m of E_z - C_z,
+#: and N): a least-squares fit of the true pad force on the mismatch over every tick of the
+#: privileged operator's episodes, seeds 0-4 (residual 2.5 N; while wiping 14.0 N true, 13.6 N
+#: inferred).
+PAD_FORCE_LAW = (1362.5, 1.90)
 
 
 class WipeTask(Task):
@@ -59,6 +65,7 @@ class WipeTask(Task):
     xml_file: ClassVar[str] = "tasks/wipe.xml"
     task_state_dim: ClassVar[int] = 10
     state_kinds: ClassVar[str] = "pppqqqqppx"
+    force_law: ClassVar[tuple[float, float] | None] = PAD_FORCE_LAW
     stage_names: ClassVar[tuple[str, ...]] = ("pressing", "effective", "strict", "pushed_away")
     episode_s: ClassVar[float] = 25.0
     reward_weights: ClassVar[dict[str, float]] = {
@@ -167,6 +174,31 @@ class WipeTask(Task):
     def apply_visuals(self, model: Any, record: TaskRecord) -> None:
         """Show the remaining ink (the cells' alpha) before rendering."""
         model.geom_rgba[self.ink, 3] = record.remaining.astype(float)
+
+    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+        """The body upright on the table at its estimated place and yaw; the ink as the task
+        state shows it: the remaining fraction of all cells nearest the remaining ink's centroid
+        (the marks' layout is not in it); the start where the first observation saw the body;
+        the pad's force from the servo's offset (:data:`PAD_FORCE_LAW`)."""
+        s = seen.task_state
+        # The body stands on the table: an observer keeps its estimated place and yaw, not the
+        # camera's tilt and height (a 2-degree tilt error moves the top's far edge by 6 mm).
+        body = pose(s)
+        yaw = 2.0 * math.atan2(body[6], body[3])
+        body[2:] = (0.0, math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+        data.qpos[self.mw_qpos] = body
+        dx, dy = s[7] - body[0], s[8] - body[1]
+        u = math.cos(yaw) * dx + math.sin(yaw) * dy
+        v = -math.sin(yaw) * dx + math.cos(yaw) * dy
+        n = len(self.ink)
+        left = round(float(s[9]) * n)
+        nearest = np.argsort((self.cell_x - u) ** 2 + (self.cell_y - v) ** 2)[:left]
+        cells = np.zeros(n, dtype=bool)
+        cells[nearest] = True
+        record.marks, record.remaining, record.n_marks, record.n_left = cells, cells, n, left
+        record.start = seen.first_state[:2]
+        force = felt_force(seen, PAD_FORCE_LAW)  # what the pad sensor would read
+        data.sensordata[self.pad_adr + 1 : self.pad_adr + 4] = (0.0, 0.0, -force)
 
     # ------------------------------------------------------------------ accessors
     def fraction_erased(self, record: TaskRecord) -> float:

@@ -85,7 +85,7 @@ class ConveyorOperator(ScriptedOperator):
         self.tick = 0
         self.lift_tick: int | None = None
         self.lift_ticks = round((self.lift_time + self.hold_time) / self.dt)
-        self.bin = self.task.target_bin(self.view.record)
+        self.bin = self.task.target_bin(self.view.record)  # decided again when the carry starts
 
     def _goto(self, xyz: np.ndarray, speed: float) -> bool:
         self.cmd[:3] = move_toward(self.cmd[:3], xyz, speed * self.dt)
@@ -129,6 +129,9 @@ class ConveyorOperator(ScriptedOperator):
                 self.phase, self.timer = "hold", 0
         elif self.phase == "hold":
             if self.timer * self.dt >= self.hold_time:
+                # The bin for the box's mass, judged now that the box hangs from the hand (a
+                # privileged view knows it from the start; a belief learns it from the sag).
+                self.bin = self.task.target_bin(self.view.record)
                 self.phase, self.timer = "carry", 0
         elif self.phase == "carry":
             goal = np.array([self.bin[0], self.bin[1], self.cmd[2]])

@@ -1,0 +1,134 @@
+"""An episode as the policy's observation shows it: beliefs, not the simulator's truth.
+
+* :class:`BeliefView` is the observation-only :class:`~ec2c_gym.tasks.view.TaskView`: its
+  ``data`` is a scratch ``MjData`` and its ``record`` a scratch record, both rewritten from every
+  observation by the task's belief hook (:meth:`~ec2c_gym.tasks.base.Task.believe`: objects at
+  the task state's estimates, fixtures and mechanism states from what it shows), then the
+  kinematics, so that the task's accessors (``task.prong_tips(view.data)``,
+  ``task.hole_centre(view.record)``, ...) read beliefs. :attr:`BeliefView.info` is the part of
+  an ``info`` the observation holds: the latest C, E, their mismatch, and where the task has a
+  law for it (:attr:`~ec2c_gym.tasks.base.Task.force_law`) the contact force the servo's offset
+  implies as ``tcp_wrench`` (the wrench sensor itself is in no policy's observation).
+* :func:`believe_state` brings a planning fork to an inference tick as the observation shows it
+  (the observation-only chunked ceiling plans on it). What the beliefs cannot hold:
+  ``docs/operators.md`` ("The observation-only view").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import mujoco
+import numpy as np
+
+from ec2c_gym.robot.arm import Arm
+from ec2c_gym.robot.constants import WRENCH_DIM
+from ec2c_gym.tasks.base import Task, TaskRecord
+from ec2c_gym.tasks.observed import Observed, felt_force
+from ec2c_gym.tasks.view import TaskView
+
+if TYPE_CHECKING:
+    from ec2c_gym.envs.base import EC2CEnv
+
+
+class BeliefView(TaskView):
+    """A single env's episode as its observations show it (see the module docstring).
+
+    Made from an env (wrapped or not) and kept current with :meth:`observe`, called with the
+    reset's observation first and then with every step's, before the operator reads it.
+    """
+
+    def __init__(self, env: Any) -> None:
+        self._env: EC2CEnv = env.unwrapped
+        self._data = mujoco.MjData(self._env.model)
+        self._record: TaskRecord | None = None
+        self._first: np.ndarray | None = None
+        self._info: dict[str, Any] = {}
+
+    def observe(self, obs: dict[str, Any], *, first: bool = False) -> Observed:
+        """Rewrite the beliefs from ``obs`` (``first``: the reset's observation, which starts
+        the episode). Returns the belief hook's input."""
+        env, m, d = self._env, self._env.model, self._data
+        if first or self._first is None:
+            self._first = np.asarray(obs["task_state"], dtype=np.float64).copy()
+            mujoco.mj_resetDataKeyframe(m, d, env.scene.home_key)
+        seen = Observed.of(obs, self._first)
+        record = self._record = env.task.new_record()
+        env.task.believe(m, d, record, seen)
+        mujoco.mj_kinematics(m, d)
+        self._info = observed_info(seen, env.task, env.n_arms)
+        return seen
+
+    @property
+    def info(self) -> dict[str, Any]:
+        """What an ``info`` holds that the observation shows (see the module docstring)."""
+        return self._info
+
+    @property
+    def task(self) -> Task:
+        return self._env.task
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self._data
+
+    @property
+    def record(self) -> TaskRecord:
+        if self._record is None:
+            raise RuntimeError("the belief view has observed nothing yet")
+        return self._record
+
+    @property
+    def arms(self) -> Sequence[Arm]:
+        return self._env.arms
+
+    @property
+    def dt(self) -> float:
+        return self._env.control_dt
+
+    @property
+    def seed(self) -> int | None:
+        return self._env.np_random_seed
+
+
+def observed_info(seen: Observed, task: Task, n_arms: int) -> dict[str, Any]:
+    """The latest C, E and C - E of ``seen``, and the felt ``tcp_wrench`` where the task has a
+    force law (force along z only: the law is fitted on the vertical offset)."""
+    info: dict[str, Any] = {
+        "command": seen.command[-1].copy(),
+        "execution": seen.execution[-1].copy(),
+        "mismatch": np.concatenate([seen.mismatch(a) for a in range(n_arms)]),
+    }
+    if task.force_law is not None:
+        wrench = np.zeros(WRENCH_DIM * n_arms)
+        for a in range(n_arms):
+            wrench[WRENCH_DIM * a + 2] = felt_force(seen, task.force_law, a)
+        info["tcp_wrench"] = wrench
+    return info
+
+
+def believe_state(env: EC2CEnv, plan_env: EC2CEnv, seen: Observed) -> None:
+    """Bring ``plan_env`` (a fork of ``env``) to ``env``'s tick as ``seen`` shows it.
+
+    The robot is ``env``'s own (joints, servo and command delay: what E and C measure to the
+    encoders' precision); the objects, fixtures and record are the task's beliefs; the
+    per-episode hidden settings are the env's nominal ones (its controller; masses from the
+    believed record); the plan perceives its own world exactly (no noise added to beliefs).
+    """
+    plan_env.set_state(env.get_state())
+    record = env.task.new_record()
+    env.task.believe(plan_env.model, plan_env.data, record, seen)
+    state = plan_env.get_state()
+    plan_env.set_state(
+        dataclasses.replace(
+            state,
+            record=record,
+            controller=env.controller,
+            noise=np.zeros_like(state.noise),
+        )
+    )
+
+
+__all__ = ["BeliefView", "believe_state", "observed_info"]

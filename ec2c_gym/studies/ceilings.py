@@ -1,0 +1,169 @@
+"""``ec2c-gym reproduce ceilings``: how well each task can be done from a policy's own inputs.
+
+A learned result says something about an I/O only where the task is solvable from that policy's
+inputs. For every registered id, on held-out seeds (from
+:data:`~ec2c_gym.policies.evaluate.EVAL_SEED_START`, the learned policies' evaluation seeds,
+disjoint from every recording seed), :func:`ceilings` counts the successes of the scripted
+operator in each :data:`CEILINGS` column: privileged (the true state) or observation-only
+(:class:`~ec2c_gym.teleop.observed.ObservationOnly`: the EC observation with the task state),
+bare or with the human model, closed loop at 60 Hz or through the paper's chunked protocol (0.1 s
+latency, 20 Hz, horizon 30, execute 15, 3x interpolation; the observation-only planner plans on
+what the observation shows, :class:`~ec2c_gym.chunking.planner.ObservedStart`). It writes
+``<out>/ceilings.md`` (the table as the other reproduce tables read, Wilson 95 % intervals) and
+``<out>/ceilings.json``. Bad arguments raise :class:`CeilingsError`.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+from tqdm import tqdm
+
+from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
+from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.policies.evaluate import EVAL_SEED_START, wilson
+from ec2c_gym.robot.config import check_int
+from ec2c_gym.teleop.base import ScriptedOperator, rollout
+from ec2c_gym.teleop.human import make_human_operator
+from ec2c_gym.teleop.lookup import make_operator
+from ec2c_gym.teleop.observed import ObservationOnly
+
+#: The chunked protocol's latency (s): the paper's deployment, as the learned tables use.
+LATENCY_S = 0.1
+#: Episodes a cell: the evaluation protocol's 50, and the quick form's.
+EPISODES, QUICK_EPISODES = 50, 2
+
+
+class CeilingsError(ValueError):
+    """The ceilings cannot run: bad arguments."""
+
+
+@dataclass(frozen=True)
+class Ceiling:
+    """One column: which operator, reading what, executed how.
+
+    ``observed``: the operator reads the observation only (else the true state); ``human``: the
+    human model drives it; ``mode``: the chunked protocol's mode (None: one command a tick).
+    """
+
+    label: str
+    observed: bool
+    human: bool = False
+    mode: str | None = None
+
+    def operator(self, env_id: str) -> ScriptedOperator:
+        """A fresh operator of this column for ``env_id``."""
+        op = make_human_operator(env_id) if self.human else make_operator(env_id)
+        return ObservationOnly(op) if self.observed else op
+
+
+#: The columns, in the table's order.
+CEILINGS = (
+    Ceiling("privileged 60 Hz", observed=False),
+    Ceiling("observed 60 Hz", observed=True),
+    Ceiling("observed 60 Hz, human model", observed=True, human=True),
+    Ceiling("privileged chunked sync", observed=False, mode="sync"),
+    Ceiling("privileged chunked inpaint", observed=False, mode="inpaint"),
+    Ceiling("observed chunked sync", observed=True, mode="sync"),
+    Ceiling("observed chunked inpaint", observed=True, mode="inpaint"),
+)
+
+TITLE = "Ceilings: the scripted operator from the true state and from the policy's observation"
+EXPECTED = (
+    "written after a 10-seed pilot of the 60 Hz columns, before the rest ran: privileged near "
+    "100 % everywhere; observed close to it on ConveyorSort, Toss and Wipe (their estimates sit "
+    "inside the tasks' tolerances, the mass from the arm's sag), PlugClear near 2/10 (the hole "
+    "and plug estimates against a 0.5 mm clearance, as DESIGN 12 measured), PlugBlind near 0 "
+    "(no side view to realign on, and the felt force does not show the jam), Microwave about "
+    "half (the door angle's bias against the latch threshold); chunked no better than 60 Hz, "
+    "Toss far lower (DESIGN 12: 1/10 sync, 4/10 inpaint privileged)."
+)
+NOTES = (
+    "observed = the EC observation with the task state (obs_mode EC, T_obs 1, camera "
+    "perception), read through BeliefView; the chunked columns: 0.1 s latency, 20 Hz, H 30, "
+    "E 15, 3x interpolation; the observed planner plans on the observation's beliefs "
+    "(ObservedStart). What the beliefs cannot hold: docs/operators.md."
+)
+
+
+def run_ceiling(env_id: str, ceiling: Ceiling, seeds: Sequence[int]) -> list[bool]:
+    """Success per seed of one cell."""
+    env = gym.make(env_id)
+    try:
+        if ceiling.mode is None:
+            return [rollout(env, ceiling.operator(env_id), s, record=False).success for s in seeds]
+        start = ObservedStart() if ceiling.observed else None
+        runner, _ = operator_chunk_runner(
+            env, lambda: ceiling.operator(env_id), ceiling.mode, LATENCY_S, start=start
+        )
+        return [runner.run_episode(s).success for s in seeds]
+    finally:
+        env.close()
+
+
+def _text(k: int, n: int) -> str:
+    low, high = wilson(k, n)
+    return f"{k}/{n} [{low:.2f}, {high:.2f}]"
+
+
+def markdown(cells: list[dict[str, Any]], episodes: int, seconds: float) -> str:
+    """The table in the reproduce tables' layout (one row per id)."""
+    labels = [c.label for c in CEILINGS]
+    lines = [
+        f"## ceilings: {TITLE}",
+        "",
+        f"{episodes} held-out episodes a cell, seeds from {EVAL_SEED_START:,}; each cell: "
+        "successes, Wilson 95 % interval.",
+        "",
+        "| | " + " | ".join(labels) + " |",
+        "|---" * (len(labels) + 1) + "|",
+    ]
+    for env_id in REGISTRY:
+        row = {c["column"]: c["text"] for c in cells if c["row"] == env_id}
+        lines.append(f"| {env_id} | " + " | ".join(row[label] for label in labels) + " |")
+    lines += ["", f"Expected before the run: {EXPECTED}", "", f"Notes: {NOTES}"]
+    lines += ["", f"Took {seconds / 60:.1f} min here."]
+    return "\n".join(lines) + "\n"
+
+
+def ceilings(
+    out: str | Path, *, episodes: int | None = None, quick: bool = False, progress: bool = True
+) -> str:
+    """Runs every cell (see the module docstring); returns the markdown it wrote."""
+    n = episodes if episodes is not None else QUICK_EPISODES if quick else EPISODES
+    check_int("episodes", n, 1, error=CeilingsError)
+    seeds = [EVAL_SEED_START + i for i in range(n)]
+    t0 = time.perf_counter()
+    work = [(env_id, c) for env_id in REGISTRY for c in CEILINGS]
+    cells = []
+    for env_id, ceiling in tqdm(work, desc="ceilings", disable=not progress):
+        flags = run_ceiling(env_id, ceiling, seeds)
+        k = sum(flags)
+        cells.append(
+            {
+                "row": env_id,
+                "column": ceiling.label,
+                "text": _text(k, n),
+                "counts": [k],
+                "episodes": [n],
+                "success": flags,
+            }
+        )
+    seconds = time.perf_counter() - t0
+    text = markdown(cells, n, seconds)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "ceilings.md").write_text(text)
+    record = {"table": "ceilings", "episodes": n, "quick": quick, "seeds": seeds}
+    record |= {"seconds": seconds, "cells": cells}
+    (out / "ceilings.json").write_text(json.dumps(record, indent=1))
+    return text
+
+
+__all__ = ["CEILINGS", "Ceiling", "CeilingsError", "ceilings", "markdown", "run_ceiling"]

@@ -1,0 +1,74 @@
+"""The observation-only operator: a scripted operator reading only what a policy's observation
+holds.
+
+:class:`ObservationOnly` wraps any :class:`~ec2c_gym.teleop.base.ScriptedOperator` (a bare one
+or a :class:`~ec2c_gym.teleop.human.HumanOperator`) and hands it a
+:class:`~ec2c_gym.envs.beliefs.BeliefView` instead of the env's privileged view: before every
+call the view is rewritten from the observation, and the operator gets the view's ``info`` (C,
+E, their mismatch, a felt force) instead of the env's. The operator's code is the same; what it
+can no longer know is listed in ``docs/operators.md`` ("The observation-only view").
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ec2c_gym.envs.beliefs import BeliefView
+from ec2c_gym.tasks.view import TaskView
+from ec2c_gym.teleop.base import ScriptedOperator
+
+
+class ObservationOnly(ScriptedOperator):
+    """``inner`` reading the episode through its observations (see the module docstring).
+
+    Reset it with an env or a wrapper (a belief view is made of an env, not of another view).
+    The observation must hold E, C and the task state (obs_mode ``"EC"``, ``task_state=True``).
+    """
+
+    def __init__(self, inner: ScriptedOperator) -> None:
+        if not isinstance(inner, ScriptedOperator):
+            raise TypeError(f"inner must be a ScriptedOperator, got {type(inner).__name__}")
+        self.inner = inner
+
+    def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
+        if isinstance(env, TaskView):
+            raise TypeError("ObservationOnly is reset with an env, not a task view")
+        self.view = self.beliefs = BeliefView(env)
+        self.beliefs.observe(obs, first=True)
+        self.inner.reset(self.beliefs, obs, self.beliefs.info)
+
+    def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        self.beliefs.observe(obs)
+        return self.inner(obs, self.beliefs.info)
+
+    @property
+    def ballistic(self) -> bool:
+        return self.inner.ballistic
+
+    def apply_variation(self, variation: Any) -> None:
+        self.inner.apply_variation(variation)
+
+    def episode_stats(self) -> dict[str, Any]:
+        return self.inner.episode_stats()
+
+    @property
+    def name(self) -> str:
+        return self.inner.name
+
+    def episode_params(self) -> dict[str, Any] | None:
+        return self.inner.episode_params()
+
+    def shared(self) -> dict[int, Any]:
+        """A copy shares the belief view (its scratch state is rewritten before every read)."""
+        view = self.__dict__.get("view")
+        memo = self.inner.shared()
+        return memo if view is None else {**memo, id(view): view}
+
+    def set_command(self, command: np.ndarray) -> None:
+        self.inner.set_command(command)
+
+
+__all__ = ["ObservationOnly"]
