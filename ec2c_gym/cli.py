@@ -13,6 +13,7 @@ from ec2c_gym.cluster import LOCAL
 from ec2c_gym.datasets.record import RecordError, record
 from ec2c_gym.datasets.views import IO_NAMES
 from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.studies.ceilings import CeilingsError, ceilings
 from ec2c_gym.studies.reproduce import STUDIES, ReproduceError, reproduce
 from ec2c_gym.studies.sweeps import SWEEPS
 from ec2c_gym.studies.tables import TABLES
@@ -232,8 +233,6 @@ def _add_reproduce(sub: Any) -> None:
 
 
 def _ceilings(parser: _Parser, args: argparse.Namespace) -> int:
-    from ec2c_gym.studies.ceilings import CeilingsError, ceilings
-
     # Options of the learned tables mean nothing to the scripted operators' ceilings.
     if args.seeds != 1 or args.policy != "mlp" or args.ray is not None:
         parser.error("reproduce: ceilings train nothing: --seeds, --policy and --ray do not apply")

@@ -2,7 +2,7 @@
 
 A learned result says something about an I/O only where the task is solvable from that policy's
 inputs. For every registered id, on held-out seeds (from
-:data:`~ec2c_gym.policies.evaluate.EVAL_SEED_START`, the learned policies' evaluation seeds,
+:data:`EVAL_SEED_START`, the learned policies' evaluation seeds,
 disjoint from every recording seed), :func:`ceilings` counts the successes of the scripted
 operator in each :data:`CEILINGS` column: privileged (the true state) or observation-only
 (:class:`~ec2c_gym.teleop.observed.ObservationOnly`: the EC observation with the task state),
@@ -27,13 +27,15 @@ from tqdm import tqdm
 
 from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
 from ec2c_gym.envs.registry import REGISTRY
-from ec2c_gym.policies.evaluate import EVAL_SEED_START, wilson
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.teleop.base import ScriptedOperator, rollout
 from ec2c_gym.teleop.human import make_human_operator
 from ec2c_gym.teleop.lookup import make_operator
 from ec2c_gym.teleop.observed import ObservationOnly
 
+#: The first held-out seed: the learned policies' (``ec2c_gym.policies.evaluate.EVAL_SEED_START``,
+#: checked equal by the tests; that package pulls LeRobot, which the ceilings do not need).
+EVAL_SEED_START = 1_000_000
 #: The chunked protocol's latency (s): the paper's deployment, as the learned tables use.
 LATENCY_S = 0.1
 #: Episodes a cell: the evaluation protocol's 50, and the quick form's.
@@ -108,6 +110,8 @@ def run_ceiling(env_id: str, ceiling: Ceiling, seeds: Sequence[int]) -> list[boo
 
 
 def _text(k: int, n: int) -> str:
+    from ec2c_gym.policies.evaluate import wilson  # the one definition (its package pulls LeRobot)
+
     low, high = wilson(k, n)
     return f"{k}/{n} [{low:.2f}, {high:.2f}]"
 

@@ -1,0 +1,206 @@
+"""The observation-only view and the ceilings study: beliefs are the truth where the observation
+is exact, never the truth where it is not, and the ceilings table holds every id and column."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from readme_blocks import doc_blocks
+
+import ec2c_gym
+from ec2c_gym.chunking.planner import ObservedStart, OperatorChunkPolicy
+from ec2c_gym.envs.beliefs import BeliefView
+from ec2c_gym.envs.episode import run_episode
+from ec2c_gym.envs.registry import CONVEYOR_SORT, MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE
+from ec2c_gym.studies.ceilings import CEILINGS, markdown
+from ec2c_gym.teleop import make_operator, rollout
+from ec2c_gym.teleop.observed import ObservationOnly
+
+#: Per task, what its operator reads through the view's accessors, with the tolerance a belief
+#: meets under exact perception (the true xpos and site_xpos lag qpos by a substep: 0.4 mm for
+#: the prong tips, a few mm for the flying cube).
+READS = {
+    PLUG_CLEAR: (
+        lambda t, d, r: np.r_[t.plug_pose(d), t.hole_centre(r), t.socket_yaw(r)],
+        lambda t, d, r: t.prong_tips(d).ravel(),
+    ),
+    CONVEYOR_SORT: (
+        lambda t, d, r: t.object_position(d),
+        lambda t, d, r: np.r_[t.belt_velocity(d)],
+    ),
+    WIPE: (
+        lambda t, d, r: np.zeros(1),
+        # The body believed upright (it tilts by a fraction of a mm when pressed); the remaining
+        # fraction spread over all 48 cells: within half a cell.
+        lambda t, d, r: np.r_[t.body_pose(d), t.body_rotation(d).ravel(), t.fraction_erased(r)],
+    ),
+    TOSS: (
+        lambda t, d, r: np.r_[t.cube_quaternion(d), t.bin_centre(r)],
+        lambda t, d, r: t.cube_position(d),
+    ),
+    MICROWAVE: (
+        lambda t, d, r: np.r_[t.door_angle(d), float(t.latched(d))],
+        lambda t, d, r: np.r_[t.object_position(d), d.xpos[t.button_body]],
+    ),
+}
+TOLERANCE = {PLUG_CLEAR: 1e-3, CONVEYOR_SORT: 1e-3, WIPE: 1 / 96, TOSS: 1e-2, MICROWAVE: 2e-3}
+
+
+@pytest.mark.parametrize("env_id", list(READS))
+def test_beliefs_are_the_truth_under_exact_perception(env_id):
+    env = gym.make(env_id, perception="exact")
+    u, view = env.unwrapped, BeliefView(env)
+    exact, close = READS[env_id]
+    worst = [0.0, 0.0]
+
+    def check(_o, _i, _a, obs, _info):
+        view.observe(obs)
+        for i, read in enumerate((exact, close)):
+            truth, belief = read(u.task, u.data, u.record), read(u.task, view.data, view.record)
+            worst[i] = max(worst[i], float(np.abs(truth - belief).max()))
+
+    obs, _ = env.reset(seed=7)
+    view.observe(obs, first=True)
+    assert run_episode(env, make_operator(env_id), 7, on_step=check).success
+    assert worst[0] < 1e-9 and worst[1] <= TOLERANCE[env_id], worst
+
+
+def test_beliefs_are_estimates_not_the_truth_under_the_camera():
+    env = gym.make(PLUG_BLIND)
+    u, view = env.unwrapped, BeliefView(env)
+    obs, _ = env.reset(seed=3)
+    view.observe(obs, first=True)
+    t, s = u.task, obs["task_state"]
+    np.testing.assert_allclose(t.plug_pose(view.data)[:3], s[:3])
+    np.testing.assert_allclose(t.hole_centre(view.record), s[7:10])
+    assert np.abs(t.plug_pose(view.data)[:3] - t.plug_pose(u.data)[:3]).max() > 1e-4
+    # The view copies nothing by reference: wrecking the truth leaves the beliefs as they were.
+    before = t.prong_tips(view.data).copy()
+    u.data.qpos[:] = 0.0
+    np.testing.assert_array_equal(t.prong_tips(view.data), before)
+
+
+def test_observed_info_holds_only_what_the_observation_shows():
+    for env_id, has_force in ((WIPE, True), (CONVEYOR_SORT, False)):
+        env = gym.make(env_id)
+        obs, _ = env.reset(seed=0)
+        view = BeliefView(env)
+        view.observe(obs, first=True)
+        info = view.info
+        assert ("tcp_wrench" in info) == has_force
+        np.testing.assert_array_equal(info["command"], obs["command"][-1])
+        np.testing.assert_array_equal(info["execution"], obs["execution"][-1])
+
+
+def test_observation_only_needs_the_ec_observation():
+    env = gym.make(WIPE, obs_mode="E")
+    with pytest.raises(ValueError, match="obs_mode 'EC'"):
+        rollout(env, ObservationOnly(make_operator(WIPE)), 0, record=False)
+
+
+@pytest.mark.parametrize("env_id", [PLUG_CLEAR, CONVEYOR_SORT, TOSS])
+def test_exact_observation_only_operator_succeeds_where_the_privileged_one_does(env_id):
+    env = gym.make(env_id, perception="exact")
+    for seed in (1_000_000, 1_000_001):
+        privileged = rollout(env, make_operator(env_id), seed, record=False).success
+        observed = rollout(env, ObservationOnly(make_operator(env_id)), seed, record=False)
+        assert observed.success == privileged, seed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", [WIPE, MICROWAVE])
+def test_exact_observation_only_operator_succeeds_on_the_slow_tasks(env_id):
+    env = gym.make(env_id, perception="exact")
+    for seed in (1_000_000, 1_000_001):
+        assert rollout(env, ObservationOnly(make_operator(env_id)), seed, record=False).success
+
+
+def test_observed_start_plans_on_the_beliefs():
+    env = gym.make(CONVEYOR_SORT)
+    u = env.unwrapped
+    policy = OperatorChunkPolicy(lambda: ObservationOnly(make_operator(CONVEYOR_SORT)))
+    policy.start = ObservedStart()
+    obs, info = env.reset(seed=2, options={"heavy": True})
+    policy.reset(env, obs, info)
+    plan = policy._plan_env
+    t = u.task
+    np.testing.assert_allclose(t.object_position(plan.data), obs["task_state"][:3])
+    assert not plan.record.heavy  # resting on the belt: nothing shows the mass yet
+    assert not np.any(plan.get_state().noise)
+    chunk = policy(obs)
+    assert chunk.shape == (30, 7) and np.isfinite(chunk).all()
+
+
+@pytest.mark.slow  # importing ec2c_gym.policies pulls LeRobot: 10-20 s here
+def test_held_out_seeds_are_the_learned_policies_evaluation_seeds():
+    from ec2c_gym.policies.evaluate import EVAL_SEED_START as LEARNED
+    from ec2c_gym.studies.ceilings import EVAL_SEED_START
+    from ec2c_gym.studies.tables import PAYLOAD_SEED
+
+    assert EVAL_SEED_START == LEARNED > PAYLOAD_SEED + 1_000
+
+
+def test_the_table_has_every_id_and_ceiling():
+    cells = [
+        {"row": env_id, "column": c.label, "text": f"{i}/2 [0.00, 1.00]"}
+        for env_id in ec2c_gym.REGISTRY
+        for i, c in enumerate(CEILINGS)
+    ]
+    text = markdown(cells, 2, 60.0)
+    header = next(line for line in text.splitlines() if line.startswith("| |"))
+    assert [h.strip() for h in header.strip("|").split("|")][1:] == [c.label for c in CEILINGS]
+    for env_id in ec2c_gym.REGISTRY:
+        assert f"| {env_id} | 0/2" in text
+    assert text.startswith("## ceilings: ") and "Expected before the run:" in text
+
+
+def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ec2c_gym.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=cwd,
+    )
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("reproduce", "ceilings", "--episodes", "0"),
+        ("reproduce", "ceilings", "--episodes", "ten"),
+        ("reproduce", "ceilings", "--seeds", "2"),
+        ("reproduce", "ceilings", "--policy", "act"),
+        ("reproduce", "main_results", "--episodes", "5"),
+    ],
+)
+def test_bad_ceilings_arguments_exit_2_with_one_line(args):
+    proc = _cli(*args)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0], proc.stderr
+
+
+@pytest.mark.slow
+def test_the_docs_ceilings_recipe_writes_the_table(tmp_path):
+    (recipe,) = doc_blocks("bash", "ec2c-gym reproduce ceilings")
+    argv = shlex.split(recipe.strip().splitlines()[0])
+    assert argv[:3] == ["ec2c-gym", "reproduce", "ceilings"], argv
+    proc = _cli(*argv[1:], "--quick", "--episodes", "1", "--out", "out", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    record = json.loads((tmp_path / "out" / "ceilings.json").read_text())
+    assert {(c["row"], c["column"]) for c in record["cells"]} == {
+        (e, c.label) for e in ec2c_gym.REGISTRY for c in CEILINGS
+    }
+    assert min(record["seeds"]) >= 1_000_000
+    privileged = {
+        c["row"]: c["counts"][0] for c in record["cells"] if c["column"] == CEILINGS[0].label
+    }
+    assert privileged[PLUG_CLEAR] == 1 and privileged[WIPE] == 1
+    assert (tmp_path / "out" / "ceilings.md").read_text().startswith("## ceilings: ")
