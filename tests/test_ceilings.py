@@ -204,3 +204,9 @@ def test_the_docs_ceilings_recipe_writes_the_table(tmp_path):
     }
     assert privileged[PLUG_CLEAR] == 1 and privileged[WIPE] == 1
     assert (tmp_path / "out" / "ceilings.md").read_text().startswith("## ceilings: ")
+
+
+def test_the_observation_only_recipe_runs_as_written(capsys):
+    (block,) = doc_blocks("python", "observation-only ConveyorSort:")
+    exec(compile(block, "docs/operators.md", "exec"), {})
+    assert capsys.readouterr().out.strip() == "observation-only ConveyorSort: True"
