@@ -15,6 +15,7 @@ from readme_blocks import doc_blocks
 
 import ec2c_gym
 from ec2c_gym.chunking.planner import ObservedStart, OperatorChunkPolicy
+from ec2c_gym.chunking.report import EVAL_SEED_START
 from ec2c_gym.envs.beliefs import BeliefView
 from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.envs.registry import CONVEYOR_SORT, MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE
@@ -137,13 +138,14 @@ def test_observed_start_plans_on_the_beliefs():
     assert chunk.shape == (30, 7) and np.isfinite(chunk).all()
 
 
-@pytest.mark.slow  # importing ec2c_gym.policies pulls LeRobot: 10-20 s here
-def test_held_out_seeds_are_the_learned_policies_evaluation_seeds():
-    from ec2c_gym.policies.evaluate import EVAL_SEED_START as LEARNED
-    from ec2c_gym.studies.ceilings import EVAL_SEED_START
+def test_held_out_seeds_are_beyond_every_training_seed():
+    """The ceilings and the learned policies share one rule (``chunking.report``), and its
+    seeds lie beyond the studies' training and recording seeds."""
+    from ec2c_gym.studies import ceilings
     from ec2c_gym.studies.tables import PAYLOAD_SEED
 
-    assert EVAL_SEED_START == LEARNED > PAYLOAD_SEED + 1_000
+    assert ceilings.EVAL_SEED_START is EVAL_SEED_START
+    assert EVAL_SEED_START > PAYLOAD_SEED + 1_000
 
 
 def test_the_table_has_every_id_and_ceiling():

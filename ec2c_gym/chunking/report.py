@@ -10,6 +10,23 @@ import numpy as np
 
 from ec2c_gym.envs.episode import EpisodeOutcome
 
+#: The first held-out evaluation seed: every success rate the project reports (learned
+#: policies, the ceilings) is measured on seeds from here, disjoint from every training and
+#: recording seed (those count up from 0).
+EVAL_SEED_START = 1_000_000
+#: The two-sided 95 % normal quantile.
+Z95 = 1.959963984540054
+
+
+def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion (``(nan, nan)`` for ``n = 0``)."""
+    if n == 0:
+        return math.nan, math.nan
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
 
 @dataclass
 class EpisodeReport:

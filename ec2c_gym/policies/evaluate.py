@@ -24,33 +24,19 @@ from typing import Any
 
 import numpy as np
 
-from ec2c_gym.chunking.report import EpisodeReport
+from ec2c_gym.chunking.report import EVAL_SEED_START, EpisodeReport, wilson
 from ec2c_gym.chunking.runner import MODES, ChunkRunner
 from ec2c_gym.cluster import ClusterError, check, connect, one_thread, remote
 from ec2c_gym.envs.video import FrameRecorder, write_gif
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.teleop.stages import StageStart
 
-#: The first evaluation seed by default.
-EVAL_SEED_START = 1_000_000
 #: Episodes per Ray task.
 RAY_BLOCK = 5
-#: z of a two-sided 95 % interval.
-Z95 = 1.959963984540054
 
 
 class EvalError(ValueError):
     """An evaluation cannot run: bad arguments or seeds that overlap the training seeds."""
-
-
-def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """The Wilson score interval of a binomial proportion (``(nan, nan)`` for ``n = 0``)."""
-    if n == 0:
-        return math.nan, math.nan
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 @dataclass

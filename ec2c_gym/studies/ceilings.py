@@ -26,6 +26,7 @@ import gymnasium as gym
 from tqdm import tqdm
 
 from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
+from ec2c_gym.chunking.report import EVAL_SEED_START, wilson
 from ec2c_gym.envs.registry import REGISTRY
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.teleop.base import ScriptedOperator, rollout
@@ -33,9 +34,6 @@ from ec2c_gym.teleop.human import make_human_operator
 from ec2c_gym.teleop.lookup import make_operator
 from ec2c_gym.teleop.observed import ObservationOnly
 
-#: The first held-out seed: the learned policies' (``ec2c_gym.policies.evaluate.EVAL_SEED_START``,
-#: checked equal by the tests; that package pulls LeRobot, which the ceilings do not need).
-EVAL_SEED_START = 1_000_000
 #: The chunked protocol's latency (s): the paper's deployment, as the learned tables use.
 LATENCY_S = 0.1
 #: Episodes a cell: the evaluation protocol's 50, and the quick form's.
@@ -110,8 +108,6 @@ def run_ceiling(env_id: str, ceiling: Ceiling, seeds: Sequence[int]) -> list[boo
 
 
 def _text(k: int, n: int) -> str:
-    from ec2c_gym.policies.evaluate import wilson  # the one definition (its package pulls LeRobot)
-
     low, high = wilson(k, n)
     return f"{k}/{n} [{low:.2f}, {high:.2f}]"
 

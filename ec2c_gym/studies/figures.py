@@ -10,13 +10,12 @@ import math
 from pathlib import Path
 from typing import Any
 
+from ec2c_gym.chunking.report import wilson
 from ec2c_gym.studies.tables import Table
 
 
 def _pooled(cell: dict[str, Any]) -> tuple[float, float, float]:
     """The pooled rate and its interval's distances below and above it."""
-    from ec2c_gym.policies.evaluate import wilson
-
     k, n = sum(cell["counts"]), sum(cell["episodes"])
     if n == 0:
         return math.nan, 0.0, 0.0

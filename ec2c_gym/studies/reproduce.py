@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ec2c_gym.chunking.report import wilson
 from ec2c_gym.cluster import ClusterError, check
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.config import check_int
@@ -71,8 +72,6 @@ def _is_count(cell: Cell) -> bool:
 
 def _format(cell: Cell, summaries: list[dict[str, Any]]) -> tuple[str, dict[str, Any]]:
     """The cell's text and its numbers, from one evaluation summary per training seed."""
-    from ec2c_gym.policies.evaluate import wilson
-
     if _is_count(cell):
         counts = [_count(s, cell) for s in summaries]
         ks, ns = [k for k, _ in counts], [n for _, n in counts]
