@@ -315,7 +315,10 @@ class TaskHooks:
     def __new__(cls, kind: str, config: Mapping[str, float | Sequence[float]]) -> TaskHooks:
         """The hooks of ``kind`` (``plug``, ``conveyor``, ``microwave``, ``toss``, ``wipe`` or
         ``fixture``) from its ids and constants by name; every name must be used (a misspelt
-        or missing one raises :class:`CoreError`). Pickling rebuilds them from both."""
+        or missing one raises :class:`CoreError`). Besides the kind's own names: the arms'
+        (``ec2c_gym.tasks.base.arms_config``) and the task state's view, ``view_cameras``,
+        ``view_slots`` and ``view_kinds`` (``ec2c_gym.tasks.perception``). Pickling rebuilds
+        them from both."""
     FIELDS: ClassVar[list[str]]
     """The MjData fields :meth:`tick` reads, in the order it takes them."""
     def __reduce__(self) -> tuple[type[TaskHooks], tuple[str, dict[str, list[float]]]]: ...
@@ -331,6 +334,9 @@ class TaskHooks:
     def state_dim(self) -> int: ...
     @property
     def n_arms(self) -> int: ...
+    @property
+    def n_cameras(self) -> int:
+        """The cameras of the task state's view (one calibration error each)."""
     def layout(self) -> dict[str, list[tuple[str, int, int, str]]]:
         """``{"params": [...], "live": [...]}``: each record field as ``(name, offset, length,
         kind)``, kind ``f`` (real), ``b`` (flag, 0 or 1) or ``i`` (whole number)."""
@@ -346,15 +352,20 @@ class TaskHooks:
         weights: Sequence[float],
         noise: _F64,
         ticks: npt.NDArray[np.int64],
+        calibration: _F64,
     ) -> TickResult:
         """One tick of environments ``ids`` (strictly increasing; None: all).
 
         ``fields``: the MjData fields ``qpos, qvel, xpos, xmat, site_xpos, geom_xpos,
-        geom_xmat, sensordata``, each with a leading N axis and C-contiguous rows (a
-        ``mujoco.batch`` view or an MjData field's ``[None]``); ``eq_active`` (N, neq), written
-        where a latch changes; ``params`` and ``live`` (N, ...) or, with N = 1, 1-D; ``noise``
-        (N, T, state_dim) and ``ticks`` (N,): row ``ticks[i] % T`` is added to the task state.
-        With ``update`` the mechanisms run first (they write ``live`` and ``eq_active``).
+        geom_xmat, sensordata, cam_xpos, cam_xmat``, each with a leading N axis and
+        C-contiguous rows (a ``mujoco.batch`` view or an MjData field's ``[None]``);
+        ``eq_active`` (N, neq), written where a latch changes; ``params`` and ``live`` (N, ...)
+        or, with N = 1, 1-D. The task state as its cameras see it (``rust/tasks/perception.rs``):
+        ``calibration`` (N, n_cameras, 6), each camera's per-episode error (rotation, rad, then
+        translation, m, in the camera frame), applied at the cameras' current poses; then row
+        ``ticks[i] % T`` of the jitter table ``noise`` (N, T, state_dim), ``ticks`` (N,), added
+        to every entry but the exact ones. With ``update`` the mechanisms run first (they write
+        ``live`` and ``eq_active``).
 
         Returns ``(reward (N,), weighted terms (K, N), stages (S, N), success (N,), failed
         (N,), measures (N, M), task state (N, D), TCP wrench (N, 6 n_arms))``, zero outside
@@ -386,7 +397,7 @@ class TickResult:
         """The task's measures ``(N, M)``."""
     @property
     def state(self) -> _F64:
-        """The task state with this tick's noise ``(N, D)``."""
+        """The task state as its cameras see it this tick ``(N, D)``."""
     @property
     def wrench(self) -> _F64:
         """The TCP wrench of every arm in its base frame ``(N, 6 n_arms)``."""

@@ -241,32 +241,6 @@ def test_strided_history_rows_are_stride_ticks_apart_and_start_padded():
     assert np.array_equal(obs["execution"], np.stack([executions[k] for k in (4, 7, 10)]))
 
 
-def test_the_task_state_follows_the_camera_model():
-    """Per-frame jitter plus a per-episode bias per kind of entry; exact on request."""
-    from ec2c_gym.tasks.base import CAMERA_NOISE
-
-    env = gym.make("EC2C-ConveyorSort-v4")
-    exact = gym.make("EC2C-ConveyorSort-v4", perception="exact")
-    kinds = env.unwrapped.task.state_kinds
-    errors = []
-    for seed in range(40):
-        noisy, _ = env.reset(seed=seed)
-        true, _ = exact.reset(seed=seed)
-        errors.append(noisy["task_state"] - true["task_state"])
-        assert np.array_equal(exact.unwrapped._noise, np.zeros_like(exact.unwrapped._noise))
-    errors = np.array(errors)
-    for i, kind in enumerate(kinds):
-        jitter, bias = CAMERA_NOISE[kind]
-        expected = np.hypot(jitter, bias)
-        assert errors[:, i].std() == pytest.approx(expected, rel=0.35, abs=1e-12), (i, kind)
-    # The bias is the same in every frame of an episode: its table rows differ by jitter only.
-    table = env.unwrapped._noise
-    spread = table.std(axis=0)
-    assert np.allclose(spread, env.unwrapped.task.noise_std, rtol=0.1, atol=1e-12)
-    with pytest.raises(ValueError, match="perception"):
-        gym.make("EC2C-ConveyorSort-v4", perception="blurry")
-
-
 def test_encoders_quantise_and_add_noise_to_the_arm_joints_only():
     from ec2c_gym import _core
 

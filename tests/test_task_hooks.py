@@ -22,8 +22,18 @@ def _plug():
 def test_config_errors_name_the_key():
     u = _plug()
     task = u.task
-    config = {**arms_config(u.arms), **task.hooks_config()}
+    config = {**arms_config(u.arms), **task.view.hooks_config(u.model), **task.hooks_config()}
     _core.TaskHooks("plug", config)
+    # The view is checked in the core too: a bad letter, a split group, a camera not named.
+    kinds = list(config["view_kinds"])
+    with pytest.raises(_core.CoreError, match=r"view_kinds\[10\]"):
+        _core.TaskHooks("plug", {**config, "view_kinds": [*kinds[:10], ord("h")]})
+    with pytest.raises(_core.CoreError, match=r"entries 7\.\.10"):
+        _core.TaskHooks("plug", {**config, "view_kinds": [*kinds[:9], ord("z"), ord("z")]})
+    with pytest.raises(_core.CoreError, match="view_slots"):
+        _core.TaskHooks("plug", {**config, "view_slots": [1] * 11})
+    with pytest.raises(_core.ShapeError, match="view_slots"):
+        _core.TaskHooks("plug", {**config, "view_slots": [0] * 10})
     missing = {k: v for k, v in config.items() if k != "insert_depth"}
     with pytest.raises(_core.CoreError, match="insert_depth"):
         _core.TaskHooks("plug", missing)
@@ -56,6 +66,7 @@ def test_tick_rejects_bad_input_and_changes_nothing():
     fields = hook_fields(u.data)
     noise = np.zeros((1, 1, task.task_state_dim))
     ticks = np.zeros(1, dtype=np.int64)
+    calibration = np.zeros((1, task.hooks.n_cameras, 6))
     weights = (1.0,) * len(task.reward_weights)
 
     def tick(**kw):
@@ -69,6 +80,7 @@ def test_tick_rejects_bad_input_and_changes_nothing():
             weights=weights,
             noise=noise,
             ticks=ticks,
+            calibration=calibration,
         )
         args.update(kw)
         return task.hooks.tick(**args)
@@ -79,6 +91,10 @@ def test_tick_rejects_bad_input_and_changes_nothing():
         tick(weights=weights[:-1])
     with pytest.raises(_core.ShapeError, match="noise"):
         tick(noise=np.zeros((1, 1, 3)))
+    with pytest.raises(_core.ShapeError, match="calibration"):
+        tick(calibration=np.zeros((1, task.hooks.n_cameras + 1, 6)))
+    with pytest.raises(_core.ShapeError, match="cam_xmat"):
+        tick(fields=(*fields[:9], fields[9][:, :1]))
     with pytest.raises(_core.ShapeError, match="site_xpos"):
         tick(fields=(*fields[:4], fields[4][:, :1], *fields[5:]))
     with pytest.raises(_core.CoreError, match="ids"):

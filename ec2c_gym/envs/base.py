@@ -33,6 +33,7 @@ from ec2c_gym.robot.constants import (
     WORKSPACE_LOW,
 )
 from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord, hook_fields
+from ec2c_gym.tasks.perception import draw
 from ec2c_gym.tasks.reward import Reward
 from ec2c_gym.tasks.view import TaskView
 
@@ -172,6 +173,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.record: TaskRecord | None = None
         self.episode_controller = self.controller
         self._noise: np.ndarray = np.zeros((1, task.task_state_dim))
+        self._calibration: np.ndarray = np.zeros_like(task.calibration_std)
         self._tcp_sites = np.array([a.tcp_site for a in self.arms], dtype=np.int64)
         self._encoder_adr = np.array(scene.qpos_layout[0], dtype=np.int64)
         self._encoder_noise: np.ndarray = np.zeros((1, len(self._encoder_adr)))
@@ -251,14 +253,13 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         m, d, task, rng = self.model, self.data, self.task, self.np_random
         mujoco.mj_resetDataKeyframe(m, d, self.scene.home_key)
         record = task.reset(d, rng, opts)
-        self._noise = rng.standard_normal((self.noise_ticks, task.task_state_dim))
-        self._noise *= task.noise_std
-        # The camera's bias and the encoders' noise come right after the jitter and before the
+        # The cameras' jitter and calibration errors, then the encoders' noise, come before the
         # controller's draws, so a payload drawn from a range leaves the observation noise as it
         # is; the exact modes draw them all the same, so the generator's stream never changes.
-        self._noise += rng.standard_normal(task.task_state_dim) * task.noise_bias_std
+        self._noise, self._calibration = draw(task.view, self.noise_ticks, rng)
         if self.obs_config.perception == "exact":
             self._noise[:] = 0.0
+            self._calibration[:] = 0.0
         self._encoder_noise = rng.standard_normal((self.noise_ticks, len(self._encoder_adr)))
         self._encoder_noise *= self.obs_config.encoder_noise
         self._tick = 0
@@ -341,7 +342,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
     # ------------------------------------------------------------------ env state
     def get_state(self) -> EnvState:
         """A bit-exact snapshot: the MjData's integration state, the task record, the Rust
-        stack, the episode's settings, noise position and random generator.
+        stack, the episode's settings, its perception errors, noise position and random
+        generator.
 
         ``env.set_state(state)`` (or a :meth:`fork`'s) then replays exactly as this env would.
         """
@@ -353,6 +355,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             stack=self._stack.copy(),
             controller=self.episode_controller,
             noise=self._noise,  # never written after reset: shared, not copied
+            calibration=self._calibration,  # likewise
             encoder_noise=self._encoder_noise,  # likewise
             tick=self._tick,
             rng_state=self.np_random.bit_generator.state,
@@ -364,7 +367,11 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         """Restore a snapshot from :meth:`get_state` of this env or of one it was forked from."""
         if not isinstance(state, EnvState):
             raise TypeError(f"state must be an EnvState, got {type(state).__name__}")
-        if state.stack.n_arms != self.n_arms or state.noise.shape[1] != self.task.task_state_dim:
+        shapes = (state.noise.shape[1], state.calibration.shape)
+        if state.stack.n_arms != self.n_arms or shapes != (
+            self.task.task_state_dim,
+            self.task.calibration_std.shape,
+        ):
             raise ValueError("state comes from an env of another task")
         m, d = self.model, self.data
         self.record = None if state.record is None else state.record.copy()
@@ -376,6 +383,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._warnings_seen = int(d.warning.number.sum())
         self._stack = state.stack.copy()
         self._noise, self._tick = state.noise, state.tick
+        self._calibration = state.calibration
         self._encoder_noise = state.encoder_noise
         self.np_random.bit_generator.state = state.rng_state
         self._needs_reset = state.needs_reset
@@ -404,8 +412,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         return False
 
     def _run_hooks(self) -> _core.TickResult:
-        """The compiled task hooks on this tick: mechanisms, evaluation, the task state with
-        this tick's noise, the TCP wrench and the weighted reward (``TaskHooks.tick``)."""
+        """The compiled task hooks on this tick: mechanisms, evaluation, the task state as the
+        cameras see it, the TCP wrench and the weighted reward (``TaskHooks.tick``)."""
         self._hook_tick[0] = self._tick
         record = self.record
         assert record is not None, "hooks run after reset()"
@@ -419,6 +427,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             weights=self.reward.weights,
             noise=self._noise[None],
             ticks=self._hook_tick,
+            calibration=self._calibration[None],
         )
 
     def _observation(self, out: _core.Observation, task_state: np.ndarray) -> dict[str, Any]:

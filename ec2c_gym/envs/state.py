@@ -25,7 +25,10 @@ class EnvState:
     record: TaskRecord | None
     stack: _core.ArmStack
     controller: ControllerConfig
+    #: The episode's jitter table (ticks, task-state entries).
     noise: np.ndarray
+    #: The episode's camera calibration errors (cameras, 6).
+    calibration: np.ndarray
     encoder_noise: np.ndarray
     tick: int
     rng_state: Mapping[str, Any]

@@ -122,6 +122,7 @@ class EC2CVectorEnv(VectorEnv):
         ]
         # Every episode's noise table has the same length: one (N, ticks, dim) array.
         self._noise = np.zeros((n, scratch.noise_ticks, self.task.task_state_dim))
+        self._calibration = np.zeros((n, *self.task.calibration_std.shape))
         self._tcp_sites = np.array([a.tcp_site for a in self.scene.arms], dtype=np.int64)
         self._encoder_adr = np.array(self.scene.qpos_layout[0], dtype=np.int64)
         self._encoder_noise = np.zeros((n, scratch.noise_ticks, len(self._encoder_adr)))
@@ -174,6 +175,7 @@ class EC2CVectorEnv(VectorEnv):
             s.np_random_seed,
         )
         self._noise[i], self._ticks[i] = st.noise, 0
+        self._calibration[i] = st.calibration
         self._encoder_noise[i] = st.encoder_noise
         self._steps[i] = 0
         return obs, info
@@ -339,6 +341,7 @@ class EC2CVectorEnv(VectorEnv):
             weights=self.reward.weights,
             noise=self._noise,
             ticks=self._ticks,
+            calibration=self._calibration,
         )
 
     def _repeat_last(self, ids: np.ndarray, obs: dict[str, Any], info: dict[str, Any]) -> None:

@@ -45,6 +45,8 @@ ROW_FIELDS = (
     "geom_xpos",
     "geom_xmat",
     "sensordata",
+    "cam_xpos",
+    "cam_xmat",
 )
 
 

@@ -8,11 +8,11 @@ the episode's :class:`TaskRecord`. Once per episode, in Python: ``reset(data, rn
 record`` (writes only state fields), ``after_forward(data, record)``, ``episode_masses(record)``.
 Once per tick, compiled, over one simulation or N: the mechanisms (the only hook that writes the
 record's ``live`` fields or the state), the pure evaluation (:class:`Evaluation`: stages,
-success, failure, unweighted reward terms), the task state with its noise
-(:attr:`Task.noise_std`) and the TCP wrench. :class:`ec2c_gym.envs.EC2CEnv` and
-:class:`ec2c_gym.envs.vector.EC2CVectorEnv` drive them; :meth:`Task.update`,
-:meth:`Task.evaluate` and :meth:`Task.task_state` run them on one ``MjData``. Details:
-``docs/envs.md``.
+success, failure, unweighted reward terms), the task state as its cameras see it
+(:mod:`ec2c_gym.tasks.perception`, declared by :attr:`Task.state_kinds`) and the TCP wrench.
+:class:`ec2c_gym.envs.EC2CEnv` and :class:`ec2c_gym.envs.vector.EC2CVectorEnv` drive them;
+:meth:`Task.update`, :meth:`Task.evaluate` and :meth:`Task.task_state` run them on one
+``MjData``. Details: ``docs/envs.md``.
 """
 
 from __future__ import annotations
@@ -26,27 +26,7 @@ import numpy as np
 from ec2c_gym import _core
 from ec2c_gym.robot.config import check_number
 from ec2c_gym.robot.constants import MJCF_DIR
-
-#: The task state stands in for a camera's estimate. Per kind of entry: the std of its
-#: per-frame jitter and of its per-episode bias (a calibration error: it stays for the episode).
-#:
-#: * ``p`` an object's position (m): 1 mm jitter, 2 mm bias, an RGB-D estimate at half a metre;
-#: * ``h`` a visible hole's centre (m): 0.5 mm jitter, no bias: the wrist camera sees the hole
-#:   and the plug together from a few centimetres, so their relative position is known to about
-#:   the 0.5 mm clearance per side (a larger error would make PlugClear blind too);
-#: * ``q`` a quaternion component: 0.01 jitter, 0.02 bias (about 1.1 and 2.3 degrees);
-#: * ``v`` a velocity (m/s, differentiated positions): 0.01 jitter, no bias;
-#: * ``a`` an angle (rad): 0.01 jitter, 0.03 bias (0.6 and 1.7 degrees);
-#: * ``x`` known exactly (fixtures placed by the experimenter, counts).
-CAMERA_NOISE: dict[str, tuple[float, float]] = {
-    "p": (0.001, 0.002),
-    "h": (0.0005, 0.0),
-    "q": (0.01, 0.02),
-    "v": (0.01, 0.0),
-    "a": (0.01, 0.03),
-    "x": (0.0, 0.0),
-}
-
+from ec2c_gym.tasks.perception import CALIBRATION_DIM, StateView, parse_view
 
 #: The MjData fields the compiled hooks read, in the order ``TaskHooks.tick`` takes them.
 HOOK_FIELDS: tuple[str, ...] = tuple(_core.TaskHooks.FIELDS)
@@ -207,19 +187,22 @@ class Task:
     #: The reward terms and their default weights, in order (each term is documented in the
     #: env's Rewards section; :class:`~ec2c_gym.tasks.reward.Reward` weighs them).
     reward_weights: ClassVar[dict[str, float]]
-    #: What each task-state entry is, one letter per entry (see :data:`CAMERA_NOISE`): the
-    #: camera model's noise follows from it.
+    #: Which camera sees each task-state entry and what it is: runs ``camera:letters``, one
+    #: letter per entry (:func:`ec2c_gym.tasks.perception.parse_view`, checked at bind time).
     state_kinds: ClassVar[str]
+    #: :attr:`state_kinds` parsed (by :meth:`bind`).
+    view: StateView
 
     @property
     def noise_std(self) -> np.ndarray:
         """Per-frame jitter std of each task-state entry (the camera model)."""
-        return np.array([CAMERA_NOISE[k][0] for k in self.state_kinds])
+        return self.view.jitter_std
 
     @property
-    def noise_bias_std(self) -> np.ndarray:
-        """Per-episode bias std of each task-state entry (the camera model)."""
-        return np.array([CAMERA_NOISE[k][1] for k in self.state_kinds])
+    def calibration_std(self) -> np.ndarray:
+        """The (cameras, 6) std of each camera's per-episode calibration error (rotation,
+        rad, then translation, m, about and along the camera's axes)."""
+        return self.view.calibration_std
 
     def stages(self, *flags: bool) -> dict[str, bool]:
         """The stage flags, one per :attr:`stage_names` entry, in order."""
@@ -232,7 +215,9 @@ class Task:
     def bind(self, model: Any, arms: list[Any]) -> None:
         """Resolve names to ids (once per model) and build the compiled hooks."""
         self.resolve(model, arms)
-        hooks = _core.TaskHooks(self.kind, {**arms_config(arms), **self.hooks_config()})
+        self.view = parse_view(self.state_kinds, self.task_state_dim)
+        config = {**arms_config(arms), **self.view.hooks_config(model), **self.hooks_config()}
+        hooks = _core.TaskHooks(self.kind, config)
         expected = (tuple(hooks.stage_names), tuple(hooks.term_names), hooks.state_dim)
         declared = (self.stage_names, tuple(self.reward_weights), self.task_state_dim)
         if expected != declared:
@@ -265,7 +250,8 @@ class Task:
         return record
 
     def run_hooks(self, data: Any, record: TaskRecord, update: bool) -> _core.TickResult:
-        """The compiled hooks once on one ``MjData``, weights 1 and no noise (for tools)."""
+        """The compiled hooks once on one ``MjData``, weights 1 and no perception error (for
+        tools)."""
         return self.hooks.tick(
             hook_fields(data),
             data.eq_active[None],
@@ -276,6 +262,7 @@ class Task:
             weights=(1.0,) * len(self.reward_weights),
             noise=np.zeros((1, 1, self.task_state_dim)),
             ticks=np.zeros(1, dtype=np.int64),
+            calibration=np.zeros((1, len(self.view.cameras), CALIBRATION_DIM)),
         )
 
     def update(self, data: Any, record: TaskRecord) -> None:

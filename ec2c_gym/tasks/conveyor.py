@@ -51,7 +51,7 @@ class ConveyorSortTask(Task):
     kind: ClassVar[str] = "conveyor"
     xml_file: ClassVar[str] = "tasks/conveyor_sort.xml"
     task_state_dim: ClassVar[int] = 16
-    state_kinds: ClassVar[str] = "pppqqqqvvvxxxxxx"
+    state_kinds: ClassVar[str] = "head:pppqqqqvvvxxxxxx"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "placed", "sorted")
     episode_s: ClassVar[float] = 10.0
     reward_weights: ClassVar[dict[str, float]] = {

@@ -49,7 +49,7 @@ class MicrowaveTask(Task):
     xml_file: ClassVar[str] = "tasks/microwave.xml"
     arm_prefixes: ClassVar[tuple[str, ...]] = ("left/", "right/")
     task_state_dim: ClassVar[int] = 9
-    state_kinds: ClassVar[str] = "pppqqqqxa"
+    state_kinds: ClassVar[str] = "head:pppqqqqxj"
     stage_names: ClassVar[tuple[str, ...]] = ("open", "grasp", "place", "close")
     episode_s: ClassVar[float] = 30.0
     reward_weights: ClassVar[dict[str, float]] = {

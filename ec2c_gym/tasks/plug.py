@@ -49,7 +49,7 @@ class PlugTask(Task):
     kind: ClassVar[str] = "plug"
     xml_file: ClassVar[str] = "tasks/plug_clear.xml"
     task_state_dim: ClassVar[int] = 11
-    state_kinds: ClassVar[str] = "pppqqqqhhha"
+    state_kinds: ClassVar[str] = "wrist:pppqqqqpppz"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "aligned", "inserted")
     episode_s: ClassVar[float] = 15.0
     reward_weights: ClassVar[dict[str, float]] = {

@@ -45,7 +45,7 @@ class TossTask(Task):
     kind: ClassVar[str] = "toss"
     xml_file: ClassVar[str] = "tasks/toss.xml"
     task_state_dim: ClassVar[int] = 13
-    state_kinds: ClassVar[str] = "pppqqqqvvvppp"
+    state_kinds: ClassVar[str] = "head:pppqqqqvvvppp"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "in_bin", "resting", "landed")
     episode_s: ClassVar[float] = 10.0
     reward_weights: ClassVar[dict[str, float]] = {

@@ -58,7 +58,7 @@ class WipeTask(Task):
     kind: ClassVar[str] = "wipe"
     xml_file: ClassVar[str] = "tasks/wipe.xml"
     task_state_dim: ClassVar[int] = 10
-    state_kinds: ClassVar[str] = "pppqqqqppx"
+    state_kinds: ClassVar[str] = "head:pppqqqqssx"
     stage_names: ClassVar[tuple[str, ...]] = ("pressing", "effective", "strict", "pushed_away")
     episode_s: ClassVar[float] = 25.0
     reward_weights: ClassVar[dict[str, float]] = {

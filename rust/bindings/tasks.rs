@@ -2,7 +2,9 @@
 
 use super::{non_negative, CoreError};
 use crate::error::Error;
-use crate::tasks::{Config, Fields, Noise, Rows, RowsMut, Sim, Task, TickInputs, TickOutputs};
+use crate::tasks::{
+    Config, Fields, Noise, Rows, RowsMut, Sim, Task, TickInputs, TickOutputs, CALIBRATION_DIM,
+};
 use numpy::{
     PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadonlyArrayDyn,
     PyUntypedArrayMethods,
@@ -11,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
 /// The MjData fields `tick` reads, in the order it takes them.
-const FIELDS: [&str; 8] = [
+const FIELDS: [&str; 10] = [
     "qpos",
     "qvel",
     "xpos",
@@ -20,6 +22,8 @@ const FIELDS: [&str; 8] = [
     "geom_xpos",
     "geom_xmat",
     "sensordata",
+    "cam_xpos",
+    "cam_xmat",
 ];
 
 /// What one `TaskHooks.tick` computed, by name (see the stub file). Rows outside `ids` are 0.
@@ -37,7 +41,7 @@ pub struct TickResult {
     failed: Py<PyAny>,
     /// The task's measures (N, M).
     measures: Py<PyAny>,
-    /// The task state with this tick's noise (N, D).
+    /// The task state as its cameras see it this tick (N, D).
     state: Py<PyAny>,
     /// The TCP wrench of every arm in its base frame (N, 6 n_arms).
     wrench: Py<PyAny>,
@@ -235,6 +239,10 @@ impl TaskHooks {
     fn n_arms(&self) -> usize {
         self.inner.n_arms()
     }
+    #[getter]
+    fn n_cameras(&self) -> usize {
+        self.inner.n_cameras()
+    }
 
     /// ``{"params": [...], "live": [...]}``, each field ``(name, offset, len, kind)``.
     fn layout<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -246,7 +254,9 @@ impl TaskHooks {
     }
 
     /// One tick of environments ``ids`` (all when None); see the stub file.
-    #[pyo3(signature = (fields, eq_active, params, live, *, ids, update, weights, noise, ticks))]
+    #[pyo3(signature = (
+        fields, eq_active, params, live, *, ids, update, weights, noise, ticks, calibration
+    ))]
     #[allow(clippy::too_many_arguments)]
     fn tick<'py>(
         &self,
@@ -260,6 +270,7 @@ impl TaskHooks {
         weights: Vec<f64>,
         noise: &Bound<'py, PyAny>,
         ticks: PyReadonlyArray1<'py, i64>,
+        calibration: &Bound<'py, PyAny>,
     ) -> PyResult<TickResult> {
         if fields.len() != FIELDS.len() {
             return Err(Error::shape(
@@ -289,6 +300,8 @@ impl TaskHooks {
             geom_xpos: rows[5],
             geom_xmat: rows[6],
             sensordata: rows[7],
+            cam_xpos: rows[8],
+            cam_xmat: rows[9],
         };
         let single = n == 1;
         let p = Strided::new(params, "params", !single || params_is_2d(params))?;
@@ -323,6 +336,19 @@ impl TaskHooks {
         let ticks = ticks
             .as_slice()
             .map_err(|_| CoreError::new_err("ticks: must be contiguous"))?;
+        let calibration = Strided::new(calibration, "calibration", true)?;
+        let c = CALIBRATION_DIM * self.inner.n_cameras();
+        if calibration.n != n || calibration.width != c || calibration.stride != c {
+            return Err(Error::shape(
+                "calibration",
+                format!(
+                    "a C-contiguous ({n}, {}, {CALIBRATION_DIM}) array",
+                    self.inner.n_cameras()
+                ),
+                format!("{:?}", calibration.arr.shape()),
+            )
+            .into());
+        }
         let ids: Vec<usize> = match ids {
             None => (0..n).collect(),
             Some(v) => v
@@ -355,6 +381,7 @@ impl TaskHooks {
                 0
             },
             ticks,
+            calibration: calibration.values(),
         };
         let input = TickInputs {
             sim,

@@ -105,6 +105,8 @@ pub struct Sim<'a> {
     pub geom_xpos: Rows<'a>,
     pub geom_xmat: Rows<'a>,
     pub sensordata: Rows<'a>,
+    pub cam_xpos: Rows<'a>,
+    pub cam_xmat: Rows<'a>,
 }
 
 /// One simulation's fields (see the module docs for the indexing).
@@ -118,6 +120,8 @@ pub struct Row<'a> {
     pub(super) geom_xpos: &'a [f64],
     pub(super) geom_xmat: &'a [f64],
     pub sensordata: &'a [f64],
+    pub(super) cam_xpos: &'a [f64],
+    pub(super) cam_xmat: &'a [f64],
 }
 
 fn vec3(a: &[f64], id: usize) -> [f64; 3] {
@@ -151,6 +155,10 @@ impl Row<'_> {
     pub fn geom_mat(&self, id: usize) -> [f64; 9] {
         mat9(self.geom_xmat, id)
     }
+    /// A camera's position and rotation matrix (its columns: the camera's axes in the world).
+    pub fn camera(&self, id: usize) -> ([f64; 3], [f64; 9]) {
+        (vec3(self.cam_xpos, id), mat9(self.cam_xmat, id))
+    }
 }
 
 /// The minimum width of each field a task reads (one past its largest index).
@@ -164,6 +172,8 @@ pub struct Needs {
     pub geom_xpos: usize,
     pub geom_xmat: usize,
     pub sensordata: usize,
+    pub cam_xpos: usize,
+    pub cam_xmat: usize,
     pub eq_active: usize,
 }
 
@@ -193,6 +203,10 @@ impl Needs {
     }
     pub fn sensor(&mut self, adr: usize, len: usize) {
         grow(&mut self.sensordata, adr + len);
+    }
+    pub fn camera(&mut self, id: usize) {
+        grow(&mut self.cam_xpos, 3 * id + 3);
+        grow(&mut self.cam_xmat, 9 * id + 9);
     }
     pub fn eq(&mut self, id: usize) {
         grow(&mut self.eq_active, id + 1);

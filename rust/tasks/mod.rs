@@ -20,7 +20,9 @@
 //! 2. the evaluation, pure: the stage flags in [`Task::stage_names`] order, success, failure
 //!    (the episode terminates), the reward terms in [`Task::term_names`] order (unweighted), and
 //!    the task's measurements ([`Task::measure_names`]);
-//! 3. the noiseless task state plus row `ticks[i] % T` of environment `i`'s noise table;
+//! 3. the task state as its cameras see it ([`perception`]): the noiseless state, moved by
+//!    environment `i`'s per-episode camera calibration errors (`calibration`, (N, cameras, 6))
+//!    at the cameras' current poses, plus row `ticks[i] % T` of its jitter table (N, T, D);
 //! 4. the TCP wrench of every arm (force, then torque about the TCP point, in the arm's base
 //!    frame): the negated sum of the arm's contact sensors (`[found, force 3, torque 3,
 //!    centroid 3]` in the world frame, what the gripper exerts on the rest);
@@ -31,20 +33,21 @@
 //!
 //! Only the environments in `ids` (strictly increasing) are touched; the outputs of the others
 //! stay as the caller passed them. Every input is validated (field widths against the ids the
-//! task reads, the record's length, the outputs' sizes, the noise table, the weights) before
+//! task reads, the record's length, the outputs' sizes, the noise tables, the weights) before
 //! anything is written, so an error leaves every array as it was, and no index can panic.
 //!
 //! # Arrays
 //!
 //! [`Rows`] are the MjData fields of the N simulations: row `i` is `data[i * stride ..][..width]`
 //! (the vector env's `mujoco.batch` views, or one `MjData`'s field as a single row). Positions
-//! are `3 * id` into `xpos`, `site_xpos`, `geom_xpos`; rotation matrices `9 * id` (row-major)
-//! into `xmat`, `geom_xmat`.
+//! are `3 * id` into `xpos`, `site_xpos`, `geom_xpos`, `cam_xpos`; rotation matrices `9 * id`
+//! (row-major) into `xmat`, `geom_xmat`, `cam_xmat`.
 
 mod arrays;
 mod conveyor;
 mod grip;
 mod microwave;
+pub mod perception;
 mod plug;
 mod record;
 mod toss;
@@ -52,6 +55,7 @@ pub(crate) mod wipe;
 mod wrench;
 
 pub use arrays::{Needs, Row, Rows, RowsMut, Sim};
+pub use perception::{View, CALIBRATION_DIM, MAX_CAMERAS};
 pub use record::{Config, Field, Fields, Kind, Layout};
 use wrench::{tcp_wrench, WrenchArm, CONTACT_SENSOR_DIM};
 
@@ -84,6 +88,11 @@ trait Hooks: Send + Sync {
     fn update(&self, row: &Row, eq: &mut [f64], params: &[f64], live: &mut [f64]);
     fn evaluate(&self, row: &Row, params: &[f64], live: &[f64], out: &mut Verdict);
     fn task_state(&self, row: &Row, params: &[f64], live: &[f64], state: &mut [f64]);
+    /// The height (m, world) of the task state's surface points (kind `s`, an x, y pair; see
+    /// [`perception`]): by default the table top, z = 0.
+    fn surface_z(&self, _: &Row, _: &[f64], _: &[f64]) -> f64 {
+        0.0
+    }
 }
 
 /// 1 at distance 0, falling smoothly to 0: `1 - tanh(distance / scale)` (a reaching term).
@@ -153,12 +162,14 @@ pub struct TickOutputs<'a> {
     pub wrench: &'a mut [f64],
 }
 
-/// The perception noise: (N, T, state_dim) tables and each environment's tick.
+/// The perception noise: (N, T, state_dim) jitter tables, each environment's tick and its
+/// (N, cameras, [`CALIBRATION_DIM`]) per-episode camera calibration errors.
 #[derive(Debug, Clone, Copy)]
 pub struct Noise<'a> {
     pub table: &'a [f64],
     pub ticks_per_table: usize,
     pub ticks: &'a [i64],
+    pub calibration: &'a [f64],
 }
 
 /// What [`Task::tick`] reads.
@@ -180,6 +191,7 @@ pub struct TickInputs<'a> {
 pub struct Task {
     kind: String,
     hooks: Box<dyn Hooks>,
+    view: View,
     arms: Vec<WrenchArm>,
     needs: Needs,
 }
@@ -200,7 +212,8 @@ impl Task {
     /// The task `kind` (one of [`KINDS`]) from its config. Besides the kind's own keys, every
     /// config holds the arms' wrench inputs: `arm_tcp` and `arm_base` (one site / body id per
     /// arm), `arm_sensor_counts` (contact sensors per arm) and `arm_sensors` (their
-    /// `sensordata` addresses, arm after arm).
+    /// `sensordata` addresses, arm after arm), and the task state's view: `view_cameras`,
+    /// `view_slots` and `view_kinds` ([`perception`]).
     pub fn new(kind: &str, mut config: Config) -> Result<Task> {
         let tcp = config.id_list("arm_tcp")?;
         let n_arms = tcp.len();
@@ -233,6 +246,7 @@ impl Task {
                 )))
             }
         };
+        let view = View::new(&mut config, hooks.state_dim())?;
         config.finish()?;
         if hooks.term_names().len() > MAX_TERMS || hooks.stage_names().len() > MAX_TERMS {
             return Err(Error::invalid(format!(
@@ -240,6 +254,7 @@ impl Task {
             )));
         }
         let mut needs = hooks.needs();
+        view.needs(&mut needs);
         for arm in &arms {
             needs.site(arm.tcp_site);
             needs.body_mat(arm.base_body);
@@ -250,6 +265,7 @@ impl Task {
         Ok(Task {
             kind: kind.to_string(),
             hooks,
+            view,
             arms,
             needs,
         })
@@ -275,6 +291,10 @@ impl Task {
     }
     pub fn n_arms(&self) -> usize {
         self.arms.len()
+    }
+    /// The cameras of the task state's view (each has a calibration error per episode).
+    pub fn n_cameras(&self) -> usize {
+        self.view.n_cameras()
     }
     /// The minimum field widths (one past the largest index the hooks read).
     pub fn needs(&self) -> Needs {
@@ -307,6 +327,8 @@ impl Task {
             ("geom_xpos", sim.geom_xpos, nd.geom_xpos),
             ("geom_xmat", sim.geom_xmat, nd.geom_xmat),
             ("sensordata", sim.sensordata, nd.sensordata),
+            ("cam_xpos", sim.cam_xpos, nd.cam_xpos),
+            ("cam_xmat", sim.cam_xmat, nd.cam_xmat),
         ];
         for (what, rows, need) in fields {
             if rows.n != n || rows.width < need {
@@ -360,6 +382,14 @@ impl Task {
                     noise.table.len(),
                     noise.ticks.len()
                 ),
+            ));
+        }
+        let c = CALIBRATION_DIM * self.n_cameras();
+        if noise.calibration.len() != n * c {
+            return Err(Error::shape(
+                "calibration",
+                format!("({n}, {}, {CALIBRATION_DIM}) values", self.n_cameras()),
+                noise.calibration.len().to_string(),
             ));
         }
         if let Some(&i) = ids.iter().find(|&&i| noise.ticks[i] < 0) {
@@ -416,6 +446,7 @@ impl Task {
             self.state_dim(),
         );
         let a6 = 6 * self.arms.len();
+        let c6 = CALIBRATION_DIM * self.n_cameras();
         for &i in ids {
             let row = Row {
                 qpos: sim.qpos.row(i),
@@ -426,6 +457,8 @@ impl Task {
                 geom_xpos: sim.geom_xpos.row(i),
                 geom_xmat: sim.geom_xmat.row(i),
                 sensordata: sim.sensordata.row(i),
+                cam_xpos: sim.cam_xpos.row(i),
+                cam_xmat: sim.cam_xmat.row(i),
             };
             let p = params.row(i);
             let l = live.row(i);
@@ -457,9 +490,13 @@ impl Task {
             self.hooks.task_state(&row, p, l, state);
             let t = noise.ticks[i] as usize % noise.ticks_per_table;
             let jitter = &noise.table[(i * noise.ticks_per_table + t) * d..][..d];
-            for (x, e) in state.iter_mut().zip(jitter) {
-                *x += e;
-            }
+            let surface_z = if self.view.has_surface() {
+                self.hooks.surface_z(&row, p, l)
+            } else {
+                0.0
+            };
+            let calibration = &noise.calibration[i * c6..][..c6];
+            self.view.apply(&row, calibration, jitter, surface_z, state);
             for (a, arm) in self.arms.iter().enumerate() {
                 tcp_wrench(&row, arm, &mut out.wrench[i * a6 + 6 * a..][..6]);
             }

@@ -4,11 +4,16 @@
 use super::*;
 
 /// A toss config over a tiny fake model: qpos = [cube 7, finger 2], bodies 0 (base) and 1
-/// (cube), sites 0 (TCP), sensors: touch at 0 and 1, a contact sensor at 2..12.
+/// (cube), sites 0 (TCP), sensors: touch at 0 and 1, a contact sensor at 2..12, camera 0
+/// seeing the whole task state.
 fn toss_config() -> Config {
     let v = |x: &[f64]| x.to_vec();
+    let kinds: Vec<f64> = "pppqqqqvvvppp".chars().map(|c| c as u32 as f64).collect();
     Config::new(
         [
+            ("view_cameras", v(&[0.0])),
+            ("view_slots", v(&[0.0; 13])),
+            ("view_kinds", kinds),
             ("arm_tcp", v(&[0.0])),
             ("arm_base", v(&[0.0])),
             ("arm_sensor_counts", v(&[1.0])),
@@ -41,6 +46,8 @@ struct Fake {
     geom: Vec<f64>,
     geom_mat: Vec<f64>,
     sensors: Vec<f64>,
+    cam: Vec<f64>,
+    cam_mat: Vec<f64>,
 }
 
 const NQ: usize = 9;
@@ -58,6 +65,8 @@ impl Fake {
             geom: vec![0.0; 0],
             geom_mat: vec![0.0; 0],
             sensors: vec![0.0; n * NSENS],
+            cam: vec![0.0; n * 3],
+            cam_mat: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0].repeat(n),
         };
         for (i, c) in cubes.iter().enumerate() {
             f.qpos[i * NQ..i * NQ + 3].copy_from_slice(c);
@@ -87,6 +96,8 @@ impl Fake {
             geom_xpos: Rows::new("geom", &self.geom, n, 0, 0).unwrap(),
             geom_xmat: Rows::new("geom_mat", &self.geom_mat, n, 0, 0).unwrap(),
             sensordata: Rows::new("sensors", &self.sensors, n, NSENS, NSENS).unwrap(),
+            cam_xpos: Rows::new("cam", &self.cam, n, 3, 3).unwrap(),
+            cam_xmat: Rows::new("cam_mat", &self.cam_mat, n, 9, 9).unwrap(),
         }
     }
 }
@@ -133,6 +144,19 @@ impl Out {
 
 fn run(task: &Task, fake: &Fake, params: &[f64], live: &mut [f64], ids: &[usize]) -> Result<Out> {
     let n = fake.qvel.len() / 6;
+    run_seen(task, fake, params, live, ids, &vec![0.0; n * 6])
+}
+
+/// [`run`] with the camera's calibration errors, 6 per simulation.
+fn run_seen(
+    task: &Task,
+    fake: &Fake,
+    params: &[f64],
+    live: &mut [f64],
+    ids: &[usize],
+    calibration: &[f64],
+) -> Result<Out> {
+    let n = fake.qvel.len() / 6;
     let mut out = Out::new(task, n);
     let (p, l) = (task.layout().params.len(), task.layout().live.len());
     let noise = vec![0.0; n * task.state_dim()];
@@ -148,6 +172,7 @@ fn run(task: &Task, fake: &Fake, params: &[f64], live: &mut [f64], ids: &[usize]
             table: &noise,
             ticks_per_table: 1,
             ticks: &ticks,
+            calibration,
         },
     };
     task.tick(
@@ -241,6 +266,7 @@ fn bad_input_is_rejected_before_anything_is_written() {
             table: &noise,
             ticks_per_table: 1,
             ticks: &[0],
+            calibration: &[0.0; 6],
         },
     };
     let e = task
@@ -298,4 +324,40 @@ fn layouts_are_contiguous() {
         }
         assert_eq!(next, fields.len());
     }
+}
+
+#[test]
+fn the_camera_error_moves_every_point_it_sees_together_and_is_checked() {
+    let task = Task::new("toss", toss_config()).unwrap();
+    assert_eq!(task.n_cameras(), 1);
+    let fake = Fake::new(&[[0.3, 0.0, 0.1], [0.3, 0.0, 0.1]]);
+    let params = [0.9, 0.0, 0.9, 0.0];
+    let mut live = [0.0, 0.0];
+    let exact = run(&task, &fake, &params, &mut live, &[0, 1]).unwrap();
+    // Environment 1's camera believes itself 3 mm along x: the cube and the bin move 3 mm,
+    // its velocity and orientation not at all; environment 0 stays exact.
+    let shift = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.003, 0.0, 0.0];
+    let seen = run_seen(&task, &fake, &params, &mut live, &[0, 1], &shift).unwrap();
+    assert_eq!(seen.state[..13], exact.state[..13]);
+    let moved: Vec<f64> = (0..13)
+        .map(|k| seen.state[13 + k] - exact.state[13 + k])
+        .collect();
+    for (k, d) in moved.iter().enumerate() {
+        let want = if k == 0 || k == 10 { 0.003 } else { 0.0 };
+        assert!((d - want).abs() < 1e-15, "entry {k}: {moved:?}");
+    }
+    let e = run_seen(&task, &fake, &params, &mut live, &[0], &[0.0; 6]).unwrap_err();
+    assert!(e.to_string().contains("calibration"), "{e}");
+}
+
+#[test]
+fn the_view_is_part_of_the_config() {
+    let mut c = toss_config();
+    c.values.remove("view_kinds");
+    let e = Task::new("toss", c).unwrap_err().to_string();
+    assert!(e.contains("view_kinds"), "{e}");
+    let mut c = toss_config();
+    c.values.insert("view_slots".into(), vec![0.0; 12]);
+    let e = Task::new("toss", c).unwrap_err().to_string();
+    assert!(e.contains("view_slots"), "{e}");
 }

@@ -290,4 +290,11 @@ impl Hooks for Wipe {
         state[8] = cy + r[3] * gu + r[4] * gv + r[5] * self.top_z;
         state[9] = live[self.l.n_left] / params[self.p.n_marks];
     }
+
+    /// The height of the ink centroid (the task state's surface point) on the body's top.
+    fn surface_z(&self, row: &Row, _: &[f64], live: &[f64]) -> f64 {
+        let r = row.body_mat(self.body);
+        let (gu, gv) = (live[self.l.centroid], live[self.l.centroid + 1]);
+        row.body(self.body)[2] + r[6] * gu + r[7] * gv + r[8] * self.top_z
+    }
 }

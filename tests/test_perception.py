@@ -1,0 +1,232 @@
+"""The camera model of the task state (``ec2c_gym.tasks.perception``, ``rust/tasks/perception.rs``):
+per-camera calibration errors that move everything a camera sees together, per-entry jitter."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from conftest import ENV_IDS
+
+import ec2c_gym  # noqa: F401  (registers the ids)
+from ec2c_gym.envs.toss import TossEnv
+from ec2c_gym.tasks.perception import CAMERAS, KINDS, CameraModel, parse_view
+from ec2c_gym.tasks.toss import TossTask
+from ec2c_gym.tasks.wipe import TOP_Z
+
+
+def _surface_z(u) -> float:
+    """Wipe's ink centroid height on the body's top (the hooks' ``surface_z``)."""
+    body = u.task.mw_body
+    r = u.data.xmat[body].reshape(3, 3)
+    return float(u.data.xpos[body][2] + r[2] @ np.array([*u.record.centroid, TOP_Z]))
+
+
+def expected_estimate(u, true: np.ndarray, jitter: np.ndarray, calibration: np.ndarray):
+    """The task state the model specifies, computed here from the cameras' poses."""
+    view, out, at = u.task.view, true.copy(), 0
+    while at < len(view.kinds):
+        kind, slot = view.kinds[at], view.slots[at]
+        size = KINDS[kind][0]
+        cam = u.model.cam(view.cameras[slot]).id
+        r, o = u.data.cam_xmat[cam].reshape(3, 3), u.data.cam_xpos[cam]
+        omega, shift = r @ calibration[slot, :3], r @ calibration[slot, 3:]
+        x = out[at : at + size]
+        if kind in "ps":
+            p = np.array([*x[:2], x[2] if kind == "p" else _surface_z(u)])
+            x += (shift + np.cross(omega, p - o))[:size]
+        elif kind == "q":
+            turn, angle = np.empty(4), np.linalg.norm(omega)
+            axis = omega / angle if angle > 0 else np.array([1.0, 0.0, 0.0])
+            mujoco.mju_axisAngle2Quat(turn, axis, angle)
+            mujoco.mju_mulQuat(x, turn, x.copy())
+        elif kind == "v":
+            x += np.cross(omega, x)
+        elif kind == "z":
+            x += omega[2]
+        if kind != "x":
+            x += jitter[at : at + size]
+        at += size
+    return out
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_the_task_state_is_the_specified_estimate_and_exact_on_request(env_id):
+    env = gym.make(env_id)
+    exact = gym.make(env_id, perception="exact")
+    u, ue = env.unwrapped, exact.unwrapped
+    obs, info = env.reset(seed=5)
+    obs_e, _ = exact.reset(seed=5)
+    for t in range(4):
+        state = u.get_state()
+        true = u.task.task_state(u.data, u.record)
+        want = expected_estimate(u, true, state.noise[t], state.calibration)
+        np.testing.assert_allclose(obs["task_state"], want, rtol=0, atol=1e-12)
+        assert np.array_equal(obs_e["task_state"], ue.task.task_state(ue.data, ue.record))
+        assert env.observation_space.contains(obs) and exact.observation_space.contains(obs_e)
+        obs, _, _, _, info = env.step(info["command"])
+        obs_e, *_ = exact.step(info["command"])
+    # Exact: the same draws are made (the generator's stream is the same), then zeroed.
+    assert not ue.get_state().calibration.any() and not ue.get_state().noise.any()
+    assert u.get_state().calibration.any()
+    assert u.get_state().rng_state == ue.get_state().rng_state
+
+
+def test_the_jitter_and_the_calibration_follow_the_camera_models():
+    env = gym.make("EC2C-ConveyorSort-v4")
+    u = env.unwrapped
+    assert u.task.view.cameras == ("head",)
+    tables, errors = [], []
+    for seed in range(200):
+        env.reset(seed=seed)
+        state = u.get_state()
+        tables.append(state.noise)
+        errors.append(state.calibration[0])
+    # The jitter: white per frame, the std of its camera and kind; none on the exact bins.
+    spread = tables[0].std(axis=0)
+    np.testing.assert_allclose(spread, u.task.noise_std, rtol=0.1, atol=0.0)
+    head = CAMERAS["head"]
+    assert u.task.noise_std[0] == head.position_m and u.task.noise_std[7] == head.velocity_m_s
+    assert not u.task.noise_std[10:].any()
+    # The calibration: rotation then translation, per camera axis.
+    np.testing.assert_allclose(np.std(errors, axis=0), u.task.calibration_std[0], rtol=0.2)
+    with pytest.raises(ValueError, match="perception"):
+        gym.make("EC2C-ConveyorSort-v4", perception="blurry")
+
+
+def _plug_near_hole(env, seed: int, above: float = 0.015) -> tuple[np.ndarray, np.ndarray]:
+    """The estimated and true task state one tick after the plug is put above the hole."""
+    u = env.unwrapped
+    _, info = env.reset(seed=seed)
+    q = u.task.plug_qpos
+    u.data.qpos[q.start : q.start + 3] = u.task.hole_centre(u.record) + np.array([0, 0, above])
+    u.data.qvel[:] = 0.0
+    mujoco.mj_forward(u.model, u.data)
+    obs, *_ = env.step(info["command"])
+    return obs["task_state"], u.task.task_state(u.data, u.record)
+
+
+def test_plug_and_hole_seen_together_are_as_accurate_as_the_jitter():
+    """The wrist camera's calibration moves the plug and the hole together: their relative
+    error is the jitter of two entries (sqrt(2) * 0.3 mm), far below the absolute error."""
+    env = gym.make("EC2C-PlugClear-v4")
+    absolute, relative = [], []
+    for seed in range(50):
+        est, true = _plug_near_hole(env, seed)
+        absolute.append(est[:3] - true[:3])
+        relative.append((est[:3] - est[7:10]) - (true[:3] - true[7:10]))
+    jitter = CAMERAS["wrist"].position_m * np.sqrt(2)
+    rel_std, abs_std = np.std(relative, axis=0), np.std(absolute, axis=0)
+    assert np.all(rel_std < 1.5 * jitter) and np.all(rel_std > 0.6 * jitter), rel_std
+    assert np.all(abs_std > 2.5 * rel_std), (abs_std, rel_std)
+
+
+def test_one_cameras_error_is_shared_by_what_it_sees():
+    """Wipe's body and its ink centroid, both seen by the head camera, carry nearly the same
+    error: the rotation error times their separation and the jitter tell them apart."""
+    env = gym.make("EC2C-Wipe-v4")
+    body, ink = [], []
+    for seed in range(40):
+        obs, _ = env.reset(seed=seed)
+        u = env.unwrapped
+        true = u.task.task_state(u.data, u.record)
+        body.append(obs["task_state"][:2] - true[:2])
+        ink.append(obs["task_state"][7:9] - true[7:9])
+    body_e, ink_e = np.array(body), np.array(ink)
+    for axis in range(2):
+        assert np.corrcoef(body_e[:, axis], ink_e[:, axis])[0, 1] > 0.9
+    assert np.all(np.std(body_e - ink_e, axis=0) < 0.4 * np.std(body_e, axis=0))
+
+
+class TwoCameraToss(TossTask):
+    """Toss with its bin declared as the wrist camera's (a test of two cameras' errors)."""
+
+    state_kinds: ClassVar[str] = "head:pppqqqqvvv wrist:ppp"
+
+
+def test_cameras_and_episodes_have_independent_errors():
+    env = TossEnv(task=TwoCameraToss())
+    assert env.task.view.cameras == ("head", "wrist")
+    assert env.task.view.slots == (0,) * 10 + (1,) * 3
+    draws, cube, bin_ = [], [], []
+    env.reset(seed=0)
+    for _ in range(300):  # episodes of one generator, one after the other
+        obs, _ = env.reset()
+        draws.append(env.get_state().calibration)
+        true = env.task.task_state(env.data, env.record)
+        cube.append(obs["task_state"][0] - true[0])
+        bin_.append(obs["task_state"][10] - true[10])
+    draws = np.array(draws)
+    np.testing.assert_allclose(draws.std(axis=0), env.task.calibration_std, rtol=0.2)
+    unit = (draws / env.task.calibration_std).reshape(len(draws), 12)
+    corr = np.corrcoef(unit.T)
+    assert np.abs(corr[:6, 6:]).max() < 0.25  # head against wrist
+    lag = np.corrcoef(unit[:-1].ravel(), unit[1:].ravel())[0, 1]
+    assert abs(lag) < 0.1  # one episode against the next
+    assert abs(np.corrcoef(cube, bin_)[0, 1]) < 0.25
+
+
+def test_set_state_restores_the_episodes_camera_errors():
+    env = gym.make("EC2C-PlugBlind-v4")
+    u = env.unwrapped
+    _, info = env.reset(seed=1)
+    saved = u.get_state()
+    after = [env.step(info["command"])[0]["task_state"] for _ in range(3)]
+    env.reset(seed=2)
+    assert not np.array_equal(u.get_state().calibration, saved.calibration)
+    u.set_state(saved)
+    again = [env.step(info["command"])[0]["task_state"] for _ in range(3)]
+    assert all(np.array_equal(a, b) for a, b in zip(after, again, strict=True))
+    bad = u.get_state()
+    bad.calibration = np.zeros((2, 6))
+    with pytest.raises(ValueError, match="another task"):
+        u.set_state(bad)
+
+
+def test_plug_blind_keeps_its_occlusion_error_on_top_of_the_camera():
+    """Within 2 cm of the faceplate the blind hole estimate is off by PlugBlind's 2-4 mm error
+    plus the wrist camera's: the same tick without camera errors isolates the occlusion."""
+    env = gym.make("EC2C-PlugBlind-v4")
+    exact = gym.make("EC2C-PlugBlind-v4", perception="exact")
+    for seed in range(3):
+        est, _ = _plug_near_hole(env, seed, above=0.03)
+        est_e, _ = _plug_near_hole(exact, seed, above=0.03)
+        record = env.unwrapped.record
+        hole = env.unwrapped.task.hole_centre(record)
+        np.testing.assert_allclose(est_e[7:10] - hole, record.blind_error, rtol=0, atol=1e-15)
+        assert 0.002 <= np.linalg.norm(record.blind_error) <= 0.004
+        camera = (est[7:10] - est[:3]) - (est_e[7:10] - est_e[:3])
+        assert np.linalg.norm(camera) < 0.002  # the camera's relative error, near the jitter
+
+
+def test_bad_camera_models_and_declarations_are_rejected_naming_the_problem():
+    good = CAMERAS["head"]
+    values = {f: getattr(good, f) for f in good.__dataclass_fields__}
+    with pytest.raises(ValueError, match="rotation_rad"):
+        CameraModel(**{**values, "rotation_rad": -0.1})
+    with pytest.raises(ValueError, match="position_m"):
+        CameraModel(**{**values, "position_m": float("nan")})
+    with pytest.raises(TypeError, match="quaternion"):
+        CameraModel(**{**values, "quaternion": "small"})
+    with pytest.raises(TypeError, match="state_kinds"):
+        parse_view(("head", "ppp"), 3)
+    with pytest.raises(ValueError, match="groups of 4"):
+        parse_view("head:qqq", 3)
+    with pytest.raises(ValueError, match="'h' in"):
+        parse_view("wrist:ppph", 4)
+    with pytest.raises(ValueError, match="camera:letters"):
+        parse_view("pppqqqq", 7)
+    with pytest.raises(ValueError, match="'eye'"):
+        parse_view("eye:ppp", 3)
+    with pytest.raises(ValueError, match="declares 3 entries, the task state has 4"):
+        parse_view("head:ppp", 4)
+    assert parse_view("left/wrist:ppp head:z", 4).cameras == ("left/wrist", "head")
+
+    class NoSuchCamera(TossTask):
+        state_kinds: ClassVar[str] = "left/head:pppqqqqvvvppp"
+
+    with pytest.raises(ValueError, match="'left/head' is not in the model"):
+        TossEnv(task=NoSuchCamera())
