@@ -56,8 +56,8 @@ def test_execution_under_clamps_the_plug():
     assert np.median(widths_e[holding] - widths_c[holding]) > 0.01  # command 12 mm tighter
 
 
-def _approach_contact(env_id, seed):
-    env = gym.make(env_id)
+def _approach_contact(env_id, seed, **kwargs):
+    env = gym.make(env_id, **kwargs)
     obs, info = env.reset(seed=seed)
     op = PlugOperator()
     op.reset(env, obs, info)
@@ -69,20 +69,27 @@ def _approach_contact(env_id, seed):
         if op.phase == "carry" and height > 0.03 and far is None:
             far = obs["task_state"][7:10] - u.task.hole_centre(u.record)
         if op.phase in ("align", "insert") and height < 0.012:
-            return env, obs, far
+            near = obs["task_state"][7:10] - u.task.hole_centre(u.record)
+            return env, far, near
         assert not (term or trunc), "episode ended before the plug reached the faceplate"
 
 
 def test_blind_hole_estimate_is_off_by_millimetres_near_the_faceplate():
+    """PlugBlind's occlusion error (2-4 mm within 2 cm of the faceplate) comes on top of the
+    wrist camera's: without the camera's errors (perception exact) it is the whole error, 0
+    far from the faceplate and in PlugClear; with them, the camera adds its own (PlugOperator
+    reads the truth, so both runs take the same path to the same tick)."""
     for seed in range(3):
-        env, obs, far = _approach_contact("EC2C-PlugBlind-v4", seed)
-        near = obs["task_state"][7:10] - env.unwrapped.task.hole_centre(env.unwrapped.record)
-        assert np.linalg.norm(far[:2]) < 0.002
-        assert 0.0015 < np.linalg.norm(near[:2]) < 0.0055
-        env_c, obs_c, _ = _approach_contact("EC2C-PlugClear-v4", seed)
-        uc = env_c.unwrapped
-        near_c = obs_c["task_state"][7:10] - uc.task.hole_centre(uc.record)
-        assert np.linalg.norm(near_c[:2]) < 0.002
+        for env_id, blind in (("EC2C-PlugBlind-v4", True), ("EC2C-PlugClear-v4", False)):
+            env, far, near = _approach_contact(env_id, seed, perception="exact")
+            assert np.abs(far).max() < 1e-12
+            if blind:
+                assert 0.002 - 1e-12 < np.linalg.norm(near[:2]) < 0.004 + 1e-12
+            else:
+                assert np.abs(near).max() < 1e-12
+            env_cam, _, near_cam = _approach_contact(env_id, seed)
+            assert env_cam.unwrapped.data.time == env.unwrapped.data.time
+            assert 0.0 < np.linalg.norm(near_cam[:2] - near[:2]) < 0.005  # the camera's
 
 
 def _marker_pixels(env) -> int:

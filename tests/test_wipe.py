@@ -166,6 +166,8 @@ def _pad_data(u, force_n):
         geom_xpos=d.geom_xpos.copy(),
         geom_xmat=d.geom_xmat.copy(),
         sensordata=d.sensordata.copy(),
+        cam_xpos=d.cam_xpos.copy(),
+        cam_xmat=d.cam_xmat.copy(),
     )
     adr = u.task.pad_adr
     data.sensordata[adr : adr + 4] = (1.0, 0.0, 0.0, -force_n)  # the top pushes the pad up

@@ -41,8 +41,10 @@ class ConveyorSortEnv(EC2CEnv):
     A ``Dict``: ``execution`` and/or ``command`` (``(obs_history, 7)``, as ``obs_mode`` selects),
     ``state`` (the window flattened per tick in the paper's order ``[E, C]``),
     ``task_state`` (16: box position (3) and quaternion w,x,y,z (4), box linear velocity (3),
-    light-bin centre (3), heavy-bin centre (3); 0.5 mm Gaussian noise on the position and 2 mm/s
-    on the velocity; never the mass) and, with ``cameras``, ``images`` (uint8 RGB; the box is
+    light-bin centre (3), heavy-bin centre (3); the box as the head camera sees it: its
+    extrinsic error (0.5 degrees, 3 mm per axis, per episode), 1 mm of jitter on the position
+    and 9 mm/s on the velocity; the bins, placed by the experimenter, exact; never the mass; see
+    ``ec2c_gym.tasks.perception``) and, with ``cameras``, ``images`` (uint8 RGB; the box is
     rendered identically whatever its mass). The paper uses ``obs_history=9`` for this task.
 
     ## Rewards

@@ -29,8 +29,11 @@ class MicrowaveEnv(EC2CEnv):
 
     ## Observation Space
     As every EC2C env with 14 values per tick and stream (left arm first); ``task_state`` (9,)
-    in the world (table) frame: object position (3, 1 mm Gaussian noise) and quaternion (4),
-    button depth (m) and door angle (rad). Cameras: ``left/wrist``, ``right/wrist``, ``head``.
+    in the world (table) frame: object position (3) and quaternion (4), button depth (m, exact)
+    and door angle (rad), as the scene's ``head`` camera (fixed to the world between the arms)
+    sees them: its extrinsic error (0.5 degrees, 3 mm per axis, per episode) moves the object,
+    the door's angle is relative to the oven and keeps only its 0.02 rad jitter; see
+    ``ec2c_gym.tasks.perception``. Cameras: ``left/wrist``, ``right/wrist``, ``head``.
 
     ## Rewards
     The sum of the weighted terms below; weights, ``sparse_reward`` and the

@@ -34,10 +34,11 @@ class PlugEnv(EC2CEnv):
     A ``Dict``: ``execution`` and/or ``command`` (``(obs_history, 7)``, as ``obs_mode`` selects),
     ``state`` (the window flattened per tick in the paper's order ``[E, C]``),
     ``task_state`` (11: plug position (3) and quaternion w,x,y,z (4), hole-pair centre (3) and
-    the socket's yaw (1, 5 mrad noise), with
-    0.5 mm Gaussian noise on positions; in PlugBlind the hole centre carries a per-episode error
-    of 2-4 mm once a prong tip is within 2 cm of the faceplate) and, with ``cameras``,
-    ``images`` (uint8 RGB).
+    the socket's yaw (1), all as the wrist camera sees them: its hand-eye calibration error
+    (0.3 degrees, 1 mm per axis, per episode) moves the plug and the holes together, so their
+    relative position is as good as the 0.3 mm jitter; in PlugBlind the hole centre carries a
+    further per-episode error of 2-4 mm once a prong tip is within 2 cm of the faceplate; see
+    ``ec2c_gym.tasks.perception``) and, with ``cameras``, ``images`` (uint8 RGB).
 
     ## Rewards
     The sum of the weighted terms below; weights, ``sparse_reward`` and the

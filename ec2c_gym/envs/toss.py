@@ -36,8 +36,10 @@ class TossEnv(EC2CEnv):
     ## Observation Space
     A ``Dict``: ``execution`` and/or ``command`` (``(obs_history, 7)``), ``state`` (flattened
     ``[E, C]``), ``task_state`` (13: cube position (3), quaternion w,x,y,z (4), linear
-    velocity (3), bin centre on its floor (3); 1 mm Gaussian noise on positions and 10 mm/s on
-    the velocity, drawn once per episode for every tick) and, with ``cameras``, ``images``.
+    velocity (3), bin centre on its floor (3), as the head camera sees them: its extrinsic error
+    (0.5 degrees, 3 mm per axis, per episode) moves the cube and the bin together, plus 1 mm of
+    jitter on positions and 9 mm/s on the velocity; see ``ec2c_gym.tasks.perception``) and,
+    with ``cameras``, ``images``.
     The paper uses ``obs_history=9`` for this dynamic task.
 
     ## Rewards

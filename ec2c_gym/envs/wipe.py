@@ -47,9 +47,10 @@ class WipeEnv(EC2CEnv):
     A ``Dict``: ``execution`` and/or ``command`` (``(obs_history, 7)``), ``state`` (flattened
     ``[E, C]``), ``task_state`` (10: microwave position (3) and quaternion w,x,y,z (4), centroid
     x, y of the remaining ink in the base frame (2; the patch centre once all is erased), the
-    fraction of ink remaining (1); 0.5 mm Gaussian noise on positions, drawn once per episode
-    for every tick) and, with ``cameras``, ``images`` (the ink cells are visible, erased cells
-    vanish).
+    fraction of ink remaining (1, exact); the body and the ink as the head camera sees them: its
+    extrinsic error (0.5 degrees, 3 mm per axis, per episode) moves both together, plus 1 mm of
+    jitter; see ``ec2c_gym.tasks.perception``) and, with ``cameras``, ``images`` (the ink cells
+    are visible, erased cells vanish).
 
     ## Rewards
     The sum of the weighted terms below; weights, ``sparse_reward`` and the

@@ -110,9 +110,10 @@ class ObservationConfig:
             frame in between (the paper's cameras run at 20 Hz: 3). Range [1, 60].
         task_state: Include the task-state vector (noisy object poses standing in for
             perception) as ``obs["task_state"]``.
-        perception: The task state's noise: ``"camera"`` (the camera model of
-            ``ec2c_gym.tasks.base.CAMERA_NOISE``: per-frame jitter and a per-episode bias) or
-            ``"exact"`` (the true values).
+        perception: The task state's errors: ``"camera"`` (the camera model of
+            ``ec2c_gym.tasks.perception``: each camera's per-episode calibration error, which
+            moves everything it sees together, and per-frame jitter) or ``"exact"`` (the true
+            values).
         encoder_resolution: Quantisation step of the arm joints' measured angles (rad; 0: none).
         encoder_noise: Std of the white noise on the measured arm joint angles (rad; 0: none).
             Both default to the assumed real encoder (``ec2c_gym.robot.constants``); range [0, 0.1].

@@ -51,6 +51,8 @@ class ConveyorSortTask(Task):
     kind: ClassVar[str] = "conveyor"
     xml_file: ClassVar[str] = "tasks/conveyor_sort.xml"
     task_state_dim: ClassVar[int] = 16
+    #: The head camera tracks the box on the belt (position, quaternion, velocity from its
+    #: track); the bins are fixtures the experimenter placed and measured: exact.
     state_kinds: ClassVar[str] = "head:pppqqqqvvvxxxxxx"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "placed", "sorted")
     episode_s: ClassVar[float] = 10.0

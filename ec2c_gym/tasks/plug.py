@@ -49,6 +49,9 @@ class PlugTask(Task):
     kind: ClassVar[str] = "plug"
     xml_file: ClassVar[str] = "tasks/plug_clear.xml"
     task_state_dim: ClassVar[int] = 11
+    #: The wrist camera looks down at the plug, its prongs and the socket's holes together from a
+    #: few centimetres: plug position and quaternion, hole centre (PlugBlind's occlusion error
+    #: added before the camera's), socket yaw (an angle about the world z, from the hole marker).
     state_kinds: ClassVar[str] = "wrist:pppqqqqpppz"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "aligned", "inserted")
     episode_s: ClassVar[float] = 15.0

@@ -45,6 +45,8 @@ class TossTask(Task):
     kind: ClassVar[str] = "toss"
     xml_file: ClassVar[str] = "tasks/toss.xml"
     task_state_dim: ClassVar[int] = 13
+    #: The head camera sees the cube (pose and the velocity of its track) and the bin, whose
+    #: place changes every episode (its floor's centre: a point).
     state_kinds: ClassVar[str] = "head:pppqqqqvvvppp"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "in_bin", "resting", "landed")
     episode_s: ClassVar[float] = 10.0

@@ -58,6 +58,8 @@ class WipeTask(Task):
     kind: ClassVar[str] = "wipe"
     xml_file: ClassVar[str] = "tasks/wipe.xml"
     task_state_dim: ClassVar[int] = 10
+    #: The head camera sees the body's pose and the ink on its top (the remaining ink's centroid,
+    #: x and y of a point at the top's height); the fraction remaining is a count of cells: exact.
     state_kinds: ClassVar[str] = "head:pppqqqqssx"
     stage_names: ClassVar[tuple[str, ...]] = ("pressing", "effective", "strict", "pushed_away")
     episode_s: ClassVar[float] = 25.0

@@ -181,14 +181,14 @@ class PlugOperator(ScriptedOperator):
 class PlugBlindOperator(PlugOperator):
     """PlugBlind's operator: it aims where the policy's view says and corrects once it feels a jam.
 
-    It aims at the task state's hole estimate (``obs["task_state"][7:10]``: the camera's jitter
-    and, within 2 cm of the faceplate, PlugBlind's 2-4 mm error), low-passed with time constant
-    ``estimate_s`` as a person's judgement of a jittery view, and judges progress by the measured
-    TCP height (E), not by seeing the prongs enter. The error is larger than the 0.5 mm
-    clearance, so the first attempt lands on the faceplate. A jam (the command pushing below a
-    hand that no longer descends, the mismatch, for ``jam_s``, while the wrench reads more than
-    ``jam_force_n`` of downward push) triggers a correction, counted
-    in ``corrections`` (recorded per episode as ``operator_stats``):
+    It aims at the task state's hole estimate (``obs["task_state"][7:10]``: the wrist camera's
+    calibration error and jitter and, within 2 cm of the faceplate, PlugBlind's 2-4 mm error),
+    low-passed with time constant ``estimate_s`` as a person's judgement of a jittery view, and
+    judges progress by the measured TCP height (E), not by seeing the prongs enter. The error is
+    larger than the 0.5 mm clearance, so the first attempt lands on the faceplate. A jam (the
+    command pushing below a hand that no longer descends, the mismatch, for ``jam_s``, while the
+    wrench reads more than ``jam_force_n`` of downward push) triggers a correction, counted in
+    ``corrections`` (recorded per episode as ``operator_stats``):
 
     * ``correction="side_view"`` (the default, the recording operator): lift the prongs clear,
       realign them on the true holes and push again, from then on watching the prongs as

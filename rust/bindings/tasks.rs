@@ -122,6 +122,10 @@ fn layout(
         return Err(Error::shape(what, "an array with a leading row axis", "a scalar").into());
     }
     let width: usize = shape[1..].iter().product();
+    if width == 0 {
+        // Empty rows (a task whose view names no camera): numpy gives them zero strides.
+        return Ok((shape[0], 0, 0));
+    }
     let mut expect = item;
     for d in (1..shape.len()).rev() {
         if shape[d] > 1 && strides[d] != expect {
