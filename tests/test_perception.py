@@ -12,6 +12,7 @@ import pytest
 from conftest import ENV_IDS
 
 import ec2c_gym  # noqa: F401  (registers the ids)
+from ec2c_gym.envs.registry import CONVEYOR_SORT, PLUG_BLIND, PLUG_CLEAR, WIPE
 from ec2c_gym.envs.toss import TossEnv
 from ec2c_gym.tasks.perception import CAMERAS, KINDS, CameraModel, parse_view
 from ec2c_gym.tasks.toss import TossTask
@@ -76,7 +77,7 @@ def test_the_task_state_is_the_specified_estimate_and_exact_on_request(env_id):
 
 
 def test_the_jitter_and_the_calibration_follow_the_camera_models():
-    env = gym.make("EC2C-ConveyorSort-v4")
+    env = gym.make(CONVEYOR_SORT)
     u = env.unwrapped
     assert u.task.view.cameras == ("head",)
     tables, errors = [], []
@@ -94,7 +95,7 @@ def test_the_jitter_and_the_calibration_follow_the_camera_models():
     # The calibration: rotation then translation, per camera axis.
     np.testing.assert_allclose(np.std(errors, axis=0), u.task.calibration_std[0], rtol=0.2)
     with pytest.raises(ValueError, match="perception"):
-        gym.make("EC2C-ConveyorSort-v4", perception="blurry")
+        gym.make(CONVEYOR_SORT, perception="blurry")
 
 
 def _plug_near_hole(env, seed: int, above: float = 0.015) -> tuple[np.ndarray, np.ndarray]:
@@ -112,7 +113,7 @@ def _plug_near_hole(env, seed: int, above: float = 0.015) -> tuple[np.ndarray, n
 def test_plug_and_hole_seen_together_are_as_accurate_as_the_jitter():
     """The wrist camera's calibration moves the plug and the hole together: their relative
     error is the jitter of two entries (sqrt(2) * 0.3 mm), far below the absolute error."""
-    env = gym.make("EC2C-PlugClear-v4")
+    env = gym.make(PLUG_CLEAR)
     absolute, relative = [], []
     for seed in range(50):
         est, true = _plug_near_hole(env, seed)
@@ -127,7 +128,7 @@ def test_plug_and_hole_seen_together_are_as_accurate_as_the_jitter():
 def test_one_cameras_error_is_shared_by_what_it_sees():
     """Wipe's body and its ink centroid, both seen by the head camera, carry nearly the same
     error: the rotation error times their separation and the jitter tell them apart."""
-    env = gym.make("EC2C-Wipe-v4")
+    env = gym.make(WIPE)
     body, ink = [], []
     for seed in range(40):
         obs, _ = env.reset(seed=seed)
@@ -170,7 +171,7 @@ def test_cameras_and_episodes_have_independent_errors():
 
 
 def test_set_state_restores_the_episodes_camera_errors():
-    env = gym.make("EC2C-PlugBlind-v4")
+    env = gym.make(PLUG_BLIND)
     u = env.unwrapped
     _, info = env.reset(seed=1)
     saved = u.get_state()
@@ -189,8 +190,8 @@ def test_set_state_restores_the_episodes_camera_errors():
 def test_plug_blind_keeps_its_occlusion_error_on_top_of_the_camera():
     """Within 2 cm of the faceplate the blind hole estimate is off by PlugBlind's 2-4 mm error
     plus the wrist camera's: the same tick without camera errors isolates the occlusion."""
-    env = gym.make("EC2C-PlugBlind-v4")
-    exact = gym.make("EC2C-PlugBlind-v4", perception="exact")
+    env = gym.make(PLUG_BLIND)
+    exact = gym.make(PLUG_BLIND, perception="exact")
     for seed in range(3):
         est, _ = _plug_near_hole(env, seed, above=0.03)
         est_e, _ = _plug_near_hole(exact, seed, above=0.03)
@@ -230,3 +231,22 @@ def test_bad_camera_models_and_declarations_are_rejected_naming_the_problem():
 
     with pytest.raises(ValueError, match="'left/head' is not in the model"):
         TossEnv(task=NoSuchCamera())
+
+
+def test_the_perception_error_script_measures_the_plug_to_hole_error():
+    """scripts/perception_error.py, short: the relative error is the smallest of the three."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "scripts" / "perception_error.py"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--seeds", "8"], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = {}
+    for line in proc.stdout.splitlines()[1:]:
+        name, values = line.rsplit(maxsplit=3)[0], line.split()[-3:]
+        rows[name.strip()] = [float(v) for v in values]
+    assert set(rows) == {"plug", "hole", "plug - hole"}
+    assert max(rows["plug - hole"]) < min(min(rows["plug"]), min(rows["hole"]))

@@ -219,6 +219,7 @@ impl View {
         self.surface
     }
 
+    /// The camera poses the view reads.
     pub fn needs(&self, n: &mut Needs) {
         for &c in &self.cameras {
             n.camera(c);
