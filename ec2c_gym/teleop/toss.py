@@ -20,19 +20,19 @@ GRIPPER_OPEN_M = 0.088
 #: opening), and how long each accelerates to its speed before the release (s; the wrist's
 #: range leaves it the shortest run-up). At full speed the cube would leave at about 2.7 m/s,
 #: 57 degrees up, and reach about 1.03 m at rim height.
-RELEASE_Q = (1.5, 1.17, -1.15)
-SWING_SIGNS = (-1.0, 1.0, 1.0)
-RUNUP_S = (0.3, 0.3, 0.16)
+RELEASE_Q = (2.12, 1.92, -0.61)
+SWING_SIGNS = (0.25, 1.0, 1.0)
+RUNUP_S = (0.25, 0.25, 0.25)
 #: The operator's practised throw: the swing speed as a fraction of the joint velocity limits
 #: (first row) and the distance from the base (m, second row) at which the cube then passes the
 #: bin's rim height, measured on the nominal scene with the default controller.
 SWING_TABLE = (
-    (0.70, 0.74, 0.78, 0.80, 0.82, 0.84, 0.86, 0.90),
-    (0.743, 0.789, 0.838, 0.875, 0.914, 0.931, 0.972, 1.033),
+    (0.60, 0.64, 0.68, 0.72, 0.76, 0.80, 0.84, 0.88, 0.92),
+    (0.796, 0.822, 0.849, 0.877, 0.907, 0.937, 0.969, 1.002, 1.036),
 )
 #: Where the practised throw aims: this far short of the bin's centre at rim height (m), since
 #: the falling cube still travels forward into the bin.
-AIM_SHORT_M = 0.05
+AIM_SHORT_M = 0.0
 
 
 class TossOperator(ScriptedOperator):
@@ -67,8 +67,8 @@ class TossOperator(ScriptedOperator):
         speed: float = 0.3,
         grip_width: float = CUBE_WIDTH_M - 0.012,
         swing_fraction: float | None = None,
-        release_delay_s: float = 0.05,
-        follow_s: float = 0.15,
+        release_delay_s: float = 0.065,
+        follow_s: float = 0.2,
     ) -> None:
         self.speed = speed
         self.grip_width = grip_width
