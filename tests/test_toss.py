@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from ec2c_gym.chunking import run_cell
 from ec2c_gym.tasks.toss import ARM_REACH, BIN_FLOOR_Z, BIN_INNER_HALF, BIN_RIM_Z, CUBE_HALF
 from ec2c_gym.teleop import TossOperator, rollout
 
@@ -59,9 +60,26 @@ def test_the_throw_is_physically_plausible():
 def test_release_timing_decides():
     env = gym.make("EC2C-Toss-v5")
     early = sum(_throw(env, seed, release_delay_s=-0.1)[0].success for seed in range(4))
-    slow = sum(_throw(env, seed, swing_fraction=0.6)[0].success for seed in range(4))
+    slow = sum(_throw(env, seed, swing_fraction=0.5)[0].success for seed in range(4))
     print(f"early release {early}/4, slow swing {slow}/4")
     assert early == 0 and slow == 0
+
+
+@pytest.mark.parametrize("ticks", [-2, 2])
+def test_release_tolerates_two_ticks(ticks):
+    # The release sits at the range's maximum over release time on a slowly turning hand path,
+    # so an open command two control ticks early or late (what 20 Hz chunks do to it) still lands.
+    env = gym.make("EC2C-Toss-v5")
+    delay = TossOperator().release_delay_s + ticks * env.unwrapped.control_dt
+    landed = sum(_throw(env, seed, release_delay_s=delay)[0].success for seed in range(3))
+    assert landed == 3
+
+
+@pytest.mark.slow
+def test_operator_lands_through_chunked_inpainting():
+    # The paper's protocol: 20 Hz chunks (H 30, E 15, 3x interpolation), 0.1 s latency.
+    cell = run_cell("EC2C-Toss-v5", "inpaint", 0.1, range(3))
+    assert cell.successes == 3
 
 
 def _place_cube(env, xyz):

@@ -16,22 +16,27 @@ from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 GRIPPER_OPEN_M = 0.088
 #: The throw, planned in joint space because the joint velocity limits (not the workspace) bound
 #: it: the configuration of release (joints 2-4, rad; joint 1 faces the bin, 5 and 6 stay 0), the
-#: direction each of joints 2-4 turns (an underhand lob: shoulder forward, elbow and wrist
-#: opening), and how long each accelerates to its speed before the release (s; the wrist's
-#: range leaves it the shortest run-up). At full speed the cube would leave at about 2.7 m/s,
-#: 57 degrees up, and reach about 1.03 m at rim height.
+#: direction each of joints 2-4 turns as a fraction of the swing rate (an underhand lob: elbow and
+#: wrist opening at full rate, the shoulder lifting at a quarter), and how long each accelerates
+#: to its speed before the release (s). The hand path is chosen so that its direction turns
+#: slowly (about 6 rad/s, half the earlier wrist flick's 12.6) and the release lies at the
+#: maximum of the landing range over release time: a release a few ticks early or late (a
+#: gripper, a person, 20 Hz chunks) only shortens the throw to second order. The cube leaves at
+#: about 1.5 m/s, 50-55 degrees up, 0.55 m out and 0.19 m up.
 RELEASE_Q = (2.12, 1.92, -0.61)
 SWING_SIGNS = (0.25, 1.0, 1.0)
 RUNUP_S = (0.25, 0.25, 0.25)
 #: The operator's practised throw: the swing speed as a fraction of the joint velocity limits
 #: (first row) and the distance from the base (m, second row) at which the cube then passes the
-#: bin's rim height, measured on the nominal scene with the default controller.
+#: bin's rim height, measured with the default controller and the bin moved out of the cube's
+#: way (a bounce off its wall would corrupt the reading; seeds 0-2 agree to 1 mm).
 SWING_TABLE = (
     (0.60, 0.64, 0.68, 0.72, 0.76, 0.80, 0.84, 0.88, 0.92),
     (0.796, 0.822, 0.849, 0.877, 0.907, 0.937, 0.969, 1.002, 1.036),
 )
-#: Where the practised throw aims: this far short of the bin's centre at rim height (m), since
-#: the falling cube still travels forward into the bin.
+#: Where the practised throw aims: this far short of the bin's centre at rim height (m). Zero,
+#: since the release is at the range's maximum: any timing error lands short, and the falling
+#: cube still travels forward into the bin.
 AIM_SHORT_M = 0.0
 
 
@@ -50,6 +55,19 @@ class TossOperator(ScriptedOperator):
     :data:`SWING_TABLE` (the practised feel of a human thrower). The command keeps moving after
     the open command (velocity continuity: a command that stopped at the release point would
     brake the hand while the cube is still held).
+
+    Release timing: the release configuration and the open command (4 ticks after it, where the
+    executed arm is near full speed) sit at the maximum of the landing range over release time
+    on a hand path whose direction turns at about 6 rad/s, so the throw tolerates the timing
+    error that chunked execution gives (the open command quantised to 20 Hz model steps, the
+    arc replaced by 50 ms chords). Measured at 60 Hz on seeds 0-9, open command shifted by
+    -3..+3 ticks: 0, 10, 10, 10, 10, 10, 9 of 10 (the earlier wrist flick: 10/10 only within
+    +-1 tick). Through ``run_cell(..., 0.1, ...)``: inpaint 20/20, sync 16/20 on seeds 0-19.
+    Sync's remaining failures: the robot holds its command for 0.1 s every 0.85 s, and a hold
+    that falls in the last ~0.17 s before the open command brakes the arm, which has not
+    recovered its speed when the cube leaves (holds earlier in the run-up or after the open
+    command are harmless). The operator does not know the protocol's timing (a teleoperator
+    would not), so it does not time its swing around the holds.
 
     Args:
         speed: Free-space speed of the commanded TCP (m/s).
