@@ -62,7 +62,7 @@ class TossOperator(ScriptedOperator):
     error that chunked execution gives (the open command quantised to 20 Hz model steps, the
     arc replaced by 50 ms chords). Measured at 60 Hz on seeds 0-9, open command shifted by
     -3..+3 ticks: 0, 10, 10, 10, 10, 10, 9 of 10 (the earlier wrist flick: 10/10 only within
-    +-1 tick). Through ``run_cell(..., 0.1, ...)``: inpaint 20/20, sync 16/20 on seeds 0-19.
+    +-1 tick). Through ``run_cell(..., 0.1, ...)`` on seeds 0-49: inpaint 50/50, sync 40/50.
     Sync's remaining failures: the robot holds its command for 0.1 s every 0.85 s, and a hold
     that falls in the last ~0.17 s before the open command brakes the arm, which has not
     recovered its speed when the cube leaves (holds earlier in the run-up or after the open
