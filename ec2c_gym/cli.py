@@ -229,6 +229,9 @@ def _add_reproduce(sub: Any) -> None:
     rp.add_argument(
         "--episodes", type=_positive_int, default=None, help="ceilings: episodes a cell (50)"
     )
+    rp.add_argument(
+        "--jobs", type=_positive_int, default=None, help="ceilings: processes at once (1)"
+    )
     _add_ray(rp)
 
 
@@ -237,7 +240,8 @@ def _ceilings(parser: _Parser, args: argparse.Namespace) -> int:
     if args.seeds != 1 or args.policy != "mlp" or args.ray is not None:
         parser.error("reproduce: ceilings train nothing: --seeds, --policy and --ray do not apply")
     try:
-        print(ceilings(args.out, episodes=args.episodes, quick=args.quick))
+        jobs = 1 if args.jobs is None else args.jobs
+        print(ceilings(args.out, episodes=args.episodes, quick=args.quick, jobs=jobs))
     except CeilingsError as exc:
         parser.error(f"reproduce: {exc}")
     except KeyboardInterrupt:
@@ -249,8 +253,8 @@ def _ceilings(parser: _Parser, args: argparse.Namespace) -> int:
 def _reproduce(parser: _Parser, args: argparse.Namespace) -> int:
     if args.table == "ceilings":
         return _ceilings(parser, args)
-    if args.episodes is not None:
-        parser.error("reproduce: --episodes applies to ceilings only")
+    if args.episodes is not None or args.jobs is not None:
+        parser.error("reproduce: --episodes and --jobs apply to ceilings only")
     import torch
 
     # One thread: training and evaluation are fastest so on a small machine.

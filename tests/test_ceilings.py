@@ -180,6 +180,8 @@ def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
         ("reproduce", "ceilings", "--seeds", "2"),
         ("reproduce", "ceilings", "--policy", "act"),
         ("reproduce", "main_results", "--episodes", "5"),
+        ("reproduce", "ceilings", "--jobs", "0"),
+        ("reproduce", "main_results", "--jobs", "2"),
     ],
 )
 def test_bad_ceilings_arguments_exit_2_with_one_line(args):
@@ -189,12 +191,37 @@ def test_bad_ceilings_arguments_exit_2_with_one_line(args):
     assert len(lines) == 1 and "error" in lines[0], proc.stderr
 
 
+def test_an_interrupted_ceilings_run_resumes_from_its_finished_cells(tmp_path, monkeypatch):
+    """Finished cells are kept under ceilings_cells/: a rerun runs only the missing ones and
+    the table reads the kept flags."""
+    from ec2c_gym.studies import ceilings as study
+
+    calls = []
+
+    def fake(env_id, ceiling, seeds):
+        calls.append((env_id, ceiling.label))
+        return [env_id == PLUG_CLEAR] * len(seeds)
+
+    monkeypatch.setattr(study, "run_ceiling", fake)
+    study.ceilings(tmp_path, episodes=3, progress=False)
+    assert len(calls) == len(ec2c_gym.REGISTRY) * len(CEILINGS)
+    kept = sorted((tmp_path / "ceilings_cells").glob("*.json"))
+    assert len(kept) == len(calls)
+    kept[0].unlink()
+    calls.clear()
+    text = study.ceilings(tmp_path, episodes=3, progress=False)
+    assert len(calls) == 1
+    assert text.count("3/3 [") == len(CEILINGS)  # PlugClear's row, from kept and rerun cells
+
+
 @pytest.mark.slow
 def test_the_docs_ceilings_recipe_writes_the_table(tmp_path):
     (recipe,) = doc_blocks("bash", "ec2c-gym reproduce ceilings")
     argv = shlex.split(recipe.strip().splitlines()[0])
     assert argv[:3] == ["ec2c-gym", "reproduce", "ceilings"], argv
-    proc = _cli(*argv[1:], "--quick", "--episodes", "1", "--out", "out", cwd=tmp_path)
+    proc = _cli(
+        *argv[1:], "--quick", "--episodes", "1", "--jobs", "2", "--out", "out", cwd=tmp_path
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     record = json.loads((tmp_path / "out" / "ceilings.json").read_text())
     assert {(c["row"], c["column"]) for c in record["cells"]} == {

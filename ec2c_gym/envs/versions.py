@@ -10,8 +10,11 @@ SHARED_HISTORY: dict[str, str] = {
     "reflected rotor inertia (armature 0.032 kg m^2 on joints 1-3, 0.0018 on joints 4-6; was "
     "0.01), the driver's velocity limit as a torque-speed envelope at the rated joint speeds "
     "and a 1 ms torque lag; the gains and torque limits are as in v4. Joints no longer outrun "
-    "their rated speeds under random commands (the base joint reached 3.5x); task state, "
-    "rewards and the operators are as in v4.",
+    "their rated speeds under random commands (the base joint reached 3.5x). The task state's "
+    "camera model is per camera: a per-episode calibration error of each camera (a rotation "
+    "and translation of its believed pose) moves everything it sees together, plus per-frame "
+    "jitter per entry (see ``ec2c_gym.tasks.perception``); a seed's scene is as before, its "
+    "observation noise and drawn payload are not. Rewards are as in v4.",
     "v4": "the table's render grid is 5 cm (was 1 cm): a 96 x 96 frame renders in about 1.1 ms "
     "instead of 3 ms on a software renderer, and camera pixels differ from v3's by at most a "
     "few intensity levels where the light falls on the table; physics, state observations, "

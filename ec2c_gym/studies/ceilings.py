@@ -16,6 +16,7 @@ what the observation shows, :class:`~ec2c_gym.chunking.planner.ObservedStart`). 
 from __future__ import annotations
 
 import json
+import multiprocessing
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -76,13 +77,16 @@ CEILINGS = (
 
 TITLE = "Ceilings: the scripted operator from the true state and from the policy's observation"
 EXPECTED = (
-    "written after a 10-seed pilot of the 60 Hz columns, before the rest ran: privileged near "
-    "100 % everywhere; observed close to it on ConveyorSort, Toss and Wipe (their estimates sit "
-    "inside the tasks' tolerances, the mass from the arm's sag), PlugClear near 2/10 (the hole "
-    "and plug estimates against a 0.5 mm clearance, as DESIGN 12 measured), PlugBlind near 0 "
-    "(no side view to realign on, and the felt force does not show the jam), Microwave about "
-    "half (the door angle's bias against the latch threshold); chunked no better than 60 Hz, "
-    "Toss far lower (DESIGN 12: 1/10 sync, 4/10 inpaint privileged)."
+    "written on v5 (per-camera perception, the v5 drives, the slower-turning toss) before its "
+    "50-seed run, after 10-seed pilots on v4: privileged near 100 % at 60 Hz everywhere; "
+    "observed near it on ConveyorSort, Toss and Wipe, PlugClear now high (its plug-to-hole "
+    "error fell to the 0.3-0.4 mm jitter, under the 0.5 mm clearance; v4's pilot: 2/10), "
+    "PlugBlind low unless its operator corrects by feel (the recorded operator feels the jam "
+    "through the wrench and realigns by a side view), Microwave above v4's half (the door "
+    "angle is now a joint angle with jitter only); the human model costs ConveyorSort about a "
+    "third (it judges the mass while the delayed hand still rises); chunked no better than "
+    "60 Hz: Toss inpaint near 100 %, sync about 80 % (a 0.1 s hold in the last 0.17 s before "
+    "the release spoils the throw)."
 )
 NOTES = (
     "observed = the EC observation with the task state (obs_mode EC, T_obs 1, camera "
@@ -132,23 +136,68 @@ def markdown(cells: list[dict[str, Any]], episodes: int, seconds: float) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _cell_path(cache: Path, env_id: str, ceiling: Ceiling, seeds: Sequence[int]) -> Path:
+    slug = ceiling.label.replace(" ", "_").replace(",", "")
+    return cache / f"{env_id}__{slug}__{seeds[0]}_{len(seeds)}.json"
+
+
+def _run_cell(job: tuple[str, int, list[int], str]) -> tuple[str, int]:
+    """Runs one cell and writes its flags to ``path`` (atomically: a killed run leaves no cell)."""
+    env_id, column, seeds, path = job
+    flags = run_ceiling(env_id, CEILINGS[column], seeds)
+    tmp = Path(path).with_suffix(".tmp")
+    tmp.write_text(json.dumps(flags))
+    tmp.replace(path)
+    return env_id, column
+
+
 def ceilings(
-    out: str | Path, *, episodes: int | None = None, quick: bool = False, progress: bool = True
+    out: str | Path,
+    *,
+    episodes: int | None = None,
+    quick: bool = False,
+    progress: bool = True,
+    jobs: int = 1,
 ) -> str:
-    """Runs every cell (see the module docstring); returns the markdown it wrote."""
+    """Runs every cell (see the module docstring) in ``jobs`` processes; returns the markdown it
+    wrote. Each finished cell is kept under ``<out>/ceilings_cells/``, so an interrupted run
+    resumes where it stopped."""
     n = episodes if episodes is not None else QUICK_EPISODES if quick else EPISODES
     check_int("episodes", n, 1, error=CeilingsError)
+    check_int("jobs", jobs, 1, 64, error=CeilingsError)
     seeds = [EVAL_SEED_START + i for i in range(n)]
+    out = Path(out)
+    cache = out / "ceilings_cells"
+    cache.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    work = [(env_id, c) for env_id in REGISTRY for c in CEILINGS]
+    work = [
+        (env_id, i, seeds, str(_cell_path(cache, env_id, c, seeds)))
+        for env_id in REGISTRY
+        for i, c in enumerate(CEILINGS)
+    ]
+    todo = [job for job in work if not Path(job[3]).exists()]
+    bar = tqdm(
+        total=len(work), initial=len(work) - len(todo), desc="ceilings", disable=not progress
+    )
+    if jobs == 1:
+        for job in todo:
+            _run_cell(job)
+            bar.update()
+    else:
+        # One thread per process: the cells are independent episodes (Torch is not involved).
+        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+            for _ in pool.imap_unordered(_run_cell, todo):
+                bar.update()
+    bar.close()
     cells = []
-    for env_id, ceiling in tqdm(work, desc="ceilings", disable=not progress):
-        flags = run_ceiling(env_id, ceiling, seeds)
+    for env_id, column, _, path in work:
+        flags = json.loads(Path(path).read_text())
         k = sum(flags)
+        label = CEILINGS[column].label
         cells.append(
             {
                 "row": env_id,
-                "column": ceiling.label,
+                "column": label,
                 "text": _text(k, n),
                 "counts": [k],
                 "episodes": [n],
@@ -157,8 +206,6 @@ def ceilings(
         )
     seconds = time.perf_counter() - t0
     text = markdown(cells, n, seconds)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     (out / "ceilings.md").write_text(text)
     record = {"table": "ceilings", "episodes": n, "quick": quick, "seeds": seeds}
     record |= {"seconds": seconds, "cells": cells}
