@@ -3,6 +3,8 @@
 The page's hand-written part (the discussion above the marker line) is kept; below the marker
 every study that has been run in ``--out`` gets its section: the command that regenerates it,
 its table as ``ec2c-gym reproduce`` wrote it (expected outcome, notes, time), and its figure.
+The ceilings (``reproduce ceilings``), where run, come first: every learned table is read
+against them.
 The tables, their JSON and their figures are copied to ``docs/results/reproduce/``.
 
     python scripts/results_page.py --out reproduce_out [--page docs/results.md]
@@ -30,6 +32,16 @@ def main() -> None:
     assets.mkdir(parents=True, exist_ok=True)
     head = page.read_text().split(MARKER)[0].rstrip() + "\n\n" if page.is_file() else ""
     sections = [MARKER, ""]
+    ceilings = args.out / "ceilings.md"
+    if ceilings.is_file():
+        for suffix in (".md", ".json"):
+            shutil.copyfile(args.out / f"ceilings{suffix}", assets / f"ceilings{suffix}")
+        sections += [
+            ceilings.read_text().strip(),
+            "",
+            "Regenerate: `ec2c-gym reproduce ceilings --out reproduce_out`.",
+            "",
+        ]
     for name in STUDIES:
         md, record = args.out / f"{name}.md", args.out / f"{name}.json"
         if not md.is_file():

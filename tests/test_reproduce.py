@@ -249,18 +249,29 @@ def test_the_results_page_is_regenerated_below_its_marker(quick_sweeps, tmp_path
     page = tmp_path / "docs" / "results.md"
     page.parent.mkdir()
     page.write_text("# Results\n\nThe discussion, kept.\n")
+    # The ceilings, where run, lead the generated part (a stand-in table: the study is tested
+    # in tests/test_ceilings.py).
+    stand_in = [quick_sweeps / "ceilings.md", quick_sweeps / "ceilings.json"]
+    stand_in[0].write_text("## ceilings: stand-in\n")
+    stand_in[1].write_text("{}")
     script = [sys.executable, "scripts/results_page.py", "--out", str(quick_sweeps)]
-    for _ in range(2):  # a second run replaces the generated part, it does not append
-        proc = subprocess.run(
-            [*script, "--page", str(page)], capture_output=True, text=True, cwd=_ROOT
-        )
-        assert proc.returncode == 0, proc.stderr[-2000:]
+    try:
+        for _ in range(2):  # a second run replaces the generated part, it does not append
+            proc = subprocess.run(
+                [*script, "--page", str(page)], capture_output=True, text=True, cwd=_ROOT
+            )
+            assert proc.returncode == 0, proc.stderr[-2000:]
+    finally:
+        for path in stand_in:  # the shared output folder stays as the other tests expect
+            path.unlink()
     text = page.read_text()
     assert text.startswith("# Results\n\nThe discussion, kept.\n")
     assert text.count("Everything below is generated") == 1
     for name in STUDIES:
         assert f"## {name}" in text and f"reproduce {name} --policy mlp" in text
         assert (tmp_path / "docs" / "results" / "reproduce" / f"{name}.png").is_file()
+    first = text.index("## ceilings: stand-in")
+    assert first < min(text.index(f"## {name}") for name in STUDIES)
 
 
 def test_the_papers_backbone_runs_a_table_through_the_same_path(tmp_path):
