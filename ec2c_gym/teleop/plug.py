@@ -18,12 +18,26 @@ from ec2c_gym.tasks.view import TaskView, task_view
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 #: :class:`PlugBlindOperator`'s corrections after a felt jam.
-CORRECTIONS = ("side_view", "spiral")
+CORRECTIONS = ("feel", "side_view", "spiral")
 #: How far (m) the side-view correction lifts the hand after a jam before it realigns: about the
 #: height its first insertion starts from. Starting at 4 mm, the sideways drift with which the
 #: descent begins (about 1 mm) reached the faceplate before the alignment could take it out:
 #: with the human model 2 of 14 seeds inserted, against 7 of 14 from 15 mm.
 SIDE_VIEW_PULL_OUT_M = 0.015
+
+
+def square_spiral(step: float, radius: float) -> np.ndarray:
+    """Corners (n, 2) of a square spiral about 0 in the socket frame, legs along its x and y
+    (the holes' sides), ``step`` apart, out to ``radius``: a prong over a hole drops in only
+    when it is within the clearance on both axes, so the legs sweep strips ``step`` wide."""
+    corners, p = [np.zeros(2)], np.zeros(2)
+    dirs = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    leg = 0
+    while np.abs(p).max() <= radius:
+        p = p + dirs[leg % 4] * step * (leg // 2 + 1)
+        corners.append(p)
+        leg += 1
+    return np.array(corners)
 
 
 class PlugOperator(ScriptedOperator):
@@ -44,6 +58,9 @@ class PlugOperator(ScriptedOperator):
         push_depth: How far below full insertion the command goes (m).
         jam_s: If the prongs make no progress into the holes for this long (s) short of the
             success depth, the operator pulls them out and aligns again (``retries`` counts).
+        back_off_s: How long (s) the hand lifts after a jam before it aligns again.
+        align_s: The longest alignment (s) before the push starts (it starts earlier once the
+            prongs stay within 0.4 mm of the holes for 10 ticks).
     """
 
     transit_phases = (("phase", ("approach", "carry"), 0),)
@@ -57,6 +74,7 @@ class PlugOperator(ScriptedOperator):
         push_depth: float = 0.012,
         jam_s: float = 0.75,
         back_off_s: float = 0.2,
+        align_s: float = 4.0,
     ) -> None:
         self.speed = speed
         self.insert_speed = insert_speed
@@ -64,6 +82,7 @@ class PlugOperator(ScriptedOperator):
         self.push_depth = push_depth
         self.jam_s = jam_s
         self.back_off_s = back_off_s
+        self.align_s = align_s
 
     def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.view = task_view(env)
@@ -71,6 +90,7 @@ class PlugOperator(ScriptedOperator):
         self.dt = self.view.dt
         self.jam_ticks = round(self.jam_s / self.dt)
         self.back_off_ticks = round(self.back_off_s / self.dt)
+        self.align_ticks = round(self.align_s / self.dt)
         self.cmd = info["command"].copy()
         self.phase = "approach"
         self.timer = 0
@@ -146,7 +166,7 @@ class PlugOperator(ScriptedOperator):
             self.cmd[:2] += 0.08 * err
             self.cmd[2] += np.clip(goal_z - self.cmd[2], -0.01 * self.dt, 0.01 * self.dt)
             self.align_ok = self.align_ok + 1 if np.abs(err).max() < 0.0004 else 0
-            if self.align_ok > 10 or self.timer > 240:
+            if self.align_ok > 10 or self.timer > self.align_ticks:
                 self.phase, self.timer = "insert", 0
                 self.insert_goal_z = self.cmd[2] - (0.004 + 0.016 + self.push_depth)
                 self.best_depth, self.stalled = -1.0, 0
@@ -213,7 +233,7 @@ class PlugBlindOperator(PlugOperator):
     def __init__(
         self,
         estimate_s: float = 0.2,
-        correction: str = "side_view",
+        correction: str = "feel",
         search_pitch_m: float = 0.0015,
         search_speed: float = 0.03,
         search_radius_m: float = 0.006,
@@ -222,8 +242,21 @@ class PlugBlindOperator(PlugOperator):
         jam_s: float = 0.15,
         jam_force_n: float = 2.0,
         side_view_jam_s: float = 0.75,
+        feel_step_m: float = 0.0008,
+        feel_radius_m: float = 0.008,
+        feel_speed: float = 0.02,
+        feel_tol_m: float = 0.0002,
+        feel_gate_m: float = 0.0005,
+        feel_gain: float = 0.1,
+        feel_home_m: float = 0.002,
+        feel_press_m: float = 0.001,
+        feel_drop_m: float = 0.0006,
+        jam_mismatch_m: float = 0.004,
+        feel_align_s: float = 2.0,
         **kwargs: Any,
     ) -> None:
+        if correction == "feel":
+            kwargs.setdefault("align_s", feel_align_s)
         super().__init__(jam_s=jam_s, **kwargs)
         self.jam_force_n = jam_force_n
         self.side_view_jam_s = side_view_jam_s
@@ -236,6 +269,16 @@ class PlugBlindOperator(PlugOperator):
         self.search_radius_m = search_radius_m
         self.press_m = press_m
         self.drop_m = drop_m
+        self.feel_step_m = feel_step_m
+        self.feel_radius_m = feel_radius_m
+        self.feel_speed = feel_speed
+        self.feel_tol_m = feel_tol_m
+        self.feel_gate_m = feel_gate_m
+        self.feel_gain = feel_gain
+        self.feel_home_m = feel_home_m
+        self.feel_press_m = feel_press_m
+        self.feel_drop_m = feel_drop_m
+        self.jam_mismatch_m = jam_mismatch_m
 
     def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
         super().reset(env, obs, info)
@@ -243,6 +286,8 @@ class PlugBlindOperator(PlugOperator):
         self.corrections = 0
         self.search: dict[str, Any] | None = None
         self.side_view = False
+        self.hover_offset = np.zeros(3)
+        self.searches = 0
 
     def hole_target(self, obs: dict[str, Any]) -> np.ndarray:
         a = self.dt / (self.estimate_s + self.dt)
@@ -260,8 +305,14 @@ class PlugBlindOperator(PlugOperator):
         return np.inf  # it cannot see the depth; a full insertion ends the episode anyway
 
     def pressing(self, info: dict[str, Any]) -> bool:
-        # By feel: the hand presses down (a slow, delayed descent in the air is no jam).
-        return self.side_view or float(info["tcp_wrench"][2]) > self.jam_force_n
+        # By feel: the hand presses down (a slow, delayed descent in the air is no jam). The
+        # feel correction reads it off the mismatch: the command runs below a hand that stays.
+        if self.side_view:
+            return True
+        if self.correction == "feel":
+            sunk = float(info["execution"][2] - info["command"][2])
+            return sunk > self.jam_mismatch_m
+        return float(info["tcp_wrench"][2]) > self.jam_force_n
 
     def pull_out(self) -> float:
         if self.side_view:
@@ -276,10 +327,20 @@ class PlugBlindOperator(PlugOperator):
             self.jam_ticks = round(self.side_view_jam_s / self.dt)
 
     def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        if self.phase == "home":
+            return self._home(info)
         if self.search is not None:
-            return self._slide(info)
+            return self._feel(info) if self.correction == "feel" else self._slide(info)
+        if self.phase == "insert" and self.timer == 0:
+            # Hovering still above the faceplate: the servo's offset with no contact.
+            self.hover_offset = np.asarray(info["command"][:3] - info["execution"][:3])
         jams = self.retries
         cmd = super().__call__(obs, info)
+        if self.retries > jams and self.correction == "feel":
+            self.retries -= 1
+            self.phase = "search"
+            self.search = self._new_feel_search(info)
+            return self._feel(info)
         if self.retries > jams and self.correction == "spiral":
             # The base operator felt a jam and pulled out to realign: search by feel instead.
             self.retries -= 1
@@ -306,6 +367,72 @@ class PlugBlindOperator(PlugOperator):
         s["angle"] += self.search_speed * self.dt / radius
         self.cmd[:2] = s["centre"] + radius * np.array([np.cos(s["angle"]), np.sin(s["angle"])])
         self.cmd[2] = s["z"] - self.press_m
+        return self.cmd.copy()
+
+    def _new_feel_search(self, info: dict[str, Any]) -> dict[str, Any]:
+        """A square spiral of E targets about where the hand stopped, along the socket's axes
+        (each later search shifted by half a step, to sweep between the earlier strips)."""
+        e = np.asarray(info["execution"][:3], dtype=np.float64)
+        yaw = self.task.socket_yaw(self.view.record)
+        c, s = np.cos(yaw), np.sin(yaw)
+        shift = 0.5 * self.feel_step_m * (self.searches % 2)
+        local = square_spiral(self.feel_step_m, self.feel_radius_m) + shift
+        self.searches += 1
+        corners = e[:2] + local @ np.array([[c, s], [-s, c]])
+        return {"corners": corners, "leg": 1, "z": e[2], "ref": 0.0, "lead": 0.0, "cross": 0.0}
+
+    def _feel(self, info: dict[str, Any]) -> np.ndarray:
+        """One tick of the search by feel: press lightly (the contact height plus the hover
+        offset, less ``feel_press_m``) and slide the hand, as E measures it, along the spiral's
+        legs at ``feel_speed``; friction holds the plug against the arm's low lateral stiffness,
+        so the command leads the path by a lead learnt from how far E lags, and an integral
+        holds E on the leg's line. The prongs found the holes when E drops ``feel_drop_m``."""
+        s = self.search
+        assert s is not None
+        e = np.asarray(info["execution"][:3], dtype=np.float64)
+        if e[2] < s["z"] - self.feel_drop_m:
+            self.phase, self.timer = "home", 0
+            self.home_xy = e[:2].copy()
+            return self._home(info)
+        a, b = s["corners"][s["leg"] - 1], s["corners"][s["leg"]]
+        length = float(np.linalg.norm(b - a))
+        u = (b - a) / length
+        n = np.array([-u[1], u[0]])
+        along, cross = float((e[:2] - a) @ u), float((e[:2] - a) @ n)
+        if along >= length - self.feel_tol_m:
+            return self._next_leg(s)
+        s["ref"] = min(length, s["ref"] + self.feel_speed * self.dt, along + self.feel_gate_m)
+        lag = s["ref"] - along
+        s["lead"] = float(np.clip(s["lead"] + self.feel_gain * (lag - self.feel_tol_m), 0, 0.006))
+        s["cross"] -= self.feel_gain * cross
+        self.cmd[:2] = a + u * (s["ref"] + s["lead"]) + n * s["cross"] + self.hover_offset[:2]
+        self.cmd[2] = s["z"] + self.hover_offset[2] - self.feel_press_m
+        return self.cmd.copy()
+
+    def _next_leg(self, s: dict[str, Any]) -> np.ndarray:
+        """Turn at a corner (the lead that beat friction carries over), or, at the spiral's
+        end, lift, realign on the estimate and search again."""
+        s["leg"], s["ref"], s["cross"] = s["leg"] + 1, 0.0, 0.0
+        if s["leg"] == len(s["corners"]):
+            self.search = None
+            self.cmd[2] = s["z"] + self.pull_out()
+            self.phase, self.timer = "back_off", 0
+            self.retries += 1
+        return self.cmd.copy()
+
+    def _home(self, info: dict[str, Any]) -> np.ndarray:
+        """Push the found prongs home: straight down, the hand held where it dropped in. A
+        hand still on the faceplate after ``jam_s`` was a false find: the search goes on."""
+        self.timer += 1
+        s = self.search
+        if s is not None and self.timer > self.jam_ticks:
+            if float(info["execution"][2]) > s["z"] - self.feel_home_m:
+                self.phase = "search"
+                return self._feel(info)
+            self.search = None  # in the holes: the push goes on
+        self.cmd[:2] = self.home_xy + self.hover_offset[:2]
+        self.cmd[2] -= self.insert_speed * self.dt
+        self.cmd[2] = max(self.cmd[2], float(info["execution"][2]) - 0.02 - self.push_depth)
         return self.cmd.copy()
 
     def episode_stats(self) -> dict[str, int]:
