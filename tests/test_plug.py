@@ -216,3 +216,50 @@ def test_the_blind_operator_searches_by_feel_on_request():
     op = PlugBlindOperator(correction="spiral")
     run_episode(env, op, 0)
     assert not op.side_view and op.corrections >= 1
+
+
+def _holes_unavailable(env, monkeypatch):
+    """Make the record's true holes unreadable: a correction that reads them fails loudly."""
+
+    def hidden(record):
+        raise AssertionError("the feel correction read the true holes")
+
+    monkeypatch.setattr(env.unwrapped.task, "hole_centre", hidden)
+
+
+def test_the_feel_correction_inserts_without_the_holes_or_the_wrench(monkeypatch):
+    from ec2c_gym.envs.episode import run_episode
+    from ec2c_gym.teleop import PlugBlindOperator
+
+    env = gym.make("EC2C-PlugBlind-v5")
+    _holes_unavailable(env, monkeypatch)
+    for seed in (0, 2):
+        op = PlugBlindOperator(correction="feel")
+        original = op.pressing
+        op.pressing = lambda info, original=original: original(  # type: ignore[method-assign]
+            {k: v for k, v in info.items() if k != "tcp_wrench"}
+        )
+        out = run_episode(env, op, seed)
+        assert out.success and not op.side_view and op.corrections >= 1, seed
+
+
+def test_the_feel_correction_works_through_the_observation(monkeypatch):
+    from ec2c_gym.teleop import PlugBlindOperator, rollout
+    from ec2c_gym.teleop.observed import ObservationOnly
+
+    env = gym.make("EC2C-PlugBlind-v5")
+    _holes_unavailable(env, monkeypatch)
+    inner = PlugBlindOperator(correction="feel")
+    assert rollout(env, ObservationOnly(inner), 4, record=False).success
+    assert inner.corrections >= 1 and not inner.side_view
+
+
+def test_square_spiral_sweeps_strips_along_the_axes():
+    from ec2c_gym.teleop.plug import square_spiral
+
+    corners = square_spiral(0.001, 0.004)
+    legs = np.diff(corners, axis=0)
+    assert (np.count_nonzero(legs, axis=1) == 1).all()  # one axis at a time
+    assert np.abs(corners).max() > 0.004 and np.allclose(
+        np.abs(legs).sum(1)[:4], [1e-3, 1e-3, 2e-3, 2e-3]
+    )

@@ -228,12 +228,31 @@ class PlugBlindOperator(PlugOperator):
       (4/12 at the first ones): a light press (0.8 mm) and a fast, coarse spiral (3 cm/s,
       1.5 mm a turn, out to 6 mm) let the plug follow best, and the drop that ends a search
       must be smaller than the press (0.5 mm).
+    * ``correction="feel"``: search by feel with only what a policy's observation holds (E, C,
+      the mismatch, the task state's yaw), never the wrench nor the holes. The jam is the
+      stall of E_z while the command runs on below it by more than ``jam_mismatch_m`` (4 mm;
+      the free descent's lag is about 1 mm). The hand then presses ``feel_press_m`` (1 mm)
+      below its contact height plus the servo's offset measured while hovering before the
+      push, and slides, as E measures it, along a square spiral about where it stopped: legs
+      along the socket's axes (a prong drops in only within the 0.5 mm clearance on both
+      axes, so each leg sweeps a strip; ``feel_step_m`` = 0.7 mm apart, out to
+      ``feel_radius_m`` = 8 mm), at ``feel_speed`` (2 cm/s). Friction holds the plug against
+      the arm's low lateral stiffness, so the command leads the path by a lead learnt from
+      how far E lags and an integral holds E on the leg's line; E dropping ``feel_drop_m``
+      (0.6 mm) below the contact is a find, pushed home straight down, and a hand still on
+      the faceplate ``jam_s`` later a false find (the search goes on). A spiral that ends
+      lifts, realigns on the estimate and searches again, shifted half a step. Its alignment
+      ends after ``feel_align_s`` (2 s): the believed prongs' jitter (observation-only) never
+      meets the 0.4 mm criterion, and the error the search takes out is larger. Seeds 0-19:
+      15/20 bare, 6/20 with the human model, 5/20 observation-only (stick-slip: the plug
+      sticks until the lead beats friction, then jumps a few mm, off the strip). Short of
+      the targets (issue 22: 95 % bare, 90 % observation-only), so it is not the default.
     """
 
     def __init__(
         self,
         estimate_s: float = 0.2,
-        correction: str = "feel",
+        correction: str = "side_view",
         search_pitch_m: float = 0.0015,
         search_speed: float = 0.03,
         search_radius_m: float = 0.006,
@@ -242,7 +261,7 @@ class PlugBlindOperator(PlugOperator):
         jam_s: float = 0.15,
         jam_force_n: float = 2.0,
         side_view_jam_s: float = 0.75,
-        feel_step_m: float = 0.0008,
+        feel_step_m: float = 0.0007,
         feel_radius_m: float = 0.008,
         feel_speed: float = 0.02,
         feel_tol_m: float = 0.0002,
@@ -286,7 +305,7 @@ class PlugBlindOperator(PlugOperator):
         self.corrections = 0
         self.search: dict[str, Any] | None = None
         self.side_view = False
-        self.hover_offset = np.zeros(3)
+        self.hover_offset: np.ndarray = np.zeros(3)
         self.searches = 0
 
     def hole_target(self, obs: dict[str, Any]) -> np.ndarray:
@@ -333,7 +352,9 @@ class PlugBlindOperator(PlugOperator):
             return self._feel(info) if self.correction == "feel" else self._slide(info)
         if self.phase == "insert" and self.timer == 0:
             # Hovering still above the faceplate: the servo's offset with no contact.
-            self.hover_offset = np.asarray(info["command"][:3] - info["execution"][:3])
+            self.hover_offset = np.asarray(
+                info["command"][:3] - info["execution"][:3], dtype=np.float64
+            )
         jams = self.retries
         cmd = super().__call__(obs, info)
         if self.retries > jams and self.correction == "feel":
