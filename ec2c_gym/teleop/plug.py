@@ -244,7 +244,8 @@ class PlugBlindOperator(PlugOperator):
       lifts, realigns on the estimate and searches again, shifted half a step. Its alignment
       ends after ``feel_align_s`` (2 s): the believed prongs' jitter (observation-only) never
       meets the 0.4 mm criterion, and the error the search takes out is larger. Seeds 0-19:
-      15/20 bare, 6/20 with the human model, 5/20 observation-only (stick-slip: the plug
+      15/20 bare, 6/20 with the human model, 5/20 observation-only; held-out seeds
+      from 1,000,000: 19/20, 8/20, 12/20 (stick-slip: the plug
       sticks until the lead beats friction, then jumps a few mm, off the strip). Short of
       the targets (issue 22: 95 % bare, 90 % observation-only), so it is not the default.
     """
