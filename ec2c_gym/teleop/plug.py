@@ -245,8 +245,9 @@ class PlugBlindOperator(PlugOperator):
       ends after ``feel_align_s`` (2 s): the believed prongs' jitter (observation-only) never
       meets the 0.4 mm criterion, and the error the search takes out is larger. Seeds 0-19:
       15/20 bare, 6/20 with the human model, 5/20 observation-only; held-out seeds
-      from 1,000,000: 19/20, 8/20, 12/20 (stick-slip: the plug
-      sticks until the lead beats friction, then jumps a few mm, off the strip). Short of
+      from 1,000,000: 19/20, 8/20, 12/20 with v4's per-entry perception, 12/20 bare and 10/20
+      observation-only on v5's per-camera model (stick-slip: the plug sticks until the lead
+      beats friction, then jumps a few mm, off the strip). Short of
       the targets (issue 22: 95 % bare, 90 % observation-only), so it is not the default.
     """
 
