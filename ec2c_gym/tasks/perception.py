@@ -45,7 +45,9 @@ class CameraModel:
         translation_m: Per-episode calibration translation along each camera axis (m).
         position_m: Per-frame jitter of a position coordinate (m).
         quaternion: Per-frame jitter of a quaternion component.
-        angle_rad: Per-frame jitter of an angle (rad).
+        angle_rad: Per-frame jitter of an angle read from a small feature (rad): a ``z`` entry.
+        joint_angle_rad: Per-frame jitter of a joint's angle between two large parts seen
+            together (rad): a ``j`` entry (Microwave's door leaf against the oven).
         velocity_m_s: Per-frame jitter of a velocity coordinate (m/s).
     """
 
@@ -54,6 +56,7 @@ class CameraModel:
     position_m: float
     quaternion: float
     angle_rad: float
+    joint_angle_rad: float
     velocity_m_s: float
 
     def __post_init__(self) -> None:
@@ -73,7 +76,7 @@ class CameraModel:
             "q": self.quaternion,
             "v": self.velocity_m_s,
             "z": self.angle_rad,
-            "j": self.angle_rad,
+            "j": self.joint_angle_rad,
             "x": 0.0,
         }[kind]
 
@@ -99,9 +102,13 @@ CAMERAS: dict[str, CameraModel] = {
         # 1 mm of jitter across a 5-cm object (the boxes, cubes and objects it tracks are 3-5 cm)
         # turns it by ~0.02 rad; a quaternion component moves by half the angle.
         quaternion=0.01,
-        # The same 0.02 rad for an angle read from a 5-cm edge (the door leaf, 24 cm, is read
-        # better; the value is the small objects').
+        # The same 0.02 rad for an angle read from a 5-cm edge.
         angle_rad=0.02,
+        # The door leaf's angle is read across its 24-cm face: 1 mm over 0.24 m, ~0.004 rad.
+        # (First set to the small objects' 0.02 rad; corrected after the v5 ceilings run, whose
+        # observation-only Microwave operator aborted every press on that jitter: the value
+        # follows the leaf's size, as the comment above had said.)
+        joint_angle_rad=0.004,
         # A tracker's velocity: the slope of a line fitted to the last 8 positions at 60 Hz
         # (0.13 s): 1 mm * 60 Hz * sqrt(12 / (8 * 63)) = 9 mm/s.
         velocity_m_s=0.009,
@@ -122,6 +129,9 @@ CAMERAS: dict[str, CameraModel] = {
         quaternion=0.0075,
         # 0.3 mm across the 44-mm hole marker around the socket's holes (its yaw): ~0.007 rad.
         angle_rad=0.007,
+        # No task's joint angle is seen by a wrist; the head's rule at the wrist's jitter over a
+        # 24-cm part: 0.3 mm / 0.24 m.
+        joint_angle_rad=0.00125,
         # The head's velocity fit at the wrist's jitter: 0.3 mm * 60 Hz * sqrt(12 / 504) = 3 mm/s.
         velocity_m_s=0.003,
     ),
