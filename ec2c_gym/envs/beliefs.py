@@ -17,31 +17,31 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
-from ec2c_gym.robot.arm import Arm
+from ec2c_gym.envs.views import EnvView
 from ec2c_gym.robot.constants import WRENCH_DIM
 from ec2c_gym.tasks.base import Task, TaskRecord
 from ec2c_gym.tasks.observed import Observed, felt_force
-from ec2c_gym.tasks.view import TaskView
 
 if TYPE_CHECKING:
     from ec2c_gym.envs.base import EC2CEnv
 
 
-class BeliefView(TaskView):
-    """A single env's episode as its observations show it (see the module docstring).
+class BeliefView(EnvView):
+    """A single env's episode as its observations show it (see the module docstring): the
+    env's view with ``data`` and ``record`` replaced by beliefs (task, arms, dt and seed are the
+    env's, as :class:`~ec2c_gym.envs.views.EnvView` gives them).
 
     Made from an env (wrapped or not) and kept current with :meth:`observe`, called with the
     reset's observation first and then with every step's, before the operator reads it.
     """
 
     def __init__(self, env: Any) -> None:
-        self._env: EC2CEnv = env.unwrapped
+        super().__init__(env.unwrapped)
         self._data = mujoco.MjData(self._env.model)
         self._record: TaskRecord | None = None
         self._first: np.ndarray | None = None
@@ -67,10 +67,6 @@ class BeliefView(TaskView):
         return self._info
 
     @property
-    def task(self) -> Task:
-        return self._env.task
-
-    @property
     def data(self) -> mujoco.MjData:
         return self._data
 
@@ -79,18 +75,6 @@ class BeliefView(TaskView):
         if self._record is None:
             raise RuntimeError("the belief view has observed nothing yet")
         return self._record
-
-    @property
-    def arms(self) -> Sequence[Arm]:
-        return self._env.arms
-
-    @property
-    def dt(self) -> float:
-        return self._env.control_dt
-
-    @property
-    def seed(self) -> int | None:
-        return self._env.np_random_seed
 
 
 def observed_info(seen: Observed, task: Task, n_arms: int) -> dict[str, Any]:
