@@ -235,24 +235,15 @@ def _add_reproduce(sub: Any) -> None:
     _add_ray(rp)
 
 
-def _ceilings(parser: _Parser, args: argparse.Namespace) -> int:
+def _ceilings(parser: _Parser, args: argparse.Namespace) -> None:
     # Options of the learned tables mean nothing to the scripted operators' ceilings.
     if args.seeds != 1 or args.policy != "mlp" or args.ray is not None:
         parser.error("reproduce: ceilings train nothing: --seeds, --policy and --ray do not apply")
-    try:
-        jobs = 1 if args.jobs is None else args.jobs
-        print(ceilings(args.out, episodes=args.episodes, quick=args.quick, jobs=jobs))
-    except CeilingsError as exc:
-        parser.error(f"reproduce: {exc}")
-    except KeyboardInterrupt:
-        sys.stderr.write("ec2c-gym: interrupted\n")
-        return 130
-    return 0
+    jobs = 1 if args.jobs is None else args.jobs
+    print(ceilings(args.out, episodes=args.episodes, quick=args.quick, jobs=jobs))
 
 
-def _reproduce(parser: _Parser, args: argparse.Namespace) -> int:
-    if args.table == "ceilings":
-        return _ceilings(parser, args)
+def _tables(parser: _Parser, args: argparse.Namespace) -> None:
     if args.episodes is not None or args.jobs is not None:
         parser.error("reproduce: --episodes and --jobs apply to ceilings only")
     import torch
@@ -260,21 +251,26 @@ def _reproduce(parser: _Parser, args: argparse.Namespace) -> int:
     # One thread: training and evaluation are fastest so on a small machine.
     torch.set_num_threads(1)
     groups = {"all": list(TABLES), "sweeps": list(SWEEPS)}
-    names = groups.get(args.table, [args.table])
+    for name in groups.get(args.table, [args.table]):
+        result = reproduce(
+            name,
+            args.out,
+            seeds=args.seeds,
+            quick=args.quick,
+            backbone=args.policy,
+            ray=args.ray,
+        )
+        print(result.markdown)
+
+
+def _reproduce(parser: _Parser, args: argparse.Namespace) -> int:
+    run = _ceilings if args.table == "ceilings" else _tables
     try:
-        for name in names:
-            result = reproduce(
-                name,
-                args.out,
-                seeds=args.seeds,
-                quick=args.quick,
-                backbone=args.policy,
-                ray=args.ray,
-            )
-            print(result.markdown)
-    except ReproduceError as exc:
+        run(parser, args)
+    except (ReproduceError, CeilingsError) as exc:
         parser.error(f"reproduce: {exc}")
     except KeyboardInterrupt:
+        # Both keep what they finished (the tables' cache, the ceilings' cells).
         sys.stderr.write("ec2c-gym: interrupted; run the same command again to continue\n")
         return 130
     return 0
