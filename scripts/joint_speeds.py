@@ -76,6 +76,8 @@ def main() -> None:
     parser.add_argument("--knee", type=float, help="velocity-envelope knee (rad/s)")
     parser.add_argument("--lag", type=float, help="drive torque lag (s)")
     args = parser.parse_args()
+    if any(v is not None and v <= 0 for v in (args.knee, args.lag)):
+        parser.error("--knee and --lag must be positive")
     for env_id in args.env or list(ec2c_gym.REGISTRY):
         r = measure(env_id, args.steps, args.seed, not args.no_contacts, args.knee, args.lag)
         n = len(r["max"])

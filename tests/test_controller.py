@@ -190,6 +190,18 @@ def test_the_drive_envelope_holds_a_joint_at_its_velocity_limit(joint):
     assert peak(1000.0) > 1.5
 
 
+@pytest.mark.parametrize("knee, lag", [(0.0, None), (None, -0.001), (float("nan"), None)])
+def test_a_drive_envelope_that_is_not_positive_is_refused(knee, lag):
+    from ec2c_gym.robot.arm import set_drive_envelope
+
+    env = gym.make("EC2C-PlugClear-v5")
+    u = env.unwrapped
+    before = u.model.actuator_gainprm.copy()
+    with pytest.raises(ValueError, match=r"knee|lag"):
+        set_drive_envelope(u.model, u.arms[0].arm_actuators, knee, lag)
+    assert np.array_equal(u.model.actuator_gainprm, before)
+
+
 def test_the_arm_drives_are_dcmotors_with_the_gain_layout_the_arm_writes():
     """``Arm`` scales kp and kd in a dcmotor's ``gainprm`` at DCMOTOR_KP/KD: the layout of the
     MuJoCo build at hand (a compiled actuator with known gains), and the drives of arx_r5.xml

@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 from ec2c_gym import _core
-from ec2c_gym.robot.config import PHYSICS_DT_S, ControllerConfig
+from ec2c_gym.robot.config import PHYSICS_DT_S, ControllerConfig, check_number
 from ec2c_gym.robot.constants import (
     ARM_ACTUATORS,
     ARM_JOINTS,
@@ -42,7 +42,11 @@ def set_drive_envelope(
     """Rewrite the arm drives' velocity-envelope knee (rad/s) and torque lag (s) in ``model``
     (None: keep ``arx_r5.xml``'s): the resistance is knee / torque limit (motorconst 1,
     ``gainprm[0]``), the lag the dcmotor's electrical time constant (``dynprm[0]``). A study
-    knob (``scripts/joint_speeds.py``, ``scripts/drive_envelope.py`` sweep them)."""
+    knob (``scripts/joint_speeds.py``, ``scripts/drive_envelope.py`` sweep them). A knee or lag
+    that is not a positive number raises ValueError (MuJoCo would abort on it)."""
+    for name, value in (("knee", knee), ("lag", lag)):
+        if value is not None and not check_number(name, value) > 0.0:
+            raise ValueError(f"{name} must be positive, got {value}")
     if knee is not None:
         model.actuator_gainprm[actuators, 0] = knee / model.actuator_forcerange[actuators, 1]
     if lag is not None:
