@@ -146,7 +146,7 @@ def _joint_speed_rows(*extra: str) -> dict[str, list[list[float]]]:
     rows: dict[str, list[list[float]]] = {}
     for line in proc.stdout.splitlines()[2:]:
         label, *values = line.rsplit(maxsplit=6)
-        if len(values) == 6 and not label.strip().startswith("ticks"):
+        if len(values) == 6 and not label.strip().startswith("ticks with"):
             rows.setdefault(label.strip(), []).append([float(v) for v in values])
     return rows
 
@@ -161,6 +161,19 @@ def test_random_actions_keep_the_joints_near_their_rated_speeds():
     assert max(target_ratio) <= 1.01 and min(rows["target max"][0]) > 0.0
     assert max(speed_ratio) <= 1.2, speed_ratio
     assert min(rows["speed max"][0]) > 0.5  # every joint moved
+
+
+def test_with_contacts_only_collisions_drive_a_joint_past_its_rated_speed():
+    """scripts/joint_speeds.py, contacts on: random commands bury the hand in the table, and the
+    wrist is driven far past its rating; every such tick lies within the window after a step
+    where a contact pressed a joint of the arm beyond its motor's torque limit, so the ticks
+    outside those windows (the drive-limited rows) stay within 1.3x."""
+    rows = _joint_speed_rows("--steps", "1200")
+    raw_max, drive_p995, drive_max = rows["/ rated"][2], rows["/ rated"][3], rows["/ rated"][4]
+    assert max(raw_max) > 1.5, raw_max  # collisions did happen
+    assert max(drive_p995) <= 1.2 and max(drive_max) <= 1.3, (drive_p995, drive_max)
+    excluded = rows["ticks overpowered"][0]
+    assert 0 < excluded[0] < 1200 * 0.6, excluded
 
 
 @pytest.mark.parametrize("joint", [0, 4])
