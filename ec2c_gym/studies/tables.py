@@ -152,7 +152,12 @@ def main_results(budget: Budget) -> Table:
             "clamped grasp); E2C and EC2C open the door and wipe. EC2C >= E2C on PlugBlind and "
             "Wipe strict, where contact timing matters; on the motion stages (Grasp, Place) "
             "all I/Os are alike. C2C, without the execution, close to E2C. Absolute rates "
-            "below the paper's: 100 state-only demonstrations and a small CPU policy."
+            "below the paper's: 100 state-only demonstrations and a small CPU policy. "
+            "On v5 (written before its rerun, after the v5 ceilings): both plugs stay at the "
+            "floor for every I/O (0-5/60), since the observation-only operator through the "
+            "chunked protocol inserts 18/50 (PlugClear, sync) and 4/50 (PlugBlind) and the "
+            "default MLP from 100 demonstrations inserted 0/20 even with the perception fixed; "
+            "the other columns as on v4 within the training seeds' swing."
         ),
         notes=(
             "Each Microwave stage is scored from where the scripted operator begins it "
@@ -223,7 +228,10 @@ def dynamic_tasks(budget: Budget) -> Table:
             "issue's probe: E alone separated the masses in 80-97 % of windows before them), "
             "E2C may still sort above chance. Sync below the async modes on the moving box; "
             "inpainting at least as good as naive async at 0.1 s latency (2 committed model "
-            "steps). Toss: all I/Os alike (no contact cue), sync lowest."
+            "steps). Toss: all I/Os alike (no contact cue), sync lowest. On v5 (written "
+            "before its rerun): Toss above v4's 0-1/20 a seed but far below its observation-"
+            "only chunked ceilings (sync 21/50, inpainting 33/50), a few landings a seed at "
+            "most; ConveyorSort as on v4 within the training seeds' swing."
         ),
         notes=(
             "The EC2C sync and inpainting rows are one checkpoint trained with committed "
@@ -256,7 +264,9 @@ def horizon_ablation(budget: Budget) -> Table:
         tuple(rows),
         expected=(
             "T_obs 9 no better than 1 on the plug tasks (the history shortcut) and better on "
-            "Weight Sorting, whose mass cue is the mismatch peak during the lift."
+            "Weight Sorting, whose mass cue is the mismatch peak during the lift. On v5 "
+            "(written before its rerun): both plug rows at the floor (0-3/60) at both "
+            "horizons; Weight Sorting as on v4."
         ),
     )
 
