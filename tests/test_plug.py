@@ -180,13 +180,13 @@ def test_insertion_is_judged_in_the_socket_frame():
     assert max(u.task.insertion_depths(u.data, u.record)) == 0.0
 
 
-def test_the_blind_operator_aims_at_the_estimate_and_corrects_after_a_felt_jam():
+def _first_jam_and_episode(correction: str):
+    """Run PlugBlindOperator(correction) on seed 0, noting where each felt jam happened."""
     from ec2c_gym.envs.episode import run_episode
-    from ec2c_gym.teleop import PlugBlindOperator, make_operator
+    from ec2c_gym.teleop import PlugBlindOperator
 
-    assert type(make_operator("EC2C-PlugBlind-v5")) is PlugBlindOperator  # the recording default
     env = gym.make("EC2C-PlugBlind-v5")
-    op = PlugBlindOperator()
+    op = PlugBlindOperator(correction=correction)
     jams = []
     original = op.on_jam
 
@@ -207,10 +207,25 @@ def test_the_blind_operator_aims_at_the_estimate_and_corrects_after_a_felt_jam()
     off = np.linalg.norm((op.estimate - u.task.hole_centre(u.record))[:2])
     assert 0.0015 < off < 0.0045
     # The first jam is felt on the faceplate (the prongs stopped on it, not in the air), before
-    # the side view; the correction then inserts the plug.
+    # any side view.
     assert jams and jams[0][0] is False and abs(jams[0][1]) < 0.002
+    return op, out
+
+
+def test_the_blind_operator_aims_at_the_estimate_and_reaims_after_a_felt_jam():
+    from ec2c_gym.teleop import PlugBlindOperator, make_operator
+
+    made = make_operator("EC2C-PlugBlind-v5")
+    assert type(made) is PlugBlindOperator and made.correction == "reaim"  # the recording default
+    op, out = _first_jam_and_episode("reaim")
+    assert out.success and not op.side_view and op.corrections >= 1
+    assert op.episode_stats()["corrections"] == op.corrections
+
+
+def test_the_side_view_correction_is_kept_as_an_option():
+    op, out = _first_jam_and_episode("side_view")
     assert op.side_view and out.success
-    assert op.corrections == len(jams) and op.episode_stats()["corrections"] == op.corrections
+    assert op.corrections >= 1 and op.episode_stats()["corrections"] == op.corrections
 
 
 def test_the_blind_operator_searches_by_feel_on_request():
@@ -225,13 +240,43 @@ def test_the_blind_operator_searches_by_feel_on_request():
     assert not op.side_view and op.corrections >= 1
 
 
-def _holes_unavailable(env, monkeypatch):
-    """Make the record's true holes unreadable: a correction that reads them fails loudly."""
+def _holes_unavailable(env, monkeypatch, prongs: bool = False):
+    """Make the record's true holes (and with ``prongs`` the true prong tips) unreadable: a
+    correction that reads them fails loudly."""
 
-    def hidden(record):
-        raise AssertionError("the feel correction read the true holes")
+    def hidden(*args):
+        raise AssertionError("the correction read the true holes or prongs")
 
     monkeypatch.setattr(env.unwrapped.task, "hole_centre", hidden)
+    if prongs:
+        monkeypatch.setattr(env.unwrapped.task, "prong_tips", hidden)
+
+
+def _without_wrench(op):
+    """``op`` judging a press with the wrench taken out of its info."""
+    original = op.pressing
+    op.pressing = lambda info, original=original: original(  # type: ignore[method-assign]
+        {k: v for k, v in info.items() if k != "tcp_wrench"}
+    )
+    return op
+
+
+def test_the_reaim_reads_neither_the_holes_nor_the_prongs_nor_the_wrench(monkeypatch):
+    """The re-aim, bare and through the observation, inserts with the true holes, the true
+    prongs and the wrench all unreadable: it has only what a policy's observation holds."""
+    from ec2c_gym.envs.episode import run_episode
+    from ec2c_gym.teleop import PlugBlindOperator, rollout
+    from ec2c_gym.teleop.observed import ObservationOnly
+
+    env = gym.make("EC2C-PlugBlind-v5")
+    _holes_unavailable(env, monkeypatch, prongs=True)
+    for seed in (0, 2):
+        op = _without_wrench(PlugBlindOperator())
+        out = run_episode(env, op, seed)
+        assert out.success and op.corrections >= 1 and op.phase.startswith("reaim"), seed
+    inner = _without_wrench(PlugBlindOperator())
+    assert rollout(env, ObservationOnly(inner), 4, record=False).success
+    assert inner.corrections >= 1
 
 
 def test_the_feel_correction_inserts_without_the_holes_or_the_wrench(monkeypatch):
@@ -241,11 +286,7 @@ def test_the_feel_correction_inserts_without_the_holes_or_the_wrench(monkeypatch
     env = gym.make("EC2C-PlugBlind-v5")
     _holes_unavailable(env, monkeypatch)
     for seed in (0, 2):
-        op = PlugBlindOperator(correction="feel")
-        original = op.pressing
-        op.pressing = lambda info, original=original: original(  # type: ignore[method-assign]
-            {k: v for k, v in info.items() if k != "tcp_wrench"}
-        )
+        op = _without_wrench(PlugBlindOperator(correction="feel"))
         out = run_episode(env, op, seed)
         assert out.success and not op.side_view and op.corrections >= 1, seed
 

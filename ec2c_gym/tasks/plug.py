@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
+import mujoco
 import numpy as np
 
 from ec2c_gym.tasks.base import (
@@ -97,6 +98,8 @@ class PlugTask(Task):
         self.holes = np.array([model.site("hole_neg_x").id, model.site("hole_pos_x").id])
         # The holes in the socket's frame, to place a believed socket under believed holes.
         self.hole_local = model.site_pos[self.holes].copy()
+        # The prong tips in the plug's frame, for the tips of an estimated pose.
+        self.tip_local = model.site_pos[ids].copy()
         self.plug_qvel = free_joint_slices(model, "plug_free")[1]
         self.touch = sensor_adrs(model, "plug_touch_left", "plug_touch_right")
         self.tcp = int(arms[0].tcp_site)
@@ -173,6 +176,13 @@ class PlugTask(Task):
     def prong_tips(self, data: Any) -> np.ndarray:
         """Positions (2, 3) of the two prong tips (m)."""
         return data.site_xpos[self.tips]
+
+    def prong_tips_at(self, plug_pose: np.ndarray) -> np.ndarray:
+        """Positions (2, 3) of the prong tips (m) of the plug at ``plug_pose`` (position 3, unit
+        quaternion 4: an estimate, for instance)."""
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, np.asarray(plug_pose[3:7], dtype=np.float64))
+        return plug_pose[:3] + self.tip_local @ rot.reshape(3, 3).T
 
     def insertion_depths(self, data: Any, record: TaskRecord) -> tuple[float, float]:
         """Depth (m) below the faceplate top of each prong tip inside its hole (0 outside)."""

@@ -7,6 +7,7 @@ from typing import Any, cast
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.tasks.observed import pose
 from ec2c_gym.tasks.plug import (
     FACEPLATE_Z,
     GRASP_OFFSET_M,
@@ -18,7 +19,7 @@ from ec2c_gym.tasks.view import TaskView, task_view
 from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 #: :class:`PlugBlindOperator`'s corrections after a felt jam.
-CORRECTIONS = ("feel", "side_view", "spiral")
+CORRECTIONS = ("reaim", "feel", "side_view", "spiral")
 #: How far (m) the side-view correction lifts the hand after a jam before it realigns: about the
 #: height its first insertion starts from. Starting at 4 mm, the sideways drift with which the
 #: descent begins (about 1 mm) reached the faceplate before the alignment could take it out:
@@ -118,6 +119,10 @@ class PlugOperator(ScriptedOperator):
         operator sees the prongs stop on the faceplate)."""
         return True
 
+    def tips(self, obs: dict[str, Any]) -> np.ndarray:
+        """The prong tips (2, 3) as the operator sees them: the true ones (its view's)."""
+        return self.task.prong_tips(self.view.data)
+
     def on_jam(self) -> None:
         """Called when the prongs jam, before the operator pulls them out and realigns."""
 
@@ -132,7 +137,7 @@ class PlugOperator(ScriptedOperator):
         task, data = self.task, self.view.data
         plug = task.plug_pose(data)[:3]
         hole = self.hole_target(obs)
-        tips = task.prong_tips(data).mean(axis=0)
+        tips = self.tips(obs).mean(axis=0)
         self.timer += 1
         self.cmd[3:5] = 0.0
         # Turn the plug to the socket's yaw once it is lifted clear of its holder.
@@ -210,7 +215,21 @@ class PlugBlindOperator(PlugOperator):
     wrench reads more than ``jam_force_n`` of downward push) triggers a correction, counted in
     ``corrections`` (recorded per episode as ``operator_stats``):
 
-    * ``correction="side_view"`` (the default, the recording operator): lift the prongs clear,
+    * ``correction="reaim"`` (the default, the recording operator): re-aim from where the holes
+      show, with only what a policy's observation holds. It reads the prongs, like the holes,
+      from the task state's estimates (the plug's pose; a policy never sees the true prongs),
+      and feels the jam in the mismatch alone: E_z stalls with the command ``jam_mismatch_m``
+      (4 mm) below it. Then it lifts the hand ``reaim_clear_m`` (26 mm) above where it stopped,
+      so that the prong tips are clear of the 2 cm within which the flange hides the holes,
+      aligns the prongs on the estimate there (at least ``reaim_settle_s``, 0.5 s, for the
+      low-passed estimate to shed the occluded view's error; at most ``reaim_align_s``, 1 s)
+      and keeps that hole estimate as its aim: it descends at ``insert_speed`` steering the
+      estimated prongs onto the kept aim and never reads the occluded holes again. E dropping
+      1 mm below the contact height means the prongs are in: the push goes on. A second jam
+      re-aims again. It is what a chunked policy can do: the 0.9 s descent is about one
+      execution horizon of the paper's protocol (0.75 s), planned from a frame in which the
+      holes show. Held-out seeds: ``docs/operators.md``.
+    * ``correction="side_view"`` (the recording operator until the re-aim): lift the prongs clear,
       realign them on the true holes and push again, from then on watching the prongs as
       :class:`PlugOperator` does (its progress and its ``side_view_jam_s`` jam time). The
       paper's operators had "side views for contact-heavy tasks such as Blind Plug Insertion"
@@ -247,14 +266,16 @@ class PlugBlindOperator(PlugOperator):
       15/20 bare, 6/20 with the human model, 5/20 observation-only; held-out seeds
       from 1,000,000: 19/20, 8/20, 12/20 with v4's per-entry perception, 12/20 bare and 10/20
       observation-only on v5's per-camera model (stick-slip: the plug sticks until the lead
-      beats friction, then jumps a few mm, off the strip). Short of
-      the targets (issue 22: 95 % bare, 90 % observation-only), so it is not the default.
+      beats friction, then jumps a few mm, off the strip).
     """
+
+    # The re-aim's lift is a free motion; its alignment and descent are fine corrections.
+    fine_phases = (("phase", ("align", "insert", "reaim_align", "reaim_descend")),)
 
     def __init__(
         self,
         estimate_s: float = 0.2,
-        correction: str = "side_view",
+        correction: str = "reaim",
         search_pitch_m: float = 0.0015,
         search_speed: float = 0.03,
         search_radius_m: float = 0.006,
@@ -274,9 +295,12 @@ class PlugBlindOperator(PlugOperator):
         feel_drop_m: float = 0.0006,
         jam_mismatch_m: float = 0.004,
         feel_align_s: float = 2.0,
+        reaim_clear_m: float = 0.026,
+        reaim_settle_s: float = 0.5,
+        reaim_align_s: float = 1.0,
         **kwargs: Any,
     ) -> None:
-        if correction == "feel":
+        if correction in ("feel", "reaim"):
             kwargs.setdefault("align_s", feel_align_s)
         super().__init__(jam_s=jam_s, **kwargs)
         self.jam_force_n = jam_force_n
@@ -300,6 +324,9 @@ class PlugBlindOperator(PlugOperator):
         self.feel_press_m = feel_press_m
         self.feel_drop_m = feel_drop_m
         self.jam_mismatch_m = jam_mismatch_m
+        self.reaim_clear_m = reaim_clear_m
+        self.reaim_settle_s = reaim_settle_s
+        self.reaim_align_s = reaim_align_s
 
     def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
         super().reset(env, obs, info)
@@ -309,6 +336,7 @@ class PlugBlindOperator(PlugOperator):
         self.side_view = False
         self.hover_offset: np.ndarray = np.zeros(3)
         self.searches = 0
+        self.reaim: dict[str, Any] | None = None
 
     def hole_target(self, obs: dict[str, Any]) -> np.ndarray:
         a = self.dt / (self.estimate_s + self.dt)
@@ -330,10 +358,19 @@ class PlugBlindOperator(PlugOperator):
         # feel correction reads it off the mismatch: the command runs below a hand that stays.
         if self.side_view:
             return True
-        if self.correction == "feel":
-            sunk = float(info["execution"][2] - info["command"][2])
-            return sunk > self.jam_mismatch_m
+        if self.correction in ("feel", "reaim"):
+            return self._sunk(info)
         return float(info["tcp_wrench"][2]) > self.jam_force_n
+
+    def _sunk(self, info: dict[str, Any]) -> bool:
+        """The command runs ``jam_mismatch_m`` below a hand that stays: pressing, by feel."""
+        return float(info["execution"][2] - info["command"][2]) > self.jam_mismatch_m
+
+    def tips(self, obs: dict[str, Any]) -> np.ndarray:
+        # The re-aim reads the prongs as a policy does: from the plug's estimated pose.
+        if self.correction == "reaim":
+            return self.task.prong_tips_at(pose(obs["task_state"]))
+        return super().tips(obs)
 
     def pull_out(self) -> float:
         if self.side_view:
@@ -352,6 +389,8 @@ class PlugBlindOperator(PlugOperator):
             return self._home(info)
         if self.search is not None:
             return self._feel(info) if self.correction == "feel" else self._slide(info)
+        if self.reaim is not None:
+            return self._reaim(obs, info)
         if self.phase == "insert" and self.timer == 0:
             # Hovering still above the faceplate: the servo's offset with no contact.
             self.hover_offset = np.asarray(
@@ -359,6 +398,9 @@ class PlugBlindOperator(PlugOperator):
             )
         jams = self.retries
         cmd = super().__call__(obs, info)
+        if self.retries > jams and self.correction == "reaim":
+            self._start_reaim(info)
+            return self._reaim(obs, info)
         if self.retries > jams and self.correction == "feel":
             self.retries -= 1
             self.phase = "search"
@@ -372,6 +414,47 @@ class PlugBlindOperator(PlugOperator):
             self.search = {"centre": self.cmd[:2].copy(), "z": z, "angle": 0.0}
             return self._slide(info)
         return cmd
+
+    def _start_reaim(self, info: dict[str, Any]) -> None:
+        self.phase, self.timer = "reaim_lift", 0
+        self.reaim = {"z": float(info["execution"][2]), "ok": 0, "stall": 0, "in": False}
+
+    def _reaim(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        """One tick of the re-aim (see the class docstring): lift clear of the occlusion,
+        align on the estimate and keep it, descend onto the kept aim; a stall re-aims."""
+        r = self.reaim
+        assert r is not None
+        self.timer += 1
+        e_z = float(info["execution"][2])
+        tips = self.tips(obs).mean(axis=0)
+        hole = self.hole_target(obs)  # the estimate follows the view, occluded or not
+        if self.phase == "reaim_lift":
+            top = r["z"] + self.reaim_clear_m + self.hover_offset[2]
+            self.cmd[2] = min(self.cmd[2] + self.speed * self.dt, top)
+            if e_z > r["z"] + self.reaim_clear_m - 0.001:
+                self.phase, self.timer = "reaim_align", 0
+        elif self.phase == "reaim_align":
+            err = hole[:2] - tips[:2]
+            self.cmd[:2] += 0.08 * err
+            r["ok"] = r["ok"] + 1 if np.abs(err).max() < 0.0003 else 0
+            t = self.timer * self.dt
+            if t > self.reaim_settle_s and (r["ok"] > 10 or t > self.reaim_align_s):
+                self.phase, self.timer, r["aim"] = "reaim_lower", 0, hole[:2].copy()
+        else:
+            self.cmd[:2] += 0.03 * (r["aim"] - tips[:2])
+            # Down to 4 mm above the faceplate as a free motion, then at the insertion's speed.
+            if self.phase == "reaim_lower" and e_z < r["z"] + 0.004:
+                self.phase = "reaim_descend"
+            fast = self.phase == "reaim_lower"
+            step = (self.speed * 0.3 if fast else self.insert_speed) * self.dt
+            self.cmd[2] = max(r["z"] - 0.02 - self.push_depth, self.cmd[2] - step)
+            r["in"] = r["in"] or e_z < r["z"] - 0.001
+            r["stall"] = r["stall"] + 1 if not r["in"] and self._sunk(info) else 0
+            if r["stall"] > self.jam_ticks:  # on the faceplate again: re-aim from here
+                self.corrections += 1
+                self.retries += 1
+                self._start_reaim(info)
+        return self.cmd.copy()
 
     def _slide(self, info: dict[str, Any]) -> np.ndarray:
         s = self.search
