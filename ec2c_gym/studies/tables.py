@@ -157,14 +157,19 @@ def main_results(budget: Budget) -> Table:
             "floor for every I/O (0-5/60), since the observation-only operator through the "
             "chunked protocol inserts 18/50 (PlugClear, sync) and 4/50 (PlugBlind) and the "
             "default MLP from 100 demonstrations inserted 0/20 even with the perception fixed; "
-            "the other columns as on v4 within the training seeds' swing."
+            "the other columns as on v4 within the training seeds' swing. PlugBlind, "
+            "recorded by the re-aiming operator (written after its 10-seed pilots, before its "
+            "50-seed ceilings and this table): still at the floor (0-5/60), EC2C at most a "
+            "few above E2C: the re-aim keeps an aim taken above the occlusion, which a T_obs 1 "
+            "policy that sees only the occluded estimate during the descent cannot hold."
         ),
         notes=(
             "Each Microwave stage is scored from where the scripted operator begins it "
             "(start_stage), as the paper scores the stages independently. The PlugBlind "
             "demonstrations come from PlugBlindOperator: it aims at the policy's estimate, "
-            "feels the jam on the faceplate and corrects with a side view, as the paper's "
-            "operators did."
+            "feels the jam on the faceplate in the mismatch and re-aims from where the holes "
+            "show (until v5's rerun: it corrected with a side view, as the paper's operators "
+            "did)."
         ),
     )  # fmt: skip
 
