@@ -86,7 +86,10 @@ EXPECTED = (
     "angle is now a joint angle with jitter only); the human model costs ConveyorSort about a "
     "third (it judges the mass while the delayed hand still rises); chunked no better than "
     "60 Hz: Toss inpaint near 100 %, sync about 80 % (a 0.1 s hold in the last 0.17 s before "
-    "the release spoils the throw)."
+    "the release spoils the throw). PlugBlind's row rerun with the re-aiming operator (written "
+    "after its 10-seed pilots, before the 50-seed cells): near 100 % at 60 Hz, privileged and "
+    "observed, about 80 % with the human model; privileged chunked near 100 %; observed "
+    "chunked as low as PlugClear's (the same one-frame plug-to-hole error at the insertion)."
 )
 NOTES = (
     "observed = the EC observation with the task state (obs_mode EC, T_obs 1, camera "
