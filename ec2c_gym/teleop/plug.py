@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, cast
+from typing import Any, ClassVar, cast
 
 import gymnasium as gym
 import numpy as np
@@ -65,7 +65,9 @@ class PlugOperator(ScriptedOperator):
     """
 
     transit_phases = (("phase", ("approach", "carry"), 0),)
-    fine_phases = (("phase", ("align", "insert")),)
+    fine_phases: ClassVar[tuple[tuple[str, tuple[str, ...]], ...]] = (
+        ("phase", ("align", "insert")),
+    )
 
     def __init__(
         self,
@@ -270,7 +272,9 @@ class PlugBlindOperator(PlugOperator):
     """
 
     # The re-aim's lift is a free motion; its alignment and descent are fine corrections.
-    fine_phases = (("phase", ("align", "insert", "reaim_align", "reaim_descend")),)
+    fine_phases: ClassVar[tuple[tuple[str, tuple[str, ...]], ...]] = (
+        ("phase", ("align", "insert", "reaim_align", "reaim_descend")),
+    )
 
     def __init__(
         self,
