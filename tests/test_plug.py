@@ -303,7 +303,7 @@ def test_the_feel_correction_works_through_the_observation(monkeypatch):
 
 
 def test_square_spiral_sweeps_strips_along_the_axes():
-    from ec2c_gym.teleop.plug import square_spiral
+    from ec2c_gym.teleop.plug_blind import square_spiral
 
     corners = square_spiral(0.001, 0.004)
     legs = np.diff(corners, axis=0)

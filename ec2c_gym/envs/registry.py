@@ -66,7 +66,7 @@ _ENTRIES = (
     EnvEntry(
         PLUG_BLIND,
         PlugBlindEnv,
-        "ec2c_gym.teleop.plug:PlugBlindOperator",
+        "ec2c_gym.teleop.plug_blind:PlugBlindOperator",
         "Grasp the flanged plug and insert it into the socket.",
     ),
     EnvEntry(
