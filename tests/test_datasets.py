@@ -98,7 +98,7 @@ def test_episode_metadata(recorded):
             "payload_mass": 0.0,
         }
         assert m["object_masses"]["plug_mass"] == pytest.approx(0.04)
-        assert m["operator"] == "PlugOperator"
+        assert m["operator"] == "PlugOperator" and m["operator_settings"] == {}
         assert m["human_model"]["episode"]["seed"] == m["seed"]
         assert "delay_range_s" in m["human_model"]["config"]
 
@@ -208,10 +208,11 @@ def test_a_vector_recording_equals_the_single_env_one(tmp_path, recorded):
     vector = record(ENV, 3, tmp_path / "vec", part_size=2, num_envs=2, progress=False)
     assert vector.seeds == [m["seed"] for m in load_episode_metadata(recorded)]
     assert _files(tmp_path / "vec") == _files(recorded)
-    # PlugBlind: episodes fail and end at different ticks, so they finish out of seed order.
+    # PlugBlind: episodes fail and end at different ticks, so they finish out of seed order
+    # (from seed 2: the human model's seed 4 runs out of time).
     blind = "EC2C-PlugBlind-v5"
-    single = record(blind, 3, tmp_path / "b1", progress=False)
-    three = record(blind, 3, tmp_path / "b3", num_envs=3, progress=False)
+    single = record(blind, 3, tmp_path / "b1", seed=2, progress=False)
+    three = record(blind, 3, tmp_path / "b3", seed=2, num_envs=3, progress=False)
     assert single.tried > 3 and three.seeds == single.seeds
     assert _files(tmp_path / "b3") == _files(tmp_path / "b1")
 

@@ -311,3 +311,20 @@ def test_square_spiral_sweeps_strips_along_the_axes():
     assert np.abs(corners).max() > 0.004 and np.allclose(
         np.abs(legs).sum(1)[:4], [1e-3, 1e-3, 2e-3, 2e-3]
     )
+
+
+def test_the_blind_operators_correction_is_recorded_with_each_episode():
+    from ec2c_gym.datasets.simulate import simulate_episode
+    from ec2c_gym.teleop import PlugBlindOperator
+    from ec2c_gym.teleop.human import HumanOperator
+    from ec2c_gym.teleop.observed import ObservationOnly
+
+    assert PlugBlindOperator().settings() == {"correction": "reaim"}
+    assert HumanOperator(PlugBlindOperator(correction="feel")).settings() == {"correction": "feel"}
+    assert ObservationOnly(PlugBlindOperator(correction="spiral")).settings()["correction"] == (
+        "spiral"
+    )
+    env = gym.make("EC2C-PlugBlind-v5", max_episode_steps=30)
+    meta = simulate_episode(env, PlugBlindOperator(correction="side_view"), 0)["meta"]
+    assert meta["operator"] == "PlugBlindOperator"
+    assert meta["operator_settings"] == {"correction": "side_view"}

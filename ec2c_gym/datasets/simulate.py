@@ -100,6 +100,7 @@ def _meta(
         "payload_mass": float(controller.payload_mass),
         "object_masses": task.episode_params(episode.record),
         "operator": operator.name,
+        "operator_settings": operator.settings(),
         "operator_stats": operator.episode_stats(),
         "human_model": operator.episode_params(),
     }

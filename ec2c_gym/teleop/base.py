@@ -61,6 +61,11 @@ class ScriptedOperator:
         """Counts of the episode so far worth recording (retries, corrections); none here."""
         return {}
 
+    def settings(self) -> dict[str, Any]:
+        """The operator's choices worth recording beside its name (JSON-ready: PlugBlind's
+        correction); none here."""
+        return {}
+
     @property
     def name(self) -> str:
         """The scripted operator's class name, as recordings name it (a model of a person

@@ -319,6 +319,9 @@ class HumanOperator(ScriptedOperator):
     def name(self) -> str:
         return self.inner.name
 
+    def settings(self) -> dict[str, Any]:
+        return self.inner.settings()
+
     def episode_params(self) -> dict[str, Any]:
         """Configuration, sampled values and events of the current episode (JSON-ready)."""
         if self.params is None:

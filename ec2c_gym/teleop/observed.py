@@ -58,6 +58,9 @@ class ObservationOnly(ScriptedOperator):
     def name(self) -> str:
         return self.inner.name
 
+    def settings(self) -> dict[str, Any]:
+        return self.inner.settings()
+
     def episode_params(self) -> dict[str, Any] | None:
         return self.inner.episode_params()
 

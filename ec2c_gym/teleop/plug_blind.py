@@ -379,5 +379,8 @@ class PlugBlindOperator(PlugOperator):
         self.cmd[2] = max(self.cmd[2], float(info["execution"][2]) - 0.02 - self.push_depth)
         return self.cmd.copy()
 
+    def settings(self) -> dict[str, Any]:
+        return {"correction": self.correction}
+
     def episode_stats(self) -> dict[str, int]:
         return {**super().episode_stats(), "corrections": self.corrections}
