@@ -89,7 +89,7 @@ def measure(
     mujoco.set_mjcb_control(probe)
     try:
         for _ in range(steps):
-            probe.take(u.data)
+            probe.take(u.data)  # drops what a reset's forward passes flagged
             _, _, terminated, truncated, _ = env.step(env.action_space.sample())
             overpowered.append(probe.take(u.data))
             target = u.data.ctrl[ctrl].copy()

@@ -165,7 +165,8 @@ def test_a_recording_revision_renames_that_tasks_cells_only(tmp_path, monkeypatc
 
     plug, sort = Demos("EC2C-PlugBlind-v5", 3), Demos("EC2C-ConveyorSort-v5", 3)
     before = [x.folder(tmp_path) for x in (plug, sort, Trial(Policy(plug, "EC2C")))]
-    revisions = {**cells.RECORDING_REVISIONS, "EC2C-PlugBlind-v5": 3}
+    bumped = cells.RECORDING_REVISIONS["EC2C-PlugBlind-v5"] + 1
+    revisions = {**cells.RECORDING_REVISIONS, "EC2C-PlugBlind-v5": bumped}
     monkeypatch.setattr(cells, "RECORDING_REVISIONS", revisions)
     after = [x.folder(tmp_path) for x in (plug, sort, Trial(Policy(plug, "EC2C")))]
     assert after[0] != before[0] and after[2] != before[2]  # the demos and what they made

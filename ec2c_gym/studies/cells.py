@@ -59,7 +59,8 @@ def _settings(value: Any) -> Any:
 #: scripted operator's behaviour), so a cache never serves demonstrations of the old one; a
 #: revision above 1 is part of the key of its demonstrations and of everything made from them.
 #: 2: PlugBlind recorded by PlugBlindOperator, and PlugOperator backing off after a jam.
-RECORDING_REVISIONS: dict[str, int] = {PLUG_CLEAR: 2, PLUG_BLIND: 2}
+#: 3: PlugBlindOperator re-aims after the jam instead of taking a side view.
+RECORDING_REVISIONS: dict[str, int] = {PLUG_CLEAR: 2, PLUG_BLIND: 3}
 
 
 def _key(obj: Any) -> str:
