@@ -77,7 +77,8 @@ def test_beliefs_are_estimates_not_the_truth_under_the_camera():
     u, view = env.unwrapped, BeliefView(env)
     obs, _ = env.reset(seed=3)
     view.observe(obs, first=True)
-    t, s = u.task, obs["task_state"]
+    t, s = u.task, u.task.perceived(obs)
+    assert not np.allclose(s[:10], obs["task_state"][:10])  # the hand moved the estimates
     np.testing.assert_allclose(t.plug_pose(view.data)[:3], s[:3])
     np.testing.assert_allclose(t.hole_centre(view.record), s[7:10])
     assert np.abs(t.plug_pose(view.data)[:3] - t.plug_pose(u.data)[:3]).max() > 1e-4
@@ -131,7 +132,7 @@ def test_observed_start_plans_on_the_beliefs():
     policy.reset(env, obs, info)
     plan = policy._plan_env
     t = u.task
-    np.testing.assert_allclose(t.object_position(plan.data), obs["task_state"][:3])
+    np.testing.assert_allclose(t.object_position(plan.data), t.perceived(obs)[:3])
     assert not plan.record.heavy  # resting on the belt: nothing shows the mass yet
     assert not np.any(plan.get_state().noise)
     chunk = policy(obs)

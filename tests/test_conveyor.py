@@ -18,7 +18,7 @@ from ec2c_gym.tasks.conveyor import (
 from ec2c_gym.teleop import ConveyorOperator, rollout
 from ec2c_gym.teleop.conveyor import lift_mismatch
 
-ENV_ID = "EC2C-ConveyorSort-v5"
+ENV_ID = "EC2C-ConveyorSort-v6"
 EPISODES = 50
 
 
@@ -196,7 +196,7 @@ def test_reset_randomises_the_start_along_and_across_the_belt():
     for seed in range(30):
         obs, _ = env.reset(seed=seed)
         starts.append(env.unwrapped.task.object_position(env.unwrapped.data))
-        np.testing.assert_allclose(obs["task_state"][10:], [*LIGHT_BIN, *HEAVY_BIN])
+        np.testing.assert_allclose(obs["task_state"][10:16], [*LIGHT_BIN, *HEAVY_BIN])
     starts = np.array(starts)
     assert START_Y_RANGE[0] <= starts[:, 1].min() and starts[:, 1].max() <= START_Y_RANGE[1]
     assert np.abs(starts[:, 0] - 0.32).max() <= LATERAL_RANGE + 1e-12

@@ -36,8 +36,8 @@ def expected_estimate(u, true: np.ndarray, jitter: np.ndarray, calibration: np.n
         r, o = u.data.cam_xmat[cam].reshape(3, 3), u.data.cam_xpos[cam]
         omega, shift = r @ calibration[slot, :3], r @ calibration[slot, 3:]
         x = out[at : at + size]
-        if kind in "ps":
-            p = np.array([*x[:2], x[2] if kind == "p" else _surface_z(u)])
+        if kind in "psh":
+            p = np.array([*x[:2], x[2] if kind != "s" else _surface_z(u)])
             x += (shift + np.cross(omega, p - o))[:size]
         elif kind == "q":
             turn, angle = np.empty(4), np.linalg.norm(omega)
@@ -91,7 +91,7 @@ def test_the_jitter_and_the_calibration_follow_the_camera_models():
     np.testing.assert_allclose(spread, u.task.noise_std, rtol=0.1, atol=0.0)
     head = CAMERAS["head"]
     assert u.task.noise_std[0] == head.position_m and u.task.noise_std[7] == head.velocity_m_s
-    assert not u.task.noise_std[10:].any()
+    assert not u.task.noise_std[10:16].any() and u.task.noise_std[16] == head.position_m
     # The calibration: rotation then translation, per camera axis.
     np.testing.assert_allclose(np.std(errors, axis=0), u.task.calibration_std[0], rtol=0.2)
     with pytest.raises(ValueError, match="perception"):
@@ -122,7 +122,10 @@ def test_plug_and_hole_seen_together_are_as_accurate_as_the_jitter():
     jitter = CAMERAS["wrist"].position_m * np.sqrt(2)
     rel_std, abs_std = np.std(relative, axis=0), np.std(absolute, axis=0)
     assert np.all(rel_std < 1.5 * jitter) and np.all(rel_std > 0.6 * jitter), rel_std
-    assert np.all(abs_std > 2.5 * rel_std), (abs_std, rel_std)
+    # The absolute error's std: the 1 mm translation, the 0.3 degree rotation across the
+    # camera's 5-10 cm to the plug and the jitter, about 1.15 mm, 2.7 times the relative one;
+    # 50 seeds estimate each std to about 10 %.
+    assert np.all(abs_std > 2.0 * rel_std), (abs_std, rel_std)
 
 
 def test_one_cameras_error_is_shared_by_what_it_sees():
@@ -145,13 +148,13 @@ def test_one_cameras_error_is_shared_by_what_it_sees():
 class TwoCameraToss(TossTask):
     """Toss with its bin declared as the wrist camera's (a test of two cameras' errors)."""
 
-    state_kinds: ClassVar[str] = "head:pppqqqqvvv wrist:ppp"
+    state_kinds: ClassVar[str] = "head:pppqqqqvvv wrist:ppp head:hhh"
 
 
 def test_cameras_and_episodes_have_independent_errors():
     env = TossEnv(task=TwoCameraToss())
     assert env.task.view.cameras == ("head", "wrist")
-    assert env.task.view.slots == (0,) * 10 + (1,) * 3
+    assert env.task.view.slots == (0,) * 10 + (1,) * 3 + (0,) * 3
     draws, cube, bin_ = [], [], []
     env.reset(seed=0)
     for _ in range(300):  # episodes of one generator, one after the other
@@ -216,8 +219,10 @@ def test_bad_camera_models_and_declarations_are_rejected_naming_the_problem():
         parse_view(("head", "ppp"), 3)
     with pytest.raises(ValueError, match="groups of 4"):
         parse_view("head:qqq", 3)
-    with pytest.raises(ValueError, match="'h' in"):
-        parse_view("wrist:ppph", 4)
+    with pytest.raises(ValueError, match="'w' in"):
+        parse_view("wrist:pppw", 4)
+    with pytest.raises(ValueError, match="hand groups"):
+        parse_view("head:hhhppp", 6)
     with pytest.raises(ValueError, match="camera:letters"):
         parse_view("pppqqqq", 7)
     with pytest.raises(ValueError, match="'eye'"):
@@ -227,7 +232,7 @@ def test_bad_camera_models_and_declarations_are_rejected_naming_the_problem():
     assert parse_view("left/wrist:ppp head:z", 4).cameras == ("left/wrist", "head")
 
     class NoSuchCamera(TossTask):
-        state_kinds: ClassVar[str] = "left/head:pppqqqqvvvppp"
+        state_kinds: ClassVar[str] = "left/head:pppqqqqvvvppphhh"
 
     with pytest.raises(ValueError, match="'left/head' is not in the model"):
         TossEnv(task=NoSuchCamera())
@@ -250,3 +255,50 @@ def test_the_perception_error_script_measures_the_plug_to_hole_error():
         rows[name.strip()] = [float(v) for v in values]
     assert set(rows) == {"plug", "hole", "plug - hole"}
     assert max(rows["plug - hole"]) < min(min(rows["plug"]), min(rows["hole"]))
+
+
+def test_every_camera_ends_with_the_grippers_it_sees():
+    for env_id in ENV_IDS:
+        task = gym.make(env_id).unwrapped.task
+        arms = len(task.arm_prefixes)
+        hands = task.view.hands
+        assert [arm for _, _, arm in hands] == list(range(arms)) * len(task.view.cameras)
+        assert hands[-1][0] + 3 == task.task_state_dim
+        assert task.view.kinds.endswith("h" * 3 * arms)
+
+
+def test_each_point_is_moved_by_the_error_of_the_hand_seen_nearest_it():
+    view = parse_view("head:pppssxhhhhhh", 12)
+    assert view.hands == ((6, 0, 0), (9, 0, 1))
+    tcp = np.array([[0.3, 0.2, 0.1], [0.3, -0.2, 0.1]])
+    left_error, right_error = np.array([0.004, 0.0, 0.001]), np.array([-0.002, 0.003, 0.0])
+    state = np.array(
+        [0.32, -0.18, 0.05, 0.29, 0.21, 7.0, *(tcp[0] + left_error), *(tcp[1] + right_error)]
+    )
+    out = view.relative_to_hands(state, tcp)
+    np.testing.assert_allclose(out[:3], state[:3] - right_error, atol=1e-15)
+    np.testing.assert_allclose(out[3:5], state[3:5] - left_error[:2], atol=1e-15)
+    np.testing.assert_array_equal(out[5:], state[5:])  # the exact entry and the hands stay
+    alone = parse_view("head:ppp", 3)
+    np.testing.assert_array_equal(alone.relative_to_hands(state[:3], tcp), state[:3])
+
+
+def test_the_hand_seen_beside_an_object_cancels_the_cameras_calibration():
+    """Toss's cube held 3 cm under the TCP: the head camera's estimate is off by its
+    calibration (about 10 mm); perceived against the seen gripper, by the jitter of the two
+    and the rotation error across 3 cm."""
+    env = gym.make("EC2C-Toss-v6")
+    u = env.unwrapped
+    raw, seen = [], []
+    for seed in range(20):
+        _, info = env.reset(seed=seed)
+        q = u.task.cube_qpos
+        u.data.qpos[q.start : q.start + 3] = u.data.site_xpos[u.arms[0].tcp_site] - [0, 0, 0.03]
+        u.data.qvel[:] = 0.0
+        mujoco.mj_forward(u.model, u.data)
+        obs, *_ = env.step(info["command"])
+        true = u.task.task_state(u.data, u.record)[:3]
+        raw.append(np.linalg.norm(obs["task_state"][:3] - true))
+        seen.append(np.linalg.norm(u.task.perceived(obs)[:3] - true))
+    assert np.mean(raw) > 0.006
+    assert np.mean(seen) < 0.35 * np.mean(raw)

@@ -29,7 +29,7 @@ from ec2c_gym.policies.train import TrainError, train
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v5"
+ENV = "EC2C-PlugClear-v6"
 
 
 @pytest.fixture(scope="module")

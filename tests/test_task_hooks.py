@@ -14,7 +14,7 @@ from ec2c_gym.tasks.base import arms_config, hook_fields
 
 
 def _plug():
-    env = gym.make("EC2C-PlugClear-v5")
+    env = gym.make("EC2C-PlugClear-v6")
     env.reset(seed=0)
     return env.unwrapped
 
@@ -27,11 +27,14 @@ def test_config_errors_name_the_key():
     # The view is checked in the core too: a bad letter, a split group, a camera not named.
     kinds = list(config["view_kinds"])
     with pytest.raises(_core.CoreError, match=r"view_kinds\[10\]"):
-        _core.TaskHooks("plug", {**config, "view_kinds": [*kinds[:10], ord("h")]})
+        _core.TaskHooks("plug", {**config, "view_kinds": [*kinds[:10], ord("w"), *kinds[11:]]})
     with pytest.raises(_core.CoreError, match=r"entries 7\.\.10"):
-        _core.TaskHooks("plug", {**config, "view_kinds": [*kinds[:9], ord("z"), ord("z")]})
+        bad = [*kinds[:9], ord("z"), ord("z"), *kinds[11:]]
+        _core.TaskHooks("plug", {**config, "view_kinds": bad})
+    with pytest.raises(_core.CoreError, match="hand groups"):
+        _core.TaskHooks("plug", {**config, "view_kinds": [*kinds[:10], *kinds[11:], kinds[10]]})
     with pytest.raises(_core.CoreError, match="view_slots"):
-        _core.TaskHooks("plug", {**config, "view_slots": [1] * 11})
+        _core.TaskHooks("plug", {**config, "view_slots": [1] * 14})
     with pytest.raises(_core.ShapeError, match="view_slots"):
         _core.TaskHooks("plug", {**config, "view_slots": [0] * 10})
     missing = {k: v for k, v in config.items() if k != "insert_depth"}
@@ -111,7 +114,7 @@ def test_tick_rejects_bad_input_and_changes_nothing():
 
 
 def test_tick_takes_its_settings_by_name():
-    env = gym.make("EC2C-PlugClear-v5")
+    env = gym.make("EC2C-PlugClear-v6")
     env.reset(seed=0)
     u = env.unwrapped
     with pytest.raises(TypeError):
@@ -121,7 +124,7 @@ def test_tick_takes_its_settings_by_name():
 
 
 def test_record_fields_read_as_their_kind_and_write_through():
-    env = gym.make("EC2C-Wipe-v5")
+    env = gym.make("EC2C-Wipe-v6")
     env.reset(seed=3)
     record = env.unwrapped.record
     assert isinstance(record.n_left, int) and record.n_left == record.n_marks > 0
@@ -141,7 +144,7 @@ def test_record_fields_read_as_their_kind_and_write_through():
 
 
 def test_microwave_latch_is_a_mechanism_of_the_compiled_update():
-    env = gym.make("EC2C-Microwave-v5")
+    env = gym.make("EC2C-Microwave-v6")
     env.reset(seed=0)
     u = env.unwrapped
     task = u.task

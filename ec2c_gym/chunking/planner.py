@@ -28,9 +28,8 @@ import numpy as np
 from ec2c_gym import _core
 from ec2c_gym.chunking.report import EpisodeReport, motion_jerk
 from ec2c_gym.chunking.runner import MODES, ChunkRunner
-from ec2c_gym.envs.beliefs import believe_state
+from ec2c_gym.envs.beliefs import believe_state, observed, perceived
 from ec2c_gym.robot.config import check_int
-from ec2c_gym.tasks.observed import Observed
 from ec2c_gym.teleop.base import ScriptedOperator, rollout
 from ec2c_gym.teleop.lookup import operator_class
 
@@ -56,10 +55,14 @@ class ObservedStart(TrueStart):
     (:func:`ec2c_gym.envs.beliefs.believe_state`; the observation-only planner)."""
 
     def reset(self, obs: dict[str, Any]) -> None:
-        self.first = np.asarray(obs["task_state"], dtype=np.float64).copy()
+        self.first_obs = obs
+        self.first: np.ndarray | None = None
 
     def __call__(self, env: EC2CEnv, plan_env: EC2CEnv, obs: dict[str, Any]) -> None:
-        believe_state(env, plan_env, Observed.of(obs, self.first))
+        if self.first is None:
+            # The reset's observation, perceived once by the env it belongs to.
+            self.first = perceived(env, self.first_obs)
+        believe_state(env, plan_env, observed(env, obs, self.first))
 
 
 class OperatorChunkPolicy:

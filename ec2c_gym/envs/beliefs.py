@@ -25,7 +25,7 @@ import numpy as np
 from ec2c_gym.envs.views import EnvView
 from ec2c_gym.robot.constants import WRENCH_DIM
 from ec2c_gym.tasks.base import Task, TaskRecord
-from ec2c_gym.tasks.observed import Observed, felt_force
+from ec2c_gym.tasks.observed import Observed, check, felt_force
 
 if TYPE_CHECKING:
     from ec2c_gym.envs.base import EC2CEnv
@@ -52,9 +52,9 @@ class BeliefView(EnvView):
         the episode). Returns the belief hook's input."""
         env, m, d = self._env, self._env.model, self._data
         if first or self._first is None:
-            self._first = np.asarray(obs["task_state"], dtype=np.float64).copy()
+            self._first = perceived(env, obs)
             mujoco.mj_resetDataKeyframe(m, d, env.scene.home_key)
-        seen = Observed.of(obs, self._first)
+        seen = observed(env, obs, self._first)
         record = self._record = env.task.new_record()
         env.task.believe(m, d, record, seen)
         mujoco.mj_kinematics(m, d)
@@ -75,6 +75,25 @@ class BeliefView(EnvView):
         if self._record is None:
             raise RuntimeError("the belief view has observed nothing yet")
         return self._record
+
+
+def perceived(env: EC2CEnv, obs: dict[str, Any]) -> np.ndarray:
+    """``obs``'s task state as an observer uses it: :meth:`~ec2c_gym.tasks.base.Task.perceived`
+    (each camera's calibration cancelled near the grippers it sees) under the camera model; as
+    it is under ``perception="exact"``, where there is no calibration to cancel and the hands
+    would only add the encoders' error. ``ValueError`` if ``obs`` lacks E, C or the task
+    state."""
+    check(obs)
+    if env.obs_config.perception == "exact":
+        return np.array(obs["task_state"], dtype=np.float64)
+    return env.task.perceived(obs)
+
+
+def observed(env: EC2CEnv, obs: dict[str, Any], first_state: np.ndarray) -> Observed:
+    """The belief input of ``obs`` (:class:`~ec2c_gym.tasks.observed.Observed`, ``ValueError``
+    if it lacks E, C or the task state), its task state :func:`perceived`; ``first_state`` is
+    the reset observation's, perceived likewise."""
+    return dataclasses.replace(Observed.of(obs, first_state), task_state=perceived(env, obs))
 
 
 def observed_info(seen: Observed, task: Task, n_arms: int) -> dict[str, Any]:
@@ -115,4 +134,4 @@ def believe_state(env: EC2CEnv, plan_env: EC2CEnv, seen: Observed) -> None:
     )
 
 
-__all__ = ["BeliefView", "believe_state", "observed_info"]
+__all__ = ["BeliefView", "believe_state", "observed", "observed_info", "perceived"]

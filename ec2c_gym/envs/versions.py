@@ -6,6 +6,13 @@ import textwrap
 
 #: The changes every task shares, newest first; each env's docstring ends with them.
 SHARED_HISTORY: dict[str, str] = {
+    "v6": "the task state ends with the gripper as each camera sees it: every arm's TCP that "
+    "the camera sees, with the camera's calibration error and jitter (three entries an arm "
+    "and camera, kind ``h``), so that an observer can cancel the calibration near the hand as "
+    "a camera policy does (``Task.perceived``); the observation-only operators read their "
+    "beliefs through it. Physics, rewards and the meaning of the earlier entries of the task "
+    "state are as in v5; a seed's scene is too, its observation noise is not (the jitter "
+    "table is wider, and the calibration is drawn after it).",
     "v5": "the arm's drives: each joint's servo is a MuJoCo ``dcmotor`` with the motors' "
     "reflected rotor inertia (armature 0.032 kg m^2 on joints 1-3, 0.0018 on joints 4-6; was "
     "0.01), the driver's velocity limit as a torque-speed envelope at the rated joint speeds "

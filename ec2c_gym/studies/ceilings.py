@@ -89,7 +89,14 @@ EXPECTED = (
     "the release spoils the throw). PlugBlind's row rerun with the re-aiming operator (written "
     "after its 10-seed pilots, before the 50-seed cells): near 100 % at 60 Hz, privileged and "
     "observed, about 80 % with the human model; privileged chunked near 100 %; observed "
-    "chunked as low as PlugClear's (the same one-frame plug-to-hole error at the insertion)."
+    "chunked as low as PlugClear's (the same one-frame plug-to-hole error at the insertion). "
+    "v6 (the grippers as the cameras see them; the observers read the task state through "
+    "Task.perceived), written before its 50-seed run after 12-seed pilots of the observed "
+    "chunked columns (seeds from 900,000): the 60 Hz and privileged columns as on v5; observed "
+    "chunked near the privileged chunked on ConveyorSort, Wipe, Toss and Microwave (pilots "
+    "11-12/12, Toss sync 8/12 as its privileged sync), since the head camera's calibration was "
+    "their whole gap; PlugClear above v5's third (pilots 7/12 sync, 10/12 inpaint), still "
+    "limited by the one-frame plug-to-hole jitter; PlugBlind as low as on v5."
 )
 NOTES = (
     "observed = the EC observation with the task state (obs_mode EC, T_obs 1, camera "

@@ -235,6 +235,23 @@ class Task:
         }
         self._record_sizes = {v: sum(f[2] for f in layout[v]) for v in ("params", "live")}
         self.hooks = hooks
+        scratch = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, scratch)
+        #: Each arm's base in the world: position (3) and rotation (3, 3); E is in that frame.
+        self.arm_bases = tuple(
+            (scratch.xpos[a.base_body].copy(), scratch.xmat[a.base_body].reshape(3, 3).copy())
+            for a in arms
+        )
+
+    def perceived(self, obs: dict[str, Any]) -> np.ndarray:
+        """The observation's task state with each camera's calibration cancelled as far as the
+        hands it sees allow (:meth:`~ec2c_gym.tasks.perception.StateView.relative_to_hands`,
+        the hands' true positions from the latest E): what an observer makes of the estimates
+        of objects and grippers seen together."""
+        latest = np.asarray(obs["execution"], dtype=np.float64)[-1]
+        bases = enumerate(self.arm_bases)
+        tcp = np.array([p + r @ latest[7 * a : 7 * a + 3] for a, (p, r) in bases])
+        return self.view.relative_to_hands(np.asarray(obs["task_state"], dtype=np.float64), tcp)
 
     def resolve(self, model: Any, arms: list[Any]) -> None:
         """Resolve the names the task's Python hooks and accessors use to ids."""

@@ -58,10 +58,11 @@ class ConveyorSortTask(Task):
 
     kind: ClassVar[str] = "conveyor"
     xml_file: ClassVar[str] = "tasks/conveyor_sort.xml"
-    task_state_dim: ClassVar[int] = 16
+    task_state_dim: ClassVar[int] = 19
     #: The head camera tracks the box on the belt (position, quaternion, velocity from its
-    #: track); the bins are fixtures the experimenter placed and measured: exact.
-    state_kinds: ClassVar[str] = "head:pppqqqqvvvxxxxxx"
+    #: track); the bins are fixtures the experimenter placed and measured: exact. Then the
+    #: gripper as the head camera sees it (its TCP).
+    state_kinds: ClassVar[str] = "head:pppqqqqvvvxxxxxxhhh"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "placed", "sorted")
     episode_s: ClassVar[float] = 10.0
     reward_weights: ClassVar[dict[str, float]] = {

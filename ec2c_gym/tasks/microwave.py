@@ -49,12 +49,13 @@ class MicrowaveTask(Task):
     kind: ClassVar[str] = "microwave"
     xml_file: ClassVar[str] = "tasks/microwave.xml"
     arm_prefixes: ClassVar[tuple[str, ...]] = ("left/", "right/")
-    task_state_dim: ClassVar[int] = 9
+    task_state_dim: ClassVar[int] = 15
     #: The scene's head camera (fixed to the world between the two arms, so one calibration for
     #: the whole scene, not one per arm's base) sees the object's pose and the door; the door's
     #: angle is read against the oven in the same image (a joint angle: the rotation error turns
-    #: both alike). The button's depth stays exact, as the per-entry model had it.
-    state_kinds: ClassVar[str] = "head:pppqqqqxj"
+    #: both alike). The button's depth stays exact, as the per-entry model had it. Then both
+    #: grippers as the head camera sees them (left TCP, right TCP).
+    state_kinds: ClassVar[str] = "head:pppqqqqxjhhhhhh"
     stage_names: ClassVar[tuple[str, ...]] = ("open", "grasp", "place", "close")
     episode_s: ClassVar[float] = 30.0
     reward_weights: ClassVar[dict[str, float]] = {

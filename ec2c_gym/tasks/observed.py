@@ -1,8 +1,9 @@
 """What one observation shows of a task: the input of a task's belief hook.
 
 :class:`Observed` holds the latest task state (the camera's estimate, with whatever noise the
-env's perception draws), the first one of the episode, and the proprioceptive windows E and C
-(``obs["execution"]``, ``obs["command"]``: T_obs rows, 7 per arm). A task's
+env's perception draws; the observation-only views hand it over as the observer perceives it,
+:func:`ec2c_gym.envs.beliefs.perceived`), the first one of the episode, and the proprioceptive
+windows E and C (``obs["execution"]``, ``obs["command"]``: T_obs rows, 7 per arm). A task's
 :meth:`~ec2c_gym.tasks.base.Task.believe` writes what these imply into a scratch ``MjData`` and
 record, so that the task's accessors read beliefs (:class:`ec2c_gym.envs.beliefs.BeliefView`).
 :func:`felt_force` is the force the servo's offset implies: the mismatch C - E along z through
@@ -33,11 +34,7 @@ class Observed:
     def of(cls, obs: dict[str, Any], first_state: np.ndarray) -> Observed:
         """The belief input of an observation (``ValueError`` if it lacks E, C or the task
         state: the observation-only operators need the EC observation with the task state)."""
-        missing = [k for k in ("task_state", "execution", "command") if k not in obs]
-        if missing:
-            raise ValueError(
-                f"an observation-only view needs obs keys {missing} (obs_mode 'EC', task_state)"
-            )
+        check(obs)
         return cls(
             np.asarray(obs["task_state"], dtype=np.float64),
             np.asarray(first_state, dtype=np.float64),
@@ -50,6 +47,15 @@ class Observed:
         d = self.command[-1, 7 * arm : 7 * arm + 7] - self.execution[-1, 7 * arm : 7 * arm + 7]
         d[3:6] = (d[3:6] + np.pi) % (2 * np.pi) - np.pi
         return d
+
+
+def check(obs: dict[str, Any]) -> None:
+    """``ValueError`` unless ``obs`` holds what an observer reads: E, C and the task state."""
+    missing = [k for k in ("task_state", "execution", "command") if k not in obs]
+    if missing:
+        raise ValueError(
+            f"an observation-only view needs obs keys {missing} (obs_mode 'EC', task_state)"
+        )
 
 
 def pose(state: np.ndarray) -> np.ndarray:
@@ -66,4 +72,4 @@ def felt_force(seen: Observed, law: tuple[float, float], arm: int = 0) -> float:
     return max(0.0, law[0] * -float(seen.mismatch(arm)[2]) + law[1])
 
 
-__all__ = ["Observed", "felt_force", "pose"]
+__all__ = ["Observed", "check", "felt_force", "pose"]

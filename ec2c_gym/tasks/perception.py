@@ -7,7 +7,9 @@ every entry a per-frame jitter (:class:`CameraModel`; the values and their reaso
 in one string, :attr:`ec2c_gym.tasks.base.Task.state_kinds`, parsed and checked at bind time
 (:func:`parse_view`). The compiled hooks apply the model at every tick with the cameras' current
 poses (``rust/tasks/perception.rs``, where the estimate of each kind is specified); the env draws
-the errors from its episode generator at reset (:func:`draw`).
+the errors from its episode generator at reset (:func:`draw`). Each camera's view ends with the
+grippers it sees (kind ``h``), which is what lets an observer cancel its calibration near them
+(:meth:`StateView.relative_to_hands`).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ KINDS: dict[str, tuple[int, str]] = {
     "z": (1, "an angle about the world z axis (rad)"),
     "j": (1, "a joint's angle between two parts seen together (rad)"),
     "x": (1, "known exactly (a fixture the experimenter placed, a count)"),
+    "h": (3, "a gripper as this camera sees it: an arm's TCP x, y, z (m), after the task's own"),
 }
 
 #: Calibration values per camera: the rotation (3, rad), then the translation (3, m).
@@ -73,6 +76,7 @@ class CameraModel:
         return {
             "p": self.position_m,
             "s": self.position_m,
+            "h": self.position_m,
             "q": self.quaternion,
             "v": self.velocity_m_s,
             "z": self.angle_rad,
@@ -158,6 +162,44 @@ class StateView:
     slots: tuple[int, ...]
 
     @property
+    def hands(self) -> tuple[tuple[int, int, int], ...]:
+        """The hand groups: (first entry, camera slot, arm), the ``k``-th group of a camera
+        being arm ``k``'s TCP."""
+        out, seen = [], [0] * len(self.cameras)
+        at = 0
+        while at < len(self.kinds):
+            kind, slot = self.kinds[at], self.slots[at]
+            if kind == "h":
+                out.append((at, slot, seen[slot]))
+                seen[slot] += 1
+            at += KINDS[kind][0]
+        return tuple(out)
+
+    def relative_to_hands(self, state: np.ndarray, tcp: np.ndarray) -> np.ndarray:
+        """``state`` with each camera's points and surface points moved by the error of the
+        hand that camera sees nearest to them: the seen TCP minus ``tcp[arm]`` (the TCP
+        positions from the encoders, world frame, one row per arm). Near the hand the
+        calibration's shift then cancels, as in a camera policy's image; what remains is the
+        rotation error across the point's distance from the hand, and the jitter of both."""
+        out = np.array(state, dtype=np.float64)
+        hands = self.hands
+        if not hands:
+            return out
+        seen = {slot: [] for slot in range(len(self.cameras))}
+        for at, slot, arm in hands:
+            seen[slot].append((out[at : at + 3].copy(), out[at : at + 3] - tcp[arm]))
+        at = 0
+        while at < len(self.kinds):
+            kind, slot = self.kinds[at], self.slots[at]
+            width = 3 if kind == "p" else 2 if kind == "s" else 0
+            if width and seen[slot]:
+                point = out[at : at + width]
+                _, error = min(seen[slot], key=lambda h: np.linalg.norm(h[0][:width] - point))
+                out[at : at + width] -= error[:width]
+            at += KINDS[kind][0]
+        return out
+
+    @property
     def jitter_std(self) -> np.ndarray:
         """The per-frame jitter std of each entry (0 for the exact ones)."""
         models = [camera_model(c) for c in self.cameras]
@@ -213,6 +255,9 @@ def parse_view(declaration: Any, dim: int) -> StateView:
         slots += [cameras.index(camera)] * len(letters)
     if len(slots) != dim:
         raise ValueError(f"state_kinds declares {len(slots)} entries, the task state has {dim}")
+    letters = "".join(kinds)
+    if "h" in letters and set(letters[letters.index("h") :]) != {"h"}:
+        raise ValueError("state_kinds: the hand groups (h) come after the task's own entries")
     return StateView(tuple(cameras), "".join(kinds), tuple(slots))
 
 

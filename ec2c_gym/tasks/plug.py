@@ -55,11 +55,12 @@ class PlugTask(Task):
 
     kind: ClassVar[str] = "plug"
     xml_file: ClassVar[str] = "tasks/plug_clear.xml"
-    task_state_dim: ClassVar[int] = 11
+    task_state_dim: ClassVar[int] = 14
     #: The wrist camera looks down at the plug, its prongs and the socket's holes together from a
     #: few centimetres: plug position and quaternion, hole centre (PlugBlind's occlusion error
-    #: added before the camera's), socket yaw (an angle about the world z, from the hole marker).
-    state_kinds: ClassVar[str] = "wrist:pppqqqqpppz"
+    #: added before the camera's), socket yaw (an angle about the world z, from the hole marker);
+    #: then the gripper's fingertips, in the image's lower edge (its TCP).
+    state_kinds: ClassVar[str] = "wrist:pppqqqqpppzhhh"
     force_law: ClassVar[tuple[float, float] | None] = FORCE_LAW
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "aligned", "inserted")
     episode_s: ClassVar[float] = 15.0

@@ -45,10 +45,10 @@ class TossTask(Task):
 
     kind: ClassVar[str] = "toss"
     xml_file: ClassVar[str] = "tasks/toss.xml"
-    task_state_dim: ClassVar[int] = 13
+    task_state_dim: ClassVar[int] = 16
     #: The head camera sees the cube (pose and the velocity of its track) and the bin, whose
-    #: place changes every episode (its floor's centre: a point).
-    state_kinds: ClassVar[str] = "head:pppqqqqvvvppp"
+    #: place changes every episode (its floor's centre: a point); then the gripper (its TCP).
+    state_kinds: ClassVar[str] = "head:pppqqqqvvvppphhh"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "in_bin", "resting", "landed")
     episode_s: ClassVar[float] = 10.0
     reward_weights: ClassVar[dict[str, float]] = {

@@ -63,10 +63,11 @@ class WipeTask(Task):
 
     kind: ClassVar[str] = "wipe"
     xml_file: ClassVar[str] = "tasks/wipe.xml"
-    task_state_dim: ClassVar[int] = 10
+    task_state_dim: ClassVar[int] = 13
     #: The head camera sees the body's pose and the ink on its top (the remaining ink's centroid,
     #: x and y of a point at the top's height); the fraction remaining is a count of cells: exact.
-    state_kinds: ClassVar[str] = "head:pppqqqqssx"
+    #: Then the gripper as the head camera sees it (its TCP).
+    state_kinds: ClassVar[str] = "head:pppqqqqssxhhh"
     force_law: ClassVar[tuple[float, float] | None] = PAD_FORCE_LAW
     stage_names: ClassVar[tuple[str, ...]] = ("pressing", "effective", "strict", "pushed_away")
     episode_s: ClassVar[float] = 25.0

@@ -20,7 +20,8 @@
 //! 2. the evaluation, pure: the stage flags in [`Task::stage_names`] order, success, failure
 //!    (the episode terminates), the reward terms in [`Task::term_names`] order (unweighted), and
 //!    the task's measurements ([`Task::measure_names`]);
-//! 3. the task state as its cameras see it ([`perception`]): the noiseless state, moved by
+//! 3. the task state as its cameras see it ([`perception`]): the noiseless state (the hooks'
+//!    entries, then the TCP of each arm a camera sees, its hand groups), moved by
 //!    environment `i`'s per-episode camera calibration errors (`calibration`, (N, cameras, 6))
 //!    at the cameras' current poses, plus row `ticks[i] % T` of its jitter table (N, T, D);
 //! 4. the TCP wrench of every arm (force, then torque about the TCP point, in the arm's base
@@ -246,7 +247,7 @@ impl Task {
                 )))
             }
         };
-        let view = View::new(&mut config, hooks.state_dim())?;
+        let view = View::new(&mut config, hooks.state_dim(), &tcp)?;
         config.finish()?;
         if hooks.term_names().len() > MAX_TERMS || hooks.stage_names().len() > MAX_TERMS {
             return Err(Error::invalid(format!(
@@ -283,8 +284,9 @@ impl Task {
     pub fn measure_names(&self) -> &'static [&'static str] {
         self.hooks.measure_names()
     }
+    /// The task state's entries: the hooks' own, then the hand groups ([`perception`]).
     pub fn state_dim(&self) -> usize {
-        self.hooks.state_dim()
+        self.view.dim()
     }
     pub fn layout(&self) -> &Layout {
         self.hooks.layout()
@@ -487,7 +489,9 @@ impl Task {
                 out.stages[j * n + i] = flag;
             }
             let state = &mut out.state[i * d..][..d];
-            self.hooks.task_state(&row, p, l, state);
+            self.hooks
+                .task_state(&row, p, l, &mut state[..self.hooks.state_dim()]);
+            self.view.fill_hands(&row, state);
             let t = noise.ticks[i] as usize % noise.ticks_per_table;
             let jitter = &noise.table[(i * noise.ticks_per_table + t) * d..][..d];
             let surface_z = if self.view.has_surface() {

@@ -16,8 +16,15 @@
 //! | `z` | 1 | an angle about the world z axis (rad) |
 //! | `j` | 1 | a joint's angle between two parts seen together (rad) |
 //! | `x` | 1 | known exactly (a fixture the experimenter placed, a count) |
+//! | `h` | 3 | a gripper as this camera sees it: an arm's TCP x, y, z (m) |
 //!
 //! A kind of several entries comes as whole groups (`ppp`, `qqqq`), each seen by one camera.
+//! The hand groups (`h`) come after the task's own entries (the hooks' `state_dim`): the view,
+//! not the hooks, writes them, with the TCP site of arm `k` in the `k`-th hand group of each
+//! camera. They are what lets an observer cancel a camera's calibration: an object and the
+//! gripper seen by one camera are off by nearly the same shift near each other (a camera
+//! policy reads the two side by side in one image; a task state without the hand would put
+//! the object in the camera's frame and the gripper in the encoders').
 //!
 //! # The estimate (one environment, one tick)
 //!
@@ -27,7 +34,7 @@
 //! a hand-eye error for a camera on the arm, an extrinsic one for a camera on the base or the
 //! world). With `ω = R dθ`, the same error as a rotation in the world frame:
 //!
-//! * `p`, `s`: `p + R dt + ω × (p − o)`: the small-angle form of `o + R dt + R exp(dθ) Rᵀ
+//! * `p`, `s`, `h`: `p + R dt + ω × (p − o)`: the small-angle form of `o + R dt + R exp(dθ) Rᵀ
 //!   (p − o)`; at the few mrad of a calibration, the dropped term is `|dθ|² |p − o| / 2`,
 //!   below 0.1 mm at a metre;
 //! * `q`: `exp(ω) ⊗ q`, the exact rotation (a unit quaternion stays unit);
@@ -60,6 +67,7 @@ pub enum Seen {
     Yaw,
     Joint,
     Exact,
+    Hand,
 }
 
 impl Seen {
@@ -77,6 +85,7 @@ impl Seen {
             'z' => Seen::Yaw,
             'j' => Seen::Joint,
             'x' => Seen::Exact,
+            'h' => Seen::Hand,
             _ => return None,
         })
     }
@@ -84,7 +93,7 @@ impl Seen {
     /// Entries in one group of this kind.
     pub fn entries(self) -> usize {
         match self {
-            Seen::Point | Seen::Velocity => 3,
+            Seen::Point | Seen::Velocity | Seen::Hand => 3,
             Seen::Surface => 2,
             Seen::Quaternion => 4,
             Seen::Yaw | Seen::Joint | Seen::Exact => 1,
@@ -100,11 +109,20 @@ struct Group {
     slot: usize,
 }
 
+/// A hand group: the task-state entries `start .. start + 3` hold the TCP site `site`.
+#[derive(Debug, Clone, Copy)]
+struct Hand {
+    start: usize,
+    site: usize,
+}
+
 /// Which camera sees each task-state entry and what it is (see the module docs).
 #[derive(Debug, Clone, Default)]
 pub struct View {
     cameras: Vec<usize>,
     groups: Vec<Group>,
+    hands: Vec<Hand>,
+    dim: usize,
     surface: bool,
 }
 
@@ -155,12 +173,14 @@ fn turn(omega: [f64; 3], q: &mut [f64]) {
 }
 
 impl View {
-    /// The view from `view_cameras`, `view_slots` and `view_kinds` of a task whose state has
-    /// `dim` entries; every entry checked (its kind, its camera, whole groups).
-    pub fn new(config: &mut Config, dim: usize) -> Result<View> {
+    /// The view from `view_cameras`, `view_slots` and `view_kinds` of a task whose hooks write
+    /// `own` entries, followed by its hand groups (one per entry of `tcp_sites` at most, per
+    /// camera); every entry checked (its kind, its camera, whole groups, hands last).
+    pub fn new(config: &mut Config, own: usize, tcp_sites: &[usize]) -> Result<View> {
         let cameras = config.id_list("view_cameras")?;
+        let codes = config.float_list("view_kinds")?;
+        let dim = codes.len();
         let slots = config.ids("view_slots", dim)?;
-        let codes = config.floats("view_kinds", dim)?;
         if cameras.len() > MAX_CAMERAS {
             return Err(Error::invalid(format!(
                 "a task's view names at most {MAX_CAMERAS} cameras, got {}",
@@ -173,12 +193,21 @@ impl View {
                 cameras[c]
             )));
         }
+        if dim < own {
+            return Err(Error::shape(
+                "task config \"view_kinds\"",
+                format!("at least the hooks' {own} entries"),
+                dim.to_string(),
+            ));
+        }
         let mut groups = Vec::new();
+        let mut hands = Vec::new();
+        let mut per_camera = [0usize; MAX_CAMERAS];
         let mut start = 0;
         while start < dim {
             let seen = Seen::from_code(codes[start]).ok_or_else(|| {
                 Error::invalid(format!(
-                    "view_kinds[{start}] = {} is not one of the letters p s q v z j x",
+                    "view_kinds[{start}] = {} is not one of the letters p s q v z j x h",
                     codes[start]
                 ))
             })?;
@@ -198,6 +227,24 @@ impl View {
                     cameras.len()
                 )));
             }
+            if (seen == Seen::Hand) != (start >= own) {
+                return Err(Error::invalid(format!(
+                    "task-state entries {start}..{end}: the hooks write the first {own} \
+                     entries and the hand groups (h) follow them"
+                )));
+            }
+            if seen == Seen::Hand {
+                let arm = per_camera[slot];
+                let site = *tcp_sites.get(arm).ok_or_else(|| {
+                    Error::invalid(format!(
+                        "task-state entries {start}..{end}: camera slot {slot}'s hand group \
+                         {arm}, but there are {} arms",
+                        tcp_sites.len()
+                    ))
+                })?;
+                per_camera[slot] += 1;
+                hands.push(Hand { start, site });
+            }
             groups.push(Group { seen, start, slot });
             start = end;
         }
@@ -205,8 +252,22 @@ impl View {
         Ok(View {
             cameras,
             groups,
+            hands,
+            dim,
             surface,
         })
+    }
+
+    /// The task state's entries: the hooks' own, then the hands.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// The true TCP position of each hand group's arm into `state` (before [`View::apply`]).
+    pub fn fill_hands(&self, row: &Row, state: &mut [f64]) {
+        for h in &self.hands {
+            state[h.start..][..3].copy_from_slice(&row.site(h.site));
+        }
     }
 
     /// The number of cameras (the calibration holds [`CALIBRATION_DIM`] values for each).
@@ -223,6 +284,9 @@ impl View {
     pub fn needs(&self, n: &mut Needs) {
         for &c in &self.cameras {
             n.camera(c);
+        }
+        for h in &self.hands {
+            n.site(h.site);
         }
     }
 
@@ -251,8 +315,8 @@ impl View {
             let t = &terms[g.slot];
             let x = &mut state[g.start..][..g.seen.entries()];
             match g.seen {
-                Seen::Point | Seen::Surface => {
-                    let z = if g.seen == Seen::Point {
+                Seen::Point | Seen::Surface | Seen::Hand => {
+                    let z = if g.seen != Seen::Surface {
                         x[2]
                     } else {
                         surface_z
@@ -307,7 +371,7 @@ mod tests {
             ("view_slots".to_string(), slots.to_vec()),
             ("view_kinds".to_string(), codes),
         ]);
-        View::new(&mut c, kinds.len())
+        View::new(&mut c, kinds.chars().filter(|&k| k != 'h').count(), &[5, 6])
     }
 
     #[test]
@@ -319,10 +383,21 @@ mod tests {
         assert!(e.contains("entries 0..3"), "{e}");
         let e = view("ppp", &[0.0, 0.0, 1.0], &[0.0, 1.0]).unwrap_err();
         assert!(e.to_string().contains("one camera"), "{e}");
-        let e = view("pph", &[0.0; 3], &[0.0]).unwrap_err().to_string();
+        let e = view("ppw", &[0.0; 3], &[0.0]).unwrap_err().to_string();
         assert!(e.contains("view_kinds[0]") || e.contains("entries"), "{e}");
-        let e = view("h", &[0.0], &[0.0]).unwrap_err().to_string();
+        let e = view("w", &[0.0], &[0.0]).unwrap_err().to_string();
         assert!(e.contains("view_kinds[0]"), "{e}");
+        // Two arms' hands for each of two cameras; a third hand for one camera has no arm.
+        assert!(view(
+            "xhhhhhhhhhhhh",
+            &[[0.0; 7].as_slice(), &[1.0; 6]].concat(),
+            &[0.0, 1.0]
+        )
+        .is_ok());
+        let e = view("xhhhhhhhhh", &[0.0; 10], &[0.0])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("2 arms"), "{e}");
         let e = view("x", &[1.0], &[0.0]).unwrap_err().to_string();
         assert!(e.contains("view_slots[0]"), "{e}");
         let e = view("xx", &[0.0, 1.0], &[2.0, 2.0])

@@ -361,3 +361,71 @@ fn the_view_is_part_of_the_config() {
     let e = Task::new("toss", c).unwrap_err().to_string();
     assert!(e.contains("view_slots"), "{e}");
 }
+
+/// The toss config with a hand group for its one arm after the task's 13 entries.
+fn toss_with_hand() -> Config {
+    let mut c = toss_config();
+    let kinds: Vec<f64> = "pppqqqqvvvppphhh"
+        .chars()
+        .map(|c| c as u32 as f64)
+        .collect();
+    c.values.insert("view_kinds".into(), kinds);
+    c.values.insert("view_slots".into(), vec![0.0; 16]);
+    c
+}
+
+#[test]
+fn a_hand_group_is_the_tcp_moved_by_the_same_camera_error_as_the_objects() {
+    let task = Task::new("toss", toss_with_hand()).unwrap();
+    assert_eq!(task.state_dim(), 16);
+    let mut fake = Fake::new(&[[0.3, 0.0, 0.1]]);
+    fake.site.copy_from_slice(&[0.25, 0.05, 0.2]);
+    let params = [0.9, 0.0, 0.9, 0.0];
+    let mut live = [0.0];
+    let exact = run(&task, &fake, &params, &mut live, &[0]).unwrap();
+    assert_eq!(exact.state[13..], [0.25, 0.05, 0.2]);
+    // A 3 mm shift and a 0.01 rad turn about z (the camera at the origin, axes the world's).
+    let error = [0.0, 0.0, 0.01, 0.003, 0.0, 0.0];
+    let seen = run_seen(&task, &fake, &params, &mut live, &[0], &error).unwrap();
+    let cube: Vec<f64> = (0..3).map(|k| seen.state[k] - exact.state[k]).collect();
+    let hand: Vec<f64> = (0..3)
+        .map(|k| seen.state[13 + k] - exact.state[13 + k])
+        .collect();
+    // Each moves by dt + ω × p: the difference is ω × (cube − hand), 0.5 mm here.
+    let want = [0.003 - 0.01 * 0.05, 0.01 * 0.25, 0.0];
+    for (h, w) in hand.iter().zip(want) {
+        assert!((h - w).abs() < 1e-15, "{hand:?}");
+    }
+    let relative = [cube[0] - hand[0], cube[1] - hand[1], cube[2] - hand[2]];
+    let turned = [0.01 * 0.05, 0.01 * 0.05, 0.0];
+    for (r, w) in relative.iter().zip(turned) {
+        assert!((r - w).abs() < 1e-15, "{relative:?}");
+    }
+}
+
+#[test]
+fn hand_groups_come_last_one_per_arm_per_camera() {
+    let mut c = toss_with_hand();
+    let kinds: Vec<f64> = "hhhpppqqqqvvvppp"
+        .chars()
+        .map(|c| c as u32 as f64)
+        .collect();
+    c.values.insert("view_kinds".into(), kinds);
+    let e = Task::new("toss", c).unwrap_err().to_string();
+    assert!(e.contains("hand groups (h) follow"), "{e}");
+    let mut c = toss_with_hand();
+    let kinds: Vec<f64> = "pppqqqqvvvppphhhhhh"
+        .chars()
+        .map(|c| c as u32 as f64)
+        .collect();
+    c.values.insert("view_kinds".into(), kinds);
+    c.values.insert("view_slots".into(), vec![0.0; 19]);
+    let e = Task::new("toss", c).unwrap_err().to_string();
+    assert!(e.contains("1 arms"), "{e}");
+    let mut c = toss_with_hand();
+    let kinds: Vec<f64> = "pppqqqqvvvppp".chars().map(|c| c as u32 as f64).collect();
+    c.values.insert("view_kinds".into(), kinds[..10].to_vec());
+    c.values.insert("view_slots".into(), vec![0.0; 10]);
+    let e = Task::new("toss", c).unwrap_err().to_string();
+    assert!(e.contains("13 entries"), "{e}");
+}

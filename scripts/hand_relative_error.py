@@ -1,0 +1,76 @@
+"""How much of a camera's calibration error the hands cancel: the object's estimate, raw and
+perceived (``Task.perceived``), at the reset and once the hand is near it.
+
+    python scripts/hand_relative_error.py [--seeds 50] [--near 0.05]
+
+For every id, per seed: the privileged scripted operator drives the episode; the error of the
+first task-state point (every task's object: the plug, box, body, cube or object) against the
+noiseless task state of the same tick is taken at the reset and at the first tick when the
+true TCP of arm 0 is within ``--near`` m of the object. Prints the mean error norm (mm) of the
+raw estimate (``obs["task_state"]``) and of the perceived one in both places. The figures of
+the v6 task state (CHANGELOG, docs/envs.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium as gym
+import numpy as np
+
+import ec2c_gym  # noqa: F401  (registers the ids)
+from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.teleop import make_operator
+
+
+def errors(env_id: str, seeds: int, near: float) -> np.ndarray:
+    """(seeds, 4): raw and perceived error norms (m) at the reset, then near the hand (NaN
+    where the hand never came near)."""
+    env = gym.make(env_id)
+    u = env.unwrapped
+    out = np.full((seeds, 4), np.nan)
+    for seed in range(seeds):
+        obs, info = env.reset(seed=seed)
+        operator = make_operator(env_id)
+        operator.reset(env, obs, info)
+        columns = (0, 1)
+        for _ in range(int(u.task.episode_s / u.dt)):
+            true = u.task.task_state(u.data, u.record)
+            raw = np.linalg.norm(obs["task_state"][:3] - true[:3])
+            seen = np.linalg.norm(u.task.perceived(obs)[:3] - true[:3])
+            out[seed, columns] = raw, seen
+            if columns == (2, 3):
+                break
+            tcp = u.data.site_xpos[u.arms[0].tcp_site]
+            if np.linalg.norm(tcp - true[:3]) < near:
+                columns = (2, 3)
+                continue
+            obs, _, terminated, truncated, info = env.step(operator(obs, info))
+            if terminated or truncated:
+                break
+        if columns == (0, 1):
+            out[seed, 2:] = np.nan
+    env.close()
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=50)
+    parser.add_argument("--near", type=float, default=0.05)
+    args = parser.parse_args()
+    print(f"object estimate error norm, mean over {args.seeds} seeds (mm): raw / perceived")
+    print(f"{'id':>22}  {'at the reset':>15}  {'hand within ' + str(args.near) + ' m':>22}")
+    for env_id in REGISTRY:
+        e = 1e3 * errors(env_id, args.seeds, args.near)
+        reached = int(np.isfinite(e[:, 2]).sum())
+        at_reset = f"{e[:, 0].mean():5.2f} / {e[:, 1].mean():5.2f}"
+        if reached:
+            close = f"{np.nanmean(e[:, 2]):5.2f} / {np.nanmean(e[:, 3]):5.2f} ({reached} seeds)"
+        else:
+            close = "never near"
+        print(f"{env_id:>22}  {at_reset:>15}  {close:>22}")
+
+
+if __name__ == "__main__":
+    main()
