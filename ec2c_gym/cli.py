@@ -160,7 +160,7 @@ def _add_train(sub: Any) -> None:
     )
     tr.add_argument("--dataset", type=Path, required=True, help="a recorded dataset folder")
     tr.add_argument("--io", required=True, choices=IO_NAMES, help="the policy's I/O")
-    tr.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion"))
+    tr.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion", "flow"))
     tr.add_argument("--obs-history", type=_positive_int, default=1, help="T_obs, 20 Hz steps")
     tr.add_argument("--inpaint", action="store_true", help="train with the committed prefix")
     tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
@@ -224,7 +224,7 @@ def _add_reproduce(sub: Any) -> None:
     )
     rp.add_argument("--out", type=Path, default=Path("reproduce_out"), help="cache and results")
     rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per cell")
-    rp.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion"))
+    rp.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion", "flow"))
     rp.add_argument("--quick", action="store_true", help="tiny data, steps and episodes")
     rp.add_argument(
         "--episodes", type=_positive_int, default=None, help="ceilings: episodes a cell (50)"

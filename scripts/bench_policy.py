@@ -5,7 +5,7 @@ run, on one torch thread: training steps per second at batch 64 (a batch drawn f
 tensorised view, normalised, forward, backward, optimizer step) and milliseconds per chunk of
 inference (batch of one, normalisation included), for
 
-* our three backbones at their defaults (``ec2c_gym.policies.backbones``);
+* our four backbones at their defaults (``ec2c_gym.policies.backbones``);
 * LeRobot's stock Diffusion Policy (its default U-Net (512, 1024, 2048), DDPM with 100 steps)
   and stock ACT (dim 512, 4 encoder / 1 decoder layers, VAE), on the same features.
 
@@ -81,13 +81,14 @@ def main() -> None:
         ("mlp", True),
         ("act", False),
         ("diffusion", True),
+        ("flow", True),
         ("stock DP", False),
         ("stock ACT", False),
     ]
     for name, inpaint in cells:
         stock = name.startswith("stock")
         horizon = 32 if name in ("diffusion", "stock DP") else 30
-        flatten = name in ("mlp", "act", "stock ACT")
+        flatten = name in ("mlp", "act", "flow", "stock ACT")
         v = TrainingView(
             args.dataset,
             "EC2C",

@@ -118,9 +118,9 @@ def test_train_and_evaluate_every_io(data, tmp_path, io):
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("backbone", "inpaint", "t_obs"), [("act", False, 2), ("diffusion", True, 2)]
+    ("backbone", "inpaint", "t_obs"), [("act", False, 2), ("diffusion", True, 2), ("flow", True, 2)]
 )
-def test_train_and_evaluate_act_and_diffusion(data, tmp_path, backbone, inpaint, t_obs):
+def test_train_and_evaluate_act_diffusion_and_flow(data, tmp_path, backbone, inpaint, t_obs):
     out = tmp_path / backbone
     train(
         data,
@@ -187,7 +187,7 @@ def _obs(spec):
     return obs, info
 
 
-@pytest.mark.parametrize("backbone", ["mlp", "act", "diffusion"])
+@pytest.mark.parametrize("backbone", ["mlp", "act", "diffusion", "flow"])
 def test_a_checkpoint_round_trip_gives_bit_identical_chunks(data, tmp_path, backbone):
     loaded = _policy(data, backbone, k_max=0)
     save_checkpoint(tmp_path / "ckpt", *loaded)
@@ -200,7 +200,7 @@ def test_a_checkpoint_round_trip_gives_bit_identical_chunks(data, tmp_path, back
     assert a.shape == (30, 7) and np.array_equal(a, b)
 
 
-@pytest.mark.parametrize("backbone", ["mlp", "diffusion"])
+@pytest.mark.parametrize("backbone", ["mlp", "diffusion", "flow"])
 def test_the_prefix_conditions_the_chunk(data, backbone):
     policy = CheckpointPolicy(_policy(data, backbone, k_max=10))
     obs, info = _obs(policy.spec)
@@ -389,6 +389,7 @@ def test_the_learned_baselines_script_runs_quick(tmp_path):
     ("policy", "extra"),
     [
         ("chunk_mlp", []),
+        ("flow_chunk", []),
         ("inpaint_diffusion", ["--policy.inpaint_k_max=0", "--policy.n_obs_steps=2"]),
     ],
 )

@@ -4,14 +4,16 @@
 3 x 512 GELU, AdamW 1e-3), ``act`` (LeRobot's ACT: dim 128, feed-forward 512, 2 encoder /
 1 decoder layers, no VAE, no pretrained backbone) and ``diffusion``
 (:class:`~ec2c_gym.policies.InpaintDiffusionPolicy`: U-Net (64, 128,
-256), DDIM 10 of 100 steps, Adam 1e-3). :func:`build_config` makes a backbone's LeRobot config
+256), DDIM 10 of 100 steps, Adam 1e-3) and ``flow``
+(:class:`~ec2c_gym.policies.FlowChunkPolicy`: conditional flow matching, a residual MLP of 3 x
+512, 10 Euler steps, AdamW 1e-3). :func:`build_config` makes a backbone's LeRobot config
 for a view's features (with the committed-prefix input when ``inpaint_k_max > 0``; default
 :data:`INPAINT_K_MAX`) and :func:`policy_class` its class; an unknown backbone, or inpainting
-with ``act``, raises ``ValueError``. ``mlp`` and ``act`` take the state history flattened
+with ``act``, raises ``ValueError``. ``mlp``, ``act`` and ``flow`` take the state history flattened
 (:func:`flattens_history`), ``diffusion`` as ``(T_obs, d)`` rows; :func:`model_horizon` is
 :data:`T_PRED` rows (32 for the U-Net). State, task state and action are normalised by mean and
-std (floored) for ``mlp`` and ``act``, to [-1, 1] by min and max for ``diffusion``. The defaults
-table and why: ``docs/policies.md``.
+std (floored) for ``mlp``, ``act`` and ``flow``, to [-1, 1] by min and max for
+``diffusion``. The defaults table and why: ``docs/policies.md``.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from __future__ import annotations
 from typing import Any
 
 #: Backbone names, in documentation order.
-BACKBONES = ("mlp", "act", "diffusion")
+BACKBONES = ("mlp", "act", "diffusion", "flow")
 #: Rows the executor runs per chunk (the paper's T_pred).
 T_PRED = 30
 #: Committed model steps drawn in training with inpainting (0.5 s at 20 Hz).
@@ -33,7 +35,12 @@ def model_horizon(backbone: str) -> int:
 
 def flattens_history(backbone: str) -> bool:
     """Whether the backbone takes the state history as one vector."""
-    return backbone in ("mlp", "act")
+    return backbone in ("mlp", "act", "flow")
+
+
+def samples_noise(backbone: str) -> bool:
+    """Whether the backbone generates its chunk from noise (seeded per episode at evaluation)."""
+    return backbone in ("diffusion", "flow")
 
 
 def build_config(backbone: str, view: Any, obs_history: int, inpaint_k_max: int) -> Any:
@@ -58,9 +65,13 @@ def build_config(backbone: str, view: Any, obs_history: int, inpaint_k_max: int)
         return InpaintDiffusionConfig(
             n_obs_steps=obs_history, inpaint_k_max=inpaint_k_max, **common
         )
+    if backbone == "flow":
+        from ec2c_gym.policies.flow_chunk.configuration_flow_chunk import FlowChunkConfig
+
+        return FlowChunkConfig(horizon=T_PRED, inpaint_k_max=inpaint_k_max, **common)
     if backbone == "act":
         if inpaint_k_max > 0:
-            raise ValueError("inpainting is built into the mlp and diffusion backbones, not ACT")
+            raise ValueError("inpainting is built into every backbone but ACT")
         from lerobot.policies.act.configuration_act import ACTConfig
 
         mean_std = NormalizationMode.MEAN_STD
@@ -86,10 +97,18 @@ def build_config(backbone: str, view: Any, obs_history: int, inpaint_k_max: int)
 
 def policy_class(config: Any) -> Any:
     """The LeRobot policy class of ``config`` (LeRobot's factory; importing this package
-    registered ``chunk_mlp`` and ``inpaint_diffusion``)."""
+    registered ``chunk_mlp``, ``inpaint_diffusion`` and ``flow_chunk``)."""
     from lerobot.policies.factory import get_policy_class
 
     return get_policy_class(config.type)
 
 
-__all__ = ["BACKBONES", "INPAINT_K_MAX", "T_PRED", "build_config", "model_horizon", "policy_class"]
+__all__ = [
+    "BACKBONES",
+    "INPAINT_K_MAX",
+    "T_PRED",
+    "build_config",
+    "model_horizon",
+    "policy_class",
+    "samples_noise",
+]

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ec2c_gym.policies.backbones import samples_noise
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY, pad_to_horizon
 from ec2c_gym.policies.spec import PolicySpec
 
@@ -48,10 +49,10 @@ def load_checkpoint(folder: str | Path) -> tuple[Any, Any, Any, PolicySpec]:
 class CheckpointPolicy:
     """A checkpoint as a chunk policy ``policy(obs, prefix=None, mask=None) -> (t_pred, D)``.
 
-    The diffusion sampler's noise comes from a generator reseeded at every :meth:`reset` with
-    ``seed``, so an episode replays exactly. ``uses_prefix`` tells the runner that the policy
-    takes the committed prefix: outside ``"inpaint"`` mode it is given nothing committed (the
-    current command repeated, mask 0: k = 0).
+    The sampling noise of the diffusion and flow backbones comes from a generator reseeded at
+    every :meth:`reset` with ``seed``, so an episode replays exactly. ``uses_prefix`` tells the
+    runner that the policy takes the committed prefix: outside ``"inpaint"`` mode it is given
+    nothing committed (the current command repeated, mask 0: k = 0).
 
     Args:
         folder: the checkpoint folder, or an already loaded ``load_checkpoint`` tuple.
@@ -116,7 +117,7 @@ class CheckpointPolicy:
             prefix = np.asarray(prefix, dtype=np.float64) - anchor
         batch = self.pre(self.batch(obs, prefix, mask))
         with torch.inference_mode():
-            if self.spec.backbone == "diffusion":
+            if samples_noise(self.spec.backbone):
                 cfg = self.policy.config
                 shape = (1, cfg.horizon, cfg.action_feature.shape[0])
                 noise = torch.randn(shape, generator=self._generator)

@@ -22,7 +22,7 @@ class PolicySpec:
     """How a checkpoint was trained.
 
     Attributes:
-        backbone: ``"mlp"``, ``"act"`` or ``"diffusion"``.
+        backbone: ``"mlp"``, ``"act"``, ``"diffusion"`` or ``"flow"``.
         io: ``"E2E"``, ``"E2C"``, ``"EC2C"`` or ``"C2C"``.
         obs_history: T_obs, model steps of state history.
         step: control ticks per model step (3: 20 Hz at 60 Hz control).

@@ -44,7 +44,7 @@ from ec2c_gym.policies.spec import PolicySpec
 from ec2c_gym.robot.config import check_int
 
 #: Default training steps per backbone (CPU-sized; ``scripts/bench_policy.py`` times them).
-DEFAULT_STEPS = {"mlp": 4000, "act": 3000, "diffusion": 3000}
+DEFAULT_STEPS = {"mlp": 4000, "act": 3000, "diffusion": 3000, "flow": 4000}
 VAL_WINDOWS = 2048
 
 
@@ -261,7 +261,7 @@ def train(
     steps = DEFAULT_STEPS.get(policy, 1) if steps is None else steps
     _check(policy, io, obs_history, steps, batch_size)
     if inpaint and policy == "act":
-        raise TrainError("inpainting is built into the mlp and diffusion backbones, not ACT")
+        raise TrainError("inpainting is built into every backbone but ACT")
     dataset, out = Path(dataset), Path(out)
     spec = _spec(dataset, policy, io, obs_history, step, inpaint, relative_targets)
     settings = {

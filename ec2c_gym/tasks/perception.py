@@ -185,7 +185,9 @@ class StateView:
         hands = self.hands
         if not hands:
             return out
-        seen = {slot: [] for slot in range(len(self.cameras))}
+        seen: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {
+            slot: [] for slot in range(len(self.cameras))
+        }
         for at, slot, arm in hands:
             seen[slot].append((out[at : at + 3].copy(), out[at : at + 3] - tcp[arm]))
         at = 0

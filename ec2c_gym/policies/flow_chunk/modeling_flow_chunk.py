@@ -1,0 +1,149 @@
+"""A conditional flow-matching action-chunk policy (pi0's objective), LeRobot-compatible.
+
+The chunk ``a`` (``(H, D)``, normalised) is reached from Gaussian noise ``e`` along the straight
+path ``x_t = (1 - t) e + t a``, t in [0, 1]; :class:`VelocityField` learns the path's velocity
+``a - e`` from ``x_t``, t and the observation (``observation.state``, one vector with the history
+flattened into it, and ``observation.environment_state`` when configured), by mean-squared error
+over the rows inside the episode, with the noise fraction ``1 - t`` drawn from a Beta
+distribution (pi0's (1.5, 1)). Sampling integrates the field from noise with
+``num_inference_steps`` Euler steps. Unlike a regressor, which predicts the mean of the chunks a
+situation was demonstrated with, the flow samples one of them.
+
+With ``inpaint_k_max > 0`` the committed command prefix and its mask
+(:mod:`ec2c_gym.policies.prefix`) are inputs of the field, trained with 0 .. k_max committed
+rows per sample, and at inference the committed rows of ``x_t`` are held on their own straight
+path, from their noise to the prefix (replacement inpainting), so the rest of the chunk is
+generated to continue them; the returned chunk starts with the prefix.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import torch
+from lerobot.policies.pretrained import PreTrainedPolicy
+from torch import Tensor, nn
+
+from ec2c_gym.policies.flow_chunk.configuration_flow_chunk import FlowChunkConfig
+from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY
+
+STATE, ENV_STATE = "observation.state", "observation.environment_state"
+
+
+def time_embedding(t: Tensor, dim: int) -> Tensor:
+    """Sinusoidal features (B, dim) of flow times t (B,) in [0, 1], frequencies 1 to 100."""
+    freqs = torch.exp(torch.linspace(0.0, math.log(100.0), dim // 2, device=t.device))
+    angles = 2 * math.pi * t[:, None] * freqs[None, :]
+    return torch.cat([angles.sin(), angles.cos()], dim=-1)
+
+
+class ResidualBlock(nn.Module):
+    """``h + MLP(LayerNorm(h) * (1 + scale) + shift)``, scale and shift from the condition."""
+
+    def __init__(self, hidden: int) -> None:
+        super().__init__()
+        self.norm = nn.LayerNorm(hidden)
+        self.film = nn.Linear(hidden, 2 * hidden)
+        self.mlp = nn.Sequential(nn.Linear(hidden, hidden), nn.GELU(), nn.Linear(hidden, hidden))
+
+    def forward(self, h: Tensor, cond: Tensor) -> Tensor:
+        scale, shift = self.film(cond).chunk(2, dim=-1)
+        return h + self.mlp(self.norm(h) * (1 + scale) + shift)
+
+
+class VelocityField(nn.Module):
+    """The flow's velocity ``(B, H * D)`` at ``x_t`` (flattened), t and the condition."""
+
+    def __init__(self, chunk_dim: int, cond_dim: int, config: FlowChunkConfig) -> None:
+        super().__init__()
+        hidden, self.time_dim = config.hidden_dim, config.time_embed_dim
+        self.inp = nn.Linear(chunk_dim, hidden)
+        self.cond = nn.Sequential(nn.Linear(cond_dim + self.time_dim, hidden), nn.GELU())
+        self.blocks = nn.ModuleList(ResidualBlock(hidden) for _ in range(config.n_blocks))
+        self.out = nn.Sequential(nn.LayerNorm(hidden), nn.Linear(hidden, chunk_dim))
+
+    def forward(self, x: Tensor, t: Tensor, cond: Tensor) -> Tensor:
+        c = self.cond(torch.cat([cond, time_embedding(t, self.time_dim)], dim=-1))
+        h = self.inp(x)
+        for block in self.blocks:
+            h = block(h, c)
+        return self.out(h)
+
+
+class FlowChunkPolicy(PreTrainedPolicy):
+    """See the module docstring and :class:`FlowChunkConfig`."""
+
+    config_class = FlowChunkConfig
+    name = "flow_chunk"
+
+    def __init__(self, config: FlowChunkConfig, **kwargs) -> None:
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.action_dim = config.action_feature.shape[0]
+        cond = config.robot_state_feature.shape[0]
+        if config.env_state_feature is not None:
+            cond += config.env_state_feature.shape[0]
+        if config.inpaint_k_max > 0:
+            cond += config.horizon * (self.action_dim + 1)
+        self.field = VelocityField(config.horizon * self.action_dim, cond, config)
+        a, b = config.time_beta
+        self._beta = torch.distributions.Beta(torch.tensor(float(a)), torch.tensor(float(b)))
+        self._queue: deque[Tensor] = deque(maxlen=config.n_action_steps)
+
+    def get_optim_params(self) -> dict:
+        return self.parameters()
+
+    def reset(self) -> None:
+        self._queue.clear()
+
+    def _condition(self, batch: dict[str, Tensor]) -> Tensor:
+        parts = [batch[STATE]]
+        if self.config.env_state_feature is not None:
+            parts.append(batch[ENV_STATE])
+        if self.config.inpaint_k_max > 0:
+            if PREFIX_KEY not in batch or MASK_KEY not in batch:
+                raise ValueError(f"an inpainting policy needs {PREFIX_KEY} and {MASK_KEY}")
+            parts += [batch[PREFIX_KEY].flatten(start_dim=1), batch[MASK_KEY]]
+        return torch.cat(parts, dim=-1)
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        action = batch["action"]
+        b = action.shape[0]
+        noise = torch.randn_like(action)
+        t = 1.0 - self._beta.sample((b,)).to(action.device)
+        x_t = (1 - t)[:, None, None] * noise + t[:, None, None] * action
+        velocity = self.field(x_t.flatten(start_dim=1), t, self._condition(batch))
+        err = (velocity.reshape(action.shape) - (action - noise)).pow(2).mean(-1)
+        valid = (~batch["action_is_pad"]).to(err.dtype)
+        loss = (err * valid).sum() / valid.sum().clamp(min=1.0)
+        return loss, {"mse": loss.item()}
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
+        """The chunk ``(B, horizon, D)`` (normalised) from ``noise`` (drawn when None)."""
+        self.eval()
+        cond = self._condition(batch)
+        b, shape = cond.shape[0], (cond.shape[0], self.config.horizon, self.action_dim)
+        e = torch.randn(shape, device=cond.device) if noise is None else noise.to(cond.device)
+        committed = None
+        if self.config.inpaint_k_max > 0:
+            committed = batch[MASK_KEY][..., None] > 0.5
+            prefix = batch[PREFIX_KEY]
+        x, n = e.clone(), self.config.num_inference_steps
+        for i in range(n):
+            t = torch.full((b,), i / n, device=cond.device)
+            if committed is not None:
+                x = torch.where(committed, (1 - i / n) * e + (i / n) * prefix, x)
+            x = x + self.field(x.flatten(start_dim=1), t, cond).reshape(shape) / n
+        if committed is not None:
+            x = torch.where(committed, prefix, x)
+        return x
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
+        if not self._queue:
+            chunk = self.predict_action_chunk(batch, noise=noise)[:, : self.config.n_action_steps]
+            self._queue.extend(chunk.transpose(0, 1))
+        return self._queue.popleft()
