@@ -168,7 +168,9 @@ def _add_train(sub: Any) -> None:
     tr.add_argument("--batch", type=_positive_int, default=64, help="batch size")
     tr.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
     tr.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
-    tr.add_argument("--eval-every", type=_positive_int, default=250, help="validation period")
+    tr.add_argument(
+        "--eval-every", type=_positive_int, help="validation period (default: 250; flow: 1000)"
+    )
     tr.add_argument("--resume", action="store_true", help="continue the run in --out")
     tr.add_argument("--out", type=Path, required=True, help="output folder")
 

@@ -6,7 +6,8 @@ perceived (``Task.perceived``), at the reset and once the hand is near it.
 For every id, per seed: the privileged scripted operator drives the episode; the error of the
 first task-state point (every task's object: the plug, box, body, cube or object) against the
 noiseless task state of the same tick is taken at the reset and at the first tick when the
-true TCP of arm 0 is within ``--near`` m of the object. Prints the mean error norm (mm) of the
+true TCP of an arm is within ``--near`` m of the object (Wipe's first point is the body's
+centre, under the top the pad wipes: never that near). Prints the mean error norm (mm) of the
 raw estimate (``obs["task_state"]``) and of the perceived one in both places. The figures of
 the v6 task state (CHANGELOG, docs/envs.md).
 """
@@ -20,7 +21,15 @@ import numpy as np
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.robot.config import CONTROL_DT_S
 from ec2c_gym.teleop import make_operator
+
+
+def _errors(u, obs: dict) -> tuple[float, float]:
+    """The raw and perceived error norms (m) of the first task-state point of ``obs``."""
+    true = u.task.task_state(u.data, u.record)[:3]
+    raw = np.linalg.norm(obs["task_state"][:3] - true)
+    return float(raw), float(np.linalg.norm(u.task.perceived(obs)[:3] - true))
 
 
 def errors(env_id: str, seeds: int, near: float) -> np.ndarray:
@@ -33,23 +42,16 @@ def errors(env_id: str, seeds: int, near: float) -> np.ndarray:
         obs, info = env.reset(seed=seed)
         operator = make_operator(env_id)
         operator.reset(env, obs, info)
-        columns = (0, 1)
-        for _ in range(int(u.task.episode_s / u.dt)):
+        out[seed, :2] = _errors(u, obs)
+        for _ in range(round(u.task.episode_s / CONTROL_DT_S)):
             true = u.task.task_state(u.data, u.record)
-            raw = np.linalg.norm(obs["task_state"][:3] - true[:3])
-            seen = np.linalg.norm(u.task.perceived(obs)[:3] - true[:3])
-            out[seed, columns] = raw, seen
-            if columns == (2, 3):
+            tcp = u.data.site_xpos[[arm.tcp_site for arm in u.arms]]
+            if np.linalg.norm(tcp - true[:3], axis=1).min() < near:
+                out[seed, 2:] = _errors(u, obs)
                 break
-            tcp = u.data.site_xpos[u.arms[0].tcp_site]
-            if np.linalg.norm(tcp - true[:3]) < near:
-                columns = (2, 3)
-                continue
             obs, _, terminated, truncated, info = env.step(operator(obs, info))
             if terminated or truncated:
                 break
-        if columns == (0, 1):
-            out[seed, 2:] = np.nan
     env.close()
     return out
 

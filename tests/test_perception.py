@@ -302,3 +302,21 @@ def test_the_hand_seen_beside_an_object_cancels_the_cameras_calibration():
         seen.append(np.linalg.norm(u.task.perceived(obs)[:3] - true))
     assert np.mean(raw) > 0.006
     assert np.mean(seen) < 0.35 * np.mean(raw)
+
+
+def test_the_hand_relative_error_script_measures_the_cancellation():
+    """scripts/hand_relative_error.py, short: on a head camera's task the perceived estimate is
+    closer than the raw one, at the reset and near the hand."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "scripts" / "hand_relative_error.py"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--seeds", "3"], capture_output=True, text=True, timeout=600
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = {line.split()[0]: line.split()[1:] for line in proc.stdout.splitlines()[2:]}
+    assert set(rows) == set(ENV_IDS)
+    raw, _, seen, raw_near, _, seen_near = rows["EC2C-Toss-v6"][:6]
+    assert float(seen) < float(raw) and float(seen_near) < float(raw_near)

@@ -284,3 +284,19 @@ def test_the_papers_backbone_runs_a_table_through_the_same_path(tmp_path):
     assert "-diffusion-EC2C-inpaint-T9-" in run.name
     spec = json.loads((run / "pretrained_model" / "ec2c_policy.json").read_text())
     assert spec["backbone"] == "diffusion" and spec["inpaint_k_max"] > 0
+
+
+def test_the_task_demos_sweep_nests_disjoint_recordings():
+    from ec2c_gym.studies.sweeps import DEMO_COUNTS, _demos_up_to
+
+    full = Budget()
+    for count in DEMO_COUNTS:
+        demos = _demos_up_to(full, "EC2C-Toss-v6", count)
+        assert demos.total == count
+        parts = demos.parts or (demos,)
+        assert len({p.seed for p in parts}) == len(parts)
+        starts = sorted(p.seed for p in parts)
+        assert all(b - a > 2 * p.episodes for a, b, p in zip(starts, starts[1:], parts))
+    small = _demos_up_to(full, "EC2C-Toss-v6", 100).parts
+    assert small == _demos_up_to(full, "EC2C-Toss-v6", 800).parts[:2]
+    assert _demos_up_to(Budget(quick=True), "EC2C-Toss-v6", 4).total == 4

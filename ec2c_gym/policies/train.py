@@ -6,7 +6,8 @@ The episodes are split by a seeded permutation (``val_fraction``, at least one v
 episode; no episode on both sides); batches of ``batch_size`` windows are drawn uniformly from
 the training windows (with ``inpaint``, each with a committed prefix of its own target commands,
 :mod:`.prefix`), normalised with the view's statistics and minimised with the config's
-optimizer. Every ``eval_every`` steps the validation loss (fixed windows and noise) is measured,
+optimizer. Every ``eval_every`` steps (default per backbone, :data:`DEFAULT_EVAL_EVERY`, else
+250) the validation loss (fixed windows and noise) is measured,
 the last state checkpointed and the best model kept as ``<out>/pretrained_model``; ``patience``
 evaluations without improvement stop it. ``<out>`` also holds ``loss.csv``, ``loss.png``,
 ``split.json`` and ``train_settings.json``. ``resume=True`` continues from the last checkpoint to
@@ -43,8 +44,13 @@ from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY, training_prefix
 from ec2c_gym.policies.spec import PolicySpec
 from ec2c_gym.robot.config import check_int
 
-#: Default training steps per backbone (CPU-sized; ``scripts/bench_policy.py`` times them).
-DEFAULT_STEPS = {"mlp": 4000, "act": 3000, "diffusion": 3000, "flow": 4000}
+#: Default training steps per backbone (CPU-sized; ``scripts/bench_policy.py`` times them). The
+#: flow's 16,000: at 4,000 its validation loss was still falling and its Toss policy landed
+#: 5/30, at 16,000 26/30 (200 demonstrations, EC2C with inpainting; docs/policies.md).
+DEFAULT_STEPS = {"mlp": 4000, "act": 3000, "diffusion": 3000, "flow": 16000}
+#: Default validation period per backbone (steps; ``patience`` periods without improvement stop
+#: a run): the flow's loss, a noisier estimate than a regressor's, needs the longer period.
+DEFAULT_EVAL_EVERY = {"flow": 1000}
 VAL_WINDOWS = 2048
 
 
@@ -244,7 +250,7 @@ def train(
     seed: int = 0,
     batch_size: int = 64,
     val_fraction: float = 0.1,
-    eval_every: int = 250,
+    eval_every: int | None = None,
     patience: int = 4,
     threads: int = 1,
     resume: bool = False,
@@ -259,6 +265,8 @@ def train(
     import torch
 
     steps = DEFAULT_STEPS.get(policy, 1) if steps is None else steps
+    if eval_every is None:
+        eval_every = DEFAULT_EVAL_EVERY.get(policy, 250)
     _check(policy, io, obs_history, steps, batch_size)
     if inpaint and policy == "act":
         raise TrainError("inpainting is built into every backbone but ACT")
@@ -392,4 +400,4 @@ def _evaluate_and_checkpoint(run: _Run, out: Path, train_loss: float) -> bool:
     return run.since_best >= run.patience
 
 
-__all__ = ["DEFAULT_STEPS", "TrainError", "TrainResult", "train"]
+__all__ = ["DEFAULT_EVAL_EVERY", "DEFAULT_STEPS", "TrainError", "TrainResult", "train"]

@@ -226,7 +226,7 @@ class Cache:
             inpaint=policy.inpaint,
             steps=policy.steps,
             seed=policy.seed,
-            eval_every=250 if policy.steps is None else max(1, min(250, policy.steps // 2)),
+            eval_every=None if policy.steps is None else max(1, min(250, policy.steps // 2)),
             resume=out.exists(),
             progress=self.progress,
         )

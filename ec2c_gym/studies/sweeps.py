@@ -19,7 +19,8 @@ from dataclasses import replace
 from typing import Any
 
 from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
-from ec2c_gym.studies.tables import CONVEYOR, WIPE, Budget, Cell, Row, Table
+from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.studies.tables import CONVEYOR, TOSS, WIPE, Budget, Cell, Row, Table
 from ec2c_gym.teleop.human import NO_VARIATION
 
 #: ConveyorSort's I/O variants: (label, I/O, trained with inpainting, executor mode).
@@ -245,6 +246,69 @@ def sweep_demos(budget: Budget) -> Table:
     )
 
 
+#: The per-task demonstrations sweep: each count is a union of disjoint recordings, the parts
+#: (size, first seed) below taken in order, so that every larger count holds every smaller
+#: one's episodes and each recording is made once (seeds far from one another and from the
+#: evaluation's 1,000,000).
+DEMO_PARTS = ((50, 0), (50, 10_000), (100, 20_000), (200, 30_000), (400, 40_000))
+#: 800 (the fifth part) is one more count here: the sweep was first run to 400 for time.
+DEMO_COUNTS = (50, 100, 200, 400)
+#: The dynamic tasks, whose policies see 9 model steps of history (the dynamic-task table's).
+_HISTORY_9 = (CONVEYOR, TOSS)
+
+
+def _demos_up_to(budget: Budget, env_id: str, count: int) -> Demos:
+    """The first parts of :data:`DEMO_PARTS` holding ``count`` episodes (quick: 2 a part)."""
+    parts, total = [], 0
+    for size, seed in DEMO_PARTS:
+        if total >= count:
+            break
+        size = 2 if budget.quick else size
+        parts.append(replace(budget.demos(env_id, seed=seed), episodes=size))
+        total += size
+    return parts[0] if len(parts) == 1 else Demos(env_id, parts=tuple(parts))
+
+
+def sweep_demos_tasks(budget: Budget) -> Table:
+    counts = (2, 4) if budget.quick else DEMO_COUNTS
+    n = budget.episodes(30)
+    rows = []
+    for env_id in REGISTRY:
+        history = 9 if env_id in _HISTORY_9 else 1
+        cells = []
+        for count in counts:
+            demos = _demos_up_to(budget, env_id, count)
+            policy = budget.policy(demos, "EC2C", history, inpaint=True)
+            cells.append(Cell(Trial(policy, "inpaint", episodes=n)))
+        rows.append(Row(env_id, tuple(cells)))
+    return Table(
+        "sweep_demos_tasks",
+        "EC2C success vs the number of demonstrations, every task (inpainting at 0.1 s)",
+        tuple(f"{c} demos" for c in counts),
+        tuple(rows),
+        expected=(
+            "Written before the first run, after 200-demonstration pilots of EC2C with "
+            "inpainting on v6 (T_obs 1, 30 held-out episodes in inpainting): PlugClear MLP "
+            "2/30 (grasping 16/30), flow at 4,000 steps 1/30 and at 16,000 2/30 (grasping "
+            "9/30); Toss MLP 8/30, flow 5/30 at 4,000 steps and 26/30 at 16,000; the MLP "
+            "gains nothing from longer training (its validation loss stops it near 4,000 "
+            "steps: PlugClear 1/30, Toss 8/30). With the flow: success grows "
+            "with the demonstrations on every task; the plugs and Toss stay far below their "
+            "observed chunked ceilings (PlugClear 34/50, PlugBlind 17/50, Toss 50/50 in "
+            "inpainting) at 400, not yet levelled off; ConveyorSort, Wipe and Microwave "
+            "level off by 200-400, nearer their ceilings (48, 50 and 50/50)."
+        ),
+        notes=(
+            "EC2C trained with the committed prefix (T_obs 9 on ConveyorSort and Toss, 1 "
+            "elsewhere, as in the tables), evaluated in inpainting at 0.1 s on held-out seeds; "
+            "the backbone is --policy's. The counts are nested unions of disjoint recordings "
+            "(DEMO_PARTS). Read against the ceilings' observed chunked inpaint column."
+        ),
+        x_values=tuple(float(c) for c in counts),
+        x_label="demos",
+    )
+
+
 def sweep_steps(budget: Budget) -> Table:
     steps = (250, 500, 1000, 2000, 4000)
 
@@ -305,6 +369,7 @@ SWEEPS = {
     "sweep_encoders": sweep_encoders,
     "sweep_operator": sweep_operator,
     "sweep_demos": sweep_demos,
+    "sweep_demos_tasks": sweep_demos_tasks,
     "sweep_steps": sweep_steps,
 }
 

@@ -35,7 +35,7 @@ LATENCIES_S = (0.1, 0.2, 0.3, 0.4)
 class Budget:
     """How large a study runs: the full settings, or ``quick`` (minutes, for tests).
 
-    ``backbone`` is the policy every cell trains (``mlp``, ``act`` or ``diffusion``).
+    ``backbone`` is the policy every cell trains (``mlp``, ``act``, ``diffusion`` or ``flow``).
     """
 
     backbone: str = "mlp"
