@@ -13,7 +13,7 @@ It also times the view: a batch of 64 windows through the tensorised path agains
 through LeRobot's delta-timestamp queries. The policy period at 20 Hz is 50 ms; a chunk of
 T_exec = 15 model steps leaves 750 ms for an asynchronous inference.
 
-    python scripts/bench_policy.py --dataset data/conveyor
+    python scripts/bench_policy.py --dataset data/conveyor [--only mlp,flow]
 """
 
 from __future__ import annotations
@@ -52,6 +52,9 @@ def main() -> None:
     parser.add_argument("--obs-history", type=int, default=9)
     parser.add_argument("--steps", type=int, default=20, help="timed training steps")
     parser.add_argument("--chunks", type=int, default=10, help="timed inferences")
+    parser.add_argument(
+        "--only", help="comma-separated backbones to time (default: all, stock ones included)"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
 
@@ -85,6 +88,9 @@ def main() -> None:
         ("stock DP", False),
         ("stock ACT", False),
     ]
+    if args.only:
+        chosen = set(args.only.split(","))
+        cells = [c for c in cells if c[0] in chosen]
     for name, inpaint in cells:
         stock = name.startswith("stock")
         horizon = 32 if name in ("diffusion", "stock DP") else 30

@@ -433,3 +433,14 @@ def test_a_clipping_sampler_needs_actions_scaled_to_its_range():
     assert InpaintDiffusionConfig(device="cpu").normalization_mapping["ACTION"] is (
         NormalizationMode.MIN_MAX
     )
+
+
+def test_the_validation_period_defaults_per_backbone(data, tmp_path):
+    from ec2c_gym.policies.train import DEFAULT_EVAL_EVERY, DEFAULT_STEPS
+
+    assert DEFAULT_STEPS["flow"] > DEFAULT_STEPS["mlp"] and DEFAULT_EVAL_EVERY["flow"] == 1000
+    for backbone, period in (("flow", 1000), ("mlp", 250)):
+        out = tmp_path / backbone
+        train(data, "EC2C", out, policy=backbone, steps=2, progress=False)
+        settings = json.loads((out / "train_settings.json").read_text())
+        assert settings["eval_every"] == period

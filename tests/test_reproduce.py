@@ -296,7 +296,8 @@ def test_the_task_demos_sweep_nests_disjoint_recordings():
         parts = demos.parts or (demos,)
         assert len({p.seed for p in parts}) == len(parts)
         starts = sorted(p.seed for p in parts)
-        assert all(b - a > 2 * p.episodes for a, b, p in zip(starts, starts[1:], parts))
+        gaps = zip(starts[:-1], starts[1:], parts[:-1], strict=True)
+        assert all(b - a > 2 * p.episodes for a, b, p in gaps)
     small = _demos_up_to(full, "EC2C-Toss-v6", 100).parts
     assert small == _demos_up_to(full, "EC2C-Toss-v6", 800).parts[:2]
     assert _demos_up_to(Budget(quick=True), "EC2C-Toss-v6", 4).total == 4

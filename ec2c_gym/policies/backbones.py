@@ -1,19 +1,17 @@
-"""The three backbones at their CPU-sized defaults, built from a training view.
+"""The four backbones at their CPU-sized defaults, built from a training view.
 
-:data:`BACKBONES` are ``mlp`` (:class:`~ec2c_gym.policies.ChunkMLPPolicy`,
-3 x 512 GELU, AdamW 1e-3), ``act`` (LeRobot's ACT: dim 128, feed-forward 512, 2 encoder /
-1 decoder layers, no VAE, no pretrained backbone) and ``diffusion``
-(:class:`~ec2c_gym.policies.InpaintDiffusionPolicy`: U-Net (64, 128,
-256), DDIM 10 of 100 steps, Adam 1e-3) and ``flow``
-(:class:`~ec2c_gym.policies.FlowChunkPolicy`: conditional flow matching, a residual MLP of 3 x
-512, 10 Euler steps, AdamW 1e-3). :func:`build_config` makes a backbone's LeRobot config
-for a view's features (with the committed-prefix input when ``inpaint_k_max > 0``; default
+:data:`BACKBONES` are ``mlp`` (:class:`~ec2c_gym.policies.ChunkMLPPolicy`, 3 x 512 GELU, AdamW
+1e-3), ``act`` (LeRobot's ACT: dim 128, feed-forward 512, 2 encoder / 1 decoder layers, no VAE,
+no pretrained backbone), ``diffusion`` (:class:`~ec2c_gym.policies.InpaintDiffusionPolicy`:
+U-Net (64, 128, 256), DDIM 10 of 100 steps, Adam 1e-3) and ``flow``
+(:class:`~ec2c_gym.policies.FlowChunkPolicy`: flow matching, a residual MLP of 3 x 512, 10 Euler
+steps, AdamW 1e-3). :func:`build_config` makes a backbone's LeRobot config for a view's
+features (with the committed-prefix input when ``inpaint_k_max > 0``; default
 :data:`INPAINT_K_MAX`) and :func:`policy_class` its class; an unknown backbone, or inpainting
-with ``act``, raises ``ValueError``. ``mlp``, ``act`` and ``flow`` take the state history flattened
-(:func:`flattens_history`), ``diffusion`` as ``(T_obs, d)`` rows; :func:`model_horizon` is
-:data:`T_PRED` rows (32 for the U-Net). State, task state and action are normalised by mean and
-std (floored) for ``mlp``, ``act`` and ``flow``, to [-1, 1] by min and max for
-``diffusion``. The defaults table and why: ``docs/policies.md``.
+with ``act``, raises ``ValueError``. All but ``diffusion`` take the state history flattened
+(:func:`flattens_history`; it takes ``(T_obs, d)`` rows); :func:`model_horizon` is :data:`T_PRED`
+rows (32 for the U-Net). Inputs and targets are normalised by mean and std (floored), for
+``diffusion`` to [-1, 1] by min and max. The defaults table and why: ``docs/policies.md``.
 """
 
 from __future__ import annotations

@@ -18,8 +18,8 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
 from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
 from ec2c_gym.studies.tables import CONVEYOR, TOSS, WIPE, Budget, Cell, Row, Table
 from ec2c_gym.teleop.human import NO_VARIATION
 

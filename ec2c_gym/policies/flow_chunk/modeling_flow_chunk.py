@@ -1,19 +1,17 @@
 """A conditional flow-matching action-chunk policy (pi0's objective), LeRobot-compatible.
 
-The chunk ``a`` (``(H, D)``, normalised) is reached from Gaussian noise ``e`` along the straight
-path ``x_t = (1 - t) e + t a``, t in [0, 1]; :class:`VelocityField` learns the path's velocity
-``a - e`` from ``x_t``, t and the observation (``observation.state``, one vector with the history
-flattened into it, and ``observation.environment_state`` when configured), by mean-squared error
-over the rows inside the episode, with the noise fraction ``1 - t`` drawn from a Beta
-distribution (pi0's (1.5, 1)). Sampling integrates the field from noise with
-``num_inference_steps`` Euler steps. Unlike a regressor, which predicts the mean of the chunks a
-situation was demonstrated with, the flow samples one of them.
-
-With ``inpaint_k_max > 0`` the committed command prefix and its mask
-(:mod:`ec2c_gym.policies.prefix`) are inputs of the field, trained with 0 .. k_max committed
-rows per sample, and at inference the committed rows of ``x_t`` are held on their own straight
-path, from their noise to the prefix (replacement inpainting), so the rest of the chunk is
-generated to continue them; the returned chunk starts with the prefix.
+The normalised chunk ``a`` (H, D) is reached from Gaussian noise ``e`` along ``x_t = (1 - t) e +
+t a``, t in [0, 1]; :class:`VelocityField` learns the path's velocity ``a - e`` from ``x_t``, t
+and the observation (``observation.state``, the history flattened into it, and
+``observation.environment_state`` when configured) by mean-squared error over the rows inside
+the episode, the noise fraction ``1 - t`` drawn from a Beta distribution (pi0's (1.5, 1)).
+Sampling integrates the field from noise in ``num_inference_steps`` Euler steps: where a
+regressor predicts the mean of the chunks a situation was demonstrated with, the flow samples
+one of them. With ``inpaint_k_max > 0`` the committed prefix and its mask
+(:mod:`ec2c_gym.policies.prefix`) are inputs of the field (0 .. k_max committed rows per
+training sample), and at inference the committed rows of ``x_t`` are held on their straight
+path from their noise to the prefix (replacement inpainting), so that the rest continues them;
+the returned chunk starts with the prefix.
 """
 
 from __future__ import annotations
