@@ -294,7 +294,7 @@ def test_an_interrupted_training_resumes_to_the_same_model(data, tmp_path, monke
 def test_bad_training_and_evaluation_arguments(data, tmp_path):
     with pytest.raises(TrainError, match="not a recorded dataset"):
         train(tmp_path / "nothing", "EC2C", tmp_path / "o")
-    with pytest.raises(TrainError, match="not ACT"):
+    with pytest.raises(TrainError, match="but ACT"):
         train(data, "EC2C", tmp_path / "o", policy="act", inpaint=True)
     with pytest.raises(TrainError, match="io must be"):
         train(data, "E2X", tmp_path / "o")
