@@ -482,7 +482,15 @@ def test_runner_bad_chunk_from_policy_raises_value_error(env):
 
 
 @pytest.mark.parametrize("mode", ["naive_async", "inpaint"])
-def test_measured_latency_excludes_warm_up(env, target, mode):
+def test_measured_latency_excludes_warm_up(env, target, mode, monkeypatch):
+    import itertools
+
+    from ec2c_gym.chunking import runner as runner_module
+
+    # The runner's clock advances 10 ms a reading, so that a loaded machine cannot stretch a
+    # trivial call past the model's latency.
+    clock = itertools.count(0.0, 0.01)
+    monkeypatch.setattr(runner_module.time, "perf_counter", lambda: next(clock))
     runner = ChunkRunner(env, LinePolicy(target), mode=mode, latency=0.1, measure_latency=True)
     rep = runner.run_episode(0)
     # A trivial policy takes well under a tick: measured calls count 1 tick (ceil). The first
