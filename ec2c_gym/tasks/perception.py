@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from functools import cached_property
 from typing import Any
 
 import mujoco
@@ -161,7 +162,7 @@ class StateView:
     #: The camera slot of each entry.
     slots: tuple[int, ...]
 
-    @property
+    @cached_property
     def hands(self) -> tuple[tuple[int, int, int], ...]:
         """The hand groups: (first entry, camera slot, arm), the ``k``-th group of a camera
         being arm ``k``'s TCP."""

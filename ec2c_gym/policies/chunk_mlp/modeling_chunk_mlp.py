@@ -16,12 +16,11 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
 from ec2c_gym.policies.chunk_mlp.configuration_chunk_mlp import ChunkMLPConfig
-from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY
+from ec2c_gym.policies.queue import ChunkQueue
+from ec2c_gym.policies.vector_input import input_vector, input_width
 
-ENV_STATE = "observation.environment_state"
 
-
-class ChunkMLPPolicy(PreTrainedPolicy):
+class ChunkMLPPolicy(ChunkQueue, PreTrainedPolicy):
     """See :class:`~ec2c_gym.policies.chunk_mlp.configuration_chunk_mlp.ChunkMLPConfig`."""
 
     config_class = ChunkMLPConfig
@@ -31,36 +30,20 @@ class ChunkMLPPolicy(PreTrainedPolicy):
         super().__init__(config)
         config.validate_features()
         self.config = config
-        d_act = config.action_feature.shape[0]
-        width = config.robot_state_feature.shape[0]
-        if config.env_state_feature is not None:
-            width += config.env_state_feature.shape[0]
-        if config.inpaint_k_max > 0:
-            width += config.horizon * (d_act + 1)
+        width = input_width(config)
         layers: list[nn.Module] = []
         for hidden in config.hidden_dims:
             layers += [nn.Linear(width, hidden), nn.GELU(), nn.Dropout(config.dropout)]
             width = hidden
-        layers.append(nn.Linear(width, config.horizon * d_act))
+        layers.append(nn.Linear(width, config.horizon * config.action_feature.shape[0]))
         self.net = nn.Sequential(*layers)
         self._queue: deque[Tensor] = deque(maxlen=config.n_action_steps)
 
     def get_optim_params(self) -> dict:
         return self.parameters()
 
-    def reset(self) -> None:
-        self._queue.clear()
-
-    def _features(self, batch: dict[str, Tensor]) -> Tensor:
-        parts = [batch["observation.state"]]
-        if self.config.env_state_feature is not None:
-            parts.append(batch[ENV_STATE])
-        if self.config.inpaint_k_max > 0:
-            parts += [batch[PREFIX_KEY].flatten(start_dim=1), batch[MASK_KEY]]
-        return torch.cat(parts, dim=-1)
-
     def _chunk(self, batch: dict[str, Tensor]) -> Tensor:
-        out = self.net(self._features(batch))
+        out = self.net(input_vector(self.config, batch))
         return out.reshape(out.shape[0], self.config.horizon, -1)
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
@@ -73,10 +56,3 @@ class ChunkMLPPolicy(PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         self.eval()
         return self._chunk(batch)
-
-    @torch.no_grad()
-    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
-        if not self._queue:
-            chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]
-            self._queue.extend(chunk.transpose(0, 1))
-        return self._queue.popleft()

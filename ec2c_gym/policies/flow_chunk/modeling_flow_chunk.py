@@ -25,8 +25,8 @@ from torch import Tensor, nn
 
 from ec2c_gym.policies.flow_chunk.configuration_flow_chunk import FlowChunkConfig
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY
-
-STATE, ENV_STATE = "observation.state", "observation.environment_state"
+from ec2c_gym.policies.queue import ChunkQueue
+from ec2c_gym.policies.vector_input import input_vector, input_width
 
 
 def time_embedding(t: Tensor, dim: int) -> Tensor:
@@ -69,7 +69,7 @@ class VelocityField(nn.Module):
         return self.out(h)
 
 
-class FlowChunkPolicy(PreTrainedPolicy):
+class FlowChunkPolicy(ChunkQueue, PreTrainedPolicy):
     """See the module docstring and :class:`FlowChunkConfig`."""
 
     config_class = FlowChunkConfig
@@ -80,12 +80,8 @@ class FlowChunkPolicy(PreTrainedPolicy):
         config.validate_features()
         self.config = config
         self.action_dim = config.action_feature.shape[0]
-        cond = config.robot_state_feature.shape[0]
-        if config.env_state_feature is not None:
-            cond += config.env_state_feature.shape[0]
-        if config.inpaint_k_max > 0:
-            cond += config.horizon * (self.action_dim + 1)
-        self.field = VelocityField(config.horizon * self.action_dim, cond, config)
+        chunk_dim = config.horizon * self.action_dim
+        self.field = VelocityField(chunk_dim, input_width(config), config)
         a, b = config.time_beta
         self._beta = torch.distributions.Beta(torch.tensor(float(a)), torch.tensor(float(b)))
         self._queue: deque[Tensor] = deque(maxlen=config.n_action_steps)
@@ -93,26 +89,13 @@ class FlowChunkPolicy(PreTrainedPolicy):
     def get_optim_params(self) -> dict:
         return self.parameters()
 
-    def reset(self) -> None:
-        self._queue.clear()
-
-    def _condition(self, batch: dict[str, Tensor]) -> Tensor:
-        parts = [batch[STATE]]
-        if self.config.env_state_feature is not None:
-            parts.append(batch[ENV_STATE])
-        if self.config.inpaint_k_max > 0:
-            if PREFIX_KEY not in batch or MASK_KEY not in batch:
-                raise ValueError(f"an inpainting policy needs {PREFIX_KEY} and {MASK_KEY}")
-            parts += [batch[PREFIX_KEY].flatten(start_dim=1), batch[MASK_KEY]]
-        return torch.cat(parts, dim=-1)
-
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         action = batch["action"]
         b = action.shape[0]
         noise = torch.randn_like(action)
         t = 1.0 - self._beta.sample((b,)).to(action.device)
         x_t = (1 - t)[:, None, None] * noise + t[:, None, None] * action
-        velocity = self.field(x_t.flatten(start_dim=1), t, self._condition(batch))
+        velocity = self.field(x_t.flatten(start_dim=1), t, input_vector(self.config, batch))
         err = (velocity.reshape(action.shape) - (action - noise)).pow(2).mean(-1)
         valid = (~batch["action_is_pad"]).to(err.dtype)
         loss = (err * valid).sum() / valid.sum().clamp(min=1.0)
@@ -122,7 +105,7 @@ class FlowChunkPolicy(PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
         """The chunk ``(B, horizon, D)`` (normalised) from ``noise`` (drawn when None)."""
         self.eval()
-        cond = self._condition(batch)
+        cond = input_vector(self.config, batch)
         b, shape = cond.shape[0], (cond.shape[0], self.config.horizon, self.action_dim)
         e = torch.randn(shape, device=cond.device) if noise is None else noise.to(cond.device)
         committed = None
@@ -138,10 +121,3 @@ class FlowChunkPolicy(PreTrainedPolicy):
         if committed is not None:
             x = torch.where(committed, prefix, x)
         return x
-
-    @torch.no_grad()
-    def select_action(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
-        if not self._queue:
-            chunk = self.predict_action_chunk(batch, noise=noise)[:, : self.config.n_action_steps]
-            self._queue.extend(chunk.transpose(0, 1))
-        return self._queue.popleft()

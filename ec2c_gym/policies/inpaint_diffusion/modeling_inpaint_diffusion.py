@@ -33,6 +33,7 @@ from ec2c_gym.policies.inpaint_diffusion.configuration_inpaint_diffusion import 
     InpaintDiffusionConfig,
 )
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY
+from ec2c_gym.policies.queue import ChunkQueue
 
 STATE, ENV_STATE = "observation.state", "observation.environment_state"
 IMAGES = "observation.images"
@@ -116,7 +117,7 @@ class InpaintDiffusionModel(DiffusionModel):
             return self.conditional_sample(batch[STATE].shape[0], global_cond, noise=noise)
 
 
-class InpaintDiffusionPolicy(PreTrainedPolicy):
+class InpaintDiffusionPolicy(ChunkQueue, PreTrainedPolicy):
     """Diffusion Policy with latency-adaptive inpainting; see the module docstring."""
 
     config_class = InpaintDiffusionConfig
@@ -131,9 +132,6 @@ class InpaintDiffusionPolicy(PreTrainedPolicy):
 
     def get_optim_params(self) -> dict:
         return self.diffusion.parameters()
-
-    def reset(self) -> None:
-        self._queue.clear()
 
     def _inputs(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         """The state as (B, T_obs, d) and the cameras stacked, as LeRobot's model expects."""
@@ -153,10 +151,3 @@ class InpaintDiffusionPolicy(PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
         self.eval()
         return self.diffusion.generate_actions(self._inputs(batch), noise=noise)
-
-    @torch.no_grad()
-    def select_action(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
-        if not self._queue:
-            chunk = self.predict_action_chunk(batch, noise=noise)[:, : self.config.n_action_steps]
-            self._queue.extend(chunk.transpose(0, 1))
-        return self._queue.popleft()

@@ -1,0 +1,126 @@
+"""What the chunk policies that read one input vector share (``chunk_mlp``, ``flow_chunk``).
+
+:class:`VectorChunkConfig` (not a policy type of its own) holds their common settings and
+checks: the chunk (``horizon``, ``n_action_steps``), the committed prefix (``inpaint_k_max``),
+mean-and-std normalisation, AdamW with a warm-up and cosine decay, STATE and ENV inputs only,
+the action window from the current step. :func:`input_width` and :func:`input_vector` are the
+vector itself: ``observation.state`` (a history flattened into it by the training view), then
+``observation.environment_state`` when configured, then with ``inpaint_k_max > 0`` the
+committed prefix flattened and its mask (:mod:`ec2c_gym.policies.prefix`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.configs.types import FeatureType, NormalizationMode
+from lerobot.optim.optimizers import AdamWConfig
+from lerobot.optim.schedulers import DiffuserSchedulerConfig
+
+from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY
+
+STATE, ENV_STATE = "observation.state", "observation.environment_state"
+
+
+def _mean_std() -> dict[str, NormalizationMode]:
+    return {
+        "STATE": NormalizationMode.MEAN_STD,
+        "ENV": NormalizationMode.MEAN_STD,
+        "ACTION": NormalizationMode.MEAN_STD,
+    }
+
+
+@dataclass
+class VectorChunkConfig(PreTrainedConfig):
+    """The settings every one-vector chunk policy has (see the module docstring).
+
+    Args:
+        horizon: Model steps per predicted chunk (the paper's T_pred, 30).
+        n_action_steps: Steps of a chunk :meth:`select_action` executes before predicting again.
+        inpaint_k_max: > 0: the committed command prefix (``observation.command_prefix``, with
+            its mask) is an input, trained with 0 .. ``inpaint_k_max`` committed model steps.
+        optimizer_lr / optimizer_weight_decay: AdamW's.
+        scheduler_warmup_steps: linear warm-up, then cosine decay to 0 at the last step
+            (diffusers' ``cosine`` schedule, as LeRobot's Diffusion Policy uses).
+    """
+
+    n_obs_steps: int = 1
+    horizon: int = 30
+    n_action_steps: int = 15
+    inpaint_k_max: int = 0
+    normalization_mapping: dict[str, NormalizationMode] = field(default_factory=_mean_std)
+    optimizer_lr: float = 1e-3
+    optimizer_weight_decay: float = 1e-4
+    scheduler_warmup_steps: int = 100
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.n_obs_steps != 1:
+            raise ValueError(f"{self.type} takes one state vector: flatten the history into it")
+        if not 1 <= self.n_action_steps <= self.horizon:
+            raise ValueError(
+                f"n_action_steps must be in 1..horizon ({self.horizon}), got {self.n_action_steps}"
+            )
+        if self.inpaint_k_max < 0:
+            raise ValueError(f"inpaint_k_max must be >= 0, got {self.inpaint_k_max}")
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
+
+    def get_scheduler_preset(self) -> DiffuserSchedulerConfig:
+        return DiffuserSchedulerConfig(name="cosine", num_warmup_steps=self.scheduler_warmup_steps)
+
+    def validate_features(self) -> None:
+        if self.robot_state_feature is None:
+            raise ValueError(f"{self.type} needs an observation.state input")
+        if self.image_features:
+            raise ValueError(f"{self.type} takes no images: use the task state or ACT / diffusion")
+        if self.action_feature is None:
+            raise ValueError(f"{self.type} needs an action output")
+        kinds = {ft.type for ft in self.input_features.values()}
+        if not kinds <= {FeatureType.STATE, FeatureType.ENV}:
+            raise ValueError(
+                f"{self.type} takes STATE and ENV inputs, got {sorted(map(str, kinds))}"
+            )
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return list(range(self.horizon))
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+
+def input_width(config: VectorChunkConfig) -> int:
+    """The length of :func:`input_vector`."""
+    width = config.robot_state_feature.shape[0]
+    if config.env_state_feature is not None:
+        width += config.env_state_feature.shape[0]
+    if config.inpaint_k_max > 0:
+        width += config.horizon * (config.action_feature.shape[0] + 1)
+    return width
+
+
+def input_vector(config: VectorChunkConfig, batch: dict[str, Any]) -> Any:
+    """The batch's input vectors ``(B, input_width)`` (``ValueError`` if an inpainting policy's
+    batch lacks the prefix or its mask)."""
+    import torch
+
+    parts = [batch[STATE]]
+    if config.env_state_feature is not None:
+        parts.append(batch[ENV_STATE])
+    if config.inpaint_k_max > 0:
+        if PREFIX_KEY not in batch or MASK_KEY not in batch:
+            raise ValueError(f"an inpainting policy needs {PREFIX_KEY} and {MASK_KEY}")
+        parts += [batch[PREFIX_KEY].flatten(start_dim=1), batch[MASK_KEY]]
+    return torch.cat(parts, dim=-1)
+
+
+__all__ = ["ENV_STATE", "STATE", "VectorChunkConfig", "input_vector", "input_width"]
