@@ -13,7 +13,7 @@ import numpy as np
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 
-ENV = "EC2C-PlugClear-v6"
+ENV = "EC2C-PlugClear-v7"
 
 
 def _settle(env, command, seconds):

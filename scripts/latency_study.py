@@ -1,6 +1,6 @@
 """Latency study (the paper's Table 6): success and motion jerk of chunked execution under latency.
 
-For each env (default EC2C-ConveyorSort-v6 and EC2C-Toss-v6), each execution mode (``sync``,
+For each env (default EC2C-ConveyorSort-v7 and EC2C-Toss-v7), each execution mode (``sync``,
 ``naive_async``, ``temporal_ensemble``, ``inpaint``) and each fixed inference latency (default
 100, 200, 300, 400 ms), runs ``--episodes`` seeded episodes (seeds ``--seed`` ..., the same in
 every cell) of :class:`ec2c_gym.chunking.planner.OperatorChunkPolicy` through
@@ -62,7 +62,7 @@ from ec2c_gym.chunking.planner import (
 from ec2c_gym.chunking.runner import MODES
 from ec2c_gym.robot.config import CONTROL_DT_S
 
-DEFAULT_ENVS = ("EC2C-ConveyorSort-v6", "EC2C-Toss-v6")
+DEFAULT_ENVS = ("EC2C-ConveyorSort-v7", "EC2C-Toss-v7")
 DEFAULT_LATENCIES = (0.1, 0.2, 0.3, 0.4)
 LABELS = {
     "sync": "Sync",
@@ -75,7 +75,7 @@ PAPER_TABLE6: dict[str, dict[float, tuple[int, float]]] = {
     "naive_async": {0.1: (50, 0.75), 0.2: (47, 0.80), 0.3: (45, 1.01), 0.4: (40, 1.28)},
     "inpaint": {0.1: (50, 0.75), 0.2: (48, 0.78), 0.3: (48, 0.82), 0.4: (45, 0.88)},
 }
-PAPER_ENV = "EC2C-ConveyorSort-v6"
+PAPER_ENV = "EC2C-ConveyorSort-v7"
 PAPER_EPISODES = 50
 
 

@@ -1,6 +1,6 @@
 """Heavy vs light: the vertical command-execution mismatch while lifting (the paper's Fig. 8).
 
-Runs N seeded EC2C-ConveyorSort-v6 episodes with the scripted operator (the env draws each
+Runs N seeded EC2C-ConveyorSort-v7 episodes with the scripted operator (the env draws each
 box's mass), records ``info["mismatch"][2]`` (C - E in z) around the lift, prints the
 distribution of its peak during the lift phase (lift and hold) for light and heavy boxes with two
 separation measures (the gap between the lightest heavy peak and the heaviest light peak, and
@@ -96,7 +96,7 @@ def classifier_table(seeds: range) -> None:
     print("|---|---|---|---|---|")
     for name, kwargs in encoders.items():
         for variation in (False, True):
-            e, c, y = lift_windows("EC2C-ConveyorSort-v6", seeds, variation=variation, **kwargs)
+            e, c, y = lift_windows("EC2C-ConveyorSort-v7", seeds, variation=variation, **kwargs)
             print(
                 f"| {name} | {'on' if variation else 'off'} | {len(y)} ({int(y.sum())}) | "
                 f"{ridge_cv_accuracy(e, y):.3f} | {ridge_cv_accuracy(np.hstack([e, c]), y):.3f} |",
@@ -120,7 +120,7 @@ def main() -> None:
             return
 
     env = gym.make(
-        "EC2C-ConveyorSort-v6",
+        "EC2C-ConveyorSort-v7",
         conveyor_speed=args.speed,
         payload_mass=args.payload_mass,
         command_delay=args.command_delay,

@@ -28,7 +28,7 @@ from pathlib import Path
 #: seed, episode length (steps).
 TARGETS: dict[str, dict] = {
     "plug_grasp": {
-        "env": "EC2C-PlugClear-v6",
+        "env": "EC2C-PlugClear-v7",
         "stage": "grasped",
         "next": "aligned",
         "algo": "ppo",
@@ -36,7 +36,7 @@ TARGETS: dict[str, dict] = {
         "episode_steps": 300,
     },
     "wipe_press": {
-        "env": "EC2C-Wipe-v6",
+        "env": "EC2C-Wipe-v7",
         "stage": "pressing",
         "next": "effective",
         "algo": "ppo",
@@ -44,7 +44,7 @@ TARGETS: dict[str, dict] = {
         "episode_steps": 300,
     },
     "conveyor_grasp": {
-        "env": "EC2C-ConveyorSort-v6",
+        "env": "EC2C-ConveyorSort-v7",
         "stage": "grasped",
         "next": "placed",
         "algo": "ppo",

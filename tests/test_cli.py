@@ -16,9 +16,9 @@ def _run(*args: str) -> subprocess.CompletedProcess:
 
 #: Refusals that import the rl extra's stable-baselines3 (and torch) first: seconds each.
 RL_REFUSALS = [
-    ("rl", "--env", "EC2C-Wipe-v6", "--algo", "ppo", "--demos", "2", "--out", "x"),
-    ("rl", "--env", "EC2C-Nope-v6", "--algo", "ppo", "--out", "x"),
-    ("rl", "--env", "EC2C-Wipe-v6", "--algo", "ppo", "--reward-weights", "fly=1", "--out", "x"),
+    ("rl", "--env", "EC2C-Wipe-v7", "--algo", "ppo", "--demos", "2", "--out", "x"),
+    ("rl", "--env", "EC2C-Nope-v7", "--algo", "ppo", "--out", "x"),
+    ("rl", "--env", "EC2C-Wipe-v7", "--algo", "ppo", "--reward-weights", "fly=1", "--out", "x"),
 ]
 
 
@@ -30,8 +30,8 @@ RL_REFUSALS = [
         ("demo", "--bogus"),
         ("nonsense",),
         (),
-        ("rl", "--env", "EC2C-Wipe-v6", "--algo", "dqn", "--out", "x"),
-        ("rl", "--env", "EC2C-Wipe-v6", "--algo", "ppo", "--reward-weights", "press", "--out", "x"),
+        ("rl", "--env", "EC2C-Wipe-v7", "--algo", "dqn", "--out", "x"),
+        ("rl", "--env", "EC2C-Wipe-v7", "--algo", "ppo", "--reward-weights", "press", "--out", "x"),
         *(pytest.param(args, marks=pytest.mark.slow) for args in RL_REFUSALS),
         ("reproduce", "table9"),
         ("reproduce", "main_results", "--seeds", "0"),
@@ -49,7 +49,7 @@ def test_bad_arguments_exit_2_with_one_line(args):
 def test_demo_reports_every_env_and_writes_plot_and_video(tmp_path):
     proc = _run("demo", "--episodes", "1", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
-    for stem in ("plugclear-v6", "plugblind-v6"):
+    for stem in ("plugclear-v7", "plugblind-v7"):
         assert (tmp_path / f"{stem}.png").stat().st_size > 1000
         assert (tmp_path / f"{stem}.gif").stat().st_size > 1000
-    assert "EC2C-PlugClear-v6" in proc.stdout and "success 1/1" in proc.stdout
+    assert "EC2C-PlugClear-v7" in proc.stdout and "success 1/1" in proc.stdout

@@ -23,7 +23,7 @@ pytestmark = [
     pytest.mark.xdist_group("ray"),
 ]
 
-ENV = "EC2C-PlugClear-v6"
+ENV = "EC2C-PlugClear-v7"
 
 
 @pytest.fixture(scope="module")

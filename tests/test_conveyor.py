@@ -18,7 +18,7 @@ from ec2c_gym.tasks.conveyor import (
 from ec2c_gym.teleop import ConveyorOperator, rollout
 from ec2c_gym.teleop.conveyor import lift_mismatch
 
-ENV_ID = "EC2C-ConveyorSort-v6"
+ENV_ID = "EC2C-ConveyorSort-v7"
 EPISODES = 50
 
 

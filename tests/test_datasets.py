@@ -26,7 +26,7 @@ from ec2c_gym.datasets.views import TrainingView
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v6"
+ENV = "EC2C-PlugClear-v7"
 CLI = [sys.executable, "-m", "ec2c_gym.cli", "record"]
 
 
@@ -101,6 +101,12 @@ def test_episode_metadata(recorded):
         assert m["operator"] == "PlugOperator" and m["operator_settings"] == {}
         assert m["human_model"]["episode"]["seed"] == m["seed"]
         assert "delay_range_s" in m["human_model"]["config"]
+    # Each episode's hidden contact parameters, as the env drew them for its seed.
+    env = gym.make("EC2C-PlugClear-v7").unwrapped
+    for m in meta:
+        env.reset(seed=m["seed"])
+        assert m["hidden_params"] == pytest.approx(env.hidden_params)
+        assert m["hidden_params"]["plug_mass"] != 0.0
 
 
 def test_training_views(recorded):
@@ -180,7 +186,7 @@ def test_resume_after_kill_gives_exactly_the_requested_episodes(tmp_path, record
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [
-        (["--env", "EC2C-Nope-v6", "--episodes", "2"], "unknown env"),
+        (["--env", "EC2C-Nope-v7", "--episodes", "2"], "unknown env"),
         (["--env", ENV, "--episodes", "0"], "positive integer"),
         (["--env", ENV, "--episodes", "2", "--workers", "0"], "positive integer"),
         (["--env", ENV, "--episodes", "2", "--num-envs", "2", "--workers", "2"], "vector env"),
@@ -210,7 +216,7 @@ def test_a_vector_recording_equals_the_single_env_one(tmp_path, recorded):
     assert _files(tmp_path / "vec") == _files(recorded)
     # PlugBlind: episodes fail and end at different ticks, so they finish out of seed order
     # (from seed 2: the human model's seed 4 runs out of time).
-    blind = "EC2C-PlugBlind-v6"
+    blind = "EC2C-PlugBlind-v7"
     single = record(blind, 3, tmp_path / "b1", seed=2, progress=False)
     three = record(blind, 3, tmp_path / "b3", seed=2, num_envs=3, progress=False)
     assert single.tried > 3 and three.seeds == single.seeds

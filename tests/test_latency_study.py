@@ -20,7 +20,7 @@ from ec2c_gym.chunking.planner import (
 )
 from ec2c_gym.teleop import ConveyorOperator
 
-ENV_ID = "EC2C-ConveyorSort-v6"
+ENV_ID = "EC2C-ConveyorSort-v7"
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "latency_study.py"
 #: The conveyor operator's free-space speed (m/s) times the control period: its largest
 #: tick-to-tick command step (m).

@@ -287,7 +287,7 @@ def test_the_hand_seen_beside_an_object_cancels_the_cameras_calibration():
     """Toss's cube held 3 cm under the TCP: the head camera's estimate is off by its
     calibration (about 10 mm); perceived against the seen gripper, by the jitter of the two
     and the rotation error across 3 cm."""
-    env = gym.make("EC2C-Toss-v6")
+    env = gym.make("EC2C-Toss-v7")
     u = env.unwrapped
     raw, seen = [], []
     for seed in range(20):
@@ -318,5 +318,5 @@ def test_the_hand_relative_error_script_measures_the_cancellation():
     assert proc.returncode == 0, proc.stderr
     rows = {line.split()[0]: line.split()[1:] for line in proc.stdout.splitlines()[2:]}
     assert set(rows) == set(ENV_IDS)
-    raw, _, seen, raw_near, _, seen_near = rows["EC2C-Toss-v6"][:6]
+    raw, _, seen, raw_near, _, seen_near = rows["EC2C-Toss-v7"][:6]
     assert float(seen) < float(raw) and float(seen_near) < float(raw_near)

@@ -29,7 +29,7 @@ from ec2c_gym.policies.train import TrainError, train
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v6"
+ENV = "EC2C-PlugClear-v7"
 
 
 @pytest.fixture(scope="module")

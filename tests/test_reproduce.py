@@ -148,12 +148,12 @@ def test_several_training_seeds_give_mean_and_spread(quick_all):
 
 
 def test_cache_folders_follow_the_settings(tmp_path):
-    demos = Demos("EC2C-PlugClear-v6", 3)
+    demos = Demos("EC2C-PlugClear-v7", 3)
     policy = Policy(demos, "EC2C")
-    assert policy.folder(tmp_path) == Policy(Demos("EC2C-PlugClear-v6", 3), "EC2C").folder(tmp_path)
+    assert policy.folder(tmp_path) == Policy(Demos("EC2C-PlugClear-v7", 3), "EC2C").folder(tmp_path)
     assert policy.folder(tmp_path) != replace(policy, seed=1).folder(tmp_path)
     assert policy.folder(tmp_path) != replace(policy, io="E2C").folder(tmp_path)
-    heavy = Demos("EC2C-PlugClear-v6", 3, env_kwargs=kwargs(payload_mass=0.5))
+    heavy = Demos("EC2C-PlugClear-v7", 3, env_kwargs=kwargs(payload_mass=0.5))
     assert demos.folder(tmp_path) != heavy.folder(tmp_path)
     trial = Trial(policy)
     assert trial.folder(tmp_path) != replace(trial, latency=0.2).folder(tmp_path)
@@ -163,10 +163,10 @@ def test_cache_folders_follow_the_settings(tmp_path):
 def test_a_recording_revision_renames_that_tasks_cells_only(tmp_path, monkeypatch):
     from ec2c_gym.studies import cells
 
-    plug, sort = Demos("EC2C-PlugBlind-v6", 3), Demos("EC2C-ConveyorSort-v6", 3)
+    plug, sort = Demos("EC2C-PlugBlind-v7", 3), Demos("EC2C-ConveyorSort-v7", 3)
     before = [x.folder(tmp_path) for x in (plug, sort, Trial(Policy(plug, "EC2C")))]
-    bumped = cells.RECORDING_REVISIONS["EC2C-PlugBlind-v6"] + 1
-    revisions = {**cells.RECORDING_REVISIONS, "EC2C-PlugBlind-v6": bumped}
+    bumped = cells.RECORDING_REVISIONS["EC2C-PlugBlind-v7"] + 1
+    revisions = {**cells.RECORDING_REVISIONS, "EC2C-PlugBlind-v7": bumped}
     monkeypatch.setattr(cells, "RECORDING_REVISIONS", revisions)
     after = [x.folder(tmp_path) for x in (plug, sort, Trial(Policy(plug, "EC2C")))]
     assert after[0] != before[0] and after[2] != before[2]  # the demos and what they made
@@ -174,13 +174,13 @@ def test_a_recording_revision_renames_that_tasks_cells_only(tmp_path, monkeypatc
 
 
 def test_a_trial_evaluates_on_its_recordings_settings_unless_shifted():
-    a = Demos("EC2C-Microwave-v6", 3)
-    b = Demos("EC2C-Microwave-v6", 3, 100, kwargs(payload_mass=0.5))
+    a = Demos("EC2C-Microwave-v7", 3)
+    b = Demos("EC2C-Microwave-v7", 3, 100, kwargs(payload_mass=0.5))
     assert Trial(Policy(b, "EC2C")).eval_kwargs == {"payload_mass": 0.5}
     assert Trial(Policy(a, "EC2C")).eval_kwargs == {}
     shifted = Trial(Policy(a, "EC2C"), env_kwargs=kwargs(payload_mass=0.5))
     assert shifted.eval_kwargs == {"payload_mass": 0.5}
-    both = Demos("EC2C-Microwave-v6", parts=(a, b))
+    both = Demos("EC2C-Microwave-v7", parts=(a, b))
     assert both.total == 6 and Trial(Policy(both, "EC2C")).eval_kwargs == {}
 
 
@@ -192,7 +192,7 @@ def test_conditional_counts_read_among_the_earlier_stage():
         {"success": s[2], "stages": dict(zip(("grasped", "placed", "sorted"), s, strict=True))}
         for s in stages
     ]
-    policy = Policy(Demos("EC2C-ConveyorSort-v6", 3), "EC2C")
+    policy = Policy(Demos("EC2C-ConveyorSort-v7", 3), "EC2C")
     trial = Trial(policy)
     text, numbers = _format(Cell(trial, "placed", given="grasped"), [{"reports": reports}])
     assert numbers == {"counts": [2], "episodes": [3]} and text.startswith("2/3 [")
@@ -218,8 +218,8 @@ def test_merged_recordings_hold_both_in_order(tmp_path):
     from ec2c_gym.datasets.record import RecordError, load_episode_metadata, record
 
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
-    record("EC2C-PlugClear-v6", 1, a, seed=0, progress=False)
-    record("EC2C-PlugClear-v6", 1, b, seed=50, env_kwargs={"payload_mass": 0.5}, progress=False)
+    record("EC2C-PlugClear-v7", 1, a, seed=0, progress=False)
+    record("EC2C-PlugClear-v7", 1, b, seed=50, env_kwargs={"payload_mass": 0.5}, progress=False)
     assert merge_recordings([a, b], c) == 2
     meta = load_episode_metadata(c)
     assert [m["episode_index"] for m in meta] == [0, 1]
@@ -291,13 +291,13 @@ def test_the_task_demos_sweep_nests_disjoint_recordings():
 
     full = Budget()
     for count in DEMO_COUNTS:
-        demos = _demos_up_to(full, "EC2C-Toss-v6", count)
+        demos = _demos_up_to(full, "EC2C-Toss-v7", count)
         assert demos.total == count
         parts = demos.parts or (demos,)
         assert len({p.seed for p in parts}) == len(parts)
         starts = sorted(p.seed for p in parts)
         gaps = zip(starts[:-1], starts[1:], parts[:-1], strict=True)
         assert all(b - a > 2 * p.episodes for a, b, p in gaps)
-    small = _demos_up_to(full, "EC2C-Toss-v6", 100).parts
-    assert small == _demos_up_to(full, "EC2C-Toss-v6", 800).parts[:2]
-    assert _demos_up_to(Budget(quick=True), "EC2C-Toss-v6", 4).total == 4
+    small = _demos_up_to(full, "EC2C-Toss-v7", 100).parts
+    assert small == _demos_up_to(full, "EC2C-Toss-v7", 800).parts[:2]
+    assert _demos_up_to(Budget(quick=True), "EC2C-Toss-v7", 4).total == 4

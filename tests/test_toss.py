@@ -18,11 +18,11 @@ WALL_THICKNESS = 0.015
 
 @pytest.mark.slow
 def test_operator_success_rate():
-    env = gym.make("EC2C-Toss-v6")
+    env = gym.make("EC2C-Toss-v7")
     successes = sum(
         rollout(env, TossOperator(), seed, record=False).success for seed in range(EPISODES)
     )
-    print(f"EC2C-Toss-v6: operator {successes}/{EPISODES}")
+    print(f"EC2C-Toss-v7: operator {successes}/{EPISODES}")
     assert successes >= 0.8 * EPISODES
 
 
@@ -43,7 +43,7 @@ def _throw(env, seed, **kwargs):
 
 
 def test_the_throw_is_physically_plausible():
-    env = gym.make("EC2C-Toss-v6")
+    env = gym.make("EC2C-Toss-v7")
     dt = env.unwrapped.model.opt.timestep
     for seed in range(3):
         ep, release, peak = _throw(env, seed)
@@ -58,7 +58,7 @@ def test_the_throw_is_physically_plausible():
 
 
 def test_release_timing_decides():
-    env = gym.make("EC2C-Toss-v6")
+    env = gym.make("EC2C-Toss-v7")
     early = sum(_throw(env, seed, release_delay_s=-0.1)[0].success for seed in range(4))
     slow = sum(_throw(env, seed, swing_fraction=0.5)[0].success for seed in range(4))
     print(f"early release {early}/4, slow swing {slow}/4")
@@ -69,7 +69,7 @@ def test_release_timing_decides():
 def test_release_tolerates_two_ticks(ticks):
     # The release sits at the range's maximum over release time on a slowly turning hand path,
     # so an open command two control ticks early or late (what 20 Hz chunks do to it) still lands.
-    env = gym.make("EC2C-Toss-v6")
+    env = gym.make("EC2C-Toss-v7")
     delay = TossOperator().release_delay_s + ticks * env.unwrapped.control_dt
     landed = sum(_throw(env, seed, release_delay_s=delay)[0].success for seed in range(3))
     assert landed == 3
@@ -78,7 +78,7 @@ def test_release_tolerates_two_ticks(ticks):
 @pytest.mark.slow
 def test_operator_lands_through_chunked_inpainting():
     # The paper's protocol: 20 Hz chunks (H 30, E 15, 3x interpolation), 0.1 s latency.
-    cell = run_cell("EC2C-Toss-v6", "inpaint", 0.1, range(3))
+    cell = run_cell("EC2C-Toss-v7", "inpaint", 0.1, range(3))
     assert cell.successes == 3
 
 
@@ -90,7 +90,7 @@ def _place_cube(env, xyz):
 
 
 def test_cube_resting_in_the_bin_is_success_and_outside_is_not():
-    env = gym.make("EC2C-Toss-v6")
+    env = gym.make("EC2C-Toss-v7")
     env.reset(seed=0)
     u = env.unwrapped
     b = u.task.bin_centre(u.record)
@@ -116,7 +116,7 @@ def test_cube_resting_in_the_bin_is_success_and_outside_is_not():
 
 
 def test_a_cube_dropped_outside_never_succeeds():
-    env = gym.make("EC2C-Toss-v6")
+    env = gym.make("EC2C-Toss-v7")
     _, info = env.reset(seed=0)
     for _ in range(120):  # the cube stays on the table where it started
         _, _, term, _, info = env.step(info["command"])
@@ -124,7 +124,7 @@ def test_a_cube_dropped_outside_never_succeeds():
 
 
 def test_bin_is_randomised_within_its_range():
-    env = gym.make("EC2C-Toss-v6", bin_range=0.04, perception="exact")
+    env = gym.make("EC2C-Toss-v7", bin_range=0.04, perception="exact")
     centres = []
     for seed in range(20):
         obs, _ = env.reset(seed=seed)
@@ -136,12 +136,17 @@ def test_bin_is_randomised_within_its_range():
 
 
 def test_object_mass_comes_from_the_keyword_without_compounding():
-    env = gym.make("EC2C-Toss-v6", object_mass=0.1, payload_mass=0.5)
-    u = env.unwrapped
-    for seed in range(3):
-        env.reset(seed=seed)
-        assert u.model.body("toss_cube").mass[0] == pytest.approx(0.1)
-        assert u.model.body("payload").mass[0] == pytest.approx(0.5)
+    for variation in (0.0, 1.0):
+        env = gym.make(
+            "EC2C-Toss-v7", object_mass=0.1, payload_mass=0.5, contact_variation=variation
+        )
+        u = env.unwrapped
+        for seed in (0, 1, 2, 0):
+            env.reset(seed=seed)
+            x = u.hidden_params["cube_mass"]
+            assert (x == 0.0) == (variation == 0.0)
+            assert u.model.body("toss_cube").mass[0] == pytest.approx(0.1 * (1 + x))
+            assert u.model.body("payload").mass[0] == pytest.approx(0.5)
 
 
 @pytest.mark.parametrize(
@@ -155,4 +160,4 @@ def test_object_mass_comes_from_the_keyword_without_compounding():
 )
 def test_bad_keyword_arguments_raise_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("EC2C-Toss-v6", **kwargs)
+        gym.make("EC2C-Toss-v7", **kwargs)

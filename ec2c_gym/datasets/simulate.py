@@ -82,10 +82,10 @@ class _Frames:
 
 
 def _meta(
-    env_id: str | None, task: Any, episode: Any, operator: Any, out: EpisodeOutcome
+    env_id: str | None, scene: Any, episode: Any, operator: Any, out: EpisodeOutcome
 ) -> dict[str, Any]:
     """An episode's metadata; ``episode`` holds what it was reset with (``record``,
-    ``controller``)."""
+    ``controller``, ``hidden``)."""
     controller = episode.controller
     return {
         "env_id": env_id,
@@ -98,7 +98,8 @@ def _meta(
         "physics_unstable": out.unstable,
         "controller": asdict(controller),
         "payload_mass": float(controller.payload_mass),
-        "object_masses": task.episode_params(episode.record),
+        "object_masses": scene.task.episode_params(episode.record),
+        "hidden_params": scene.hidden.as_dict(episode.hidden),
         "operator": operator.name,
         "operator_settings": operator.settings(),
         "operator_stats": operator.episode_stats(),
@@ -115,9 +116,11 @@ def simulate_episode(env: Any, operator: Any, seed: int) -> dict[str, Any]:
     u = env.unwrapped
     frames = _Frames(tuple(u.obs_config.cameras))
     out = run_episode(env, operator, seed, on_step=lambda o, i, a, no, ni: frames.add(o, i, ni))
-    episode = RowEpisode(record=u.record, controller=u.episode_controller, seed=seed)
+    episode = RowEpisode(
+        record=u.record, controller=u.episode_controller, hidden=u.episode_hidden, seed=seed
+    )
     env_id = u.spec.id if u.spec is not None else None
-    return {"frames": frames.arrays(), "meta": _meta(env_id, u.task, episode, operator, out)}
+    return {"frames": frames.arrays(), "meta": _meta(env_id, u.scene, episode, operator, out)}
 
 
 class _Row:
@@ -145,7 +148,7 @@ class _Row:
             return None
         self.outcome.end(terminated, truncated, row_info)
         env_id = venv.spec.id if venv.spec is not None else None
-        meta = _meta(env_id, venv.task, venv.row_episode(i), self.operator, self.outcome)
+        meta = _meta(env_id, venv.scene, venv.row_episode(i), self.operator, self.outcome)
         return {"frames": self.frames.arrays(), "meta": meta}
 
 

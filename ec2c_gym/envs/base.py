@@ -33,6 +33,7 @@ from ec2c_gym.robot.constants import (
     WORKSPACE_LOW,
 )
 from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord, hook_fields
+from ec2c_gym.tasks.hidden import HiddenDraw
 from ec2c_gym.tasks.perception import draw
 from ec2c_gym.tasks.reward import Reward
 from ec2c_gym.tasks.view import TaskView
@@ -78,6 +79,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         command_delay: float = 0.03,
         payload_mass: float = 0.0,
         payload_range: tuple[float, float] | None = None,
+        contact_variation: float = 1.0,
         reward_weights: dict[str, float] | None = None,
         sparse_reward: bool = False,
         render_mode: str | None = None,
@@ -105,6 +107,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             "command_delay": command_delay,
             "payload_mass": payload_mass,
             "payload_range": payload_range,
+            "contact_variation": contact_variation,
             "reward_weights": reward_weights,
             "sparse_reward": sparse_reward,
             "render_mode": render_mode,
@@ -124,7 +127,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._render_size = ObservationConfig.check_size("render_size", render_size)
         self._render_camera = render_camera
 
-        scene = self.scene = Scene(task, self.controller, payload_range)
+        scene = self.scene = Scene(task, self.controller, payload_range, contact_variation)
         scene.check_cameras((*self.obs_config.cameras, render_camera))
         self.model = scene.model
         self.data = mujoco.MjData(self.model)
@@ -168,10 +171,12 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         """The per-episode fields before the first reset."""
         task, scene = self.task, self.scene
         self._frames: dict[str, np.ndarray] = {}
-        self._applied = self.controller
+        self._applied: tuple[ControllerConfig, HiddenDraw | None] = (self.controller, None)
         self._masses: dict[int, float] = {}
         self.record: TaskRecord | None = None
         self.episode_controller = self.controller
+        #: The episode's hidden contact parameters (None: nominal; see :attr:`hidden_params`).
+        self.episode_hidden: HiddenDraw | None = None
         self._noise: np.ndarray = np.zeros((1, task.task_state_dim))
         self._calibration: np.ndarray = np.zeros_like(task.calibration_std)
         self._tcp_sites = np.array([a.tcp_site for a in self.arms], dtype=np.int64)
@@ -215,16 +220,22 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         return env
 
     # ------------------------------------------------------------------ episode settings
-    def _apply_episode_model(self, record: TaskRecord, controller: ControllerConfig) -> None:
-        """Write the episode's controller and masses into the model (from nominal values)."""
+    def _apply_episode_model(
+        self, record: TaskRecord, controller: ControllerConfig, hidden: HiddenDraw | None
+    ) -> None:
+        """Write the episode's controller, hidden parameters and masses into the model (from
+        nominal values)."""
         m, scene = self.model, self.scene
         changed = False
-        if controller != self._applied:
-            for arm in self.arms:
-                arm.apply_controller(m, controller)
-            self._applied = controller
+        if (controller, hidden) != self._applied:
+            for arm, cfg in zip(
+                self.arms, scene.hidden.arm_controllers(controller, hidden), strict=True
+            ):
+                arm.apply_controller(m, cfg)
+            scene.hidden.apply(m, hidden)
+            self._applied = (controller, hidden)
             changed = True
-        masses = scene.episode_masses(record, controller)
+        masses = scene.episode_masses(record, controller, hidden)
         if masses != self._masses:
             for body, mass in masses.items():
                 scene.set_body_mass(m, body, mass)
@@ -240,7 +251,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         if self._needs_reset or self.record is None:
             raise RuntimeError("call reset() before set_payload()")
         cfg = dataclasses.replace(self.episode_controller, payload_mass=payload_mass)
-        self._apply_episode_model(self.record, cfg)
+        self._apply_episode_model(self.record, cfg, self.episode_hidden)
         self.episode_controller = cfg
 
     # ------------------------------------------------------------------ gym API
@@ -264,8 +275,9 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._encoder_noise *= self.obs_config.encoder_noise
         self._tick = 0
         controller = self.scene.episode_controller(opts, rng)
-        self._apply_episode_model(record, controller)
-        self.episode_controller = controller
+        hidden = self.scene.episode_hidden(opts, rng)
+        self._apply_episode_model(record, controller, hidden)
+        self.episode_controller, self.episode_hidden = controller, hidden
         self.record = record
         # Fill the command-delay buffers with the home command so that the first
         # ``command_delay`` seconds replay it rather than zeros.
@@ -291,6 +303,13 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         if self.record is None:
             raise RuntimeError("call reset() first")
         return self.task.evaluate(self.data, self.record)
+
+    @property
+    def hidden_params(self) -> dict[str, float]:
+        """The episode's hidden contact parameters by name: each ``s u`` of
+        :mod:`ec2c_gym.tasks.hidden` (a fraction of the nominal for a ``"scale"`` law, the
+        parameter's unit for an ``"offset"``); all 0 under ``contact_variation=0``."""
+        return self.scene.hidden.as_dict(self.episode_hidden)
 
     @property
     def reset_options(self) -> dict[str, str]:
@@ -354,6 +373,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             record=None if self.record is None else self.record.copy(),
             stack=self._stack.copy(),
             controller=self.episode_controller,
+            hidden=self.episode_hidden,
             noise=self._noise,  # never written after reset: shared, not copied
             calibration=self._calibration,  # likewise
             encoder_noise=self._encoder_noise,  # likewise
@@ -376,8 +396,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         m, d = self.model, self.data
         self.record = None if state.record is None else state.record.copy()
         if self.record is not None:
-            self._apply_episode_model(self.record, state.controller)
-        self.episode_controller = state.controller
+            self._apply_episode_model(self.record, state.controller, state.hidden)
+        self.episode_controller, self.episode_hidden = state.controller, state.hidden
         mujoco.mj_setState(m, d, state.physics, PHYSICS_STATE)
         mujoco.mj_forward(m, d)
         self._warnings_seen = int(d.warning.number.sum())

@@ -129,6 +129,7 @@ def believe_state(env: EC2CEnv, plan_env: EC2CEnv, seen: Observed) -> None:
             state,
             record=record,
             controller=env.controller,
+            hidden=None,
             noise=np.zeros_like(state.noise),
         )
     )

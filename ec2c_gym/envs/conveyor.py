@@ -7,6 +7,7 @@ from typing import ClassVar
 from ec2c_gym.envs.base import EC2CEnv
 from ec2c_gym.envs.versions import version_history
 from ec2c_gym.tasks.conveyor import ConveyorSortTask
+from ec2c_gym.tasks.hidden import hidden_section
 
 
 class ConveyorSortEnv(EC2CEnv):
@@ -94,6 +95,7 @@ class ConveyorSortEnv(EC2CEnv):
     [0.01, 1.0], light < heavy).
     """
 
+    __doc__ += hidden_section(ConveyorSortTask.hidden)
     __doc__ += version_history(v1="only a carried box is placed.")
 
     task_class: ClassVar[type[ConveyorSortTask]] = ConveyorSortTask

@@ -6,6 +6,7 @@ from typing import ClassVar
 
 from ec2c_gym.envs.base import EC2CEnv
 from ec2c_gym.envs.versions import version_history
+from ec2c_gym.tasks.hidden import hidden_section
 from ec2c_gym.tasks.microwave import MicrowaveTask
 
 
@@ -74,6 +75,7 @@ class MicrowaveEnv(EC2CEnv):
     ``object_mass`` (kg, default 0.06).
     """
 
+    __doc__ += hidden_section(MicrowaveTask.hidden)
     __doc__ += version_history()
 
     task_class: ClassVar[type[MicrowaveTask]] = MicrowaveTask

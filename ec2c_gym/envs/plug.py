@@ -6,6 +6,7 @@ from typing import ClassVar
 
 from ec2c_gym.envs.base import EC2CEnv
 from ec2c_gym.envs.versions import version_history
+from ec2c_gym.tasks.hidden import hidden_section
 from ec2c_gym.tasks.plug import PlugBlindTask, PlugTask
 
 
@@ -77,6 +78,7 @@ class PlugEnv(EC2CEnv):
     ``socket_range`` (m, default 0.03) and ``socket_yaw_range`` (rad, default 0.35).
     """
 
+    __doc__ += hidden_section(PlugTask.hidden)
     __doc__ += version_history()
 
     task_class: ClassVar[type[PlugTask]] = PlugTask

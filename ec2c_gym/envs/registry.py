@@ -23,11 +23,11 @@ from ec2c_gym.envs.wipe import WipeEnv
 from ec2c_gym.robot.config import CONTROL_DT_S
 
 #: The version every id carries (``EC2C-<Name>-v<VERSION>``); see ``CHANGELOG.md``.
-VERSION = 6
+VERSION = 7
 
 
 def env_id(name: str) -> str:
-    """The registered id of task ``name`` (``"PlugClear"`` -> ``"EC2C-PlugClear-v6"``)."""
+    """The registered id of task ``name`` (``"PlugClear"`` -> ``"EC2C-PlugClear-v7"``)."""
     return f"EC2C-{name}-v{VERSION}"
 
 

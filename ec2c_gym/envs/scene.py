@@ -5,7 +5,8 @@ controller and the task's fixed masses into the model, and keeps the nominal (XM
 every later change starts from (so masses never compound). It also owns the
 rules both drivers apply the same way: which ``reset(options=...)`` keys exist, what settings an
 episode runs with (:meth:`Scene.episode_controller`), which body masses an episode needs
-(:meth:`Scene.episode_masses`) and the observation and action spaces.
+(:meth:`Scene.episode_masses`), its hidden contact parameters (:meth:`Scene.episode_hidden`) and
+the observation and action spaces.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from ec2c_gym.robot.constants import (
     WORKSPACE_LOW,
 )
 from ec2c_gym.tasks.base import Task
+from ec2c_gym.tasks.hidden import HiddenDraw, HiddenModel, check_variation
 
 #: ``reset(options=...)`` keys every task accepts: per-episode controller settings.
 CONTROLLER_OPTIONS: dict[str, str] = {
@@ -33,6 +35,10 @@ CONTROLLER_OPTIONS: dict[str, str] = {
     "gain_scale": "servo gain scale for this episode",
     "gravcomp_scale": "gravity-compensation fraction for this episode",
     "command_delay": "s, command latency for this episode",
+}
+#: The ``reset(options=...)`` key of the hidden contact variation's scale for one episode.
+VARIATION_OPTION = {
+    "contact_variation": "scale of the hidden contact variation for this episode (0 to 2)",
 }
 
 
@@ -75,10 +81,12 @@ class Scene:
         task: Task,
         controller: ControllerConfig,
         payload_range: tuple[float, float] | None = None,
+        contact_variation: float = 1.0,
     ) -> None:
         self.task = task
         self.controller = controller
         self.payload_range = check_payload_range(payload_range)
+        self.contact_variation = check_variation(contact_variation)
         model = task.load_model()
         nstep = CONTROL_DT_S / model.opt.timestep
         if abs(nstep - round(nstep)) > 1e-9:
@@ -101,6 +109,8 @@ class Scene:
         for arm in self.arms:
             arm.apply_controller(model, controller)
             self.set_body_mass(model, arm.payload_body, max(controller.payload_mass, 1e-6))
+        #: The hidden contact parameters, their nominal values taken after the fixed masses.
+        self.hidden = HiddenModel(task.hidden, model, self.arms)
         task.bind(model, self.arms)
         self.home_key = int(model.key("home").id)
         self.ctrl_idx = np.concatenate([a.actuators for a in self.arms])
@@ -108,7 +118,7 @@ class Scene:
             [int(i) for a in self.arms for i in a.qpos_adr],
             [int(i) for a in self.arms for i in a.finger_qpos_adr],
         )
-        self.reset_options = {**CONTROLLER_OPTIONS, **task.reset_options}
+        self.reset_options = {**CONTROLLER_OPTIONS, **VARIATION_OPTION, **task.reset_options}
 
     # ------------------------------------------------------------------ per-episode settings
     def set_body_mass(self, model: Any, body: int, mass: float) -> None:
@@ -126,6 +136,8 @@ class Scene:
         if unknown:
             known = ", ".join(sorted(self.reset_options))
             raise ValueError(f"unknown reset option(s) {unknown}; known: {known}")
+        if "contact_variation" in options:
+            check_variation(options["contact_variation"], "options['contact_variation']")
         self.task.check_options(options)
         return options
 
@@ -144,9 +156,19 @@ class Scene:
             return self.controller
         return dataclasses.replace(self.controller, **changes)
 
-    def episode_masses(self, record: Any, controller: ControllerConfig) -> dict[int, float]:
-        """Body masses (kg, by id) that differ between episodes: the task's and the payload."""
-        masses = dict(self.task.episode_masses(record))
+    def episode_hidden(
+        self, options: dict[str, Any], rng: np.random.Generator
+    ) -> HiddenDraw | None:
+        """The episode's hidden contact parameters, drawn last (:mod:`ec2c_gym.tasks.hidden`)."""
+        scale = options.get("contact_variation", self.contact_variation)
+        return self.hidden.draw(rng, float(scale))
+
+    def episode_masses(
+        self, record: Any, controller: ControllerConfig, hidden: HiddenDraw | None
+    ) -> dict[int, float]:
+        """Body masses (kg, by id) that differ between episodes: the task's, the hidden draw's
+        and the payload."""
+        masses = {**self.hidden.masses(hidden), **self.task.episode_masses(record)}
         for arm in self.arms:
             masses[arm.payload_body] = max(controller.payload_mass, 1e-6)
         return masses

@@ -12,6 +12,7 @@ import numpy as np
 from ec2c_gym import _core
 from ec2c_gym.robot.config import ControllerConfig
 from ec2c_gym.tasks.base import TaskRecord
+from ec2c_gym.tasks.hidden import HiddenDraw
 
 #: What ``get_state`` saves of the MjData: everything that ``mj_step`` reads.
 PHYSICS_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -25,6 +26,8 @@ class EnvState:
     record: TaskRecord | None
     stack: _core.ArmStack
     controller: ControllerConfig
+    #: The episode's hidden contact parameters (None: nominal).
+    hidden: HiddenDraw | None
     #: The episode's jitter table (ticks, task-state entries).
     noise: np.ndarray
     #: The episode's camera calibration errors (cameras, 6).

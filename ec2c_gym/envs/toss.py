@@ -6,6 +6,7 @@ from typing import ClassVar
 
 from ec2c_gym.envs.base import EC2CEnv
 from ec2c_gym.envs.versions import version_history
+from ec2c_gym.tasks.hidden import hidden_section
 from ec2c_gym.tasks.toss import TossTask
 
 
@@ -82,6 +83,7 @@ class TossEnv(EC2CEnv):
     bin centre's uniform randomisation along x and y).
     """
 
+    __doc__ += hidden_section(TossTask.hidden)
     __doc__ += version_history(v1="only a held cube lands.")
 
     task_class: ClassVar[type[TossTask]] = TossTask

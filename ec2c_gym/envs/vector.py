@@ -31,8 +31,10 @@ from ec2c_gym.envs.state import copy_tree
 from ec2c_gym.envs.views import ROW_FIELDS, BatchRow, RowEpisode, RowView
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.tasks.base import HOOK_FIELDS
+from ec2c_gym.tasks.hidden import MODEL_FIELDS as HIDDEN_FIELDS
 
-#: Model fields an episode may change (masses, controller settings): per simulation.
+#: Model fields an episode may change (masses, controller settings, hidden contact
+#: parameters): per simulation.
 _EPISODE_MODEL_FIELDS = (
     "body_mass",
     "body_inertia",
@@ -40,6 +42,7 @@ _EPISODE_MODEL_FIELDS = (
     "actuator_gainprm",
     "actuator_biasprm",
     "actuator_delay",
+    *HIDDEN_FIELDS,
 )
 
 
@@ -155,8 +158,8 @@ class EC2CVectorEnv(VectorEnv):
             obs, info = s.reset(options=options)
         self._rngs[i] = s.np_random
         st = s.get_state()
-        masses = self.scene.episode_masses(st.record, st.controller)
-        self._load_episode_model(i, (st.controller, tuple(sorted(masses.items()))))
+        masses = self.scene.episode_masses(st.record, st.controller, st.hidden)
+        self._load_episode_model(i, (st.controller, st.hidden, tuple(sorted(masses.items()))))
         self.batch.state[i] = st.physics
         # The state does not hold what the reset's forward pass computed (body and site poses,
         # sensors); the row's own forward pass does, so the row reads as its single env.
@@ -169,9 +172,10 @@ class EC2CVectorEnv(VectorEnv):
         assert st.record is not None  # the scratch was just reset
         self._params[i], self._live[i] = st.record.params, st.record.live
         episode = self._episodes[i]
-        episode.record, episode.controller, episode.seed = (
+        episode.record, episode.controller, episode.hidden, episode.seed = (
             self._records[i],
             st.controller,
+            st.hidden,
             s.np_random_seed,
         )
         self._noise[i], self._ticks[i] = st.noise, 0
@@ -408,7 +412,8 @@ class EC2CVectorEnv(VectorEnv):
         return self._views[check_int("i", i, 0, self.num_envs - 1)]
 
     def row_episode(self, i: int) -> RowEpisode:
-        """What environment ``i``'s current episode was reset with (record, controller, seed)."""
+        """What environment ``i``'s current episode was reset with (record, controller, hidden
+        parameters, seed)."""
         return self._episodes[check_int("i", i, 0, self.num_envs - 1)]
 
     @property

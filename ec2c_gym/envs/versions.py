@@ -6,6 +6,12 @@ import textwrap
 
 #: The changes every task shares, newest first; each env's docstring ends with them.
 SHARED_HISTORY: dict[str, str] = {
+    "v7": "hidden contact variation: every episode draws the physics that decides when and how "
+    "deep contact happens and that the observation does not report (each arm's servo gain and "
+    "gravity-compensation error, and the task's frictions, stiffnesses, contact offsets and "
+    "masses without a cue of their own; see Hidden Variation), scaled by "
+    "``contact_variation`` (default 1; 0 is v6's physics). The draws come last in the reset, "
+    "so a seed's scene and observation noise are as in v6.",
     "v6": "the task state ends with the gripper as each camera sees it: every arm's TCP that "
     "the camera sees, with the camera's calibration error and jitter (three entries an arm "
     "and camera, kind ``h``), so that an observer can cancel the calibration near the hand as "

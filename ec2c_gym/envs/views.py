@@ -66,6 +66,8 @@ class RowEpisode:
 
     record: TaskRecord | None = None
     controller: Any = None
+    #: The episode's hidden contact parameters (:class:`~ec2c_gym.tasks.hidden.HiddenDraw`).
+    hidden: Any = None
     seed: int | None = None
 
 

@@ -6,6 +6,7 @@ from typing import ClassVar
 
 from ec2c_gym.envs.base import EC2CEnv
 from ec2c_gym.envs.versions import version_history
+from ec2c_gym.tasks.hidden import hidden_section
 from ec2c_gym.tasks.wipe import WipeTask
 
 
@@ -94,6 +95,7 @@ class WipeEnv(EC2CEnv):
     studies).
     """
 
+    __doc__ += hidden_section(WipeTask.hidden)
     __doc__ += version_history(
         v1="Wipe erases only under a sustained wipe (10-60 N, pad flat, for 0.1 s while "
         "sliding at 1-50 cm/s)."

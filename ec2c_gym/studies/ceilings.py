@@ -96,7 +96,13 @@ EXPECTED = (
     "chunked near the privileged chunked on ConveyorSort, Wipe, Toss and Microwave (pilots "
     "11-12/12, Toss sync 8/12 as its privileged sync), since the head camera's calibration was "
     "their whole gap; PlugClear above v5's third (pilots 7/12 sync, 10/12 inpaint), still "
-    "limited by the one-frame plug-to-hole jitter; PlugBlind as low as on v5."
+    "limited by the one-frame plug-to-hole jitter; PlugBlind as low as on v5. "
+    "v7 (hidden contact variation at its default 1), written before its 50-seed run after a "
+    "10-seed check of the privileged operators at 60 Hz (seeds from 900,000: 10/10 on every "
+    "task at variation 0 and 1; at 2, Wipe 7/10 and the rest 10/10): every column within a "
+    "few episodes of v6, since the operators press, insert and open by feel or by sight, not "
+    "by a replayed depth; the observed Wipe and PlugBlind columns may lose a little, because "
+    "their felt force is a law fitted at the nominal servo gain, which now varies by 15 %."
 )
 NOTES = (
     "observed = the EC observation with the task state (obs_mode EC, T_obs 1, camera "

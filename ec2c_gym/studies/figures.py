@@ -26,40 +26,55 @@ def _pooled(cell: dict[str, Any]) -> tuple[float, float, float]:
 
 
 def plot(table: Table, cells: list[dict[str, Any]], path: Path) -> None:
-    """Writes ``table``'s figure (``cells`` as :func:`~.reproduce.reproduce` records them)."""
+    """Writes ``table``'s figure (``cells`` as :func:`~.reproduce.reproduce` records them): one
+    panel per row group (:attr:`~.tables.Row.group`), side by side."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n_cols, n_rows = len(table.columns), len(table.rows)
-    rows = [cells[r * n_cols : (r + 1) * n_cols] for r in range(n_rows)]
+    n_cols = len(table.columns)
+    rows = [cells[r * n_cols : (r + 1) * n_cols] for r in range(len(table.rows))]
     counted = [c for c in range(n_cols) if "counts" in rows[0][c]]
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(counted) + 2), 4))
-    for r, row in enumerate(table.rows):
-        points = [_pooled(rows[r][c]) for c in counted]
-        rate = [p for p, _, _ in points]
-        err = [[lo for _, lo, _ in points], [hi for _, _, hi in points]]
+    groups = list(dict.fromkeys(row.group for row in table.rows))
+    width = max(6.0, 0.9 * len(counted) + 2)
+    fig, axes = plt.subplots(1, len(groups), figsize=(width * len(groups), 4), squeeze=False)
+    for ax, group in zip(axes[0], groups, strict=True):
+        members = [r for r, row in enumerate(table.rows) if row.group == group]
+        for k, r in enumerate(members):
+            cells_r = [rows[r][c] for c in counted]
+            _plot_row(ax, table, table.rows[r].label, cells_r, counted, (k, len(members)))
         if table.x_values:
-            # Rows side by side around each value, so that their intervals do not hide each other.
-            spread = 0.012 * (max(table.x_values) - min(table.x_values) or 1.0)
-            x = [table.x_values[c] + (r - (n_rows - 1) / 2) * spread for c in counted]
-            ax.errorbar(x, rate, yerr=err, marker="o", capsize=3, label=row.label)
+            ax.set_xlabel(table.x_label)
         else:
-            width = 0.8 / n_rows
-            x = [i + (r - (n_rows - 1) / 2) * width for i in range(len(counted))]
-            ax.bar(x, rate, width, yerr=err, capsize=2, label=row.label)
-    if table.x_values:
-        ax.set_xlabel(table.x_label)
-    else:
-        ax.set_xticks(range(len(counted)), [table.columns[c] for c in counted], fontsize=8)
-    ax.set_ylabel("rate, pooled over seeds (Wilson 95 %)")
-    ax.set_ylim(-0.02, 1.05)
-    ax.set_title(table.name)
-    ax.legend(fontsize=7)
+            ax.set_xticks(range(len(counted)), [table.columns[c] for c in counted], fontsize=8)
+        ax.set_ylabel("rate, pooled over seeds (Wilson 95 %)")
+        ax.set_ylim(-0.02, 1.05)
+        ax.set_title(f"{table.name}: {group}" if group else table.name)
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def _plot_row(
+    ax: Any, table: Table, label: str, cells: list[dict], counted: list[int], place: tuple
+) -> None:
+    """One row, ``place`` = (k, n): the k-th of the n in its panel; points against the swept
+    value, else bars."""
+    k, n = place
+    points = [_pooled(c) for c in cells]
+    rate = [p for p, _, _ in points]
+    err = [[lo for _, lo, _ in points], [hi for _, _, hi in points]]
+    if table.x_values:
+        # Rows side by side around each value, so that their intervals do not hide each other.
+        spread = 0.012 * (max(table.x_values) - min(table.x_values) or 1.0)
+        x = [table.x_values[c] + (k - (n - 1) / 2) * spread for c in counted]
+        ax.errorbar(x, rate, yerr=err, marker="o", capsize=3, label=label)
+    else:
+        width = 0.8 / n
+        x = [i + (k - (n - 1) / 2) * width for i in range(len(counted))]
+        ax.bar(x, rate, width, yerr=err, capsize=2, label=label)
 
 
 __all__ = ["plot"]

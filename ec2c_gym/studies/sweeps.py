@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.envs.registry import MICROWAVE, PLUG_BLIND, PLUG_CLEAR, REGISTRY
 from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
 from ec2c_gym.studies.tables import CONVEYOR, TOSS, WIPE, Budget, Cell, Row, Table
 from ec2c_gym.teleop.human import NO_VARIATION
@@ -360,6 +360,63 @@ def sweep_erase_force(budget: Budget) -> Table:
     )
 
 
+#: The contact-variation sweep's values (``contact_variation``: 0 none, 1 the default).
+VARIATIONS = (0.0, 0.5, 1.0, 2.0)
+#: Its tasks and what each cell reads: Wipe strict, the plugs' insertion, the Microwave's Open
+#: stage (the button: the contact stage of the paper's E2C failure).
+_VARIATION_TASKS = ((WIPE, "success"), (PLUG_CLEAR, "success"), (PLUG_BLIND, "success"),
+                    (MICROWAVE, "open"))  # fmt: skip
+
+
+def sweep_contact_variation(budget: Budget) -> Table:
+    n = budget.episodes(20)
+    rows = []
+    for env_id, read in _VARIATION_TASKS:
+        task = env_id.split("-")[1]
+        for io in ("E2C", "EC2C", "C2C"):
+            cells = []
+            for x in VARIATIONS:
+                demos = budget.demos(env_id, contact_variation=x)
+                trial = Trial(budget.policy(demos, io), episodes=n)
+                cells.append(Cell(trial, read))
+            rows.append(Row(f"{task} {io}", tuple(cells), group=task))
+    return Table(
+        "sweep_contact_variation",
+        "Success vs the hidden contact variation (contact_variation; demonstrations at each)",
+        tuple(f"variation {x:g}" for x in VARIATIONS),
+        tuple(rows),
+        expected=_VARIATION_EXPECTED,
+        notes=(
+            "Demonstrations recorded, policies trained and evaluated at each variation (the "
+            "hidden parameters and their ranges: docs/hidden.md); T_obs 1, synchronous chunked "
+            "execution at 0.1 s latency, as in the main table; Microwave reads the Open stage "
+            "of whole episodes. The backbone is --policy's (the MLP by default: a flow policy "
+            "trains 11 minutes a cell, 26 hours for this sweep's 144 cells on this machine)."
+        ),
+        x_values=VARIATIONS,
+        x_label="contact variation",
+    )
+
+
+_VARIATION_EXPECTED = (
+    "Written before the first run, from the physics of the ranges and after a 10-seed check "
+    "of the privileged operators at 60 Hz (seeds from 900,000; variations 0, 1 and 2: 10/10 "
+    "on every task, but Wipe at 2, 7/10). Wipe: the pad presses with about 1.36 N per mm of "
+    "mismatch, so the +-3 mm pad offset and the +-15 % gain move the force of a replayed "
+    "press depth (14 N nominal) by up to +-4 to 6 N at 1 and twice that at 2. At 0 "
+    "every I/O wipes (a replayed depth works, as E2C's 60/60 on v5); at 1 little changes (14 "
+    "+- 4 N stays above 10 N mostly); at 2 C2C and E2C fall (a press below 10 N erases "
+    "nothing, above 35 N drags the body), E2C less than C2C (E shows where contact began), "
+    "EC2C least, since the mismatch shows the force: the paper's ordering appears, if at "
+    "all, only at 2. The plugs: the MLP sits at the floor at 0 (v6 pilots: 2/30 and 0/30), "
+    "so no I/O is expected to rise above it at any variation; the sweep cannot tell the I/Os "
+    "apart there. Microwave Open: the door's swing is in the task state, so every I/O can "
+    "push until it opens; the trigger force (8.6-11.4 N at 1) changes how deep the push "
+    "goes, not whether the door is seen to open: flat across variations and I/Os within the "
+    "intervals."
+)
+
+
 SWEEPS = {
     "sweep_erase_force": sweep_erase_force,
     "sweep_belt_speed": sweep_belt_speed,
@@ -370,6 +427,7 @@ SWEEPS = {
     "sweep_operator": sweep_operator,
     "sweep_demos": sweep_demos,
     "sweep_demos_tasks": sweep_demos_tasks,
+    "sweep_contact_variation": sweep_contact_variation,
     "sweep_steps": sweep_steps,
 }
 

@@ -69,6 +69,8 @@ class Cell:
 class Row:
     label: str
     cells: tuple[Cell, ...]
+    #: The figure's panel of the row (rows of one task side by side); "" for a single panel.
+    group: str = ""
 
 
 @dataclass(frozen=True)
@@ -102,7 +104,7 @@ class Table:
             policy = replace(cell.trial.policy, seed=seed)
             return replace(cell, trial=replace(cell.trial, policy=policy))
 
-        rows = tuple(Row(r.label, tuple(reseed(c) for c in r.cells)) for r in self.rows)
+        rows = tuple(replace(r, cells=tuple(reseed(c) for c in r.cells)) for r in self.rows)
         return replace(self, rows=rows)
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from ec2c_gym import _core
 from ec2c_gym.robot.config import check_number
 from ec2c_gym.robot.constants import MJCF_DIR
+from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed
 from ec2c_gym.tasks.perception import CALIBRATION_DIM, StateView, parse_view
 
@@ -195,6 +196,9 @@ class Task:
     #: E_z - C_z, N)`` (:func:`~ec2c_gym.tasks.observed.felt_force`), fitted on the operator's
     #: episodes; None where no operator needs a force.
     force_law: ClassVar[tuple[float, float] | None] = None
+    #: The hidden contact parameters an episode draws (:mod:`ec2c_gym.tasks.hidden`; every
+    #: arm's servo adds its own).
+    hidden: ClassVar[tuple[Hidden, ...]] = ()
     #: :attr:`state_kinds` parsed (by :meth:`bind`).
     view: StateView
 

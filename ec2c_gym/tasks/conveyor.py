@@ -19,6 +19,7 @@ from ec2c_gym.tasks.base import (
     grip_config,
     sensor_adrs,
 )
+from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, pose
 
 #: Belt line: the belt's centre line (x, m) and the height of its top surface (m).
@@ -53,6 +54,18 @@ CARRY_LIFT_M = 0.1
 HEAVY_SAG_M = 0.0031
 
 
+#: ConveyorSort's hidden parameters (:mod:`ec2c_gym.tasks.hidden`): the range at
+#: ``contact_variation`` 1 and why. The box's mass is the task's own cue (its class is what the
+#: sag tells), so it is not varied here; the servo's gain (every arm's) blurs that cue.
+HIDDEN = (
+    Hidden(
+        "box_friction", "geom_friction", ("object_box",), "scale", -0.25, 0.25,
+        reason="Cardboard, plastic or taped boxes: +-25 % of the friction that drags the box "
+        "with the belt and holds it in the grasp.",
+    ),
+)  # fmt: skip
+
+
 class ConveyorSortTask(Task):
     """Grasp the box from the belt and drop it into the bin for its mass."""
 
@@ -63,6 +76,7 @@ class ConveyorSortTask(Task):
     #: track); the bins are fixtures the experimenter placed and measured: exact. Then the
     #: gripper as the head camera sees it (its TCP).
     state_kinds: ClassVar[str] = "head:pppqqqqvvvxxxxxxhhh"
+    hidden: ClassVar[tuple[Hidden, ...]] = HIDDEN
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "placed", "sorted")
     episode_s: ClassVar[float] = 10.0
     reward_weights: ClassVar[dict[str, float]] = {

@@ -20,6 +20,7 @@ from ec2c_gym.tasks.base import (
     grip_config,
     sensor_adrs,
 )
+from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, pose
 
 #: Nominal object position on the table (m, world frame) before randomisation.
@@ -43,6 +44,38 @@ ARM_BASES: dict[str, tuple[float, float, float]] = {
 }
 
 
+#: The microwave's hidden parameters (:mod:`ec2c_gym.tasks.hidden`): the ranges at
+#: ``contact_variation`` 1 and why. The first two decide the force that opens the door.
+HIDDEN = (
+    Hidden(
+        "button_stiffness", "jnt_stiffness", ("button_slide",), "scale", -0.25, 0.25,
+        reason="Return springs of consumer buttons hold their rate to about +-25 %.",
+    ),
+    Hidden(
+        "button_preload", "qpos_spring", ("button_slide",), "offset", -0.001, 0.001, unit="m",
+        reason="The spring's installed length varies +-1 mm with assembly: a preload of 1.8 to "
+        "4.2 N instead of 3 N, so the trigger force ranges about 8.6 to 11.4 N.",
+    ),
+    Hidden(
+        "door_spring", "jnt_stiffness", ("door_hinge",), "scale", -0.25, 0.25,
+        reason="The hinge spring's rate: +-25 %, how hard the door swings open and resists "
+        "being shut.",
+    ),
+    Hidden(
+        "door_damping", "dof_damping", ("door_hinge",), "scale", -0.5, 0.5,
+        reason="A hinge's lubrication and wear change its damping by a factor of about three.",
+    ),
+    Hidden(
+        "object_mass", "body_mass", ("object",), "scale", -0.25, 0.25,
+        reason="Objects of one look weigh 45 to 75 g (full or empty): the image does not say.",
+    ),
+    Hidden(
+        "object_friction", "geom_friction", ("object_geom",), "scale", -0.25, 0.25,
+        reason="The object's surface: +-25 % of the friction it slides and is gripped with.",
+    ),
+)  # fmt: skip
+
+
 class MicrowaveTask(Task):
     """Press the button, place the object inside, close the door (two arms)."""
 
@@ -56,6 +89,7 @@ class MicrowaveTask(Task):
     #: both alike). The button's depth stays exact, as the per-entry model had it. Then both
     #: grippers as the head camera sees them (left TCP, right TCP).
     state_kinds: ClassVar[str] = "head:pppqqqqxjhhhhhh"
+    hidden: ClassVar[tuple[Hidden, ...]] = HIDDEN
     stage_names: ClassVar[tuple[str, ...]] = ("open", "grasp", "place", "close")
     episode_s: ClassVar[float] = 30.0
     reward_weights: ClassVar[dict[str, float]] = {

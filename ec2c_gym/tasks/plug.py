@@ -23,6 +23,7 @@ from ec2c_gym.tasks.base import (
     grip_config,
     sensor_adrs,
 )
+from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, pose
 
 #: Nominal socket and holder positions (m, base frame) before randomisation.
@@ -50,6 +51,25 @@ LIFT_FULL_M = 0.05
 FORCE_LAW = (81.9, 0.07)
 
 
+#: The plug tasks' hidden contact parameters (:mod:`ec2c_gym.tasks.hidden`): the ranges at
+#: ``contact_variation`` 1 and why. Both decide how hard the prongs must be pushed to go in.
+HIDDEN = (
+    Hidden(
+        "insertion_friction", "geom_friction",
+        ("prong_neg_x", "prong_pos_x", "socket_floor", "socket_side_neg_y", "socket_side_pos_y",
+         "socket_divider", "socket_end_neg_x", "socket_end_pos_x"),
+        "scale", -0.33, 0.33,
+        reason="Plated prongs in a plastic socket: finish, wear and dust give a sliding friction "
+        "of about 0.2 to 0.4, which sets the push a sliding-in needs and when a graze jams.",
+    ),
+    Hidden(
+        "plug_mass", "body_mass", ("plug",), "scale", -0.25, 0.25,
+        reason="Plugs of one shape weigh 30 to 50 g (contacts, strain relief, the cable's pull); "
+        "nothing in the image tells them apart, and the weight loads the servo while carried.",
+    ),
+)  # fmt: skip
+
+
 class PlugTask(Task):
     """Grasp the plug from its holder and insert both prongs (see :class:`PlugEnv`)."""
 
@@ -61,6 +81,7 @@ class PlugTask(Task):
     #: added before the camera's), socket yaw (an angle about the world z, from the hole marker);
     #: then the gripper's fingertips, in the image's lower edge (its TCP).
     state_kinds: ClassVar[str] = "wrist:pppqqqqpppzhhh"
+    hidden: ClassVar[tuple[Hidden, ...]] = HIDDEN
     force_law: ClassVar[tuple[float, float] | None] = FORCE_LAW
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "aligned", "inserted")
     episode_s: ClassVar[float] = 15.0

@@ -20,6 +20,7 @@ from ec2c_gym.tasks.base import (
     grip_config,
     sensor_adrs,
 )
+from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, pose
 
 #: Nominal cube position on the table (m, base frame) and its half size (m).
@@ -40,6 +41,22 @@ REST_ANGVEL = 0.5
 ARM_REACH = 0.70
 
 
+#: Toss's hidden parameters (:mod:`ec2c_gym.tasks.hidden`): the ranges at ``contact_variation``
+#: 1 and why. Both change the cube's flight from the same swing.
+HIDDEN = (
+    Hidden(
+        "cube_mass", "body_mass", ("toss_cube",), "scale", -0.25, 0.25,
+        reason="Cubes of one size and colour from different materials or fillings: +-25 % of the "
+        "mass, which loads the servo through the swing and changes the release speed.",
+    ),
+    Hidden(
+        "cube_friction", "geom_friction", ("toss_cube_geom",), "scale", -0.25, 0.25,
+        reason="The cube's surface and the fingers' wear: +-25 % of the friction that decides "
+        "how it slips in the grasp at release and how it slides in the bin.",
+    ),
+)  # fmt: skip
+
+
 class TossTask(Task):
     """Grasp the cube and throw it into the bin beyond the arm's reach."""
 
@@ -49,6 +66,7 @@ class TossTask(Task):
     #: The head camera sees the cube (pose and the velocity of its track) and the bin, whose
     #: place changes every episode (its floor's centre: a point); then the gripper (its TCP).
     state_kinds: ClassVar[str] = "head:pppqqqqvvvppphhh"
+    hidden: ClassVar[tuple[Hidden, ...]] = HIDDEN
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "in_bin", "resting", "landed")
     episode_s: ClassVar[float] = 10.0
     reward_weights: ClassVar[dict[str, float]] = {

@@ -18,6 +18,7 @@ import numpy as np
 
 from ec2c_gym.robot.config import CONTROL_DT_S
 from ec2c_gym.tasks.base import Task, TaskRecord, check_range, free_joint_slices
+from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, felt_force, pose
 
 #: Nominal microwave position (m, base frame) and the half-ranges of its randomisation (m, rad).
@@ -58,6 +59,36 @@ PUSH_LIMIT_M = 0.03
 PAD_FORCE_LAW = (1362.5, 1.90)
 
 
+#: Wipe's hidden contact parameters (:mod:`ec2c_gym.tasks.hidden`): the ranges at
+#: ``contact_variation`` 1 and why. The force that erases depends on all four; the command depth
+#: that makes it on the first two and on the servo's gain.
+HIDDEN = (
+    Hidden(
+        "pad_drop", "geom_pos", ("wiper_pad",), "offset", -0.003, 0.003, column=2, unit="m",
+        reason="Where the fingers close on the handle and how far the sponge has worn move the "
+        "pad's face +-3 mm along the tool: the contact height against the TCP, which no camera "
+        "resolves to millimetres.",
+    ),
+    Hidden(
+        "pad_softness", "geom_solref", ("wiper_pad",), "scale", 0.0, 0.5, column=0,
+        reason="A sponge's compliance varies several-fold with wear and moisture. The nominal pad "
+        "is as stiff as the solver resolves at this timestep (shorter time constants are "
+        "clamped), so the range only softens it: up to 1.5x the time constant, 2.25x less stiff.",
+    ),
+    Hidden(
+        "pad_friction", "geom_friction", ("wiper_pad",), "scale", -0.25, 0.25,
+        reason="A dry or damp sponge on a clean or greasy top: +-25 % of the sliding friction, "
+        "which sets the drag on the body while wiping.",
+    ),
+    Hidden(
+        "feet_friction", "geom_friction",
+        tuple(f"microwave_foot_{i}" for i in range(1, 5)), "scale", -0.25, 0.25,
+        reason="The table's surface and the feet's rubber: +-25 % of the friction that decides "
+        "how hard a drag slides the unsecured body.",
+    ),
+)  # fmt: skip
+
+
 class WipeTask(Task):
     """Erase the ink from the top of the free microwave body with the held wiper."""
 
@@ -68,6 +99,7 @@ class WipeTask(Task):
     #: x and y of a point at the top's height); the fraction remaining is a count of cells: exact.
     #: Then the gripper as the head camera sees it (its TCP).
     state_kinds: ClassVar[str] = "head:pppqqqqssxhhh"
+    hidden: ClassVar[tuple[Hidden, ...]] = HIDDEN
     force_law: ClassVar[tuple[float, float] | None] = PAD_FORCE_LAW
     stage_names: ClassVar[tuple[str, ...]] = ("pressing", "effective", "strict", "pushed_away")
     episode_s: ClassVar[float] = 25.0
