@@ -53,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("--episodes", type=_positive_int, default=5, help="episodes per env")
     demo.add_argument("--out", type=Path, default=Path("demo_out"), help="output folder")
     demo.add_argument("--no-video", action="store_true", help="skip the GIFs (no rendering)")
+    demo.add_argument(
+        "--camera", default=None, help="the videos' camera (default: each task's overview)"
+    )
     rec = sub.add_parser(
         "record",
         help="record teleoperation demos into a LeRobot dataset (needs ec2c-gym[lerobot])",
@@ -95,7 +98,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "eval":
         return _eval(parser, args)
     if args.command == "demo":
-        run_demo(args.out, episodes=args.episodes, video=not args.no_video)
+        try:
+            run_demo(args.out, episodes=args.episodes, video=not args.no_video, camera=args.camera)
+        except ValueError as exc:  # a camera some task lacks
+            parser.error(str(exc))
     elif args.command == "record":
         return _record(parser, args)
     return 0

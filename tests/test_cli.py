@@ -53,3 +53,15 @@ def test_demo_reports_every_env_and_writes_plot_and_video(tmp_path):
         assert (tmp_path / f"{stem}.png").stat().st_size > 1000
         assert (tmp_path / f"{stem}.gif").stat().st_size > 1000
     assert "EC2C-PlugClear-v7" in proc.stdout and "success 1/1" in proc.stdout
+    # One column of plots per arm: the bimanual Microwave's figure is twice as wide.
+    import imageio.v3 as iio
+
+    single, double = (iio.imread(tmp_path / f"{s}-v7.png").shape[1] for s in ("toss", "microwave"))
+    assert double == 2 * single
+
+
+def test_demo_names_a_camera_some_task_lacks_in_one_line(tmp_path):
+    proc = _run("demo", "--episodes", "1", "--out", str(tmp_path), "--camera", "nope")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no camera named 'nope'" in lines[0]

@@ -161,3 +161,15 @@ def test_object_mass_comes_from_the_keyword_without_compounding():
 def test_bad_keyword_arguments_raise_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
         gym.make("EC2C-Toss-v7", **kwargs)
+
+
+def test_the_toss_overview_shows_the_bin():
+    env = gym.make("EC2C-Toss-v7", render_mode="rgb_array", render_size=(120, 160))
+    env.reset(seed=0)
+    u = env.unwrapped
+    image = env.render()
+    first = u.model.body_geomadr[u.model.body("bin").id]
+    u.model.geom_rgba[first : first + u.model.body_geomnum[u.model.body("bin").id], 3] = 0.0
+    without = env.render()
+    # The bin covers a part of the task's default view (the scene's overview camera stands there).
+    assert np.mean(np.any(image != without, axis=-1)) > 0.01

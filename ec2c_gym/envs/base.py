@@ -84,7 +84,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         sparse_reward: bool = False,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 640),
-        render_camera: str = "overview",
+        render_camera: str | None = None,
         **task_kwargs: Any,
     ) -> None:
         if task is None:
@@ -125,10 +125,10 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.reward = Reward.for_task(task.reward_weights, reward_weights, sparse_reward)
         self.render_mode = render_mode
         self._render_size = ObservationConfig.check_size("render_size", render_size)
-        self._render_camera = render_camera
+        self._render_camera = render_camera or task.overview_camera
 
         scene = self.scene = Scene(task, self.controller, payload_range, contact_variation)
-        scene.check_cameras((*self.obs_config.cameras, render_camera))
+        scene.check_cameras((*self.obs_config.cameras, self._render_camera))
         self.model = scene.model
         self.data = mujoco.MjData(self.model)
         self._const_data = mujoco.MjData(self.model)  # scratch for mj_setConst

@@ -11,7 +11,8 @@ SHARED_HISTORY: dict[str, str] = {
     "gravity-compensation error, and the task's frictions, stiffnesses, contact offsets and "
     "masses without a cue of their own; see Hidden Variation), scaled by "
     "``contact_variation`` (default 1; 0 is v6's physics). The draws come last in the reset, "
-    "so a seed's scene and observation noise are as in v6.",
+    "so a seed's scene and observation noise are as in v6. ``render()`` defaults to the "
+    "task's overview camera (Toss: ``toss_overview``, which shows the bin).",
     "v6": "the task state ends with the gripper as each camera sees it: every arm's TCP that "
     "the camera sees, with the camera's calibration error and jitter (three entries an arm "
     "and camera, kind ``h``), so that an observer can cancel the calibration near the hand as "

@@ -199,6 +199,8 @@ class Task:
     #: The hidden contact parameters an episode draws (:mod:`ec2c_gym.tasks.hidden`; every
     #: arm's servo adds its own).
     hidden: ClassVar[tuple[Hidden, ...]] = ()
+    #: The camera that frames the whole task: ``render()``'s default and the demo's videos.
+    overview_camera: ClassVar[str] = "overview"
     #: :attr:`state_kinds` parsed (by :meth:`bind`).
     view: StateView
 

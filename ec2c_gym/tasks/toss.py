@@ -67,6 +67,8 @@ class TossTask(Task):
     #: place changes every episode (its floor's centre: a point); then the gripper (its TCP).
     state_kinds: ClassVar[str] = "head:pppqqqqvvvppphhh"
     hidden: ClassVar[tuple[Hidden, ...]] = HIDDEN
+    #: From the side: the scene's overview camera stands where the bin is.
+    overview_camera: ClassVar[str] = "toss_overview"
     stage_names: ClassVar[tuple[str, ...]] = ("grasped", "in_bin", "resting", "landed")
     episode_s: ClassVar[float] = 10.0
     reward_weights: ClassVar[dict[str, float]] = {

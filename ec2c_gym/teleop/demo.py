@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.robot.constants import WRENCH_DIM
 from ec2c_gym.teleop.base import rollout
 from ec2c_gym.teleop.lookup import make_operator
 
@@ -21,7 +22,8 @@ if TYPE_CHECKING:
 
 
 def plot_episode(ep, env_id: str, path: Path, dt: float) -> None:
-    """Command, execution, mismatch and contact force of one episode (z axis and gripper)."""
+    """Command, execution, mismatch and contact force of one episode (z axis and gripper), one
+    column per arm."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -30,35 +32,43 @@ def plot_episode(ep, env_id: str, path: Path, dt: float) -> None:
     t = np.arange(ep.steps) * dt
     c, e = np.array(ep.commands), np.array(ep.executions)
     mm, w = np.array(ep.mismatches), np.array(ep.wrenches)
-    fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
-    ax[0].plot(t, c[:, 2], label="command z")
-    ax[0].plot(t, e[:, 2], label="execution z")
-    ax[0].set_ylabel("z (m)")
-    ax[1].plot(t, c[:, 6] * 1000, label="command width")
-    ax[1].plot(t, e[:, 6] * 1000, label="execution width")
-    ax[1].set_ylabel("gripper (mm)")
-    for i, name in enumerate("xyz"):
-        ax[2].plot(t, mm[:, i] * 1000, label=f"mismatch {name}")
-    ax[2].set_ylabel("C - E (mm)")
-    for i, name in enumerate("xyz"):
-        ax[3].plot(t, w[:, i], label=f"F{name}")
-    ax[3].set_ylabel("TCP force (N)")
-    ax[3].set_xlabel("time (s)")
-    for a in ax:
-        a.legend(loc="upper right", fontsize=7)
-        a.grid(alpha=0.3)
+    n_arms = c.shape[1] // 7
+    fig, axes = plt.subplots(4, n_arms, figsize=(8 * n_arms, 9), sharex=True, squeeze=False)
+    for a in range(n_arms):
+        ax, p, f = axes[:, a], 7 * a, WRENCH_DIM * a
+        ax[0].plot(t, c[:, p + 2], label="command z")
+        ax[0].plot(t, e[:, p + 2], label="execution z")
+        ax[0].set_ylabel("z (m)")
+        ax[1].plot(t, c[:, p + 6] * 1000, label="command width")
+        ax[1].plot(t, e[:, p + 6] * 1000, label="execution width")
+        ax[1].set_ylabel("gripper (mm)")
+        for i, name in enumerate("xyz"):
+            ax[2].plot(t, mm[:, p + i] * 1000, label=f"mismatch {name}")
+            ax[3].plot(t, w[:, f + i], label=f"F{name}")
+        ax[2].set_ylabel("C - E (mm)")
+        ax[3].set_ylabel("TCP force (N)")
+        ax[3].set_xlabel("time (s)")
+        if n_arms > 1:
+            ax[0].set_title(f"arm {a}")
+        for axis in ax:
+            axis.legend(loc="upper right", fontsize=7)
+            axis.grid(alpha=0.3)
     fig.suptitle(f"{env_id}, seed {ep.seed}: {'success' if ep.success else 'failure'}")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
-def run_demo(out_dir: Path, episodes: int = 5, video: bool = True) -> dict[str, float]:
-    """Roll out every registered env; returns the success rate per id."""
+def run_demo(
+    out_dir: Path, episodes: int = 5, video: bool = True, camera: str | None = None
+) -> dict[str, float]:
+    """Roll out every registered env; returns the success rate per id. The videos are from
+    ``camera`` (None: each task's overview camera, ``Task.overview_camera``)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     rates: dict[str, float] = {}
     for env_id in REGISTRY:
-        env = gym.make(env_id, render_mode="rgb_array" if video else None, render_size=(240, 320))
+        render = {"render_mode": "rgb_array", "render_camera": camera} if video else {}
+        env = gym.make(env_id, render_size=(240, 320), **render)
         operator = make_operator(env_id)
         successes = 0
         for i in range(episodes):

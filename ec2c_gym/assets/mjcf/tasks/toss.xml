@@ -27,6 +27,9 @@
   </default>
 
   <worldbody>
+    <!-- The whole throw from the side: the arm, the flight and the bin (the scene's overview
+         camera stands where the bin is). -->
+    <camera name="toss_overview" pos="0.5 -1.2 0.8" xyaxes="1 0 0 0 0.6 0.8" fovy="50"/>
     <body name="toss_cube" pos="0.28 -0.10 0.02">
       <freejoint name="toss_cube_free"/>
       <inertial pos="0 0 0" mass="0.06" diaginertia="0.000016 0.000016 0.000016"/>
