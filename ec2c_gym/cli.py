@@ -1,4 +1,5 @@
-"""``ec2c-gym`` command line: ``demo``, ``record``, ``train``, ``eval``, ``rl``, ``reproduce``."""
+"""``ec2c-gym`` command line: ``demo``, ``record``, ``train``, ``eval``, ``rl``, ``reproduce``,
+``teleop``."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from ec2c_gym.studies.ceilings import CeilingsError, ceilings
 from ec2c_gym.studies.reproduce import STUDIES, ReproduceError, reproduce
 from ec2c_gym.studies.sweeps import SWEEPS
 from ec2c_gym.studies.tables import TABLES
+from ec2c_gym.teleop import command as teleop_command
 from ec2c_gym.teleop.demo import run_demo
 
 
@@ -88,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     _add_eval(sub)
     _add_rl(sub)
     _add_reproduce(sub)
+    teleop_command.add_parser(sub, _positive_int)
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         return _reproduce(parser, args)
@@ -104,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(str(exc))
     elif args.command == "record":
         return _record(parser, args)
+    elif args.command == "teleop":
+        return teleop_command.run(parser, args)
     return 0
 
 

@@ -107,15 +107,22 @@ def _meta(
     }
 
 
-def simulate_episode(env: Any, operator: Any, seed: int) -> dict[str, Any]:
+def simulate_episode(env: Any, operator: Any, seed: int, watch: Any = None) -> dict[str, Any]:
     """Run one episode and return its frames (arrays, one row per frame) and metadata.
 
     Frame t holds the observation before step t and the command sent at step t (after the
     env's clipping); the observation after the last step has no command and is not kept.
+    ``watch`` (an ``on_step`` hook, a live viewer) sees every step after it is stored.
     """
     u = env.unwrapped
     frames = _Frames(tuple(u.obs_config.cameras))
-    out = run_episode(env, operator, seed, on_step=lambda o, i, a, no, ni: frames.add(o, i, ni))
+
+    def on_step(obs: Any, info: Any, action: Any, next_obs: Any, next_info: Any) -> None:
+        frames.add(obs, info, next_info)
+        if watch is not None:
+            watch(obs, info, action, next_obs, next_info)
+
+    out = run_episode(env, operator, seed, on_step=on_step)
     episode = RowEpisode(
         record=u.record, controller=u.episode_controller, hidden=u.episode_hidden, seed=seed
     )

@@ -7,7 +7,7 @@ mismatch and the contact force) and a short GIF from the overview camera into ``
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -67,7 +67,9 @@ def run_demo(
     out_dir.mkdir(parents=True, exist_ok=True)
     rates: dict[str, float] = {}
     for env_id in REGISTRY:
-        render = {"render_mode": "rgb_array", "render_camera": camera} if video else {}
+        render: dict[str, Any] = {"render_mode": "rgb_array", "render_camera": camera}
+        if not video:
+            render = {}
         env = gym.make(env_id, render_size=(240, 320), **render)
         operator = make_operator(env_id)
         successes = 0

@@ -1,0 +1,221 @@
+"""A person at the controls: a device drives the commanded TCP live, in MuJoCo's viewer.
+
+:class:`LiveOperator` is an operator (``reset``, ``(obs, info) -> action``) whose command moves
+by the device's twist through the RL wrappers' :class:`~ec2c_gym.rl.actions.RelativeMapping`
+(``speed`` m/s and ``turn`` rad/s at a full deflection, the gripper opening or closing at 0.12
+m/s), one arm at a time (``switch_arm`` moves to the other; the one at rest holds its command).
+It remembers the session events; :class:`EndOnRequest` ends the episode (truncated) on ``save``,
+``discard``, ``reset`` or ``quit``. :class:`Viewer` is MuJoCo's passive viewer paced to real time
+(one 60 Hz tick per 1/60 s) with an overlay of the stage reached, C - E (mm), the TCP force, the
+time and the keys, dropping frames (never more than 1/30 s apart) rather than falling behind;
+``viewer=False`` runs headless as fast as it can. :func:`teleop_episodes`
+yields the saved episodes in the recorder's form, so :func:`ec2c_gym.datasets.record_live
+.record_teleop` writes them like any recording (``operator: "LiveOperator"``, the device in
+``operator_settings``). Devices: :mod:`ec2c_gym.teleop.devices`; the guide: ``docs/teleop.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Generator
+from typing import TYPE_CHECKING, Any, cast
+
+import gymnasium as gym
+import numpy as np
+
+from ec2c_gym.robot.constants import GRIPPER_MAX_WIDTH_M, WRENCH_DIM
+from ec2c_gym.teleop.base import ScriptedOperator
+from ec2c_gym.teleop.devices import Device
+
+if TYPE_CHECKING:
+    from ec2c_gym.envs.base import EC2CEnv
+
+#: The longest the viewer goes without drawing while it drops frames to keep real time (s).
+MAX_FRAME_GAP_S = 1.0 / 30.0
+#: The overlay's key help.
+KEYS = "device: move C | save, discard, reset, quit | switch arm"
+
+
+class LiveOperator(ScriptedOperator):
+    """The device's twist applied to the command each tick (see the module docstring)."""
+
+    def __init__(self, device: Device, speed: float = 0.15, turn: float = 1.0) -> None:
+        from ec2c_gym.rl.actions import RelativeMapping
+
+        if not 0.0 < speed <= 0.6 or not 0.0 < turn <= 3.0:
+            raise ValueError("speed must be in (0, 0.6] m/s and turn in (0, 3] rad/s")
+        self.device, self.speed, self.turn = device, float(speed), float(turn)
+        self._mapping = RelativeMapping
+        self.request: str | None = None
+        self.arm = 0
+
+    def reset(self, env: Any, obs: dict[str, Any], info: dict[str, Any]) -> None:
+        u = env.unwrapped
+        self.dt, self.n_arms, self.env = u.control_dt, u.n_arms, u
+        self.map = self._mapping(
+            n_arms=self.n_arms,
+            max_translation_m=self.speed * self.dt,
+            max_rotation_rad=self.turn * self.dt,
+            gripper="delta",
+            max_gripper_m=min(0.12 * self.dt, GRIPPER_MAX_WIDTH_M),
+        )
+        self.cmd = np.array(info["command"], dtype=np.float64)
+        self.request, self.ticks = None, 0
+        # The episode time as ticks over the rate: a script's 0.1 s is tick 6 exactly.
+        self.rate = round(1.0 / self.dt)
+        rewind = getattr(self.device, "rewind", None)
+        if callable(rewind):
+            rewind()
+
+    def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        state = self.device.read(self.ticks / self.rate)
+        self.ticks += 1
+        if "switch_arm" in state.events:
+            self.arm = (self.arm + 1) % self.n_arms
+        for event in ("save", "discard", "reset", "quit"):
+            if event in state.events and self.request is None:
+                self.request = event
+        action = np.zeros(7 * self.n_arms)
+        action[7 * self.arm : 7 * self.arm + 7] = (*state.twist, state.gripper)
+        self.cmd = self.map.command(action, self.cmd)
+        return self.cmd.copy()
+
+    @property
+    def name(self) -> str:
+        return "LiveOperator"
+
+    def settings(self) -> dict[str, Any]:
+        return {"human": True, "device": self.device.name, "speed": self.speed, "turn": self.turn}
+
+    def episode_stats(self) -> dict[str, Any]:
+        return {"ended_by": self.request or "episode end"}
+
+
+class EndOnRequest(gym.Wrapper):
+    """Truncates the episode once ``operator`` has a request (save, discard, reset, quit)."""
+
+    def __init__(self, env: gym.Env, operator: LiveOperator) -> None:
+        super().__init__(env)
+        self.operator = operator
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated or self.operator.request is not None, info
+
+
+class Viewer:
+    """MuJoCo's passive viewer on an env, paced to real time, with the overlay."""
+
+    def __init__(self, env: gym.Env, operator: LiveOperator) -> None:
+        import mujoco.viewer
+
+        u = cast("EC2CEnv", env.unwrapped)
+        self.env, self.operator = u, operator
+        self.handle = mujoco.viewer.launch_passive(
+            u.model, u.data, show_left_ui=False, show_right_ui=False
+        )
+        with self.handle.lock():  # a view of the workspace from behind and above the base
+            cam = self.handle.cam
+            cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = (0.3, 0, 0.1), 1.3, 180, -30
+        self._next = time.perf_counter()
+        #: Seconds between a tick's command and its drawing, and the frame times (for the docs).
+        self.lags: list[float] = []
+        self.frames: list[float] = []
+
+    def __call__(self, obs: Any, info: dict[str, Any], action: Any, nobs: Any, ninfo: Any):
+        if not self.handle.is_running():
+            self.operator.request = self.operator.request or "quit"
+            return
+        self._next += self.env.control_dt
+        start = time.perf_counter()
+        # Draw when the tick leaves time for it, and at least every MAX_FRAME_GAP_S: the
+        # physics keeps real time and a slow renderer drops frames rather than slowing it.
+        if not self.frames or start < self._next or start - self.frames[-1] > MAX_FRAME_GAP_S:
+            self.handle.set_texts(self._texts(ninfo))
+            self.handle.sync()
+            now = time.perf_counter()
+            self.lags.append(now - start)
+            self.frames.append(now)
+        pause = self._next - time.perf_counter()
+        if pause > 0:
+            time.sleep(pause)
+        elif pause < -MAX_FRAME_GAP_S:
+            self._next = time.perf_counter()  # far behind (a stall): do not race to catch up
+
+    def _texts(self, info: dict[str, Any]) -> list[tuple[Any, ...]]:
+        import mujoco
+
+        a = self.operator.arm
+        mismatch = np.asarray(info["mismatch"])[7 * a : 7 * a + 3] * 1000
+        force = np.asarray(info["tcp_wrench"])[WRENCH_DIM * a : WRENCH_DIM * a + 3]
+        reached = [k for k, v in info["stages"].items() if v]
+        left = "\n".join(("time", "arm", "stages", "C - E (mm)", "force (N)", "keys"))
+        right = "\n".join(
+            (
+                f"{self.env.data.time:.1f} s",
+                f"{a}",
+                ", ".join(reached) or "-",
+                " ".join(f"{v:+.1f}" for v in mismatch),
+                " ".join(f"{v:+.1f}" for v in force),
+                KEYS,
+            )
+        )
+        scale, corner = mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT
+        return [(scale, corner, left, right)]
+
+    def close(self) -> None:
+        """Close the window and wait for the viewer's thread to let its GL context go (a
+        process that exits while it still holds it crashes in the GL driver's teardown)."""
+        self.handle.close()
+        deadline = time.perf_counter() + 5.0
+        while self.handle.is_running() and time.perf_counter() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.2)
+
+
+def teleop_episodes(
+    env: gym.Env, operator: LiveOperator, first_seed: int, viewer: Any = True
+) -> Generator[tuple[int, dict[str, Any]], None, None]:
+    """The saved episodes ``(seed, {"frames", "meta"})`` of a session on ``env``, seeds from
+    ``first_seed`` on: ``save`` keeps the episode, ``discard`` drops it, ``reset`` drops it and
+    starts the same seed over, ``quit`` drops it and ends the session; an episode that reaches
+    the time limit or ends on the task's own terms is kept (its metadata says whether it
+    succeeded). ``viewer``: True for :class:`Viewer`, False for none, or a factory
+    ``(env, operator) -> Viewer`` (to keep the viewer's frame times)."""
+    from ec2c_gym.datasets.simulate import simulate_episode
+
+    wrapped = EndOnRequest(env, operator)
+    make_viewer = Viewer if viewer is True else viewer
+    view = make_viewer(env, operator) if make_viewer else None
+    try:
+        seed = first_seed
+        while True:
+            episode = simulate_episode(wrapped, operator, seed, watch=view)
+            if operator.request in (None, "save"):
+                yield seed, episode
+            if operator.request == "quit":
+                return
+            if operator.request != "reset":
+                seed += 1
+    finally:
+        if view is not None:
+            view.close()
+
+
+def script_from_commands(
+    commands: np.ndarray, first: np.ndarray, operator: LiveOperator, dt: float
+) -> list[dict[str, Any]]:
+    """A device script (:class:`~ec2c_gym.teleop.devices.ScriptedDevice` lines) whose twists
+    reproduce ``commands`` (one per tick, from ``first``) through ``operator``'s mapping (reset
+    on the episode), then hold: a recorded command stream replayed through a device. A move
+    faster than the mapping allows is spread over the next ticks."""
+    lines, last = [], np.asarray(first, dtype=np.float64)
+    for i, cmd in enumerate(np.asarray(commands, dtype=np.float64)):
+        a = operator.map.action_for(cmd, last)[:7].astype(np.float64)
+        lines.append({"t": i * dt, "twist": a[:6].tolist(), "gripper": float(a[6])})
+        last = operator.map.command(np.concatenate([a, np.zeros(len(cmd) - 7)]), last)
+    lines.append({"t": len(lines) * dt})
+    return lines
+
+
+__all__ = ["EndOnRequest", "LiveOperator", "Viewer", "script_from_commands", "teleop_episodes"]
