@@ -60,6 +60,58 @@ def test_an_unreadable_script_or_unknown_device_is_a_value_error(tmp_path):
         make_device("joystick9000")
 
 
+def test_the_keyboard_layout_holds_keys_and_sends_events_once():
+    from types import SimpleNamespace
+
+    from ec2c_gym.teleop.devices import KeyboardDevice, _key_name
+
+    kb = KeyboardDevice(listen=False)
+    for key in ("up", "shift_r", "ctrl_l", "s", "a"):
+        kb.press(key)
+    first = kb.read(0.0)
+    assert first.twist == (0.0, -1.0, 1.0, 0.0, 0.0, 0.0) and first.gripper == -1.0
+    assert first.events == {"save", "switch_arm"} and not kb.read(0.1).events
+    kb.release("up")
+    assert kb.read(0.2).twist[1] == 0.0 and kb.read(0.2).twist[2] == 1.0
+    # pynput's keys: a character key by its character, a special key by its name.
+    assert _key_name(SimpleNamespace(char="S")) == "s"
+    assert _key_name(SimpleNamespace(char=None, name="shift_r")) == "shift_r"
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs Xvfb (docs/teleop.md)")
+def test_the_keyboard_reads_real_key_presses_on_a_virtual_display(tmp_path):
+    probe = tmp_path / "keys.py"
+    probe.write_text(_KEY_PROBE)
+    proc = subprocess.run(
+        ["xvfb-run", "-a", sys.executable, str(probe)], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    held, after = proc.stdout.strip().splitlines()[-2:]
+    assert held == "(0.0, -1.0, 0.0, 0.0, 0.0, 0.0) 0.0"
+    assert after == "(0.0, 0.0, 0.0, 0.0, 0.0, 0.0) ['save']"
+
+
+_KEY_PROBE = """
+import time
+from pynput import keyboard
+from ec2c_gym.teleop.devices import make_device
+
+kb = make_device("keyboard")
+typist = keyboard.Controller()  # synthetic presses through the X server (XTest)
+typist.press(keyboard.Key.up)
+time.sleep(0.3)
+state = kb.read(0.0)
+print(state.twist, state.gripper)
+typist.release(keyboard.Key.up)
+typist.press("s")
+typist.release("s")
+time.sleep(0.3)
+state = kb.read(0.0)
+print(state.twist, sorted(state.events))
+kb.close()
+"""
+
+
 def test_a_full_deflection_moves_the_command_at_the_set_speed():
     env = _env()
     op = LiveOperator(ScriptedDevice([{"t": 0, "twist": [1, 0, -0.5, 0, 0, 0], "gripper": -1}]))

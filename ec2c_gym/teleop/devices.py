@@ -5,11 +5,11 @@ A device's ``read(t)`` (``t`` the episode time, s) returns a :class:`DeviceState
 angular speeds, in the arm's base frame), a gripper request (-1 close, 0 hold, +1 open) and the
 session events since the last read (:data:`EVENTS`). :class:`ScriptedDevice` replays a file of
 timed states (JSON lines ``{"t": s, "twist": [...], "gripper": g, "events": [...]}``, each held
-until the next) and drives the tests and headless runs; :class:`LeRobotDevice` adapts LeRobot's
-end-effector teleoperators (its keyboard, which reads keys through ``pynput``, and its gamepad,
-through ``pygame`` or ``hidapi``); :class:`SpaceMouseDevice` reads a 3Dconnexion SpaceMouse
-through ``pyspacemouse``. :func:`make_device` builds one by name. Packages and permissions:
-``docs/teleop.md``.
+until the next) and drives the tests and headless runs; :class:`KeyboardDevice` reads LeRobot's
+end-effector key layout through ``pynput``; :class:`LeRobotDevice` adapts LeRobot's end-effector
+teleoperators (its gamepad, through ``pygame`` or ``hidapi``); :class:`SpaceMouseDevice` reads
+a 3Dconnexion SpaceMouse through ``pyspacemouse``. :func:`make_device` builds one by name.
+Packages and permissions: ``docs/teleop.md``.
 """
 
 from __future__ import annotations
@@ -159,11 +159,73 @@ class SpaceMouseDevice:
         self._mouse.close()
 
 
+#: The keyboard's layout: held keys and the twist or gripper they ask for (LeRobot's end-effector
+#: layout: arrows x and y, shifts z, ctrls the gripper), and the keys that send events.
+KEYS_HELD = {
+    "up": (1, -1.0), "down": (1, 1.0), "left": (0, 1.0), "right": (0, -1.0),
+    "shift": (2, -1.0), "shift_r": (2, 1.0), "ctrl_r": (6, 1.0), "ctrl_l": (6, -1.0),
+}  # fmt: skip
+KEYS_EVENTS = {"s": "save", "r": "discard", "n": "reset", "q": "quit", "a": "switch_arm"}
+
+
+class KeyboardDevice:
+    """The keyboard through ``pynput`` with LeRobot's end-effector layout (:data:`KEYS_HELD`)
+    plus :data:`KEYS_EVENTS`. (LeRobot 0.4's ``KeyboardEndEffectorTeleop`` keeps only keys with
+    a character, so its arrows, shifts and ctrls move nothing; this reads the same layout.)"""
+
+    name = "keyboard"
+
+    def __init__(self, listen: bool = True) -> None:
+        self._held: set[str] = set()
+        self._events: set[str] = set()
+        self._listener = None
+        if listen:
+            try:
+                from pynput import keyboard
+            except ImportError as exc:
+                msg = f"the keyboard device needs pynput and a display ({exc})"
+                raise ValueError(msg) from None
+            self._listener = keyboard.Listener(
+                on_press=lambda k: self.press(_key_name(k)),
+                on_release=lambda k: self.release(_key_name(k)),
+            )
+            self._listener.start()
+
+    def press(self, key: str) -> None:
+        if key in KEYS_HELD:
+            self._held.add(key)
+        elif key in KEYS_EVENTS:
+            self._events.add(KEYS_EVENTS[key])
+
+    def release(self, key: str) -> None:
+        self._held.discard(key)
+
+    def read(self, t: float) -> DeviceState:
+        values = [0.0] * 7
+        for key in self._held:
+            axis, sign = KEYS_HELD[key]
+            values[axis] = sign
+        events, self._events = frozenset(self._events), set()
+        return DeviceState(tuple(values[:6]), values[6], events)
+
+    def close(self) -> None:
+        if self._listener is not None:
+            self._listener.stop()
+
+
+def _key_name(key: Any) -> str:
+    """A pynput key as :data:`KEYS_HELD` / :data:`KEYS_EVENTS` name it."""
+    char = getattr(key, "char", None)
+    return char.lower() if isinstance(char, str) else str(getattr(key, "name", key))
+
+
 def make_device(name: str) -> Device:
     """The device called ``name`` (:data:`DEVICES`), or ValueError naming the known ones."""
     if name.startswith("script:"):
         return ScriptedDevice(name.removeprefix("script:"))
-    if name in ("keyboard", "gamepad"):
+    if name == "keyboard":
+        return KeyboardDevice()
+    if name == "gamepad":
         return LeRobotDevice(_lerobot_teleop(name), name)
     if name == "spacemouse":
         return SpaceMouseDevice()
@@ -172,13 +234,6 @@ def make_device(name: str) -> Device:
 
 def _lerobot_teleop(name: str) -> Any:
     try:
-        if name == "keyboard":
-            from lerobot.teleoperators.keyboard import (
-                KeyboardEndEffectorTeleop,
-                KeyboardEndEffectorTeleopConfig,
-            )
-
-            return KeyboardEndEffectorTeleop(KeyboardEndEffectorTeleopConfig(use_gripper=True))
         from lerobot.teleoperators.gamepad import GamepadTeleop, GamepadTeleopConfig
 
         return GamepadTeleop(GamepadTeleopConfig(use_gripper=True))
@@ -189,8 +244,11 @@ def _lerobot_teleop(name: str) -> Any:
 __all__ = [
     "DEVICES",
     "EVENTS",
+    "KEYS_EVENTS",
+    "KEYS_HELD",
     "Device",
     "DeviceState",
+    "KeyboardDevice",
     "LeRobotDevice",
     "ScriptedDevice",
     "SpaceMouseDevice",
