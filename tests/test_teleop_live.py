@@ -125,6 +125,42 @@ def test_a_full_deflection_moves_the_command_at_the_set_speed():
     assert moved[6] == pytest.approx(-min(start[6], 0.12), abs=1e-9)  # closing at 0.12 m/s
 
 
+class _Clocked:
+    """A scripted device whose time runs on while the operator waits (one tick an idle)."""
+
+    name = "clocked"
+
+    def __init__(self, script):
+        self.device, self.waited = ScriptedDevice(script), 0
+
+    def read(self, t):
+        return self.device.read(self.waited / 60)
+
+    def idle(self):
+        self.waited += 1
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize(
+    "script",
+    [
+        [{"t": 0}, {"t": 0.5, "events": ["start"]}],
+        [{"t": 0}, {"t": 0.5, "twist": [0, 0, 1, 0, 0, 0]}],
+    ],
+)
+def test_a_waiting_session_starts_on_the_start_event_or_the_first_input(script):
+    device = _Clocked(script)
+    op = LiveOperator(device, wait_for_start=True)
+    op.idle = device.idle
+    env = _env()
+    obs, info = env.reset(seed=0)
+    op.reset(env, obs, info)
+    op(obs, info)
+    assert device.waited == 30 and op.ticks == 1  # 0.5 s of waiting, then one tick
+
+
 def test_switch_arm_drives_the_other_arm_and_the_first_holds():
     env = _env("EC2C-Microwave-v7")
     script = [{"t": 0, "twist": [0, 0, 1, 0, 0, 0]}, {"t": 0.25, "events": ["switch_arm"]}]

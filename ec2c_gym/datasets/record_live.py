@@ -33,6 +33,7 @@ def record_teleop(
     viewer: Any = True,
     speed: float = 0.15,
     turn: float = 1.0,
+    wait_for_start: bool = False,
     cameras: tuple[str, ...] | list[str] = (),
     image_size: tuple[int, int] = (96, 96),
     seed: int = 0,
@@ -47,7 +48,7 @@ def record_teleop(
         RecordError: a bad request or a refused resume (one line), before anything is written.
     """
     _check_arguments(env_id, episodes, 1, 1, 1, seed, None, cameras, None)
-    operator = LiveOperator(device, speed=speed, turn=turn)
+    operator = LiveOperator(device, speed=speed, turn=turn, wait_for_start=wait_for_start)
     settings, spec = _settings_and_spec(
         env_id, True, cameras, image_size, seed, False, None, env_kwargs
     )

@@ -29,6 +29,9 @@ def add_parser(sub: Any, positive_int: Any) -> None:
     tp.add_argument("--seed", type=int, default=0, help="the first episode's seed")
     tp.add_argument("--no-viewer", action="store_true", help="headless, as fast as it runs")
     tp.add_argument("--resume", action="store_true", help="continue the recording in --out")
+    tp.add_argument(
+        "--wait", action="store_true", help="hold each episode until start (space) or an input"
+    )
 
 
 def run(parser: Any, args: argparse.Namespace) -> int:
@@ -43,7 +46,7 @@ def run(parser: Any, args: argparse.Namespace) -> int:
         parser.error(f"teleop: unknown env {args.env!r}; known: {', '.join(REGISTRY)}")
     try:
         device = make_device(args.device)
-        operator = LiveOperator(device, speed=args.speed, turn=args.turn)
+        operator = LiveOperator(device, speed=args.speed, turn=args.turn, wait_for_start=args.wait)
     except ValueError as exc:
         parser.error(f"teleop: {exc}")
     viewer = not args.no_viewer
@@ -53,7 +56,7 @@ def run(parser: Any, args: argparse.Namespace) -> int:
         try:
             summary = record_teleop(
                 args.env, device, args.out, args.episodes, viewer=viewer, speed=args.speed,
-                turn=args.turn, seed=args.seed, resume=args.resume,
+                turn=args.turn, seed=args.seed, resume=args.resume, wait_for_start=args.wait,
             )  # fmt: skip
         except RecordError as exc:
             parser.error(f"teleop: {exc}")

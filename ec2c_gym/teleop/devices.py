@@ -22,9 +22,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-#: The session events a device can send: keep the episode, drop it, start it over, stop the
-#: session, and (bimanual tasks) drive the other arm.
-EVENTS = ("save", "discard", "reset", "quit", "switch_arm")
+#: The session events a device can send: begin the episode (where the session waits for it),
+#: keep it, drop it, start it over, stop the session, and (bimanual tasks) drive the other arm.
+EVENTS = ("start", "save", "discard", "reset", "quit", "switch_arm")
 #: The device names :func:`make_device` knows (``script:PATH`` replays a file).
 DEVICES = ("keyboard", "gamepad", "spacemouse", "script:PATH")
 
@@ -165,7 +165,9 @@ KEYS_HELD = {
     "up": (1, -1.0), "down": (1, 1.0), "left": (0, 1.0), "right": (0, -1.0),
     "shift": (2, -1.0), "shift_r": (2, 1.0), "ctrl_r": (6, 1.0), "ctrl_l": (6, -1.0),
 }  # fmt: skip
-KEYS_EVENTS = {"s": "save", "r": "discard", "n": "reset", "q": "quit", "a": "switch_arm"}
+KEYS_EVENTS = {
+    "space": "start", "s": "save", "r": "discard", "n": "reset", "q": "quit", "a": "switch_arm",
+}  # fmt: skip
 
 
 class KeyboardDevice:

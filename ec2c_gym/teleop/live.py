@@ -39,12 +39,18 @@ KEYS = "device: move C | save, discard, reset, quit | switch arm"
 class LiveOperator(ScriptedOperator):
     """The device's twist applied to the command each tick (see the module docstring)."""
 
-    def __init__(self, device: Device, speed: float = 0.15, turn: float = 1.0) -> None:
+    def __init__(
+        self, device: Device, speed: float = 0.15, turn: float = 1.0, wait_for_start: bool = False
+    ) -> None:
         from ec2c_gym.rl.actions import RelativeMapping
 
         if not 0.0 < speed <= 0.6 or not 0.0 < turn <= 3.0:
             raise ValueError("speed must be in (0, 0.6] m/s and turn in (0, 3] rad/s")
         self.device, self.speed, self.turn = device, float(speed), float(turn)
+        self.wait_for_start = wait_for_start
+        #: Called while the operator waits for the start (the viewer draws; default: a tick's
+        #: sleep).
+        self.idle = lambda: time.sleep(1.0 / 60.0)
         self._mapping = RelativeMapping
         self.request: str | None = None
         self.arm = 0
@@ -67,7 +73,22 @@ class LiveOperator(ScriptedOperator):
         if callable(rewind):
             rewind()
 
+    def _await_start(self) -> None:
+        """Before the first tick: hold until the device sends ``start`` or any input (or a
+        request: quitting while waiting)."""
+        while True:
+            state = self.device.read(0.0)
+            moved = any(state.twist) or state.gripper != 0.0
+            for event in ("save", "discard", "reset", "quit"):
+                if event in state.events:
+                    self.request = self.request or event
+            if moved or "start" in state.events or self.request is not None:
+                return
+            self.idle()
+
     def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        if self.ticks == 0 and self.wait_for_start:
+            self._await_start()
         state = self.device.read(self.ticks / self.rate)
         self.ticks += 1
         if "switch_arm" in state.events:
@@ -142,6 +163,19 @@ class Viewer:
         elif pause < -MAX_FRAME_GAP_S:
             self._next = time.perf_counter()  # far behind (a stall): do not race to catch up
 
+    def idle(self) -> None:
+        """Draw the scene while the session waits for the start (one tick's time)."""
+        import mujoco
+
+        if not self.handle.is_running():
+            self.operator.request = self.operator.request or "quit"
+            return
+        scale, corner = mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT
+        self.handle.set_texts([(scale, corner, "waiting", "start (space) or move the device")])
+        self.handle.sync()
+        time.sleep(self.env.control_dt)
+        self._next = time.perf_counter()
+
     def _texts(self, info: dict[str, Any]) -> list[tuple[Any, ...]]:
         import mujoco
 
@@ -187,6 +221,8 @@ def teleop_episodes(
     wrapped = EndOnRequest(env, operator)
     make_viewer = Viewer if viewer is True else viewer
     view = make_viewer(env, operator) if make_viewer else None
+    if view is not None:
+        operator.idle = view.idle
     try:
         seed = first_seed
         while True:
