@@ -112,6 +112,61 @@ kb.close()
 """
 
 
+class _FakeGamepad:
+    """LeRobot's end-effector teleoperator interface, as its gamepad answers it."""
+
+    def __init__(self, action, events):
+        self.action, self.events, self.connected = action, events, False
+
+    def connect(self):
+        self.connected = True
+
+    def get_action(self):
+        return self.action
+
+    def get_teleop_events(self):
+        return self.events
+
+    def disconnect(self):
+        self.connected = False
+
+
+def test_lerobots_teleoperators_map_to_twist_gripper_and_events():
+    from lerobot.teleoperators.utils import TeleopEvents
+
+    from ec2c_gym.teleop.devices import LeRobotDevice
+
+    action = {"delta_x": 0.5, "delta_y": -2.0, "delta_z": 0.0, "gripper": 0.0}  # 0: close
+    events = {TeleopEvents.SUCCESS: True, TeleopEvents.TERMINATE_EPISODE: True}
+    pad = _FakeGamepad(action, events)
+    device = LeRobotDevice(pad, "gamepad")
+    state = device.read(0.0)
+    assert pad.connected and state.twist == (0.5, -1.0, 0.0, 0.0, 0.0, 0.0)
+    assert state.gripper == -1.0 and state.events == {"save"}  # a success ends as a save
+    pad.events = {TeleopEvents.RERECORD_EPISODE: True, TeleopEvents.TERMINATE_EPISODE: True}
+    assert device.read(0.1).events == {"discard", "quit"}
+    device.close()
+    assert not pad.connected
+
+
+def test_the_spacemouse_reads_six_axes_and_its_buttons(monkeypatch):
+    from types import SimpleNamespace
+
+    from ec2c_gym.teleop.devices import SpaceMouseDevice
+
+    reading = SimpleNamespace(x=0.2, y=-0.4, z=1.5, roll=0.0, pitch=0.1, yaw=-0.3, buttons=[0, 1])
+    fake = SimpleNamespace(open=lambda: True, read=lambda: reading, close=lambda: None)
+    monkeypatch.setitem(sys.modules, "pyspacemouse", fake)
+    state = SpaceMouseDevice().read(0.0)
+    assert state.twist == (0.2, -0.4, 1.0, 0.0, 0.1, -0.3) and state.gripper == 1.0
+    monkeypatch.setitem(sys.modules, "pyspacemouse", SimpleNamespace(open=lambda: False))
+    with pytest.raises(ValueError, match="no SpaceMouse found"):
+        SpaceMouseDevice()
+    monkeypatch.setitem(sys.modules, "pyspacemouse", None)  # not installed
+    with pytest.raises(ValueError, match="pip install pyspacemouse"):
+        SpaceMouseDevice()
+
+
 def test_a_full_deflection_moves_the_command_at_the_set_speed():
     env = _env()
     op = LiveOperator(ScriptedDevice([{"t": 0, "twist": [1, 0, -0.5, 0, 0, 0], "gripper": -1}]))
