@@ -9,17 +9,21 @@ import sys
 from pathlib import Path
 from typing import Any, NoReturn
 
+import gymnasium as gym
+
 from ec2c_gym.chunking.runner import MODES
 from ec2c_gym.cluster import LOCAL
 from ec2c_gym.datasets.record import RecordError, record
+from ec2c_gym.datasets.record_live import record_teleop, teleop_episodes
 from ec2c_gym.datasets.views import IO_NAMES
 from ec2c_gym.envs.registry import REGISTRY
 from ec2c_gym.studies.ceilings import CeilingsError, ceilings
 from ec2c_gym.studies.reproduce import STUDIES, ReproduceError, reproduce
 from ec2c_gym.studies.sweeps import SWEEPS
 from ec2c_gym.studies.tables import TABLES
-from ec2c_gym.teleop import command as teleop_command
 from ec2c_gym.teleop.demo import run_demo
+from ec2c_gym.teleop.devices import DEVICES, make_device
+from ec2c_gym.teleop.live import LiveOperator
 
 
 class _Parser(argparse.ArgumentParser):
@@ -90,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     _add_eval(sub)
     _add_rl(sub)
     _add_reproduce(sub)
-    teleop_command.add_parser(sub, _positive_int)
+    _add_teleop(sub)
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         return _reproduce(parser, args)
@@ -108,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "record":
         return _record(parser, args)
     elif args.command == "teleop":
-        return teleop_command.run(parser, args)
+        return _teleop(parser, args)
     return 0
 
 
@@ -407,6 +411,55 @@ def _rl(parser: _Parser, args: argparse.Namespace) -> int:
         f"{result.out}: {result.timesteps} steps in {result.seconds:.0f} s; held-out {rates}; "
         f"model in {result.out / 'model.zip'}"
     )
+    return 0
+
+
+def _add_teleop(sub: Any) -> None:
+
+    tp = sub.add_parser("teleop", help="drive an env live from a device in MuJoCo's viewer")
+    tp.add_argument("--env", required=True, help=f"task id, one of {', '.join(REGISTRY)}")
+    tp.add_argument("--device", required=True, help=f"one of {', '.join(DEVICES)}")
+    tp.add_argument("--out", type=Path, default=None, help="record the saved episodes here")
+    tp.add_argument("--episodes", type=_positive_int, default=10, help="episodes to save")
+    tp.add_argument("--speed", type=float, default=0.15, help="m/s at a full deflection")
+    tp.add_argument("--turn", type=float, default=1.0, help="rad/s at a full deflection")
+    tp.add_argument("--seed", type=int, default=0, help="the first episode's seed")
+    tp.add_argument("--no-viewer", action="store_true", help="headless, as fast as it runs")
+    tp.add_argument("--resume", action="store_true", help="continue the recording in --out")
+    tp.add_argument(
+        "--wait", action="store_true", help="hold each episode until start (space) or an input"
+    )
+
+
+def _teleop(parser: _Parser, args: argparse.Namespace) -> int:
+    """A live session from a device; with ``--out`` recorded (docs/teleop.md)."""
+    if args.env not in REGISTRY:
+        parser.error(f"teleop: unknown env {args.env!r}; known: {', '.join(REGISTRY)}")
+    try:
+        device = make_device(args.device)
+        operator = LiveOperator(device, speed=args.speed, turn=args.turn, wait_for_start=args.wait)
+    except ValueError as exc:
+        parser.error(f"teleop: {exc}")
+    viewer = not args.no_viewer
+    if args.out is not None:
+        try:
+            summary = record_teleop(
+                args.env, device, args.out, args.episodes, viewer=viewer, speed=args.speed,
+                turn=args.turn, seed=args.seed, resume=args.resume, wait_for_start=args.wait,
+            )  # fmt: skip
+        except RecordError as exc:
+            parser.error(f"teleop: {exc}")
+        print(f"{summary.out}: {summary.episodes} episodes ({summary.new_episodes} new)")
+        return 0
+    env = gym.make(args.env, obs_mode="EC", obs_history=1)
+    session = teleop_episodes(env, operator, args.seed, viewer=viewer)
+    for n, (seed, episode) in enumerate(session, start=1):
+        meta = episode["meta"]
+        print(f"seed {seed}: {'success' if meta['success'] else 'failure'}, {meta['steps']} ticks")
+        if n >= args.episodes:
+            break
+    session.close()
+    device.close()
     return 0
 
 

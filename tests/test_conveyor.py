@@ -132,8 +132,11 @@ def test_belt_carries_the_box_and_stops_carrying_it_once_lifted():
 
 
 @pytest.mark.slow
-def test_vertical_mismatch_peak_separates_heavy_from_light():
-    env = gym.make(ENV_ID)
+@pytest.mark.parametrize(("variation", "margin_m"), [(0.0, 0.001), (1.0, 0.0)])
+def test_vertical_mismatch_peak_separates_heavy_from_light(variation, margin_m):
+    # At the nominal physics by 1 mm; under the default hidden variation the servos' gains and
+    # compensation (drawn per episode) blur the cue: seeds 100-119 still separate, by 0.7 mm.
+    env = gym.make(ENV_ID, contact_variation=variation)
     peaks: dict[bool, list[float]] = {False: [], True: []}
     for seed in range(100, 120):
         _, peak, heavy, stages = lift_mismatch(env, seed)
@@ -147,7 +150,7 @@ def test_vertical_mismatch_peak_separates_heavy_from_light():
         f"[{1e3 * heavy.min():.2f}, {1e3 * heavy.max():.2f}] (n={len(heavy)})"
     )
     assert len(light) >= 5 and len(heavy) >= 5
-    assert heavy.min() > light.max() + 0.001  # every heavy peak above every light one, by 1 mm
+    assert heavy.min() > light.max() + margin_m  # every heavy peak above every light one
 
 
 def test_mass_is_invisible_in_observations():

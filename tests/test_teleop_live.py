@@ -13,10 +13,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from ec2c_gym.datasets.record_live import teleop_episodes
 from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.teleop import make_operator
 from ec2c_gym.teleop.devices import ScriptedDevice, make_device
-from ec2c_gym.teleop.live import LiveOperator, script_from_commands, teleop_episodes
+from ec2c_gym.teleop.live import LiveOperator, script_from_commands
 
 
 def _env(env_id="EC2C-PlugClear-v7"):

@@ -143,13 +143,13 @@ def record(
         RecordError: a bad request or a refused resume (one-line message); nothing is written
             or moved then.
     """
-    _check_arguments(env_id, episodes, workers, num_envs, part_size, seed, max_tries, cameras, ray)
+    check_arguments(env_id, episodes, workers, num_envs, part_size, seed, max_tries, cameras, ray)
     ray_module = _connect(ray)
     out = Path(out)
-    settings, spec = _settings_and_spec(
+    settings, spec = settings_and_spec(
         env_id, keep_failures, cameras, image_size, seed, human_model, human_config, env_kwargs
     )
-    writer_spec = _writer_spec(spec, vcodec)
+    writer_spec = part_writer_spec(spec, vcodec)
     store = Store(out, settings, resume)
     try:
         store.check(episodes, lambda root, n: check_first_part(root, writer_spec, n, env_id))
@@ -201,7 +201,7 @@ def _positive(name: str, value: Any, low: int = 1) -> None:
     check_int(name, value, low, error=RecordError)
 
 
-def _check_arguments(
+def check_arguments(
     env_id: str,
     episodes: Any,
     workers: Any,
@@ -226,7 +226,7 @@ def _check_arguments(
         _positive("max_tries", max_tries)
 
 
-def _settings_and_spec(
+def settings_and_spec(
     env_id: str,
     keep_failures: bool,
     cameras: Any,
@@ -270,7 +270,7 @@ def _connect(ray: str | None) -> Any:
         raise fail(str(exc)) from None
 
 
-def _writer_spec(spec: dict[str, Any], vcodec: str) -> dict[str, Any]:
+def part_writer_spec(spec: dict[str, Any], vcodec: str) -> dict[str, Any]:
     """What :class:`ec2c_gym.datasets.parts.PartWriter` needs, from a probe of the env and
     operator the recording makes (so neither can fail once a resume has moved anything)."""
     env_id = spec["env_id"]

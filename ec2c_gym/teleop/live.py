@@ -1,28 +1,27 @@
 """A person at the controls: a device drives the commanded TCP live, in MuJoCo's viewer.
 
 :class:`LiveOperator` is an operator (``reset``, ``(obs, info) -> action``) whose command moves
-by the device's twist through the RL wrappers' :class:`~ec2c_gym.rl.actions.RelativeMapping`
-(``speed`` m/s and ``turn`` rad/s at a full deflection, the gripper opening or closing at 0.12
-m/s), one arm at a time (``switch_arm`` moves to the other; the one at rest holds its command).
-It remembers the session events; :class:`EndOnRequest` ends the episode (truncated) on ``save``,
-``discard``, ``reset`` or ``quit``. :class:`Viewer` is MuJoCo's passive viewer paced to real time
-(one 60 Hz tick per 1/60 s) with an overlay of the stage reached, C - E (mm), the TCP force, the
-time and the keys, dropping frames (never more than 1/30 s apart) rather than falling behind;
-``viewer=False`` runs headless as fast as it can. :func:`teleop_episodes`
-yields the saved episodes in the recorder's form, so :func:`ec2c_gym.datasets.record_live
-.record_teleop` writes them like any recording (``operator: "LiveOperator"``, the device in
-``operator_settings``). Devices: :mod:`ec2c_gym.teleop.devices`; the guide: ``docs/teleop.md``.
+by the device's twist through :class:`~ec2c_gym.robot.commands.RelativeMapping` (``speed`` m/s
+and ``turn`` rad/s at a full deflection, the gripper at 0.12 m/s), one arm at a time
+(``switch_arm`` moves to the other; the one at rest holds its command); with ``wait_for_start``
+it holds each episode until the device's ``start`` or first input. It remembers the session
+events; :class:`EndOnRequest` ends the episode (truncated) on ``save``, ``discard``, ``reset`` or
+``quit``. :class:`Viewer` is MuJoCo's passive viewer paced to real time (one 60 Hz tick per 1/60
+s) with an overlay of the stage reached, C - E (mm), the TCP force, the time and the keys,
+dropping frames (never more than 1/30 s apart) rather than fall behind. The session and its
+recording: :mod:`ec2c_gym.datasets.record_live`; devices: :mod:`ec2c_gym.teleop.devices`; the
+guide: ``docs/teleop.md``.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Generator
 from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.robot.commands import RelativeMapping
 from ec2c_gym.robot.constants import GRIPPER_MAX_WIDTH_M, WRENCH_DIM
 from ec2c_gym.teleop.base import ScriptedOperator
 from ec2c_gym.teleop.devices import Device
@@ -42,8 +41,6 @@ class LiveOperator(ScriptedOperator):
     def __init__(
         self, device: Device, speed: float = 0.15, turn: float = 1.0, wait_for_start: bool = False
     ) -> None:
-        from ec2c_gym.rl.actions import RelativeMapping
-
         if not 0.0 < speed <= 0.6 or not 0.0 < turn <= 3.0:
             raise ValueError("speed must be in (0, 0.6] m/s and turn in (0, 3] rad/s")
         self.device, self.speed, self.turn = device, float(speed), float(turn)
@@ -207,37 +204,6 @@ class Viewer:
         time.sleep(0.2)
 
 
-def teleop_episodes(
-    env: gym.Env, operator: LiveOperator, first_seed: int, viewer: Any = True
-) -> Generator[tuple[int, dict[str, Any]], None, None]:
-    """The saved episodes ``(seed, {"frames", "meta"})`` of a session on ``env``, seeds from
-    ``first_seed`` on: ``save`` keeps the episode, ``discard`` drops it, ``reset`` drops it and
-    starts the same seed over, ``quit`` drops it and ends the session; an episode that reaches
-    the time limit or ends on the task's own terms is kept (its metadata says whether it
-    succeeded). ``viewer``: True for :class:`Viewer`, False for none, or a factory
-    ``(env, operator) -> Viewer`` (to keep the viewer's frame times)."""
-    from ec2c_gym.datasets.simulate import simulate_episode
-
-    wrapped = EndOnRequest(env, operator)
-    make_viewer = Viewer if viewer is True else viewer
-    view = make_viewer(env, operator) if make_viewer else None
-    if view is not None:
-        operator.idle = view.idle
-    try:
-        seed = first_seed
-        while True:
-            episode = simulate_episode(wrapped, operator, seed, watch=view)
-            if operator.request in (None, "save"):
-                yield seed, episode
-            if operator.request == "quit":
-                return
-            if operator.request != "reset":
-                seed += 1
-    finally:
-        if view is not None:
-            view.close()
-
-
 def script_from_commands(
     commands: np.ndarray, first: np.ndarray, operator: LiveOperator, dt: float
 ) -> list[dict[str, Any]]:
@@ -254,4 +220,4 @@ def script_from_commands(
     return lines
 
 
-__all__ = ["EndOnRequest", "LiveOperator", "Viewer", "script_from_commands", "teleop_episodes"]
+__all__ = ["EndOnRequest", "LiveOperator", "Viewer", "script_from_commands"]
