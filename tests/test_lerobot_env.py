@@ -11,6 +11,7 @@ import subprocess
 import gymnasium as gym
 import numpy as np
 import pytest
+from lerobot_cli import lerobot_train_command
 from readme_blocks import doc_blocks
 
 pytest.importorskip("lerobot")
@@ -72,28 +73,8 @@ def test_lerobot_train_evaluates_on_the_env_and_lerobot_eval_runs_its_checkpoint
     data = tmp_path / "plug"
     record(ENV, 3, data, progress=False)
     env_args = [_DISCOVER, "--env.type=ec2c", f"--env.task={ENV}", "--env.episode_length=40"]
-    train = _run(
-        [
-            "lerobot-train",
-            "--policy.discover_packages_path=ec2c_gym.policies",
-            "--policy.type=chunk_mlp",
-            "--policy.device=cpu",
-            "--policy.push_to_hub=false",
-            "--dataset.repo_id=ec2c/local",
-            f"--dataset.root={data}",
-            "--dataset.video_backend=pyav",
-            *env_args,
-            "--steps=2",
-            "--batch_size=4",
-            "--eval_freq=2",
-            "--eval.n_episodes=1",
-            "--eval.batch_size=1",
-            f"--output_dir={tmp_path / 'out'}",
-            "--save_freq=2",
-            "--num_workers=0",
-            "--wandb.enable=false",
-        ]
-    )
+    evaluation = ["--eval_freq=2", "--eval.n_episodes=1", "--eval.batch_size=1"]
+    train = _run(lerobot_train_command("chunk_mlp", data, tmp_path / "out", *env_args, *evaluation))
     assert train.returncode == 0, train.stderr[-3000:]
     assert "Eval policy at step 2" in train.stdout + train.stderr
     checkpoint = tmp_path / "out" / "checkpoints" / "last" / "pretrained_model"

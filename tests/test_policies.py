@@ -14,6 +14,7 @@ import pytest
 
 pytest.importorskip("torch", reason="needs the lerobot extra")
 import torch
+from lerobot_cli import lerobot_train_command
 
 import ec2c_gym  # noqa: F401
 from ec2c_gym import _core
@@ -395,24 +396,7 @@ def test_the_learned_baselines_script_runs_quick(tmp_path):
 )
 def test_lerobot_train_trains_the_plugins(data, tmp_path, policy, extra):
     """LeRobot's own trainer finds the plugins (on the recorded keys, at 60 Hz)."""
-    cmd = [
-        "lerobot-train",
-        "--policy.discover_packages_path=ec2c_gym.policies",
-        f"--policy.type={policy}",
-        *extra,
-        "--policy.device=cpu",
-        "--policy.push_to_hub=false",
-        "--dataset.repo_id=ec2c/local",
-        f"--dataset.root={data}",
-        "--dataset.video_backend=pyav",
-        "--steps=2",
-        "--batch_size=4",
-        f"--output_dir={tmp_path / 'out'}",
-        "--save_freq=2",
-        "--eval_freq=0",
-        "--num_workers=0",
-        "--wandb.enable=false",
-    ]
+    cmd = lerobot_train_command(policy, data, tmp_path / "out", *extra, "--eval_freq=0")
     proc = subprocess.run(
         cmd, capture_output=True, text=True, env={**os.environ, "HF_HUB_OFFLINE": "1"}
     )

@@ -317,10 +317,6 @@ def _record_parts(
     start = time.perf_counter()
     bar = progress_bar(spec["env_id"], episodes, done) if progress else None
 
-    def close_part(part: PartWriter, next_seed: int) -> None:
-        part.finalize()
-        store.add_part(part.root, len(part.meta), next_seed)
-
     workers, num_envs = parallel
     sim = Simulator(spec, workers, store.next_seed(first_seed), num_envs)
     try:
@@ -328,7 +324,7 @@ def _record_parts(
             sim,
             keep_failures=keep_failures,
             new_part=lambda: PartWriter(store.part_path(), writer_spec),
-            close_part=close_part,
+            close_part=store.finish_part,
             wanted=episodes - done,
             part_size=part_size,
             max_tries=limit,

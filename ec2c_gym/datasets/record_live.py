@@ -97,17 +97,13 @@ def record_teleop(
             store.extend()
         env, _ = make_env_and_operator(**spec)
 
-        def close_part(part: PartWriter, next_seed: int) -> None:
-            part.finalize()
-            store.add_part(part.root, len(part.meta), next_seed)
-
         session = teleop_episodes(env, operator, store.next_seed(seed), viewer=viewer)
         try:
             kept = write_kept(
                 session,
                 keep_failures=True,
                 new_part=lambda: PartWriter(store.part_path(), part_spec),
-                close_part=close_part,
+                close_part=store.finish_part,
                 wanted=episodes - store.done,
                 part_size=1,
             )

@@ -244,6 +244,12 @@ class Store:
         self.save()
         _transition("part-listed")
 
+    def finish_part(self, part: Any, next_seed: int) -> None:
+        """Finalize a written part (a :class:`~ec2c_gym.datasets.parts.PartWriter`) and list it
+        (:meth:`add_part`): what a recording does once a part holds its episodes."""
+        part.finalize()
+        self.add_part(part.root, len(part.meta), next_seed)
+
     def merge(self, repo_id: str) -> None:
         """Merge the finished parts into the dataset with LeRobot's ``aggregate_datasets``."""
 

@@ -68,7 +68,7 @@ def _key(obj: Any) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:10]
 
 
-def _short(env_id: str) -> str:
+def short_name(env_id: str) -> str:
     """``EC2C-PlugClear-v7`` -> ``PlugClear``."""
     return env_id.split("-")[1] if env_id.count("-") >= 2 else env_id
 
@@ -96,7 +96,7 @@ class Demos:
         return sum(p.total for p in self.parts) if self.parts else self.episodes
 
     def folder(self, root: Path) -> Path:
-        return root / "data" / f"{_short(self.env_id)}-{self.total}-{_key(self)}"
+        return root / "data" / f"{short_name(self.env_id)}-{self.total}-{_key(self)}"
 
 
 @dataclass(frozen=True)
@@ -112,7 +112,7 @@ class Policy:
     steps: int | None = None
 
     def folder(self, root: Path) -> Path:
-        name = f"{_short(self.demos.env_id)}-{self.backbone}-{self.io}"
+        name = f"{short_name(self.demos.env_id)}-{self.backbone}-{self.io}"
         name += f"{'-inpaint' if self.inpaint else ''}-T{self.obs_history}-s{self.seed}"
         return root / "runs" / f"{name}-{_key(self)}"
 
@@ -261,4 +261,4 @@ class Cache:
         return json.loads(cached.read_text())
 
 
-__all__ = ["Cache", "Demos", "Kwargs", "Policy", "Timings", "Trial", "kwargs"]
+__all__ = ["Cache", "Demos", "Kwargs", "Policy", "Timings", "Trial", "kwargs", "short_name"]

@@ -19,7 +19,7 @@ from dataclasses import replace
 from typing import Any
 
 from ec2c_gym.envs.registry import MICROWAVE, PLUG_BLIND, PLUG_CLEAR, REGISTRY
-from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
+from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs, short_name
 from ec2c_gym.studies.tables import CONVEYOR, TOSS, WIPE, Budget, Cell, Row, Table
 from ec2c_gym.teleop.human import NO_VARIATION
 
@@ -372,7 +372,7 @@ def sweep_contact_variation(budget: Budget) -> Table:
     n = budget.episodes(20)
     rows = []
     for env_id, read in _VARIATION_TASKS:
-        task = env_id.split("-")[1]
+        task = short_name(env_id)
         for io in ("E2C", "EC2C", "C2C"):
             cells = []
             for x in VARIATIONS:

@@ -124,7 +124,7 @@ class HiddenModel:
                 found = getattr(model, element)(name)
             except KeyError:
                 raise ValueError(f"{p.name}: the scene has no {element} {name!r}") from None
-            ids.append(int(getattr(found, attribute or "id")[0] if attribute else found.id))
+            ids.append(int(getattr(found, attribute)[0]) if attribute else int(found.id))
         index = np.array(ids, dtype=np.int64)
         values = getattr(model, p.field)
         nominal = values[index] if values.ndim == 1 else values[index, p.column]

@@ -31,6 +31,8 @@ if TYPE_CHECKING:
 
 #: The longest the viewer goes without drawing while it drops frames to keep real time (s).
 MAX_FRAME_GAP_S = 1.0 / 30.0
+#: The events that end an episode, in their order of precedence when several come at once.
+ENDING = ("save", "discard", "reset", "quit")
 #: The overlay's key help.
 KEYS = "device: move C | save, discard, reset, quit | switch arm"
 
@@ -48,14 +50,13 @@ class LiveOperator(ScriptedOperator):
         #: Called while the operator waits for the start (the viewer draws; default: a tick's
         #: sleep).
         self.idle = lambda: time.sleep(1.0 / 60.0)
-        self._mapping = RelativeMapping
         self.request: str | None = None
         self.arm = 0
 
     def reset(self, env: Any, obs: dict[str, Any], info: dict[str, Any]) -> None:
         u = env.unwrapped
         self.dt, self.n_arms, self.env = u.control_dt, u.n_arms, u
-        self.map = self._mapping(
+        self.map = RelativeMapping(
             n_arms=self.n_arms,
             max_translation_m=self.speed * self.dt,
             max_rotation_rad=self.turn * self.dt,
@@ -70,15 +71,19 @@ class LiveOperator(ScriptedOperator):
         if callable(rewind):
             rewind()
 
+    def _take_request(self, events: frozenset[str]) -> None:
+        """Keep the first of ``events`` that ends the episode (:data:`ENDING`, in that order of
+        precedence) unless a request is already pending."""
+        if self.request is None:
+            self.request = next((e for e in ENDING if e in events), None)
+
     def _await_start(self) -> None:
         """Before the first tick: hold until the device sends ``start`` or any input (or a
         request: quitting while waiting)."""
         while True:
             state = self.device.read(0.0)
             moved = any(state.twist) or state.gripper != 0.0
-            for event in ("save", "discard", "reset", "quit"):
-                if event in state.events:
-                    self.request = self.request or event
+            self._take_request(state.events)
             if moved or "start" in state.events or self.request is not None:
                 return
             self.idle()
@@ -90,9 +95,7 @@ class LiveOperator(ScriptedOperator):
         self.ticks += 1
         if "switch_arm" in state.events:
             self.arm = (self.arm + 1) % self.n_arms
-        for event in ("save", "discard", "reset", "quit"):
-            if event in state.events and self.request is None:
-                self.request = event
+        self._take_request(state.events)
         action = np.zeros(7 * self.n_arms)
         action[7 * self.arm : 7 * self.arm + 7] = (*state.twist, state.gripper)
         self.cmd = self.map.command(action, self.cmd)
