@@ -20,10 +20,20 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("stiffness.png"))
     parser.add_argument("--gain-scale", type=float, default=1.0)
     parser.add_argument("--gravcomp-scale", type=float, default=0.9)
+    parser.add_argument(
+        "--contact-variation",
+        type=float,
+        default=0.0,
+        help="0 (default): the nominal servo of Table 2; above 0 one drawn arm (seed 0)",
+    )
     args = parser.parse_args()
     results = {
         (axis, pose): measure_stiffness(
-            pose, axis, gain_scale=args.gain_scale, gravcomp_scale=args.gravcomp_scale
+            pose,
+            axis,
+            gain_scale=args.gain_scale,
+            gravcomp_scale=args.gravcomp_scale,
+            contact_variation=args.contact_variation,
         )
         for axis in AXES
         for pose in POSES

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
+from pathlib import Path
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -127,7 +132,7 @@ def test_masses_are_set_from_nominal_never_compounded():
 
 @pytest.fixture(scope="module")
 def stiffness():
-    return {(a, p): measure_stiffness(p, a) for a in AXES for p in POSES}
+    return {(a, p): measure_stiffness(p, a, contact_variation=0) for a in AXES for p in POSES}
 
 
 @pytest.mark.parametrize("axis", list(AXES))
@@ -143,10 +148,6 @@ def test_force_is_linear_in_mismatch_and_near_table_2(stiffness, axis):
 
 
 def _joint_speed_rows(*extra: str) -> dict[str, list[list[float]]]:
-    import subprocess
-    import sys
-    from pathlib import Path
-
     script = Path(__file__).parents[1] / "scripts" / "joint_speeds.py"
     args = [sys.executable, str(script), "--env", "EC2C-PlugClear-v7", "--steps", "240", *extra]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
@@ -240,3 +241,21 @@ def test_the_arm_drives_are_dcmotors_with_the_gain_layout_the_arm_writes():
     model = mujoco.MjModel.from_xml_path(str(MJCF_DIR / "arx_r5" / "arx_r5.xml"))
     np.testing.assert_allclose(model.actuator_gainprm[:6, 7], JOINT_VELOCITY_LIMITS_RAD_S)
     np.testing.assert_allclose(model.dof_armature[:6], [0.032] * 3 + [0.0018] * 3)
+
+
+def test_servo_figures_are_nominal_by_default_and_ranges_under_variation():
+    """scripts/characterize_servo.py (docs/robot.md): one figure per line at the nominal servo,
+    a range over the seeds where each episode draws its servo gain and gravity compensation, and
+    the drawn gains spread the gravity sag by more than a millimetre."""
+    script = [sys.executable, str(Path(__file__).parents[1] / "scripts" / "characterize_servo.py")]
+    nominal = subprocess.run(script, capture_output=True, text=True, check=True).stdout
+    varied = subprocess.run(
+        [*script, "--contact-variation", "1", "--seeds", "4"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert ".." not in nominal and "5 cm step X: 90 % in 133 ms" in nominal
+    sag = re.search(r"sag at home: ([\d.]+)\.\.([\d.]+) mm", varied)
+    assert sag is not None, varied
+    assert float(sag.group(2)) - float(sag.group(1)) > 1.0
