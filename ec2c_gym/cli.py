@@ -83,6 +83,12 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument(
         "--image-size", type=_positive_int, nargs=2, default=(96, 96), metavar=("H", "W")
     )
+    rec.add_argument(
+        "--camera-fps",
+        type=_positive_int,
+        default=20,
+        help="camera frames per second, a divisor of 60 (default 20: the model rate)",
+    )
     rec.add_argument("--seed", type=_non_negative_int, default=0, help="first episode seed")
     rec.add_argument(
         "--no-human-model", action="store_true", help="bare scripted operator (no human model)"
@@ -147,6 +153,7 @@ def _record(parser: _Parser, args: argparse.Namespace) -> int:
             keep_failures=args.keep_failures,
             cameras=cameras,
             image_size=tuple(args.image_size),
+            camera_fps=args.camera_fps,
             seed=args.seed,
             human_model=not args.no_human_model,
             resume=args.resume,

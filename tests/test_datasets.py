@@ -144,8 +144,10 @@ def test_camera_video_roundtrip(tmp_path):
     env, operator = make_env_and_operator(ENV, cameras=("wrist",), image_size=(48, 64))
     ref = simulate_episode(env, operator, load_episode_metadata(out)[0]["seed"])
     image = ref["frames"]["images.wrist"][5].astype(np.float32) / 255.0
-    # Lossy AV1: close on average, not equal.
+    # Lossy H.264 (the recorder's codec): close on average, not equal.
     assert np.abs(frame.permute(1, 2, 0).numpy() - image).mean() < 0.05
+    info = json.loads((out / "meta" / "info.json").read_text())
+    assert info["features"]["observation.images.wrist"]["info"]["video.codec"] == "h264"
     view = TrainingView(out, "EC2C", obs_history=1, horizon=2)
     assert view.input_features["observation.images.wrist"].shape == (3, 48, 64)
 

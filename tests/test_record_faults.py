@@ -259,7 +259,7 @@ REFUSALS = {
     "other-features": (_other_features, [], "features differ", False),
     "data-lost": (_lost_data, [], "is missing", False),
     "other-env": (None, ["--env", "EC2C-PlugBlind-v7"], "other settings (env_id)", True),
-    "other-cameras": (None, ["--cameras", "wrist"], "other settings (cameras)", True),
+    "other-cameras": (None, ["--cameras", "wrist"], "other settings (camera_fps, cameras)", True),
 }
 
 

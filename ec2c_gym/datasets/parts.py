@@ -10,7 +10,8 @@
 * :func:`check_first_part` says whether a finished recording can become the first part of a
   longer one; it only reads, so a refusal leaves the folder as it was.
 
-It imports only the robot's config of the package (LeRobot and pyarrow only when used).
+It imports only the robot's config and :mod:`ec2c_gym.datasets.batched_save` of the package
+(LeRobot and pyarrow only when used).
 """
 
 from __future__ import annotations
@@ -26,10 +27,15 @@ from typing import Any
 
 import numpy as np
 
+from ec2c_gym.datasets.batched_save import batched_embedding
 from ec2c_gym.robot.config import CONTROL_DT_S
 
 #: The control rate, and so the dataset's frame rate (60).
 FPS = round(1.0 / CONTROL_DT_S)
+#: The cameras' video codec: H.264 (libx264) wrote a 600-frame 96 x 96 episode in 1.3 s here
+#: against 1.6 s for LeRobot's default AV1 (libsvtav1), both through LeRobot's encoder
+#: (docs/datasets.md, ``scripts/bench_record_cameras.py``).
+VCODEC = "h264"
 #: Per-episode metadata file, in the dataset's ``meta`` folder.
 EPISODES_SIDECAR = "meta/ec2c_episodes.jsonl"
 
@@ -134,7 +140,8 @@ class PartWriter:
                 frame[f"observation.{k}"] = frames[k][t]
             frame["task"] = self.task
             self.ds.add_frame(frame)
-        self.ds.save_episode()
+        with batched_embedding():
+            self.ds.save_episode()
         self.meta.append({**episode["meta"], "task": self.task})
 
     def finalize(self) -> None:

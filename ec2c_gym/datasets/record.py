@@ -28,6 +28,7 @@ from ec2c_gym.cluster import ClusterError, connect
 from ec2c_gym.datasets.parts import (
     FPS,
     POSE_NAMES,
+    VCODEC,
     Kept,
     PartWriter,
     RecordError,
@@ -40,7 +41,7 @@ from ec2c_gym.datasets.parts import (
     write_kept,
 )
 from ec2c_gym.datasets.record_ray import record_parts_on_ray
-from ec2c_gym.datasets.simulate import Simulator, make_env_and_operator
+from ec2c_gym.datasets.simulate import CAMERA_FPS, Simulator, make_env_and_operator
 from ec2c_gym.datasets.store import Store
 from ec2c_gym.envs.registry import REGISTRY, entry
 from ec2c_gym.robot.config import check_int
@@ -95,6 +96,7 @@ def record(
     keep_failures: bool = False,
     cameras: tuple[str, ...] | list[str] = (),
     image_size: tuple[int, int] = (96, 96),
+    camera_fps: int = CAMERA_FPS,
     seed: int = 0,
     human_model: bool = True,
     human_config: Any = None,
@@ -102,7 +104,7 @@ def record(
     resume: bool = False,
     part_size: int = 25,
     max_tries: int | None = None,
-    vcodec: str = "libsvtav1",
+    vcodec: str = VCODEC,
     ray: str | None = None,
     progress: bool = True,
 ) -> RecordSummary:
@@ -120,6 +122,8 @@ def record(
         keep_failures: Keep failed episodes too (default: successful ones only).
         cameras: Cameras to record as videos (``"wrist"``, ``"head"``).
         image_size: (H, W) of the camera images.
+        camera_fps: Frames rendered per second (a divisor of 60; default 20, the model rate);
+            the dataset stays at 60 Hz and holds each frame until the next.
         seed: The first episode seed.
         human_model: Drive with :class:`ec2c_gym.teleop.human.HumanOperator` over the task's
             scripted operator (False: the bare scripted operator).
@@ -131,7 +135,7 @@ def record(
         part_size: Episodes per checkpoint (what a killed run can lose at most).
         max_tries: Give up after this many simulated episodes in this run (a positive integer;
             default 20 x ``episodes``).
-        vcodec: LeRobot's video codec.
+        vcodec: LeRobot's video codec (default :data:`~ec2c_gym.datasets.parts.VCODEC`).
         ray: Record on Ray (:mod:`ec2c_gym.cluster`): ``"local"`` for a local runtime, or a
             cluster's address; ``workers`` and ``part_size`` are then unused: each Ray task
             simulates a block of seeds and writes it as a part
@@ -147,7 +151,15 @@ def record(
     ray_module = _connect(ray)
     out = Path(out)
     settings, spec = settings_and_spec(
-        env_id, keep_failures, cameras, image_size, seed, human_model, human_config, env_kwargs
+        env_id,
+        keep_failures,
+        cameras,
+        image_size,
+        seed,
+        human_model,
+        human_config,
+        env_kwargs,
+        camera_fps,
     )
     writer_spec = part_writer_spec(spec, vcodec)
     store = Store(out, settings, resume)
@@ -235,9 +247,14 @@ def settings_and_spec(
     human_model: bool,
     human_config: Any,
     env_kwargs: dict[str, Any] | None,
+    camera_fps: Any = CAMERA_FPS,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The settings a resume must match (JSON) and the simulation spec of the workers."""
+    """The settings a resume must match (JSON) and the simulation spec of the workers; a
+    camera rate that does not divide the control rate is refused (:class:`RecordError`)."""
     cameras = tuple(cameras)
+    _positive("camera_fps", camera_fps)
+    if FPS % camera_fps:
+        raise fail(f"camera_fps must divide the control rate {FPS}, got {camera_fps}")
     settings = {
         "env_id": env_id,
         "keep_failures": bool(keep_failures),
@@ -248,10 +265,13 @@ def settings_and_spec(
         "human_config": asdict(human_config) if human_config is not None else None,
         "env_kwargs": env_kwargs or {},
     }
+    if cameras:
+        settings["camera_fps"] = int(camera_fps)
     spec = {
         "env_id": env_id,
         "cameras": cameras,
         "image_size": tuple(image_size),
+        "camera_fps": int(camera_fps),
         "human_model": human_model,
         "human_config": human_config,
         "env_kwargs": env_kwargs,

@@ -18,7 +18,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from ec2c_gym.datasets.parts import PartWriter, RecordError, fail, write_kept
+from ec2c_gym.datasets.parts import VCODEC, PartWriter, RecordError, fail, write_kept
 from ec2c_gym.datasets.record import (
     RecordSummary,
     check_arguments,
@@ -75,7 +75,7 @@ def record_teleop(
     seed: int = 0,
     env_kwargs: dict[str, Any] | None = None,
     resume: bool = False,
-    vcodec: str = "libsvtav1",
+    vcodec: str = VCODEC,
 ) -> RecordSummary:
     """Record ``device`` driving ``env_id`` into ``out`` until the dataset holds ``episodes``
     (or the person quits); ``viewer`` as :func:`~ec2c_gym.teleop.live.teleop_episodes` takes it.

@@ -19,11 +19,15 @@ from typing import Any
 import numpy as np
 
 from ec2c_gym.cluster import one_thread
-from ec2c_gym.datasets.parts import FRAME_COLUMNS
+from ec2c_gym.datasets.parts import FPS, FRAME_COLUMNS
 from ec2c_gym.envs.episode import EpisodeOutcome, run_episode, run_rows
 from ec2c_gym.envs.views import RowEpisode
 from ec2c_gym.teleop.human import HumanOperator
 from ec2c_gym.teleop.lookup import make_operator
+
+#: The cameras' rate in a recording, frames per second: the paper's cameras run at its 20 Hz
+#: model rate, and a frame rendered at 60 Hz would repeat information the policy never reads.
+CAMERA_FPS = 20
 
 
 def make_env_and_operator(
@@ -31,19 +35,24 @@ def make_env_and_operator(
     *,
     cameras: tuple[str, ...] = (),
     image_size: tuple[int, int] = (96, 96),
+    camera_fps: int = CAMERA_FPS,
     human_model: bool = True,
     human_config: Any = None,
     env_kwargs: dict[str, Any] | None = None,
     num_envs: int = 1,
 ) -> tuple[Any, Any]:
     """The env (EC, T_obs = 1) and operator a recording uses; with ``num_envs`` > 1 the vector
-    env (no cameras) and one operator per environment."""
+    env (no cameras) and one operator per environment. The cameras render ``camera_fps``
+    times a second (a divisor of the control rate) and hold their frame in between."""
     import gymnasium as gym
 
     kwargs = dict(obs_mode="EC", obs_history=1, **(env_kwargs or {}))
     env: Any
     if num_envs == 1:
-        env = gym.make(env_id, cameras=tuple(cameras), image_size=tuple(image_size), **kwargs)
+        camera = dict(cameras=tuple(cameras), image_size=tuple(image_size))
+        if cameras:
+            camera["camera_every"] = FPS // camera_fps
+        env = gym.make(env_id, **camera, **kwargs)
     else:
         env = gym.make_vec(
             env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
