@@ -186,6 +186,15 @@ def _add_train(sub: Any) -> None:
     tr.add_argument("--obs-history", type=_positive_int, default=1, help="T_obs, 20 Hz steps")
     tr.add_argument("--inpaint", action="store_true", help="train with the committed prefix")
     tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
+    tr.add_argument(
+        "--obs",
+        default="state",
+        choices=("state", "images"),
+        help="beside the state: the task state, or the recording's cameras (mlp, flow)",
+    )
+    tr.add_argument(
+        "--vision-backbone", default="conv", choices=("conv", "resnet18"), help="camera encoder"
+    )
     tr.add_argument("--steps", type=_positive_int, default=None, help="training steps")
     tr.add_argument("--batch", type=_positive_int, default=64, help="batch size")
     tr.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
@@ -341,6 +350,8 @@ def _train(parser: _Parser, args: argparse.Namespace) -> int:
             eval_every=args.eval_every,
             threads=args.threads,
             resume=args.resume,
+            obs=args.obs,
+            vision_backbone=args.vision_backbone,
         )
     except TrainError as exc:
         parser.error(f"train: {exc}")

@@ -136,7 +136,10 @@ def simulate_episode(env: Any, operator: Any, seed: int, watch: Any = None) -> d
         record=u.record, controller=u.episode_controller, hidden=u.episode_hidden, seed=seed
     )
     env_id = u.spec.id if u.spec is not None else None
-    return {"frames": frames.arrays(), "meta": _meta(env_id, u.scene, episode, operator, out)}
+    meta = _meta(env_id, u.scene, episode, operator, out)
+    if u.obs_config.cameras:
+        meta["camera_every"] = u.obs_config.camera_every  # the frame cache's stride
+    return {"frames": frames.arrays(), "meta": meta}
 
 
 class _Row:

@@ -124,6 +124,7 @@ class TrainingView:
         episodes: list[int] | None = None,
         std_floor: float = 1e-3,
         video_backend: str = "pyav",
+        cache_frames: bool = False,
     ) -> None:
         if io not in IO_NAMES:
             raise ValueError(f"io must be one of {IO_NAMES}, got {io!r}")
@@ -201,6 +202,10 @@ class TrainingView:
             keys.add(ENV_STATE)
         #: The columns behind :meth:`batch` (:class:`~ec2c_gym.datasets.windows.EpisodeWindows`).
         self.windows = EpisodeWindows(self.dataset, tuple(sorted(keys)))
+        #: The cameras' frames decoded once (``cache_frames``), else None: decoded per item.
+        self.frame_cache = None
+        if cache_frames and self.cameras:
+            self.frame_cache = _frame_cache(Path(root), self.dataset, self.windows, self.cameras)
         self.row_stats = bool(row_stats)
         if self.relative_targets:
             self.stats[ACTION] = self._relative_target_stats(std_floor, self.row_stats)
@@ -296,7 +301,10 @@ class TrainingView:
                 out["action_previous"] = out["action_previous"] - anchor[:, 0]
         for cam in self.cameras:
             key = f"observation.images.{cam}"
-            out[key] = torch.stack([self.dataset[int(i)][key] for i in items])
+            if self.frame_cache is not None:
+                out[key] = self.frame_cache.gather(key, items).float() / 255.0
+            else:
+                out[key] = torch.stack([self.dataset[int(i)][key] for i in items])
         out["episode_index"] = w.episode[items]
         return out
 
@@ -305,6 +313,17 @@ class TrainingView:
             f"TrainingView({self.io}, obs_history={self.obs_history}, horizon={self.horizon}, "
             f"step={self.step}, frames={len(self)}, cameras={list(self.cameras)})"
         )
+
+
+def _frame_cache(root: Path, dataset: Any, windows: EpisodeWindows, cameras: tuple) -> Any:
+    from ec2c_gym.datasets.frames import FrameCache
+    from ec2c_gym.datasets.parts import load_episode_metadata
+
+    every = {
+        int(m["episode_index"]): int(m.get("camera_every", 1)) for m in load_episode_metadata(root)
+    }
+    episode, position = windows.episode.numpy(), windows.position.numpy()
+    return FrameCache(dataset, episode, position, cameras, every)
 
 
 def training_view(root: str | Path, io: str, obs_history: int = 1, horizon: int = 16, **kwargs):

@@ -70,6 +70,11 @@ class EpisodeWindows:
     def __len__(self) -> int:
         return self.n
 
+    @property
+    def position(self) -> Any:
+        """Each item's frame within its episode (``int64`` tensor)."""
+        return self._pos
+
     def gather(self, key: str, items: Any, offsets: Any) -> tuple[Any, Any]:
         """Windows of ``key`` at ``offsets`` (K frames) around ``items`` (B item numbers).
 

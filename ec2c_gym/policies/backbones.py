@@ -41,8 +41,11 @@ def samples_noise(backbone: str) -> bool:
     return backbone in ("diffusion", "flow")
 
 
-def build_config(backbone: str, view: Any, obs_history: int, inpaint_k_max: int) -> Any:
-    """The LeRobot config of ``backbone`` for ``view``'s features (prefix feature added)."""
+def build_config(
+    backbone: str, view: Any, obs_history: int, inpaint_k_max: int, vision_backbone: str = "conv"
+) -> Any:
+    """The LeRobot config of ``backbone`` for ``view``'s features (prefix feature added;
+    ``vision_backbone``: the camera encoder of ``mlp`` and ``flow``)."""
     from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 
     from ec2c_gym.policies.prefix import PREFIX_KEY
@@ -54,7 +57,12 @@ def build_config(backbone: str, view: Any, obs_history: int, inpaint_k_max: int)
     if backbone == "mlp":
         from ec2c_gym.policies.chunk_mlp.configuration_chunk_mlp import ChunkMLPConfig
 
-        return ChunkMLPConfig(horizon=T_PRED, inpaint_k_max=inpaint_k_max, **common)
+        return ChunkMLPConfig(
+            horizon=T_PRED,
+            inpaint_k_max=inpaint_k_max,
+            vision_backbone=vision_backbone,
+            **common,
+        )
     if backbone == "diffusion":
         from ec2c_gym.policies.inpaint_diffusion.configuration_inpaint_diffusion import (
             InpaintDiffusionConfig,
@@ -66,7 +74,12 @@ def build_config(backbone: str, view: Any, obs_history: int, inpaint_k_max: int)
     if backbone == "flow":
         from ec2c_gym.policies.flow_chunk.configuration_flow_chunk import FlowChunkConfig
 
-        return FlowChunkConfig(horizon=T_PRED, inpaint_k_max=inpaint_k_max, **common)
+        return FlowChunkConfig(
+            horizon=T_PRED,
+            inpaint_k_max=inpaint_k_max,
+            vision_backbone=vision_backbone,
+            **common,
+        )
     if backbone == "act":
         if inpaint_k_max > 0:
             raise ValueError("inpainting is built into every backbone but ACT")

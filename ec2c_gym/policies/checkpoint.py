@@ -93,6 +93,13 @@ class CheckpointPolicy:
         if "observation.environment_state" in self.policy.config.input_features:
             env_state = np.asarray(obs["task_state"], dtype=np.float32)
             batch["observation.environment_state"] = torch.from_numpy(env_state)[None]
+        for cam in spec.cameras:
+            if cam not in obs.get("images", {}):
+                raise ValueError(
+                    f"this policy reads camera {cam!r}: make the env with {spec.env_kwargs()}"
+                )
+            frame = torch.from_numpy(np.ascontiguousarray(obs["images"][cam]))
+            batch[f"observation.images.{cam}"] = frame.permute(2, 0, 1)[None].float() / 255.0
         if self.uses_prefix:
             if prefix is None or mask is None:
                 raise ValueError("this policy takes the committed prefix and its mask")

@@ -35,6 +35,9 @@ class PolicySpec:
         env_id: the env the demonstrations were recorded on.
         dataset: the dataset's folder, as given to training.
         train_seeds: episode seeds of the demonstrations (training and validation).
+        cameras: the cameras the policy reads (``--obs images``; empty: the task state).
+        image_size: their (height, width), pixels.
+        camera_every: control ticks between their frames, as recorded.
     """
 
     backbone: str
@@ -49,6 +52,9 @@ class PolicySpec:
     env_id: str
     dataset: str
     train_seeds: tuple[int, ...] = field(default_factory=tuple)
+    cameras: tuple[str, ...] = ()
+    image_size: tuple[int, int] = (96, 96)
+    camera_every: int = 1
 
     @property
     def obs_mode(self) -> str:
@@ -60,13 +66,19 @@ class PolicySpec:
         return ANCHORS[self.io].removeprefix("observation.")
 
     def env_kwargs(self) -> dict[str, object]:
-        """The ``gym.make`` keywords whose observation matches training."""
-        return {
+        """The ``gym.make`` keywords whose observation matches training (with cameras: only
+        the policy's, at its size and rate)."""
+        kwargs: dict[str, object] = {
             "obs_mode": self.obs_mode,
             "obs_history": self.obs_history,
             "history_stride": self.step,
             "task_state": True,
         }
+        if self.cameras:
+            kwargs["cameras"] = self.cameras
+            kwargs["image_size"] = self.image_size
+            kwargs["camera_every"] = self.camera_every
+        return kwargs
 
     def save(self, folder: str | Path) -> None:
         data = asdict(self)
@@ -80,6 +92,8 @@ class PolicySpec:
             raise ValueError(f"{folder} is not an ec2c-gym policy checkpoint (no {SPEC_FILE})")
         data = json.loads(path.read_text())
         data["train_seeds"] = tuple(data["train_seeds"])
+        data["cameras"] = tuple(data.get("cameras", ()))
+        data["image_size"] = tuple(data.get("image_size", (96, 96)))
         return cls(**data)
 
 

@@ -22,7 +22,7 @@ import json
 import os
 import shutil
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,7 @@ from ec2c_gym.policies.backbones import (
 from ec2c_gym.policies.checkpoint import save_checkpoint
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY, training_prefix
 from ec2c_gym.policies.spec import PolicySpec
+from ec2c_gym.policies.vision import VISION_BACKBONES
 from ec2c_gym.robot.config import check_int
 
 #: Default training steps per backbone (CPU-sized; ``scripts/bench_policy.py`` times them). The
@@ -52,6 +53,10 @@ DEFAULT_STEPS = {"mlp": 4000, "act": 3000, "diffusion": 3000, "flow": 16000}
 #: a run): the flow's loss, a noisier estimate than a regressor's, needs the longer period.
 DEFAULT_EVAL_EVERY = {"flow": 1000}
 VAL_WINDOWS = 2048
+#: What a policy reads beside the state: the task state (the camera's stand-in) or the cameras.
+OBS_INPUTS = ("state", "images")
+#: The backbones built with the camera encoder of :mod:`ec2c_gym.policies.vision`.
+IMAGE_BACKBONES = ("mlp", "flow")
 
 
 class TrainError(ValueError):
@@ -100,7 +105,13 @@ class _Run:
     """The state of one training run, checkpointed as a whole."""
 
     def __init__(
-        self, spec: PolicySpec, view: Any, seed: int, val_fraction: float, patience: int
+        self,
+        spec: PolicySpec,
+        view: Any,
+        seed: int,
+        val_fraction: float,
+        patience: int,
+        vision_backbone: str = "conv",
     ) -> None:
         import torch
         from lerobot.policies.factory import make_pre_post_processors
@@ -118,7 +129,9 @@ class _Run:
         pick = np.random.default_rng(seed + 1).permutation(len(val_items))[:VAL_WINDOWS]
         self.val_items = torch.from_numpy(np.sort(val_items[pick]))
         self.val_episodes = [int(e) for e in val_eps]
-        self.config = build_config(spec.backbone, view, spec.obs_history, spec.inpaint_k_max)
+        self.config = build_config(
+            spec.backbone, view, spec.obs_history, spec.inpaint_k_max, vision_backbone
+        )
         stats = dict(view.stats)
         if spec.inpaint_k_max > 0:
             stats[PREFIX_KEY] = stats["action"]
@@ -255,8 +268,12 @@ def train(
     threads: int = 1,
     resume: bool = False,
     progress: bool = True,
+    obs: str = "state",
+    vision_backbone: str = "conv",
 ) -> TrainResult:
-    """Trains ``policy`` for ``io`` on ``dataset``; see the module docstring.
+    """Trains ``policy`` for ``io`` on ``dataset``; see the module docstring. ``obs="images"``
+    reads the recording's cameras (encoded by ``vision_backbone``,
+    :mod:`ec2c_gym.policies.vision`) instead of the task state.
 
     Raises:
         TrainError: bad arguments, a folder that is not a recording, an output folder that
@@ -272,6 +289,14 @@ def train(
         raise TrainError("inpainting is built into every backbone but ACT")
     dataset, out = Path(dataset), Path(out)
     spec = _spec(dataset, policy, io, obs_history, step, inpaint, relative_targets)
+    if obs not in OBS_INPUTS:
+        raise TrainError(f"obs must be one of {', '.join(OBS_INPUTS)}, got {obs!r}")
+    if vision_backbone not in VISION_BACKBONES:
+        raise TrainError(f"vision_backbone must be one of {', '.join(VISION_BACKBONES)}")
+    if obs == "images":
+        if policy not in IMAGE_BACKBONES:
+            raise TrainError(f"--obs images trains {' and '.join(IMAGE_BACKBONES)}, not {policy}")
+        spec = replace(spec, **_camera_fields(dataset))
     settings = {
         **asdict(spec),
         "train_seeds": None,
@@ -282,6 +307,7 @@ def train(
         "eval_every": eval_every,
         "patience": patience,
         "row_stats": bool(row_stats),
+        "vision_backbone": vision_backbone if spec.cameras else None,
     }
     _check_out(out, settings, resume)
     torch.set_num_threads(threads)
@@ -291,12 +317,14 @@ def train(
         obs_history,
         spec.model_horizon,
         step=step,
-        environment_state=True,
+        cameras=spec.cameras,
+        environment_state=not spec.cameras,
         flatten_history=spec.flatten_history,
         relative_targets=spec.relative_targets,
         row_stats=row_stats,
+        cache_frames=True,
     )
-    run = _Run(spec, view, seed, val_fraction, patience)
+    run = _Run(spec, view, seed, val_fraction, patience, vision_backbone)
     run.make_scheduler(steps)
     out.mkdir(parents=True, exist_ok=True)
     (out / "train_settings.json").write_text(json.dumps(settings, indent=1))
@@ -305,6 +333,23 @@ def train(
     if resume and last.is_file():
         run.load_state(torch.load(last, weights_only=False))
     return _loop(run, out, steps, batch_size, eval_every, progress)
+
+
+def _camera_fields(dataset: Path) -> dict[str, Any]:
+    """The spec's camera fields for a policy that reads every camera of ``dataset``."""
+    info = json.loads((dataset / "meta" / "info.json").read_text())
+    keys = sorted(k for k, f in info["features"].items() if f["dtype"] == "video")
+    if not keys:
+        raise TrainError(f"--obs images needs a recording made with --cameras; {dataset} has none")
+    h, w, _ = info["features"][keys[0]]["shape"]
+    every = {int(m.get("camera_every", 1)) for m in load_episode_metadata(dataset)}
+    if len(every) != 1:
+        raise TrainError(f"{dataset}: its episodes' cameras ran at different rates {sorted(every)}")
+    return {
+        "cameras": tuple(k.removeprefix("observation.images.") for k in keys),
+        "image_size": (int(h), int(w)),
+        "camera_every": every.pop(),
+    }
 
 
 def _spec(

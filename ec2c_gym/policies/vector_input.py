@@ -2,11 +2,13 @@
 
 :class:`VectorChunkConfig` (not a policy type of its own) holds their common settings and
 checks: the chunk (``horizon``, ``n_action_steps``), the committed prefix (``inpaint_k_max``),
-mean-and-std normalisation, AdamW with a warm-up and cosine decay, STATE and ENV inputs only,
-the action window from the current step. :func:`input_width` and :func:`input_vector` are the
-vector itself: ``observation.state`` (a history flattened into it by the training view), then
-``observation.environment_state`` when configured, then with ``inpaint_k_max > 0`` the
-committed prefix flattened and its mask (:mod:`ec2c_gym.policies.prefix`).
+mean-and-std normalisation, AdamW with a warm-up and cosine decay, STATE, ENV and VISUAL
+inputs, the action window from the current step, the camera encoder
+(:mod:`ec2c_gym.policies.vision`). :func:`input_width` and :func:`input_vector` are the vector
+itself: ``observation.state`` (a history flattened into it by the training view), then
+``observation.environment_state`` when configured, then the cameras' features (the current
+frame), then with ``inpaint_k_max > 0`` the committed prefix flattened and its mask
+(:mod:`ec2c_gym.policies.prefix`).
 """
 
 from __future__ import annotations
@@ -20,12 +22,15 @@ from lerobot.optim.optimizers import AdamWConfig
 from lerobot.optim.schedulers import DiffuserSchedulerConfig
 
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY
+from ec2c_gym.policies.vision import VISION_BACKBONES
 
 STATE, ENV_STATE = "observation.state", "observation.environment_state"
 
 
 def _mean_std() -> dict[str, NormalizationMode]:
+    # Frames stay in [0, 1]: the camera encoder scales them itself.
     return {
+        "VISUAL": NormalizationMode.IDENTITY,
         "STATE": NormalizationMode.MEAN_STD,
         "ENV": NormalizationMode.MEAN_STD,
         "ACTION": NormalizationMode.MEAN_STD,
@@ -44,6 +49,10 @@ class VectorChunkConfig(PreTrainedConfig):
         optimizer_lr / optimizer_weight_decay: AdamW's.
         scheduler_warmup_steps: linear warm-up, then cosine decay to 0 at the last step
             (diffusers' ``cosine`` schedule, as LeRobot's Diffusion Policy uses).
+        vision_backbone: the camera encoder, ``"conv"`` or ``"resnet18"``
+            (:mod:`ec2c_gym.policies.vision`).
+        vision_keypoints: spatial-softmax keypoints a camera (2 features each).
+        crop_ratio: the crop's share of the frame's height and width, in (0, 1].
     """
 
     n_obs_steps: int = 1
@@ -54,6 +63,9 @@ class VectorChunkConfig(PreTrainedConfig):
     optimizer_lr: float = 1e-3
     optimizer_weight_decay: float = 1e-4
     scheduler_warmup_steps: int = 100
+    vision_backbone: str = "conv"
+    vision_keypoints: int = 32
+    crop_ratio: float = 0.9
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -65,6 +77,14 @@ class VectorChunkConfig(PreTrainedConfig):
             )
         if self.inpaint_k_max < 0:
             raise ValueError(f"inpaint_k_max must be >= 0, got {self.inpaint_k_max}")
+        if self.vision_backbone not in VISION_BACKBONES:
+            raise ValueError(
+                f"vision_backbone must be one of {VISION_BACKBONES}, got {self.vision_backbone!r}"
+            )
+        if self.vision_keypoints < 1:
+            raise ValueError(f"vision_keypoints must be >= 1, got {self.vision_keypoints}")
+        if not 0.0 < self.crop_ratio <= 1.0:
+            raise ValueError(f"crop_ratio must be in (0, 1], got {self.crop_ratio}")
 
     def get_optimizer_preset(self) -> AdamWConfig:
         return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
@@ -75,14 +95,12 @@ class VectorChunkConfig(PreTrainedConfig):
     def validate_features(self) -> None:
         if self.robot_state_feature is None:
             raise ValueError(f"{self.type} needs an observation.state input")
-        if self.image_features:
-            raise ValueError(f"{self.type} takes no images: use the task state or ACT / diffusion")
         if self.action_feature is None:
             raise ValueError(f"{self.type} needs an action output")
         kinds = {ft.type for ft in self.input_features.values()}
-        if not kinds <= {FeatureType.STATE, FeatureType.ENV}:
+        if not kinds <= {FeatureType.STATE, FeatureType.ENV, FeatureType.VISUAL}:
             raise ValueError(
-                f"{self.type} takes STATE and ENV inputs, got {sorted(map(str, kinds))}"
+                f"{self.type} takes STATE, ENV and VISUAL inputs, got {sorted(map(str, kinds))}"
             )
 
     @property
@@ -103,19 +121,23 @@ def input_width(config: VectorChunkConfig) -> int:
     width = config.robot_state_feature.shape[0]
     if config.env_state_feature is not None:
         width += config.env_state_feature.shape[0]
+    width += 2 * config.vision_keypoints * len(config.image_features)
     if config.inpaint_k_max > 0:
         width += config.horizon * (config.action_feature.shape[0] + 1)
     return width
 
 
-def input_vector(config: VectorChunkConfig, batch: dict[str, Any]) -> Any:
-    """The batch's input vectors ``(B, input_width)`` (``ValueError`` if an inpainting policy's
+def input_vector(config: VectorChunkConfig, batch: dict[str, Any], vision: Any = None) -> Any:
+    """The batch's input vectors ``(B, input_width)``, the cameras encoded by ``vision`` (an
+    :class:`~ec2c_gym.policies.vision.ImageFeatures`; ``ValueError`` if an inpainting policy's
     batch lacks the prefix or its mask)."""
     import torch
 
     parts = [batch[STATE]]
     if config.env_state_feature is not None:
         parts.append(batch[ENV_STATE])
+    if vision is not None:
+        parts.append(vision(batch))
     if config.inpaint_k_max > 0:
         if PREFIX_KEY not in batch or MASK_KEY not in batch:
             raise ValueError(f"an inpainting policy needs {PREFIX_KEY} and {MASK_KEY}")

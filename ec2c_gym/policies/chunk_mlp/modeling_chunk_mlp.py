@@ -1,7 +1,8 @@
 """A multilayer-perceptron action-chunk policy, LeRobot-compatible (``PreTrainedPolicy``).
 
 Input: ``observation.state`` (one vector; a history is flattened into it by the training view),
-``observation.environment_state`` when configured, and with ``inpaint_k_max > 0`` the committed
+``observation.environment_state`` when configured, the cameras (``observation.images.*``,
+encoded by :mod:`ec2c_gym.policies.vision`), and with ``inpaint_k_max > 0`` the committed
 command prefix and its mask (:mod:`ec2c_gym.policies.prefix`). Output: the whole chunk
 ``(horizon, action_dim)`` in normalised units (LeRobot's postprocessor unnormalises it). Trained
 by mean-squared error over the rows that are inside the episode (``action_is_pad`` false).
@@ -18,6 +19,7 @@ from torch import Tensor, nn
 from ec2c_gym.policies.chunk_mlp.configuration_chunk_mlp import ChunkMLPConfig
 from ec2c_gym.policies.queue import ChunkQueue
 from ec2c_gym.policies.vector_input import input_vector, input_width
+from ec2c_gym.policies.vision import ImageFeatures
 
 
 class ChunkMLPPolicy(ChunkQueue, PreTrainedPolicy):
@@ -30,6 +32,7 @@ class ChunkMLPPolicy(ChunkQueue, PreTrainedPolicy):
         super().__init__(config)
         config.validate_features()
         self.config = config
+        self.vision = ImageFeatures(config) if config.image_features else None
         width = input_width(config)
         layers: list[nn.Module] = []
         for hidden in config.hidden_dims:
@@ -43,7 +46,7 @@ class ChunkMLPPolicy(ChunkQueue, PreTrainedPolicy):
         return self.parameters()
 
     def _chunk(self, batch: dict[str, Tensor]) -> Tensor:
-        out = self.net(input_vector(self.config, batch))
+        out = self.net(input_vector(self.config, batch, self.vision))
         return out.reshape(out.shape[0], self.config.horizon, -1)
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:

@@ -3,7 +3,8 @@
 The normalised chunk ``a`` (H, D) is reached from Gaussian noise ``e`` along ``x_t = (1 - t) e +
 t a``, t in [0, 1]; :class:`VelocityField` learns the path's velocity ``a - e`` from ``x_t``, t
 and the observation (``observation.state``, the history flattened into it, and
-``observation.environment_state`` when configured) by mean-squared error over the rows inside
+``observation.environment_state`` when configured, the cameras encoded by
+:mod:`ec2c_gym.policies.vision`) by mean-squared error over the rows inside
 the episode, the noise fraction ``1 - t`` drawn from a Beta distribution (pi0's (1.5, 1)).
 Sampling integrates the field from noise in ``num_inference_steps`` Euler steps: where a
 regressor predicts the mean of the chunks a situation was demonstrated with, the flow samples
@@ -27,6 +28,7 @@ from ec2c_gym.policies.flow_chunk.configuration_flow_chunk import FlowChunkConfi
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY
 from ec2c_gym.policies.queue import ChunkQueue
 from ec2c_gym.policies.vector_input import input_vector, input_width
+from ec2c_gym.policies.vision import ImageFeatures
 
 
 def time_embedding(t: Tensor, dim: int) -> Tensor:
@@ -81,6 +83,7 @@ class FlowChunkPolicy(ChunkQueue, PreTrainedPolicy):
         self.config = config
         self.action_dim = config.action_feature.shape[0]
         chunk_dim = config.horizon * self.action_dim
+        self.vision = ImageFeatures(config) if config.image_features else None
         self.field = VelocityField(chunk_dim, input_width(config), config)
         a, b = config.time_beta
         self._beta = torch.distributions.Beta(torch.tensor(float(a)), torch.tensor(float(b)))
@@ -95,7 +98,9 @@ class FlowChunkPolicy(ChunkQueue, PreTrainedPolicy):
         noise = torch.randn_like(action)
         t = 1.0 - self._beta.sample((b,)).to(action.device)
         x_t = (1 - t)[:, None, None] * noise + t[:, None, None] * action
-        velocity = self.field(x_t.flatten(start_dim=1), t, input_vector(self.config, batch))
+        velocity = self.field(
+            x_t.flatten(start_dim=1), t, input_vector(self.config, batch, self.vision)
+        )
         err = (velocity.reshape(action.shape) - (action - noise)).pow(2).mean(-1)
         valid = (~batch["action_is_pad"]).to(err.dtype)
         loss = (err * valid).sum() / valid.sum().clamp(min=1.0)
@@ -105,7 +110,7 @@ class FlowChunkPolicy(ChunkQueue, PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
         """The chunk ``(B, horizon, D)`` (normalised) from ``noise`` (drawn when None)."""
         self.eval()
-        cond = input_vector(self.config, batch)
+        cond = input_vector(self.config, batch, self.vision)
         b, shape = cond.shape[0], (cond.shape[0], self.config.horizon, self.action_dim)
         e = torch.randn(shape, device=cond.device) if noise is None else noise.to(cond.device)
         committed = None
