@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from ec2c_gym.datasets.parts import FPS
+from ec2c_gym.datasets.frames import FrameCache
+from ec2c_gym.datasets.parts import FPS, load_episode_metadata
 from ec2c_gym.datasets.windows import EpisodeWindows
 from ec2c_gym.robot.config import check_int
 
@@ -316,9 +317,6 @@ class TrainingView:
 
 
 def _frame_cache(root: Path, dataset: Any, windows: EpisodeWindows, cameras: tuple) -> Any:
-    from ec2c_gym.datasets.frames import FrameCache
-    from ec2c_gym.datasets.parts import load_episode_metadata
-
     every = {
         int(m["episode_index"]): int(m.get("camera_every", 1)) for m in load_episode_metadata(root)
     }

@@ -1,23 +1,15 @@
 """The camera encoders of the one-vector chunk policies (``chunk_mlp``, ``flow_chunk``).
 
-Each camera has its own encoder; :class:`ImageFeatures` concatenates their outputs into the
-policy's input vector after the state. An encoder sees the frame ``(C, H, W)`` in [0, 1],
-cropped to ``crop_ratio`` of its size (a random crop a sample in training, the centre one in
-evaluation: the augmentation of Diffusion Policy and of the paper's visuomotor policies, which
-keeps a policy from reading absolute pixel positions it could not rely on under a camera's
-calibration error), scaled to [-1, 1], and returns ``2 x keypoints`` numbers: the expected image
-coordinates of ``keypoints`` feature maps under a spatial softmax (Levine et al.'s keypoints),
-followed by a linear layer of the same width.
-
-* ``"conv"`` (the default, CPU-sized): 4 convolutions of 3 x 3 (16, 32, 32, 64 channels; the
-  first three of stride 2, so a 96 x 96 frame's 86 x 86 crop ends as 11 x 11 maps) with ReLU,
-  trained from scratch. Measured on one core here, a training step of the encoder alone at batch
-  64: 58 ms; with (32, 32, 64, 64) channels and GELU, 141 ms, and with the last two layers at
-  stride 1 as well, 255 ms (``scripts/bench_policy.py`` times whole policies).
-* ``"resnet18"``: torchvision's ResNet-18 to its last block, every BatchNorm replaced by a
-  GroupNorm of 16 channels a group (batch statistics and an EMA of them do not suit the small
-  batches of behaviour cloning), no pretrained weights (none can be downloaded here): the
-  standard visuomotor encoder, for a GPU.
+One encoder a camera; :class:`ImageFeatures` concatenates their outputs into the input vector.
+An encoder crops the frame ``(C, H, W)`` in [0, 1] to ``crop_ratio`` of its size (at random a
+sample in training, the centre in evaluation: a policy should not read absolute pixel
+positions that a camera's calibration error moves), scales it to [-1, 1] and returns
+``2 x keypoints`` numbers: the expected image coordinates of ``keypoints`` feature maps under a
+spatial softmax, then a linear layer of that width. Trunks: ``"conv"`` (the CPU default: 4
+convolutions of 3 x 3, 16, 32, 32, 64 channels, the first three of stride 2, ReLU; a 96 x 96
+frame's crop ends as 11 x 11 maps) and ``"resnet18"`` (torchvision's, BatchNorm replaced by
+GroupNorm of 16 channels a group, no pretrained weights: the standard encoder, for a GPU).
+Both are trained from scratch. Measured speeds and the choice: docs/policies.md.
 """
 
 from __future__ import annotations

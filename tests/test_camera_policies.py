@@ -1,0 +1,168 @@
+"""Camera policies: the frame cache, the camera encoder, training and evaluating from pixels."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+pytest.importorskip("torch", reason="needs the lerobot extra")
+import torch
+
+from ec2c_gym.datasets.record import record
+from ec2c_gym.datasets.views import TrainingView
+from ec2c_gym.policies.checkpoint import CheckpointPolicy
+from ec2c_gym.policies.evaluate import evaluate
+from ec2c_gym.policies.spec import PolicySpec
+from ec2c_gym.policies.train import train
+from ec2c_gym.policies.vision import CameraEncoder
+
+pytestmark = pytest.mark.lerobot
+
+ENV = "EC2C-PlugClear-v7"
+SIZE = (32, 40)
+
+
+@pytest.fixture(scope="module")
+def camera_data(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("camera_policies") / "plug"
+    record(ENV, 2, out, cameras=("wrist",), image_size=SIZE, progress=False)
+    return out
+
+
+def test_the_frame_cache_holds_the_rendered_frames_as_lerobot_decodes_them(camera_data):
+    """One frame every 3 ticks is kept; at a rendered tick a batch equals LeRobot's own item,
+    and a held tick reads the frame rendered before it."""
+    view = TrainingView(camera_data, "EC2C", 1, 4, step=3, cameras=("wrist",), cache_frames=True)
+    key = "observation.images.wrist"
+    frames = view.frame_cache.frames[key]
+    assert frames.dtype == torch.uint8 and tuple(frames.shape[1:]) == (3, *SIZE)
+    lengths = np.bincount(view.episode_of_item)
+    assert frames.shape[0] == sum(-(-int(n) // 3) for n in lengths if n)
+    position = view.windows.position
+    rendered = torch.nonzero(position % 3 == 0).flatten()[::25]
+    cached = view.batch(rendered)[key]
+    decoded = torch.stack([view.dataset[int(i)][key] for i in rendered])
+    assert (cached - decoded).abs().max() <= 0.5 / 255 + 1e-6
+    held = rendered[rendered + 2 < len(view)] + 2
+    held = held[position[held] % 3 == 2]
+    assert torch.equal(view.batch(held)[key], view.batch(held - 2)[key])
+
+
+def test_the_encoder_crops_at_random_in_training_and_at_the_centre_otherwise():
+    torch.manual_seed(0)
+    enc = CameraEncoder((3, 32, 32), "conv", keypoints=8, crop=0.75)
+    images = torch.rand(4, 3, 32, 32)
+    enc.train()
+    assert not torch.equal(enc._cropped(images), enc._cropped(images))
+    enc.eval()
+    centre = enc._cropped(images)
+    assert torch.equal(centre, images[:, :, 4:28, 4:28]) and enc(images).shape == (4, 16)
+
+
+def test_the_encoder_learns_where_a_bright_square_is():
+    """From scratch, on one core, in a few hundred steps: the keypoints localise an object
+    (the error falls below a fifth of the position's spread), which a policy needs of a plug."""
+    torch.manual_seed(0)
+    enc = CameraEncoder((3, 32, 32), "conv", keypoints=8, crop=1.0)
+    head = torch.nn.Linear(16, 2)
+    opt = torch.optim.Adam([*enc.parameters(), *head.parameters()], lr=3e-3)
+
+    def batch(n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        pos = torch.randint(2, 26, (n, 2))
+        images = torch.rand(n, 3, 32, 32) * 0.2
+        for i, (r, c) in enumerate(pos.tolist()):
+            images[i, :, r : r + 4, c : c + 4] = 1.0
+        return images, (pos.float() - 14.0) / 7.0
+
+    for _ in range(300):
+        images, target = batch(32)
+        loss = (head(enc(images)) - target).pow(2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    enc.eval()
+    images, target = batch(256)
+    with torch.no_grad():
+        err = (head(enc(images)) - target).pow(2).mean().sqrt()
+    assert err < 0.2 * target.std(), (float(err), float(target.std()))
+
+
+def test_the_resnet_option_builds_with_group_norm():
+    enc = CameraEncoder((3, 64, 64), "resnet18", keypoints=16, crop=0.9)
+    norms = [m for m in enc.modules() if isinstance(m, torch.nn.GroupNorm)]
+    assert norms and not any(isinstance(m, torch.nn.BatchNorm2d) for m in enc.modules())
+    enc.eval()
+    assert enc(torch.rand(2, 3, 64, 64)).shape == (2, 32)
+
+
+@pytest.mark.parametrize("backbone", ["mlp", "flow"])
+def test_train_and_evaluate_from_pixels(camera_data, tmp_path, backbone):
+    """The policy reads the wrist camera and no task state; evaluation makes the env with that
+    camera only, at the recording's size and rate."""
+    out = tmp_path / backbone
+    result = train(
+        camera_data,
+        "EC2C",
+        out,
+        policy=backbone,
+        obs="images",
+        steps=6,
+        eval_every=3,
+        inpaint=backbone == "flow",
+        progress=False,
+    )
+    assert result.steps == 6 and np.isfinite(result.best_val_loss)
+    spec = PolicySpec.load(out / "pretrained_model")
+    assert spec.cameras == ("wrist",) and spec.image_size == SIZE and spec.camera_every == 3
+    config = json.loads((out / "pretrained_model" / "config.json").read_text())
+    assert set(config["input_features"]) == {
+        "observation.state",
+        "observation.images.wrist",
+        *(["observation.command_prefix"] if backbone == "flow" else []),
+    }
+    assert spec.env_kwargs()["cameras"] == ("wrist",)
+    mode = "inpaint" if backbone == "flow" else "sync"
+    summary = evaluate(out, episodes=1, mode=mode, progress=False)
+    assert summary.success.n == 1
+
+
+def test_a_camera_policy_refuses_an_observation_without_its_camera(camera_data, tmp_path):
+    train(camera_data, "EC2C", tmp_path / "p", obs="images", steps=2, eval_every=2, progress=False)
+    policy = CheckpointPolicy(tmp_path / "p" / "pretrained_model")
+    obs = {"state": np.zeros(14, np.float32), "task_state": np.zeros(1, np.float32)}
+    with pytest.raises(ValueError, match="camera 'wrist'"):
+        policy.batch(obs)
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--policy", "act"], "--obs images trains mlp and flow, not act"),
+        (["--vision-backbone", "vgg"], "invalid choice"),
+    ],
+)
+def test_bad_camera_training_requests_exit_2_with_one_line(camera_data, tmp_path, extra, needle):
+    cli = [sys.executable, "-m", "ec2c_gym.cli", "train", "--dataset", str(camera_data)]
+    args = [*cli, "--io", "EC2C", "--obs", "images", "--out", str(tmp_path / "x"), *extra]
+    result = subprocess.run(args, capture_output=True, text=True)
+    assert result.returncode == 2, result.stderr[-500:]
+    assert needle in result.stderr.strip().splitlines()[-1]
+
+
+def test_pixels_need_a_recording_with_cameras(tmp_path):
+    data = tmp_path / "state_only"
+    record(ENV, 1, data, progress=False)
+    cli = [sys.executable, "-m", "ec2c_gym.cli", "train", "--dataset", str(data), "--io", "EC2C"]
+    result = subprocess.run(
+        [*cli, "--obs", "images", "--out", str(tmp_path / "x")], capture_output=True, text=True
+    )
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "needs a recording made with --cameras" in lines[0]
