@@ -49,7 +49,7 @@ def make_env_and_operator(
     kwargs = dict(obs_mode="EC", obs_history=1, **(env_kwargs or {}))
     env: Any
     if num_envs == 1:
-        camera = dict(cameras=tuple(cameras), image_size=tuple(image_size))
+        camera: dict[str, Any] = {"cameras": tuple(cameras), "image_size": tuple(image_size)}
         if cameras:
             camera["camera_every"] = FPS // camera_fps
         env = gym.make(env_id, **camera, **kwargs)

@@ -114,7 +114,7 @@ class ImageFeatures(nn.Module):
                 for key in self.keys
             }
         )
-        self.width = sum(e.width for e in self.encoders.values())
+        self.width = 2 * config.vision_keypoints * len(self.keys)
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
         return torch.cat(
