@@ -13,7 +13,13 @@ It also times the view: a batch of 64 windows through the tensorised path agains
 through LeRobot's delta-timestamp queries. The policy period at 20 Hz is 50 ms; a chunk of
 T_exec = 15 model steps leaves 750 ms for an asynchronous inference.
 
+With ``--obs images`` (a recording made with ``--cameras``) it times the camera policies
+instead: ``mlp`` and ``flow`` reading the cameras (no task state) through the CPU encoder, and
+``mlp`` through the ResNet-18 option, from the frames decoded once (the frame cache's build time
+is printed).
+
     python scripts/bench_policy.py --dataset data/conveyor [--only mlp,flow]
+    python scripts/bench_policy.py --dataset data/plug_wrist --obs-history 1 --obs images
 """
 
 from __future__ import annotations
@@ -55,6 +61,7 @@ def main() -> None:
     parser.add_argument(
         "--only", help="comma-separated backbones to time (default: all, stock ones included)"
     )
+    parser.add_argument("--obs", default="state", choices=("state", "images"))
     args = parser.parse_args()
     torch.set_num_threads(1)
 
@@ -64,7 +71,21 @@ def main() -> None:
     from ec2c_gym.policies.backbones import build_config, policy_class
 
     t_obs, gen = args.obs_history, torch.Generator().manual_seed(0)
-    view = TrainingView(args.dataset, "EC2C", t_obs, 30, step=3, environment_state=True)
+    images = args.obs == "images"
+    inputs = {"environment_state": not images}
+    if images:
+        inputs["cameras"] = None  # all of the recording's
+        t = time.perf_counter()
+        view = TrainingView(args.dataset, "EC2C", t_obs, 30, step=3, cache_frames=True)
+        cache = view.frame_cache
+        print(
+            f"frame cache: {cache.nbytes / 1e6:.0f} MB of frames decoded in "
+            f"{time.perf_counter() - t:.1f} s"
+        )
+        inputs["cache_frames"] = True
+    else:
+        inputs["cameras"] = ()
+        view = TrainingView(args.dataset, "EC2C", t_obs, 30, step=3, environment_state=True)
     _batch(view, 64, gen)  # loads the columns
     t = time.perf_counter()
     for _ in range(20):
@@ -88,25 +109,32 @@ def main() -> None:
         ("stock DP", False),
         ("stock ACT", False),
     ]
+    if images:
+        cells = [("mlp", True), ("flow", True), ("mlp resnet18", True)]
     if args.only:
         chosen = set(args.only.split(","))
         cells = [c for c in cells if c[0] in chosen]
     for name, inpaint in cells:
         stock = name.startswith("stock")
+        backbone, _, vision = name.partition(" ")
         horizon = 32 if name in ("diffusion", "stock DP") else 30
-        flatten = name in ("mlp", "act", "flow", "stock ACT")
+        flatten = name in ("act", "stock ACT") or backbone in ("mlp", "flow")
         v = TrainingView(
             args.dataset,
             "EC2C",
             t_obs,
             horizon,
             step=3,
-            environment_state=True,
             flatten_history=flatten,
             window_environment_state=name == "stock DP",
+            **inputs,
         )
         k_max = 10 if inpaint else 0
-        config = _stock(name, v, t_obs) if stock else build_config(name, v, t_obs, k_max)
+        config = (
+            _stock(name, v, t_obs)
+            if stock
+            else build_config(backbone, v, t_obs, k_max, vision or "conv")
+        )
         policy = policy_class(config)(config)
         stats = dict(v.stats)
         if k_max:

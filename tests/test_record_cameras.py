@@ -6,6 +6,7 @@ import contextlib
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -79,3 +80,23 @@ def test_the_batched_save_writes_the_tables_lerobot_writes(tmp_path, monkeypatch
     assert _tables(tmp_path / "batched") == _tables(tmp_path / "rows")
     stats = [(tmp_path / d / "meta" / "stats.json").read_text() for d in ("batched", "rows")]
     assert stats[0] == stats[1]
+
+
+@pytest.mark.slow
+def test_the_camera_recording_benchmark_runs_short():
+    """scripts/bench_record_cameras.py, one tiny episode a setting: every setting writes."""
+    script = Path(__file__).parents[1] / "scripts" / "bench_record_cameras.py"
+    args = [sys.executable, str(script), "--episodes", "1", "--workers", "1", "--size", "48", "64"]
+    out = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    rows = [line for line in out.stdout.splitlines() if line.startswith("| ") and "---" not in line]
+    assert len(rows) == 7  # the header and six settings
+    assert all(float(row.split("|")[2]) > 0 for row in rows[1:])
+
+
+def test_av1_is_refused_for_frames_it_would_crash_on(tmp_path):
+    """SVT-AV1 kills the process (SIGFPE) on 24 x 24 frames: refused before anything runs."""
+    out = tmp_path / "x"
+    with pytest.raises(RecordError, match="libsvtav1 needs frames of at least 32 pixels"):
+        record(ENV, 1, out, cameras=("wrist",), image_size=(24, 24), vcodec="libsvtav1")
+    assert not out.exists()

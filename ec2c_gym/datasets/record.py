@@ -290,6 +290,10 @@ def _connect(ray: str | None) -> Any:
         raise fail(str(exc)) from None
 
 
+#: The smallest frame side the AV1 encoder is given (measured here: 24 crashed, 28 worked).
+AV1_MIN_PIXELS = 32
+
+
 def part_writer_spec(spec: dict[str, Any], vcodec: str) -> dict[str, Any]:
     """What :class:`ec2c_gym.datasets.parts.PartWriter` needs, from a probe of the env and
     operator the recording makes (so neither can fail once a resume has moved anything)."""
@@ -308,6 +312,10 @@ def part_writer_spec(spec: dict[str, Any], vcodec: str) -> dict[str, Any]:
         resolve_vcodec(vcodec)  # the check LeRobot makes when it writes a part
     except ValueError as exc:
         raise fail(str(exc)) from None
+    small = spec["cameras"] and min(spec["image_size"]) < AV1_MIN_PIXELS
+    if vcodec == "libsvtav1" and small:
+        # SVT-AV1 dies of a floating-point exception on tiny frames (24 x 24 here; 28 worked).
+        raise fail(f"libsvtav1 needs frames of at least {AV1_MIN_PIXELS} pixels a side: use h264")
     return {
         "robot_type": "arx_r5" if n_arms == 1 else f"arx_r5_x{n_arms}",
         "vcodec": vcodec,
