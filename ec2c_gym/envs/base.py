@@ -23,6 +23,7 @@ from ec2c_gym.envs.info import InfoSchema
 from ec2c_gym.envs.scene import Scene, as_action
 from ec2c_gym.envs.state import PHYSICS_STATE, EnvState, copy_tree
 from ec2c_gym.envs.views import EnvView
+from ec2c_gym.envs.visual import VisualScene
 from ec2c_gym.robot.config import CONTROL_DT_S, ControllerConfig, ObservationConfig, ObsMode
 from ec2c_gym.robot.constants import (
     CTRL_HISTORY_SAMPLES,
@@ -70,6 +71,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         cameras: tuple[str, ...] | list[str] = (),
         image_size: tuple[int, int] = (96, 96),
         camera_every: int = 1,
+        visual_condition: str = "A1",
         task_state: bool = True,
         perception: str = "camera",
         encoder_resolution: float = ENCODER_RESOLUTION_RAD,
@@ -98,6 +100,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             "cameras": cameras,
             "image_size": image_size,
             "camera_every": camera_every,
+            "visual_condition": visual_condition,
             "task_state": task_state,
             "perception": perception,
             "encoder_resolution": encoder_resolution,
@@ -130,6 +133,9 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         scene = self.scene = Scene(task, self.controller, payload_range, contact_variation)
         scene.check_cameras((*self.obs_config.cameras, self._render_camera))
         self.model = scene.model
+        self.visual = VisualScene(
+            self.model, self.obs_config.visual_condition, self.obs_config.cameras
+        )
         self.data = mujoco.MjData(self.model)
         self._const_data = mujoco.MjData(self.model)  # scratch for mj_setConst
         mujoco.mj_setConst(self.model, self.data)
@@ -177,6 +183,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.episode_controller = self.controller
         #: The episode's hidden contact parameters (None: nominal; see :attr:`hidden_params`).
         self.episode_hidden: HiddenDraw | None = None
+        #: The observation cameras' remount this episode (None: as modelled; ``envs.visual``).
+        self.episode_remount: np.ndarray | None = None
         self._noise: np.ndarray = np.zeros((1, task.task_state_dim))
         self._calibration: np.ndarray = np.zeros_like(task.calibration_std)
         self._tcp_sites = np.array([a.tcp_site for a in self.arms], dtype=np.int64)
@@ -276,6 +284,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._tick = 0
         controller = self.scene.episode_controller(opts, rng)
         hidden = self.scene.episode_hidden(opts, rng)
+        self.episode_remount = self.visual.draw(rng)  # the last draw, and only under A2
         self._apply_episode_model(record, controller, hidden)
         self.episode_controller, self.episode_hidden = controller, hidden
         self.record = record
@@ -374,6 +383,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             stack=self._stack.copy(),
             controller=self.episode_controller,
             hidden=self.episode_hidden,
+            remount=self.episode_remount,
             noise=self._noise,  # never written after reset: shared, not copied
             calibration=self._calibration,  # likewise
             encoder_noise=self._encoder_noise,  # likewise
@@ -398,6 +408,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         if self.record is not None:
             self._apply_episode_model(self.record, state.controller, state.hidden)
         self.episode_controller, self.episode_hidden = state.controller, state.hidden
+        self.episode_remount = state.remount
         mujoco.mj_setState(m, d, state.physics, PHYSICS_STATE)
         mujoco.mj_forward(m, d)
         self._warnings_seen = int(d.warning.number.sum())
@@ -462,9 +473,10 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             obs["task_state"] = task_state
         if cfg.cameras:
             if self._tick % cfg.camera_every == 0 or not self._frames:
-                self._frames = {
-                    c: self._render_camera_image(c, cfg.image_size) for c in cfg.cameras
-                }
+                with self.visual.remounted(self.model, self.data, self.episode_remount):
+                    self._frames = {
+                        c: self._render_camera_image(c, cfg.image_size) for c in cfg.cameras
+                    }
             obs["images"] = {c: f.copy() for c, f in self._frames.items()}
         return obs
 

@@ -28,6 +28,8 @@ class EnvState:
     controller: ControllerConfig
     #: The episode's hidden contact parameters (None: nominal).
     hidden: HiddenDraw | None
+    #: The observation cameras' remount (None: as modelled; :mod:`ec2c_gym.envs.visual`).
+    remount: np.ndarray | None
     #: The episode's jitter table (ticks, task-state entries).
     noise: np.ndarray
     #: The episode's camera calibration errors (cameras, 6).

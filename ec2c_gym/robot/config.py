@@ -90,6 +90,8 @@ class ControllerConfig:
 
 #: How the task state is perceived (:attr:`ObservationConfig.perception`).
 PERCEPTION_MODES = ("camera", "exact")
+#: The scene's looks (``ec2c_gym.envs.visual``): A1 as modelled, A2 another room.
+VISUAL_CONDITIONS = ("A1", "A2")
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,9 @@ class ObservationConfig:
         image_size: (height, width) of camera observations, pixels, each in [8, 2048].
         camera_every: Render the cameras every this many control ticks and repeat the last
             frame in between (the paper's cameras run at 20 Hz: 3). Range [1, 60].
+        visual_condition: What the cameras show: ``"A1"`` (the scene as modelled) or ``"A2"``
+            (other lighting and tabletop, the cameras remounted each episode; see
+            ``ec2c_gym.envs.visual``). The physics and the task state are the same under both.
         task_state: Include the task-state vector (noisy object poses standing in for
             perception) as ``obs["task_state"]``.
         perception: The task state's errors: ``"camera"`` (the camera model of
@@ -125,6 +130,7 @@ class ObservationConfig:
     cameras: tuple[str, ...] = ()
     image_size: tuple[int, int] = (96, 96)
     camera_every: int = 1
+    visual_condition: str = "A1"
     task_state: bool = True
     perception: str = "camera"
     encoder_resolution: float = ENCODER_RESOLUTION_RAD
@@ -151,6 +157,11 @@ class ObservationConfig:
         object.__setattr__(self, "history_stride", int(self.history_stride))
         object.__setattr__(self, "camera_every", int(self.camera_every))
         object.__setattr__(self, "task_state", bool(self.task_state))
+        if self.visual_condition not in VISUAL_CONDITIONS:
+            raise ValueError(
+                f"visual_condition must be one of {VISUAL_CONDITIONS}, "
+                f"got {self.visual_condition!r}"
+            )
         if self.perception not in PERCEPTION_MODES:
             raise ValueError(
                 f"perception must be one of {PERCEPTION_MODES}, got {self.perception!r}"
