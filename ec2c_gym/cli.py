@@ -260,6 +260,12 @@ def _add_reproduce(sub: Any) -> None:
     rp.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion", "flow"))
     rp.add_argument("--quick", action="store_true", help="tiny data, steps and episodes")
     rp.add_argument(
+        "--obs",
+        default="state",
+        choices=("state", "images"),
+        help="policies read the task state, or the cameras (recorded with them; mlp, flow)",
+    )
+    rp.add_argument(
         "--episodes", type=_positive_int, default=None, help="ceilings: episodes a cell (50)"
     )
     rp.add_argument(
@@ -292,6 +298,7 @@ def _tables(parser: _Parser, args: argparse.Namespace) -> None:
             quick=args.quick,
             backbone=args.policy,
             ray=args.ray,
+            obs=args.obs,
         )
         print(result.markdown)
 

@@ -166,3 +166,47 @@ def test_pixels_need_a_recording_with_cameras(tmp_path):
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "needs a recording made with --cameras" in lines[0]
+
+
+def test_the_studies_record_cameras_and_train_camera_policies_with_obs_images():
+    """``reproduce --obs images``: every task's demonstrations carry its cameras (the
+    Microwave's three streams), every policy reads them, and Table 5 gets its visual cells."""
+    from ec2c_gym.studies.tables import TABLES, Budget
+
+    budget = Budget(obs="images")
+    for name, build in TABLES.items():
+        for trial in build(budget).trials():
+            demos = trial.policy.demos
+            parts = demos.parts or (demos,)
+            assert all(p.cameras for p in parts), name
+            assert trial.policy.obs == "images"
+    table = TABLES["payload_generalization"](budget)
+    assert table.columns == ("A1 -> A1", "A1 -> B2", "B2 -> B2", "A1 B2 -> A2", "A1 A2 B2 -> A2")
+    a1b2 = table.rows[1].cells[3].trial
+    assert [dict(p.env_kwargs).get("visual_condition") for p in a1b2.policy.demos.parts] == [
+        None,
+        "A2",
+    ]
+    assert a1b2.eval_kwargs == {"payload_mass": 0.0, "visual_condition": "A2"}
+    microwave = table.rows[0].cells[0].trial.policy.demos
+    assert microwave.cameras == ("head", "left/wrist", "right/wrist")
+    # The task-state tables keep their cells (and so their caches).
+    state = TABLES["payload_generalization"](Budget())
+    assert state.columns[1] == "A -> B" and not state.rows[0].cells[0].trial.policy.demos.cameras
+
+
+def test_a_study_cell_with_camera_policies_runs(tmp_path):
+    """One cell through the studies' cache: the Microwave recorded with its three cameras
+    (``left/wrist`` stored as the feature ``observation.images.left.wrist``), a camera policy
+    trained and evaluated in scene 2."""
+    from ec2c_gym.studies.cells import Cache, Demos, Policy, Trial, kwargs
+
+    demos = Demos("EC2C-Microwave-v7", 2, cameras=("head", "left/wrist", "right/wrist"))
+    policy = Policy(demos, "EC2C", steps=4, obs="images")
+    trial = Trial(policy, episodes=1, env_kwargs=kwargs(visual_condition="A2"))
+    summary = Cache(tmp_path).trial(trial)
+    assert summary["success"]["n"] == 1
+    spec = PolicySpec.load(policy.folder(tmp_path) / "pretrained_model")
+    assert spec.cameras == ("head", "left/wrist", "right/wrist")
+    info = json.loads((demos.folder(tmp_path) / "meta" / "info.json").read_text())
+    assert "observation.images.left.wrist" in info["features"]

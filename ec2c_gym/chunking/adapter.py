@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from ec2c_gym.robot.config import camera_feature
+
 #: A chunk policy: ``policy(obs, **prefix) -> (horizon, D)`` commands.
 ChunkPolicy = Callable[..., Any]
 
@@ -95,7 +97,7 @@ class LeRobotPolicyAdapter:
             )[None]
         for cam, img in obs.get("images", {}).items():
             chw = np.asarray(img, dtype=np.float32).transpose(2, 0, 1) / 255.0
-            arrays[f"observation.images.{cam}"] = chw[None]
+            arrays[camera_feature(cam)] = chw[None]
         if prefix is not None and mask is not None:
             arrays["observation.command_prefix"] = np.asarray(prefix, dtype=np.float32)[None]
             arrays["observation.command_prefix_mask"] = np.asarray(mask, dtype=np.float32)[None]

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from ec2c_gym.robot.config import camera_feature
+
 
 class FrameCache:
     """The rendered frames of ``cameras`` in ``dataset``'s selected episodes.
@@ -22,7 +24,7 @@ class FrameCache:
     Args:
         dataset: a ``LeRobotDataset`` (any ``episodes`` selection, items in its order).
         episode: per item, its episode index; ``position``: per item, its frame in the episode.
-        cameras: camera names (``observation.images.<name>``).
+        cameras: camera names (their features: :func:`~ec2c_gym.robot.config.camera_feature`).
         camera_every: per episode index, control ticks between rendered frames (1 if absent).
         progress: a ``tqdm``-like callable wrapping the episodes (None: quiet).
     """
@@ -58,7 +60,7 @@ class FrameCache:
             n += -(-lengths[e] // every[e])
         self.frames: dict[str, Any] = {}
         for cam in cameras:
-            key = f"observation.images.{cam}"
+            key = camera_feature(cam)
             h, w, c = meta.features[key]["shape"]
             out = torch.empty((n, c, h, w), dtype=torch.uint8)
             for e in progress(episodes) if progress is not None else episodes:

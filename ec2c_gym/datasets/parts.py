@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from ec2c_gym.datasets.batched_save import batched_embedding
-from ec2c_gym.robot.config import CONTROL_DT_S
+from ec2c_gym.robot.config import CONTROL_DT_S, camera_feature
 
 #: The control rate, and so the dataset's frame rate (60).
 FPS = round(1.0 / CONTROL_DT_S)
@@ -102,7 +102,7 @@ def dataset_features(env: Any) -> dict[str, dict[str, Any]]:
     assert len(features["observation.state"]["names"]) == 2 * n
     h, w = u.obs_config.image_size
     for cam in u.obs_config.cameras:
-        features[f"observation.images.{cam}"] = {
+        features[camera_feature(cam)] = {
             "dtype": "video",
             "shape": (h, w, 3),
             "names": ["height", "width", "channels"],
@@ -131,13 +131,13 @@ class PartWriter:
 
     def add(self, seed: int, episode: dict[str, Any]) -> None:
         frames = episode["frames"]
-        video_keys = [k for k in frames if k.startswith("images.")]
+        video_keys = [k for k in frames if k.startswith("images.")]  # images.<camera>
         for t in range(len(frames["action"])):
             frame: dict[str, Any] = {
                 key: frames[src][t].astype(np.float32) for key, src in FRAME_COLUMNS.items()
             }
             for k in video_keys:
-                frame[f"observation.{k}"] = frames[k][t]
+                frame[camera_feature(k.removeprefix("images."))] = frames[k][t]
             frame["task"] = self.task
             self.ds.add_frame(frame)
         with batched_embedding():

@@ -25,7 +25,7 @@ import numpy as np
 from ec2c_gym.datasets.frames import FrameCache
 from ec2c_gym.datasets.parts import FPS, load_episode_metadata
 from ec2c_gym.datasets.windows import EpisodeWindows
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.config import camera_feature, camera_of_feature, check_int
 
 IO_NAMES = ("E2E", "E2C", "EC2C", "C2C")
 
@@ -166,7 +166,7 @@ class TrainingView:
             video_backend=video_backend,
         )
         meta = self.dataset.meta
-        all_cams = [k.removeprefix("observation.images.") for k in meta.camera_keys]
+        all_cams = [camera_of_feature(k) for k in meta.camera_keys]
         cameras = tuple(all_cams) if cameras is None else tuple(cameras)
         missing = sorted(set(cameras) - set(all_cams))
         if missing:
@@ -191,7 +191,7 @@ class TrainingView:
             self.input_features[ENV_STATE] = PolicyFeature(FeatureType.ENV, shape)
             self.stats[ENV_STATE] = _stats(stats[ENV_STATE], std_floor, 1)
         for cam in self.cameras:
-            key = f"observation.images.{cam}"
+            key = camera_feature(cam)
             h, w, c = feats[key]["shape"]
             self.input_features[key] = PolicyFeature(FeatureType.VISUAL, (c, h, w))
             self.stats[key] = {k: np.asarray(v, np.float32) for k, v in stats[key].items()}
@@ -265,7 +265,7 @@ class TrainingView:
         if self.environment_state:
             out[ENV_STATE] = item[ENV_STATE]
         for cam in self.cameras:
-            out[f"observation.images.{cam}"] = item[f"observation.images.{cam}"]
+            out[camera_feature(cam)] = item[camera_feature(cam)]
         for key in ("task", "episode_index", "frame_index", "index", "timestamp"):
             out[key] = item[key]
         return out
@@ -301,7 +301,7 @@ class TrainingView:
             if previous_target:
                 out["action_previous"] = out["action_previous"] - anchor[:, 0]
         for cam in self.cameras:
-            key = f"observation.images.{cam}"
+            key = camera_feature(cam)
             if self.frame_cache is not None:
                 out[key] = self.frame_cache.gather(key, items).float() / 255.0
             else:

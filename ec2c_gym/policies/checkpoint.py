@@ -18,6 +18,7 @@ import numpy as np
 from ec2c_gym.policies.backbones import samples_noise
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY, pad_to_horizon
 from ec2c_gym.policies.spec import PolicySpec
+from ec2c_gym.robot.config import camera_feature
 
 
 def save_checkpoint(folder: Path, policy: Any, pre: Any, post: Any, spec: PolicySpec) -> None:
@@ -99,7 +100,7 @@ class CheckpointPolicy:
                     f"this policy reads camera {cam!r}: make the env with {spec.env_kwargs()}"
                 )
             frame = torch.from_numpy(np.ascontiguousarray(obs["images"][cam]))
-            batch[f"observation.images.{cam}"] = frame.permute(2, 0, 1)[None].float() / 255.0
+            batch[camera_feature(cam)] = frame.permute(2, 0, 1)[None].float() / 255.0
         if self.uses_prefix:
             if prefix is None or mask is None:
                 raise ValueError("this policy takes the committed prefix and its mask")

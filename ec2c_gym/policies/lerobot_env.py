@@ -27,7 +27,7 @@ from lerobot.envs.configs import EnvConfig
 from ec2c_gym.datasets.parts import FPS
 from ec2c_gym.envs.base import EC2CEnv
 from ec2c_gym.envs.registry import PLUG_CLEAR, REGISTRY, entry
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.config import camera_feature, check_int
 
 #: The Gymnasium namespace of the LeRobot-facing ids (``ec2c/EC2C-PlugClear-v7``).
 NAMESPACE = "ec2c"
@@ -105,7 +105,7 @@ class EC2CEnvConfig(EnvConfig):
         shape = (self.observation_height, self.observation_width, 3)
         for cam in self.cameras:
             self.features[f"pixels/{cam}"] = PolicyFeature(type=FeatureType.VISUAL, shape=shape)
-            self.features_map[f"pixels/{cam}"] = f"observation.images.{cam}"
+            self.features_map[f"pixels/{cam}"] = camera_feature(cam)
         if self.episode_length is not None:
             check_int("episode_length", self.episode_length, 1, 10**7)
 

@@ -43,7 +43,7 @@ from ec2c_gym.policies.checkpoint import save_checkpoint
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY, training_prefix
 from ec2c_gym.policies.spec import PolicySpec
 from ec2c_gym.policies.vision import VISION_BACKBONES
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.config import camera_of_feature, check_int
 
 #: Default training steps per backbone (CPU-sized; ``scripts/bench_policy.py`` times them). The
 #: flow's 16,000: at 4,000 its validation loss was still falling and its Toss policy landed
@@ -346,7 +346,7 @@ def _camera_fields(dataset: Path) -> dict[str, Any]:
     if len(every) != 1:
         raise TrainError(f"{dataset}: its episodes' cameras ran at different rates {sorted(every)}")
     return {
-        "cameras": tuple(k.removeprefix("observation.images.") for k in keys),
+        "cameras": tuple(camera_of_feature(k) for k in keys),
         "image_size": (int(h), int(w)),
         "camera_every": every.pop(),
     }

@@ -90,6 +90,22 @@ class ControllerConfig:
 
 #: How the task state is perceived (:attr:`ObservationConfig.perception`).
 PERCEPTION_MODES = ("camera", "exact")
+#: The prefix of a camera's feature in a dataset and a policy batch (LeRobot's convention).
+IMAGES_PREFIX = "observation.images."
+
+
+def camera_feature(camera: str) -> str:
+    """A camera's feature key: ``observation.images.<camera>``, with a prefixed arm's ``/``
+    written ``.`` (LeRobot refuses ``/`` in feature names: ``left/wrist`` ->
+    ``observation.images.left.wrist``)."""
+    return IMAGES_PREFIX + camera.replace("/", ".")
+
+
+def camera_of_feature(key: str) -> str:
+    """The camera whose feature key is ``key`` (the inverse of :func:`camera_feature`)."""
+    return key.removeprefix(IMAGES_PREFIX).replace(".", "/")
+
+
 #: The scene's looks (``ec2c_gym.envs.visual``): A1 as modelled, A2 another room.
 VISUAL_CONDITIONS = ("A1", "A2")
 

@@ -81,7 +81,7 @@ class Demos:
     ``human`` overrides fields of the operator's :class:`~ec2c_gym.teleop.human.HumanModelConfig`
     (``kwargs(**NO_VARIATION)``: the same lift every episode). With ``parts``, the
     demonstrations are the union of those recordings (same env id, merged with LeRobot's dataset
-    aggregation); ``episodes``, ``env_kwargs`` and ``human`` are then unused.
+    aggregation); ``episodes``, ``env_kwargs``, ``human`` and ``cameras`` are then unused.
     """
 
     env_id: str
@@ -90,6 +90,8 @@ class Demos:
     env_kwargs: Kwargs = ()
     parts: tuple[Demos, ...] = ()
     human: Kwargs = ()
+    #: Cameras recorded as video (``record``'s ``cameras``, at its default size and rate).
+    cameras: tuple[str, ...] = ()
 
     @property
     def total(self) -> int:
@@ -101,7 +103,8 @@ class Demos:
 
 @dataclass(frozen=True)
 class Policy:
-    """A training run: ``backbone`` for ``io`` on ``demos`` (``steps`` None: the default)."""
+    """A training run: ``backbone`` for ``io`` on ``demos`` (``steps`` None: the default;
+    ``obs``: ``"state"``, the task state, or ``"images"``, the demonstrations' cameras)."""
 
     demos: Demos
     io: str
@@ -110,9 +113,11 @@ class Policy:
     inpaint: bool = False
     seed: int = 0
     steps: int | None = None
+    obs: str = "state"
 
     def folder(self, root: Path) -> Path:
         name = f"{short_name(self.demos.env_id)}-{self.backbone}-{self.io}"
+        name += "-images" if self.obs == "images" else ""
         name += f"{'-inpaint' if self.inpaint else ''}-T{self.obs_history}-s{self.seed}"
         return root / "runs" / f"{name}-{_key(self)}"
 
@@ -201,6 +206,7 @@ class Cache:
                 seed=demos.seed,
                 human_config=HumanModelConfig(**dict(demos.human)),
                 env_kwargs=dict(demos.env_kwargs),
+                cameras=demos.cameras,
                 resume=out.exists(),
                 progress=self.progress,
             )
@@ -229,6 +235,7 @@ class Cache:
             eval_every=None if policy.steps is None else max(1, min(250, policy.steps // 2)),
             resume=out.exists(),
             progress=self.progress,
+            obs=policy.obs,
         )
         (out / "settings.json").write_text(json.dumps(asdict(policy), indent=1, default=str))
         summary = {k: v for k, v in asdict(result).items() if k != "out"}

@@ -99,7 +99,13 @@ def _markdown(table: Table, texts: list[list[str]], seeds: int, budget: Budget, 
     lines = [
         f"## {table.name}: {table.title}",
         "",
-        f"Backbone {budget.backbone}, {seeds} training seed(s); each cell: ours (paper).",
+        f"Backbone {budget.backbone}, {seeds} training seed(s)"
+        + (
+            ", camera policies (the tasks' cameras, no task state)"
+            if budget.obs == "images"
+            else ""
+        )
+        + "; each cell: ours (paper).",
         "",
         header,
         "|---" * (len(table.columns) + 1) + "|",
@@ -125,15 +131,18 @@ def reproduce(
     backbone: str = "mlp",
     ray: str | None = None,
     progress: bool = True,
+    obs: str = "state",
 ) -> Result:
-    """Runs study ``name`` (a key of :data:`STUDIES`); see the module doc.
+    """Runs study ``name`` (a key of :data:`STUDIES`); see the module doc. ``obs="images"``:
+    camera policies on demonstrations recorded with the tasks' cameras
+    (:class:`~ec2c_gym.studies.tables.Budget`).
 
     ``ray`` (``"local"`` or a cluster's address) does the work as Ray tasks first
     (:mod:`ec2c_gym.studies.distributed`); the table is then read from the cache as locally.
 
     Raises:
-        ReproduceError: an unknown table or backbone, ``seeds`` < 1, or a Ray that cannot be
-            reached.
+        ReproduceError: an unknown table or backbone, ``seeds`` < 1, ``obs`` images with a
+            backbone other than mlp or flow, or a Ray that cannot be reached.
     """
     from ec2c_gym.policies.backbones import BACKBONES
 
@@ -142,12 +151,16 @@ def reproduce(
     if backbone not in BACKBONES:
         raise ReproduceError(f"backbone must be one of {', '.join(BACKBONES)}, got {backbone!r}")
     check_int("seeds", seeds, 1, error=ReproduceError)
+    if obs not in ("state", "images"):
+        raise ReproduceError(f"obs must be state or images, got {obs!r}")
+    if obs == "images" and backbone not in ("mlp", "flow"):
+        raise ReproduceError(f"camera policies (--obs images) are mlp or flow, not {backbone}")
     if ray is not None:
         try:
             check(ray)
         except ClusterError as exc:
             raise ReproduceError(str(exc)) from None
-    budget = Budget(backbone=backbone, quick=quick)
+    budget = Budget(backbone=backbone, quick=quick, obs=obs)
     out = Path(out)
     cache = Cache(out, progress=progress)
     t0 = time.perf_counter()
@@ -186,6 +199,7 @@ def reproduce(
     record = {
         "table": name,
         "backbone": backbone,
+        "obs": obs,
         "seeds": seeds,
         "quick": quick,
         "seconds": seconds,

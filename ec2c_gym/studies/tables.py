@@ -22,6 +22,11 @@ from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
 
 #: Demonstrations per task (ConveyorSort: 75 of each mass on average).
 DEMOS = {PLUG_CLEAR: 100, PLUG_BLIND: 100, CONVEYOR: 150, WIPE: 100, TOSS: 100, MICROWAVE: 100}
+#: The cameras of a camera policy (``--obs images``): the paper's wrist camera, and on the
+#: Microwave its three streams (the head camera and both wrists).
+CAMERAS = {env_id: ("wrist",) for env_id in (PLUG_CLEAR, PLUG_BLIND, CONVEYOR, WIPE, TOSS)} | {
+    MICROWAVE: ("head", "left/wrist", "right/wrist")
+}
 #: The payload of the system-dynamics shift (kg; the paper's 500 g).
 PAYLOAD_KG = 0.5
 #: First recording seed of the payload demonstrations, so that a union with the nominal ones
@@ -35,19 +40,23 @@ LATENCIES_S = (0.1, 0.2, 0.3, 0.4)
 class Budget:
     """How large a study runs: the full settings, or ``quick`` (minutes, for tests).
 
-    ``backbone`` is the policy every cell trains (``mlp``, ``act``, ``diffusion`` or ``flow``).
+    ``backbone`` is the policy every cell trains (``mlp``, ``act``, ``diffusion`` or ``flow``);
+    ``obs="images"`` records every task with its cameras (:data:`CAMERAS`) and trains camera
+    policies (no task state) instead of task-state ones.
     """
 
     backbone: str = "mlp"
     quick: bool = False
+    obs: str = "state"
 
     def demos(self, env_id: str, seed: int = 0, **env_kwargs: object) -> Demos:
         n = 3 if self.quick else DEMOS[env_id]
-        return Demos(env_id, n, seed, kwargs(**env_kwargs))
+        cameras = CAMERAS[env_id] if self.obs == "images" else ()
+        return Demos(env_id, n, seed, kwargs(**env_kwargs), cameras=cameras)
 
     def policy(self, demos: Demos, io: str, obs_history: int = 1, inpaint: bool = False) -> Policy:
         steps = 20 if self.quick else None
-        return Policy(demos, io, self.backbone, obs_history, inpaint, 0, steps)
+        return Policy(demos, io, self.backbone, obs_history, inpaint, 0, steps, self.obs)
 
     def episodes(self, n: int) -> int:
         return 2 if self.quick else n
@@ -317,35 +326,21 @@ def latency_results(budget: Budget) -> Table:
 
 
 def payload_generalization(budget: Budget) -> Table:
-    """[tab:payload_generalization] Microwave, nominal (A) vs 0.5 kg payload (B), E2C and EC2C."""
+    """[tab:payload_generalization] Microwave, nominal (A) vs 0.5 kg payload (B), E2C and EC2C;
+    with camera policies (``budget.obs == "images"``) the paper's visual scenes 1 and 2 too."""
+    if budget.obs == "images":
+        return _visual_generalization(budget)
     a = budget.demos(MICROWAVE)
     b = budget.demos(MICROWAVE, payload_mass=PAYLOAD_KG, seed=PAYLOAD_SEED)
     both = Demos(MICROWAVE, parts=(a, b))
     on_a, on_b = kwargs(payload_mass=0.0), kwargs(payload_mass=PAYLOAD_KG)
-    paper = {
-        "E2C": ("18/20", "0/10", "7/10", "0/10", "10/10"),
-        "EC2C": ("20/20", "8/10", "8/10", "10/10", "10/10"),
-    }
-    rows = []
-    for io in ("E2C", "EC2C", "C2C"):
-        cells = []
-        for demos, shift, n in (
-            (a, on_a, 20),
-            (a, on_b, 10),
-            (b, on_b, 10),
-            (both, on_a, 10),
-            (both, on_b, 10),
-        ):
-            trial = Trial(budget.policy(demos, io), episodes=budget.episodes(n), env_kwargs=shift)
-            cells.append(Cell(trial))
-        marks = paper.get(io, ("",) * 5)
-        rows.append(Row(io, tuple(replace(c, paper=p) for c, p in zip(cells, marks, strict=True))))
+    cells = ((a, on_a, 20), (a, on_b, 10), (b, on_b, 10), (both, on_a, 10), (both, on_b, 10))
     return Table(
         "payload_generalization",
         "System-dynamics shift on Microwave: A nominal, B a 0.5 kg payload on the wrist "
-        "(paper: pi0; its visual variants 1/2 are not modelled, see the notes)",
+        "(paper: pi0; its visual variants 1/2 need camera policies: --obs images)",
         ("A -> A", "A -> B", "B -> B", "A+B -> A", "A+B -> B"),
-        tuple(rows),
+        _generalization_rows(budget, cells, PAYLOAD_PAPER),
         expected=(
             "EC2C above E2C on A -> B (the payload shows in the mismatch before the task "
             "fails); trained on both, both I/Os recover. C2C like E2C."
@@ -357,6 +352,62 @@ def payload_generalization(budget: Budget) -> Table:
             "wrist (payload_mass)."
         ),
     )  # fmt: skip
+
+
+#: The paper's Table 5 (pi0), per I/O, in the order of the columns.
+PAYLOAD_PAPER = {
+    "E2C": ("18/20", "0/10", "7/10", "0/10", "10/10"),
+    "EC2C": ("20/20", "8/10", "8/10", "10/10", "10/10"),
+}
+#: First recording seed of the second visual scene's nominal demonstrations.
+VISUAL_SEED = 200_000
+
+
+def _generalization_rows(budget: Budget, cells: tuple, paper: dict) -> tuple[Row, ...]:
+    rows = []
+    for io in ("E2C", "EC2C", "C2C"):
+        row = [
+            Cell(Trial(budget.policy(demos, io), episodes=budget.episodes(n), env_kwargs=shift))
+            for demos, shift, n in cells
+        ]
+        marks = paper.get(io, ("",) * len(cells))
+        rows.append(Row(io, tuple(replace(c, paper=p) for c, p in zip(row, marks, strict=True))))
+    return tuple(rows)
+
+
+def _visual_generalization(budget: Budget) -> Table:
+    """Table 5 with its real cells: dynamics A / B (no payload / 0.5 kg), scenes 1 / 2
+    (``visual_condition`` A1 / A2), camera policies."""
+    a1 = budget.demos(MICROWAVE)
+    a2 = budget.demos(MICROWAVE, visual_condition="A2", seed=VISUAL_SEED)
+    b2 = budget.demos(MICROWAVE, payload_mass=PAYLOAD_KG, visual_condition="A2", seed=PAYLOAD_SEED)
+    on_a1 = kwargs(payload_mass=0.0, visual_condition="A1")
+    on_a2 = kwargs(payload_mass=0.0, visual_condition="A2")
+    on_b2 = kwargs(payload_mass=PAYLOAD_KG, visual_condition="A2")
+    a1b2 = Demos(MICROWAVE, parts=(a1, b2))
+    a1a2b2 = Demos(MICROWAVE, parts=(a1, a2, b2))
+    cells = (
+        (a1, on_a1, 20), (a1, on_b2, 10), (b2, on_b2, 10), (a1b2, on_a2, 10), (a1a2b2, on_a2, 10),
+    )  # fmt: skip
+    return Table(
+        "payload_generalization",
+        "System-dynamics and visual shift on Microwave, camera policies: A nominal, B a 0.5 kg "
+        "payload on the wrist; 1 and 2 two visual scenes (visual_condition A1, A2) (paper: pi0)",
+        ("A1 -> A1", "A1 -> B2", "B2 -> B2", "A1 B2 -> A2", "A1 A2 B2 -> A2"),
+        _generalization_rows(budget, cells, PAYLOAD_PAPER),
+        expected=(
+            "Written before the first run: every camera policy far below the paper's on the "
+            "Microwave from 100 demonstrations a scene on this CPU budget; A1 -> B2 lowest "
+            "(both shifts at once, the scene unseen); A1 B2 -> A2 below A1 A2 B2 -> A2 if the "
+            "encoder ties the payload to the scene (the paper's reading: EC2C's mismatch "
+            "separates the two, so EC2C above E2C on A1 B2 -> A2); C2C like E2C."
+        ),
+        notes=(
+            "Scene 2 is visual_condition A2 (docs/envs.md): another key light and headlight, "
+            "another tabletop, the cameras remounted each episode. The payload is on every "
+            "arm's wrist (payload_mass). The cameras are the head camera and both wrists."
+        ),
+    )
 
 
 TABLES = {
