@@ -321,8 +321,8 @@ def test_camera_extensions_check_the_video_codec_before_moving(tmp_path):
     kw = {**KW, "cameras": ("wrist",), "image_size": (48, 64)}
     record(ENV, 1, out, **kw)
     before = _snapshot(out)
-    with pytest.raises(RecordError, match="its videos are av1, this recording writes h264"):
-        record(ENV, 2, out, resume=True, vcodec="h264", **kw)
+    with pytest.raises(RecordError, match="its videos are h264, this recording writes av1"):
+        record(ENV, 2, out, resume=True, vcodec="libsvtav1", **kw)
     with pytest.raises(RecordError, match="Invalid vcodec"):
         record(ENV, 2, out, resume=True, vcodec="libx264", **kw)
     assert _snapshot(out) == before
