@@ -12,7 +12,8 @@ Counted per id and driver: exceptions, non-finite observations or rewards, obser
 the declared ``observation_space``, physics instabilities, objects flung faster than
 ``FLING_SPEED_M_S`` or further than ``FLING_DISTANCE_M`` from the base, successes under random
 actions, the fastest arm joint and the finger slides' range, and the growth of the process's
-resident memory. Prints one table. ``--seconds`` caps each cell's time (the CI runs a short
+resident memory. ``--contact-variation`` scales the hidden contact variation (default 1, the
+envs' own). Prints one table. ``--seconds`` caps each cell's time (the CI runs a short
 version through ``tests/test_soak.py``).
 """
 
@@ -136,6 +137,7 @@ def run_cell(env_id: str, driver: str, args: argparse.Namespace, seed: int) -> C
             vectorization_mode="vector_entry_point",
             nthread=args.threads,
             obs_mode=mode,
+            contact_variation=args.contact_variation,
         )
         for mode in modes
     ]
@@ -246,6 +248,12 @@ def main(argv: list[str] | None = None) -> list[Cell]:
     parser.add_argument("--num-envs", type=int, default=16)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--contact-variation",
+        type=float,
+        default=1.0,
+        help="the hidden contact variation's scale (the envs' default 1; 2: its widest)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     print(HEADER, flush=True)
