@@ -190,7 +190,7 @@ def _add_train(sub: Any) -> None:
         "--obs",
         default="state",
         choices=("state", "images"),
-        help="beside the state: the task state, or the recording's cameras (mlp, flow)",
+        help="beside the state: the task state, or the recording's cameras (mlp, flow, diffusion)",
     )
     tr.add_argument(
         "--vision-backbone", default="conv", choices=("conv", "resnet18"), help="camera encoder"
@@ -263,7 +263,7 @@ def _add_reproduce(sub: Any) -> None:
         "--obs",
         default="state",
         choices=("state", "images"),
-        help="policies read the task state, or the cameras (recorded with them; mlp, flow)",
+        help="policies read the task state, or the cameras (recorded with them; not act)",
     )
     rp.add_argument(
         "--episodes", type=_positive_int, default=None, help="ceilings: episodes a cell (50)"

@@ -102,7 +102,7 @@ def test_the_resnet_option_builds_with_group_norm():
     assert enc(torch.rand(2, 3, 64, 64)).shape == (2, 32)
 
 
-@pytest.mark.parametrize("backbone", ["mlp", "flow"])
+@pytest.mark.parametrize("backbone", ["mlp", "flow", "diffusion"])
 def test_train_and_evaluate_from_pixels(camera_data, tmp_path, backbone):
     """The policy reads the wrist camera and no task state; evaluation makes the env with that
     camera only, at the recording's size and rate."""
@@ -115,7 +115,7 @@ def test_train_and_evaluate_from_pixels(camera_data, tmp_path, backbone):
         obs="images",
         steps=6,
         eval_every=3,
-        inpaint=backbone == "flow",
+        inpaint=backbone != "mlp",
         progress=False,
     )
     assert result.steps == 6 and np.isfinite(result.best_val_loss)
@@ -125,10 +125,10 @@ def test_train_and_evaluate_from_pixels(camera_data, tmp_path, backbone):
     assert set(config["input_features"]) == {
         "observation.state",
         "observation.images.wrist",
-        *(["observation.command_prefix"] if backbone == "flow" else []),
+        *(["observation.command_prefix"] if backbone != "mlp" else []),
     }
     assert spec.env_kwargs()["cameras"] == ("wrist",)
-    mode = "inpaint" if backbone == "flow" else "sync"
+    mode = "inpaint" if backbone != "mlp" else "sync"
     summary = evaluate(out, episodes=1, mode=mode, progress=False)
     assert summary.success.n == 1
 
@@ -144,7 +144,7 @@ def test_a_camera_policy_refuses_an_observation_without_its_camera(camera_data, 
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [
-        (["--policy", "act"], "--obs images trains mlp and flow, not act"),
+        (["--policy", "act"], "--obs images trains mlp, flow, diffusion, not act"),
         (["--vision-backbone", "vgg"], "invalid choice"),
     ],
 )
@@ -210,3 +210,18 @@ def test_a_study_cell_with_camera_policies_runs(tmp_path):
     assert spec.cameras == ("head", "left/wrist", "right/wrist")
     info = json.loads((demos.folder(tmp_path) / "meta" / "info.json").read_text())
     assert "observation.images.left.wrist" in info["features"]
+
+
+def test_diffusion_reads_the_cameras_through_the_chosen_encoder(camera_data):
+    from ec2c_gym.policies.backbones import build_config, policy_class
+
+    view = TrainingView(camera_data, "EC2C", 1, 32, step=3, cameras=("wrist",))
+    conv = build_config("diffusion", view, 1, 10, "conv")
+    model = policy_class(conv)(conv).diffusion
+    assert isinstance(model.rgb_encoder, CameraEncoder)
+    assert conv.normalization_mapping["VISUAL"].value == "IDENTITY"
+    resnet = build_config("diffusion", view, 1, 10, "resnet18")
+    model = policy_class(resnet)(resnet).diffusion
+    assert not isinstance(model.rgb_encoder, CameraEncoder)
+    assert resnet.crop_shape == (29, 36) and resnet.use_group_norm
+    assert any(isinstance(m, torch.nn.GroupNorm) for m in model.rgb_encoder.modules())

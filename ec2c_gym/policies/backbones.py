@@ -20,6 +20,9 @@ from typing import Any
 
 #: Backbone names, in documentation order.
 BACKBONES = ("mlp", "act", "diffusion", "flow")
+#: The backbones that read cameras (``--obs images``) through :mod:`ec2c_gym.policies.vision`
+#: (ACT's image path is LeRobot's, through ResNet feature maps, and is not wired here).
+IMAGE_BACKBONES = ("mlp", "flow", "diffusion")
 #: Rows the executor runs per chunk (the paper's T_pred).
 T_PRED = 30
 #: Committed model steps drawn in training with inpainting (0.5 s at 20 Hz).
@@ -68,8 +71,19 @@ def build_config(
             InpaintDiffusionConfig,
         )
 
+        images = [f.shape for f in inputs.values() if f.type is FeatureType.VISUAL]
+        vision: dict[str, Any] = {}
+        if images and vision_backbone == "conv":
+            norm = InpaintDiffusionConfig().normalization_mapping
+            vision = {
+                "image_encoder": "conv",
+                "normalization_mapping": {**norm, "VISUAL": NormalizationMode.IDENTITY},
+            }
+        elif images:  # LeRobot's ResNet-18 with GroupNorm, from scratch, cropped to 90 %
+            _, h, w = images[0]
+            vision = {"crop_shape": (round(0.9 * h), round(0.9 * w))}
         return InpaintDiffusionConfig(
-            n_obs_steps=obs_history, inpaint_k_max=inpaint_k_max, **common
+            n_obs_steps=obs_history, inpaint_k_max=inpaint_k_max, **vision, **common
         )
     if backbone == "flow":
         from ec2c_gym.policies.flow_chunk.configuration_flow_chunk import FlowChunkConfig
@@ -116,6 +130,7 @@ def policy_class(config: Any) -> Any:
 
 __all__ = [
     "BACKBONES",
+    "IMAGE_BACKBONES",
     "INPAINT_K_MAX",
     "T_PRED",
     "build_config",

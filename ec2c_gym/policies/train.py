@@ -32,6 +32,7 @@ from ec2c_gym.datasets.record import load_episode_metadata
 from ec2c_gym.datasets.views import IO_NAMES, TrainingView
 from ec2c_gym.policies.backbones import (
     BACKBONES,
+    IMAGE_BACKBONES,
     INPAINT_K_MAX,
     T_PRED,
     build_config,
@@ -55,8 +56,6 @@ DEFAULT_EVAL_EVERY = {"flow": 1000}
 VAL_WINDOWS = 2048
 #: What a policy reads beside the state: the task state (the camera's stand-in) or the cameras.
 OBS_INPUTS = ("state", "images")
-#: The backbones built with the camera encoder of :mod:`ec2c_gym.policies.vision`.
-IMAGE_BACKBONES = ("mlp", "flow")
 
 
 class TrainError(ValueError):
@@ -295,7 +294,7 @@ def train(
         raise TrainError(f"vision_backbone must be one of {', '.join(VISION_BACKBONES)}")
     if obs == "images":
         if policy not in IMAGE_BACKBONES:
-            raise TrainError(f"--obs images trains {' and '.join(IMAGE_BACKBONES)}, not {policy}")
+            raise TrainError(f"--obs images trains {', '.join(IMAGE_BACKBONES)}, not {policy}")
         spec = replace(spec, **_camera_fields(dataset))
     settings = {
         **asdict(spec),
@@ -385,6 +384,7 @@ def _check_out(out: Path, settings: dict[str, Any], resume: bool) -> None:
         raise TrainError(f"{out} exists: pass --resume to continue it, or another --out")
     if resume and (out / "train_settings.json").is_file():
         before = json.loads((out / "train_settings.json").read_text())
+        settings = json.loads(json.dumps(settings))  # tuples read back as lists
         if before != settings:
             changed = sorted(k for k in settings if before.get(k) != settings[k])
             raise TrainError(f"{out} holds a run with other settings ({', '.join(changed)})")

@@ -76,6 +76,7 @@ class CameraEncoder(nn.Module):
         self.keypoints = SpatialSoftmax(width, keypoints)
         self.out = nn.Linear(2 * keypoints, 2 * keypoints)
         self.width = 2 * keypoints
+        self.feature_dim = self.width  # the name LeRobot's Diffusion model reads
 
     def _cropped(self, images: Tensor) -> Tensor:
         b, _, h, w = images.shape

@@ -142,9 +142,9 @@ def reproduce(
 
     Raises:
         ReproduceError: an unknown table or backbone, ``seeds`` < 1, ``obs`` images with a
-            backbone other than mlp or flow, or a Ray that cannot be reached.
+            backbone without a camera encoder (act), or a Ray that cannot be reached.
     """
-    from ec2c_gym.policies.backbones import BACKBONES
+    from ec2c_gym.policies.backbones import BACKBONES, IMAGE_BACKBONES
 
     if name not in STUDIES:
         raise ReproduceError(f"table must be one of {', '.join(STUDIES)}, got {name!r}")
@@ -153,8 +153,10 @@ def reproduce(
     check_int("seeds", seeds, 1, error=ReproduceError)
     if obs not in ("state", "images"):
         raise ReproduceError(f"obs must be state or images, got {obs!r}")
-    if obs == "images" and backbone not in ("mlp", "flow"):
-        raise ReproduceError(f"camera policies (--obs images) are mlp or flow, not {backbone}")
+    if obs == "images" and backbone not in IMAGE_BACKBONES:
+        raise ReproduceError(
+            f"camera policies (--obs images) are {', '.join(IMAGE_BACKBONES)}, not {backbone}"
+        )
     if ray is not None:
         try:
             check(ray)

@@ -62,9 +62,17 @@ class InpaintDiffusionConfig(DiffusionConfig):
     # a first-row error of 5.3 mm against 22.5 mm (median, held-out windows).
     optimizer_lr: float = 1e-3
     inpaint_k_max: int = 10
+    #: The camera encoder: ``"lerobot"`` (LeRobot's ``DiffusionRgbEncoder``: its
+    #: ``vision_backbone``, ResNet-18 by default, for a GPU) or ``"conv"`` (the CPU encoder of
+    #: :mod:`ec2c_gym.policies.vision`, with ``spatial_softmax_num_keypoints`` keypoints and
+    #: ``crop_ratio``); frames in [0, 1] for ``"conv"`` (VISUAL normalised IDENTITY).
+    image_encoder: str = "lerobot"
+    crop_ratio: float = 0.9
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.image_encoder not in ("lerobot", "conv"):
+            raise ValueError(f"image_encoder must be lerobot or conv, got {self.image_encoder!r}")
         if self.inpaint_k_max < 0:
             raise ValueError(f"inpaint_k_max must be >= 0, got {self.inpaint_k_max}")
         if self.clip_sample and self.normalization_mapping.get("ACTION") is not (

@@ -8,7 +8,8 @@ Training (:class:`InpaintDiffusionModel`) draws the number of committed steps pe
 ``0 .. inpaint_k_max`` and builds the prefix from the demonstration's own commands; the loss and
 the DDIM sampler are LeRobot's. With ``inpaint_k_max = 0`` it is plain Diffusion Policy. The
 global conditioning is the state history ``(B, T_obs, d)`` flattened plus the task state and
-camera features of the current frame only; the action window starts at the current step, and
+camera features of the current frame only (LeRobot's encoder or, ``image_encoder="conv"``, the
+CPU one of :mod:`ec2c_gym.policies.vision`); the action window starts at the current step, and
 :meth:`InpaintDiffusionPolicy.predict_action_chunk` returns the whole horizon from the batch it
 is given. How and why it departs from LeRobot's ``DiffusionPolicy``: ``docs/policies.md``.
 """
@@ -34,6 +35,7 @@ from ec2c_gym.policies.inpaint_diffusion.configuration_inpaint_diffusion import 
 )
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY
 from ec2c_gym.policies.queue import ChunkQueue
+from ec2c_gym.policies.vision import CameraEncoder
 
 STATE, ENV_STATE = "observation.state", "observation.environment_state"
 IMAGES = "observation.images"
@@ -86,6 +88,11 @@ class InpaintDiffusionModel(DiffusionModel):
 
     def __init__(self, config: InpaintDiffusionConfig) -> None:
         super().__init__(config)
+        if config.image_features and config.image_encoder == "conv":
+            # One encoder shared by the cameras, as LeRobot's; every camera has one shape.
+            shape = next(iter(config.image_features.values())).shape
+            k = config.spatial_softmax_num_keypoints
+            self.rgb_encoder = CameraEncoder(shape, "conv", k, config.crop_ratio)
         cond = config.robot_state_feature.shape[0] * config.n_obs_steps
         if config.env_state_feature is not None:
             cond += config.env_state_feature.shape[0]
