@@ -225,3 +225,22 @@ def test_diffusion_reads_the_cameras_through_the_chosen_encoder(camera_data):
     assert not isinstance(model.rgb_encoder, CameraEncoder)
     assert resnet.crop_shape == (29, 36) and resnet.use_group_norm
     assert any(isinstance(m, torch.nn.GroupNorm) for m in model.rgb_encoder.modules())
+
+
+def test_the_table_cells_script_runs_chosen_cells_on_the_study_cache(tmp_path):
+    """scripts/run_table_cells.py, quick: Wipe's two EC2C camera cells (one trial) run through
+    the study's cache, where the whole table would find them."""
+    from ec2c_gym.studies.cells import Cache
+    from ec2c_gym.studies.tables import TABLES, Budget
+
+    script = Path(__file__).parents[1] / "scripts" / "run_table_cells.py"
+    args = [sys.executable, str(script), "main_results", "--out", str(tmp_path), "--quick"]
+    args += ["--obs", "images", "--ios", "EC2C", "--tasks", "Wipe"]
+    out = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-1000:]
+    lines = [line for line in out.stdout.splitlines() if line.startswith("EC2C |")]
+    assert [line.split(" | ")[1] for line in lines] == ["Wipe strict", "Wipe effective"]
+    assert all(line.split(" | ")[2].endswith("/2") for line in lines)
+    table = TABLES["main_results"](Budget(quick=True, obs="images"))
+    wipe = next(c for c in table.rows[2].cells if "Wipe" in c.trial.policy.demos.env_id)
+    assert Cache(tmp_path).has(wipe.trial)

@@ -1,0 +1,56 @@
+"""Some cells of a study's table, on the study's own cache keys, and their counts.
+
+When a whole table does not fit the time at hand, this runs the cells of the chosen I/O rows
+and tasks through the same cache ``ec2c-gym reproduce`` uses (``--out``), so that the full
+table later reuses them, and prints each cell's count and stages.
+
+    python scripts/run_table_cells.py main_results --obs images --ios E2C,EC2C \\
+        --tasks PlugClear,PlugBlind,Wipe --out reproduce_images [--ray]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from ec2c_gym.studies.cells import Cache, short_name
+from ec2c_gym.studies.distributed import run_on_ray
+from ec2c_gym.studies.reproduce import STUDIES
+from ec2c_gym.studies.tables import Budget
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("table", choices=sorted(STUDIES))
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--obs", default="state", choices=("state", "images"))
+    parser.add_argument("--policy", default="mlp")
+    parser.add_argument("--ios", required=True, help="comma-separated row labels")
+    parser.add_argument("--tasks", required=True, help="comma-separated task names")
+    parser.add_argument("--ray", action="store_true", help="on a local Ray runtime")
+    parser.add_argument("--quick", action="store_true", help="reproduce's tiny budget")
+    args = parser.parse_args()
+    ios, tasks = set(args.ios.split(",")), set(args.tasks.split(","))
+    table = STUDIES[args.table](Budget(backbone=args.policy, quick=args.quick, obs=args.obs))
+    chosen = [
+        (row.label, column, cell)
+        for row in table.rows
+        if row.label in ios
+        for column, cell in zip(table.columns, row.cells, strict=True)
+        if short_name(cell.trial.policy.demos.env_id) in tasks
+    ]
+    cache = Cache(args.out)
+    t = time.perf_counter()
+    trials = list(dict.fromkeys(cell.trial for _, _, cell in chosen))
+    if args.ray:
+        run_on_ray(cache, trials, "local")
+    for label, column, cell in chosen:
+        summary = cache.trial(cell.trial)
+        value = summary["success"] if cell.read == "success" else summary["stages"][cell.read]
+        stages = {k: v["count"] for k, v in summary["stages"].items()}
+        print(f"{label} | {column} | {value['count']}/{value['n']} | {stages}")
+    print(f"took {time.perf_counter() - t:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
