@@ -15,7 +15,7 @@ from ec2c_gym.chunking.runner import MODES
 from ec2c_gym.cluster import LOCAL
 from ec2c_gym.datasets.record import RecordError, record
 from ec2c_gym.datasets.record_live import record_teleop, teleop_episodes
-from ec2c_gym.datasets.views import IO_NAMES
+from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS
 from ec2c_gym.envs.registry import REGISTRY
 from ec2c_gym.studies.ceilings import CeilingsError, ceilings
 from ec2c_gym.studies.reproduce import STUDIES, ReproduceError, reproduce
@@ -175,6 +175,10 @@ def _record(parser: _Parser, args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_obs(parser: argparse.ArgumentParser, help: str) -> None:
+    parser.add_argument("--obs", default="state", choices=OBS_INPUTS, help=help)
+
+
 def _add_train(sub: Any) -> None:
 
     tr = sub.add_parser(
@@ -186,12 +190,7 @@ def _add_train(sub: Any) -> None:
     tr.add_argument("--obs-history", type=_positive_int, default=1, help="T_obs, 20 Hz steps")
     tr.add_argument("--inpaint", action="store_true", help="train with the committed prefix")
     tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
-    tr.add_argument(
-        "--obs",
-        default="state",
-        choices=("state", "images"),
-        help="beside the state: the task state, or the recording's cameras (mlp, flow, diffusion)",
-    )
+    _add_obs(tr, "beside the state: the task state, or the recording's cameras (not act)")
     tr.add_argument(
         "--vision-backbone", default="conv", choices=("conv", "resnet18"), help="camera encoder"
     )
@@ -259,12 +258,7 @@ def _add_reproduce(sub: Any) -> None:
     rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per cell")
     rp.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion", "flow"))
     rp.add_argument("--quick", action="store_true", help="tiny data, steps and episodes")
-    rp.add_argument(
-        "--obs",
-        default="state",
-        choices=("state", "images"),
-        help="policies read the task state, or the cameras (recorded with them; not act)",
-    )
+    _add_obs(rp, "policies read the task state, or the cameras (recorded with them; not act)")
     rp.add_argument(
         "--episodes", type=_positive_int, default=None, help="ceilings: episodes a cell (50)"
     )

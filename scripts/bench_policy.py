@@ -29,6 +29,8 @@ import time
 
 import torch
 
+from ec2c_gym.datasets.views import OBS_INPUTS
+
 
 def _batch(view, n: int, gen):
     return view.batch(torch.randint(0, len(view), (n,), generator=gen))
@@ -61,7 +63,7 @@ def main() -> None:
     parser.add_argument(
         "--only", help="comma-separated backbones to time (default: all, stock ones included)"
     )
-    parser.add_argument("--obs", default="state", choices=("state", "images"))
+    parser.add_argument("--obs", default="state", choices=OBS_INPUTS)
     args = parser.parse_args()
     torch.set_num_threads(1)
 

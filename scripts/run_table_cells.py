@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from ec2c_gym.datasets.views import OBS_INPUTS
 from ec2c_gym.studies.cells import Cache, short_name
 from ec2c_gym.studies.distributed import run_on_ray
 from ec2c_gym.studies.reproduce import STUDIES
@@ -23,7 +24,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("table", choices=sorted(STUDIES))
     parser.add_argument("--out", required=True)
-    parser.add_argument("--obs", default="state", choices=("state", "images"))
+    parser.add_argument("--obs", default="state", choices=OBS_INPUTS)
     parser.add_argument("--policy", default="mlp")
     parser.add_argument("--ios", required=True, help="comma-separated row labels")
     parser.add_argument("--tasks", required=True, help="comma-separated task names")

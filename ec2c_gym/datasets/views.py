@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from ec2c_gym.datasets.frames import FrameCache
 from ec2c_gym.datasets.parts import FPS, load_episode_metadata
@@ -28,6 +29,9 @@ from ec2c_gym.datasets.windows import EpisodeWindows
 from ec2c_gym.robot.config import camera_feature, camera_of_feature, check_int
 
 IO_NAMES = ("E2E", "E2C", "EC2C", "C2C")
+#: What a policy reads beside its I/O's state: the task state (the cameras' stand-in, no
+#: camera) or the recording's cameras (no task state): ``ec2c-gym train --obs``.
+OBS_INPUTS = ("state", "images")
 
 #: Per I/O: the recorded column of the input history and of the targets, and the targets' frame
 #: offset at model step j, ``(j + 1) * step + shift``.
@@ -321,7 +325,11 @@ def _frame_cache(root: Path, dataset: Any, windows: EpisodeWindows, cameras: tup
         int(m["episode_index"]): int(m.get("camera_every", 1)) for m in load_episode_metadata(root)
     }
     episode, position = windows.episode.numpy(), windows.position.numpy()
-    return FrameCache(dataset, episode, position, cameras, every)
+
+    def bar(episodes: list[int]) -> Any:  # on a terminal only (disable=None)
+        return tqdm(episodes, desc="decoding frames", unit="ep", leave=False, disable=None)
+
+    return FrameCache(dataset, episode, position, cameras, every, progress=bar)
 
 
 def training_view(root: str | Path, io: str, obs_history: int = 1, horizon: int = 16, **kwargs):
@@ -329,4 +337,12 @@ def training_view(root: str | Path, io: str, obs_history: int = 1, horizon: int 
     return TrainingView(root, io, obs_history, horizon, **kwargs)
 
 
-__all__ = ["ANCHORS", "IO_NAMES", "IO_SOURCES", "OBS_MODES", "TrainingView", "training_view"]
+__all__ = [
+    "ANCHORS",
+    "IO_NAMES",
+    "IO_SOURCES",
+    "OBS_INPUTS",
+    "OBS_MODES",
+    "TrainingView",
+    "training_view",
+]

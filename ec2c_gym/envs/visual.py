@@ -53,18 +53,13 @@ LOOKS = {
 }  # fmt: skip
 
 
-def check_condition(value: Any) -> str:
-    if value not in VISUAL_CONDITIONS:
-        raise ValueError(f"visual_condition must be one of {VISUAL_CONDITIONS}, got {value!r}")
-    return str(value)
-
-
 class VisualScene:
-    """A compiled model's look under ``condition`` and its observation cameras' remounts."""
+    """A compiled model's look under ``condition`` (one of ``VISUAL_CONDITIONS``, checked by
+    ``ObservationConfig``) and its observation cameras' remounts."""
 
     def __init__(self, model: Any, condition: str, cameras: tuple[str, ...]) -> None:
-        self.condition = check_condition(condition)
-        self.look = look = LOOKS[self.condition]
+        self.condition = condition
+        self.look = look = LOOKS[condition]
         self._cams = np.array(
             [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, c) for c in cameras], dtype=int
         )
@@ -111,4 +106,4 @@ class VisualScene:
             mujoco.mj_camlight(model, data)
 
 
-__all__ = ["LOOKS", "VISUAL_CONDITIONS", "Look", "VisualScene", "check_condition"]
+__all__ = ["LOOKS", "VISUAL_CONDITIONS", "Look", "VisualScene"]

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ec2c_gym.datasets.record import load_episode_metadata
-from ec2c_gym.datasets.views import IO_NAMES, TrainingView
+from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, TrainingView
 from ec2c_gym.policies.backbones import (
     BACKBONES,
     IMAGE_BACKBONES,
@@ -54,8 +54,6 @@ DEFAULT_STEPS = {"mlp": 4000, "act": 3000, "diffusion": 3000, "flow": 16000}
 #: a run): the flow's loss, a noisier estimate than a regressor's, needs the longer period.
 DEFAULT_EVAL_EVERY = {"flow": 1000}
 VAL_WINDOWS = 2048
-#: What a policy reads beside the state: the task state (the camera's stand-in) or the cameras.
-OBS_INPUTS = ("state", "images")
 
 
 class TrainError(ValueError):

@@ -22,7 +22,7 @@ from lerobot.optim.optimizers import AdamWConfig
 from lerobot.optim.schedulers import DiffuserSchedulerConfig
 
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY
-from ec2c_gym.policies.vision import VISION_BACKBONES
+from ec2c_gym.policies.vision import VISION_BACKBONES, image_width
 
 STATE, ENV_STATE = "observation.state", "observation.environment_state"
 
@@ -121,7 +121,7 @@ def input_width(config: VectorChunkConfig) -> int:
     width = config.robot_state_feature.shape[0]
     if config.env_state_feature is not None:
         width += config.env_state_feature.shape[0]
-    width += 2 * config.vision_keypoints * len(config.image_features)
+    width += image_width(config)
     if config.inpaint_k_max > 0:
         width += config.horizon * (config.action_feature.shape[0] + 1)
     return width

@@ -98,6 +98,11 @@ class CameraEncoder(nn.Module):
         return self.out(self.keypoints(self.trunk(x)))
 
 
+def image_width(config: Any) -> int:
+    """The length of :class:`ImageFeatures`' output: 2 numbers a keypoint, each camera."""
+    return 2 * config.vision_keypoints * len(config.image_features)
+
+
 class ImageFeatures(nn.Module):
     """Every camera of ``config.image_features``, encoded and concatenated ``(B, width)``."""
 
@@ -115,7 +120,7 @@ class ImageFeatures(nn.Module):
                 for key in self.keys
             }
         )
-        self.width = 2 * config.vision_keypoints * len(self.keys)
+        self.width = image_width(config)
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
         return torch.cat(
@@ -123,4 +128,4 @@ class ImageFeatures(nn.Module):
         )
 
 
-__all__ = ["VISION_BACKBONES", "CameraEncoder", "ImageFeatures", "SpatialSoftmax"]
+__all__ = ["VISION_BACKBONES", "CameraEncoder", "ImageFeatures", "SpatialSoftmax", "image_width"]

@@ -25,6 +25,7 @@ from typing import Any
 
 from ec2c_gym.chunking.report import wilson
 from ec2c_gym.cluster import ClusterError, check
+from ec2c_gym.datasets.views import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.studies.cells import Cache
@@ -151,8 +152,8 @@ def reproduce(
     if backbone not in BACKBONES:
         raise ReproduceError(f"backbone must be one of {', '.join(BACKBONES)}, got {backbone!r}")
     check_int("seeds", seeds, 1, error=ReproduceError)
-    if obs not in ("state", "images"):
-        raise ReproduceError(f"obs must be state or images, got {obs!r}")
+    if obs not in OBS_INPUTS:
+        raise ReproduceError(f"obs must be one of {', '.join(OBS_INPUTS)}, got {obs!r}")
     if obs == "images" and backbone not in IMAGE_BACKBONES:
         raise ReproduceError(
             f"camera policies (--obs images) are {', '.join(IMAGE_BACKBONES)}, not {backbone}"
