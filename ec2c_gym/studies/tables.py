@@ -4,8 +4,9 @@ Each builder takes a :class:`Budget` and returns a :class:`Table`; ``ec2c-gym re
 (:mod:`ec2c_gym.studies.reproduce`) runs its cells. The settings are the paper's where it states
 them (T_pred 30, T_exec 15, T_obs 1 and synchronous inference for the quasi-static tasks, T_obs
 9 and inpainting for the dynamic ones, observations at 20 Hz); where it does not, they are the
-project's documented defaults: 100 demonstrations (150 on ConveyorSort, whose two masses halve
-each class), a simulated inference latency of 0.1 s, the task state standing in for vision.
+project's documented defaults: the demonstrations per task that the v7 demonstrations sweep
+chose (:data:`DEMOS`), a simulated inference latency of 0.1 s, the task state standing in for
+vision (or the cameras, ``--obs images``).
 Evaluation episodes are the paper's count per cell (20 on the quasi-static tasks and Toss, 50
 on ConveyorSort), from seed 1,000,000 on: never a training seed.
 
@@ -20,8 +21,11 @@ from ec2c_gym.envs.registry import CONVEYOR_SORT as CONVEYOR
 from ec2c_gym.envs.registry import MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE
 from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
 
-#: Demonstrations per task (ConveyorSort: 75 of each mass on average).
-DEMOS = {PLUG_CLEAR: 100, PLUG_BLIND: 100, CONVEYOR: 150, WIPE: 100, TOSS: 100, MICROWAVE: 100}
+#: Demonstrations per task, chosen from ``sweep_demos_tasks`` on v7 (MLP, 50-400): the smallest
+#: count past which success stopped rising (Wipe, Microwave: flat from 100), or the count of its
+#: best cell where it still rose (ConveyorSort, Toss, PlugBlind: 400; PlugClear: 200, 5/30 against
+#: 3/30 at 400). Until v7's rerun: 100 (ConveyorSort 150).
+DEMOS = {PLUG_CLEAR: 200, PLUG_BLIND: 400, CONVEYOR: 400, WIPE: 100, TOSS: 400, MICROWAVE: 100}
 #: The cameras of a camera policy (``--obs images``): the paper's wrist camera, and on the
 #: Microwave its three streams (the head camera and both wrists).
 CAMERAS = {env_id: ("wrist",) for env_id in (PLUG_CLEAR, PLUG_BLIND, CONVEYOR, WIPE, TOSS)} | {
@@ -172,7 +176,14 @@ def main_results(budget: Budget) -> Table:
             "recorded by the re-aiming operator (written after its 10-seed pilots, before its "
             "50-seed ceilings and this table): still at the floor (0-5/60), EC2C at most a "
             "few above E2C: the re-aim keeps an aim taken above the occlusion, which a T_obs 1 "
-            "policy that sees only the occluded estimate during the descent cannot hold."
+            "policy that sees only the occluded estimate during the descent cannot hold. "
+            "On v7 (written before its rerun, after the v7 ceilings and sweeps, with the "
+            "sweep's demonstration counts): Microwave Open 18-20/20 a seed for E2C, EC2C and "
+            "C2C (59-60/60 in the variation sweep), E2E below; Wipe strict E2C and C2C 18-20/20 "
+            "a seed and EC2C well below them (23/60 at variation 1 in the sweep), the opposite "
+            "of the paper's; the plugs still near the floor for every I/O (PlugClear 0-4/20 a "
+            "seed from 200 demonstrations, PlugBlind 0-2/20: the sweep's 5/30 and 2/30 in "
+            "inpainting, against observed chunked sync ceilings of 26/50 and 23/50)."
         ),
         notes=(
             "Each Microwave stage is scored from where the scripted operator begins it "
@@ -247,7 +258,11 @@ def dynamic_tasks(budget: Budget) -> Table:
             "steps). Toss: all I/Os alike (no contact cue), sync lowest. On v5 (written "
             "before its rerun): Toss above v4's 0-1/20 a seed but far below its observation-"
             "only chunked ceilings (sync 21/50, inpainting 33/50), a few landings a seed at "
-            "most; ConveyorSort as on v4 within the training seeds' swing."
+            "most; ConveyorSort as on v4 within the training seeds' swing. On v7 (written "
+            "before its rerun, from 400 demonstrations a task): EC2C inpainting sorts 30-40/50 "
+            "(the sweep: 23/30 sorted) and is the best ConveyorSort row; Toss in inpainting "
+            "10-16/20 a seed (the sweep: 23/30), sync lower (its observed ceiling 37/50 "
+            "against 50/50); naive async between them."
         ),
         notes=(
             "The EC2C sync and inpainting rows are one checkpoint trained with committed "
@@ -282,7 +297,9 @@ def horizon_ablation(budget: Budget) -> Table:
             "T_obs 9 no better than 1 on the plug tasks (the history shortcut) and better on "
             "Weight Sorting, whose mass cue is the mismatch peak during the lift. On v5 "
             "(written before its rerun): both plug rows at the floor (0-3/60) at both "
-            "horizons; Weight Sorting as on v4."
+            "horizons; Weight Sorting as on v4. On v7 (written before its rerun): the plug "
+            "rows near the floor at both horizons (0-4/20 a seed); Weight Sorting T_obs 9 at "
+            "or above T_obs 1."
         ),
     )
 
@@ -343,7 +360,10 @@ def payload_generalization(budget: Budget) -> Table:
         _generalization_rows(budget, cells, PAYLOAD_PAPER),
         expected=(
             "EC2C above E2C on A -> B (the payload shows in the mismatch before the task "
-            "fails); trained on both, both I/Os recover. C2C like E2C."
+            "fails); trained on both, both I/Os recover. C2C like E2C. On v7 (written before "
+            "its rerun): as on v6 within the training seeds' swing: E2C and C2C 12-17/20 on "
+            "A -> A, EC2C below them (v6: 2-3/20 a seed, its grasp failing), A -> B near 0 for "
+            "E2C and EC2C."
         ),
         notes=(
             "The paper's subscripts are two visual scenes; the policies here see the task "
