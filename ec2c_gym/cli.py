@@ -190,7 +190,7 @@ def _add_train(sub: Any) -> None:
     tr.add_argument("--obs-history", type=_positive_int, default=1, help="T_obs, 20 Hz steps")
     tr.add_argument("--inpaint", action="store_true", help="train with the committed prefix")
     tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
-    _add_obs(tr, "beside the state: the task state, or the recording's cameras (not act)")
+    _add_obs(tr, "beside the state: the task state, or the recording's cameras")
     tr.add_argument(
         "--vision-backbone", default="conv", choices=("conv", "resnet18"), help="camera encoder"
     )
@@ -258,7 +258,7 @@ def _add_reproduce(sub: Any) -> None:
     rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per cell")
     rp.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion", "flow"))
     rp.add_argument("--quick", action="store_true", help="tiny data, steps and episodes")
-    _add_obs(rp, "policies read the task state, or the cameras (recorded with them; not act)")
+    _add_obs(rp, "policies read the task state, or the cameras (recorded with them)")
     rp.add_argument(
         "--episodes", type=_positive_int, default=None, help="ceilings: episodes a cell (50)"
     )

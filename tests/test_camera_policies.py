@@ -102,7 +102,7 @@ def test_the_resnet_option_builds_with_group_norm():
     assert enc(torch.rand(2, 3, 64, 64)).shape == (2, 32)
 
 
-@pytest.mark.parametrize("backbone", ["mlp", "flow", "diffusion"])
+@pytest.mark.parametrize("backbone", ["mlp", "act", "flow", "diffusion"])
 def test_train_and_evaluate_from_pixels(camera_data, tmp_path, backbone):
     """The policy reads the wrist camera and no task state; evaluation makes the env with that
     camera only, at the recording's size and rate."""
@@ -115,7 +115,7 @@ def test_train_and_evaluate_from_pixels(camera_data, tmp_path, backbone):
         obs="images",
         steps=6,
         eval_every=3,
-        inpaint=backbone != "mlp",
+        inpaint=backbone in ("flow", "diffusion"),
         progress=False,
     )
     assert result.steps == 6 and np.isfinite(result.best_val_loss)
@@ -125,10 +125,10 @@ def test_train_and_evaluate_from_pixels(camera_data, tmp_path, backbone):
     assert set(config["input_features"]) == {
         "observation.state",
         "observation.images.wrist",
-        *(["observation.command_prefix"] if backbone != "mlp" else []),
+        *(["observation.command_prefix"] if backbone in ("flow", "diffusion") else []),
     }
     assert spec.env_kwargs()["cameras"] == ("wrist",)
-    mode = "inpaint" if backbone != "mlp" else "sync"
+    mode = "inpaint" if backbone in ("flow", "diffusion") else "sync"
     summary = evaluate(out, episodes=1, mode=mode, progress=False)
     assert summary.success.n == 1
 
@@ -144,7 +144,7 @@ def test_a_camera_policy_refuses_an_observation_without_its_camera(camera_data, 
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [
-        (["--policy", "act"], "--obs images trains mlp, flow, diffusion, not act"),
+        (["--policy", "act", "--inpaint"], "inpainting is built into every backbone but ACT"),
         (["--vision-backbone", "vgg"], "invalid choice"),
     ],
 )
@@ -225,6 +225,35 @@ def test_diffusion_reads_the_cameras_through_the_chosen_encoder(camera_data):
     assert not isinstance(model.rgb_encoder, CameraEncoder)
     assert resnet.crop_shape == (29, 36) and resnet.use_group_norm
     assert any(isinstance(m, torch.nn.GroupNorm) for m in model.rgb_encoder.modules())
+
+
+def test_act_reads_the_cameras_through_the_project_trunk(camera_data):
+    """With cameras, ACT is ``vision_act``: LeRobot's ACT with its ResNet replaced by the chosen
+    trunk, the trunk trained at ACT's main rate, the frames left unnormalised for it."""
+    from ec2c_gym.policies.backbones import build_config, policy_class
+    from ec2c_gym.policies.vision import CameraTrunk
+    from ec2c_gym.policies.vision_act import VisionACTConfig
+
+    view = TrainingView(camera_data, "EC2C", 1, 30, step=3, cameras=("wrist",))
+    for trunk, norm in (("conv", torch.nn.ReLU), ("resnet18", torch.nn.GroupNorm)):
+        config = build_config("act", view, 1, 0, trunk)
+        assert config.type == "vision_act" and config.camera_trunk == trunk
+        assert config.optimizer_lr_backbone == config.optimizer_lr
+        assert config.normalization_mapping["VISUAL"].value == "IDENTITY"
+        policy = policy_class(config)(config)
+        backbone = policy.model.backbone.trunk
+        assert isinstance(backbone, CameraTrunk)
+        assert any(isinstance(m, norm) for m in backbone.modules())
+        assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in policy.modules())
+        policy.eval()
+        batch = {
+            "observation.state": torch.zeros(2, 14),
+            "observation.images.wrist": torch.rand(2, 3, *SIZE),
+        }
+        action = view.output_features["action"].shape[-1]
+        assert policy.predict_action_chunk(batch).shape == (2, 30, action)
+    with pytest.raises(ValueError, match="camera_trunk must be one of"):
+        VisionACTConfig(camera_trunk="vgg")
 
 
 def test_the_table_cells_script_runs_chosen_cells_on_the_study_cache(tmp_path):

@@ -4,7 +4,8 @@
   :class:`InpaintDiffusionPolicy` (``inpaint_diffusion``): LeRobot's Diffusion Policy with the
   paper's latency-adaptive inpainting; :class:`FlowChunkPolicy` (``flow_chunk``): conditional
   flow matching (pi0's objective) at a CPU size; LeRobot's ACT at a CPU size
-  (:mod:`.backbones`). Importing this package registers the three policy types with LeRobot,
+  (:mod:`.backbones`), as :class:`VisionACTPolicy` (``vision_act``) with cameras. Importing
+  this package registers the four policy types with LeRobot,
   so ``from_pretrained``, ``make_pre_post_processors`` and LeRobot's factories find them by
   name.
 * :func:`ec2c_gym.policies.train.train` (``ec2c-gym train``),
@@ -23,6 +24,8 @@ from ec2c_gym.policies.inpaint_diffusion.configuration_inpaint_diffusion import 
 )
 from ec2c_gym.policies.inpaint_diffusion.modeling_inpaint_diffusion import InpaintDiffusionPolicy
 from ec2c_gym.policies.spec import PolicySpec
+from ec2c_gym.policies.vision_act.configuration_vision_act import VisionACTConfig
+from ec2c_gym.policies.vision_act.modeling_vision_act import VisionACTPolicy
 
 __all__ = [
     "CheckpointPolicy",
@@ -33,5 +36,7 @@ __all__ = [
     "InpaintDiffusionConfig",
     "InpaintDiffusionPolicy",
     "PolicySpec",
+    "VisionACTConfig",
+    "VisionACTPolicy",
     "load_checkpoint",
 ]

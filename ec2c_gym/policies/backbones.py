@@ -2,8 +2,9 @@
 
 :data:`BACKBONES` are ``mlp`` (:class:`~ec2c_gym.policies.ChunkMLPPolicy`, 3 x 512 GELU, AdamW
 1e-3), ``act`` (LeRobot's ACT: dim 128, feed-forward 512, 2 encoder / 1 decoder layers, no VAE,
-no pretrained backbone), ``diffusion`` (:class:`~ec2c_gym.policies.InpaintDiffusionPolicy`:
-U-Net (64, 128, 256), DDIM 10 of 100 steps, Adam 1e-3) and ``flow``
+no pretrained backbone; with cameras :class:`~ec2c_gym.policies.VisionACTPolicy`),
+``diffusion`` (:class:`~ec2c_gym.policies.InpaintDiffusionPolicy`: U-Net (64, 128, 256), DDIM
+10 of 100 steps, Adam 1e-3) and ``flow``
 (:class:`~ec2c_gym.policies.FlowChunkPolicy`: flow matching, a residual MLP of 3 x 512, 10 Euler
 steps, AdamW 1e-3). :func:`build_config` makes a backbone's LeRobot config for a view's
 features (with the committed-prefix input when ``inpaint_k_max > 0``; default
@@ -20,9 +21,6 @@ from typing import Any
 
 #: Backbone names, in documentation order.
 BACKBONES = ("mlp", "act", "diffusion", "flow")
-#: The backbones that read cameras (``--obs images``) through :mod:`ec2c_gym.policies.vision`
-#: (ACT's image path is LeRobot's, through ResNet feature maps, and is not wired here).
-IMAGE_BACKBONES = ("mlp", "flow", "diffusion")
 #: Rows the executor runs per chunk (the paper's T_pred).
 T_PRED = 30
 #: Committed model steps drawn in training with inpainting (0.5 s at 20 Hz).
@@ -95,34 +93,47 @@ def build_config(
             **common,
         )
     if backbone == "act":
-        if inpaint_k_max > 0:
-            raise ValueError("inpainting is built into every backbone but ACT")
-        from lerobot.policies.act.configuration_act import ACTConfig
-
-        mean_std = NormalizationMode.MEAN_STD
-        return ACTConfig(
-            chunk_size=T_PRED,
-            n_action_steps=15,
-            dim_model=128,
-            dim_feedforward=512,
-            n_encoder_layers=2,
-            n_decoder_layers=1,
-            use_vae=False,
-            pretrained_backbone_weights=None,
-            normalization_mapping={
-                "VISUAL": mean_std,
-                "STATE": mean_std,
-                "ENV": mean_std,
-                "ACTION": mean_std,
-            },
-            **common,
-        )
+        return _act_config(inpaint_k_max, vision_backbone, common)
     raise ValueError(f"backbone must be one of {BACKBONES}, got {backbone!r}")
+
+
+def _act_config(inpaint_k_max: int, vision_backbone: str, common: dict[str, Any]) -> Any:
+    """LeRobot's ACT at the CPU size; with cameras, ``vision_act`` (the project's trunk,
+    trained from scratch at ACT's main learning rate, the frames scaled by the trunk)."""
+    from lerobot.configs.types import FeatureType, NormalizationMode
+    from lerobot.policies.act.configuration_act import ACTConfig
+
+    if inpaint_k_max > 0:
+        raise ValueError("inpainting is built into every backbone but ACT")
+    mean_std = NormalizationMode.MEAN_STD
+    norm = {"VISUAL": mean_std, "STATE": mean_std, "ENV": mean_std, "ACTION": mean_std}
+    size: dict[str, Any] = {
+        "chunk_size": T_PRED,
+        "n_action_steps": 15,
+        "dim_model": 128,
+        "dim_feedforward": 512,
+        "n_encoder_layers": 2,
+        "n_decoder_layers": 1,
+        "use_vae": False,
+        "pretrained_backbone_weights": None,
+    }
+    if not any(f.type is FeatureType.VISUAL for f in common["input_features"].values()):
+        return ACTConfig(normalization_mapping=norm, **size, **common)
+    from ec2c_gym.policies.vision_act.configuration_vision_act import VisionACTConfig
+
+    lr = VisionACTConfig.optimizer_lr
+    return VisionACTConfig(
+        camera_trunk=vision_backbone,
+        optimizer_lr_backbone=lr,
+        normalization_mapping={**norm, "VISUAL": NormalizationMode.IDENTITY},
+        **size,
+        **common,
+    )
 
 
 def policy_class(config: Any) -> Any:
     """The LeRobot policy class of ``config`` (LeRobot's factory; importing this package
-    registered ``chunk_mlp``, ``inpaint_diffusion`` and ``flow_chunk``)."""
+    registered ``chunk_mlp``, ``inpaint_diffusion``, ``flow_chunk`` and ``vision_act``)."""
     from lerobot.policies.factory import get_policy_class
 
     return get_policy_class(config.type)
@@ -130,7 +141,6 @@ def policy_class(config: Any) -> Any:
 
 __all__ = [
     "BACKBONES",
-    "IMAGE_BACKBONES",
     "INPAINT_K_MAX",
     "T_PRED",
     "build_config",

@@ -32,7 +32,6 @@ from ec2c_gym.datasets.record import load_episode_metadata
 from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, TrainingView
 from ec2c_gym.policies.backbones import (
     BACKBONES,
-    IMAGE_BACKBONES,
     INPAINT_K_MAX,
     T_PRED,
     build_config,
@@ -291,8 +290,6 @@ def train(
     if vision_backbone not in VISION_BACKBONES:
         raise TrainError(f"vision_backbone must be one of {', '.join(VISION_BACKBONES)}")
     if obs == "images":
-        if policy not in IMAGE_BACKBONES:
-            raise TrainError(f"--obs images trains {', '.join(IMAGE_BACKBONES)}, not {policy}")
         spec = replace(spec, **_camera_fields(dataset))
     settings = {
         **asdict(spec),

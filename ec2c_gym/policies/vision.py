@@ -1,4 +1,4 @@
-"""The camera encoders of the one-vector chunk policies (``chunk_mlp``, ``flow_chunk``).
+"""The camera encoders of the chunk policies (``chunk_mlp``, ``flow_chunk``, ``vision_act``).
 
 One encoder a camera; :class:`ImageFeatures` concatenates their outputs into the input vector.
 An encoder crops the frame ``(C, H, W)`` in [0, 1] to ``crop_ratio`` of its size (at random a
@@ -62,21 +62,17 @@ def _resnet18_trunk(channels: int) -> tuple[nn.Module, int]:
     return nn.Sequential(*list(net.children())[:-2]), 512
 
 
-class CameraEncoder(nn.Module):
-    """One camera: crop, trunk, spatial softmax, linear (see the module docstring)."""
+class CameraTrunk(nn.Module):
+    """One camera's crop and trunk: ``(B, C, H, W)`` in [0, 1] -> feature maps ``(B, channels,
+    h, w)`` (the maps ACT reads as tokens; :class:`CameraEncoder` pools them to keypoints)."""
 
-    def __init__(self, shape: tuple[int, ...], backbone: str, keypoints: int, crop: float):
+    def __init__(self, shape: tuple[int, ...], backbone: str, crop: float) -> None:
         super().__init__()
         if backbone not in VISION_BACKBONES:
             raise ValueError(f"vision_backbone must be one of {VISION_BACKBONES}, got {backbone!r}")
         c, h, w = (int(v) for v in shape)
         self.crop = (max(8, round(h * crop)), max(8, round(w * crop)))
-        trunk, width = (_conv_trunk if backbone == "conv" else _resnet18_trunk)(c)
-        self.trunk = trunk
-        self.keypoints = SpatialSoftmax(width, keypoints)
-        self.out = nn.Linear(2 * keypoints, 2 * keypoints)
-        self.width = 2 * keypoints
-        self.feature_dim = self.width  # the name LeRobot's Diffusion model reads
+        self.trunk, self.channels = (_conv_trunk if backbone == "conv" else _resnet18_trunk)(c)
 
     def _cropped(self, images: Tensor) -> Tensor:
         b, _, h, w = images.shape
@@ -94,8 +90,21 @@ class CameraEncoder(nn.Module):
         )
 
     def forward(self, images: Tensor) -> Tensor:
-        x = self._cropped(images) * 2.0 - 1.0
-        return self.out(self.keypoints(self.trunk(x)))
+        return self.trunk(self._cropped(images) * 2.0 - 1.0)
+
+
+class CameraEncoder(CameraTrunk):
+    """One camera: crop, trunk, spatial softmax, linear (see the module docstring)."""
+
+    def __init__(self, shape: tuple[int, ...], backbone: str, keypoints: int, crop: float):
+        super().__init__(shape, backbone, crop)
+        self.keypoints = SpatialSoftmax(self.channels, keypoints)
+        self.out = nn.Linear(2 * keypoints, 2 * keypoints)
+        self.width = 2 * keypoints
+        self.feature_dim = self.width  # the name LeRobot's Diffusion model reads
+
+    def forward(self, images: Tensor) -> Tensor:
+        return self.out(self.keypoints(super().forward(images)))
 
 
 def image_width(config: Any) -> int:
@@ -128,4 +137,11 @@ class ImageFeatures(nn.Module):
         )
 
 
-__all__ = ["VISION_BACKBONES", "CameraEncoder", "ImageFeatures", "SpatialSoftmax", "image_width"]
+__all__ = [
+    "VISION_BACKBONES",
+    "CameraEncoder",
+    "CameraTrunk",
+    "ImageFeatures",
+    "SpatialSoftmax",
+    "image_width",
+]

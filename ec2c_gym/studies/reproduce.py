@@ -142,10 +142,10 @@ def reproduce(
     (:mod:`ec2c_gym.studies.distributed`); the table is then read from the cache as locally.
 
     Raises:
-        ReproduceError: an unknown table or backbone, ``seeds`` < 1, ``obs`` images with a
-            backbone without a camera encoder (act), or a Ray that cannot be reached.
+        ReproduceError: an unknown table, backbone or ``obs``, ``seeds`` < 1, or a Ray that
+            cannot be reached.
     """
-    from ec2c_gym.policies.backbones import BACKBONES, IMAGE_BACKBONES
+    from ec2c_gym.policies.backbones import BACKBONES
 
     if name not in STUDIES:
         raise ReproduceError(f"table must be one of {', '.join(STUDIES)}, got {name!r}")
@@ -154,10 +154,6 @@ def reproduce(
     check_int("seeds", seeds, 1, error=ReproduceError)
     if obs not in OBS_INPUTS:
         raise ReproduceError(f"obs must be one of {', '.join(OBS_INPUTS)}, got {obs!r}")
-    if obs == "images" and backbone not in IMAGE_BACKBONES:
-        raise ReproduceError(
-            f"camera policies (--obs images) are {', '.join(IMAGE_BACKBONES)}, not {backbone}"
-        )
     if ray is not None:
         try:
             check(ray)
