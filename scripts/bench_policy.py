@@ -14,8 +14,8 @@ through LeRobot's delta-timestamp queries. The policy period at 20 Hz is 50 ms; 
 T_exec = 15 model steps leaves 750 ms for an asynchronous inference.
 
 With ``--obs images`` (a recording made with ``--cameras``) it times the camera policies
-instead: ``mlp``, ``flow`` and ``diffusion`` reading the cameras (no task state) through the
-CPU encoder, and ``mlp`` through the ResNet-18 option, from the frames decoded once (the frame
+instead: ``mlp``, ``act`` (``vision_act``), ``flow`` and ``diffusion`` reading the cameras (no
+task state) through the CPU trunk, and ``mlp`` through the ResNet-18 option, from the frames decoded once (the frame
 cache's build time is printed).
 
     python scripts/bench_policy.py --dataset data/conveyor [--only mlp,flow]
@@ -112,7 +112,13 @@ def main() -> None:
         ("stock ACT", False),
     ]
     if images:
-        cells = [("mlp", True), ("flow", True), ("diffusion", True), ("mlp resnet18", True)]
+        cells = [
+            ("mlp", True),
+            ("act", False),
+            ("flow", True),
+            ("diffusion", True),
+            ("mlp resnet18", True),
+        ]
     if args.only:
         chosen = set(args.only.split(","))
         cells = [c for c in cells if c[0] in chosen]
