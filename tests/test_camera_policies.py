@@ -243,6 +243,8 @@ def test_act_reads_the_cameras_through_the_project_trunk(camera_data):
         policy = policy_class(config)(config)
         backbone = policy.model.backbone.trunk
         assert isinstance(backbone, CameraTrunk)
+        maps = policy.model.backbone(torch.rand(2, 3, *SIZE))["feature_map"]
+        assert maps.shape[-2:] == (1, 2)  # LeRobot's ResNet grid of a 29 x 36 crop
         assert any(isinstance(m, norm) for m in backbone.modules())
         assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in policy.modules())
         policy.eval()

@@ -3,14 +3,17 @@
 The policy is LeRobot's ``ACTPolicy`` (its transformer, its loss, its chunk queue); only the two
 modules that read images are replaced: the backbone, whose ``{"feature_map": maps}`` output ACT
 flattens into one token a map cell, becomes a :class:`~ec2c_gym.policies.vision.CameraTrunk`
-(crop, [-1, 1], convolutions), and the 1 x 1 projection of the maps to ``dim_model`` takes the
-trunk's channels. ACT's optimizer gives the backbone ``optimizer_lr_backbone``; the trunk is
-trained from scratch, so :func:`~ec2c_gym.policies.backbones.build_config` sets it to
+(crop, [-1, 1], convolutions) whose maps are average-pooled to the grid LeRobot's ResNet gives
+on the same crop (a cell per 32 pixels, per 16 with ``replace_final_stride_with_dilation``:
+3 x 3 tokens for a 96 x 96 frame), and the 1 x 1 projection of the maps to ``dim_model`` takes
+the trunk's channels. ACT's optimizer gives the backbone ``optimizer_lr_backbone``; the trunk
+is trained from scratch, so :func:`~ec2c_gym.policies.backbones.build_config` sets it to
 ``optimizer_lr``.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from lerobot.policies.act.modeling_act import ACTPolicy
@@ -21,14 +24,15 @@ from ec2c_gym.policies.vision_act.configuration_vision_act import VisionACTConfi
 
 
 class FeatureMaps(nn.Module):
-    """A :class:`CameraTrunk` behind the interface of ACT's backbone."""
+    """A :class:`CameraTrunk` behind the interface of ACT's backbone, pooled to ``grid``."""
 
-    def __init__(self, trunk: CameraTrunk) -> None:
+    def __init__(self, trunk: CameraTrunk, grid: tuple[int, int]) -> None:
         super().__init__()
         self.trunk = trunk
+        self.pool = nn.AdaptiveAvgPool2d(grid)
 
     def forward(self, images: Tensor) -> dict[str, Tensor]:
-        return {"feature_map": self.trunk(images)}
+        return {"feature_map": self.pool(self.trunk(images))}
 
 
 class VisionACTPolicy(ACTPolicy):
@@ -43,7 +47,11 @@ class VisionACTPolicy(ACTPolicy):
         if config.image_features:
             shape = next(iter(config.image_features.values())).shape
             trunk = CameraTrunk(shape, config.camera_trunk, config.crop_ratio)
-            self.model.backbone = FeatureMaps(trunk)
+            # The token count of LeRobot's ACT at this frame size: the transformer's cost grows
+            # with it (121 tokens of the conv trunk's maps trained at 1 step/s, 9 at 6).
+            stride = 16 if config.replace_final_stride_with_dilation else 32
+            grid = (math.ceil(trunk.crop[0] / stride), math.ceil(trunk.crop[1] / stride))
+            self.model.backbone = FeatureMaps(trunk, grid)
             self.model.encoder_img_feat_input_proj = nn.Conv2d(
                 trunk.channels, config.dim_model, kernel_size=1
             )
