@@ -190,6 +190,11 @@ def _add_train(sub: Any) -> None:
     tr.add_argument("--obs-history", type=_positive_int, default=1, help="T_obs, 20 Hz steps")
     tr.add_argument("--inpaint", action="store_true", help="train with the committed prefix")
     tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
+    tr.add_argument(
+        "--shared-pose-stats",
+        action="store_true",
+        help="normalise E and C with their pooled statistics (docs/policies.md)",
+    )
     _add_obs(tr, "beside the state: the task state, or the recording's cameras")
     tr.add_argument(
         "--vision-backbone", default="conv", choices=("conv", "resnet18"), help="camera encoder"
@@ -345,6 +350,7 @@ def _train(parser: _Parser, args: argparse.Namespace) -> int:
             obs_history=args.obs_history,
             inpaint=args.inpaint,
             row_stats=args.row_stats,
+            shared_pose_stats=args.shared_pose_stats,
             steps=args.steps,
             seed=args.seed,
             batch_size=args.batch,

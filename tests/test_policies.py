@@ -61,6 +61,29 @@ def test_the_tensorised_path_equals_lerobot_items(data, io, options):
     assert batch["action_is_pad"].any() and batch["observation.state_is_pad"].any()
 
 
+def test_shared_pose_statistics_are_e_and_c_pooled_for_every_io(data):
+    """With ``shared_pose_stats`` E and C get one scale: the moments of the E and C samples
+    pooled, so the constant commanded roll is scaled by E's spread, not by the floor."""
+    import pandas as pd
+
+    frames = pd.concat(pd.read_parquet(f) for f in sorted((data / "data").rglob("*.parquet")))
+    e = np.stack(frames["observation.execution"].to_numpy())
+    c = np.stack(frames["observation.command"].to_numpy())
+    both = np.concatenate([e, c])
+    view = TrainingView(data, "EC2C", 2, 5, step=3, flatten_history=True, shared_pose_stats=True)
+    state = view.stats["observation.state"]
+    np.testing.assert_allclose(state["mean"][:7], both.mean(0), atol=1e-5)
+    np.testing.assert_allclose(state["std"][:7], both.std(0), rtol=1e-3, atol=1e-6)
+    np.testing.assert_array_equal(state["mean"][:7], state["mean"][7:14])  # E and C alike
+    np.testing.assert_array_equal(state["min"][7:14], both.min(0).astype(np.float32))
+    own_c = TrainingView(data, "EC2C", 1, 5).stats["observation.state"]["std"][3 + 7]
+    assert own_c == pytest.approx(1e-3)  # C's roll alone: constant, so the floor
+    assert state["std"][3 + 7] >= e[:, 3].std() / np.sqrt(2) > own_c  # pooled: E's spread
+    for io in ("E2E", "E2C", "C2C"):
+        own = TrainingView(data, io, 1, 5, shared_pose_stats=True).stats["observation.state"]
+        np.testing.assert_array_equal(own["std"], state["std"][:7])
+
+
 def test_view_statistics_are_floored_tiled_and_include_the_task_state(data):
     view = TrainingView(data, "EC2C", 4, 5, step=3, environment_state=True, flatten_history=True)
     state = view.stats["observation.state"]
@@ -322,10 +345,13 @@ def test_bad_training_and_evaluation_arguments(data, tmp_path):
         evaluate(tmp_path)
     cli = [sys.executable, "-m", "ec2c_gym.cli"]
     rows = ["train", "--dataset", str(data), "--io", "EC2C", "--policy", "diffusion"]
-    rows += ["--row-stats", "--steps", "2", "--eval-every", "1", "--out", str(tmp_path / "r")]
-    proc = subprocess.run(cli + rows, capture_output=True, text=True)
+    rows += ["--row-stats", "--shared-pose-stats", "--steps", "2", "--eval-every", "1"]
+    proc = subprocess.run(
+        [*cli, *rows, "--out", str(tmp_path / "r")], capture_output=True, text=True
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert json.loads((tmp_path / "r" / "train_settings.json").read_text())["row_stats"]
+    settings = json.loads((tmp_path / "r" / "train_settings.json").read_text())
+    assert settings["row_stats"] and settings["shared_pose_stats"]
     for args in (
         ["train", "--dataset", str(tmp_path / "nothing"), "--io", "EC2C", "--out", "x"],
         ["train", "--dataset", str(data), "--io", "EC2C", "--steps", "0", "--out", "x"],

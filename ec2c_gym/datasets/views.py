@@ -56,6 +56,8 @@ ANCHORS = {
 OBS_MODES = {"E2E": "E", "E2C": "E", "EC2C": "EC", "C2C": "C"}
 
 STATE, ENV_STATE, ACTION = "observation.state", "observation.environment_state", "action"
+#: The recorded E and C columns (each a pose and a gripper width per arm).
+POSE_KEYS = ("observation.execution", "observation.command")
 
 
 def _lerobot() -> Any:
@@ -73,6 +75,22 @@ def _lerobot() -> Any:
 
 def _moments(x: np.ndarray) -> dict[str, np.ndarray]:
     return {"mean": x.mean(0), "std": x.std(0), "min": x.min(0), "max": x.max(0)}
+
+
+def _shared_pose(stats: dict[str, Any], source: str) -> dict[str, np.ndarray]:
+    """E's and C's statistics pooled (equal counts: one of each a frame), laid out as ``source``
+    (E then C for ``observation.state``): one scale for the one physical quantity, a pose."""
+    e, c = ({k: np.asarray(v, np.float64) for k, v in stats[key].items()} for key in POSE_KEYS)
+    mean = (e["mean"] + c["mean"]) / 2
+    var = (e["std"] ** 2 + c["std"] ** 2) / 2 + ((e["mean"] - c["mean"]) / 2) ** 2
+    pooled = {
+        "mean": mean,
+        "std": np.sqrt(var),
+        "min": np.minimum(e["min"], c["min"]),
+        "max": np.maximum(e["max"], c["max"]),
+    }
+    reps = 2 if source == STATE else 1
+    return {k: np.tile(v, reps) for k, v in pooled.items()}
 
 
 def _stats(raw: dict[str, Any], floor: float, tile: int) -> dict[str, np.ndarray]:
@@ -106,6 +124,11 @@ class TrainingView:
             a normalised error costs the near rows, which run first, less.
         episodes: Only these episode indices (LeRobot's ``episodes``).
         std_floor: The smallest std of the normalisation statistics.
+        shared_pose_stats: Normalise the state with E's and C's statistics pooled, the same
+            for both, instead of each column's own: a command held nearly constant in the
+            demonstrations (the Wipe pad's orientation: std 1e-4 rad) would otherwise be
+            scaled by the floor, and a policy that feeds its own commands back (EC2C) reads
+            a small error in them as many standard deviations.
         video_backend: LeRobot's decoder (``"pyav"``).
 
     Raises:
@@ -128,6 +151,7 @@ class TrainingView:
         row_stats: bool = False,
         episodes: list[int] | None = None,
         std_floor: float = 1e-3,
+        shared_pose_stats: bool = False,
         video_backend: str = "pyav",
         cache_frames: bool = False,
     ) -> None:
@@ -186,8 +210,14 @@ class TrainingView:
         tile = obs_history if self.flatten_history else 1
         self.input_features = {STATE: PolicyFeature(FeatureType.STATE, (d * tile,))}
         stats = meta.stats
+        self.shared_pose_stats = bool(shared_pose_stats)
+        state_stats = (
+            _shared_pose(stats, self.state_source)
+            if self.shared_pose_stats
+            else stats[self.state_source]
+        )
         self.stats = {
-            STATE: _stats(stats[self.state_source], std_floor, tile),
+            STATE: _stats(state_stats, std_floor, tile),
             ACTION: _stats(stats[self.target_source], std_floor, 1),
         }
         if self.environment_state:

@@ -255,6 +255,7 @@ def train(
     inpaint: bool = False,
     relative_targets: bool = True,
     row_stats: bool = False,
+    shared_pose_stats: bool = False,
     steps: int | None = None,
     seed: int = 0,
     batch_size: int = 64,
@@ -301,6 +302,7 @@ def train(
         "eval_every": eval_every,
         "patience": patience,
         "row_stats": bool(row_stats),
+        **({"shared_pose_stats": True} if shared_pose_stats else {}),
         "vision_backbone": vision_backbone if spec.cameras else None,
     }
     _check_out(out, settings, resume)
@@ -316,6 +318,7 @@ def train(
         flatten_history=spec.flatten_history,
         relative_targets=spec.relative_targets,
         row_stats=row_stats,
+        shared_pose_stats=shared_pose_stats,
         cache_frames=True,
     )
     run = _Run(spec, view, seed, val_fraction, patience, vision_backbone)
