@@ -192,8 +192,9 @@ def _add_train(sub: Any) -> None:
     tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
     tr.add_argument(
         "--shared-pose-stats",
-        action="store_true",
-        help="normalise E and C with their pooled statistics (docs/policies.md)",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="normalise E and C by their pooled statistics, or each by its own (docs/policies.md)",
     )
     _add_obs(tr, "beside the state: the task state, or the recording's cameras")
     tr.add_argument(

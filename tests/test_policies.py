@@ -70,13 +70,14 @@ def test_shared_pose_statistics_are_e_and_c_pooled_for_every_io(data):
     e = np.stack(frames["observation.execution"].to_numpy())
     c = np.stack(frames["observation.command"].to_numpy())
     both = np.concatenate([e, c])
-    view = TrainingView(data, "EC2C", 2, 5, step=3, flatten_history=True, shared_pose_stats=True)
+    view = TrainingView(data, "EC2C", 2, 5, step=3, flatten_history=True)  # the default
     state = view.stats["observation.state"]
     np.testing.assert_allclose(state["mean"][:7], both.mean(0), atol=1e-5)
     np.testing.assert_allclose(state["std"][:7], both.std(0), rtol=1e-3, atol=1e-6)
     np.testing.assert_array_equal(state["mean"][:7], state["mean"][7:14])  # E and C alike
     np.testing.assert_array_equal(state["min"][7:14], both.min(0).astype(np.float32))
-    own_c = TrainingView(data, "EC2C", 1, 5).stats["observation.state"]["std"][3 + 7]
+    own = TrainingView(data, "EC2C", 1, 5, shared_pose_stats=False).stats["observation.state"]
+    own_c = own["std"][3 + 7]
     assert own_c == pytest.approx(1e-3)  # C's roll alone: constant, so the floor
     assert state["std"][3 + 7] >= e[:, 3].std() / np.sqrt(2) > own_c  # pooled: E's spread
     for io in ("E2E", "E2C", "C2C"):
@@ -345,13 +346,13 @@ def test_bad_training_and_evaluation_arguments(data, tmp_path):
         evaluate(tmp_path)
     cli = [sys.executable, "-m", "ec2c_gym.cli"]
     rows = ["train", "--dataset", str(data), "--io", "EC2C", "--policy", "diffusion"]
-    rows += ["--row-stats", "--shared-pose-stats", "--steps", "2", "--eval-every", "1"]
+    rows += ["--row-stats", "--no-shared-pose-stats", "--steps", "2", "--eval-every", "1"]
     proc = subprocess.run(
         [*cli, *rows, "--out", str(tmp_path / "r")], capture_output=True, text=True
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     settings = json.loads((tmp_path / "r" / "train_settings.json").read_text())
-    assert settings["row_stats"] and settings["shared_pose_stats"]
+    assert settings["row_stats"] and settings["shared_pose_stats"] is False
     for args in (
         ["train", "--dataset", str(tmp_path / "nothing"), "--io", "EC2C", "--out", "x"],
         ["train", "--dataset", str(data), "--io", "EC2C", "--steps", "0", "--out", "x"],

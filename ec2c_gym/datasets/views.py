@@ -125,10 +125,10 @@ class TrainingView:
         episodes: Only these episode indices (LeRobot's ``episodes``).
         std_floor: The smallest std of the normalisation statistics.
         shared_pose_stats: Normalise the state with E's and C's statistics pooled, the same
-            for both, instead of each column's own: a command held nearly constant in the
-            demonstrations (the Wipe pad's orientation: std 1e-4 rad) would otherwise be
-            scaled by the floor, and a policy that feeds its own commands back (EC2C) reads
-            a small error in them as many standard deviations.
+            for both (the default), rather than each column's own: a command held nearly
+            constant in the demonstrations (the Wipe pad's orientation: std 1e-4 rad) is
+            otherwise scaled by the floor, and a policy that feeds its own commands back
+            (EC2C) reads a small error in them as many standard deviations.
         video_backend: LeRobot's decoder (``"pyav"``).
 
     Raises:
@@ -151,7 +151,7 @@ class TrainingView:
         row_stats: bool = False,
         episodes: list[int] | None = None,
         std_floor: float = 1e-3,
-        shared_pose_stats: bool = False,
+        shared_pose_stats: bool = True,
         video_backend: str = "pyav",
         cache_frames: bool = False,
     ) -> None:

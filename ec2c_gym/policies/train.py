@@ -255,7 +255,7 @@ def train(
     inpaint: bool = False,
     relative_targets: bool = True,
     row_stats: bool = False,
-    shared_pose_stats: bool = False,
+    shared_pose_stats: bool = True,
     steps: int | None = None,
     seed: int = 0,
     batch_size: int = 64,
@@ -302,7 +302,7 @@ def train(
         "eval_every": eval_every,
         "patience": patience,
         "row_stats": bool(row_stats),
-        **({"shared_pose_stats": True} if shared_pose_stats else {}),
+        "shared_pose_stats": bool(shared_pose_stats),
         "vision_backbone": vision_backbone if spec.cameras else None,
     }
     _check_out(out, settings, resume)

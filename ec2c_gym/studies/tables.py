@@ -183,7 +183,12 @@ def main_results(budget: Budget) -> Table:
             "a seed and EC2C well below them (23/60 at variation 1 in the sweep), the opposite "
             "of the paper's; the plugs still near the floor for every I/O (PlugClear 0-4/20 a "
             "seed from 200 demonstrations, PlugBlind 0-2/20: the sweep's 5/30 and 2/30 in "
-            "inpainting, against observed chunked sync ceilings of 26/50 and 23/50)."
+            "inpainting, against observed chunked sync ceilings of 26/50 and 23/50). With E and C "
+            "normalised by their pooled statistics (the training default since that run; "
+            "written before its rerun, after a 3-seed pilot on Wipe): Wipe strict EC2C "
+            "18-20/20 a seed, like E2C and C2C; the plugs and the Microwave as with each "
+            "column's own statistics within the seeds' swing (the plug policies' inputs had "
+            "stayed within 3 standard deviations)."
         ),
         notes=(
             "Each Microwave stage is scored from where the scripted operator begins it "
