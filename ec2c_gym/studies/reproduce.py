@@ -5,7 +5,8 @@ tables and sweeps) for each training seed, does every cell's work through the
 :class:`~ec2c_gym.studies.cells.Cache` (record, train, evaluate; each piece once, cached by its
 settings, so a second run only reads results), then writes ``<out>/<table>.md`` (ours beside
 the paper's), ``<out>/<table>.json`` (every cell's numbers per seed) and ``<out>/<table>.png``
-(:mod:`.figures`). A count cell reads ``k/n [low, high]`` with its Wilson 95 % interval for one
+(:mod:`.figures`); with the tasks' ceilings in ``<out>/ceilings.json`` a row under the table
+shows them. A count cell reads ``k/n [low, high]`` with its Wilson 95 % interval for one
 training seed; over several seeds the mean ± sd of the per-seed counts, each seed's count, and
 the count pooled over the seeds with its Wilson interval (the one to compare for a conditional
 cell, whose denominators differ between seeds). A value cell (jerk, jumps) gives the mean over
@@ -95,7 +96,32 @@ def _format(cell: Cell, summaries: list[dict[str, Any]]) -> tuple[str, dict[str,
     return text, {"values": values}
 
 
-def _markdown(table: Table, texts: list[list[str]], seeds: int, budget: Budget, seconds: float):
+def _ceilings_row(table: Table, out: Path) -> str | None:
+    """The row of the nominal tasks' ceilings under ``table`` (DESIGN's rule: every learned
+    table beside them), from ``<out>/ceilings.json`` (``reproduce ceilings``), else None: per
+    column, the observation-only operator at 60 Hz and through the column's chunked mode."""
+    path = out / "ceilings.json"
+    if not path.is_file():
+        return None
+    cells = json.loads(path.read_text())["cells"]
+    found = {(c["row"], c["column"]): c["text"].split(" ")[0] for c in cells}
+    shown = []
+    for cell in table.rows[0].cells:
+        env_id, mode = cell.trial.policy.demos.env_id, cell.trial.mode
+        closed = found.get((env_id, "observed 60 Hz"), "-")
+        shown.append(f"{closed} · {found.get((env_id, f'observed chunked {mode}'), '-')}")
+    label = "ceiling (observed operator: 60 Hz · chunked, the column's mode)"
+    return f"| {label} | " + " | ".join(shown) + " |"
+
+
+def _markdown(
+    table: Table,
+    texts: list[list[str]],
+    seeds: int,
+    budget: Budget,
+    seconds: float,
+    ceilings: str | None = None,
+) -> str:
     header = "| | " + " | ".join(table.columns) + " |"
     lines = [
         f"## {table.name}: {table.title}",
@@ -116,6 +142,8 @@ def _markdown(table: Table, texts: list[list[str]], seeds: int, budget: Budget, 
             f"{t} ({c.paper})" if c.paper else t for t, c in zip(row_texts, row.cells, strict=True)
         ]
         lines.append(f"| {row.label} | " + " | ".join(shown) + " |")
+    if ceilings is not None:
+        lines.append(ceilings)
     lines += ["", f"Expected before the run: {table.expected}"]
     if table.notes:
         lines += ["", f"Notes: {table.notes}"]
@@ -191,8 +219,9 @@ def reproduce(
             column = tables[0].columns[c]
             cells.append({"row": row.label, "column": column, "text": text, **numbers})
         texts.append(row_texts)
-    markdown = _markdown(tables[0], texts, seeds, budget, seconds)
     out.mkdir(parents=True, exist_ok=True)
+    ceilings = _ceilings_row(tables[0], out)
+    markdown = _markdown(tables[0], texts, seeds, budget, seconds, ceilings)
     (out / f"{name}.md").write_text(markdown)
     timing = {k: getattr(cache.timings, k) for k in ("record", "train", "evaluate")}
     record = {
