@@ -267,7 +267,9 @@ def dynamic_tasks(budget: Budget) -> Table:
             "before its rerun, from 400 demonstrations a task): EC2C inpainting sorts 30-40/50 "
             "(the sweep: 23/30 sorted) and is the best ConveyorSort row; Toss in inpainting "
             "10-16/20 a seed (the sweep: 23/30), sync lower (its observed ceiling 37/50 "
-            "against 50/50); naive async between them."
+            "against 50/50); naive async between them. Trained with E and C's pooled "
+            "statistics (the default since main_results' rerun): EC2C's rows at or above "
+            "those figures, since the pooling removes the loop that undid it on Wipe."
         ),
         notes=(
             "The EC2C sync and inpainting rows are one checkpoint trained with committed "
