@@ -61,9 +61,10 @@ def test_the_tensorised_path_equals_lerobot_items(data, io, options):
     assert batch["action_is_pad"].any() and batch["observation.state_is_pad"].any()
 
 
-def test_shared_pose_statistics_are_e_and_c_pooled_for_every_io(data):
-    """With ``shared_pose_stats`` E and C get one scale: the moments of the E and C samples
-    pooled, so the constant commanded roll is scaled by E's spread, not by the floor."""
+def test_shared_pose_statistics_pool_e_and_c_where_both_are_read(data):
+    """With ``shared_pose_stats`` EC2C's E and C get one scale: the moments of the E and C
+    samples pooled, so the constant commanded roll is scaled by E's spread, not by the floor;
+    an I/O that reads one column keeps its own."""
     import pandas as pd
 
     frames = pd.concat(pd.read_parquet(f) for f in sorted((data / "data").rglob("*.parquet")))
@@ -80,9 +81,9 @@ def test_shared_pose_statistics_are_e_and_c_pooled_for_every_io(data):
     own_c = own["std"][3 + 7]
     assert own_c == pytest.approx(1e-3)  # C's roll alone: constant, so the floor
     assert state["std"][3 + 7] >= e[:, 3].std() / np.sqrt(2) > own_c  # pooled: E's spread
-    for io in ("E2E", "E2C", "C2C"):
-        own = TrainingView(data, io, 1, 5, shared_pose_stats=True).stats["observation.state"]
-        np.testing.assert_array_equal(own["std"], state["std"][:7])
+    for io, column in (("E2E", e), ("E2C", e), ("C2C", c)):  # one column read: its own
+        one = TrainingView(data, io, 1, 5).stats["observation.state"]
+        np.testing.assert_allclose(one["mean"], column.mean(0), atol=1e-5)
 
 
 def test_view_statistics_are_floored_tiled_and_include_the_task_state(data):

@@ -77,9 +77,9 @@ def _moments(x: np.ndarray) -> dict[str, np.ndarray]:
     return {"mean": x.mean(0), "std": x.std(0), "min": x.min(0), "max": x.max(0)}
 
 
-def _shared_pose(stats: dict[str, Any], source: str) -> dict[str, np.ndarray]:
-    """E's and C's statistics pooled (equal counts: one of each a frame), laid out as ``source``
-    (E then C for ``observation.state``): one scale for the one physical quantity, a pose."""
+def _shared_pose(stats: dict[str, Any]) -> dict[str, np.ndarray]:
+    """E's and C's statistics pooled (equal counts: one of each a frame), laid out as the EC
+    state (E then C): one scale for the one physical quantity whose difference EC2C reads."""
     e, c = ({k: np.asarray(v, np.float64) for k, v in stats[key].items()} for key in POSE_KEYS)
     mean = (e["mean"] + c["mean"]) / 2
     var = (e["std"] ** 2 + c["std"] ** 2) / 2 + ((e["mean"] - c["mean"]) / 2) ** 2
@@ -89,8 +89,7 @@ def _shared_pose(stats: dict[str, Any], source: str) -> dict[str, np.ndarray]:
         "min": np.minimum(e["min"], c["min"]),
         "max": np.maximum(e["max"], c["max"]),
     }
-    reps = 2 if source == STATE else 1
-    return {k: np.tile(v, reps) for k, v in pooled.items()}
+    return {k: np.tile(v, 2) for k, v in pooled.items()}
 
 
 def _stats(raw: dict[str, Any], floor: float, tile: int) -> dict[str, np.ndarray]:
@@ -124,11 +123,12 @@ class TrainingView:
             a normalised error costs the near rows, which run first, less.
         episodes: Only these episode indices (LeRobot's ``episodes``).
         std_floor: The smallest std of the normalisation statistics.
-        shared_pose_stats: Normalise the state with E's and C's statistics pooled, the same
-            for both (the default), rather than each column's own: a command held nearly
-            constant in the demonstrations (the Wipe pad's orientation: std 1e-4 rad) is
-            otherwise scaled by the floor, and a policy that feeds its own commands back
-            (EC2C) reads a small error in them as many standard deviations.
+        shared_pose_stats: For an I/O that reads both E and C (EC2C), normalise both by
+            their pooled statistics (the default), rather than each by its own: a command held
+            nearly constant in the demonstrations (the Wipe pad's orientation: std 1e-4 rad) is
+            otherwise scaled by the floor, and EC2C, which predicts its commands relative to
+            E_t and reads them back, takes a small error in them for many standard
+            deviations. An I/O that reads one column keeps that column's statistics.
         video_backend: LeRobot's decoder (``"pyav"``).
 
     Raises:
@@ -211,9 +211,10 @@ class TrainingView:
         self.input_features = {STATE: PolicyFeature(FeatureType.STATE, (d * tile,))}
         stats = meta.stats
         self.shared_pose_stats = bool(shared_pose_stats)
+        reads_both = self.state_source == STATE
         state_stats = (
-            _shared_pose(stats, self.state_source)
-            if self.shared_pose_stats
+            _shared_pose(stats)
+            if self.shared_pose_stats and reads_both
             else stats[self.state_source]
         )
         self.stats = {

@@ -196,7 +196,8 @@ def main_results(budget: Budget) -> Table:
             "demonstrations come from PlugBlindOperator: it aims at the policy's estimate, "
             "feels the jam on the faceplate in the mismatch and re-aims from where the holes "
             "show (until v5's rerun: it corrected with a side view, as the paper's operators "
-            "did)."
+            "did). Since v7's rerun EC2C normalises E and C by their pooled statistics; the "
+            "I/Os that read one column keep its own (docs/policies.md)."
         ),
     )  # fmt: skip
 
