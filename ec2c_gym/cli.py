@@ -194,7 +194,7 @@ def _add_train(sub: Any) -> None:
         "--shared-pose-stats",
         action=argparse.BooleanOptionalAction,
         default=True,
-        help="normalise E and C by their pooled statistics, or each by its own (docs/policies.md)",
+        help="EC2C: E and C normalised by their pooled statistics, or each by its own",
     )
     _add_obs(tr, "beside the state: the task state, or the recording's cameras")
     tr.add_argument(
