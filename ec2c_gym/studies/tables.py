@@ -345,7 +345,9 @@ def latency_results(budget: Budget) -> Table:
         expected=(
             "Inpainting's success falls less with latency than naive async's, and its switch "
             "jump stays smaller as latency grows; the first switch carries the largest jump "
-            "for naive async (as with the planner)."
+            "for naive async (as with the planner). On v7 (written before its rerun: 400 "
+            "demonstrations, EC2C with E and C's pooled statistics): the same ordering, "
+            "success at 0.1 s near the dynamic table's EC2C sort rates."
         ),
     )
 
