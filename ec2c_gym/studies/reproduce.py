@@ -106,11 +106,19 @@ def _ceilings_row(table: Table, out: Path) -> str | None:
     cells = json.loads(path.read_text())["cells"]
     found = {(c["row"], c["column"]): c["text"].split(" ")[0] for c in cells}
     shown = []
-    for cell in table.rows[0].cells:
-        env_id, mode = cell.trial.policy.demos.env_id, cell.trial.mode
+    for c, cell in enumerate(table.rows[0].cells):
+        env_id = cell.trial.policy.demos.env_id
+        chunked = {}  # the column's chunked modes that have a ceiling, in row order
+        for row in table.rows:
+            mode = row.cells[c].trial.mode
+            if (env_id, f"observed chunked {mode}") in found:
+                chunked[mode] = found[(env_id, f"observed chunked {mode}")]
         closed = found.get((env_id, "observed 60 Hz"), "-")
-        shown.append(f"{closed} · {found.get((env_id, f'observed chunked {mode}'), '-')}")
-    label = "ceiling (observed operator: 60 Hz · chunked, the column's mode)"
+        if len(chunked) == 1:
+            shown.append(f"{closed} · {next(iter(chunked.values()))}")
+        else:
+            shown.append(" · ".join([closed, *(f"{m} {v}" for m, v in chunked.items())]))
+    label = "ceiling (observed operator: 60 Hz · chunked, the column's modes)"
     return f"| {label} | " + " | ".join(shown) + " |"
 
 
