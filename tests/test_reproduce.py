@@ -130,7 +130,7 @@ def test_a_second_run_only_reads_the_cache(quick_all):
 
 def test_the_tasks_ceilings_are_shown_under_a_table_when_measured(quick_all, tmp_path):
     """With ``<out>/ceilings.json`` (``reproduce ceilings``) a row under the table gives, per
-    column, the observed operator's 60 Hz and chunked ceilings of that column's task and mode."""
+    column, the observed operator's 60 Hz and chunked ceilings of each task and mode in it."""
     import shutil
 
     from ec2c_gym.studies import reproduce
@@ -138,18 +138,23 @@ def test_the_tasks_ceilings_are_shown_under_a_table_when_measured(quick_all, tmp
     _, _, out, _ = quick_all
     copy = tmp_path / "out"
     shutil.copytree(out, copy)
-    table = TABLES["horizon_ablation"](Budget(quick=True))
-    env_ids = {c.trial.policy.demos.env_id for c in table.rows[0].cells}
-    assert len(env_ids) == 1
-    (env_id,) = env_ids
     cells = [
-        {"row": env_id, "column": "observed 60 Hz", "text": "47/50 [0.84, 0.98]"},
-        {"row": env_id, "column": "observed chunked sync", "text": "26/50 [0.39, 0.65]"},
+        {"row": "EC2C-PlugClear-v7", "column": "observed 60 Hz", "text": "47/50 [0.84, 0.98]"},
+        {"row": "EC2C-PlugClear-v7", "column": "observed chunked sync", "text": "26/50 [0, 1]"},
+        {"row": "EC2C-PlugBlind-v7", "column": "observed 60 Hz", "text": "45/50 [0, 1]"},
+        {"row": "EC2C-PlugBlind-v7", "column": "observed chunked sync", "text": "23/50 [0, 1]"},
+        {
+            "row": "EC2C-ConveyorSort-v7",
+            "column": "observed chunked inpaint",
+            "text": "4/50 [0, 1]",
+        },
     ]
     (copy / "ceilings.json").write_text(json.dumps({"cells": cells}))
     result = reproduce("horizon_ablation", copy, quick=True, progress=False)
     assert result.markdown.count("| ceiling (observed operator") == 1
-    assert "| 47/50 · 26/50 | 47/50 · 26/50 |" in result.markdown
+    # Its rows are tasks: each column names them, with the mode their rows run.
+    per_column = "PlugClear 47/50 · 26/50; PlugBlind 45/50 · 23/50; ConveyorSort - · 4/50"
+    assert f"| {per_column} | {per_column} |" in result.markdown
     assert "ceiling" not in (out / "horizon_ablation.md").read_text()
 
 

@@ -29,7 +29,7 @@ from ec2c_gym.cluster import ClusterError, check
 from ec2c_gym.datasets.views import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.config import check_int
-from ec2c_gym.studies.cells import Cache
+from ec2c_gym.studies.cells import Cache, short_name
 from ec2c_gym.studies.distributed import run_on_ray
 from ec2c_gym.studies.figures import plot
 from ec2c_gym.studies.sweeps import SWEEPS
@@ -99,25 +99,31 @@ def _format(cell: Cell, summaries: list[dict[str, Any]]) -> tuple[str, dict[str,
 def _ceilings_row(table: Table, out: Path) -> str | None:
     """The row of the nominal tasks' ceilings under ``table`` (DESIGN's rule: every learned
     table beside them), from ``<out>/ceilings.json`` (``reproduce ceilings``), else None: per
-    column, the observation-only operator at 60 Hz and through the column's chunked mode."""
+    column and task, the observation-only operator at 60 Hz and through each chunked mode the
+    column's rows use (the task named where a column holds several)."""
     path = out / "ceilings.json"
     if not path.is_file():
         return None
     cells = json.loads(path.read_text())["cells"]
     found = {(c["row"], c["column"]): c["text"].split(" ")[0] for c in cells}
     shown = []
-    for c, cell in enumerate(table.rows[0].cells):
-        env_id = cell.trial.policy.demos.env_id
-        chunked = {}  # the column's chunked modes that have a ceiling, in row order
+    for c in range(len(table.columns)):
+        modes: dict[str, dict[str, str]] = {}  # task -> its chunked modes here, in row order
         for row in table.rows:
-            mode = row.cells[c].trial.mode
-            if (env_id, f"observed chunked {mode}") in found:
-                chunked[mode] = found[(env_id, f"observed chunked {mode}")]
-        closed = found.get((env_id, "observed 60 Hz"), "-")
-        if len(chunked) == 1:
-            shown.append(f"{closed} · {next(iter(chunked.values()))}")
-        else:
-            shown.append(" · ".join([closed, *(f"{m} {v}" for m, v in chunked.items())]))
+            trial = row.cells[c].trial
+            env_id, column = trial.policy.demos.env_id, f"observed chunked {trial.mode}"
+            modes.setdefault(env_id, {})
+            if (env_id, column) in found:
+                modes[env_id][trial.mode] = found[(env_id, column)]
+        parts = []
+        for env_id, chunked in modes.items():
+            closed = found.get((env_id, "observed 60 Hz"), "-")
+            if len(chunked) == 1:
+                text = f"{closed} · {next(iter(chunked.values()))}"
+            else:
+                text = " · ".join([closed, *(f"{m} {v}" for m, v in chunked.items())])
+            parts.append(text if len(modes) == 1 else f"{short_name(env_id)} {text}")
+        shown.append("; ".join(parts))
     label = "ceiling (observed operator: 60 Hz · chunked, the column's modes)"
     return f"| {label} | " + " | ".join(shown) + " |"
 
