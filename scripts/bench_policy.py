@@ -15,8 +15,8 @@ T_exec = 15 model steps leaves 750 ms for an asynchronous inference.
 
 With ``--obs images`` (a recording made with ``--cameras``) it times the camera policies
 instead: ``mlp``, ``act`` (``vision_act``), ``flow`` and ``diffusion`` reading the cameras (no
-task state) through the CPU trunk, and ``mlp`` through the ResNet-18 option, from the frames decoded once (the frame
-cache's build time is printed).
+task state) through the CPU trunk, and ``mlp`` through the ResNet-18 option, from the frames
+decoded once (the frame cache's build time is printed).
 
     python scripts/bench_policy.py --dataset data/conveyor [--only mlp,flow]
     python scripts/bench_policy.py --dataset data/plug_wrist --obs-history 1 --obs images
