@@ -121,10 +121,8 @@ def _act_config(inpaint_k_max: int, vision_backbone: str, common: dict[str, Any]
         return ACTConfig(normalization_mapping=norm, **size, **common)
     from ec2c_gym.policies.vision_act.configuration_vision_act import VisionACTConfig
 
-    lr = VisionACTConfig.optimizer_lr
     return VisionACTConfig(
         camera_trunk=vision_backbone,
-        optimizer_lr_backbone=lr,
         normalization_mapping={**norm, "VISUAL": NormalizationMode.IDENTITY},
         **size,
         **common,

@@ -28,10 +28,13 @@ class VisionACTConfig(ACTConfig):
             camera, as in LeRobot's ACT.
         crop_ratio: The share of each side a frame is cropped to (at random in training, the
             centre in evaluation).
+        optimizer_lr_backbone: The trunk's learning rate: ACT's main one (LeRobot gives its
+            pretrained ResNet a rate of its own; this trunk is trained from scratch).
     """
 
     camera_trunk: str = "conv"
     crop_ratio: float = 0.9
+    optimizer_lr_backbone: float = ACTConfig.optimizer_lr
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -7,8 +7,7 @@ flattens into one token a map cell, becomes a :class:`~ec2c_gym.policies.vision.
 on the same crop (a cell per 32 pixels, per 16 with ``replace_final_stride_with_dilation``:
 3 x 3 tokens for a 96 x 96 frame), and the 1 x 1 projection of the maps to ``dim_model`` takes
 the trunk's channels. ACT's optimizer gives the backbone ``optimizer_lr_backbone``; the trunk
-is trained from scratch, so :func:`~ec2c_gym.policies.backbones.build_config` sets it to
-``optimizer_lr``.
+is trained from scratch, so :class:`VisionACTConfig` defaults it to ACT's main rate.
 """
 
 from __future__ import annotations
