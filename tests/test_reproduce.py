@@ -331,3 +331,20 @@ def test_the_task_demos_sweep_nests_disjoint_recordings():
     small = _demos_up_to(full, "EC2C-Toss-v7", 100).parts
     assert small == _demos_up_to(full, "EC2C-Toss-v7", 800).parts[:2]
     assert _demos_up_to(Budget(quick=True), "EC2C-Toss-v7", 4).total == 4
+
+
+def test_a_sweeps_default_column_is_the_tables_cell():
+    """A keyword at the env's default (the env's own or its task's) leaves the demonstrations,
+    and so their cache entry, unchanged; any other value is kept."""
+    from ec2c_gym.envs.registry import entry
+    from ec2c_gym.studies.sweeps import sweep_contact_variation
+
+    full = Budget()
+    assert entry("EC2C-Wipe-v7").keyword_defaults()["erase_force"] == 10.0
+    assert full.demos("EC2C-Wipe-v7", erase_force=10.0, contact_variation=1.0) == full.demos(
+        "EC2C-Wipe-v7"
+    )
+    assert dict(full.demos("EC2C-Wipe-v7", erase_force=8.0).env_kwargs) == {"erase_force": 8.0}
+    table = sweep_contact_variation(full)
+    wipe = table.rows[0].cells[table.columns.index("variation 1")].trial.policy.demos
+    assert wipe == full.demos("EC2C-Wipe-v7") and wipe.env_kwargs == ()

@@ -9,7 +9,9 @@ because operators sit above the envs: :func:`ec2c_gym.teleop.make_operator` reso
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
+from typing import Any
 
 from gymnasium.envs.registration import register, registry
 
@@ -54,6 +56,16 @@ class EnvEntry:
     def max_episode_steps(self) -> int:
         """The time limit in control ticks (the task's ``episode_s`` at 60 Hz)."""
         return round(self.env_class.task_class.episode_s / CONTROL_DT_S)
+
+    def keyword_defaults(self) -> dict[str, Any]:
+        """Every ``gym.make`` keyword that has a default (the env's and its task's), with it."""
+        defaults: dict[str, Any] = {}
+        classes = (*self.env_class.__mro__, self.env_class.task_class)
+        for fn in (cls.__dict__["__init__"] for cls in classes if "__init__" in cls.__dict__):
+            for p in inspect.signature(fn).parameters.values():
+                if p.default is not inspect.Parameter.empty:
+                    defaults.setdefault(p.name, p.default)
+        return defaults
 
 
 _ENTRIES = (

@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from ec2c_gym.envs.registry import CONVEYOR_SORT as CONVEYOR
-from ec2c_gym.envs.registry import MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE
+from ec2c_gym.envs.registry import MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE, entry
 from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
 
 #: Demonstrations per task, chosen from ``sweep_demos_tasks`` on v7 (MLP, 50-400): the smallest
@@ -54,9 +54,13 @@ class Budget:
     obs: str = "state"
 
     def demos(self, env_id: str, seed: int = 0, **env_kwargs: object) -> Demos:
+        """The demonstrations of ``env_id``; a keyword at the env's default is left out, so that
+        a sweep's default column is the same work as the tables' cell (one cache entry)."""
         n = 3 if self.quick else DEMOS[env_id]
         cameras = CAMERAS[env_id] if self.obs == "images" else ()
-        return Demos(env_id, n, seed, kwargs(**env_kwargs), cameras=cameras)
+        defaults = entry(env_id).keyword_defaults()
+        changed = {k: v for k, v in env_kwargs.items() if k not in defaults or defaults[k] != v}
+        return Demos(env_id, n, seed, kwargs(**changed), cameras=cameras)
 
     def policy(self, demos: Demos, io: str, obs_history: int = 1, inpaint: bool = False) -> Policy:
         steps = 20 if self.quick else None
