@@ -413,7 +413,14 @@ _VARIATION_EXPECTED = (
     "apart there. Microwave Open: the door's swing is in the task state, so every I/O can "
     "push until it opens; the trigger force (8.6-11.4 N at 1) changes how deep the push "
     "goes, not whether the door is seen to open: flat across variations and I/Os within the "
-    "intervals."
+    "intervals. The v7 rerun (EC2C on pooled E and C statistics, the tables' demonstration "
+    "counts; written before any of its cells was read): its variation-1 column is the main "
+    "table's cells (Wipe strict 59, 60, 55 of 60; PlugClear 15, 7, 4; PlugBlind 2, 1, 2). "
+    "Wipe EC2C now 55-60 at 0 to 1 like the others; at 2 EC2C at or above E2C (41) and C2C "
+    "(44), if the mismatch carries the force as in the paper, and no lower than them if it does "
+    "not. PlugClear with 200 demonstrations: E2C above the floor (10-20 of 60) at every "
+    "variation, EC2C and C2C below it, no trend with the variation (a 1 mm height offset is "
+    "within the chamfer); PlugBlind at the floor everywhere; Microwave Open flat at 60."
 )
 
 
