@@ -188,3 +188,30 @@ def test_cli_bad_arguments_exit_2_with_one_line(args):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0], proc.stderr
+
+
+def test_the_inpaint_pull_script_compares_the_prefixed_chunk_with_the_own_plan(tmp_path):
+    """scripts/inpaint_pull.py on a tiny inpainting checkpoint: one latency, one episode; the
+    committed length is the latency's (0.1 s: 6 ticks, 2 model steps) and every distance is
+    finite; a folder that is no training run is a usage error."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ec2c_gym.datasets.record import record
+    from ec2c_gym.policies.train import train
+
+    data, run = tmp_path / "data", tmp_path / "run"
+    record(ENV_ID, 2, data, progress=False)
+    train(data, "EC2C", run, steps=10, eval_every=10, inpaint=True, progress=False)
+    script = Path(__file__).parents[1] / "scripts" / "inpaint_pull.py"
+    out = tmp_path / "pull.json"
+    args = [str(run), "--episodes", "1", "--latencies", "0.1", "--json", str(out)]
+    proc = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    (row,) = json.loads(out.read_text())
+    assert row["k"] == 2 and row["episodes"] == 1
+    assert all(np.isfinite(row[k]) for k in ("prefix_end_mm", "first_free_mm", "later_mm"))
+    bad = subprocess.run([sys.executable, str(script), str(data)], capture_output=True, text=True)
+    assert bad.returncode == 2 and "not a training run" in bad.stderr

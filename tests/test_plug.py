@@ -335,3 +335,23 @@ def test_the_blind_operators_correction_is_recorded_with_each_episode():
     meta = simulate_episode(env, PlugBlindOperator(correction="side_view"), 0)["meta"]
     assert meta["operator"] == "PlugBlindOperator"
     assert meta["operator_settings"] == {"correction": "side_view"}
+
+
+def test_the_plug_alignment_script_measures_the_prongs_at_the_faceplate(tmp_path):
+    """scripts/plug_alignment.py, one episode: the operator planned on the true state arrives
+    within the clearance's reach and inserts; a call with no driver is a usage error."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "scripts" / "plug_alignment.py"
+    out = tmp_path / "rows.json"
+    args = [sys.executable, str(script), "--episodes", "1", "--operators", "--json", str(out)]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    (true,) = json.loads(out.read_text())["operator, true state"]
+    assert true["success"] and 0.0 <= true["lateral_mm"] < 1.0 and true["yaw_deg"] < 0.5
+    assert "operator, observed: inserted" in proc.stdout
+    bad = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--operators" in bad.stderr
