@@ -1,0 +1,164 @@
+"""Where learned throws go: the cube's release and where it comes down against the bin.
+
+    python scripts/toss_landing.py [--episodes 20] [--policy RUN ...] [--operators] [--json F]
+
+For each driver, on Toss's held-out evaluation seeds: the release (the first tick after the
+grasp with neither finger touching the cube, the cube off the table), the cube's speed and its
+flight direction's elevation there, and the landing point (the cube's x, y when it first
+descends through the bin rim's height after the release) against the bin's centre, split into
+range (along the line from the base to the bin: + long) and lateral error. Drivers:
+``--policy`` training runs, executed in the mode the tables use for them (``inpaint`` for a
+run trained with prefixes, else ``naive_async``; 0.1 s), and with ``--operators`` the scripted
+operator on the true state at 60 Hz and the observation-only one through the chunked protocol
+in both modes. The bin's inner half-width is 0.11 m; a landing farther off in either direction
+is outside it. Prints one line per driver; ``--json`` writes every episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import ec2c_gym  # noqa: F401  (registers the ids)
+from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
+from ec2c_gym.chunking.report import EVAL_SEED_START
+from ec2c_gym.chunking.runner import ChunkRunner
+from ec2c_gym.cluster import one_thread
+from ec2c_gym.envs.episode import run_episode
+from ec2c_gym.envs.registry import TOSS
+from ec2c_gym.policies.checkpoint import CheckpointPolicy
+from ec2c_gym.tasks.toss import BIN_RIM_Z, CUBE_HALF
+from ec2c_gym.teleop import make_operator
+from ec2c_gym.teleop.observed import ObservationOnly
+
+#: The cube counts as off the table this far above its resting height (m).
+OFF_TABLE_M = 0.02
+
+
+class Watch:
+    """Follows one episode's cube: the release and the landing (see the module doc)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        self.u = env.unwrapped
+        self.row: dict[str, Any] = {}
+        self.held = False
+
+    def tick(self) -> None:
+        u, row = self.u, self.row
+        pos, vel = u.task.cube_position(u.data), u.task.cube_velocity(u.data)[:3]
+        touching = bool(np.any(u.data.sensordata[u.task.touch] > 0))
+        self.held |= touching and pos[2] > CUBE_HALF + OFF_TABLE_M
+        if self.held and not touching and "speed" not in row and pos[2] > CUBE_HALF + OFF_TABLE_M:
+            row["speed"] = float(np.linalg.norm(vel))
+            row["elevation_deg"] = float(np.degrees(np.arctan2(vel[2], np.hypot(*vel[:2]))))
+        if "speed" in row and "range_m" not in row and pos[2] < BIN_RIM_Z and vel[2] < 0:
+            centre = u.task.bin_centre(u.record)[:2]
+            along = centre / np.linalg.norm(centre)
+            off = pos[:2] - centre
+            row["range_m"] = float(off @ along)
+            row["lateral_m"] = float(off @ np.array([-along[1], along[0]]))
+
+
+def _ticks(runner: ChunkRunner, seed: int, watch: Watch) -> tuple[Any, Any]:
+    """The episode loop's policy and step hook for a chunk runner."""
+    traces: list[Any] = []
+
+    class Ticks:
+        def reset(self, e: gym.Env, obs: Any, info: Any) -> None:
+            traces.append(runner.start_episode(seed, e, obs, info))
+
+        def __call__(self, obs: Any, info: Any) -> np.ndarray:
+            return runner.act(obs, info["command"], traces[-1])
+
+    def hook(*step: Any) -> None:
+        traces[-1].tick(step[-1])
+        watch.tick()
+
+    return Ticks(), hook
+
+
+def episode(drive: Any, env: gym.Env, seed: int) -> dict[str, Any]:
+    """One episode of ``drive`` (a chunk runner, or an operator at 60 Hz): its success, the
+    release and the landing (where they happened)."""
+    watch = Watch(env)
+    if isinstance(drive, ChunkRunner):
+        policy, hook = _ticks(drive, seed, watch)
+    else:
+        policy, hook = drive, lambda *_: watch.tick()
+    out = run_episode(env, policy, seed, on_step=hook)
+    return {"seed": seed, "success": bool(out.success), **watch.row}
+
+
+def _operator(observed: bool) -> Any:
+    op = make_operator(TOSS)
+    return ObservationOnly(op) if observed else op
+
+
+def drivers(policies: list[str], operators: bool) -> dict[str, tuple[Any, gym.Env]]:
+    """Each driver (a chunk runner or an operator) and its env, by name."""
+    out: dict[str, tuple[Any, gym.Env]] = {}
+    for run in policies:
+        policy = CheckpointPolicy(Path(run) / "pretrained_model")
+        spec = policy.spec
+        mode = "inpaint" if spec.inpaint_k_max > 0 else "naive_async"
+        env = gym.make(TOSS, **spec.env_kwargs())
+        runner = ChunkRunner(env, policy, mode=mode, horizon=spec.t_pred, interp=spec.step,
+                             latency=0.1)  # fmt: skip
+        out[f"{Path(run).name} ({mode})"] = (runner, env)
+    if operators:
+        out["operator, true state, 60 Hz"] = (_operator(False), gym.make(TOSS))
+        for mode in ("sync", "inpaint"):
+            env = gym.make(TOSS)
+            runner, _ = operator_chunk_runner(
+                env, partial(_operator, True), mode, 0.1, start=ObservedStart()
+            )
+            out[f"operator, observed, chunked {mode}"] = (runner, env)
+    return out
+
+
+def summary(rows: list[dict[str, Any]]) -> str:
+    """One line: landings, then the release and the landing error over the thrown episodes."""
+    thrown = [r for r in rows if "range_m" in r]
+    rng = np.array([r["range_m"] for r in thrown]) * 100
+    lat = np.array([r["lateral_m"] for r in thrown]) * 100
+    speed = np.array([r["speed"] for r in thrown])
+    elev = np.array([r["elevation_deg"] for r in thrown])
+    if not thrown:
+        return f"landed {sum(r['success'] for r in rows)}/{len(rows)}, none thrown"
+    return (
+        f"landed {sum(r['success'] for r in rows)}/{len(rows)}, thrown {len(thrown)}: range "
+        f"error {rng.mean():+.1f} +- {rng.std():.1f} cm, lateral {lat.mean():+.1f} +- "
+        f"{lat.std():.1f} cm; release {speed.mean():.2f} +- {speed.std():.2f} m/s at "
+        f"{elev.mean():.0f} +- {elev.std():.0f} deg"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--policy", action="append", default=[], help="a training run folder")
+    parser.add_argument("--operators", action="store_true")
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    if args.episodes < 1 or not (args.policy or args.operators):
+        parser.error("give --episodes >= 1 and at least one --policy or --operators")
+    one_thread()
+    seeds = range(EVAL_SEED_START, EVAL_SEED_START + args.episodes)
+    everything = {}
+    for name, (drive, env) in drivers(args.policy, args.operators).items():
+        rows = [episode(drive, env, s) for s in seeds]
+        env.close()
+        everything[name] = rows
+        print(f"{name}: {summary(rows)}", flush=True)
+    if args.json:
+        args.json.write_text(json.dumps(everything, indent=1))
+
+
+if __name__ == "__main__":
+    main()
