@@ -190,28 +190,66 @@ def test_cli_bad_arguments_exit_2_with_one_line(args):
     assert len(lines) == 1 and "error" in lines[0], proc.stderr
 
 
-def test_the_inpaint_pull_script_compares_the_prefixed_chunk_with_the_own_plan(tmp_path):
-    """scripts/inpaint_pull.py on a tiny inpainting checkpoint: one latency, one episode; the
-    committed length is the latency's (0.1 s: 6 ticks, 2 model steps) and every distance is
-    finite; a folder that is no training run is a usage error."""
-    import json
+@pytest.fixture(scope="module")
+def tiny_inpaint_run(tmp_path_factory):
+    """A ConveyorSort EC2C run trained for 10 steps with committed prefixes, on 2 episodes."""
+    from ec2c_gym.datasets.record import record
+    from ec2c_gym.policies.train import train
+
+    root = tmp_path_factory.mktemp("tiny_inpaint")
+    record(ENV_ID, 2, root / "data", progress=False)
+    train(root / "data", "EC2C", root / "run", steps=10, eval_every=10, inpaint=True,
+          progress=False)  # fmt: skip
+    return root / "run"
+
+
+def _script(name: str, *args: str):
     import subprocess
     import sys
     from pathlib import Path
 
-    from ec2c_gym.datasets.record import record
-    from ec2c_gym.policies.train import train
+    script = Path(__file__).parents[1] / "scripts" / name
+    return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True)
 
-    data, run = tmp_path / "data", tmp_path / "run"
-    record(ENV_ID, 2, data, progress=False)
-    train(data, "EC2C", run, steps=10, eval_every=10, inpaint=True, progress=False)
-    script = Path(__file__).parents[1] / "scripts" / "inpaint_pull.py"
+
+def test_the_inpaint_pull_script_compares_the_prefixed_chunk_with_the_own_plan(
+    tiny_inpaint_run, tmp_path
+):
+    """scripts/inpaint_pull.py on a tiny inpainting checkpoint: one latency, one episode; the
+    committed length is the latency's (0.1 s: 6 ticks, 2 model steps) and every distance is
+    finite; a folder that is no training run is a usage error."""
+    import json
+
     out = tmp_path / "pull.json"
-    args = [str(run), "--episodes", "1", "--latencies", "0.1", "--json", str(out)]
-    proc = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True)
+    args = ["--episodes", "1", "--latencies", "0.1", "--json", str(out)]
+    proc = _script("inpaint_pull.py", str(tiny_inpaint_run), *args)
     assert proc.returncode == 0, proc.stderr[-2000:]
     (row,) = json.loads(out.read_text())
     assert row["k"] == 2 and row["episodes"] == 1
     assert all(np.isfinite(row[k]) for k in ("prefix_end_mm", "first_free_mm", "later_mm"))
-    bad = subprocess.run([sys.executable, str(script), str(data)], capture_output=True, text=True)
+    bad = _script("inpaint_pull.py", str(tmp_path))
     assert bad.returncode == 2 and "not a training run" in bad.stderr
+
+
+def test_the_input_range_script_reports_the_normalised_inputs(tiny_inpaint_run, tmp_path):
+    """scripts/input_range.py: the inputs named from the recording (E_... and C_... for the EC
+    state), magnitudes in standard deviations; a shift that moves the inputs (a heavy
+    payload on the wrist) moves the state's largest; bad keywords are a usage error."""
+    import json
+
+    def run(kwargs: str) -> dict:
+        out = tmp_path / "range.json"
+        proc = _script("input_range.py", str(tiny_inpaint_run), "--episodes", "1",
+                       "--env-kwargs", kwargs, "--json", str(out))  # fmt: skip
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return json.loads(out.read_text())
+
+    nominal = run("{}")
+    state = nominal["observation.state"]
+    assert 0 < state["p99"] <= state["max"]
+    assert all(name.split("_")[0] in ("E", "C") for name, _ in state["top"])
+    assert "observation.environment_state" in nominal
+    heavy = run('{"payload_mass": 1.0}')
+    assert heavy["observation.state"]["max"] != state["max"]
+    bad = _script("input_range.py", str(tiny_inpaint_run), "--env-kwargs", "[1]")
+    assert bad.returncode == 2 and "JSON object" in bad.stderr
