@@ -119,13 +119,17 @@ def test_the_plot_takes_every_count_from_none_to_all(tmp_path):
 def test_a_second_run_only_reads_the_cache(quick_all):
     cwd, argv, out, _ = quick_all
     before = {n: (out / f"{n}.md").read_text() for n in TABLES}
+    worked = {n: _load(out, n)["work_seconds"] for n in TABLES}
     proc = _cli(*argv[1:], "--quick", cwd=cwd)
     assert proc.returncode == 0, proc.stderr[-3000:]
     for name in TABLES:
         record = _load(out, name)
         assert record["work_done"] == {"record": 0, "train": 0, "evaluate": 0}
+        # The time of the runs that did the work survives a rerun from the cache.
+        assert record["work_seconds"] == worked[name]
         strip = lambda md: md.split("Took")[0]  # noqa: E731
         assert strip((out / f"{name}.md").read_text()) == strip(before[name])
+    assert max(worked.values()) > 0
 
 
 def test_the_tasks_ceilings_are_shown_under_a_table_when_measured(quick_all, tmp_path):

@@ -135,6 +135,7 @@ def _markdown(
     budget: Budget,
     seconds: float,
     ceilings: str | None = None,
+    work_seconds: float | None = None,
 ) -> str:
     header = "| | " + " | ".join(table.columns) + " |"
     lines = [
@@ -161,8 +162,23 @@ def _markdown(
     lines += ["", f"Expected before the run: {table.expected}"]
     if table.notes:
         lines += ["", f"Notes: {table.notes}"]
-    lines += ["", f"Took {seconds / 60:.1f} min here (cached work counts nothing)."]
+    took = f"Took {seconds / 60:.1f} min here (cached work counts nothing)"
+    if work_seconds is not None and work_seconds > seconds + 1.0:
+        took += f"; the runs that did this folder's work took {work_seconds / 60:.1f} min"
+    lines += ["", took + "."]
     return "\n".join(lines) + "\n"
+
+
+def _work_seconds(previous: Path, seconds: float, worked: bool) -> float:
+    """The seconds of every run that did work in this folder for this table: the previous
+    record's (its ``work_seconds``, or its ``seconds`` if it did work), plus this run's if it
+    did any. A rerun from the cache so keeps the figure of the runs that did the work."""
+    earlier = 0.0
+    if previous.is_file():
+        record = json.loads(previous.read_text())
+        did = any(record.get("work_done", {}).values())
+        earlier = float(record.get("work_seconds", record["seconds"] if did else 0.0))
+    return earlier + (seconds if worked else 0.0)
 
 
 def reproduce(
@@ -235,7 +251,9 @@ def reproduce(
         texts.append(row_texts)
     out.mkdir(parents=True, exist_ok=True)
     ceilings = _ceilings_row(tables[0], out)
-    markdown = _markdown(tables[0], texts, seeds, budget, seconds, ceilings)
+    worked = any(cache.timings.done.values())
+    work_seconds = _work_seconds(out / f"{name}.json", seconds, worked)
+    markdown = _markdown(tables[0], texts, seeds, budget, seconds, ceilings, work_seconds)
     (out / f"{name}.md").write_text(markdown)
     timing = {k: getattr(cache.timings, k) for k in ("record", "train", "evaluate")}
     record = {
@@ -245,6 +263,7 @@ def reproduce(
         "seeds": seeds,
         "quick": quick,
         "seconds": seconds,
+        "work_seconds": work_seconds,
         "seconds_by_kind": timing,
         "work_done": cache.timings.done,
         "cells": cells,
