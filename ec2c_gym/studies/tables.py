@@ -274,7 +274,12 @@ def dynamic_tasks(budget: Budget) -> Table:
             "10-16/20 a seed (the sweep: 23/30), sync lower (its observed ceiling 37/50 "
             "against 50/50); naive async between them. Trained with E and C's pooled "
             "statistics (the default since main_results' rerun): EC2C's rows at or above "
-            "those figures, since the pooling removes the loop that undid it on Wipe."
+            "those figures, since the pooling removes the loop that undid it on Wipe. With "
+            "the flow backbone (--policy flow, 16,000 steps; written before its first run, "
+            "after one Toss pilot of EC2C inpainting: 23/30, the MLP's row 25/60): Toss above "
+            "the MLP's rows for every I/O but E2E (which never grasps), EC2C inpainting 14-23 "
+            "of 20 a seed, E2C and C2C within its swing (no contact cue); ConveyorSort's "
+            "ordering as with the MLP (EC2C far above E2C and C2C on the sort)."
         ),
         notes=(
             "The EC2C sync and inpainting rows are one checkpoint trained with committed "
