@@ -277,8 +277,9 @@ def dynamic_tasks(budget: Budget) -> Table:
             "those figures, since the pooling removes the loop that undid it on Wipe. With "
             "the flow backbone (--policy flow, 16,000 steps; written before its first run, "
             "after one Toss pilot of EC2C inpainting: 23/30, the MLP's row 25/60): Toss above "
-            "the MLP's rows for every I/O but E2E (which never grasps), EC2C inpainting 14-23 "
-            "of 20 a seed, E2C and C2C within its swing (no contact cue); ConveyorSort's "
+            "the MLP's rows for every I/O but E2E (which never grasps), EC2C inpainting 12-18 "
+            "of 20 a seed (the pilot: 14 on the same seeds), E2C and C2C within its swing (no "
+            "contact cue); ConveyorSort's "
             "ordering as with the MLP (EC2C far above E2C and C2C on the sort)."
         ),
         notes=(
