@@ -10,7 +10,10 @@ observation, what naive async would execute). Per latency it prints the successe
 committed length k (model steps), and the medians over the inferences of the TCP distance (mm)
 between the two chunks at the prefix's last step (how far the old plan has drifted from the new
 one), at the first free step and 15 steps later (whether the free steps rejoin the policy's own
-plan), and the largest gripper-command difference over the free steps (mm).
+plan), and the largest gripper-command difference over the free steps (mm). The prefix's last
+step is the committed one (the executor's, not the rows the policy regenerates). A sampling
+policy (diffusion, flow) draws fresh noise for the second call, so its distances include its
+sampling scatter and its episodes differ from a plain evaluation's.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from ec2c_gym.chunking.report import EVAL_SEED_START
 from ec2c_gym.chunking.runner import ChunkRunner
 from ec2c_gym.cluster import one_thread
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
+from ec2c_gym.policies.spec import run_spec
 
 #: How many model steps past the first free one the second distance is taken.
 LATER_STEPS = 15
@@ -48,16 +52,19 @@ class PulledPolicy:
         chunk = self.inner(obs, prefix=prefix, mask=mask)
         k = 0 if mask is None else int(np.sum(mask))
         if k:
+            # Nothing committed, as the runner asks outside inpainting: the current command
+            # repeated (the observation's last; the first committed row where it has none).
+            current = np.asarray(obs["command"])[-1] if "command" in obs else prefix[0]
             free = np.zeros_like(mask)
-            own = self.inner(obs, prefix=np.tile(prefix[0], (len(mask), 1)), mask=free)
+            own = self.inner(obs, prefix=np.tile(current, (len(mask), 1)), mask=free)
             later = min(k + LATER_STEPS, len(chunk) - 1)
-            gap = lambda i: float(np.linalg.norm(chunk[i, :3] - own[i, :3]) * 1e3)  # noqa: E731
+            mm = lambda a, b: float(np.linalg.norm(a[:3] - b[:3]) * 1e3)  # noqa: E731
             self.log.append(
                 {
                     "k": k,
-                    "prefix_end_mm": gap(k - 1),
-                    "first_free_mm": gap(k),
-                    "later_mm": gap(later),
+                    "prefix_end_mm": mm(prefix[k - 1], own[k - 1]),
+                    "first_free_mm": mm(chunk[k], own[k]),
+                    "later_mm": mm(chunk[later], own[later]),
                     "gripper_mm": float(np.abs(chunk[k:, -1] - own[k:, -1]).max() * 1e3),
                 }
             )
@@ -96,8 +103,10 @@ def main() -> None:
         parser.error(f"--latencies must be comma-separated seconds, got {args.latencies!r}")
     if args.episodes < 1 or any(not 0 < x < 1 for x in latencies):
         parser.error("give --episodes >= 1 and latencies in (0, 1) s")
-    if not (args.run / "pretrained_model").is_dir():
-        parser.error(f"{args.run} is not a training run (no pretrained_model)")
+    try:
+        run_spec(args.run)
+    except ValueError as exc:
+        parser.error(str(exc))
     one_thread()
     rows = []
     for latency in latencies:

@@ -5,12 +5,13 @@
 
 Runs RUN's checkpoint (``<RUN>/pretrained_model``) on its task's held-out evaluation seeds in
 the env setting ``--env-kwargs`` (a shift from training: a payload, a variation) and records
-every input after the checkpoint's own normalisation, in standard deviations of the training
-data. Prints, per input feature, the largest and the 99th-percentile magnitude over every
-inference, and the three entries that went farthest, named from the recording (a flattened
-history's entries carry their frame, ``@-k``). Inputs within about 3 are what the policy was
-trained on; tens are not. Session 13 found EC2C's Wipe failure this way (its commanded tilt at
-88-155); ``--json`` writes the numbers.
+every input after the checkpoint's own normalisation: standard deviations of the training data
+for the MLP, flow and ACT (mean-std; EC2C's E and C by their pooled statistics), the min-max
+range mapped to [-1, 1] for diffusion. Prints, per input feature, the largest and the
+99th-percentile magnitude over every inference, and the three entries that went farthest,
+named from the recording (a flattened history's entries carry their frame, ``@-k``). Mean-std
+inputs within about 3 are what the policy was trained on; tens are not (EC2C's Wipe policies
+before the pooled statistics: their commanded tilt at 88-155). ``--json`` writes the numbers.
 """
 
 from __future__ import annotations
@@ -25,9 +26,10 @@ import numpy as np
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.report import EVAL_SEED_START
-from ec2c_gym.chunking.runner import ChunkRunner
+from ec2c_gym.chunking.runner import MODES, ChunkRunner
 from ec2c_gym.cluster import one_thread
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
+from ec2c_gym.policies.spec import run_spec
 
 #: The normalised features inspected (the proprioception and the task state).
 FEATURES = ("observation.state", "observation.environment_state")
@@ -90,8 +92,14 @@ def main() -> None:
         parser.error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
     if not isinstance(env_kwargs, dict) or args.episodes < 1:
         parser.error("give --env-kwargs as a JSON object and --episodes >= 1")
-    if not (args.run / "pretrained_model").is_dir():
-        parser.error(f"{args.run} is not a training run (no pretrained_model)")
+    if args.mode not in MODES or not 0 <= args.latency < 1:
+        parser.error(f"--mode must be one of {', '.join(MODES)} and --latency in [0, 1) s")
+    try:
+        clash = sorted(set(env_kwargs) & set(run_spec(args.run).env_kwargs()))
+    except ValueError as exc:
+        parser.error(str(exc))
+    if clash:
+        parser.error(f"--env-kwargs cannot set the checkpoint's observation keywords {clash}")
     one_thread()
     seen, spec = normalised_inputs(args.run, env_kwargs, args.episodes, args.mode, args.latency)
     report = {}

@@ -32,6 +32,7 @@ from ec2c_gym.cluster import one_thread
 from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.envs.registry import PLUG_CLEAR
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
+from ec2c_gym.policies.spec import run_spec
 from ec2c_gym.teleop import make_operator
 from ec2c_gym.teleop.observed import ObservationOnly
 
@@ -92,7 +93,7 @@ def drivers(policies: list[str], operators: bool) -> dict[str, tuple[Any, gym.En
         runner = ChunkRunner(
             env, policy, mode="sync", horizon=spec.t_pred, interp=spec.step, latency=0.1
         )
-        out[Path(run).name] = (runner, env)
+        out[run] = (runner, env)
     if operators:
         for name, observed in (("operator, true state", False), ("operator, observed", True)):
             env = gym.make(PLUG_CLEAR)
@@ -131,6 +132,13 @@ def main() -> None:
     args = parser.parse_args()
     if args.episodes < 1 or not (args.policy or args.operators):
         parser.error("give --episodes >= 1 and at least one --policy or --operators")
+    for run in args.policy:
+        try:
+            run_spec(run, PLUG_CLEAR)
+        except ValueError as exc:
+            parser.error(str(exc))
+    if len(set(args.policy)) < len(args.policy):
+        parser.error("a --policy is given twice")
     one_thread()
     seeds = range(EVAL_SEED_START, EVAL_SEED_START + args.episodes)
     everything = {}

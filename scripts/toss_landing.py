@@ -4,8 +4,9 @@
 
 For each driver, on Toss's held-out evaluation seeds: the release (the first tick after the
 grasp with neither finger touching the cube, the cube off the table), the cube's speed and its
-flight direction's elevation there, and the landing point (the cube's x, y when it first
-descends through the bin rim's height after the release) against the bin's centre, split into
+flight direction's elevation there, and the landing point (the cube's x, y when, having
+risen above the bin rim's height after the release, it first comes back down through it;
+a cube that never rises above the rim has none) against the bin's centre, split into
 range (along the line from the base to the bin: + long) and lateral error. Drivers:
 ``--policy`` training runs, executed in the mode the tables use for them (``inpaint`` for a
 run trained with prefixes, else ``naive_async``; 0.1 s), and with ``--operators`` the scripted
@@ -33,6 +34,7 @@ from ec2c_gym.cluster import one_thread
 from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.envs.registry import TOSS
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
+from ec2c_gym.policies.spec import run_spec
 from ec2c_gym.tasks.toss import BIN_RIM_Z, CUBE_HALF
 from ec2c_gym.teleop import make_operator
 from ec2c_gym.teleop.observed import ObservationOnly
@@ -47,7 +49,7 @@ class Watch:
     def __init__(self, env: gym.Env) -> None:
         self.u = env.unwrapped
         self.row: dict[str, Any] = {}
-        self.held = False
+        self.held = self.over_rim = False
 
     def tick(self) -> None:
         u, row = self.u, self.row
@@ -57,7 +59,8 @@ class Watch:
         if self.held and not touching and "speed" not in row and pos[2] > CUBE_HALF + OFF_TABLE_M:
             row["speed"] = float(np.linalg.norm(vel))
             row["elevation_deg"] = float(np.degrees(np.arctan2(vel[2], np.hypot(*vel[:2]))))
-        if "speed" in row and "range_m" not in row and pos[2] < BIN_RIM_Z and vel[2] < 0:
+        self.over_rim |= "speed" in row and pos[2] > BIN_RIM_Z
+        if self.over_rim and "range_m" not in row and pos[2] < BIN_RIM_Z and vel[2] < 0:
             centre = u.task.bin_centre(u.record)[:2]
             along = centre / np.linalg.norm(centre)
             off = pos[:2] - centre
@@ -110,7 +113,7 @@ def drivers(policies: list[str], operators: bool) -> dict[str, tuple[Any, gym.En
         env = gym.make(TOSS, **spec.env_kwargs())
         runner = ChunkRunner(env, policy, mode=mode, horizon=spec.t_pred, interp=spec.step,
                              latency=0.1)  # fmt: skip
-        out[f"{Path(run).name} ({mode})"] = (runner, env)
+        out[f"{run} ({mode})"] = (runner, env)
     if operators:
         out["operator, true state, 60 Hz"] = (_operator(False), gym.make(TOSS))
         for mode in ("sync", "inpaint"):
@@ -123,16 +126,19 @@ def drivers(policies: list[str], operators: bool) -> dict[str, tuple[Any, gym.En
 
 
 def summary(rows: list[dict[str, Any]]) -> str:
-    """One line: landings, then the release and the landing error over the thrown episodes."""
+    """One line: landings and releases, then the release and the landing error over the
+    episodes whose cube rose over the rim and came down."""
     thrown = [r for r in rows if "range_m" in r]
+    released = sum("speed" in r for r in rows)
     rng = np.array([r["range_m"] for r in thrown]) * 100
     lat = np.array([r["lateral_m"] for r in thrown]) * 100
     speed = np.array([r["speed"] for r in thrown])
     elev = np.array([r["elevation_deg"] for r in thrown])
+    head = f"landed {sum(r['success'] for r in rows)}/{len(rows)}, released {released}"
     if not thrown:
-        return f"landed {sum(r['success'] for r in rows)}/{len(rows)}, none thrown"
+        return f"{head}, none over the rim"
     return (
-        f"landed {sum(r['success'] for r in rows)}/{len(rows)}, thrown {len(thrown)}: range "
+        f"{head}, over the rim and down {len(thrown)}: range "
         f"error {rng.mean():+.1f} +- {rng.std():.1f} cm, lateral {lat.mean():+.1f} +- "
         f"{lat.std():.1f} cm; release {speed.mean():.2f} +- {speed.std():.2f} m/s at "
         f"{elev.mean():.0f} +- {elev.std():.0f} deg"
@@ -148,6 +154,13 @@ def main() -> None:
     args = parser.parse_args()
     if args.episodes < 1 or not (args.policy or args.operators):
         parser.error("give --episodes >= 1 and at least one --policy or --operators")
+    for run in args.policy:
+        try:
+            run_spec(run, TOSS)
+        except ValueError as exc:
+            parser.error(str(exc))
+    if len(set(args.policy)) < len(args.policy):
+        parser.error("a --policy is given twice")
     one_thread()
     seeds = range(EVAL_SEED_START, EVAL_SEED_START + args.episodes)
     everything = {}

@@ -251,5 +251,10 @@ def test_the_input_range_script_reports_the_normalised_inputs(tiny_inpaint_run, 
     assert "observation.environment_state" in nominal
     heavy = run('{"payload_mass": 1.0}')
     assert heavy["observation.state"]["max"] != state["max"]
-    bad = _script("input_range.py", str(tiny_inpaint_run), "--env-kwargs", "[1]")
-    assert bad.returncode == 2 and "JSON object" in bad.stderr
+    for args, says in (
+        (["--env-kwargs", "[1]"], "JSON object"),
+        (["--env-kwargs", '{"obs_history": 3}'], "observation keywords"),
+        (["--mode", "fast"], "--mode must be one of"),
+    ):
+        bad = _script("input_range.py", str(tiny_inpaint_run), *args)
+        assert bad.returncode == 2 and says in bad.stderr, bad.stderr

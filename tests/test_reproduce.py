@@ -352,3 +352,22 @@ def test_a_sweeps_default_column_is_the_tables_cell():
     table = sweep_contact_variation(full)
     wipe = table.rows[0].cells[table.columns.index("variation 1")].trial.policy.demos
     assert wipe == full.demos("EC2C-Wipe-v7") and wipe.env_kwargs == ()
+
+
+def test_the_work_time_survives_reruns_and_ignores_what_it_cannot_read(tmp_path):
+    """``work_seconds``: summed over the runs that worked, kept by a cached rerun, reset by a
+    record of other settings, and 0 for a file that is not a record."""
+    from ec2c_gym.studies.reproduce import _work_seconds
+
+    settings = {"seeds": 3, "backbone": "mlp", "obs": "state", "quick": False}
+    path = tmp_path / "t.json"
+    assert _work_seconds(path, settings, 5.0, True) == 5.0
+    path.write_text(json.dumps({**settings, "seconds": 60.0, "work_done": {"train": 2}}))
+    assert _work_seconds(path, settings, 1.0, False) == 60.0
+    assert _work_seconds(path, settings, 10.0, True) == 70.0
+    path.write_text(json.dumps({**settings, "seconds": 1.0, "work_seconds": 70.0}))
+    assert _work_seconds(path, settings, 1.0, False) == 70.0
+    assert _work_seconds(path, {**settings, "seeds": 1}, 1.0, False) == 0.0
+    for broken in ('{"seeds": 3', "[1, 2]", '{"seeds": 3, "work_done": {"x": 1}}'):
+        path.write_text(broken)
+        assert _work_seconds(path, {"seeds": 3}, 2.0, True) == 2.0

@@ -60,7 +60,7 @@ class EnvEntry:
     def keyword_defaults(self) -> dict[str, Any]:
         """Every ``gym.make`` keyword that has a default (the env's and its task's), with it."""
         defaults: dict[str, Any] = {}
-        classes = (*self.env_class.__mro__, self.env_class.task_class)
+        classes = (*self.env_class.__mro__, *self.env_class.task_class.__mro__)
         for fn in (cls.__dict__["__init__"] for cls in classes if "__init__" in cls.__dict__):
             for p in inspect.signature(fn).parameters.values():
                 if p.default is not inspect.Parameter.empty:

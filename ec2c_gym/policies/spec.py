@@ -97,4 +97,17 @@ class PolicySpec:
         return cls(**data)
 
 
-__all__ = ["SPEC_FILE", "PolicySpec"]
+def run_spec(run: str | Path, env_id: str | None = None) -> PolicySpec:
+    """The spec of a training run's checkpoint (``<run>/pretrained_model``); ``ValueError``
+    naming the problem if ``run`` is no training run or was trained on another env than
+    ``env_id``."""
+    folder = Path(run) / "pretrained_model"
+    if not folder.is_dir():
+        raise ValueError(f"{run} is not a training run (no pretrained_model)")
+    spec = PolicySpec.load(folder)
+    if env_id is not None and spec.env_id != env_id:
+        raise ValueError(f"{run} was trained on {spec.env_id}, not {env_id}")
+    return spec
+
+
+__all__ = ["SPEC_FILE", "PolicySpec", "run_spec"]

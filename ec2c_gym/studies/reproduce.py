@@ -169,15 +169,22 @@ def _markdown(
     return "\n".join(lines) + "\n"
 
 
-def _work_seconds(previous: Path, seconds: float, worked: bool) -> float:
-    """The seconds of every run that did work in this folder for this table: the previous
-    record's (its ``work_seconds``, or its ``seconds`` if it did work), plus this run's if it
-    did any. A rerun from the cache so keeps the figure of the runs that did the work."""
+def _work_seconds(previous: Path, settings: dict, seconds: float, worked: bool) -> float:
+    """The seconds of every run that did work in this folder for this table and ``settings``
+    (seeds, backbone, obs, quick): the previous record's (its ``work_seconds``, or its
+    ``seconds`` if it did work), plus this run's if it did any. A rerun from the cache so keeps
+    the figure of the runs that did the work; a record of other settings, or one that cannot
+    be read, counts nothing."""
     earlier = 0.0
-    if previous.is_file():
+    try:
         record = json.loads(previous.read_text())
-        did = any(record.get("work_done", {}).values())
-        earlier = float(record.get("work_seconds", record["seconds"] if did else 0.0))
+        if all(record.get(k) == v for k, v in settings.items()):
+            if "work_seconds" in record:
+                earlier = float(record["work_seconds"])
+            elif any(record.get("work_done", {}).values()):
+                earlier = float(record["seconds"])
+    except (OSError, ValueError, TypeError, AttributeError, KeyError):
+        earlier = 0.0
     return earlier + (seconds if worked else 0.0)
 
 
@@ -252,23 +259,23 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     ceilings = _ceilings_row(tables[0], out)
     worked = any(cache.timings.done.values())
-    work_seconds = _work_seconds(out / f"{name}.json", seconds, worked)
+    settings = {"seeds": seeds, "backbone": backbone, "obs": obs, "quick": quick}
+    work_seconds = _work_seconds(out / f"{name}.json", settings, seconds, worked)
     markdown = _markdown(tables[0], texts, seeds, budget, seconds, ceilings, work_seconds)
     (out / f"{name}.md").write_text(markdown)
     timing = {k: getattr(cache.timings, k) for k in ("record", "train", "evaluate")}
     record = {
         "table": name,
-        "backbone": backbone,
-        "obs": obs,
-        "seeds": seeds,
-        "quick": quick,
+        **settings,
         "seconds": seconds,
         "work_seconds": work_seconds,
         "seconds_by_kind": timing,
         "work_done": cache.timings.done,
         "cells": cells,
     }
-    (out / f"{name}.json").write_text(json.dumps(record, indent=1))
+    partial = out / f".{name}.json.partial"  # replaced whole: an interrupted write loses nothing
+    partial.write_text(json.dumps(record, indent=1))
+    partial.replace(out / f"{name}.json")
     plot(tables[0], cells, out / f"{name}.png")
     return Result(tables[0], markdown, cells, seconds)
 

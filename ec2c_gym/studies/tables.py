@@ -40,6 +40,15 @@ PAYLOAD_SEED = 100_000
 LATENCIES_S = (0.1, 0.2, 0.3, 0.4)
 
 
+def _same(value: object, default: object) -> bool:
+    """Whether ``value`` is ``default``: the same type and equal (an array, or a list for a
+    tuple, is kept: the env checks it)."""
+    try:
+        return type(value) is type(default) and bool(value == default)
+    except (TypeError, ValueError):
+        return False
+
+
 @dataclass(frozen=True)
 class Budget:
     """How large a study runs: the full settings, or ``quick`` (minutes, for tests).
@@ -59,7 +68,9 @@ class Budget:
         n = 3 if self.quick else DEMOS[env_id]
         cameras = CAMERAS[env_id] if self.obs == "images" else ()
         defaults = entry(env_id).keyword_defaults()
-        changed = {k: v for k, v in env_kwargs.items() if k not in defaults or defaults[k] != v}
+        changed = {
+            k: v for k, v in env_kwargs.items() if k not in defaults or not _same(v, defaults[k])
+        }
         return Demos(env_id, n, seed, kwargs(**changed), cameras=cameras)
 
     def policy(self, demos: Demos, io: str, obs_history: int = 1, inpaint: bool = False) -> Policy:
