@@ -29,7 +29,6 @@ from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
 from ec2c_gym.chunking.report import EVAL_SEED_START
 from ec2c_gym.chunking.runner import ChunkRunner
 from ec2c_gym.cluster import one_thread
-from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.envs.registry import PLUG_CLEAR
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
 from ec2c_gym.policies.spec import run_spec
@@ -55,25 +54,16 @@ def _errors(u: Any) -> tuple[float, float, float]:
 
 def episode(runner: Any, env: gym.Env, seed: int) -> dict[str, Any]:
     """One episode of ``runner`` on ``env``: its success and the errors at the faceplate."""
-    traces: list[Any] = []
     row: dict[str, Any] = {"seed": seed}
 
-    class Ticks:
-        def reset(self, e: gym.Env, obs: Any, info: Any) -> None:
-            traces.append(runner.start_episode(seed, e, obs, info))
-
-        def __call__(self, obs: Any, info: Any) -> np.ndarray:
-            return runner.act(obs, info["command"], traces[-1])
-
-    def on_step(*step: Any) -> None:
-        traces[-1].tick(step[-1])
+    def on_step(*_: Any) -> None:
         height, lateral, yaw = _errors(env.unwrapped)
         if lateral < OVER_M and height > ABOVE_M:
             row.setdefault("armed", True)
         if row.get("armed") and height < AT_FACEPLATE_M and "lateral_mm" not in row:
             row.update(lateral_mm=lateral * 1e3, yaw_deg=yaw)
 
-    row["success"] = bool(run_episode(env, Ticks(), seed, on_step=on_step).success)
+    row["success"] = bool(runner.run_episode(seed, on_step=on_step).success)
     row.pop("armed", None)
     return row
 

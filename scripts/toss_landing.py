@@ -68,33 +68,14 @@ class Watch:
             row["lateral_m"] = float(off @ np.array([-along[1], along[0]]))
 
 
-def _ticks(runner: ChunkRunner, seed: int, watch: Watch) -> tuple[Any, Any]:
-    """The episode loop's policy and step hook for a chunk runner."""
-    traces: list[Any] = []
-
-    class Ticks:
-        def reset(self, e: gym.Env, obs: Any, info: Any) -> None:
-            traces.append(runner.start_episode(seed, e, obs, info))
-
-        def __call__(self, obs: Any, info: Any) -> np.ndarray:
-            return runner.act(obs, info["command"], traces[-1])
-
-    def hook(*step: Any) -> None:
-        traces[-1].tick(step[-1])
-        watch.tick()
-
-    return Ticks(), hook
-
-
 def episode(drive: Any, env: gym.Env, seed: int) -> dict[str, Any]:
     """One episode of ``drive`` (a chunk runner, or an operator at 60 Hz): its success, the
     release and the landing (where they happened)."""
     watch = Watch(env)
     if isinstance(drive, ChunkRunner):
-        policy, hook = _ticks(drive, seed, watch)
+        out: Any = drive.run_episode(seed, on_step=lambda *_: watch.tick())
     else:
-        policy, hook = drive, lambda *_: watch.tick()
-    out = run_episode(env, policy, seed, on_step=hook)
+        out = run_episode(env, drive, seed, on_step=lambda *_: watch.tick())
     return {"seed": seed, "success": bool(out.success), **watch.row}
 
 

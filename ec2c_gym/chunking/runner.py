@@ -17,6 +17,7 @@ episode start. LeRobot policies (with ``predict_action_chunk(batch)``) are wrapp
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any, Literal, cast
 
 import gymnasium as gym
@@ -211,8 +212,9 @@ class ChunkRunner:
         return d
 
     # ------------------------------------------------------------------ episodes
-    def run_episode(self, seed: int) -> EpisodeReport:
-        """Runs one episode from ``env.reset(seed=seed)`` until terminated or truncated."""
+    def run_episode(self, seed: int, on_step: Callable[..., None] | None = None) -> EpisodeReport:
+        """Runs one episode from ``env.reset(seed=seed)`` until terminated or truncated;
+        ``on_step(obs, info, action, next_obs, next_info)`` after every step (to watch it)."""
         traces: list[ChunkTrace] = []
         runner = self
 
@@ -225,7 +227,12 @@ class ChunkRunner:
             def __call__(self, obs: Any, info: Any) -> np.ndarray:
                 return runner.act(obs, info["command"], traces[-1])
 
-        out = run_episode(self.env, _Ticks(), seed, on_step=lambda *step: traces[-1].tick(step[-1]))
+        def hook(*step: Any) -> None:
+            traces[-1].tick(step[-1])
+            if on_step is not None:
+                on_step(*step)
+
+        out = run_episode(self.env, _Ticks(), seed, on_step=hook)
         return episode_report(out, self.mode, traces[-1], self.control_dt, self.executor.interp)
 
     def run(self, seeds: Any) -> list[EpisodeReport]:
