@@ -1,6 +1,7 @@
-"""Where PlugClear insertion fails: how far off the prongs are when they reach the faceplate.
+"""Where plug insertion fails: how far off the prongs are when they reach the faceplate.
 
-    python scripts/plug_alignment.py [--episodes 20] [--policy RUN ...] [--operators]
+    python scripts/plug_alignment.py [--task PlugClear|PlugBlind] [--episodes 20]
+                                     [--policy RUN ...] [--operators]
 
 For each driver, through the chunked protocol the learned tables use (sync, 0.1 s latency), on
 the held-out evaluation seeds: the lateral distance (mm) between the prong tips' centre and the
@@ -29,7 +30,7 @@ from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
 from ec2c_gym.chunking.report import EVAL_SEED_START
 from ec2c_gym.chunking.runner import ChunkRunner
 from ec2c_gym.cluster import one_thread
-from ec2c_gym.envs.registry import PLUG_CLEAR
+from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
 from ec2c_gym.policies.spec import run_spec
 from ec2c_gym.teleop import make_operator
@@ -68,28 +69,28 @@ def episode(runner: Any, env: gym.Env, seed: int) -> dict[str, Any]:
     return row
 
 
-def _operator(observed: bool) -> Any:
-    op = make_operator(PLUG_CLEAR)
+def _operator(env_id: str, observed: bool) -> Any:
+    op = make_operator(env_id)
     return ObservationOnly(op) if observed else op
 
 
-def drivers(policies: list[str], operators: bool) -> dict[str, tuple[Any, gym.Env]]:
+def drivers(env_id: str, policies: list[str], operators: bool) -> dict[str, tuple[Any, gym.Env]]:
     """Each driver's chunk runner and env, by name."""
     out = {}
     for run in policies:
         policy = CheckpointPolicy(Path(run) / "pretrained_model")
         spec = policy.spec
-        env = gym.make(PLUG_CLEAR, **spec.env_kwargs())
+        env = gym.make(env_id, **spec.env_kwargs())
         runner = ChunkRunner(
             env, policy, mode="sync", horizon=spec.t_pred, interp=spec.step, latency=0.1
         )
         out[run] = (runner, env)
     if operators:
         for name, observed in (("operator, true state", False), ("operator, observed", True)):
-            env = gym.make(PLUG_CLEAR)
+            env = gym.make(env_id)
             start = ObservedStart() if observed else None
             runner, _ = operator_chunk_runner(
-                env, partial(_operator, observed), "sync", 0.1, start=start
+                env, partial(_operator, env_id, observed), "sync", 0.1, start=start
             )
             out[name] = (runner, env)
     return out
@@ -115,6 +116,7 @@ def summary(rows: list[dict[str, Any]]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", choices=("PlugClear", "PlugBlind"), default="PlugClear")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--policy", action="append", default=[], help="a training run folder")
     parser.add_argument("--operators", action="store_true")
@@ -122,9 +124,10 @@ def main() -> None:
     args = parser.parse_args()
     if args.episodes < 1 or not (args.policy or args.operators):
         parser.error("give --episodes >= 1 and at least one --policy or --operators")
+    env_id = PLUG_CLEAR if args.task == "PlugClear" else PLUG_BLIND
     for run in args.policy:
         try:
-            run_spec(run, PLUG_CLEAR)
+            run_spec(run, env_id)
         except ValueError as exc:
             parser.error(str(exc))
     if len(set(args.policy)) < len(args.policy):
@@ -132,7 +135,7 @@ def main() -> None:
     one_thread()
     seeds = range(EVAL_SEED_START, EVAL_SEED_START + args.episodes)
     everything = {}
-    for name, (runner, env) in drivers(args.policy, args.operators).items():
+    for name, (runner, env) in drivers(env_id, args.policy, args.operators).items():
         rows = [episode(runner, env, s) for s in seeds]
         env.close()
         everything[name] = rows
