@@ -7,7 +7,8 @@ For each driver, through the chunked protocol the learned tables use (sync, 0.1 
 the held-out evaluation seeds: the lateral distance (mm) between the prong tips' centre and the
 holes' centre, and the prongs' yaw against the holes (degrees, the prongs being symmetric), at
 the first tick the tips come within 0.5 mm of the faceplate top after having been over the
-holes (within 10 mm laterally, 2 mm or more above). Drivers: ``--policy`` training runs (their
+holes (within 10 mm laterally, 2 mm or more above), and the lateral error at the last tick
+they were that low (after whatever correction followed). Drivers: ``--policy`` training runs (their
 ``pretrained_model``; the env made with the checkpoint's observation keywords) and, with
 ``--operators``, the scripted operator planned on the true state and on the observation only
 (the ceilings' two chunked columns). The insertion needs the tips within the 0.5 mm clearance
@@ -61,8 +62,10 @@ def episode(runner: Any, env: gym.Env, seed: int) -> dict[str, Any]:
         height, lateral, yaw = _errors(env.unwrapped)
         if lateral < OVER_M and height > ABOVE_M:
             row.setdefault("armed", True)
-        if row.get("armed") and height < AT_FACEPLATE_M and "lateral_mm" not in row:
-            row.update(lateral_mm=lateral * 1e3, yaw_deg=yaw)
+        if row.get("armed") and height < AT_FACEPLATE_M:
+            if "lateral_mm" not in row:
+                row.update(lateral_mm=lateral * 1e3, yaw_deg=yaw)
+            row["last_lateral_mm"] = lateral * 1e3
 
     row["success"] = bool(runner.run_episode(seed, on_step=on_step).success)
     row.pop("armed", None)
@@ -110,7 +113,8 @@ def summary(rows: list[dict[str, Any]]) -> str:
         f"{len(reached)}: lateral median {med(lat)} p75 "
         f"{np.percentile(lat, 75) if len(lat) else float('nan'):.2f} mm (inserted {med(ok)}, "
         f"failed {med(bad)}), within 0.7 mm {np.mean(lat < 0.7) if len(lat) else 0:.0%}; "
-        f"yaw median {med(yaw)} deg"
+        f"yaw median {med(yaw)} deg; the failed episodes' last lateral error at the faceplate "
+        f"{med([r['last_lateral_mm'] for r in reached if not r['success']])} mm"
     )
 
 
