@@ -23,14 +23,13 @@ import json
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.report import EVAL_SEED_START
-from ec2c_gym.chunking.runner import ChunkRunner
 from ec2c_gym.cluster import one_thread
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
+from ec2c_gym.policies.evaluate import checkpoint_runner
 from ec2c_gym.policies.spec import run_spec
 
 #: How many model steps past the first free one the second distance is taken.
@@ -74,11 +73,7 @@ class PulledPolicy:
 def at_latency(run: Path, latency: float, episodes: int) -> dict[str, float]:
     """One latency's row: successes and the logged distances' summary."""
     policy = PulledPolicy(CheckpointPolicy(run / "pretrained_model"))
-    spec = policy.inner.spec
-    env = gym.make(spec.env_id, **spec.env_kwargs())
-    runner = ChunkRunner(
-        env, policy, mode="inpaint", horizon=spec.t_pred, interp=spec.step, latency=latency
-    )
+    env, runner = checkpoint_runner(policy, "inpaint", latency)
     seeds = range(EVAL_SEED_START, EVAL_SEED_START + episodes)
     success = sum(runner.run_episode(s).success for s in seeds)
     env.close()

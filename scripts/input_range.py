@@ -21,14 +21,14 @@ import json
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.report import EVAL_SEED_START
-from ec2c_gym.chunking.runner import MODES, ChunkRunner
+from ec2c_gym.chunking.runner import MODES
 from ec2c_gym.cluster import one_thread
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
+from ec2c_gym.policies.evaluate import EvalError, checkpoint_runner
 from ec2c_gym.policies.spec import run_spec
 
 #: The normalised features inspected (the proprioception and the task state).
@@ -67,14 +67,10 @@ def normalised_inputs(run: Path, env_kwargs: dict, episodes: int, mode: str, lat
         return out
 
     policy.pre = watched
-    spec = policy.spec
-    env = gym.make(spec.env_id, **spec.env_kwargs(), **env_kwargs)
-    runner = ChunkRunner(
-        env, policy, mode=mode, horizon=spec.t_pred, interp=spec.step, latency=latency
-    )
+    env, runner = checkpoint_runner(policy, mode, latency, env_kwargs)
     runner.run(range(EVAL_SEED_START, EVAL_SEED_START + episodes))
     env.close()
-    return {f: np.stack(v) for f, v in seen.items() if v}, spec
+    return {f: np.stack(v) for f, v in seen.items() if v}, policy.spec
 
 
 def main() -> None:
@@ -95,13 +91,14 @@ def main() -> None:
     if args.mode not in MODES or not 0 <= args.latency < 1:
         parser.error(f"--mode must be one of {', '.join(MODES)} and --latency in [0, 1) s")
     try:
-        clash = sorted(set(env_kwargs) & set(run_spec(args.run).env_kwargs()))
+        run_spec(args.run)
     except ValueError as exc:
         parser.error(str(exc))
-    if clash:
-        parser.error(f"--env-kwargs cannot set the checkpoint's observation keywords {clash}")
     one_thread()
-    seen, spec = normalised_inputs(args.run, env_kwargs, args.episodes, args.mode, args.latency)
+    try:
+        seen, spec = normalised_inputs(args.run, env_kwargs, args.episodes, args.mode, args.latency)
+    except EvalError as exc:  # keywords that clash with the observation, or no such keyword
+        parser.error(str(exc))
     report = {}
     for feature, z in seen.items():
         size = np.abs(z)

@@ -17,23 +17,17 @@ plus what the entry edge forgives. Prints one line per driver; ``--json`` writes
 
 from __future__ import annotations
 
-import argparse
-import json
 from functools import partial
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from driver_comparison import Driver, checked, checkpoint, compare
+from driver_comparison import parser as driver_parser
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
-from ec2c_gym.chunking.report import EVAL_SEED_START
-from ec2c_gym.chunking.runner import ChunkRunner
-from ec2c_gym.cluster import one_thread
 from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
-from ec2c_gym.policies.checkpoint import CheckpointPolicy
-from ec2c_gym.policies.spec import run_spec
 from ec2c_gym.teleop import make_operator
 from ec2c_gym.teleop.observed import ObservationOnly
 
@@ -77,17 +71,9 @@ def _operator(env_id: str, observed: bool) -> Any:
     return ObservationOnly(op) if observed else op
 
 
-def drivers(env_id: str, policies: list[str], operators: bool) -> dict[str, tuple[Any, gym.Env]]:
+def drivers(env_id: str, policies: list[str], operators: bool) -> dict[str, Driver]:
     """Each driver's chunk runner and env, by name."""
-    out = {}
-    for run in policies:
-        policy = CheckpointPolicy(Path(run) / "pretrained_model")
-        spec = policy.spec
-        env = gym.make(env_id, **spec.env_kwargs())
-        runner = ChunkRunner(
-            env, policy, mode="sync", horizon=spec.t_pred, interp=spec.step, latency=0.1
-        )
-        out[run] = (runner, env)
+    out = {run: checkpoint(run, "sync") for run in policies}
     if operators:
         for name, observed in (("operator, true state", False), ("operator, observed", True)):
             env = gym.make(env_id)
@@ -119,33 +105,12 @@ def summary(rows: list[dict[str, Any]]) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = driver_parser(__doc__)
     parser.add_argument("--task", choices=("PlugClear", "PlugBlind"), default="PlugClear")
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--policy", action="append", default=[], help="a training run folder")
-    parser.add_argument("--operators", action="store_true")
-    parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    if args.episodes < 1 or not (args.policy or args.operators):
-        parser.error("give --episodes >= 1 and at least one --policy or --operators")
     env_id = PLUG_CLEAR if args.task == "PlugClear" else PLUG_BLIND
-    for run in args.policy:
-        try:
-            run_spec(run, env_id)
-        except ValueError as exc:
-            parser.error(str(exc))
-    if len(set(args.policy)) < len(args.policy):
-        parser.error("a --policy is given twice")
-    one_thread()
-    seeds = range(EVAL_SEED_START, EVAL_SEED_START + args.episodes)
-    everything = {}
-    for name, (runner, env) in drivers(env_id, args.policy, args.operators).items():
-        rows = [episode(runner, env, s) for s in seeds]
-        env.close()
-        everything[name] = rows
-        print(f"{name}: {summary(rows)}", flush=True)
-    if args.json:
-        args.json.write_text(json.dumps(everything, indent=1))
+    checked(parser, args, env_id)
+    compare(drivers(env_id, args.policy, args.operators), episode, summary, args)
 
 
 if __name__ == "__main__":

@@ -17,23 +17,19 @@ is outside it. Prints one line per driver; ``--json`` writes every episode.
 
 from __future__ import annotations
 
-import argparse
-import json
 from functools import partial
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from driver_comparison import Driver, checked, checkpoint, compare
+from driver_comparison import parser as driver_parser
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
-from ec2c_gym.chunking.report import EVAL_SEED_START
 from ec2c_gym.chunking.runner import ChunkRunner
-from ec2c_gym.cluster import one_thread
 from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.envs.registry import TOSS
-from ec2c_gym.policies.checkpoint import CheckpointPolicy
 from ec2c_gym.policies.spec import run_spec
 from ec2c_gym.tasks.toss import BIN_RIM_Z, CUBE_HALF
 from ec2c_gym.teleop import make_operator
@@ -84,17 +80,12 @@ def _operator(observed: bool) -> Any:
     return ObservationOnly(op) if observed else op
 
 
-def drivers(policies: list[str], operators: bool) -> dict[str, tuple[Any, gym.Env]]:
+def drivers(policies: list[str], operators: bool) -> dict[str, Driver]:
     """Each driver (a chunk runner or an operator) and its env, by name."""
-    out: dict[str, tuple[Any, gym.Env]] = {}
+    out = {}
     for run in policies:
-        policy = CheckpointPolicy(Path(run) / "pretrained_model")
-        spec = policy.spec
-        mode = "inpaint" if spec.inpaint_k_max > 0 else "naive_async"
-        env = gym.make(TOSS, **spec.env_kwargs())
-        runner = ChunkRunner(env, policy, mode=mode, horizon=spec.t_pred, interp=spec.step,
-                             latency=0.1)  # fmt: skip
-        out[f"{run} ({mode})"] = (runner, env)
+        mode = "inpaint" if run_spec(run).inpaint_k_max > 0 else "naive_async"
+        out[f"{run} ({mode})"] = checkpoint(run, mode)
     if operators:
         out["operator, true state, 60 Hz"] = (_operator(False), gym.make(TOSS))
         for mode in ("sync", "inpaint"):
@@ -127,31 +118,10 @@ def summary(rows: list[dict[str, Any]]) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--policy", action="append", default=[], help="a training run folder")
-    parser.add_argument("--operators", action="store_true")
-    parser.add_argument("--json", type=Path)
+    parser = driver_parser(__doc__)
     args = parser.parse_args()
-    if args.episodes < 1 or not (args.policy or args.operators):
-        parser.error("give --episodes >= 1 and at least one --policy or --operators")
-    for run in args.policy:
-        try:
-            run_spec(run, TOSS)
-        except ValueError as exc:
-            parser.error(str(exc))
-    if len(set(args.policy)) < len(args.policy):
-        parser.error("a --policy is given twice")
-    one_thread()
-    seeds = range(EVAL_SEED_START, EVAL_SEED_START + args.episodes)
-    everything = {}
-    for name, (drive, env) in drivers(args.policy, args.operators).items():
-        rows = [episode(drive, env, s) for s in seeds]
-        env.close()
-        everything[name] = rows
-        print(f"{name}: {summary(rows)}", flush=True)
-    if args.json:
-        args.json.write_text(json.dumps(everything, indent=1))
+    checked(parser, args, TOSS)
+    compare(drivers(args.policy, args.operators), episode, summary, args)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,9 @@ out: studies' quick recipes, training, soaks, scale-out, success rates over many
 from __future__ import annotations
 
 import importlib.util
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,3 +47,10 @@ def pose_noise(rng, n_arms: int, pos: float, rot: float, grip: float = 0.0) -> n
             for _ in range(n_arms)
         ]
     )
+
+
+def run_script(name: str, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """``python scripts/<name> *args`` as a user runs it, its output captured as text."""
+    script = Path(__file__).parents[1] / "scripts" / name
+    cmd = [sys.executable, str(script), *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)

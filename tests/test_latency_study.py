@@ -9,6 +9,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import run_script
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.planner import (
@@ -203,15 +204,6 @@ def tiny_inpaint_run(tmp_path_factory):
     return root / "run"
 
 
-def _script(name: str, *args: str):
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = Path(__file__).parents[1] / "scripts" / name
-    return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True)
-
-
 def test_the_inpaint_pull_script_compares_the_prefixed_chunk_with_the_own_plan(
     tiny_inpaint_run, tmp_path
 ):
@@ -222,12 +214,12 @@ def test_the_inpaint_pull_script_compares_the_prefixed_chunk_with_the_own_plan(
 
     out = tmp_path / "pull.json"
     args = ["--episodes", "1", "--latencies", "0.1", "--json", str(out)]
-    proc = _script("inpaint_pull.py", str(tiny_inpaint_run), *args)
+    proc = run_script("inpaint_pull.py", str(tiny_inpaint_run), *args)
     assert proc.returncode == 0, proc.stderr[-2000:]
     (row,) = json.loads(out.read_text())
     assert row["k"] == 2 and row["episodes"] == 1
     assert all(np.isfinite(row[k]) for k in ("prefix_end_mm", "first_free_mm", "later_mm"))
-    bad = _script("inpaint_pull.py", str(tmp_path))
+    bad = run_script("inpaint_pull.py", str(tmp_path))
     assert bad.returncode == 2 and "not a training run" in bad.stderr
 
 
@@ -239,7 +231,7 @@ def test_the_input_range_script_reports_the_normalised_inputs(tiny_inpaint_run, 
 
     def run(kwargs: str) -> dict:
         out = tmp_path / "range.json"
-        proc = _script("input_range.py", str(tiny_inpaint_run), "--episodes", "1",
+        proc = run_script("input_range.py", str(tiny_inpaint_run), "--episodes", "1",
                        "--env-kwargs", kwargs, "--json", str(out))  # fmt: skip
         assert proc.returncode == 0, proc.stderr[-2000:]
         return json.loads(out.read_text())
@@ -256,5 +248,5 @@ def test_the_input_range_script_reports_the_normalised_inputs(tiny_inpaint_run, 
         (["--env-kwargs", '{"obs_history": 3}'], "observation keywords"),
         (["--mode", "fast"], "--mode must be one of"),
     ):
-        bad = _script("input_range.py", str(tiny_inpaint_run), *args)
+        bad = run_script("input_range.py", str(tiny_inpaint_run), *args)
         assert bad.returncode == 2 and says in bad.stderr, bad.stderr

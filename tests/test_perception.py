@@ -9,7 +9,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
-from conftest import ENV_IDS
+from conftest import ENV_IDS, run_script
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.envs.registry import CONVEYOR_SORT, PLUG_BLIND, PLUG_CLEAR, WIPE
@@ -240,14 +240,7 @@ def test_bad_camera_models_and_declarations_are_rejected_naming_the_problem():
 
 def test_the_perception_error_script_measures_the_plug_to_hole_error():
     """scripts/perception_error.py, short: the relative error is the smallest of the three."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = Path(__file__).parents[1] / "scripts" / "perception_error.py"
-    proc = subprocess.run(
-        [sys.executable, str(script), "--seeds", "8"], capture_output=True, text=True, timeout=300
-    )
+    proc = run_script("perception_error.py", "--seeds", "8", timeout=300)
     assert proc.returncode == 0, proc.stderr
     rows = {}
     for line in proc.stdout.splitlines()[1:]:
@@ -307,14 +300,7 @@ def test_the_hand_seen_beside_an_object_cancels_the_cameras_calibration():
 def test_the_hand_relative_error_script_measures_the_cancellation():
     """scripts/hand_relative_error.py, short: on a head camera's task the perceived estimate is
     closer than the raw one, at the reset and near the hand."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = Path(__file__).parents[1] / "scripts" / "hand_relative_error.py"
-    proc = subprocess.run(
-        [sys.executable, str(script), "--seeds", "3"], capture_output=True, text=True, timeout=600
-    )
+    proc = run_script("hand_relative_error.py", "--seeds", "3", timeout=600)
     assert proc.returncode == 0, proc.stderr
     rows = {line.split()[0]: line.split()[1:] for line in proc.stdout.splitlines()[2:]}
     assert set(rows) == set(ENV_IDS)

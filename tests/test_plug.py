@@ -6,6 +6,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from conftest import run_script
 
 from ec2c_gym.tasks.plug import FACEPLATE_Z, INSERT_DEPTH
 from ec2c_gym.teleop import PlugOperator, Replay, rollout
@@ -341,17 +342,12 @@ def test_the_plug_alignment_script_measures_the_prongs_at_the_faceplate(tmp_path
     """scripts/plug_alignment.py, one episode: the operator planned on the true state arrives
     within the clearance's reach and inserts; a call with no driver is a usage error."""
     import json
-    import subprocess
-    import sys
-    from pathlib import Path
 
-    script = Path(__file__).parents[1] / "scripts" / "plug_alignment.py"
     out = tmp_path / "rows.json"
-    args = [sys.executable, str(script), "--episodes", "1", "--operators", "--json", str(out)]
-    proc = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    proc = run_script("plug_alignment.py", "--episodes", "1", "--operators", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     (true,) = json.loads(out.read_text())["operator, true state"]
     assert true["success"] and 0.0 <= true["lateral_mm"] < 1.0 and true["yaw_deg"] < 0.5
     assert "operator, observed: inserted" in proc.stdout
-    bad = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+    bad = run_script("plug_alignment.py")
     assert bad.returncode == 2 and "--operators" in bad.stderr

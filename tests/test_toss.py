@@ -6,6 +6,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from conftest import run_script
 
 from ec2c_gym.chunking import run_cell
 from ec2c_gym.tasks.toss import ARM_REACH, BIN_FLOOR_Z, BIN_INNER_HALF, BIN_RIM_Z, CUBE_HALF
@@ -179,17 +180,12 @@ def test_the_toss_landing_script_finds_the_release_and_the_landing(tmp_path):
     """scripts/toss_landing.py, one episode: the true-state operator at 60 Hz releases the cube
     upward and lands it within the bin; a call with no driver is a usage error."""
     import json
-    import subprocess
-    import sys
-    from pathlib import Path
 
-    script = Path(__file__).parents[1] / "scripts" / "toss_landing.py"
     out = tmp_path / "rows.json"
-    args = [sys.executable, str(script), "--episodes", "1", "--operators", "--json", str(out)]
-    proc = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    proc = run_script("toss_landing.py", "--episodes", "1", "--operators", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     (row,) = json.loads(out.read_text())["operator, true state, 60 Hz"]
     assert row["success"] and row["speed"] > 0.5 and row["elevation_deg"] > 10
     assert abs(row["range_m"]) < 0.11 and abs(row["lateral_m"]) < 0.11
-    bad = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+    bad = run_script("toss_landing.py")
     assert bad.returncode == 2 and "--operators" in bad.stderr

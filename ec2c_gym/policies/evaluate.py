@@ -173,11 +173,7 @@ def evaluate(
     seeds = list(range(seed_start, seed_start + episodes))
     _check_seeds(seeds, spec.train_seeds)
     env_id = env_id or spec.env_id
-    observation = spec.env_kwargs()
-    clash = sorted(set(env_kwargs or {}) & set(observation))
-    if clash:
-        raise EvalError(f"env_kwargs cannot set the checkpoint's observation keywords {clash}")
-    kwargs = {**observation, **(env_kwargs or {})}
+    kwargs = _env_kwargs(spec, env_kwargs)
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -220,6 +216,27 @@ def _summarise(policy: str, setting: tuple, seeds: list[int], reports: list[Any]
         unstable=sum(r.unstable for r in reports),
         reports=[asdict(r) for r in reports],
     )
+
+
+def _env_kwargs(spec: Any, env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
+    """The evaluation env's keywords: the checkpoint's observation ones and ``env_kwargs``
+    (``EvalError`` if those would change the observation)."""
+    observation = spec.env_kwargs()
+    clash = sorted(set(env_kwargs or {}) & set(observation))
+    if clash:
+        raise EvalError(f"env_kwargs cannot set the checkpoint's observation keywords {clash}")
+    return {**observation, **(env_kwargs or {})}
+
+
+def checkpoint_runner(
+    chunk_policy: Any, mode: str, latency: float, env_kwargs: dict[str, Any] | None = None
+) -> tuple[Any, Any]:
+    """The env and chunk runner :func:`evaluate` runs a loaded checkpoint with (its task, its
+    observation keywords and ``env_kwargs``), for a script that watches the episodes itself;
+    ``chunk_policy`` is a :class:`~ec2c_gym.policies.checkpoint.CheckpointPolicy` or anything
+    that behaves as one. Raises ``EvalError`` as :func:`evaluate` does for ``env_kwargs``."""
+    spec = chunk_policy.spec
+    return _runner(chunk_policy, spec.env_id, _env_kwargs(spec, env_kwargs), None, mode, latency)
 
 
 def _runner(
@@ -320,4 +337,12 @@ def _run(
     return reports
 
 
-__all__ = ["EVAL_SEED_START", "EvalError", "EvalSummary", "Rate", "evaluate", "wilson"]
+__all__ = [
+    "EVAL_SEED_START",
+    "EvalError",
+    "EvalSummary",
+    "Rate",
+    "checkpoint_runner",
+    "evaluate",
+    "wilson",
+]
