@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from readme_blocks import doc_blocks
 
+from ec2c_gym.envs.registry import entry
 from ec2c_gym.studies import TABLES, Budget, Cell, Demos, Policy, Trial
 from ec2c_gym.studies.cells import kwargs
 
@@ -96,7 +97,12 @@ def test_a_sweep_records_at_each_value_when_the_value_changes_the_system():
 
     speeds = sweep_belt_speed(Budget())
     demos = {c.trial.policy.demos for c in speeds.rows[0].cells}
-    seen = sorted(dict(d.env_kwargs)["conveyor_speed"] for d in demos)
+    # The default speed is left out of its demonstrations' keywords (one cache entry with the
+    # tables' cell); every other value is recorded with its own.
+    default = entry(speeds.rows[0].cells[0].trial.policy.demos.env_id).keyword_defaults()
+    seen = sorted(
+        dict(d.env_kwargs).get("conveyor_speed", default["conveyor_speed"]) for d in demos
+    )
     assert seen == list(speeds.x_values)
     latency = sweep_latency(Budget())
     assert len({c.trial.policy for c in latency.rows[0].cells}) == 1
