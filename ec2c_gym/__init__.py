@@ -1,6 +1,6 @@
 """ec2c-gym: Gymnasium environments with the command-execution gap of a low-cost arm.
 
-Importing the package registers the environment ids (``gym.make("EC2C-PlugBlind-v7")``); the
+Importing the package registers the environment ids (``gym.make("EC2C-PlugBlind-v8")``); the
 ids, their env classes, scripted operators and dataset task texts are :data:`REGISTRY`.
 """
 

@@ -41,7 +41,7 @@ def main() -> None:
     from ec2c_gym.policies.evaluate import evaluate
     from ec2c_gym.policies.train import train
 
-    env_id = "EC2C-PlugClear-v7"
+    env_id = "EC2C-PlugClear-v8"
     tmp = Path(tempfile.mkdtemp(prefix="bench_ray_"))
     policy = args.policy
     if policy is None:

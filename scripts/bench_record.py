@@ -1,7 +1,7 @@
 """Recording throughput: episodes per minute, state-only and with one camera, on 1 and 2 workers,
 and state-only on the vector env (``num_envs``, one process).
 
-    python scripts/bench_record.py [--env EC2C-PlugClear-v7] [--episodes 12] [--camera wrist]
+    python scripts/bench_record.py [--env EC2C-PlugClear-v8] [--episodes 12] [--camera wrist]
         [--workers 1 2] [--num-envs 4]
 
 Each configuration records ``--episodes`` successful episodes with the human operator model into
@@ -21,7 +21,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="EC2C-PlugClear-v7")
+    parser.add_argument("--env", default="EC2C-PlugClear-v8")
     parser.add_argument("--episodes", type=int, default=12)
     parser.add_argument("--camera", default="wrist")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])

@@ -27,7 +27,7 @@ from pathlib import Path
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-ENV = "EC2C-PlugClear-v7"
+ENV = "EC2C-PlugClear-v8"
 
 
 def _as_images(features):

@@ -7,7 +7,7 @@ for the same number of steps. All figures come from one run, so the ratios compa
 like. ``SubprocVecEnv`` runs one process per environment (the machine's cores are shared by
 all of them); ``DummyVecEnv`` steps the single envs in a Python loop.
 
-    python scripts/bench_rl.py --env EC2C-PlugClear-v7 --n-envs 8 16 --steps 20000
+    python scripts/bench_rl.py --env EC2C-PlugClear-v8 --n-envs 8 16 --steps 20000
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def ppo_rate(venv, steps: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="EC2C-PlugClear-v7")
+    parser.add_argument("--env", default="EC2C-PlugClear-v8")
     parser.add_argument("--n-envs", type=int, nargs="+", default=[8, 16])
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--episode-steps", type=int, default=300)

@@ -20,7 +20,7 @@ from ec2c_gym.teleop.live import EndOnRequest, LiveOperator, Viewer
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--env", default="EC2C-PlugClear-v7")
+    parser.add_argument("--env", default="EC2C-PlugClear-v8")
     parser.add_argument("--seconds", type=float, default=5.0)
     args = parser.parse_args()
     # A step of the twist at 1 s: the tick whose command first moves is the input's latency.

@@ -138,7 +138,7 @@ def camera_one_core(env_id: str, steps: int) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--env", default="EC2C-PlugClear-v7", choices=sorted(ec2c_gym.REGISTRY))
+    parser.add_argument("--env", default="EC2C-PlugClear-v8", choices=sorted(ec2c_gym.REGISTRY))
     parser.add_argument("--steps", type=int, default=300, help="vector steps per measurement")
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 4, 16, 64])
     parser.add_argument(

@@ -19,7 +19,7 @@ import numpy as np
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 
-ENV = "EC2C-PlugClear-v7"
+ENV = "EC2C-PlugClear-v8"
 
 
 def _settle(env, command, seconds):

@@ -25,7 +25,7 @@ from ec2c_gym.robot.constants import JOINT_VELOCITY_LIMITS_RAD_S
 
 def jump(joint: int, knee: float, lag: float, steps: int = 240) -> tuple[float, float]:
     """Peak speed / limit and its std over steps 40-80, after a 1 rad target jump."""
-    env = gym.make("EC2C-PlugClear-v7")
+    env = gym.make("EC2C-PlugClear-v8")
     u = env.unwrapped
     env.reset(seed=0)
     m, d = u.model, u.data

@@ -22,7 +22,7 @@ import json
 import time
 from pathlib import Path
 
-PLUG, CONVEYOR = "EC2C-PlugClear-v7", "EC2C-ConveyorSort-v7"
+PLUG, CONVEYOR = "EC2C-PlugClear-v8", "EC2C-ConveyorSort-v7"
 
 #: (env, demonstrations, T_obs, [(backbone, io, inpaint, modes)]).
 MATRIX = [

@@ -28,7 +28,7 @@ from pathlib import Path
 #: seed, episode length (steps).
 TARGETS: dict[str, dict] = {
     "plug_grasp": {
-        "env": "EC2C-PlugClear-v7",
+        "env": "EC2C-PlugClear-v8",
         "stage": "grasped",
         "next": "aligned",
         "algo": "ppo",

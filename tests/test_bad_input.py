@@ -9,7 +9,7 @@ import pytest
 from ec2c_gym import _core
 from ec2c_gym.chunking.runner import ChunkRunner
 
-ENV = "EC2C-PlugClear-v7"
+ENV = "EC2C-PlugClear-v8"
 
 
 @pytest.fixture()

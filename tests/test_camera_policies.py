@@ -25,7 +25,7 @@ from ec2c_gym.policies.vision import CameraEncoder
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v7"
+ENV = "EC2C-PlugClear-v8"
 SIZE = (32, 40)
 
 

@@ -52,7 +52,7 @@ def test_demo_reports_every_env_and_writes_plot_and_video(tmp_path):
     for stem in ("plugclear-v7", "plugblind-v7"):
         assert (tmp_path / f"{stem}.png").stat().st_size > 1000
         assert (tmp_path / f"{stem}.gif").stat().st_size > 1000
-    assert "EC2C-PlugClear-v7" in proc.stdout and "success 1/1" in proc.stdout
+    assert "EC2C-PlugClear-v8" in proc.stdout and "success 1/1" in proc.stdout
     # One column of plots per arm: the bimanual Microwave's figure is twice as wide.
     import imageio.v3 as iio
 

@@ -23,7 +23,7 @@ pytestmark = [
     pytest.mark.xdist_group("ray"),
 ]
 
-ENV = "EC2C-PlugClear-v7"
+ENV = "EC2C-PlugClear-v8"
 
 
 @pytest.fixture(scope="module")

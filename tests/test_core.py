@@ -13,7 +13,7 @@ from ec2c_gym import _core
 
 @pytest.fixture(scope="module")
 def arm_env():
-    env = gym.make("EC2C-PlugClear-v7")
+    env = gym.make("EC2C-PlugClear-v8")
     yield env.unwrapped
     env.close()
 

@@ -46,7 +46,7 @@ def test_observations_in_space_and_not_shared(env_id, obs_mode):
 
 
 def test_state_layout_follows_e_then_c():
-    env = gym.make("EC2C-PlugClear-v7", obs_mode="EC", obs_history=2)
+    env = gym.make("EC2C-PlugClear-v8", obs_mode="EC", obs_history=2)
     obs, info = env.reset(seed=0)
     for _ in range(5):
         obs, _, _, _, info = env.step(info["command"] + np.r_[0.01, 0, 0, 0, 0, 0, 0])
@@ -58,7 +58,7 @@ def test_state_layout_follows_e_then_c():
 
 
 def test_history_shifts_by_exactly_one_tick_per_step():
-    env = gym.make("EC2C-PlugClear-v7", obs_mode="EC", obs_history=3)
+    env = gym.make("EC2C-PlugClear-v8", obs_mode="EC", obs_history=3)
     obs, info = env.reset(seed=0)
     e0 = info["execution"]
     assert (obs["execution"] == e0).all()
@@ -91,7 +91,7 @@ def test_same_seed_same_actions_bit_identical(env_id):
 
 
 def test_reset_randomises_and_seeds():
-    env = gym.make("EC2C-PlugClear-v7")
+    env = gym.make("EC2C-PlugClear-v8")
     t1 = env.reset(seed=1)[0]["task_state"]
     t2 = env.reset(seed=2)[0]["task_state"]
     t1b = env.reset(seed=1)[0]["task_state"]
@@ -115,7 +115,7 @@ INFO_KEYS = {
 
 
 def test_info_is_complete_whatever_the_observation_mode():
-    env = gym.make("EC2C-PlugBlind-v7", obs_mode="E", task_state=False)
+    env = gym.make("EC2C-PlugBlind-v8", obs_mode="E", task_state=False)
     obs, info = env.reset(seed=0)
     assert set(obs) == {"execution", "state"}
     assert set(info) == INFO_KEYS
@@ -125,8 +125,26 @@ def test_info_is_complete_whatever_the_observation_mode():
 
 
 def test_unwrapped_exposes_mujoco_handles():
-    env = gym.make("EC2C-PlugClear-v7")
+    env = gym.make("EC2C-PlugClear-v8")
     u = env.unwrapped
     assert u.control_dt == pytest.approx(1 / 60)
     assert u.n_substeps * u.model.opt.timestep == pytest.approx(u.control_dt)
     assert u.data.qpos.shape == (u.model.nq,)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_the_version_history_ends_at_the_ids_version(env_id):
+    import re
+
+    from ec2c_gym.envs.registry import REGISTRY, VERSION
+    from ec2c_gym.envs.versions import version_history
+
+    doc = REGISTRY[env_id].env_class.__doc__
+    history = doc[doc.index("## Version History") :]
+    versions = [int(v) for v in re.findall(r"^\s*\* v(\d+):", history, re.MULTILINE)]
+    own = int(env_id.rsplit("-v", 1)[1])
+    assert versions == list(range(own, -1, -1)) and own >= VERSION
+    with pytest.raises(ValueError, match="unknown versions"):
+        version_history(v3b="a version that is not one")
+    with pytest.raises(ValueError, match="unknown versions"):
+        version_history(**{f"v{VERSION + 1}x": "text"})

@@ -97,7 +97,7 @@ def test_physics_instability_truncates_with_last_valid_observation(env):
 )
 def test_bad_keyword_arguments_raise_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("EC2C-PlugClear-v7", **kwargs)
+        gym.make("EC2C-PlugClear-v8", **kwargs)
 
 
 def test_unsupported_render_mode_raises():

@@ -100,7 +100,7 @@ def test_each_arm_draws_its_own_servo():
 
 
 def test_a_stiffer_or_better_compensated_servo_sags_less():
-    env = gym.make("EC2C-PlugClear-v7", contact_variation=2).unwrapped
+    env = gym.make("EC2C-PlugClear-v8", contact_variation=2).unwrapped
     draws, sags = [], []
     for seed in range(16):
         obs, _ = env.reset(seed=seed)

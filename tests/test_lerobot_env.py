@@ -21,7 +21,7 @@ from ec2c_gym.policies.lerobot_env import EC2CEnvConfig
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v7"
+ENV = "EC2C-PlugClear-v8"
 _DISCOVER = "--env.discover_packages_path=ec2c_gym.policies"
 
 
@@ -52,7 +52,7 @@ def test_the_config_makes_the_env_lerobot_reads():
 
 
 def test_an_unknown_task_is_a_value_error_naming_the_ids():
-    with pytest.raises(ValueError, match="EC2C-PlugClear-v7"):
+    with pytest.raises(ValueError, match="EC2C-PlugClear-v8"):
         EC2CEnvConfig(task="EC2C-Nope-v1")
     with pytest.raises(ValueError, match="episode_length"):
         EC2CEnvConfig(episode_length=0)

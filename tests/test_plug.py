@@ -17,7 +17,7 @@ MARKERS = ("hole_marker_neg_y", "hole_marker_pos_y", "hole_marker_neg_x", "hole_
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("env_id", "min_rate"), [("EC2C-PlugClear-v7", 0.9), ("EC2C-PlugBlind-v7", 0.8)]
+    ("env_id", "min_rate"), [("EC2C-PlugClear-v8", 0.9), ("EC2C-PlugBlind-v8", 0.8)]
 )
 def test_operator_success_rate(env_id, min_rate):
     env = gym.make(env_id)
@@ -30,7 +30,7 @@ def test_operator_success_rate(env_id, min_rate):
 
 @pytest.mark.slow
 def test_command_replay_succeeds_and_execution_replay_fails():
-    env = gym.make("EC2C-PlugClear-v7")
+    env = gym.make("EC2C-PlugClear-v8")
     cmd_ok = exe_ok = 0
     exe_grasped = 0
     for seed in range(10):
@@ -48,7 +48,7 @@ def test_command_replay_succeeds_and_execution_replay_fails():
 
 def test_execution_under_clamps_the_plug():
     """E2E clones the executed gripper width, which is the plug's width: no clamping force."""
-    env = gym.make("EC2C-PlugClear-v7")
+    env = gym.make("EC2C-PlugClear-v8")
     ep = rollout(env, PlugOperator(), 0)
     widths_c = np.array(ep.commands)[:, 6]
     widths_e = np.array(ep.executions)[:, 6]
@@ -81,7 +81,7 @@ def test_blind_hole_estimate_is_off_by_millimetres_near_the_faceplate():
     far from the faceplate and in PlugClear; with them, the camera adds its own (PlugOperator
     reads the truth, so both runs take the same path to the same tick)."""
     for seed in range(3):
-        for env_id, blind in (("EC2C-PlugBlind-v7", True), ("EC2C-PlugClear-v7", False)):
+        for env_id, blind in (("EC2C-PlugBlind-v8", True), ("EC2C-PlugClear-v8", False)):
             env, far, near = _approach_contact(env_id, seed, perception="exact")
             assert np.abs(far).max() < 1e-12
             if blind:
@@ -105,27 +105,27 @@ def _marker_pixels(env) -> int:
 
 def test_wrist_camera_loses_the_holes_only_in_blind():
     for seed in range(2):
-        env_b, _, _ = _approach_contact("EC2C-PlugBlind-v7", seed)
-        env_c, _, _ = _approach_contact("EC2C-PlugClear-v7", seed)
+        env_b, _, _ = _approach_contact("EC2C-PlugBlind-v8", seed)
+        env_c, _, _ = _approach_contact("EC2C-PlugClear-v8", seed)
         assert _marker_pixels(env_b) == 0
         assert _marker_pixels(env_c) > 50
 
 
 def test_camera_observation_is_an_image():
-    env = gym.make("EC2C-PlugClear-v7", cameras=("wrist", "head"), image_size=(64, 80))
+    env = gym.make("EC2C-PlugClear-v8", cameras=("wrist", "head"), image_size=(64, 80))
     obs, _ = env.reset(seed=0)
     for cam in ("wrist", "head"):
         img = obs["images"][cam]
         assert img.shape == (64, 80, 3) and img.dtype == np.uint8
         assert img.std() > 5  # not a blank frame
     assert env.observation_space.contains(obs)
-    env_r = gym.make("EC2C-PlugClear-v7", render_mode="rgb_array", render_size=(120, 160))
+    env_r = gym.make("EC2C-PlugClear-v8", render_mode="rgb_array", render_size=(120, 160))
     env_r.reset(seed=0)
     assert env_r.render().shape == (120, 160, 3)
 
 
 def test_resting_on_the_faceplate_is_not_inserted():
-    env = gym.make("EC2C-PlugClear-v7", socket_yaw_range=0.0)
+    env = gym.make("EC2C-PlugClear-v8", socket_yaw_range=0.0)
     env.reset(seed=0)
     u = env.unwrapped
     hole = u.task.hole_centre(u.record)
@@ -142,8 +142,59 @@ def test_resting_on_the_faceplate_is_not_inserted():
     assert u.evaluate().success
 
 
+def _dropped_tip_depth(chamfer: float, offset_m: float) -> float:
+    """How deep (m) the lower prong tip ends below the faceplate after the plug, released at
+    rest with its tips 1 mm above the holes and ``offset_m`` off them along x, falls for 1 s."""
+    env = gym.make("EC2C-PlugClear-v8", socket_yaw_range=0.0, prong_chamfer=chamfer)
+    env.reset(seed=0)
+    u = env.unwrapped
+    hole = u.task.hole_centre(u.record)
+    u.data.qpos[u.task.plug_qpos] = np.concatenate(
+        [hole + np.array([offset_m, 0.0, 0.029]), [1, 0, 0, 0]]
+    )
+    u.data.qvel[u.task.plug_qvel] = 0.0
+    mujoco.mj_step(u.model, u.data, round(1.0 / u.model.opt.timestep))
+    return FACEPLATE_Z - float(u.task.prong_tips(u.data)[:, 2].min())
+
+
+def test_a_chamfered_prong_slides_into_a_hole_a_flat_one_stops_on():
+    # 0.8 mm off, beyond the 0.5 mm clearance: a flat tip lands on the rim, a 1 mm chamfer
+    # meets it on the slope. Centred, both fall to the socket floor (16 mm).
+    assert _dropped_tip_depth(0.0, 0.0008) < 0.001
+    assert _dropped_tip_depth(0.001, 0.0008) > INSERT_DEPTH
+    assert _dropped_tip_depth(0.001, 0.0) > INSERT_DEPTH
+    # Beyond the chamfer too (2 mm off), it stops on the faceplate as a flat one does.
+    assert _dropped_tip_depth(0.001, 0.002) < 0.001
+
+
+def test_the_chamfer_keeps_the_prongs_and_their_tips_where_they_were():
+    from ec2c_gym.tasks.plug import MAX_PRONG_CHAMFER, prong_vertices
+
+    flat = gym.make("EC2C-PlugClear-v8", prong_chamfer=0.0).unwrapped  # v7's prongs
+    env = gym.make("EC2C-PlugClear-v8").unwrapped  # the default: 1 mm
+    for u in (flat, env):
+        u.reset(seed=3)
+    g = env.model.geom("prong_neg_x").id
+    assert env.model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
+    assert flat.model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+    mesh = env.model.geom_dataid[g]
+    start = env.model.mesh_vertadr[mesh]
+    local = env.model.mesh_vert[start : start + env.model.mesh_vertnum[mesh]]
+    world = env.data.geom_xpos[g] + local @ env.data.geom_xmat[g].reshape(3, 3).T
+    tip = env.data.site_xpos[env.model.site("prong_tip_neg_x").id]
+    lowest = world[world[:, 2] < world[:, 2].min() + 1e-6]
+    # The tip face: 2 mm square (4 mm less twice the chamfer), centred on the tip site.
+    np.testing.assert_allclose(lowest.mean(axis=0), tip, atol=1e-6)
+    np.testing.assert_allclose(np.ptp(lowest[:, :2], axis=0), 0.002, atol=1e-6)
+    np.testing.assert_allclose(tip, flat.data.site_xpos[flat.model.site("prong_tip_neg_x").id])
+    assert prong_vertices(MAX_PRONG_CHAMFER)[-1, 0] > 0.0  # a tip face is left at the largest
+    for bad in (-0.0001, MAX_PRONG_CHAMFER + 1e-4):
+        with pytest.raises(ValueError, match="prong_chamfer"):
+            gym.make("EC2C-PlugClear-v8", prong_chamfer=bad)
+
+
 def test_socket_pose_is_randomised_within_its_range():
-    env = gym.make("EC2C-PlugClear-v7", perception="exact")
+    env = gym.make("EC2C-PlugClear-v8", perception="exact")
     centres, yaws = [], []
     for seed in range(20):
         obs, _ = env.reset(seed=seed)
@@ -162,7 +213,7 @@ def test_socket_pose_is_randomised_within_its_range():
 
 
 def test_insertion_is_judged_in_the_socket_frame():
-    env = gym.make("EC2C-PlugClear-v7")
+    env = gym.make("EC2C-PlugClear-v8")
     u = env.unwrapped
     for seed in range(50):
         env.reset(seed=seed)
@@ -186,7 +237,7 @@ def _first_jam_and_episode(correction: str):
     from ec2c_gym.envs.episode import run_episode
     from ec2c_gym.teleop import PlugBlindOperator
 
-    env = gym.make("EC2C-PlugBlind-v7")
+    env = gym.make("EC2C-PlugBlind-v8")
     op = PlugBlindOperator(correction=correction)
     jams = []
     original = op.on_jam
@@ -216,7 +267,7 @@ def _first_jam_and_episode(correction: str):
 def test_the_blind_operator_aims_at_the_estimate_and_reaims_after_a_felt_jam():
     from ec2c_gym.teleop import PlugBlindOperator, make_operator
 
-    made = make_operator("EC2C-PlugBlind-v7")
+    made = make_operator("EC2C-PlugBlind-v8")
     assert type(made) is PlugBlindOperator and made.correction == "reaim"  # the recording default
     op, out = _first_jam_and_episode("reaim")
     assert out.success and not op.side_view and op.corrections >= 1
@@ -235,7 +286,7 @@ def test_the_blind_operator_searches_by_feel_on_request():
 
     with pytest.raises(ValueError, match="correction"):
         PlugBlindOperator(correction="guess")
-    env = gym.make("EC2C-PlugBlind-v7", max_episode_steps=600)
+    env = gym.make("EC2C-PlugBlind-v8", max_episode_steps=600)
     op = PlugBlindOperator(correction="spiral")
     run_episode(env, op, 0)
     assert not op.side_view and op.corrections >= 1
@@ -269,14 +320,15 @@ def test_the_reaim_reads_neither_the_holes_nor_the_prongs_nor_the_wrench(monkeyp
     from ec2c_gym.teleop import PlugBlindOperator, rollout
     from ec2c_gym.teleop.observed import ObservationOnly
 
-    env = gym.make("EC2C-PlugBlind-v7")
+    env = gym.make("EC2C-PlugBlind-v8")
     _holes_unavailable(env, monkeypatch, prongs=True)
     for seed in (0, 2):
         op = _without_wrench(PlugBlindOperator())
         out = run_episode(env, op, seed)
         assert out.success and op.corrections >= 1 and op.phase.startswith("reaim"), seed
     inner = _without_wrench(PlugBlindOperator())
-    assert rollout(env, ObservationOnly(inner), 4, record=False).success
+    # Seed 3 jams through the observation (v8's lead-in takes seed 4 in without one).
+    assert rollout(env, ObservationOnly(inner), 3, record=False).success
     assert inner.corrections >= 1
 
 
@@ -284,7 +336,7 @@ def test_the_feel_correction_inserts_without_the_holes_or_the_wrench(monkeypatch
     from ec2c_gym.envs.episode import run_episode
     from ec2c_gym.teleop import PlugBlindOperator
 
-    env = gym.make("EC2C-PlugBlind-v7")
+    env = gym.make("EC2C-PlugBlind-v8")
     _holes_unavailable(env, monkeypatch)
     inserted = []
     for seed in range(4):  # the search finds the holes in about half to three quarters
@@ -300,7 +352,7 @@ def test_the_feel_correction_works_through_the_observation(monkeypatch):
 
     # The mechanism at the nominal physics (its thresholds were set there; under the default
     # hidden variation it inserts fewer: docs/hidden.md).
-    env = gym.make("EC2C-PlugBlind-v7", contact_variation=0)
+    env = gym.make("EC2C-PlugBlind-v8", contact_variation=0)
     _holes_unavailable(env, monkeypatch)
     inserted = []
     for seed in range(4):
@@ -332,7 +384,7 @@ def test_the_blind_operators_correction_is_recorded_with_each_episode():
     assert ObservationOnly(PlugBlindOperator(correction="spiral")).settings()["correction"] == (
         "spiral"
     )
-    env = gym.make("EC2C-PlugBlind-v7", max_episode_steps=30)
+    env = gym.make("EC2C-PlugBlind-v8", max_episode_steps=30)
     meta = simulate_episode(env, PlugBlindOperator(correction="side_view"), 0)["meta"]
     assert meta["operator"] == "PlugBlindOperator"
     assert meta["operator_settings"] == {"correction": "side_view"}

@@ -30,7 +30,7 @@ from ec2c_gym.policies.train import TrainError, train
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v7"
+ENV = "EC2C-PlugClear-v8"
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ from ec2c_gym.envs.episode import run_episode
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v7"
+ENV = "EC2C-PlugClear-v8"
 
 
 def _frames(fps: int, ticks: int) -> list[np.ndarray]:

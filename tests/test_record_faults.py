@@ -31,7 +31,7 @@ pytestmark = pytest.mark.lerobot
 record_module = importlib.import_module("ec2c_gym.datasets.record")
 CLI = [sys.executable, "-m", "ec2c_gym.cli", "record"]
 
-ENV = "EC2C-PlugClear-v7"
+ENV = "EC2C-PlugClear-v8"
 KW = {"part_size": 1, "progress": False, "human_model": False}
 #: Transitions of a fresh 3-episode recording (part size 1), and of extending 2 to 3 episodes.
 FRESH = ["created", "part-finished", "part-listed", "phase-merging", "merged"]
@@ -258,7 +258,7 @@ REFUSALS = {
     "other-fps": (_other_fps, [], "30 fps", True),
     "other-features": (_other_features, [], "features differ", False),
     "data-lost": (_lost_data, [], "is missing", False),
-    "other-env": (None, ["--env", "EC2C-PlugBlind-v7"], "other settings (env_id)", True),
+    "other-env": (None, ["--env", "EC2C-PlugBlind-v8"], "other settings (env_id)", True),
     "other-cameras": (None, ["--cameras", "wrist"], "other settings (camera_fps, cameras)", True),
 }
 

@@ -149,10 +149,10 @@ def test_the_tasks_ceilings_are_shown_under_a_table_when_measured(quick_all, tmp
     copy = tmp_path / "out"
     shutil.copytree(out, copy)
     cells = [
-        {"row": "EC2C-PlugClear-v7", "column": "observed 60 Hz", "text": "47/50 [0.84, 0.98]"},
-        {"row": "EC2C-PlugClear-v7", "column": "observed chunked sync", "text": "26/50 [0, 1]"},
-        {"row": "EC2C-PlugBlind-v7", "column": "observed 60 Hz", "text": "45/50 [0, 1]"},
-        {"row": "EC2C-PlugBlind-v7", "column": "observed chunked sync", "text": "23/50 [0, 1]"},
+        {"row": "EC2C-PlugClear-v8", "column": "observed 60 Hz", "text": "47/50 [0.84, 0.98]"},
+        {"row": "EC2C-PlugClear-v8", "column": "observed chunked sync", "text": "26/50 [0, 1]"},
+        {"row": "EC2C-PlugBlind-v8", "column": "observed 60 Hz", "text": "45/50 [0, 1]"},
+        {"row": "EC2C-PlugBlind-v8", "column": "observed chunked sync", "text": "23/50 [0, 1]"},
         {
             "row": "EC2C-ConveyorSort-v7",
             "column": "observed chunked inpaint",
@@ -188,12 +188,12 @@ def test_several_training_seeds_give_mean_and_spread(quick_all):
 
 
 def test_cache_folders_follow_the_settings(tmp_path):
-    demos = Demos("EC2C-PlugClear-v7", 3)
+    demos = Demos("EC2C-PlugClear-v8", 3)
     policy = Policy(demos, "EC2C")
-    assert policy.folder(tmp_path) == Policy(Demos("EC2C-PlugClear-v7", 3), "EC2C").folder(tmp_path)
+    assert policy.folder(tmp_path) == Policy(Demos("EC2C-PlugClear-v8", 3), "EC2C").folder(tmp_path)
     assert policy.folder(tmp_path) != replace(policy, seed=1).folder(tmp_path)
     assert policy.folder(tmp_path) != replace(policy, io="E2C").folder(tmp_path)
-    heavy = Demos("EC2C-PlugClear-v7", 3, env_kwargs=kwargs(payload_mass=0.5))
+    heavy = Demos("EC2C-PlugClear-v8", 3, env_kwargs=kwargs(payload_mass=0.5))
     assert demos.folder(tmp_path) != heavy.folder(tmp_path)
     trial = Trial(policy)
     assert trial.folder(tmp_path) != replace(trial, latency=0.2).folder(tmp_path)
@@ -203,10 +203,10 @@ def test_cache_folders_follow_the_settings(tmp_path):
 def test_a_recording_revision_renames_that_tasks_cells_only(tmp_path, monkeypatch):
     from ec2c_gym.studies import cells
 
-    plug, sort = Demos("EC2C-PlugBlind-v7", 3), Demos("EC2C-ConveyorSort-v7", 3)
+    plug, sort = Demos("EC2C-PlugBlind-v8", 3), Demos("EC2C-ConveyorSort-v7", 3)
     before = [x.folder(tmp_path) for x in (plug, sort, Trial(Policy(plug, "EC2C")))]
-    bumped = cells.RECORDING_REVISIONS["EC2C-PlugBlind-v7"] + 1
-    revisions = {**cells.RECORDING_REVISIONS, "EC2C-PlugBlind-v7": bumped}
+    bumped = cells.RECORDING_REVISIONS["EC2C-PlugBlind-v8"] + 1
+    revisions = {**cells.RECORDING_REVISIONS, "EC2C-PlugBlind-v8": bumped}
     monkeypatch.setattr(cells, "RECORDING_REVISIONS", revisions)
     after = [x.folder(tmp_path) for x in (plug, sort, Trial(Policy(plug, "EC2C")))]
     assert after[0] != before[0] and after[2] != before[2]  # the demos and what they made
@@ -258,8 +258,8 @@ def test_merged_recordings_hold_both_in_order(tmp_path):
     from ec2c_gym.datasets.record import RecordError, load_episode_metadata, record
 
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
-    record("EC2C-PlugClear-v7", 1, a, seed=0, progress=False)
-    record("EC2C-PlugClear-v7", 1, b, seed=50, env_kwargs={"payload_mass": 0.5}, progress=False)
+    record("EC2C-PlugClear-v8", 1, a, seed=0, progress=False)
+    record("EC2C-PlugClear-v8", 1, b, seed=50, env_kwargs={"payload_mass": 0.5}, progress=False)
     assert merge_recordings([a, b], c) == 2
     meta = load_episode_metadata(c)
     assert [m["episode_index"] for m in meta] == [0, 1]

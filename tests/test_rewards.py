@@ -11,7 +11,6 @@ import pytest
 from readme_blocks import DOCS
 
 import ec2c_gym
-from ec2c_gym.envs.registry import VERSION
 from ec2c_gym.teleop import make_operator
 
 IDS = list(ec2c_gym.REGISTRY)
@@ -47,7 +46,7 @@ def test_weighted_terms_sum_to_the_reward_and_every_term_is_reached_by_the_opera
     assert len(set(np.round(rewards[:30], 9))) > 10
 
 
-@pytest.mark.parametrize("env_id", ["EC2C-PlugClear-v7", "EC2C-Wipe-v7"])
+@pytest.mark.parametrize("env_id", ["EC2C-PlugClear-v8", "EC2C-Wipe-v7"])
 def test_reward_weights_scale_their_terms_and_sparse_keeps_success(env_id):
     base = gym.make(env_id)
     names = list(base.unwrapped.task.reward_weights)
@@ -80,7 +79,7 @@ def test_reward_weights_scale_their_terms_and_sparse_keeps_success(env_id):
 )
 def test_bad_reward_settings_raise(kwargs, error, match):
     with pytest.raises(error, match=match):
-        gym.make("EC2C-PlugClear-v7", **kwargs)
+        gym.make("EC2C-PlugClear-v8", **kwargs)
 
 
 def _doc_table(doc: str) -> dict[str, float]:
@@ -95,7 +94,7 @@ def test_docstring_and_readme_tables_list_the_terms_and_default_weights(env_id):
     weights = cls.task_class.reward_weights
     assert _doc_table(cls.__doc__) == weights
     readme = (DOCS / "envs.md").read_text()
-    name = env_id.removeprefix("EC2C-").removesuffix(f"-v{VERSION}")
+    name = re.fullmatch(r"EC2C-(\w+)-v\d+", env_id).group(1)
     name = {"PlugBlind": "PlugClear"}.get(name, name)  # one table for both plug tasks
     block = readme[readme.index(f"**{name}** rewards") :]
     block = block[: block.index("\n\n", block.index("|---"))]
@@ -124,7 +123,7 @@ def test_vector_env_reward_terms_equal_the_single_env():
 def test_closed_fingers_pressing_on_the_plug_earn_no_grasp():
     # An RL policy found this: both touch sensors read contact when the closed fingertips press
     # on the plug's top, so a grasp term on touch alone paid for pushing down.
-    env = gym.make("EC2C-PlugClear-v7")
+    env = gym.make("EC2C-PlugClear-v8")
     u = env.unwrapped
     _, info = env.reset(seed=0)
     plug = u.data.xpos[u.task.plug_body].copy()

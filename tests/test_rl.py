@@ -14,7 +14,6 @@ pytest.importorskip("stable_baselines3", reason="needs the rl extra")
 from stable_baselines3.common.env_checker import check_env
 from stable_baselines3.common.vec_env import VecNormalize
 
-import ec2c_gym
 from ec2c_gym import _core
 from ec2c_gym.rl import (
     NormalizedCommand,
@@ -102,7 +101,7 @@ def test_bad_actions_raise():
         _core.pose_delta(np.zeros(7), np.r_[np.nan, np.zeros(6)])
 
 
-@pytest.mark.parametrize("env_id", ["EC2C-PlugClear-v7", "EC2C-Microwave-v7"])
+@pytest.mark.parametrize("env_id", ["EC2C-PlugClear-v8", "EC2C-Microwave-v7"])
 @pytest.mark.parametrize("wrapper", [RelativeCommand, NormalizedCommand])
 @pytest.mark.parametrize("flat", [False, True])
 def test_check_env_is_clean_through_the_wrappers(env_id, wrapper, flat):
@@ -114,7 +113,7 @@ def test_check_env_is_clean_through_the_wrappers(env_id, wrapper, flat):
 
 
 def test_relative_random_actions_stay_reachable_and_observations_in_their_spaces():
-    env = select_observation(RelativeCommand(gym.make("EC2C-PlugClear-v7")), flat=True)
+    env = select_observation(RelativeCommand(gym.make("EC2C-PlugClear-v8")), flat=True)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(1)
     converged = clipped = 0
@@ -145,14 +144,14 @@ def test_selector_flattens_in_the_given_order():
 def test_sb3_vec_env_equals_the_vector_env_step_for_step():
     n, limit = 3, 25
     sb3 = make_vec_env(
-        "EC2C-PlugClear-v7",
+        "EC2C-PlugClear-v8",
         n,
         seed=7,
         action="absolute",
         max_episode_steps=limit,
         monitor=False,
     )
-    envs = [gym.make("EC2C-PlugClear-v7", max_episode_steps=limit) for _ in range(n)]
+    envs = [gym.make("EC2C-PlugClear-v8", max_episode_steps=limit) for _ in range(n)]
     obs = sb3.reset()
     single = [env.reset(seed=7 + i) for i, env in enumerate(envs)]
     rng = np.random.default_rng(2)
@@ -221,7 +220,7 @@ def test_a_short_run_trains_evaluates_checkpoints_and_resumes(algo, tmp_path):
         max_episode_steps=60,
         progress=False,
     )
-    first = train_rl("EC2C-PlugClear-v7", algo, out, steps=1000, **kwargs)
+    first = train_rl("EC2C-PlugClear-v8", algo, out, steps=1000, **kwargs)
     # PPO finishes its last rollout (n_steps x n_envs = 256 steps).
     assert 1000 <= first.timesteps <= 1024
     for name in ("model.zip", "vecnormalize.pkl", "curve.png", "logs/progress.csv"):
@@ -233,10 +232,10 @@ def test_a_short_run_trains_evaluates_checkpoints_and_resumes(algo, tmp_path):
     steps = [int(r.split(",")[0]) for r in rows[1:]]
     assert steps[:2] == [0, 500] and steps[-1] == first.timesteps
     with pytest.raises(RLError, match="exists"):
-        train_rl("EC2C-PlugClear-v7", algo, out, steps=1000, **kwargs)
+        train_rl("EC2C-PlugClear-v8", algo, out, steps=1000, **kwargs)
     with pytest.raises(RLError, match="other settings"):
         train_rl(
-            "EC2C-PlugClear-v7",
+            "EC2C-PlugClear-v8",
             algo,
             out,
             steps=1000,
@@ -244,7 +243,7 @@ def test_a_short_run_trains_evaluates_checkpoints_and_resumes(algo, tmp_path):
             seed=1,
             **{**kwargs, "n_envs": 4},
         )
-    second = train_rl("EC2C-PlugClear-v7", algo, out, steps=1500, resume=True, **kwargs)
+    second = train_rl("EC2C-PlugClear-v8", algo, out, steps=1500, resume=True, **kwargs)
     assert 1500 <= second.timesteps <= 1536
     assert int((out / "eval.csv").read_text().splitlines()[-1].split(",")[0]) == second.timesteps
     assert json.loads((out / "settings.json").read_text())["steps"] == 1500
@@ -253,11 +252,7 @@ def test_a_short_run_trains_evaluates_checkpoints_and_resumes(algo, tmp_path):
 @pytest.mark.parametrize("seed, n_envs", [(100, 1), (99, 10_001), (-1, 1)])
 def test_training_seeds_that_could_reach_the_held_out_ones_raise(seed, n_envs, tmp_path):
     with pytest.raises(RLError, match="held-out"):
-        train_rl("EC2C-PlugClear-v7", "ppo", tmp_path / "x", seed=seed, n_envs=n_envs)
-
-
-def test_registered_ids_are_v4():
-    assert all(i.endswith("-v7") for i in ec2c_gym.REGISTRY)
+        train_rl("EC2C-PlugClear-v8", "ppo", tmp_path / "x", seed=seed, n_envs=n_envs)
 
 
 @pytest.mark.parametrize("gripper", ["absolute", "delta"])
@@ -272,9 +267,9 @@ def test_operator_demonstrations_fill_a_sac_replay_buffer(tmp_path):
 
     from ec2c_gym.rl.demos import add_demonstrations, operator_transitions
 
-    venv = make_vec_env("EC2C-PlugClear-v7", 2, flatten_obs=True)
+    venv = make_vec_env("EC2C-PlugClear-v8", 2, flatten_obs=True)
     model = SAC("MlpPolicy", venv, buffer_size=5_000, device="cpu")
-    transitions = list(operator_transitions("EC2C-PlugClear-v7", 2, RelativeMapping()))
+    transitions = list(operator_transitions("EC2C-PlugClear-v8", 2, RelativeMapping()))
     # The operator still inserts the plug through the learner's one-tick action limits.
     assert sum(t[6] for t in transitions) == 2
     assert all(venv.observation_space.contains(t[0]) for t in transitions[::50])

@@ -391,7 +391,7 @@ class LinePolicy:
 
 @pytest.fixture(scope="module")
 def env():
-    e = gym.make("EC2C-PlugClear-v7", max_episode_steps=STEPS)
+    e = gym.make("EC2C-PlugClear-v8", max_episode_steps=STEPS)
     yield e
     e.close()
 

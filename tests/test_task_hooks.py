@@ -14,7 +14,7 @@ from ec2c_gym.tasks.base import arms_config, hook_fields
 
 
 def _plug():
-    env = gym.make("EC2C-PlugClear-v7")
+    env = gym.make("EC2C-PlugClear-v8")
     env.reset(seed=0)
     return env.unwrapped
 
@@ -114,7 +114,7 @@ def test_tick_rejects_bad_input_and_changes_nothing():
 
 
 def test_tick_takes_its_settings_by_name():
-    env = gym.make("EC2C-PlugClear-v7")
+    env = gym.make("EC2C-PlugClear-v8")
     env.reset(seed=0)
     u = env.unwrapped
     with pytest.raises(TypeError):

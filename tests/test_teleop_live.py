@@ -20,7 +20,7 @@ from ec2c_gym.teleop.devices import ScriptedDevice, make_device
 from ec2c_gym.teleop.live import LiveOperator, script_from_commands
 
 
-def _env(env_id="EC2C-PlugClear-v7"):
+def _env(env_id="EC2C-PlugClear-v8"):
     return gym.make(env_id, obs_mode="EC", obs_history=1)
 
 
@@ -280,7 +280,7 @@ def _replay_script(env_id: str, seed: int, op: LiveOperator) -> list[dict]:
 
 @pytest.mark.slow
 @pytest.mark.lerobot
-@pytest.mark.parametrize("env_id", ["EC2C-PlugClear-v7", "EC2C-Wipe-v7"])
+@pytest.mark.parametrize("env_id", ["EC2C-PlugClear-v8", "EC2C-Wipe-v7"])
 def test_a_person_at_a_device_records_episodes_that_train_a_policy(tmp_path, env_id):
     from ec2c_gym.datasets.record import load_episode_metadata
     from ec2c_gym.datasets.record_live import record_teleop
@@ -390,7 +390,7 @@ def viewer(env, op):
 
 
 t0 = time.perf_counter()
-record_teleop("EC2C-PlugClear-v7", ScriptedDevice(sys.argv[1]), sys.argv[2], 1, viewer=viewer)
+record_teleop("EC2C-PlugClear-v8", ScriptedDevice(sys.argv[1]), sys.argv[2], 1, viewer=viewer)
 frames = views[0].frames
 print(json.dumps({
     "frames": len(frames),

@@ -62,7 +62,7 @@ def test_vector_env_equals_single_envs_through_autoreset(env_id):
 
 def test_same_step_autoreset_reports_the_final_observation():
     venv = gym.make_vec(
-        "EC2C-PlugClear-v7",
+        "EC2C-PlugClear-v8",
         num_envs=2,
         vectorization_mode="vector_entry_point",
         max_episode_steps=5,
@@ -108,7 +108,7 @@ def test_per_environment_options_and_reset_mask():
 )
 def test_bad_vector_arguments(kwargs, error, match):
     with pytest.raises(error, match=match):
-        gym.make_vec("EC2C-PlugClear-v7", vectorization_mode="vector_entry_point", **kwargs)
+        gym.make_vec("EC2C-PlugClear-v8", vectorization_mode="vector_entry_point", **kwargs)
 
 
 def test_bad_actions_and_seeds_are_rejected():

@@ -10,7 +10,7 @@ import pytest
 import ec2c_gym
 from ec2c_gym.envs.visual import LOOKS
 
-ENV = "EC2C-PlugClear-v7"
+ENV = "EC2C-PlugClear-v8"
 
 
 def _env(condition: str, **kw):

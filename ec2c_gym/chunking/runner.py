@@ -45,7 +45,7 @@ class ChunkRunner:
     until a chunk takes effect.
 
     Args:
-        env: a single EC2C env (e.g. ``gym.make("EC2C-PlugClear-v7")``; wrappers are fine).
+        env: a single EC2C env (e.g. ``gym.make("EC2C-PlugClear-v8")``; wrappers are fine).
             For a vector env, :class:`VectorChunkRunner` runs episodes in all its environments.
         policy: a chunk policy or a LeRobot policy (see the module docstring).
         mode: ``"sync"``, ``"naive_async"``, ``"temporal_ensemble"`` or ``"inpaint"``.

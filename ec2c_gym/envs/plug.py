@@ -17,11 +17,12 @@ class PlugEnv(EC2CEnv):
     A single ARX-R5-like arm (position servos with finite gains, 90 % gravity compensation and
     30 ms command latency by default) must pick a 40 g plug out of a holder on the table and
     insert both of its 4 mm square prongs into the 5 mm square holes of a socket faceplate
-    (0.5 mm clearance per side). The plug only stays in the fingers if the gripper is commanded
-    narrower than the plug (the clamping force comes from that offset), and the prongs only go
-    in if the command is pushed beyond the socket floor: the paper's force-producing command
-    offsets. ``EC2C-PlugBlind`` gives the plug a wide flange that covers the holes near the
-    faceplate, and from then on the task-state's hole position is off by a few millimetres.
+    (0.5 mm clearance per side; the prongs' tips are chamfered over 1 mm, a lead-in). The plug
+    only stays in the fingers if the gripper is commanded narrower than the plug (the clamping
+    force comes from that offset), and the prongs only go in if the command is pushed beyond
+    the socket floor: the paper's force-producing command offsets. ``EC2C-PlugBlind`` gives the
+    plug a wide flange that covers the holes near the faceplate, and from then on the
+    task-state's hole position is off by a few millimetres.
 
     ## Action Space
     ``Box(7,)`` float64: the commanded TCP pose in the arm's base frame,
@@ -74,12 +75,20 @@ class PlugEnv(EC2CEnv):
     The controller and observation knobs of every EC2C env (``obs_mode="EC"``,
     ``obs_history=1``, ``cameras=()``, ``image_size=(96, 96)``, ``task_state=True``,
     ``gain_scale=1.0``, ``gravcomp_scale=0.9``, ``command_delay=0.03`` s,
-    ``payload_mass=0.0`` kg, ``render_mode=None``), plus ``plug_mass`` (kg, default 0.04) and
-    ``socket_range`` (m, default 0.03) and ``socket_yaw_range`` (rad, default 0.35).
+    ``payload_mass=0.0`` kg, ``render_mode=None``), plus ``plug_mass`` (kg, default 0.04),
+    ``socket_range`` (m, default 0.03), ``socket_yaw_range`` (rad, default 0.35) and
+    ``prong_chamfer`` (m, default 0.001; 0 is v7's flat-ended prongs; up to 0.0016): a
+    45-degree chamfer at each prong's tip, a lead-in that lets a tip slide in from up to about
+    0.5 mm plus the chamfer off its hole.
     """
 
     __doc__ += hidden_section(PlugTask.hidden)
-    __doc__ += version_history()
+    __doc__ += version_history(
+        v8="the prongs' tips are chamfered at 45 degrees over 1 mm (``prong_chamfer``; 0 gives "
+        "v7's flat-ended prongs), the lead-in of real pins' rounded tips: a tip that arrives up "
+        "to about 1.5 mm off its hole per axis slides in where a flat one stopped at 0.5 mm. "
+        "Scenes, observations, rewards and the operators are as in v7."
+    )
 
     task_class: ClassVar[type[PlugTask]] = PlugTask
     task: PlugTask

@@ -1,7 +1,8 @@
 """The registry: one entry per environment id (env class, scripted operator, dataset task text).
 
 Every id the package uses is read from here, by name (:data:`PLUG_CLEAR` ...), so a version bump
-is one edit of :data:`VERSION`. :func:`register_all` registers the ids with Gymnasium (the single
+is one edit of :data:`VERSION` (every task) or of :data:`TASK_VERSIONS` (one task's own change,
+as Gymnasium versions each env). :func:`register_all` registers the ids with Gymnasium (the single
 env as ``entry_point``, the vector env as ``vector_entry_point``); importing ``ec2c_gym`` calls
 it. The operator is named by an entry point (``"module:Class"``), as Gymnasium names an env,
 because operators sit above the envs: :func:`ec2c_gym.teleop.make_operator` resolves it.
@@ -24,13 +25,17 @@ from ec2c_gym.envs.vector import vector_entry_point
 from ec2c_gym.envs.wipe import WipeEnv
 from ec2c_gym.robot.config import CONTROL_DT_S
 
-#: The version every id carries (``EC2C-<Name>-v<VERSION>``); see ``CHANGELOG.md``.
+#: The version of the changes every task shares (``EC2C-<Name>-v<VERSION>``); see
+#: ``CHANGELOG.md``.
 VERSION = 7
+#: Tasks whose own changes put them past :data:`VERSION` (their docstrings' Version History
+#: names each change): the plugs' v8 is the prongs' lead-in.
+TASK_VERSIONS: dict[str, int] = {"PlugClear": 8, "PlugBlind": 8}
 
 
 def env_id(name: str) -> str:
-    """The registered id of task ``name`` (``"PlugClear"`` -> ``"EC2C-PlugClear-v7"``)."""
-    return f"EC2C-{name}-v{VERSION}"
+    """The registered id of task ``name`` (``"Wipe"`` -> ``"EC2C-Wipe-v7"``)."""
+    return f"EC2C-{name}-v{TASK_VERSIONS.get(name, VERSION)}"
 
 
 PLUG_CLEAR = env_id("PlugClear")
@@ -138,6 +143,7 @@ __all__ = [
     "PLUG_BLIND",
     "PLUG_CLEAR",
     "REGISTRY",
+    "TASK_VERSIONS",
     "TOSS",
     "VERSION",
     "WIPE",

@@ -57,14 +57,18 @@ SHARED_HISTORY: dict[str, str] = {
 
 def version_history(**task_changes: str) -> str:
     """An env docstring's ``## Version History``: :data:`SHARED_HISTORY` plus the task's own
-    changes per version (``v1="only a carried box is placed."``)."""
-    unknown = sorted(set(task_changes) - set(SHARED_HISTORY))
-    if unknown:
-        raise ValueError(f"unknown versions {unknown}")
+    changes per version (``v1="only a carried box is placed."``); a version past the shared
+    ones is the task's alone (``v8="..."``, the task's entry in ``TASK_VERSIONS``)."""
+    newest = int(next(iter(SHARED_HISTORY))[1:])
+    own = {v for v in task_changes if v not in SHARED_HISTORY}
+    bad = sorted(v for v in own if not (v[:1] == "v" and v[1:].isdigit() and int(v[1:]) > newest))
+    if bad:
+        raise ValueError(f"unknown versions {bad}")
     lines = ["", "", "    ## Version History"]
-    for version, text in SHARED_HISTORY.items():
+    ordered = sorted(own, key=lambda v: -int(v[1:]))
+    for version, text in [(v, "") for v in ordered] + list(SHARED_HISTORY.items()):
         extra = task_changes.get(version)
-        entry = f"{text[:-1]}; {extra}" if extra else text
+        entry = f"{text[:-1]}; {extra}" if extra and text else extra or text
         lines.append(
             textwrap.fill(
                 entry, 96, initial_indent=f"    * {version}: ", subsequent_indent="      "

@@ -29,7 +29,7 @@ from ec2c_gym.envs.base import EC2CEnv
 from ec2c_gym.envs.registry import PLUG_CLEAR, REGISTRY, entry
 from ec2c_gym.robot.config import camera_feature, check_int
 
-#: The Gymnasium namespace of the LeRobot-facing ids (``ec2c/EC2C-PlugClear-v7``).
+#: The Gymnasium namespace of the LeRobot-facing ids (``ec2c/EC2C-PlugClear-v8``).
 NAMESPACE = "ec2c"
 #: LeRobot's observation keys (its ``preprocess_observation``) and the policy keys they become.
 FEATURES_MAP = {
@@ -78,7 +78,7 @@ class EC2CEnvConfig(EnvConfig):
     """LeRobot's config of an EC2C env (``--env.type=ec2c``; the fields are ``--env.<name>``).
 
     Attributes:
-        task: the env id (``EC2C-PlugClear-v7``).
+        task: the env id (``EC2C-PlugClear-v8``).
         cameras: camera names rendered into ``observation.images.<camera>``.
         observation_height, observation_width: the cameras' image size (pixels).
         episode_length: the time limit in control ticks (None: the registered one).

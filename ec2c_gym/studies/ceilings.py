@@ -102,7 +102,16 @@ EXPECTED = (
     "task at variation 0 and 1; at 2, Wipe 7/10 and the rest 10/10): every column within a "
     "few episodes of v6, since the operators press, insert and open by feel or by sight, not "
     "by a replayed depth; the observed Wipe and PlugBlind columns may lose a little, because "
-    "their felt force is a law fitted at the nominal servo gain, which now varies by 15 %."
+    "their felt force is a law fitted at the nominal servo gain, which now varies by 15 %. "
+    "The plugs' v8 (a 1 mm lead-in on the prongs), written before its 50-seed run after "
+    "20-seed pilots (seeds from 900,000; v7's prongs: observed chunked sync PlugClear 13/20, "
+    "PlugBlind 5/20; with the lead-in: PlugClear 20/20 in every column, PlugBlind 19-20/20 at "
+    "60 Hz and privileged, 9/20 observed chunked sync and 7/20 inpaint): PlugClear 47-50/50 "
+    "in every column, the observed chunked ones too (a one-frame error of 0.3-0.4 mm per axis "
+    "is now well inside the 1.5 mm the tip may be off); PlugBlind as on v7 at 60 Hz and "
+    "privileged, its observed chunked columns at most a little above v7's 23-24/50, since its "
+    "2-4 mm blind error is beyond the lead-in. The other tasks' cells are v7's (their ids "
+    "did not change)."
 )
 NOTES = (
     "observed = the EC observation with the task state (obs_mode EC, T_obs 1, camera "

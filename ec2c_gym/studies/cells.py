@@ -69,7 +69,7 @@ def _key(obj: Any) -> str:
 
 
 def short_name(env_id: str) -> str:
-    """``EC2C-PlugClear-v7`` -> ``PlugClear``."""
+    """``EC2C-PlugClear-v8`` -> ``PlugClear``."""
     return env_id.split("-")[1] if env_id.count("-") >= 2 else env_id
 
 

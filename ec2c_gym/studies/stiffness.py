@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from ec2c_gym.envs.base import EC2CEnv
-from ec2c_gym.robot.constants import MJCF_DIR, TCP_SITE, WRIST_BODY
+from ec2c_gym.robot.constants import TCP_SITE, WRIST_BODY
 from ec2c_gym.tasks.base import Task, TaskRecord
 
 #: The paper's two test configurations (joint angles, rad) and Table 2.
@@ -78,7 +78,7 @@ class StiffnessTask(Task):
         self.pose, self.axis = pose, axis
 
     def load_model(self) -> mujoco.MjModel:
-        spec = mujoco.MjSpec.from_file(str(MJCF_DIR / self.xml_file))
+        spec = mujoco.MjSpec.from_file(str(self.model_path()))
         u = AXES[self.axis]
         spec.body(WRIST_BODY).add_geom(
             name="probe",

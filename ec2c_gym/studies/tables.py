@@ -203,7 +203,13 @@ def main_results(budget: Budget) -> Table:
             "written before its rerun, after a 3-seed pilot on Wipe): Wipe strict EC2C "
             "18-20/20 a seed, like E2C and C2C; the plugs and the Microwave as with each "
             "column's own statistics within the seeds' swing (the plug policies' inputs had "
-            "stayed within 3 standard deviations)."
+            "stayed within 3 standard deviations). The plugs' v8 (a 1 mm lead-in on the "
+            "prongs; written before its rerun, after its ceilings' pilot and one pilot of v7's "
+            "seed-0 checkpoints evaluated at 1 mm without retraining: E2C 1 -> 2/20, EC2C "
+            "7 -> 14/20, C2C 0 -> 0/20): PlugClear E2C and EC2C 6-16/20 a seed, C2C below "
+            "them (its chunks arrived 4.7 mm off, beyond the lead-in), E2E at the floor (the "
+            "under-clamped grasp); PlugBlind 0-5/20 a seed for every I/O (its 2-4 mm blind "
+            "error is beyond the lead-in; the observed chunked ceiling stays under half)."
         ),
         notes=(
             "Each Microwave stage is scored from where the scripted operator begins it "
@@ -328,7 +334,9 @@ def horizon_ablation(budget: Budget) -> Table:
             "(written before its rerun): both plug rows at the floor (0-3/60) at both "
             "horizons; Weight Sorting as on v4. On v7 (written before its rerun): the plug "
             "rows near the floor at both horizons (0-4/20 a seed); Weight Sorting T_obs 9 at "
-            "or above T_obs 1."
+            "or above T_obs 1. The plugs' v8 (a 1 mm lead-in; written before its rerun): "
+            "PlugClear T_obs 1 as main_results' EC2C cell (the same checkpoint), T_obs 9 no "
+            "higher; PlugBlind 0-5/20 a seed at both horizons."
         ),
     )
 

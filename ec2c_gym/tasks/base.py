@@ -18,6 +18,7 @@ success, failure, unweighted reward terms), the task state as its cameras see it
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, ClassVar
 
 import mujoco
@@ -219,9 +220,13 @@ class Task:
         """The stage flags, one per :attr:`stage_names` entry, in order."""
         return dict(zip(self.stage_names, (bool(f) for f in flags), strict=True))
 
+    def model_path(self) -> Path:
+        """The task's MJCF file."""
+        return MJCF_DIR / self.xml_file
+
     def load_model(self) -> Any:
         """Compile the task's scene (once per env); a task may build it with ``MjSpec``."""
-        return mujoco.MjModel.from_xml_path(str(MJCF_DIR / self.xml_file))
+        return mujoco.MjModel.from_xml_path(str(self.model_path()))
 
     def bind(self, model: Any, arms: list[Any]) -> None:
         """Resolve names to ids (once per model) and build the compiled hooks."""

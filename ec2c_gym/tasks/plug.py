@@ -40,6 +40,13 @@ HOLE_HALF_WIDTH = 0.0025
 INSERT_DEPTH = 0.012
 #: The plug's width across the fingers (m).
 PLUG_WIDTH_M = 0.018
+#: Half-width and half-length (m) of a prong (4 mm square, 16 mm long), as the MJCF's boxes.
+PRONG_HALF_WIDTH, PRONG_HALF_LENGTH = 0.002, 0.008
+#: The largest ``prong_chamfer`` (m): a 45-degree chamfer this long leaves a 0.8 mm square tip.
+#: The default, 1 mm, is a pin's rounded tip (about a quarter of its 4 mm width), and the
+#: smallest of the pilot's 0, 0.5, 1 and 1.5 mm at which the observation-only chunked planner
+#: inserted as the privileged one (docs/results.md, "A lead-in on the prongs").
+MAX_PRONG_CHAMFER = 0.0016
 #: Height (m) of the TCP above the plug's centre in the grasp the operators use.
 GRASP_OFFSET_M = 0.011
 #: Lift (m) of the plug above its rest height at which the reward's lift term is full.
@@ -68,6 +75,16 @@ HIDDEN = (
         "nothing in the image tells them apart, and the weight loads the servo while carried.",
     ),
 )  # fmt: skip
+
+
+def prong_vertices(chamfer: float) -> np.ndarray:
+    """The 12 vertices (m, the prong's frame: its axis along z, the tip at -z) of a prong whose
+    tip is chamfered at 45 degrees over ``chamfer``: a convex hull, as MuJoCo collides it."""
+    h, half = PRONG_HALF_WIDTH, PRONG_HALF_LENGTH
+    rings = ((half, h), (-half + chamfer, h), (-half, h - chamfer))
+    return np.array(
+        [(sx * w, sy * w, z) for z, w in rings for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)]
+    )
 
 
 class PlugTask(Task):
@@ -100,11 +117,34 @@ class PlugTask(Task):
     blind_radius_m: ClassVar[float] = 0.02
 
     def __init__(
-        self, *, plug_mass: float = 0.04, socket_range: float = 0.03, socket_yaw_range=0.35
+        self,
+        *,
+        plug_mass: float = 0.04,
+        socket_range: float = 0.03,
+        socket_yaw_range=0.35,
+        prong_chamfer: float = 0.001,
     ) -> None:
         self.plug_mass = check_range("plug_mass", plug_mass, 0.005, 0.5, "kg")
         self.socket_range = check_range("socket_range", socket_range, 0.0, 0.06, "m")
         self.socket_yaw_range = check_range("socket_yaw_range", socket_yaw_range, 0.0, 0.8, "rad")
+        self.prong_chamfer = check_range(
+            "prong_chamfer", prong_chamfer, 0.0, MAX_PRONG_CHAMFER, "m"
+        )
+
+    def load_model(self) -> Any:
+        """The scene, its prongs tapered at the tip by ``prong_chamfer`` (a lead-in: a tip
+        that lands on a hole's rim within the chamfer slides in where a flat one stops)."""
+        if self.prong_chamfer == 0.0:
+            return super().load_model()
+        spec = mujoco.MjSpec.from_file(str(self.model_path()))
+        mesh = spec.add_mesh()
+        mesh.name = "prong_chamfered"
+        mesh.uservert = prong_vertices(self.prong_chamfer).ravel().tolist()
+        for name in ("prong_neg_x", "prong_pos_x"):
+            geom = spec.geom(name)
+            geom.type = mujoco.mjtGeom.mjGEOM_MESH
+            geom.meshname = mesh.name
+        return spec.compile()
 
     def static_masses(self) -> dict[str, float]:
         return {"plug": self.plug_mass}
