@@ -64,11 +64,12 @@ def version_history(**task_changes: str) -> str:
     bad = sorted(v for v in own if not (v[:1] == "v" and v[1:].isdigit() and int(v[1:]) > newest))
     if bad:
         raise ValueError(f"unknown versions {bad}")
-    lines = ["", "", "    ## Version History"]
-    ordered = sorted(own, key=lambda v: -int(v[1:]))
-    for version, text in [(v, "") for v in ordered] + list(SHARED_HISTORY.items()):
+    entries = [(v, task_changes[v]) for v in sorted(own, key=lambda v: -int(v[1:]))]
+    for version, text in SHARED_HISTORY.items():
         extra = task_changes.get(version)
-        entry = f"{text[:-1]}; {extra}" if extra and text else extra or text
+        entries.append((version, f"{text[:-1]}; {extra}" if extra else text))
+    lines = ["", "", "    ## Version History"]
+    for version, entry in entries:
         lines.append(
             textwrap.fill(
                 entry, 96, initial_indent=f"    * {version}: ", subsequent_indent="      "
