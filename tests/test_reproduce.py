@@ -360,6 +360,21 @@ def test_a_sweeps_default_column_is_the_tables_cell():
     assert wipe == full.demos("EC2C-Wipe-v7") and wipe.env_kwargs == ()
 
 
+def test_the_chamfer_sweeps_default_column_is_the_main_tables_plug_cell():
+    from ec2c_gym.studies.sweeps import CHAMFERS, sweep_prong_chamfer
+    from ec2c_gym.studies.tables import main_results
+
+    full = Budget()
+    table = sweep_prong_chamfer(full)
+    main = main_results(full)
+    clear = main.columns.index("Plug (Clear)")
+    e2c = next(r for r in main.rows if r.label == "E2C").cells[clear].trial
+    assert table.rows[0].label == "PlugClear E2C"
+    assert table.rows[0].cells[CHAMFERS.index(0.001)].trial == e2c
+    seen = [dict(c.trial.policy.demos.env_kwargs).get("prong_chamfer") for c in table.rows[0].cells]
+    assert seen == [0.0, 0.0005, None, 0.0015]
+
+
 def test_the_work_time_survives_reruns_and_ignores_what_it_cannot_read(tmp_path):
     """``work_seconds``: summed over the runs that worked, kept by a cached rerun, reset by a
     record of other settings, and 0 for a file that is not a record."""

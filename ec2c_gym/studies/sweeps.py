@@ -424,6 +424,46 @@ _VARIATION_EXPECTED = (
 )
 
 
+#: The lead-in sweep's values (``prong_chamfer``, m: v7's flat prongs, then v8's 1 mm about).
+CHAMFERS = (0.0, 0.0005, 0.001, 0.0015)
+
+
+def sweep_prong_chamfer(budget: Budget) -> Table:
+    n = budget.episodes(20)
+    rows = []
+    for env_id in (PLUG_CLEAR, PLUG_BLIND):
+        task = short_name(env_id)
+        for io in ("E2C", "EC2C", "C2C"):
+            cells = tuple(
+                Cell(Trial(budget.policy(budget.demos(env_id, prong_chamfer=x), io), episodes=n))
+                for x in CHAMFERS
+            )
+            rows.append(Row(f"{task} {io}", cells, group=task))
+    return Table(
+        "sweep_prong_chamfer",
+        "Plug insertion vs the prongs' lead-in (prong_chamfer, mm; demonstrations at each)",
+        tuple(f"{x * 1000:g} mm" for x in CHAMFERS),
+        tuple(rows),
+        expected=(
+            "Written before its first run, after the v8 ceilings and main_results' seed-0 "
+            "cells at 1 mm (PlugClear E2C 4, EC2C 18, C2C 13 of 20; PlugBlind 2, 2, 0) and "
+            "v7's at 0 (PlugClear E2C 15, EC2C 7, C2C 4 of 60 over three seeds). PlugClear: "
+            "EC2C and C2C rise from 0 to 1 mm and level off from 1 to 1.5 mm, as the "
+            "observation-only chunked ceiling does (pilot: 13, 16, 20, 20 of 20); E2C "
+            "without a trend beyond its seeds' swing. PlugBlind at the floor at every "
+            "chamfer (0-3/20 a cell): its 2-4 mm blind error is beyond every lead-in swept."
+        ),
+        notes=(
+            "The default 1 mm was chosen as the smallest of these values at which the "
+            "observation-only chunked planner inserted as the privileged one, and a pin's "
+            "rounded tip (docs/results.md, 'A lead-in on the prongs'); 0 is v7's flat prongs. "
+            "T_obs 1, synchronous chunks at 0.1 s latency, as in the main table."
+        ),
+        x_values=tuple(x * 1000 for x in CHAMFERS),
+        x_label="prong chamfer mm",
+    )
+
+
 SWEEPS = {
     "sweep_erase_force": sweep_erase_force,
     "sweep_belt_speed": sweep_belt_speed,
@@ -436,6 +476,7 @@ SWEEPS = {
     "sweep_demos_tasks": sweep_demos_tasks,
     "sweep_contact_variation": sweep_contact_variation,
     "sweep_steps": sweep_steps,
+    "sweep_prong_chamfer": sweep_prong_chamfer,
 }
 
 __all__ = ["SWEEPS"]
