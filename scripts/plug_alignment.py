@@ -12,7 +12,8 @@ they were that low (after whatever correction followed). Drivers: ``--policy`` t
 ``pretrained_model``; the env made with the checkpoint's observation keywords) and, with
 ``--operators``, the scripted operator planned on the true state and on the observation only
 (the ceilings' two chunked columns). The insertion needs the tips within the 0.5 mm clearance
-plus what the entry edge forgives (on v8, plus the prongs' 1 mm lead-in). Prints one line per driver; ``--json`` writes every episode.
+plus what the entry edge forgives (on v8, plus the prongs' 1 mm lead-in). Prints one line per
+driver; ``--json`` writes every episode.
 """
 
 from __future__ import annotations

@@ -49,7 +49,7 @@ def test_bad_arguments_exit_2_with_one_line(args):
 def test_demo_reports_every_env_and_writes_plot_and_video(tmp_path):
     proc = _run("demo", "--episodes", "1", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
-    for stem in ("plugclear-v7", "plugblind-v7"):
+    for stem in ("plugclear-v8", "plugblind-v8"):
         assert (tmp_path / f"{stem}.png").stat().st_size > 1000
         assert (tmp_path / f"{stem}.gif").stat().st_size > 1000
     assert "EC2C-PlugClear-v8" in proc.stdout and "success 1/1" in proc.stdout

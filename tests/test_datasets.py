@@ -217,10 +217,10 @@ def test_a_vector_recording_equals_the_single_env_one(tmp_path, recorded):
     assert vector.seeds == [m["seed"] for m in load_episode_metadata(recorded)]
     assert _files(tmp_path / "vec") == _files(recorded)
     # PlugBlind: episodes fail and end at different ticks, so they finish out of seed order
-    # (from seed 2: the human model's seed 4 runs out of time).
+    # (from seed 27 on v8: seed 29 runs out of time).
     blind = "EC2C-PlugBlind-v8"
-    single = record(blind, 3, tmp_path / "b1", seed=2, progress=False)
-    three = record(blind, 3, tmp_path / "b3", seed=2, num_envs=3, progress=False)
+    single = record(blind, 3, tmp_path / "b1", seed=27, progress=False)
+    three = record(blind, 3, tmp_path / "b3", seed=27, num_envs=3, progress=False)
     assert single.tried > 3 and three.seeds == single.seeds
     assert _files(tmp_path / "b3") == _files(tmp_path / "b1")
 
