@@ -368,23 +368,31 @@ _VARIATION_TASKS = ((WIPE, "success"), (PLUG_CLEAR, "success"), (PLUG_BLIND, "su
                     (MICROWAVE, "open"))  # fmt: skip
 
 
-def sweep_contact_variation(budget: Budget) -> Table:
+def _commanding_rows(
+    budget: Budget, tasks: tuple[tuple[str, str], ...], keyword: str, values: tuple[float, ...]
+) -> tuple[Row, ...]:
+    """One row per task and commanding I/O (E2C, EC2C, C2C), one cell per value of the env
+    ``keyword`` (demonstrations recorded, a policy trained and 20 held-out episodes at each);
+    ``tasks`` pairs each env id with what its cells read."""
     n = budget.episodes(20)
     rows = []
-    for env_id, read in _VARIATION_TASKS:
+    for env_id, read in tasks:
         task = short_name(env_id)
+        at: list[dict[str, Any]] = [{keyword: x} for x in values]
+        demos = [budget.demos(env_id, **changed) for changed in at]
         for io in ("E2C", "EC2C", "C2C"):
-            cells = []
-            for x in VARIATIONS:
-                demos = budget.demos(env_id, contact_variation=x)
-                trial = Trial(budget.policy(demos, io), episodes=n)
-                cells.append(Cell(trial, read))
-            rows.append(Row(f"{task} {io}", tuple(cells), group=task))
+            cells = tuple(Cell(Trial(budget.policy(d, io), episodes=n), read) for d in demos)
+            rows.append(Row(f"{task} {io}", cells, group=task))
+    return tuple(rows)
+
+
+def sweep_contact_variation(budget: Budget) -> Table:
+    rows = _commanding_rows(budget, _VARIATION_TASKS, "contact_variation", VARIATIONS)
     return Table(
         "sweep_contact_variation",
         "Success vs the hidden contact variation (contact_variation; demonstrations at each)",
         tuple(f"variation {x:g}" for x in VARIATIONS),
-        tuple(rows),
+        rows,
         expected=_VARIATION_EXPECTED,
         notes=(
             "Demonstrations recorded, policies trained and evaluated at each variation (the "
@@ -429,21 +437,12 @@ CHAMFERS = (0.0, 0.0005, 0.001, 0.0015)
 
 
 def sweep_prong_chamfer(budget: Budget) -> Table:
-    n = budget.episodes(20)
-    rows = []
-    for env_id in (PLUG_CLEAR, PLUG_BLIND):
-        task = short_name(env_id)
-        for io in ("E2C", "EC2C", "C2C"):
-            cells = tuple(
-                Cell(Trial(budget.policy(budget.demos(env_id, prong_chamfer=x), io), episodes=n))
-                for x in CHAMFERS
-            )
-            rows.append(Row(f"{task} {io}", cells, group=task))
+    plugs = ((PLUG_CLEAR, "success"), (PLUG_BLIND, "success"))
     return Table(
         "sweep_prong_chamfer",
         "Plug insertion vs the prongs' lead-in (prong_chamfer, mm; demonstrations at each)",
         tuple(f"{x * 1000:g} mm" for x in CHAMFERS),
-        tuple(rows),
+        _commanding_rows(budget, plugs, "prong_chamfer", CHAMFERS),
         expected=(
             "Written before its first run, after the v8 ceilings and main_results' seed-0 "
             "cells at 1 mm (PlugClear E2C 4, EC2C 18, C2C 13 of 20; PlugBlind 2, 2, 0) and "
