@@ -14,7 +14,7 @@ import pytest
 from readme_blocks import doc_blocks
 
 import ec2c_gym
-from ec2c_gym.chunking.planner import ObservedStart, OperatorChunkPolicy
+from ec2c_gym.chunking.planner import ObservedStart, OperatorChunkPolicy, operator_chunk_runner
 from ec2c_gym.chunking.report import EVAL_SEED_START
 from ec2c_gym.envs.beliefs import BeliefView
 from ec2c_gym.envs.episode import run_episode
@@ -86,6 +86,95 @@ def test_beliefs_are_estimates_not_the_truth_under_the_camera():
     before = t.prong_tips(view.data).copy()
     u.data.qpos[:] = 0.0
     np.testing.assert_array_equal(t.prong_tips(view.data), before)
+
+
+def test_once_seen_clearly_plugblinds_believed_holes_are_the_truth_under_exact_perception():
+    # The plug rests in its holder below the faceplate's height, within the occlusion: the
+    # holes are first seen clearly when it is carried over the socket. From then on the belief
+    # keeps them, also while the observation's estimate carries the blind error.
+    env = gym.make(PLUG_BLIND, perception="exact")
+    u, view = env.unwrapped, BeliefView(env)
+    seen_clearly, occluded, worst = False, 0, 0.0
+
+    def check(_o, _i, _a, obs, _info):
+        nonlocal seen_clearly, occluded, worst
+        view.observe(obs)
+        truth = u.task.hole_centre(u.record)
+        off = float(np.abs(obs["task_state"][7:10] - truth).max())
+        seen_clearly = seen_clearly or off < 1e-12
+        if seen_clearly:
+            occluded += off > 0.002
+            worst = max(worst, float(np.abs(u.task.hole_centre(view.record) - truth).max()))
+
+    obs, _ = env.reset(seed=7)
+    view.observe(obs, first=True)
+    assert run_episode(env, make_operator(PLUG_BLIND), 7, on_step=check).success
+    assert seen_clearly and occluded > 30 and worst < 1e-12, (occluded, worst)
+
+
+def _plug_over_the_holes(obs, height_m, shift_m):
+    """``obs`` with the plug estimated ``height_m`` above the holes and the hole estimate moved
+    by ``shift_m`` along x (an occluded view's error)."""
+    over = {k: np.array(v) for k, v in obs.items()}
+    state = over["task_state"]
+    state[0:2] = state[7:9]
+    state[2] = state[9] + height_m
+    state[3:7] = (1.0, 0.0, 0.0, 0.0)
+    state[7] += shift_m
+    return over
+
+
+@pytest.mark.parametrize("env_id", [PLUG_BLIND, PLUG_CLEAR])
+def test_the_blind_observer_keeps_the_holes_it_saw_clearly(env_id):
+    env = gym.make(env_id, perception="exact")
+    u, view = env.unwrapped, BeliefView(env)
+    obs, _ = env.reset(seed=5)
+    view.observe(_plug_over_the_holes(obs, 0.08, 0.0), first=True)
+    clear = obs["task_state"][7:10].copy()
+    near = _plug_over_the_holes(obs, 0.03, 0.003)
+    assert u.task.prong_tips_at(near["task_state"][:7])[:, 2].min() - clear[2] < 0.02
+    view.observe(near)
+    error = view.record.blind_error
+    if env_id == PLUG_BLIND:
+        # The socket stays where it was seen clearly; the plan's own view gets the difference.
+        np.testing.assert_allclose(u.task.hole_centre(view.record), clear)
+        np.testing.assert_allclose(error, (0.003, 0.0, 0.0), atol=1e-12)
+    else:
+        np.testing.assert_allclose(u.task.hole_centre(view.record), near["task_state"][7:10])
+        assert not error.any()
+    # Nothing kept from an earlier episode: a new first frame starts afresh.
+    view.observe(near, first=True)
+    np.testing.assert_allclose(u.task.hole_centre(view.record), near["task_state"][7:10])
+
+
+def test_a_copied_observation_only_operator_keeps_its_own_memory():
+    env = gym.make(PLUG_BLIND)
+    op = ObservationOnly(make_operator(PLUG_BLIND))
+    obs, info = env.reset(seed=5)
+    op.reset(env, obs, info)
+    assert not op.kept  # in its holder, the plug is within the occlusion
+    op(_plug_over_the_holes(obs, 0.08, 0.0), info)
+    twin = op.copy()
+    assert twin.beliefs is op.beliefs and twin.kept is not op.kept
+    np.testing.assert_array_equal(twin.kept["clear_holes"], op.kept["clear_holes"])
+    before = twin.kept["clear_holes"].copy()
+    op(_plug_over_the_holes(obs, 0.08, 0.01), info)  # seen clearly elsewhere: kept anew
+    assert op.kept["clear_holes"][0] - before[0] > 0.009
+    np.testing.assert_array_equal(twin.kept["clear_holes"], before)
+
+
+def test_the_observation_only_planner_feels_plugblinds_jam_in_its_plans():
+    # Seeds that the planner without the kept holes failed in sync (its plans put the socket
+    # under the occluded estimate, so they never showed the jam): 9/20 of 900,000-900,019.
+    env = gym.make(PLUG_BLIND)
+    runner, policy = operator_chunk_runner(
+        env, lambda: ObservationOnly(make_operator(PLUG_BLIND)), "sync", 0.1,
+        start=ObservedStart(),
+    )  # fmt: skip
+    for seed in (900_000, 900_001):
+        assert runner.run_episode(seed).success, seed
+        assert policy._snaps is not None
+        assert min(policy._snaps.items())[1].episode_stats()["corrections"] >= 1
 
 
 def test_observed_info_holds_only_what_the_observation_shows():

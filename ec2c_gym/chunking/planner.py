@@ -52,17 +52,20 @@ class TrueStart:
 
 class ObservedStart(TrueStart):
     """Where a plan starts: the inference tick as its observation shows it
-    (:func:`ec2c_gym.envs.beliefs.believe_state`; the observation-only planner)."""
+    (:func:`ec2c_gym.envs.beliefs.believe_state`; the observation-only planner). What the
+    beliefs keep from the episode's earlier inference frames (``Observed.kept``) carries from
+    plan to plan, as a chunk policy's history would."""
 
     def reset(self, obs: dict[str, Any]) -> None:
         self.first_obs = obs
         self.first: np.ndarray | None = None
+        self.kept: dict[str, np.ndarray] = {}
 
     def __call__(self, env: EC2CEnv, plan_env: EC2CEnv, obs: dict[str, Any]) -> None:
         if self.first is None:
             # The reset's observation, perceived once by the env it belongs to.
             self.first = perceived(env, self.first_obs)
-        believe_state(env, plan_env, observed(env, obs, self.first))
+        believe_state(env, plan_env, observed(env, obs, self.first, self.kept))
 
 
 class OperatorChunkPolicy:

@@ -45,16 +45,25 @@ class BeliefView(EnvView):
         self._data = mujoco.MjData(self._env.model)
         self._record: TaskRecord | None = None
         self._first: np.ndarray | None = None
+        self._kept: dict[str, np.ndarray] = {}
         self._info: dict[str, Any] = {}
 
-    def observe(self, obs: dict[str, Any], *, first: bool = False) -> Observed:
+    def observe(
+        self,
+        obs: dict[str, Any],
+        *,
+        first: bool = False,
+        kept: dict[str, np.ndarray] | None = None,
+    ) -> Observed:
         """Rewrite the beliefs from ``obs`` (``first``: the reset's observation, which starts
-        the episode). Returns the belief hook's input."""
+        the episode). ``kept`` is the episode's memory of earlier frames that the belief hook
+        reads and updates (``Observed.kept``): an operator copied mid-episode passes its own;
+        None: the view's, emptied by ``first``. Returns the belief hook's input."""
         env, m, d = self._env, self._env.model, self._data
         if first or self._first is None:
-            self._first = perceived(env, obs)
+            self._first, self._kept = perceived(env, obs), {}
             mujoco.mj_resetDataKeyframe(m, d, env.scene.home_key)
-        seen = observed(env, obs, self._first)
+        seen = observed(env, obs, self._first, self._kept if kept is None else kept)
         record = self._record = env.task.new_record()
         env.task.believe(m, d, record, seen)
         mujoco.mj_kinematics(m, d)
@@ -89,11 +98,18 @@ def perceived(env: EC2CEnv, obs: dict[str, Any]) -> np.ndarray:
     return env.task.perceived(obs)
 
 
-def observed(env: EC2CEnv, obs: dict[str, Any], first_state: np.ndarray) -> Observed:
+def observed(
+    env: EC2CEnv,
+    obs: dict[str, Any],
+    first_state: np.ndarray,
+    kept: dict[str, np.ndarray] | None = None,
+) -> Observed:
     """The belief input of ``obs`` (:class:`~ec2c_gym.tasks.observed.Observed`, ``ValueError``
     if it lacks E, C or the task state), its task state :func:`perceived`; ``first_state`` is
-    the reset observation's, perceived likewise."""
-    return dataclasses.replace(Observed.of(obs, first_state), task_state=perceived(env, obs))
+    the reset observation's, perceived likewise; ``kept`` the episode's memory of earlier
+    frames (:attr:`~ec2c_gym.tasks.observed.Observed.kept`; None: none kept)."""
+    seen = Observed.of(obs, first_state, kept)
+    return dataclasses.replace(seen, task_state=perceived(env, obs))
 
 
 def observed_info(seen: Observed, task: Task, n_arms: int) -> dict[str, Any]:

@@ -12,7 +12,7 @@ a spring law fitted per task, the only force an observation holds (no policy see
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -29,17 +29,28 @@ class Observed:
     #: The execution window E (T_obs, 7 per arm) and the command window C.
     execution: np.ndarray
     command: np.ndarray
+    #: What the observer keeps from this episode's earlier frames: one dict per episode, shared
+    #: by every frame's ``Observed``; a belief hook may read and update it (PlugBlind keeps the
+    #: last hole estimate seen clear of the occlusion).
+    kept: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
-    def of(cls, obs: dict[str, Any], first_state: np.ndarray) -> Observed:
+    def of(
+        cls,
+        obs: dict[str, Any],
+        first_state: np.ndarray,
+        kept: dict[str, np.ndarray] | None = None,
+    ) -> Observed:
         """The belief input of an observation (``ValueError`` if it lacks E, C or the task
-        state: the observation-only operators need the EC observation with the task state)."""
+        state: the observation-only operators need the EC observation with the task state);
+        ``kept``: the episode's memory (None: a fresh one)."""
         check(obs)
         return cls(
             np.asarray(obs["task_state"], dtype=np.float64),
             np.asarray(first_state, dtype=np.float64),
             np.asarray(obs["execution"], dtype=np.float64),
             np.asarray(obs["command"], dtype=np.float64),
+            {} if kept is None else kept,
         )
 
     def mismatch(self, arm: int = 0) -> np.ndarray:

@@ -87,6 +87,12 @@ def prong_vertices(chamfer: float) -> np.ndarray:
     )
 
 
+#: How far above the occlusion's edge (m) PlugBlind's observer must believe the prong tips to
+#: keep a hole estimate as clearly seen: the plug's estimate is off by up to a few mm, and one
+#: occluded estimate kept would carry the blind error into every later plan.
+CLEAR_MARGIN_M = 0.005
+
+
 class PlugTask(Task):
     """Grasp the plug from its holder and insert both prongs (see :class:`PlugEnv`)."""
 
@@ -205,12 +211,29 @@ class PlugTask(Task):
 
     def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
         """The plug at its estimate (at rest: no velocity is estimated), the socket under the
-        estimated hole centre at the estimated yaw, the record's holes from them; PlugBlind's
-        error is unknown to the observer (0). The holder is not in the task state: unchanged."""
+        estimated hole centre at the estimated yaw, the record's holes from them. The holder is
+        not in the task state: unchanged.
+
+        PlugBlind's observer keeps the last hole estimate it saw clear of the occlusion (the
+        estimated prong tips at least :data:`CLEAR_MARGIN_M` more than ``blind_radius_m`` above
+        it; ``seen.kept["clear_holes"]``).
+        Within the occlusion it puts the socket under that kept estimate and takes the
+        difference from the occluded one as the blind error (its world's own view then shows
+        what the observation shows); with nothing kept, under the occluded estimate with no
+        error."""
         s = seen.task_state
         data.qpos[self.plug_qpos] = pose(s)
         data.qvel[self.plug_qvel] = 0.0
         yaw, centre = float(s[10]), s[7:10]
+        error = np.zeros(3)
+        if self.blind:
+            height = self.prong_tips_at(pose(s))[:, 2].min() - centre[2]
+            kept = seen.kept.get("clear_holes")
+            if height >= self.blind_radius_m + CLEAR_MARGIN_M:
+                seen.kept["clear_holes"] = centre.copy()
+            elif kept is not None:
+                error[:2] = centre[:2] - kept[:2]
+                centre = kept
         cs = np.array([math.cos(yaw), math.sin(yaw)])
         rot = np.array([[cs[0], -cs[1]], [cs[1], cs[0]]])
         socket_xy = centre[:2] - rot @ self.hole_local[:, :2].mean(axis=0)
@@ -219,7 +242,7 @@ class PlugTask(Task):
         holes = self.hole_local.copy()
         holes[:, :2] = socket_xy + self.hole_local[:, :2] @ rot.T
         holes[:, 2] += data.mocap_pos[self.socket_mocap, 2]
-        record.socket_yaw, record.yaw_cs, record.blind_error = yaw, cs, np.zeros(3)
+        record.socket_yaw, record.yaw_cs, record.blind_error = yaw, cs, error
         record.hole_xyz, record.hole_centre = holes, centre
 
     # ------------------------------------------------------------------ accessors

@@ -37,11 +37,14 @@ class ObservationOnly(ScriptedOperator):
         if isinstance(env, TaskView):
             raise TypeError("ObservationOnly is reset with an env, not a task view")
         self.view = self.beliefs = BeliefView(env)
-        self.beliefs.observe(obs, first=True)
+        # The memory of earlier frames is the operator's own: a copy (a plan's snapshot) keeps
+        # what it had seen, while the view is shared.
+        self.kept: dict[str, np.ndarray] = {}
+        self.beliefs.observe(obs, first=True, kept=self.kept)
         self.inner.reset(self.beliefs, obs, self.beliefs.info)
 
     def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
-        self.beliefs.observe(obs)
+        self.beliefs.observe(obs, kept=self.kept)
         return self.inner(obs, self.beliefs.info)
 
     @property
