@@ -19,7 +19,7 @@ from ec2c_gym.chunking.planner import (
     run_cell,
     run_operator,
 )
-from ec2c_gym.teleop import ConveyorOperator
+from ec2c_gym.teleop import ConveyorOperator, TossOperator
 
 ENV_ID = "EC2C-ConveyorSort-v7"
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "latency_study.py"
@@ -250,3 +250,49 @@ def test_the_input_range_script_reports_the_normalised_inputs(tiny_inpaint_run, 
     ):
         bad = run_script("input_range.py", str(tiny_inpaint_run), *args)
         assert bad.returncode == 2 and says in bad.stderr, bad.stderr
+
+
+class _PauseLog(ConveyorOperator):
+    """The conveyor operator, logging what it is told of the execution's next hold."""
+
+    def reset(self, env, obs, info):
+        super().reset(env, obs, info)
+        self.told: list[int | None] = []
+
+    def __call__(self, obs, info):
+        self.told.append(self.ticks_to_pause)
+        return super().__call__(obs, info)
+
+
+@pytest.mark.parametrize("mode", ["sync", "inpaint"])
+def test_only_a_sync_planner_tells_its_operator_when_the_execution_holds(mode):
+    env = gym.make(ENV_ID)
+    _, policy = operator_chunk_runner(env, _PauseLog, mode, 0.1)
+    obs, info = env.reset(seed=0)
+    policy.reset(env, obs, info)
+    policy(obs)
+    told = policy._snaps[policy.horizon].told
+    block = policy.exec_horizon * policy.interp  # 45 ticks between holds
+    assert len(told) == policy.horizon * policy.interp
+    if mode == "sync":
+        assert told[:block] == list(range(block, 0, -1)) and told[block] == block
+    else:
+        assert set(told) == {None}
+
+
+def test_the_toss_waits_for_a_chunk_its_swing_fits_in():
+    env = gym.make("EC2C-Toss-v7")
+    op = TossOperator()
+    op.reset(env, *env.reset(seed=0))
+    assert op._swing_fits()  # one command a tick: never held
+    op.tell_pause(19)
+    assert not op._swing_fits()  # 0.25 s run-up + 0.065 s to the open command: 19 ticks, + 1
+    op.tell_pause(20)
+    assert op._swing_fits()
+
+
+def test_the_sync_planner_lands_the_toss_where_a_hold_spoiled_its_swing():
+    # Seeds on which the privileged sync planner missed when its operator swung regardless of
+    # the holds (16/20 of 900,000-900,019).
+    cell = run_cell("EC2C-Toss-v7", "sync", 0.1, [900_001, 900_003])
+    assert cell.successes == 2

@@ -87,6 +87,10 @@ class OperatorChunkPolicy:
             default, the paper's inpainting); ``False`` ignores the prefix (naive async).
         start: how the planning env is brought to the inference tick: :class:`TrueStart` (the
             default: the true state) or :class:`ObservedStart` (what the observation shows).
+        pauses: the execution holds the command while it waits for each inference (``"sync"``):
+            before every planned tick the operator is told the ticks left before the next hold
+            (:meth:`~ec2c_gym.teleop.base.ScriptedOperator.tell_pause`), counted from the plan's
+            start in blocks of ``exec_horizon * interp``.
 
     Raises:
         ValueError: invalid horizons, or ``exec_horizon > horizon``.
@@ -101,6 +105,7 @@ class OperatorChunkPolicy:
         interp: int = PAPER_INTERP,
         continue_prefix: bool = True,
         start: TrueStart | None = None,
+        pauses: bool = False,
     ) -> None:
         for name, value in (
             ("horizon", horizon),
@@ -125,6 +130,7 @@ class OperatorChunkPolicy:
         self.interp = interp
         self.continue_prefix = bool(continue_prefix)
         self.start = TrueStart() if start is None else start
+        self.pauses = bool(pauses)
         #: Plans made and the wall-clock seconds spent in them since construction.
         self.n_plans = 0
         self.plan_seconds = 0.0
@@ -214,8 +220,11 @@ class OperatorChunkPolicy:
             op = self._snaps[key].copy()
         op.set_command(start)
         snaps = {n_c: op.copy()}
+        block = self.exec_horizon * k
         for j in range(n_c, h):
-            for _ in range(k):
+            for r in range(k):
+                if self.pauses:
+                    op.tell_pause(block - ((j - n_c) * k + r) % block)
                 cmd = np.array(op(p_obs, p_info), dtype=np.float64).reshape(dim)
                 if alive:
                     p_obs, p_info, alive = self._step(cmd)
@@ -273,12 +282,14 @@ def operator_chunk_runner(
     """A :class:`ChunkRunner` driving an :class:`OperatorChunkPolicy` with matching horizons.
 
     ``exec_horizon=None`` picks the executor's default (15, or 1 for temporal ensembling);
-    ``start`` is the policy's (:class:`OperatorChunkPolicy`).
+    ``start`` is the policy's (:class:`OperatorChunkPolicy`), which is told that ``"sync"``
+    pauses.
     Returns the runner and its policy (for :attr:`OperatorChunkPolicy.plan_seconds`).
     """
     policy = OperatorChunkPolicy(
-        operator, horizon=horizon, exec_horizon=1, interp=interp, start=start
-    )
+        operator, horizon=horizon, exec_horizon=1, interp=interp, start=start,
+        pauses=mode == "sync",
+    )  # fmt: skip
     runner = ChunkRunner(
         env,
         policy,

@@ -91,6 +91,16 @@ class ScriptedOperator:
         """Replace the current command (action order, as the env takes it)."""
         self.cmd = np.asarray(command, dtype=np.float64).reshape(np.shape(self.cmd)).copy()
 
+    #: Control ticks until the execution next holds the command (the sync protocol's wait for
+    #: an inference); None: it never holds (one command a tick, inpainting).
+    ticks_to_pause: int | None = None
+
+    def tell_pause(self, ticks: int | None) -> None:
+        """Say how many control ticks remain before the execution holds the command (a chunk
+        planner that knows its protocol calls it before every tick it plans); an operator with
+        a motion that a hold would spoil (the toss's swing) may wait for a chunk it fits in."""
+        self.ticks_to_pause = ticks
+
 
 def move_toward(current: np.ndarray, goal: np.ndarray, max_step: float) -> np.ndarray:
     """Step ``current`` toward ``goal`` by at most ``max_step`` (Euclidean)."""

@@ -315,6 +315,9 @@ class HumanOperator(ScriptedOperator):
         """Replace the inner operator's command."""
         self.inner.set_command(command)
 
+    def tell_pause(self, ticks: int | None) -> None:
+        self.inner.tell_pause(ticks)
+
     @property
     def name(self) -> str:
         return self.inner.name

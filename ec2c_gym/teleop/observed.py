@@ -76,5 +76,8 @@ class ObservationOnly(ScriptedOperator):
     def set_command(self, command: np.ndarray) -> None:
         self.inner.set_command(command)
 
+    def tell_pause(self, ticks: int | None) -> None:
+        self.inner.tell_pause(ticks)
+
 
 __all__ = ["ObservationOnly"]

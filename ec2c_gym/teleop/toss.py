@@ -63,11 +63,13 @@ class TossOperator(ScriptedOperator):
     arc replaced by 50 ms chords). Measured at 60 Hz on seeds 0-9, open command shifted by
     -3..+3 ticks: 0, 10, 10, 10, 10, 10, 9 of 10 (the earlier wrist flick: 10/10 only within
     +-1 tick). Through ``run_cell(..., 0.1, ...)`` on seeds 0-49: inpaint 50/50, sync 40/50.
-    Sync's remaining failures: the robot holds its command for 0.1 s every 0.85 s, and a hold
-    that falls in the last ~0.17 s before the open command brakes the arm, which has not
-    recovered its speed when the cube leaves (holds earlier in the run-up or after the open
-    command are harmless). The operator does not know the protocol's timing (a teleoperator
-    would not), so it does not time its swing around the holds.
+    Sync's failures: the robot holds its command for 0.1 s every 0.85 s, and a hold that falls
+    in the last ~0.17 s before the open command brakes the arm, which has not recovered its
+    speed when the cube leaves (holds earlier in the run-up or after the open command are
+    harmless). A person at 60 Hz knows no such holds; a chunk planner that knows it executes in
+    sync says how many ticks remain before the next one (:meth:`tell_pause`), and the operator,
+    ready to swing, then waits at the wind-up pose until the run-up and the open command fit in
+    one chunk (:meth:`_swing_fits`; ``docs/operators.md`` has the measured effect).
 
     Args:
         speed: Free-space speed of the commanded TCP (m/s).
@@ -130,6 +132,15 @@ class TossOperator(ScriptedOperator):
         q = self.q_release + travel + self.q_rate * max(tau, 0.0)
         return np.clip(q, self.q_low, self.q_high)
 
+    def _swing_fits(self) -> bool:
+        """The run-up and the open command fit before the execution's next hold (always, when
+        it never holds): a hold in them brakes the arm before the cube leaves, one after the
+        open command is harmless. One tick of margin for the tick the swing starts on."""
+        if self.ticks_to_pause is None:
+            return True
+        swing_s = float(self.runup.max()) + self.release_delay_s
+        return self.ticks_to_pause >= math.ceil(swing_s / self.dt) + 1
+
     def _goto(self, xyz: np.ndarray, speed: float) -> bool:
         self.cmd[:3] = move_toward(self.cmd[:3], xyz, speed * self.dt)
         return bool(np.allclose(self.cmd[:3], xyz))
@@ -165,7 +176,8 @@ class TossOperator(ScriptedOperator):
                 self.phase, self.timer = "windup", 0
         elif self.phase == "windup":
             turned = self._turn(self.windup[3:6])
-            if self._goto(self.windup[:3], self.speed) and turned and self.timer > 60:
+            ready = self._goto(self.windup[:3], self.speed) and turned and self.timer > 60
+            if ready and self._swing_fits():
                 self.phase, self.timer = "swing", 0
         elif self.phase == "swing":
             self.tau += self.dt
