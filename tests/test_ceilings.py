@@ -20,6 +20,7 @@ from ec2c_gym.envs.beliefs import BeliefView
 from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.envs.registry import CONVEYOR_SORT, MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE
 from ec2c_gym.studies.ceilings import CEILINGS, markdown
+from ec2c_gym.tasks.wipe import CONTACT_GAP_M, TOP_Z
 from ec2c_gym.teleop import make_operator, rollout
 from ec2c_gym.teleop.observed import ObservationOnly
 
@@ -175,6 +176,43 @@ def test_the_observation_only_planner_feels_plugblinds_jam_in_its_plans():
         assert runner.run_episode(seed).success, seed
         assert policy._snaps is not None
         assert min(policy._snaps.items())[1].episode_stats()["corrections"] >= 1
+
+
+def test_the_wipe_observer_feels_where_its_pad_meets_the_top():
+    env = gym.make(WIPE)
+    u, view = env.unwrapped, BeliefView(env)
+    obs, _ = env.reset(seed=0)
+    seen = view.observe(obs, first=True)
+    assert u.task.believed_hidden(seen) == {}  # in the air: nothing felt
+    pressing = {k: np.array(v) for k, v in obs.items()}
+    pressing["execution"][-1, 2] = TOP_Z + CONTACT_GAP_M - 0.002  # the pad 2 mm lower
+    pressing["command"][-1, 2] = pressing["execution"][-1, 2] - 0.010  # 10 mm below E: 15 N
+    for _ in range(3):
+        seen = view.observe(pressing)
+    np.testing.assert_allclose(u.task.believed_hidden(seen)["pad_drop"], 0.002, atol=1e-12)
+    assert len(seen.kept["pad_drop"]) == 3
+    view.observe(obs)  # no press: no sample
+    assert len(seen.kept["pad_drop"]) == 3
+
+
+def test_the_planners_world_takes_the_felt_pad_drop_and_it_is_near_the_truth():
+    # Seed 900,006 draws a 2.2 mm drop; the plans begin with the nominal pad and take the
+    # felt one once the pad presses.
+    env = gym.make(WIPE)
+    u, start = env.unwrapped, ObservedStart()
+    runner, policy = operator_chunk_runner(
+        env, lambda: ObservationOnly(make_operator(WIPE)), "sync", 0.1, start=start
+    )
+    assert runner.run_episode(900_006).success
+    felt = float(np.median(start.kept["pad_drop"]))
+    assert len(start.kept["pad_drop"]) >= 5
+    assert abs(felt - u.hidden_params["pad_drop"]) < 0.0007, felt
+    plan = policy._plan_env.unwrapped
+    assert plan.hidden_params == {**dict.fromkeys(u.hidden_params, 0.0), "pad_drop": felt}
+    # The plan's pad sits where it was felt, the real one where it is.
+    pad = u.task.pad
+    shift = plan.model.geom_pos[pad, 2] - u.model.geom_pos[pad, 2]
+    assert shift == pytest.approx(felt - u.hidden_params["pad_drop"], abs=1e-12)
 
 
 def test_observed_info_holds_only_what_the_observation_shows():

@@ -179,3 +179,15 @@ def test_the_docs_recipe_runs_as_written():
 
     (block,) = doc_blocks("python", "print(env.unwrapped.hidden_params)")
     exec(compile(block, "docs/hidden.md", "exec"), {})
+
+
+def test_a_draw_of_felt_values_sets_those_and_leaves_the_rest_nominal():
+    env = gym.make("EC2C-Wipe-v7")
+    hidden = env.unwrapped.scene.hidden
+    assert hidden.draw_of({}) is None
+    values = hidden.as_dict(hidden.draw_of({"pad_drop": 0.002}))
+    assert values.pop("pad_drop") == 0.002 and not any(values.values())
+    with pytest.raises(ValueError, match="no hidden parameter 'pad_size'"):
+        hidden.draw_of({"pad_size": 0.01})
+    with pytest.raises(ValueError, match="finite"):
+        hidden.draw_of({"pad_drop": float("nan")})

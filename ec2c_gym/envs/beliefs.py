@@ -134,7 +134,8 @@ def believe_state(env: EC2CEnv, plan_env: EC2CEnv, seen: Observed) -> None:
     The robot is ``env``'s own (joints, servo and command delay: what E and C measure to the
     encoders' precision); the objects, fixtures and record are the task's beliefs; the
     per-episode hidden settings are the env's nominal ones (its controller; masses from the
-    believed record); the plan perceives its own world exactly (no noise added to beliefs).
+    believed record) but those the observer has felt (:meth:`Task.believed_hidden`); the plan
+    perceives its own world exactly (no noise added to beliefs).
     """
     plan_env.set_state(env.get_state())
     record = env.task.new_record()
@@ -145,7 +146,7 @@ def believe_state(env: EC2CEnv, plan_env: EC2CEnv, seen: Observed) -> None:
             state,
             record=record,
             controller=env.controller,
-            hidden=None,
+            hidden=env.scene.hidden.draw_of(env.task.believed_hidden(seen)),
             noise=np.zeros_like(state.noise),
         )
     )

@@ -337,6 +337,12 @@ class Task:
         (:mod:`ec2c_gym.tasks.observed`). The caller runs the kinematics afterwards."""
         raise NotImplementedError(f"{type(self).__name__} has no belief hook")
 
+    def believed_hidden(self, seen: Observed) -> dict[str, float]:
+        """The hidden contact parameters the observer has felt (by name, in the units of
+        :meth:`~ec2c_gym.tasks.hidden.HiddenModel.as_dict`), from what :meth:`believe` kept in
+        ``seen.kept``; a planner's world takes them and leaves the rest nominal. None here."""
+        return {}
+
     def apply_visuals(self, model: Any, record: Any) -> None:
         """Write what the record changes in the scene's looks (called before rendering)."""
 

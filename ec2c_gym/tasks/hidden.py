@@ -15,6 +15,7 @@ ranges and their physical reasons are the task modules' ``HIDDEN`` tables (``doc
 from __future__ import annotations
 
 import dataclasses
+import math
 import textwrap
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -180,6 +181,19 @@ class HiddenModel:
                 changes[p.field] = value
             out.append(dataclasses.replace(controller, **changes))
         return out
+
+    def draw_of(self, values: dict[str, float]) -> HiddenDraw | None:
+        """The draw that sets ``values`` (by name, as :meth:`as_dict` gives them) and leaves
+        every other parameter nominal; None where ``values`` is empty. ``ValueError`` for a
+        name the scene does not have or a value that is not finite."""
+        if not values:
+            return None
+        unknown = sorted(set(values) - set(self.names))
+        if unknown:
+            raise ValueError(f"no hidden parameter {unknown[0]!r}; the scene's: {self.names}")
+        if not all(math.isfinite(v) for v in values.values()):
+            raise ValueError(f"hidden values must be finite, got {values}")
+        return HiddenDraw(tuple(float(values.get(n, 0.0)) for n in self.names))
 
     def as_dict(self, draw: HiddenDraw | None) -> dict[str, float]:
         """The draw by parameter name (``s u``: a fraction for ``"scale"``, the unit else)."""

@@ -57,6 +57,13 @@ PUSH_LIMIT_M = 0.03
 #: privileged operator's episodes, seeds 0-4 (residual 2.5 N; while wiping 14.0 N true, 13.6 N
 #: inferred).
 PAD_FORCE_LAW = (1362.5, 1.90)
+#: Where an observer feels its pad meet the top: on a frame whose felt force (the law above) is
+#: at least FELT_CONTACT_N (free air and the first touch read 3-8 N), the TCP stands
+#: CONTACT_GAP_M above the top with the nominal pad (m; the privileged operator at 60 Hz, seeds
+#: 900,000-900,009, contact_variation 0: the median over the felt 9-18 N bands, 46.2-47.0 mm),
+#: so the difference from it is a sample of the pad's hidden drop (p10-p90 about +-0.7 mm).
+FELT_CONTACT_N = 9.0
+CONTACT_GAP_M = 0.0466
 
 
 #: Wipe's hidden contact parameters (:mod:`ec2c_gym.tasks.hidden`): the ranges at
@@ -214,7 +221,10 @@ class WipeTask(Task):
         """The body upright on the table at its estimated place and yaw; the ink as the task
         state shows it: the remaining fraction of all cells nearest the remaining ink's centroid
         (the marks' layout is not in it); the start where the first observation saw the body;
-        the pad's force from the servo's offset (:data:`PAD_FORCE_LAW`)."""
+        the pad's force from the servo's offset (:data:`PAD_FORCE_LAW`). A frame that feels
+        the pad pressing (:data:`FELT_CONTACT_N`) adds a sample of the pad's drop to
+        ``seen.kept["pad_drop"]`` (:data:`CONTACT_GAP_M` less the TCP's height above the
+        believed top; :meth:`believed_hidden`)."""
         s = seen.task_state
         # The body stands on the table: an observer keeps its estimated place and yaw, not the
         # camera's tilt and height (a 2-degree tilt error moves the top's far edge by 6 mm).
@@ -234,6 +244,16 @@ class WipeTask(Task):
         record.start = seen.first_state[:2]
         force = felt_force(seen, PAD_FORCE_LAW)  # what the pad sensor would read
         data.sensordata[self.pad_adr + 1 : self.pad_adr + 4] = (0.0, 0.0, -force)
+        if force >= FELT_CONTACT_N:
+            height = float(seen.execution[-1, 2]) - TOP_Z  # the body stands on the table
+            samples = seen.kept.get("pad_drop", np.empty(0))
+            seen.kept["pad_drop"] = np.append(samples, CONTACT_GAP_M - height)
+
+    def believed_hidden(self, seen: Observed) -> dict[str, float]:
+        """The pad's drop as the observer has felt it: the median of its samples (none before
+        the pad has pressed)."""
+        samples = seen.kept.get("pad_drop")
+        return {} if samples is None else {"pad_drop": float(np.median(samples))}
 
     # ------------------------------------------------------------------ accessors
     def fraction_erased(self, record: TaskRecord) -> float:
