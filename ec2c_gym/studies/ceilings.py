@@ -111,7 +111,16 @@ EXPECTED = (
     "is now well inside the 1.5 mm the tip may be off); PlugBlind as on v7 at 60 Hz and "
     "privileged, its observed chunked columns at most a little above v7's 23-24/50, since its "
     "2-4 mm blind error is beyond the lead-in. The other tasks' cells are v7's (their ids "
-    "did not change)."
+    "did not change). Session 16's planners (no id changes: the tasks are the same), written "
+    "before the 50-seed cells after 20-seed pilots (seeds from 900,000): PlugBlind's observer "
+    "keeps the holes it last saw clear of the occlusion (pilot: observed chunked sync 9 -> "
+    "20/20, inpaint 20/20), so its observed chunked columns near the privileged 50/50, its "
+    "60 Hz columns unchanged; the sync planner tells the toss operator when the execution "
+    "holds and the swing waits for a chunk it fits in (pilot: sync 16 -> 20/20 privileged, "
+    "14 -> 20/20 observed), so Toss's chunked sync columns near its inpainting ones' 50/50; "
+    "the Wipe plans take the pad drop the observer felt (pilot: sync 19 -> 19/20, inpaint "
+    "17 -> 20/20), so its observed chunked columns between v7's 41-42 and the privileged "
+    "48/50."
 )
 NOTES = (
     "observed = the EC observation with the task state (obs_mode EC, T_obs 1, camera "
