@@ -428,7 +428,15 @@ _VARIATION_EXPECTED = (
     "(44), if the mismatch carries the force as in the paper, and no lower than them if it does "
     "not. PlugClear with 200 demonstrations: E2C above the floor (10-20 of 60) at every "
     "variation, EC2C and C2C below it, no trend with the variation (a 1 mm height offset is "
-    "within the chamfer); PlugBlind at the floor everywhere; Microwave Open flat at 60."
+    "within the chamfer); PlugBlind at the floor everywhere; Microwave Open flat at 60. "
+    "The plugs' v8 rows (a 1 mm lead-in on the prongs; written before any of their cells "
+    "ran): the variation-1 column is the v8 main table's cells (PlugClear E2C 33, EC2C 43, "
+    "C2C 31 of 60; PlugBlind 9, 2, 3). PlugClear: every commanding I/O above the floor at "
+    "every variation, EC2C the highest row or tied within the intervals; 0 and 0.5 within "
+    "the seeds' swing of 1; at 2 (insertion friction +-66 %, the servo's gain +-30 %) C2C "
+    "and E2C, which replay the push, lower than EC2C, if the mismatch shows the stiffer "
+    "push. The seeds swing widely (C2C 1-17 of 20 a seed at 1), so differences under about "
+    "15 of 60 are noise. PlugBlind at the floor (0-10 of 60) everywhere."
 )
 
 
