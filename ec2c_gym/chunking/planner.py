@@ -282,8 +282,8 @@ def operator_chunk_runner(
     """A :class:`ChunkRunner` driving an :class:`OperatorChunkPolicy` with matching horizons.
 
     ``exec_horizon=None`` picks the executor's default (15, or 1 for temporal ensembling);
-    ``start`` is the policy's (:class:`OperatorChunkPolicy`), which is told that ``"sync"``
-    pauses.
+    ``start`` is the policy's (:class:`OperatorChunkPolicy`); in ``"sync"`` the policy knows
+    that the execution pauses (its ``pauses``).
     Returns the runner and its policy (for :attr:`OperatorChunkPolicy.plan_seconds`).
     """
     policy = OperatorChunkPolicy(
