@@ -367,3 +367,27 @@ def test_the_observation_only_recipe_runs_as_written(capsys):
     (block,) = doc_blocks("python", "observation-only ConveyorSort:")
     exec(compile(block, "docs/operators.md", "exec"), {})
     assert capsys.readouterr().out.strip() == "observation-only ConveyorSort: True"
+
+
+def test_a_column_at_another_setting_runs_once_and_is_kept_beside_the_table(tmp_path, monkeypatch):
+    from ec2c_gym.studies import ceilings as study
+
+    text = study.ceiling_at(tmp_path, TOSS, "observed chunked sync", 1, latency=0.2)
+    assert text in ("0/1", "1/1")
+    files = sorted(p.name for p in (tmp_path / "ceilings_cells").iterdir())
+    assert files == [f"{TOSS}__observed_chunked_sync__latency=0.2__{EVAL_SEED_START}_1.json"]
+
+    def no_rerun(*args, **kwargs):
+        raise AssertionError("a kept cell is not run again")
+
+    monkeypatch.setattr(study, "run_ceiling", no_rerun)
+    assert study.ceiling_at(tmp_path, TOSS, "observed chunked sync", 1, latency=0.2) == text
+    # The table's own setting keeps the names its cells always had.
+    seeds = [EVAL_SEED_START]
+    plain = study._cell_path(tmp_path, TOSS, CEILINGS[5], seeds, {}, study.LATENCY_S)
+    assert plain.name == f"{TOSS}__observed_chunked_sync__{EVAL_SEED_START}_1.json"
+    keyed = study._cell_path(tmp_path, PLUG_CLEAR, CEILINGS[1], seeds, {"prong_chamfer": 0.0})
+    setting = "prong_chamfer=0.0"
+    assert keyed.name == f"{PLUG_CLEAR}__observed_60_Hz__{setting}__{EVAL_SEED_START}_1.json"
+    with pytest.raises(study.CeilingsError, match="no ceilings column 'observed 30 Hz'"):
+        study.ceiling_at(tmp_path, TOSS, "observed 30 Hz", 1)

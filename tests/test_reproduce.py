@@ -168,6 +168,31 @@ def test_the_tasks_ceilings_are_shown_under_a_table_when_measured(quick_all, tmp
     assert "ceiling" not in (out / "horizon_ablation.md").read_text()
 
 
+def test_a_sweeps_ceiling_row_is_measured_at_each_columns_setting(quick_sweeps, tmp_path):
+    """A column whose evaluation changes the env (a swept keyword) shows the ceilings at that
+    setting, run on the table's held-out seeds; the default's column reads the table."""
+    import shutil
+
+    from ec2c_gym.studies import reproduce
+
+    _, _, out, _ = quick_sweeps
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    cells = [
+        {"row": env_id, "column": column, "text": "7/9 [0, 1]"}
+        for env_id in ("EC2C-PlugClear-v8", "EC2C-PlugBlind-v8")
+        for column in ("observed 60 Hz", "observed chunked sync")
+    ]
+    (copy / "ceilings.json").write_text(json.dumps({"episodes": 1, "cells": cells}))
+    result = reproduce("sweep_prong_chamfer", copy, quick=True, progress=False)
+    row = next(line for line in result.markdown.splitlines() if line.startswith("| ceiling"))
+    columns = row.split(" | ")[1:]
+    assert "7/9" in columns[2] and "7/9" not in columns[0] + columns[1] + columns[3]
+    assert all(column.count("/1") == 4 for column in (columns[0], columns[1], columns[3]))
+    kept = [p.name for p in (copy / "ceilings_cells").iterdir()]
+    assert len(kept) == 12 and all("prong_chamfer=" in name for name in kept)
+
+
 def test_several_training_seeds_give_mean_and_spread(quick_all):
     """The several-seed recipe of docs/studies.md, quick, over the one-seed run's cache."""
     cwd, _, out, _ = quick_all

@@ -10,7 +10,9 @@ bare or with the human model, closed loop at 60 Hz or through the paper's chunke
 latency, 20 Hz, horizon 30, execute 15, 3x interpolation; the observation-only planner plans on
 what the observation shows, :class:`~ec2c_gym.chunking.planner.ObservedStart`). It writes
 ``<out>/ceilings.md`` (the table as the other reproduce tables read, Wilson 95 % intervals) and
-``<out>/ceilings.json``. Bad arguments raise :class:`CeilingsError`.
+``<out>/ceilings.json``. :func:`ceiling_at` runs one column at another setting (a sweep's
+keywords or latency) on the same seeds, kept beside the table's cells. Bad arguments raise
+:class:`CeilingsError`.
 """
 
 from __future__ import annotations
@@ -130,15 +132,22 @@ NOTES = (
 )
 
 
-def run_ceiling(env_id: str, ceiling: Ceiling, seeds: Sequence[int]) -> list[bool]:
-    """Success per seed of one cell."""
-    env = gym.make(env_id)
+def run_ceiling(
+    env_id: str,
+    ceiling: Ceiling,
+    seeds: Sequence[int],
+    env_kwargs: dict[str, Any] | None = None,
+    latency: float = LATENCY_S,
+) -> list[bool]:
+    """Success per seed of one cell, on ``gym.make(env_id, **env_kwargs)``; a chunked column
+    at ``latency`` (s)."""
+    env = gym.make(env_id, **(env_kwargs or {}))
     try:
         if ceiling.mode is None:
             return [rollout(env, ceiling.operator(env_id), s, record=False).success for s in seeds]
         start = ObservedStart() if ceiling.observed else None
         runner, _ = operator_chunk_runner(
-            env, lambda: ceiling.operator(env_id), ceiling.mode, LATENCY_S, start=start
+            env, lambda: ceiling.operator(env_id), ceiling.mode, latency, start=start
         )
         return [runner.run_episode(s).success for s in seeds]
     finally:
@@ -170,19 +179,58 @@ def markdown(cells: list[dict[str, Any]], episodes: int, seconds: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _cell_path(cache: Path, env_id: str, ceiling: Ceiling, seeds: Sequence[int]) -> Path:
+def _cell_path(
+    cache: Path,
+    env_id: str,
+    ceiling: Ceiling,
+    seeds: Sequence[int],
+    env_kwargs: dict[str, Any] | None = None,
+    latency: float = LATENCY_S,
+) -> Path:
     slug = ceiling.label.replace(" ", "_").replace(",", "")
-    return cache / f"{env_id}__{slug}__{seeds[0]}_{len(seeds)}.json"
+    # The table's own setting keeps the plain name; another one names its keywords and latency.
+    setting = "".join(f"__{k}={v!r}" for k, v in sorted((env_kwargs or {}).items()))
+    if ceiling.mode is not None and latency != LATENCY_S:
+        setting += f"__latency={latency!r}"
+    return cache / f"{env_id}__{slug}{setting}__{seeds[0]}_{len(seeds)}.json"
+
+
+def _write_cell(path: Path, flags: list[bool]) -> None:
+    """Atomically: a killed run leaves no cell."""
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(flags))
+    tmp.replace(path)
 
 
 def _run_cell(job: tuple[str, int, list[int], str]) -> tuple[str, int]:
-    """Runs one cell and writes its flags to ``path`` (atomically: a killed run leaves no cell)."""
+    """Runs one cell of the table and writes its flags to ``path``."""
     env_id, column, seeds, path = job
-    flags = run_ceiling(env_id, CEILINGS[column], seeds)
-    tmp = Path(path).with_suffix(".tmp")
-    tmp.write_text(json.dumps(flags))
-    tmp.replace(path)
+    _write_cell(Path(path), run_ceiling(env_id, CEILINGS[column], seeds))
     return env_id, column
+
+
+def ceiling_at(
+    out: str | Path,
+    env_id: str,
+    label: str,
+    episodes: int,
+    env_kwargs: dict[str, Any] | None = None,
+    latency: float = LATENCY_S,
+) -> str:
+    """One column's successes (``"k/n"``) at a setting the table does not hold (keywords of
+    ``gym.make``, a chunked column's latency): a sweep's column. Run on the table's held-out
+    seeds and kept beside its cells in ``<out>/ceilings_cells/``. ``CeilingsError`` for a
+    label that is no column."""
+    by_label = {c.label: c for c in CEILINGS}
+    if label not in by_label:
+        raise CeilingsError(f"no ceilings column {label!r}; the columns: {list(by_label)}")
+    seeds = [EVAL_SEED_START + i for i in range(episodes)]
+    cache = Path(out) / "ceilings_cells"
+    cache.mkdir(parents=True, exist_ok=True)
+    path = _cell_path(cache, env_id, by_label[label], seeds, env_kwargs, latency)
+    if not path.exists():
+        _write_cell(path, run_ceiling(env_id, by_label[label], seeds, env_kwargs, latency))
+    return f"{sum(json.loads(path.read_text()))}/{episodes}"
 
 
 def ceilings(
@@ -247,4 +295,13 @@ def ceilings(
     return text
 
 
-__all__ = ["CEILINGS", "Ceiling", "CeilingsError", "ceilings", "markdown", "run_ceiling"]
+__all__ = [
+    "CEILINGS",
+    "LATENCY_S",
+    "Ceiling",
+    "CeilingsError",
+    "ceiling_at",
+    "ceilings",
+    "markdown",
+    "run_ceiling",
+]

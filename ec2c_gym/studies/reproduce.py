@@ -29,6 +29,7 @@ from ec2c_gym.cluster import ClusterError, check
 from ec2c_gym.datasets.views import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.config import check_int
+from ec2c_gym.studies.ceilings import CEILINGS, LATENCY_S, ceiling_at
 from ec2c_gym.studies.cells import Cache, short_name
 from ec2c_gym.studies.distributed import run_on_ray
 from ec2c_gym.studies.figures import plot
@@ -97,34 +98,49 @@ def _format(cell: Cell, summaries: list[dict[str, Any]]) -> tuple[str, dict[str,
 
 
 def _ceilings_row(table: Table, out: Path) -> str | None:
-    """The row of the nominal tasks' ceilings under ``table`` (DESIGN's rule: every learned
-    table beside them), from ``<out>/ceilings.json`` (``reproduce ceilings``), else None: per
+    """The row of the tasks' ceilings under ``table`` (DESIGN's rule: every learned table
+    beside them), where ``<out>/ceilings.json`` exists (``reproduce ceilings``), else None: per
     column and task, the observation-only operator at 60 Hz and through each chunked mode the
-    column's rows use (the task named where a column holds several)."""
+    column's rows use (the task named where a column holds several), at the column's setting:
+    the table's cells at the ids' defaults, :func:`~.ceilings.ceiling_at` where the column's
+    evaluation changes the env's keywords or the latency (a sweep's column)."""
     path = out / "ceilings.json"
     if not path.is_file():
         return None
-    cells = json.loads(path.read_text())["cells"]
-    found = {(c["row"], c["column"]): c["text"].split(" ")[0] for c in cells}
+    record = json.loads(path.read_text())
+    found = {(c["row"], c["column"]): c["text"].split(" ")[0] for c in record["cells"]}
+    columns = {c.label for c in CEILINGS}
+
+    def cell(trial: Any, label: str) -> str | None:
+        env_id, kwargs = trial.policy.demos.env_id, trial.eval_kwargs
+        latency = trial.latency if label != "observed 60 Hz" else LATENCY_S
+        if not kwargs and latency == LATENCY_S:
+            return found.get((env_id, label))
+        if label not in columns:
+            return None
+        return ceiling_at(out, env_id, label, record["episodes"], kwargs, latency)
+
     shown = []
     for c in range(len(table.columns)):
         modes: dict[str, dict[str, str]] = {}  # task -> its chunked modes here, in row order
+        closed: dict[str, str] = {}
         for row in table.rows:
             trial = row.cells[c].trial
-            env_id, column = trial.policy.demos.env_id, f"observed chunked {trial.mode}"
+            env_id = trial.policy.demos.env_id
             modes.setdefault(env_id, {})
-            if (env_id, column) in found:
-                modes[env_id][trial.mode] = found[(env_id, column)]
+            closed.setdefault(env_id, cell(trial, "observed 60 Hz") or "-")
+            text = cell(trial, f"observed chunked {trial.mode}")
+            if text is not None:
+                modes[env_id][trial.mode] = text
         parts = []
-        for env_id, chunked in modes.items():
-            closed = found.get((env_id, "observed 60 Hz"), "-")
-            if len(chunked) == 1:
-                text = f"{closed} · {next(iter(chunked.values()))}"
+        for env_id, by_mode in modes.items():
+            if len(by_mode) == 1:
+                text = f"{closed[env_id]} · {next(iter(by_mode.values()))}"
             else:
-                text = " · ".join([closed, *(f"{m} {v}" for m, v in chunked.items())])
+                text = " · ".join([closed[env_id], *(f"{m} {v}" for m, v in by_mode.items())])
             parts.append(text if len(modes) == 1 else f"{short_name(env_id)} {text}")
         shown.append("; ".join(parts))
-    label = "ceiling (observed operator: 60 Hz · chunked, the column's modes)"
+    label = "ceiling (observed operator: 60 Hz · chunked, the column's modes and setting)"
     return f"| {label} | " + " | ".join(shown) + " |"
 
 
