@@ -175,9 +175,8 @@ def test_a_sweeps_ceiling_row_is_measured_at_each_columns_setting(quick_sweeps, 
 
     from ec2c_gym.studies import reproduce
 
-    _, _, out, _ = quick_sweeps
     copy = tmp_path / "out"
-    shutil.copytree(out, copy)
+    shutil.copytree(quick_sweeps, copy)
     cells = [
         {"row": env_id, "column": column, "text": "7/9 [0, 1]"}
         for env_id in ("EC2C-PlugClear-v8", "EC2C-PlugBlind-v8")
