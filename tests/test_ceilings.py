@@ -376,6 +376,8 @@ def test_a_column_at_another_setting_runs_once_and_is_kept_beside_the_table(tmp_
     assert text in ("0/1", "1/1")
     files = sorted(p.name for p in (tmp_path / "ceilings_cells").iterdir())
     assert files == [f"{TOSS}__observed_chunked_sync__latency=0.2__{EVAL_SEED_START}_1.json"]
+    with pytest.raises(study.CeilingsError, match="episodes"):
+        study.ceiling_at(tmp_path, TOSS, "observed chunked sync", 0)
 
     def no_rerun(*args, **kwargs):
         raise AssertionError("a kept cell is not run again")
@@ -387,7 +389,7 @@ def test_a_column_at_another_setting_runs_once_and_is_kept_beside_the_table(tmp_
     plain = study._cell_path(tmp_path, TOSS, CEILINGS[5], seeds, {}, study.LATENCY_S)
     assert plain.name == f"{TOSS}__observed_chunked_sync__{EVAL_SEED_START}_1.json"
     keyed = study._cell_path(tmp_path, PLUG_CLEAR, CEILINGS[1], seeds, {"prong_chamfer": 0.0})
-    setting = "prong_chamfer=0.0"
+    setting = "prong_chamfer=0"  # a number as :g writes it
     assert keyed.name == f"{PLUG_CLEAR}__observed_60_Hz__{setting}__{EVAL_SEED_START}_1.json"
     with pytest.raises(study.CeilingsError, match="no ceilings column 'observed 30 Hz'"):
         study.ceiling_at(tmp_path, TOSS, "observed 30 Hz", 1)

@@ -285,10 +285,36 @@ def test_the_toss_waits_for_a_chunk_its_swing_fits_in():
     op = TossOperator()
     op.reset(env, *env.reset(seed=0))
     assert op._swing_fits()  # one command a tick: never held
-    op.tell_pause(19)
+    op.tell_pause(19, 45)
     assert not op._swing_fits()  # 0.25 s run-up + 0.065 s to the open command: 19 ticks, + 1
-    op.tell_pause(20)
+    op.tell_pause(20, 45)
     assert op._swing_fits()
+    # Chunks too short for the swing: it starts right after a hold, not never.
+    op.tell_pause(14, 15)
+    assert not op._swing_fits()
+    op.tell_pause(15, 15)
+    assert op._swing_fits()
+    op.reset(env, *env.reset(seed=1))  # what it was told belongs to the last episode
+    assert op.ticks_to_pause is None and op._swing_fits()
+
+
+@pytest.mark.parametrize(
+    ("ticks", "period", "message"),
+    [(0, 45, "ticks must be"), (1.5, 45, "ticks must be"), (True, 45, "ticks must be"),
+     (5, 0, "period must be"), (46, 45, r"ticks \(46\) must be <= period \(45\)")],
+)  # fmt: skip
+def test_a_pause_told_in_anything_but_whole_ticks_is_a_value_error(ticks, period, message):
+    with pytest.raises(ValueError, match=message):
+        TossOperator().tell_pause(ticks, period)
+
+
+def test_the_sync_toss_still_throws_when_no_chunk_holds_its_swing():
+    # 5 model steps of 3 ticks: a 15-tick chunk, shorter than the 20-tick swing.
+    env = gym.make("EC2C-Toss-v7")
+    runner, policy = operator_chunk_runner(env, TossOperator, "sync", 0.1, exec_horizon=5)
+    runner.run_episode(900_000)
+    thrower = min(policy._snaps.items())[1]  # where the last plan began
+    assert thrower.pause_period == 15 and thrower.released and thrower.phase == "follow"
 
 
 def test_the_sync_planner_lands_the_toss_where_a_hold_spoiled_its_swing():

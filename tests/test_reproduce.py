@@ -187,7 +187,8 @@ def test_a_sweeps_ceiling_row_is_measured_at_each_columns_setting(quick_sweeps, 
     row = next(line for line in result.markdown.splitlines() if line.startswith("| ceiling"))
     columns = row.split(" | ")[1:]
     assert "7/9" in columns[2] and "7/9" not in columns[0] + columns[1] + columns[3]
-    assert all(column.count("/1") == 4 for column in (columns[0], columns[1], columns[3]))
+    # A quick table's own cells at its quick episodes, whatever the ceilings table ran.
+    assert all(column.count("/2") == 4 for column in (columns[0], columns[1], columns[3]))
     kept = [p.name for p in (copy / "ceilings_cells").iterdir()]
     assert len(kept) == 12 and all("prong_chamfer=" in name for name in kept)
 

@@ -224,7 +224,7 @@ class OperatorChunkPolicy:
         for j in range(n_c, h):
             for r in range(k):
                 if self.pauses:
-                    op.tell_pause(block - ((j - n_c) * k + r) % block)
+                    op.tell_pause(block - ((j - n_c) * k + r) % block, block)
                 cmd = np.array(op(p_obs, p_info), dtype=np.float64).reshape(dim)
                 if alive:
                     p_obs, p_info, alive = self._step(cmd)

@@ -17,8 +17,10 @@ keywords or latency) on the same seeds, kept beside the table's cells. Bad argum
 
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing
+import re
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -128,7 +130,9 @@ NOTES = (
     "observed = the EC observation with the task state (obs_mode EC, T_obs 1, camera "
     "perception), read through BeliefView; the chunked columns: 0.1 s latency, 20 Hz, H 30, "
     "E 15, 3x interpolation; the observed planner plans on the observation's beliefs "
-    "(ObservedStart). What the beliefs cannot hold: docs/operators.md."
+    "(ObservedStart), which keeps what earlier inference frames showed (PlugBlind's holes "
+    "last seen clear of the occlusion, Wipe's felt pad drop): it bounds a policy with a "
+    "memory; a T_obs 1 policy has none. What the beliefs cannot hold: docs/operators.md."
 )
 
 
@@ -189,10 +193,21 @@ def _cell_path(
 ) -> Path:
     slug = ceiling.label.replace(" ", "_").replace(",", "")
     # The table's own setting keeps the plain name; another one names its keywords and latency.
-    setting = "".join(f"__{k}={v!r}" for k, v in sorted((env_kwargs or {}).items()))
+    setting = "".join(f"__{k}={_value_slug(v)}" for k, v in sorted((env_kwargs or {}).items()))
     if ceiling.mode is not None and latency != LATENCY_S:
-        setting += f"__latency={latency!r}"
+        setting += f"__latency={_value_slug(latency)}"
     return cache / f"{env_id}__{slug}{setting}__{seeds[0]}_{len(seeds)}.json"
+
+
+def _value_slug(value: Any) -> str:
+    """A keyword's value as a file name's part: a number as ``:g`` writes it (0.5, not
+    np.float64(0.5)), a plain word as it is, anything else by a short hash of its repr."""
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return f"{float(value):g}"
+    text = str(value)
+    if isinstance(value, str) and re.fullmatch(r"[A-Za-z0-9._-]+", text):
+        return text
+    return hashlib.sha1(repr(value).encode()).hexdigest()[:10]
 
 
 def _write_cell(path: Path, flags: list[bool]) -> None:
@@ -224,12 +239,18 @@ def ceiling_at(
     by_label = {c.label: c for c in CEILINGS}
     if label not in by_label:
         raise CeilingsError(f"no ceilings column {label!r}; the columns: {list(by_label)}")
+    check_int("episodes", episodes, 1, error=CeilingsError)
+    if env_kwargs is not None and not isinstance(env_kwargs, dict):
+        raise CeilingsError(f"env_kwargs must be a dict, got {type(env_kwargs).__name__}")
+    ceiling = by_label[label]
+    if ceiling.mode is None:
+        latency = LATENCY_S  # one command a tick: no inference, no latency
     seeds = [EVAL_SEED_START + i for i in range(episodes)]
     cache = Path(out) / "ceilings_cells"
     cache.mkdir(parents=True, exist_ok=True)
-    path = _cell_path(cache, env_id, by_label[label], seeds, env_kwargs, latency)
+    path = _cell_path(cache, env_id, ceiling, seeds, env_kwargs, latency)
     if not path.exists():
-        _write_cell(path, run_ceiling(env_id, by_label[label], seeds, env_kwargs, latency))
+        _write_cell(path, run_ceiling(env_id, ceiling, seeds, env_kwargs, latency))
     return f"{sum(json.loads(path.read_text()))}/{episodes}"
 
 

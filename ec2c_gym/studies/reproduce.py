@@ -29,12 +29,12 @@ from ec2c_gym.cluster import ClusterError, check
 from ec2c_gym.datasets.views import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.config import check_int
-from ec2c_gym.studies.ceilings import CEILINGS, LATENCY_S, ceiling_at
+from ec2c_gym.studies.ceilings import CEILINGS, LATENCY_S, QUICK_EPISODES, ceiling_at
 from ec2c_gym.studies.cells import Cache, short_name
 from ec2c_gym.studies.distributed import run_on_ray
 from ec2c_gym.studies.figures import plot
 from ec2c_gym.studies.sweeps import SWEEPS
-from ec2c_gym.studies.tables import TABLES, Budget, Cell, Table
+from ec2c_gym.studies.tables import TABLES, Budget, Cell, Table, changed_kwargs
 
 #: Every study by name: the paper's tables, then the sweeps past them.
 STUDIES = {**TABLES, **SWEEPS}
@@ -97,28 +97,34 @@ def _format(cell: Cell, summaries: list[dict[str, Any]]) -> tuple[str, dict[str,
     return text, {"values": values}
 
 
-def _ceilings_row(table: Table, out: Path) -> str | None:
+def _ceilings_row(
+    table: Table, out: Path, *, quick: bool = False, progress: bool = False
+) -> str | None:
     """The row of the tasks' ceilings under ``table`` (DESIGN's rule: every learned table
     beside them), where ``<out>/ceilings.json`` exists (``reproduce ceilings``), else None: per
     column and task, the observation-only operator at 60 Hz and through each chunked mode the
     column's rows use (the task named where a column holds several), at the column's setting:
-    the table's cells at the ids' defaults, :func:`~.ceilings.ceiling_at` where the column's
-    evaluation changes the env's keywords or the latency (a sweep's column)."""
+    the ceilings table's cells where the column's evaluation runs the id at its defaults (and,
+    chunked, at the table's latency), else :func:`~.ceilings.ceiling_at` (a sweep's column;
+    ``quick``: its quick episodes)."""
     path = out / "ceilings.json"
     if not path.is_file():
         return None
     record = json.loads(path.read_text())
     found = {(c["row"], c["column"]): c["text"].split(" ")[0] for c in record["cells"]}
-    columns = {c.label for c in CEILINGS}
+    by_label = {c.label: c for c in CEILINGS}
+    episodes = QUICK_EPISODES if quick else record["episodes"]
 
     def cell(trial: Any, label: str) -> str | None:
-        env_id, kwargs = trial.policy.demos.env_id, trial.eval_kwargs
-        latency = trial.latency if label != "observed 60 Hz" else LATENCY_S
-        if not kwargs and latency == LATENCY_S:
-            return found.get((env_id, label))
-        if label not in columns:
+        env_id = trial.policy.demos.env_id
+        if label not in by_label:
             return None
-        return ceiling_at(out, env_id, label, record["episodes"], kwargs, latency)
+        kwargs = changed_kwargs(env_id, trial.eval_kwargs)
+        if not kwargs and (by_label[label].mode is None or trial.latency == LATENCY_S):
+            return found.get((env_id, label))
+        if progress:
+            print(f"[{table.name} ceiling] {env_id} {label} {kwargs} {trial.latency:g} s")
+        return ceiling_at(out, env_id, label, episodes, kwargs, trial.latency)
 
     shown = []
     for c in range(len(table.columns)):
@@ -261,6 +267,8 @@ def reproduce(
                 flush=True,
             )
         cache.trial(trial)
+    out.mkdir(parents=True, exist_ok=True)
+    ceilings = _ceilings_row(tables[0], out, quick=quick, progress=progress)
     seconds = time.perf_counter() - t0
     texts, cells = [], []
     for r, row in enumerate(tables[0].rows):
@@ -272,8 +280,6 @@ def reproduce(
             column = tables[0].columns[c]
             cells.append({"row": row.label, "column": column, "text": text, **numbers})
         texts.append(row_texts)
-    out.mkdir(parents=True, exist_ok=True)
-    ceilings = _ceilings_row(tables[0], out)
     worked = any(cache.timings.done.values())
     settings = {"seeds": seeds, "backbone": backbone, "obs": obs, "quick": quick}
     work_seconds = _work_seconds(out / f"{name}.json", settings, seconds, worked)

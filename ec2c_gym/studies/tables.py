@@ -16,6 +16,7 @@ Every expected outcome below was written before the first run of the table.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 from ec2c_gym.envs.registry import CONVEYOR_SORT as CONVEYOR
 from ec2c_gym.envs.registry import MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE, entry
@@ -49,6 +50,13 @@ def _same(value: object, default: object) -> bool:
         return False
 
 
+def changed_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``env_kwargs`` less those at ``env_id``'s defaults: the setting a cell really changes
+    (a sweep's default column is the tables' cell)."""
+    defaults = entry(env_id).keyword_defaults()
+    return {k: v for k, v in env_kwargs.items() if k not in defaults or not _same(v, defaults[k])}
+
+
 @dataclass(frozen=True)
 class Budget:
     """How large a study runs: the full settings, or ``quick`` (minutes, for tests).
@@ -67,10 +75,7 @@ class Budget:
         a sweep's default column is the same work as the tables' cell (one cache entry)."""
         n = 3 if self.quick else DEMOS[env_id]
         cameras = CAMERAS[env_id] if self.obs == "images" else ()
-        defaults = entry(env_id).keyword_defaults()
-        changed = {
-            k: v for k, v in env_kwargs.items() if k not in defaults or not _same(v, defaults[k])
-        }
+        changed = changed_kwargs(env_id, env_kwargs)
         return Demos(env_id, n, seed, kwargs(**changed), cameras=cameras)
 
     def policy(self, demos: Demos, io: str, obs_history: int = 1, inpaint: bool = False) -> Policy:

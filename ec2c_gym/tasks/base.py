@@ -340,7 +340,8 @@ class Task:
     def believed_hidden(self, seen: Observed) -> dict[str, float]:
         """The hidden contact parameters the observer has felt (by name, in the units of
         :meth:`~ec2c_gym.tasks.hidden.HiddenModel.as_dict`), from what :meth:`believe` kept in
-        ``seen.kept``; a planner's world takes them and leaves the rest nominal. None here."""
+        ``seen.kept``; a planner's world takes them and leaves the rest nominal. None felt here
+        (an empty dict)."""
         return {}
 
     def apply_visuals(self, model: Any, record: Any) -> None:

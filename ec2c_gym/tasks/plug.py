@@ -216,11 +216,11 @@ class PlugTask(Task):
 
         PlugBlind's observer keeps the last hole estimate it saw clear of the occlusion (the
         estimated prong tips at least :data:`CLEAR_MARGIN_M` more than ``blind_radius_m`` above
-        it; ``seen.kept["clear_holes"]``).
-        Within the occlusion it puts the socket under that kept estimate and takes the
-        difference from the occluded one as the blind error (its world's own view then shows
-        what the observation shows); with nothing kept, under the occluded estimate with no
-        error."""
+        it; ``seen.kept["clear_holes"]``). Below that height (the occlusion and its margin) it
+        puts the socket under the kept estimate and takes the difference from the current one
+        as the blind error (its world's own view then shows what the observation shows; in the
+        margin the difference is the jitter's); with nothing kept, under the current estimate
+        with no error."""
         s = seen.task_state
         data.qpos[self.plug_qpos] = pose(s)
         data.qvel[self.plug_qvel] = 0.0
@@ -233,7 +233,7 @@ class PlugTask(Task):
                 seen.kept["clear_holes"] = centre.copy()
             elif kept is not None:
                 error[:2] = centre[:2] - kept[:2]
-                centre = kept
+                centre = kept.copy()
         cs = np.array([math.cos(yaw), math.sin(yaw)])
         rot = np.array([[cs[0], -cs[1]], [cs[1], cs[0]]])
         socket_xy = centre[:2] - rot @ self.hole_local[:, :2].mean(axis=0)

@@ -92,14 +92,27 @@ class ScriptedOperator:
         self.cmd = np.asarray(command, dtype=np.float64).reshape(np.shape(self.cmd)).copy()
 
     #: Control ticks until the execution next holds the command (the sync protocol's wait for
-    #: an inference); None: it never holds (one command a tick, inpainting).
+    #: an inference) and the ticks between two holds; None: it never holds (one command a
+    #: tick, inpainting).
     ticks_to_pause: int | None = None
+    pause_period: int | None = None
 
-    def tell_pause(self, ticks: int | None) -> None:
-        """Say how many control ticks remain before the execution holds the command (a chunk
-        planner that knows its protocol calls it before every tick it plans); an operator with
-        a motion that a hold would spoil (the toss's swing) may wait for a chunk it fits in."""
-        self.ticks_to_pause = ticks
+    def tell_pause(self, ticks: int | None, period: int | None = None) -> None:
+        """Say how many control ticks remain before the execution holds the command, and how
+        many run between two holds (a chunk planner that knows its protocol calls it before
+        every tick it plans; None, None: no holds); an operator with a motion that a hold would
+        spoil (the toss's swing) may wait for a chunk it fits in. ``ValueError`` for counts
+        that are not whole ticks, ``1 <= ticks <= period``."""
+        if ticks is None:
+            self.ticks_to_pause = self.pause_period = None
+            return
+        period = ticks if period is None else period
+        for name, value in (("ticks", ticks), ("period", period)):
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise ValueError(f"{name} must be a whole number of ticks >= 1, got {value!r}")
+        if ticks > period:
+            raise ValueError(f"ticks ({ticks}) must be <= period ({period})")
+        self.ticks_to_pause, self.pause_period = int(ticks), int(period)
 
 
 def move_toward(current: np.ndarray, goal: np.ndarray, max_step: float) -> np.ndarray:

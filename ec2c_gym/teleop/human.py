@@ -315,8 +315,10 @@ class HumanOperator(ScriptedOperator):
         """Replace the inner operator's command."""
         self.inner.set_command(command)
 
-    def tell_pause(self, ticks: int | None) -> None:
-        self.inner.tell_pause(ticks)
+    def tell_pause(self, ticks: int | None, period: int | None = None) -> None:
+        # Forwarded as told: the model's loop delay is not subtracted (no ceiling column runs
+        # the human model chunked).
+        self.inner.tell_pause(ticks, period)
 
     @property
     def name(self) -> str:

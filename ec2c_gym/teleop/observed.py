@@ -76,8 +76,8 @@ class ObservationOnly(ScriptedOperator):
     def set_command(self, command: np.ndarray) -> None:
         self.inner.set_command(command)
 
-    def tell_pause(self, ticks: int | None) -> None:
-        self.inner.tell_pause(ticks)
+    def tell_pause(self, ticks: int | None, period: int | None = None) -> None:
+        self.inner.tell_pause(ticks, period)
 
 
 __all__ = ["ObservationOnly"]

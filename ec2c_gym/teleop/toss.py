@@ -62,7 +62,8 @@ class TossOperator(ScriptedOperator):
     error that chunked execution gives (the open command quantised to 20 Hz model steps, the
     arc replaced by 50 ms chords). Measured at 60 Hz on seeds 0-9, open command shifted by
     -3..+3 ticks: 0, 10, 10, 10, 10, 10, 9 of 10 (the earlier wrist flick: 10/10 only within
-    +-1 tick). Through ``run_cell(..., 0.1, ...)`` on seeds 0-49: inpaint 50/50, sync 40/50.
+    +-1 tick). Through ``run_cell(..., 0.1, ...)`` on seeds 0-49: inpaint 50/50, sync 40/50
+    (before the sync planner said when it holds).
     Sync's failures: the robot holds its command for 0.1 s every 0.85 s, and a hold that falls
     in the last ~0.17 s before the open command brakes the arm, which has not recovered its
     speed when the cube leaves (holds earlier in the run-up or after the open command are
@@ -117,6 +118,7 @@ class TossOperator(ScriptedOperator):
         self.windup = kin.fk(self._swing_q(self.tau))
         self.released = False
         self.cube_yaw = 0.0
+        self.tell_pause(None)  # a planner in sync tells it anew before every tick
 
     @property
     def ballistic(self) -> bool:
@@ -135,11 +137,13 @@ class TossOperator(ScriptedOperator):
     def _swing_fits(self) -> bool:
         """The run-up and the open command fit before the execution's next hold (always, when
         it never holds): a hold in them brakes the arm before the cube leaves, one after the
-        open command is harmless. One tick of margin for the tick the swing starts on."""
-        if self.ticks_to_pause is None:
+        open command is harmless. One tick of margin for the tick the swing starts on. Where
+        no chunk is long enough, the swing starts right after a hold."""
+        if self.ticks_to_pause is None or self.pause_period is None:
             return True
         swing_s = float(self.runup.max()) + self.release_delay_s
-        return self.ticks_to_pause >= math.ceil(swing_s / self.dt) + 1
+        need = min(math.ceil(swing_s / self.dt) + 1, self.pause_period)
+        return self.ticks_to_pause >= need
 
     def _goto(self, xyz: np.ndarray, speed: float) -> bool:
         self.cmd[:3] = move_toward(self.cmd[:3], xyz, speed * self.dt)
