@@ -79,6 +79,9 @@ CEILINGS = (
     Ceiling("observed chunked inpaint", observed=True, mode="inpaint"),
 )
 
+#: The columns by label.
+COLUMNS = {c.label: c for c in CEILINGS}
+
 TITLE = "Ceilings: the scripted operator from the true state and from the policy's observation"
 EXPECTED = (
     "written on v5 (per-camera perception, the v5 drives, the slower-turning toss) before its "
@@ -236,15 +239,13 @@ def ceiling_at(
     ``gym.make``, a chunked column's latency): a sweep's column. Run on the table's held-out
     seeds and kept beside its cells in ``<out>/ceilings_cells/``. ``CeilingsError`` for a
     label that is no column."""
-    by_label = {c.label: c for c in CEILINGS}
-    if label not in by_label:
-        raise CeilingsError(f"no ceilings column {label!r}; the columns: {list(by_label)}")
+    if label not in COLUMNS:
+        raise CeilingsError(f"no ceilings column {label!r}; the columns: {list(COLUMNS)}")
     check_int("episodes", episodes, 1, error=CeilingsError)
     if env_kwargs is not None and not isinstance(env_kwargs, dict):
         raise CeilingsError(f"env_kwargs must be a dict, got {type(env_kwargs).__name__}")
-    ceiling = by_label[label]
-    if ceiling.mode is None:
-        latency = LATENCY_S  # one command a tick: no inference, no latency
+    # A 60 Hz column ignores the latency: its cell's name and its run leave it out.
+    ceiling = COLUMNS[label]
     seeds = [EVAL_SEED_START + i for i in range(episodes)]
     cache = Path(out) / "ceilings_cells"
     cache.mkdir(parents=True, exist_ok=True)
@@ -318,6 +319,7 @@ def ceilings(
 
 __all__ = [
     "CEILINGS",
+    "COLUMNS",
     "LATENCY_S",
     "Ceiling",
     "CeilingsError",

@@ -29,7 +29,7 @@ from ec2c_gym.cluster import ClusterError, check
 from ec2c_gym.datasets.views import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.config import check_int
-from ec2c_gym.studies.ceilings import CEILINGS, LATENCY_S, QUICK_EPISODES, ceiling_at
+from ec2c_gym.studies.ceilings import COLUMNS, LATENCY_S, QUICK_EPISODES, ceiling_at
 from ec2c_gym.studies.cells import Cache, short_name
 from ec2c_gym.studies.distributed import run_on_ray
 from ec2c_gym.studies.figures import plot
@@ -112,15 +112,14 @@ def _ceilings_row(
         return None
     record = json.loads(path.read_text())
     found = {(c["row"], c["column"]): c["text"].split(" ")[0] for c in record["cells"]}
-    by_label = {c.label: c for c in CEILINGS}
     episodes = QUICK_EPISODES if quick else record["episodes"]
 
     def cell(trial: Any, label: str) -> str | None:
         env_id = trial.policy.demos.env_id
-        if label not in by_label:
+        if label not in COLUMNS:
             return None
         kwargs = changed_kwargs(env_id, trial.eval_kwargs)
-        if not kwargs and (by_label[label].mode is None or trial.latency == LATENCY_S):
+        if not kwargs and (COLUMNS[label].mode is None or trial.latency == LATENCY_S):
             return found.get((env_id, label))
         if progress:
             print(f"[{table.name} ceiling] {env_id} {label} {kwargs} {trial.latency:g} s")
@@ -134,7 +133,8 @@ def _ceilings_row(
             trial = row.cells[c].trial
             env_id = trial.policy.demos.env_id
             modes.setdefault(env_id, {})
-            closed.setdefault(env_id, cell(trial, "observed 60 Hz") or "-")
+            if env_id not in closed:  # one 60 Hz cell per task and column
+                closed[env_id] = cell(trial, "observed 60 Hz") or "-"
             text = cell(trial, f"observed chunked {trial.mode}")
             if text is not None:
                 modes[env_id][trial.mode] = text

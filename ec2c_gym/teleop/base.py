@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.episode import run_episode
+from ec2c_gym.robot.config import check_int
 from ec2c_gym.tasks.view import TaskView
 
 
@@ -106,13 +107,11 @@ class ScriptedOperator:
         if ticks is None:
             self.ticks_to_pause = self.pause_period = None
             return
-        period = ticks if period is None else period
-        for name, value in (("ticks", ticks), ("period", period)):
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-                raise ValueError(f"{name} must be a whole number of ticks >= 1, got {value!r}")
+        ticks = check_int("ticks", ticks, 1, error=ValueError)
+        period = ticks if period is None else check_int("period", period, 1, error=ValueError)
         if ticks > period:
             raise ValueError(f"ticks ({ticks}) must be <= period ({period})")
-        self.ticks_to_pause, self.pause_period = int(ticks), int(period)
+        self.ticks_to_pause, self.pause_period = ticks, period
 
 
 def move_toward(current: np.ndarray, goal: np.ndarray, max_step: float) -> np.ndarray:
