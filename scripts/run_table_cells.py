@@ -5,7 +5,10 @@ and tasks through the same cache ``ec2c-gym reproduce`` uses (``--out``), so tha
 table later reuses them, and prints each cell's count and stages.
 
     python scripts/run_table_cells.py main_results --obs images --ios E2C,EC2C \\
-        --tasks PlugClear,PlugBlind,Wipe --out reproduce_images [--ray]
+        --tasks PlugClear,PlugBlind,Wipe --out reproduce_images [--seeds 0,1,2] [--ray]
+
+``--seeds`` names the training seeds (``reproduce --seeds 3`` runs 0, 1 and 2), so that a
+later seed's cells can run without the earlier ones.
 """
 
 from __future__ import annotations
@@ -30,26 +33,34 @@ def main() -> None:
     parser.add_argument("--tasks", required=True, help="comma-separated task names")
     parser.add_argument("--ray", action="store_true", help="on a local Ray runtime")
     parser.add_argument("--quick", action="store_true", help="reproduce's tiny budget")
+    parser.add_argument("--seeds", default="0", help="comma-separated training seeds")
     args = parser.parse_args()
     ios, tasks = set(args.ios.split(",")), set(args.tasks.split(","))
+    try:
+        seeds = [int(s) for s in args.seeds.split(",")]
+    except ValueError:
+        parser.error(f"--seeds must be comma-separated integers, got {args.seeds!r}")
+    if min(seeds) < 0:
+        parser.error(f"--seeds must be non-negative, got {args.seeds!r}")
     table = STUDIES[args.table](Budget(backbone=args.policy, quick=args.quick, obs=args.obs))
     chosen = [
-        (row.label, column, cell)
-        for row in table.rows
+        (row.label, column, seed, cell)
+        for seed in seeds
+        for row in table.with_seed(seed).rows
         if row.label in ios
         for column, cell in zip(table.columns, row.cells, strict=True)
         if short_name(cell.trial.policy.demos.env_id) in tasks
     ]
     cache = Cache(args.out)
     t = time.perf_counter()
-    trials = list(dict.fromkeys(cell.trial for _, _, cell in chosen))
+    trials = list(dict.fromkeys(cell.trial for *_, cell in chosen))
     if args.ray:
         run_on_ray(cache, trials, "local")
-    for label, column, cell in chosen:
+    for label, column, seed, cell in chosen:
         summary = cache.trial(cell.trial)
         value = summary["success"] if cell.read == "success" else summary["stages"][cell.read]
         stages = {k: v["count"] for k, v in summary["stages"].items()}
-        print(f"{label} | {column} | {value['count']}/{value['n']} | {stages}")
+        print(f"{label} | {column} | seed {seed} | {value['count']}/{value['n']} | {stages}")
     print(f"took {time.perf_counter() - t:.0f} s")
 
 

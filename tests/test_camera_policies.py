@@ -259,19 +259,28 @@ def test_act_reads_the_cameras_through_the_project_trunk(camera_data):
 
 
 def test_the_table_cells_script_runs_chosen_cells_on_the_study_cache(tmp_path):
-    """scripts/run_table_cells.py, quick: Wipe's two EC2C camera cells (one trial) run through
-    the study's cache, where the whole table would find them."""
+    """scripts/run_table_cells.py, quick: Wipe's two EC2C camera cells of training seed 1 (one
+    trial) run through the study's cache, where the whole table would find them, and no seed-0
+    cell; a malformed --seeds exits 2."""
     from ec2c_gym.studies.cells import Cache
     from ec2c_gym.studies.tables import TABLES, Budget
 
     script = Path(__file__).parents[1] / "scripts" / "run_table_cells.py"
     args = [sys.executable, str(script), "main_results", "--out", str(tmp_path), "--quick"]
-    args += ["--obs", "images", "--ios", "EC2C", "--tasks", "Wipe"]
+    args += ["--obs", "images", "--ios", "EC2C", "--tasks", "Wipe", "--seeds", "1"]
     out = subprocess.run(args, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-1000:]
-    lines = [line for line in out.stdout.splitlines() if line.startswith("EC2C |")]
-    assert [line.split(" | ")[1] for line in lines] == ["Wipe strict", "Wipe effective"]
-    assert all(line.split(" | ")[2].endswith("/2") for line in lines)
+    lines = [line.split(" | ") for line in out.stdout.splitlines() if line.startswith("EC2C |")]
+    assert [line[1:3] for line in lines] == [
+        ["Wipe strict", "seed 1"],
+        ["Wipe effective", "seed 1"],
+    ]
+    assert all(line[3].endswith("/2") for line in lines)
     table = TABLES["main_results"](Budget(quick=True, obs="images"))
-    wipe = next(c for c in table.rows[2].cells if "Wipe" in c.trial.policy.demos.env_id)
-    assert Cache(tmp_path).has(wipe.trial)
+    seed1 = table.with_seed(1)
+    cells = list(zip(table.rows[2].cells, seed1.rows[2].cells, strict=True))
+    seed0_wipe, seed1_wipe = next(p for p in cells if "Wipe" in p[0].trial.policy.demos.env_id)
+    cache = Cache(tmp_path)
+    assert cache.has(seed1_wipe.trial) and not cache.has(seed0_wipe.trial)
+    bad = subprocess.run([*args[:-1], "1,x"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--seeds must be comma-separated integers" in bad.stderr
