@@ -126,3 +126,24 @@ def test_success_rate_stays_within_tolerance():
     s_bare = sum(rollout(env, bare, s, record=False).success for s in range(n))
     s_human = sum(rollout(env, human, s, record=False).success for s in range(n))
     assert s_human >= s_bare - 2
+
+
+def test_a_told_hold_reaches_the_inner_operator_less_the_delay():
+    """The inner plan meets the hold delay_ticks later: told 12 of 15 with a 9-tick delay, the
+    inner operator hears 3; told 5, it hears 11 (the next hold); None clears it."""
+    cfg = HumanModelConfig(**{**OFF, "delay_range_s": (0.15, 0.15)})
+    env = gym.make("EC2C-Toss-v7")
+    human = make_human_operator("EC2C-Toss-v7", cfg)
+    human.tell_pause(12, 15)  # before reset: no delay yet
+    assert human.inner.ticks_to_pause == 12
+    obs, info = env.reset(seed=1)
+    human.reset(env, obs, info)
+    assert human.params.delay_ticks == 9
+    human.tell_pause(12, 15)
+    assert (human.inner.ticks_to_pause, human.inner.pause_period) == (3, 15)
+    human.tell_pause(5, 15)
+    assert human.inner.ticks_to_pause == 11
+    human.tell_pause(None)
+    assert human.inner.ticks_to_pause is None
+    with pytest.raises(ValueError, match="must be <= period"):
+        human.tell_pause(16, 15)

@@ -316,9 +316,14 @@ class HumanOperator(ScriptedOperator):
         self.inner.set_command(command)
 
     def tell_pause(self, ticks: int | None, period: int | None = None) -> None:
-        # Forwarded as told: the model's loop delay is not subtracted (no ceiling column runs
-        # the human model chunked).
+        """The inner operator's plan reaches the command ``delay_ticks`` later, so it is told
+        the ticks before the hold that its plan will meet: ``ticks`` less the delay, on the
+        holds' period (before ``reset`` there is no delay yet: forwarded as told)."""
         self.inner.tell_pause(ticks, period)
+        told, period = self.inner.ticks_to_pause, self.inner.pause_period
+        if self.params is None or told is None or period is None:
+            return
+        self.inner.tell_pause((told - self.params.delay_ticks - 1) % period + 1, period)
 
     @property
     def name(self) -> str:
