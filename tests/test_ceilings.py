@@ -375,7 +375,8 @@ def test_a_column_at_another_setting_runs_once_and_is_kept_beside_the_table(tmp_
     text = study.ceiling_at(tmp_path, TOSS, "observed chunked sync", 1, latency=0.2)
     assert text in ("0/1", "1/1")
     files = sorted(p.name for p in (tmp_path / "ceilings_cells").iterdir())
-    assert files == [f"{TOSS}__observed_chunked_sync__latency=0.2__{EVAL_SEED_START}_1.json"]
+    rev = f"r{study.REVISION}"
+    assert files == [f"{TOSS}__observed_chunked_sync__latency=0.2__{EVAL_SEED_START}_1__{rev}.json"]
     with pytest.raises(study.CeilingsError, match="episodes"):
         study.ceiling_at(tmp_path, TOSS, "observed chunked sync", 0)
 
@@ -387,9 +388,44 @@ def test_a_column_at_another_setting_runs_once_and_is_kept_beside_the_table(tmp_
     # The table's own setting keeps the names its cells always had.
     seeds = [EVAL_SEED_START]
     plain = study._cell_path(tmp_path, TOSS, CEILINGS[5], seeds, {}, study.LATENCY_S)
-    assert plain.name == f"{TOSS}__observed_chunked_sync__{EVAL_SEED_START}_1.json"
+    assert plain.name == f"{TOSS}__observed_chunked_sync__{EVAL_SEED_START}_1__{rev}.json"
     keyed = study._cell_path(tmp_path, PLUG_CLEAR, CEILINGS[1], seeds, {"prong_chamfer": 0.0})
     setting = "prong_chamfer=0"  # a number as :g writes it
-    assert keyed.name == f"{PLUG_CLEAR}__observed_60_Hz__{setting}__{EVAL_SEED_START}_1.json"
+    assert keyed.name == f"{PLUG_CLEAR}__observed_60_Hz__{setting}__{EVAL_SEED_START}_1__{rev}.json"
     with pytest.raises(study.CeilingsError, match="no ceilings column 'observed 30 Hz'"):
         study.ceiling_at(tmp_path, TOSS, "observed 30 Hz", 1)
+
+
+def test_a_ceilings_table_of_another_revision_is_run_again_not_read(tmp_path, monkeypatch):
+    """Under a learned table, the ceilings table's cells are read only when it was written by
+    this REVISION of the operators and planner; an older one's (or one without a revision)
+    are run again through ceiling_at, at the table's settings."""
+    import importlib
+
+    from ec2c_gym.studies.ceilings import REVISION
+
+    study = importlib.import_module("ec2c_gym.studies.reproduce")  # the module, not the function
+    from ec2c_gym.studies.tables import TABLES, Budget
+
+    table = TABLES["horizon_ablation"](Budget(quick=True))
+    tasks = {c.trial.policy.demos.env_id for r in table.rows for c in r.cells}
+    cells = [
+        {"row": env_id, "column": column, "text": "7/9 [0, 1]"}
+        for env_id in tasks
+        for column in ("observed 60 Hz", "observed chunked sync", "observed chunked inpaint")
+    ]
+    calls = []
+
+    def run(out, env_id, label, episodes, kwargs, latency):
+        calls.append((env_id, label, episodes))
+        return "3/5"
+
+    monkeypatch.setattr(study, "ceiling_at", run)
+    for revision, read in ((REVISION, "7/9"), (REVISION - 1, "3/5"), (None, "3/5")):
+        calls.clear()
+        record = {"revision": revision, "episodes": 9, "cells": cells}
+        (tmp_path / "ceilings.json").write_text(json.dumps(record))
+        row = study._ceilings_row(table, tmp_path)
+        assert read in row and ("7/9" in row) == (read == "7/9"), (revision, row)
+        assert bool(calls) == (read == "3/5")
+        assert all(episodes == 9 for *_, episodes in calls)

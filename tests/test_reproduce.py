@@ -15,6 +15,7 @@ from readme_blocks import doc_blocks
 
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.studies import TABLES, Budget, Cell, Demos, Policy, Trial
+from ec2c_gym.studies.ceilings import REVISION
 from ec2c_gym.studies.cells import kwargs
 
 pytestmark = [pytest.mark.lerobot, pytest.mark.slow, pytest.mark.xdist_group("reproduce")]
@@ -159,7 +160,8 @@ def test_the_tasks_ceilings_are_shown_under_a_table_when_measured(quick_all, tmp
             "text": "4/50 [0, 1]",
         },
     ]
-    (copy / "ceilings.json").write_text(json.dumps({"cells": cells}))
+    record = {"revision": REVISION, "cells": cells}
+    (copy / "ceilings.json").write_text(json.dumps(record))
     result = reproduce("horizon_ablation", copy, quick=True, progress=False)
     assert result.markdown.count("| ceiling (observed operator") == 1
     # Its rows are tasks: each column names them, with the mode their rows run.
@@ -182,7 +184,8 @@ def test_a_sweeps_ceiling_row_is_measured_at_each_columns_setting(quick_sweeps, 
         for env_id in ("EC2C-PlugClear-v8", "EC2C-PlugBlind-v8")
         for column in ("observed 60 Hz", "observed chunked sync")
     ]
-    (copy / "ceilings.json").write_text(json.dumps({"episodes": 1, "cells": cells}))
+    record = {"revision": REVISION, "episodes": 1, "cells": cells}
+    (copy / "ceilings.json").write_text(json.dumps(record))
     result = reproduce("sweep_prong_chamfer", copy, quick=True, progress=False)
     row = next(line for line in result.markdown.splitlines() if line.startswith("| ceiling"))
     columns = row.split(" | ")[1:]

@@ -11,8 +11,9 @@ latency, 20 Hz, horizon 30, execute 15, 3x interpolation; the observation-only p
 what the observation shows, :class:`~ec2c_gym.chunking.planner.ObservedStart`). It writes
 ``<out>/ceilings.md`` (the table as the other reproduce tables read, Wilson 95 % intervals) and
 ``<out>/ceilings.json``. :func:`ceiling_at` runs one column at another setting (a sweep's
-keywords or latency) on the same seeds, kept beside the table's cells. Bad arguments raise
-:class:`CeilingsError`.
+keywords or latency) on the same seeds, kept beside the table's cells. Every kept cell is named
+with :data:`REVISION`, so cells of an earlier operator or planner are never read as this one's.
+Bad arguments raise :class:`CeilingsError`.
 """
 
 from __future__ import annotations
@@ -43,6 +44,12 @@ from ec2c_gym.teleop.observed import ObservationOnly
 LATENCY_S = 0.1
 #: Episodes a cell: the evaluation protocol's 50, and the quick form's.
 EPISODES, QUICK_EPISODES = 50, 2
+#: What a cell runs besides the env id (the scripted operators, the observer's beliefs, the
+#: chunk planner) changes without an id bump, so every kept cell and ``ceilings.json`` carry
+#: this revision and a cache written by another one is run again rather than read. Bumped with
+#: any change of their behaviour; 2: the planner that keeps what earlier frames showed, feels
+#: Wipe's pad and is told sync's holds (session 16).
+REVISION = 2
 
 
 class CeilingsError(ValueError):
@@ -199,7 +206,7 @@ def _cell_path(
     setting = "".join(f"__{k}={_value_slug(v)}" for k, v in sorted((env_kwargs or {}).items()))
     if ceiling.mode is not None and latency != LATENCY_S:
         setting += f"__latency={_value_slug(latency)}"
-    return cache / f"{env_id}__{slug}{setting}__{seeds[0]}_{len(seeds)}.json"
+    return cache / f"{env_id}__{slug}{setting}__{seeds[0]}_{len(seeds)}__r{REVISION}.json"
 
 
 def _value_slug(value: Any) -> str:
@@ -311,7 +318,8 @@ def ceilings(
     seconds = time.perf_counter() - t0
     text = markdown(cells, n, seconds)
     (out / "ceilings.md").write_text(text)
-    record = {"table": "ceilings", "episodes": n, "quick": quick, "seeds": seeds}
+    record = {"table": "ceilings", "revision": REVISION, "episodes": n, "quick": quick}
+    record |= {"seeds": seeds}
     record |= {"seconds": seconds, "cells": cells}
     (out / "ceilings.json").write_text(json.dumps(record, indent=1))
     return text
@@ -321,6 +329,7 @@ __all__ = [
     "CEILINGS",
     "COLUMNS",
     "LATENCY_S",
+    "REVISION",
     "Ceiling",
     "CeilingsError",
     "ceiling_at",

@@ -29,7 +29,7 @@ from ec2c_gym.cluster import ClusterError, check
 from ec2c_gym.datasets.views import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.config import check_int
-from ec2c_gym.studies.ceilings import COLUMNS, LATENCY_S, QUICK_EPISODES, ceiling_at
+from ec2c_gym.studies.ceilings import COLUMNS, LATENCY_S, QUICK_EPISODES, REVISION, ceiling_at
 from ec2c_gym.studies.cells import Cache, short_name
 from ec2c_gym.studies.distributed import run_on_ray
 from ec2c_gym.studies.figures import plot
@@ -105,12 +105,15 @@ def _ceilings_row(
     column and task, the observation-only operator at 60 Hz and through each chunked mode the
     column's rows use (the task named where a column holds several), at the column's setting:
     the ceilings table's cells where the column's evaluation runs the id at its defaults (and,
-    chunked, at the table's latency), else :func:`~.ceilings.ceiling_at` (a sweep's column;
-    ``quick``: its quick episodes)."""
+    chunked, at the table's latency) and the table is of this :data:`~.ceilings.REVISION`, else
+    :func:`~.ceilings.ceiling_at` (a sweep's column, or a stale table's cell; ``quick``: its
+    quick episodes)."""
     path = out / "ceilings.json"
     if not path.is_file():
         return None
     record = json.loads(path.read_text())
+    # A table of another planner revision is not read: its cells run again at this one's.
+    current = record.get("revision") == REVISION
     found = {(c["row"], c["column"]): c["text"].split(" ")[0] for c in record["cells"]}
     episodes = QUICK_EPISODES if quick else record["episodes"]
 
@@ -119,7 +122,8 @@ def _ceilings_row(
         if label not in COLUMNS:
             return None
         kwargs = changed_kwargs(env_id, trial.eval_kwargs)
-        if not kwargs and (COLUMNS[label].mode is None or trial.latency == LATENCY_S):
+        default = not kwargs and (COLUMNS[label].mode is None or trial.latency == LATENCY_S)
+        if default and current:
             return found.get((env_id, label))
         if progress:
             print(f"[{table.name} ceiling] {env_id} {label} {kwargs} {trial.latency:g} s")
