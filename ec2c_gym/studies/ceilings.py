@@ -11,9 +11,8 @@ latency, 20 Hz, horizon 30, execute 15, 3x interpolation; the observation-only p
 what the observation shows, :class:`~ec2c_gym.chunking.planner.ObservedStart`). It writes
 ``<out>/ceilings.md`` (the table as the other reproduce tables read, Wilson 95 % intervals) and
 ``<out>/ceilings.json``. :func:`ceiling_at` runs one column at another setting (a sweep's
-keywords or latency) on the same seeds, kept beside the table's cells. Every kept cell is named
-with :data:`REVISION`, so cells of an earlier operator or planner are never read as this one's.
-Bad arguments raise :class:`CeilingsError`.
+keywords or latency) on the same seeds, kept beside the table's cells; every kept cell names
+:data:`REVISION`. Bad arguments raise :class:`CeilingsError`.
 """
 
 from __future__ import annotations
