@@ -400,11 +400,8 @@ def test_a_ceilings_table_of_another_revision_is_run_again_not_read(tmp_path, mo
     """Under a learned table, the ceilings table's cells are read only when it was written by
     this REVISION of the operators and planner; an older one's (or one without a revision)
     are run again through ceiling_at, at the table's settings."""
-    import importlib
-
+    from ec2c_gym.studies import ceiling_row as study
     from ec2c_gym.studies.ceilings import REVISION
-
-    study = importlib.import_module("ec2c_gym.studies.reproduce")  # the module, not the function
     from ec2c_gym.studies.tables import TABLES, Budget
 
     table = TABLES["horizon_ablation"](Budget(quick=True))
@@ -425,7 +422,51 @@ def test_a_ceilings_table_of_another_revision_is_run_again_not_read(tmp_path, mo
         calls.clear()
         record = {"revision": revision, "episodes": 9, "cells": cells}
         (tmp_path / "ceilings.json").write_text(json.dumps(record))
-        row = study._ceilings_row(table, tmp_path)
+        row = study.ceiling_row(study.table_ceilings(table, tmp_path))
         assert read in row and ("7/9" in row) == (read == "7/9"), (revision, row)
         assert bool(calls) == (read == "3/5")
         assert all(episodes == 9 for *_, episodes in calls)
+
+
+def test_the_ceiling_row_names_modes_and_tasks_only_where_a_column_has_several():
+    from ec2c_gym.studies.ceiling_row import ceiling_row
+
+    one = {PLUG_CLEAR: {"60 Hz": "50/50", "sync": "49/50"}}
+    two = {
+        PLUG_CLEAR: {"60 Hz": "50/50", "sync": "49/50", "inpaint": "48/50"},
+        TOSS: {"60 Hz": "-"},
+    }
+    row = ceiling_row([one, two])
+    assert row.endswith("| 50/50 · 49/50 | PlugClear 50/50 · sync 49/50 · inpaint 48/50; Toss - |")
+
+
+def test_a_sweeps_figure_draws_each_tasks_chunked_ceilings_against_the_swept_value(tmp_path):
+    """The contact-variation sweep's figure: per task's panel, its observed chunked ceiling at
+    each variation as a dashed line (a missing cell a gap); the 60 Hz cell is not drawn."""
+    from ec2c_gym.studies import figures
+    from ec2c_gym.studies.reproduce import STUDIES
+    from ec2c_gym.studies.tables import Budget
+
+    table = STUDIES["sweep_contact_variation"](Budget(quick=True))
+    tasks = list(dict.fromkeys(r.cells[0].trial.policy.demos.env_id for r in table.rows))
+    ceilings = [
+        {env_id: {"60 Hz": "50/50", "sync": f"{10 * c}/50"} for env_id in tasks} for c in range(4)
+    ]
+    del ceilings[2][tasks[0]]["sync"]
+
+    class Axes:
+        def __init__(self):
+            self.lines = []
+
+        def plot(self, x, y, **style):
+            self.lines.append((x, y, style))
+
+    ax = Axes()
+    figures._plot_ceilings(ax, table, ceilings, [0, 1, 2, 3], [tasks[0]])
+    ((x, y, style),) = ax.lines
+    assert x == list(table.x_values) and style["linestyle"] == "--"
+    assert y[:2] + y[3:] == [0.0, 0.2, 0.6] and np.isnan(y[2])
+    assert style["label"] == "ceiling: observed, chunked sync"
+    cells = [{"counts": [5], "episodes": [20]} for _ in range(len(table.rows) * 4)]
+    figures.plot(table, cells, tmp_path / "sweep.png", ceilings)
+    assert (tmp_path / "sweep.png").stat().st_size > 5000

@@ -1,7 +1,10 @@
 """One figure per study: a sweep's rows against the swept value, a table's rows as bars.
 
 Every point is a row's count pooled over the training seeds, out of the pooled episodes, with
-the Wilson 95 % interval of that pooled count. Value cells (jerk, jumps) are not plotted.
+the Wilson 95 % interval of that pooled count. Value cells (jerk, jumps) are not plotted. With
+the tasks' ceilings (:mod:`.ceiling_row`), a sweep's panel draws each of its tasks' observed
+chunked ceilings against the swept value as a dashed grey line, so that a row is read against
+what its inputs allow at each setting.
 """
 
 from __future__ import annotations
@@ -11,6 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from ec2c_gym.chunking.report import wilson
+from ec2c_gym.studies.ceiling_row import CLOSED, Ceilings
+from ec2c_gym.studies.cells import short_name
 from ec2c_gym.studies.tables import Table
 
 
@@ -25,9 +30,12 @@ def _pooled(cell: dict[str, Any]) -> tuple[float, float, float]:
     return p, max(0.0, p - low), max(0.0, high - p)
 
 
-def plot(table: Table, cells: list[dict[str, Any]], path: Path) -> None:
+def plot(
+    table: Table, cells: list[dict[str, Any]], path: Path, ceilings: Ceilings | None = None
+) -> None:
     """Writes ``table``'s figure (``cells`` as :func:`~.reproduce.reproduce` records them): one
-    panel per row group (:attr:`~.tables.Row.group`), side by side."""
+    panel per row group (:attr:`~.tables.Row.group`), side by side; a sweep's panels with the
+    ``ceilings`` of their tasks where given."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -44,6 +52,9 @@ def plot(table: Table, cells: list[dict[str, Any]], path: Path) -> None:
         for k, r in enumerate(members):
             cells_r = [rows[r][c] for c in counted]
             _plot_row(ax, table, table.rows[r].label, cells_r, counted, (k, len(members)))
+        if ceilings is not None and table.x_values:
+            tasks = dict.fromkeys(table.rows[r].cells[0].trial.policy.demos.env_id for r in members)
+            _plot_ceilings(ax, table, ceilings, counted, list(tasks))
         if table.x_values:
             ax.set_xlabel(table.x_label)
         else:
@@ -75,6 +86,29 @@ def _plot_row(
         width = 0.8 / n
         x = [i + (k - (n - 1) / 2) * width for i in range(len(counted))]
         ax.bar(x, rate, width, yerr=err, capsize=2, label=label)
+
+
+def _plot_ceilings(
+    ax: Any, table: Table, ceilings: Ceilings, counted: list[int], tasks: list[str]
+) -> None:
+    """Each task's observed chunked ceilings (every mode its rows use) against the swept value;
+    a column without the cell leaves a gap."""
+    x = [table.x_values[c] for c in counted]
+    for env_id in tasks:
+        modes = dict.fromkeys(m for c in counted for m in ceilings[c].get(env_id, {}))
+        for mode in (m for m in modes if m != CLOSED):
+            rate = [_rate(ceilings[c].get(env_id, {}).get(mode)) for c in counted]
+            name = f"{short_name(env_id)} " if len(tasks) > 1 else ""
+            label = f"{name}ceiling: observed, chunked {mode}"
+            ax.plot(x, rate, linestyle="--", color="0.5", marker="_", label=label)
+
+
+def _rate(text: str | None) -> float:
+    """``"k/n"`` as a rate; NaN for a missing cell."""
+    if text is None or "/" not in text:
+        return math.nan
+    k, n = text.split("/")
+    return int(k) / int(n) if int(n) else math.nan
 
 
 __all__ = ["plot"]

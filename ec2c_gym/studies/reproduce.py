@@ -6,12 +6,12 @@ tables and sweeps) for each training seed, does every cell's work through the
 settings, so a second run only reads results), then writes ``<out>/<table>.md`` (ours beside
 the paper's), ``<out>/<table>.json`` (every cell's numbers per seed) and ``<out>/<table>.png``
 (:mod:`.figures`); with the tasks' ceilings in ``<out>/ceilings.json`` a row under the table
-shows them. A count cell reads ``k/n [low, high]`` with its Wilson 95 % interval for one
-training seed; over several seeds the mean ± sd of the per-seed counts, each seed's count, and
-the count pooled over the seeds with its Wilson interval (the one to compare for a conditional
-cell, whose denominators differ between seeds). A value cell (jerk, jumps) gives the mean over
-seeds (± sd). An unknown table or backbone, ``seeds`` < 1 or an unreachable Ray raise
-:class:`ReproduceError`. What each file holds: ``docs/studies.md``.
+and the figure show them (:mod:`.ceiling_row`). A count cell reads ``k/n [low, high]`` with its
+Wilson 95 % interval for one training seed; over several seeds the mean ± sd of the per-seed
+counts, each seed's count, and the count pooled over the seeds with its Wilson interval (the one
+to compare for a conditional cell, whose denominators differ between seeds). A value cell
+(jerk, jumps) gives the mean over seeds (± sd). An unknown table or backbone, ``seeds`` < 1 or
+an unreachable Ray raise :class:`ReproduceError`. What each file holds: ``docs/studies.md``.
 """
 
 from __future__ import annotations
@@ -29,12 +29,12 @@ from ec2c_gym.cluster import ClusterError, check
 from ec2c_gym.datasets.views import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.config import check_int
-from ec2c_gym.studies.ceilings import COLUMNS, LATENCY_S, QUICK_EPISODES, REVISION, ceiling_at
-from ec2c_gym.studies.cells import Cache, short_name
+from ec2c_gym.studies.ceiling_row import ceiling_row, table_ceilings
+from ec2c_gym.studies.cells import Cache
 from ec2c_gym.studies.distributed import run_on_ray
 from ec2c_gym.studies.figures import plot
 from ec2c_gym.studies.sweeps import SWEEPS
-from ec2c_gym.studies.tables import TABLES, Budget, Cell, Table, changed_kwargs
+from ec2c_gym.studies.tables import TABLES, Budget, Cell, Table
 
 #: Every study by name: the paper's tables, then the sweeps past them.
 STUDIES = {**TABLES, **SWEEPS}
@@ -95,63 +95,6 @@ def _format(cell: Cell, summaries: list[dict[str, Any]]) -> tuple[str, dict[str,
     if len(finite) > 1:
         text += f" ± {statistics.stdev(finite):.1f}"
     return text, {"values": values}
-
-
-def _ceilings_row(
-    table: Table, out: Path, *, quick: bool = False, progress: bool = False
-) -> str | None:
-    """The row of the tasks' ceilings under ``table`` (DESIGN's rule: every learned table
-    beside them), where ``<out>/ceilings.json`` exists (``reproduce ceilings``), else None: per
-    column and task, the observation-only operator at 60 Hz and through each chunked mode the
-    column's rows use (the task named where a column holds several), at the column's setting:
-    the ceilings table's cells where the column's evaluation runs the id at its defaults (and,
-    chunked, at the table's latency) and the table is of this :data:`~.ceilings.REVISION`, else
-    :func:`~.ceilings.ceiling_at` (a sweep's column, or a stale table's cell; ``quick``: its
-    quick episodes)."""
-    path = out / "ceilings.json"
-    if not path.is_file():
-        return None
-    record = json.loads(path.read_text())
-    # A table of another planner revision is not read: its cells run again at this one's.
-    current = record.get("revision") == REVISION
-    found = {(c["row"], c["column"]): c["text"].split(" ")[0] for c in record["cells"]}
-    episodes = QUICK_EPISODES if quick else record["episodes"]
-
-    def cell(trial: Any, label: str) -> str | None:
-        env_id = trial.policy.demos.env_id
-        if label not in COLUMNS:
-            return None
-        kwargs = changed_kwargs(env_id, trial.eval_kwargs)
-        default = not kwargs and (COLUMNS[label].mode is None or trial.latency == LATENCY_S)
-        if default and current:
-            return found.get((env_id, label))
-        if progress:
-            print(f"[{table.name} ceiling] {env_id} {label} {kwargs} {trial.latency:g} s")
-        return ceiling_at(out, env_id, label, episodes, kwargs, trial.latency)
-
-    shown = []
-    for c in range(len(table.columns)):
-        modes: dict[str, dict[str, str]] = {}  # task -> its chunked modes here, in row order
-        closed: dict[str, str] = {}
-        for row in table.rows:
-            trial = row.cells[c].trial
-            env_id = trial.policy.demos.env_id
-            modes.setdefault(env_id, {})
-            if env_id not in closed:  # one 60 Hz cell per task and column
-                closed[env_id] = cell(trial, "observed 60 Hz") or "-"
-            text = cell(trial, f"observed chunked {trial.mode}")
-            if text is not None:
-                modes[env_id][trial.mode] = text
-        parts = []
-        for env_id, by_mode in modes.items():
-            if len(by_mode) == 1:
-                text = f"{closed[env_id]} · {next(iter(by_mode.values()))}"
-            else:
-                text = " · ".join([closed[env_id], *(f"{m} {v}" for m, v in by_mode.items())])
-            parts.append(text if len(modes) == 1 else f"{short_name(env_id)} {text}")
-        shown.append("; ".join(parts))
-    label = "ceiling (observed operator: 60 Hz · chunked, the column's modes and setting)"
-    return f"| {label} | " + " | ".join(shown) + " |"
 
 
 def _markdown(
@@ -272,7 +215,7 @@ def reproduce(
             )
         cache.trial(trial)
     out.mkdir(parents=True, exist_ok=True)
-    ceilings = _ceilings_row(tables[0], out, quick=quick, progress=progress)
+    ceilings = table_ceilings(tables[0], out, quick=quick, progress=progress)
     seconds = time.perf_counter() - t0
     texts, cells = [], []
     for r, row in enumerate(tables[0].rows):
@@ -287,7 +230,8 @@ def reproduce(
     worked = any(cache.timings.done.values())
     settings = {"seeds": seeds, "backbone": backbone, "obs": obs, "quick": quick}
     work_seconds = _work_seconds(out / f"{name}.json", settings, seconds, worked)
-    markdown = _markdown(tables[0], texts, seeds, budget, seconds, ceilings, work_seconds)
+    ceiling_text = None if ceilings is None else ceiling_row(ceilings)
+    markdown = _markdown(tables[0], texts, seeds, budget, seconds, ceiling_text, work_seconds)
     (out / f"{name}.md").write_text(markdown)
     timing = {k: getattr(cache.timings, k) for k in ("record", "train", "evaluate")}
     record = {
@@ -298,11 +242,12 @@ def reproduce(
         "seconds_by_kind": timing,
         "work_done": cache.timings.done,
         "cells": cells,
+        "ceilings": ceilings,
     }
     partial = out / f".{name}.json.partial"  # replaced whole: an interrupted write loses nothing
     partial.write_text(json.dumps(record, indent=1))
     partial.replace(out / f"{name}.json")
-    plot(tables[0], cells, out / f"{name}.png")
+    plot(tables[0], cells, out / f"{name}.png", ceilings)
     return Result(tables[0], markdown, cells, seconds)
 
 
