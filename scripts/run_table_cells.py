@@ -37,7 +37,7 @@ def main() -> None:
     args = parser.parse_args()
     ios, tasks = set(args.ios.split(",")), set(args.tasks.split(","))
     try:
-        seeds = [int(s) for s in args.seeds.split(",")]
+        seeds = list(dict.fromkeys(int(s) for s in args.seeds.split(",")))
     except ValueError:
         parser.error(f"--seeds must be comma-separated integers, got {args.seeds!r}")
     if min(seeds) < 0:

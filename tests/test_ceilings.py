@@ -372,8 +372,8 @@ def test_the_observation_only_recipe_runs_as_written(capsys):
 def test_a_column_at_another_setting_runs_once_and_is_kept_beside_the_table(tmp_path, monkeypatch):
     from ec2c_gym.studies import ceilings as study
 
-    text = study.ceiling_at(tmp_path, TOSS, "observed chunked sync", 1, latency=0.2)
-    assert text in ("0/1", "1/1")
+    counts = study.ceiling_at(tmp_path, TOSS, "observed chunked sync", 1, latency=0.2)
+    assert counts in ((0, 1), (1, 1))
     files = sorted(p.name for p in (tmp_path / "ceilings_cells").iterdir())
     rev = f"r{study.REVISION}"
     assert files == [f"{TOSS}__observed_chunked_sync__latency=0.2__{EVAL_SEED_START}_1__{rev}.json"]
@@ -384,7 +384,7 @@ def test_a_column_at_another_setting_runs_once_and_is_kept_beside_the_table(tmp_
         raise AssertionError("a kept cell is not run again")
 
     monkeypatch.setattr(study, "run_ceiling", no_rerun)
-    assert study.ceiling_at(tmp_path, TOSS, "observed chunked sync", 1, latency=0.2) == text
+    assert study.ceiling_at(tmp_path, TOSS, "observed chunked sync", 1, latency=0.2) == counts
     # The table's own setting keeps the names its cells always had.
     seeds = [EVAL_SEED_START]
     plain = study._cell_path(tmp_path, TOSS, CEILINGS[5], seeds, {}, study.LATENCY_S)
@@ -396,18 +396,19 @@ def test_a_column_at_another_setting_runs_once_and_is_kept_beside_the_table(tmp_
         study.ceiling_at(tmp_path, TOSS, "observed 30 Hz", 1)
 
 
-def test_a_ceilings_table_of_another_revision_is_run_again_not_read(tmp_path, monkeypatch):
+def test_a_ceilings_table_of_another_revision_is_run_again_not_read(tmp_path, monkeypatch, capsys):
     """Under a learned table, the ceilings table's cells are read only when it was written by
     this REVISION of the operators and planner; an older one's (or one without a revision)
-    are run again through ceiling_at, at the table's settings."""
+    are run again through ceiling_at, at the table's settings, and stderr says so; a file that
+    is no ceilings table raises CeilingsError."""
     from ec2c_gym.studies import ceiling_row as study
-    from ec2c_gym.studies.ceilings import REVISION
+    from ec2c_gym.studies.ceilings import REVISION, CeilingsError
     from ec2c_gym.studies.tables import TABLES, Budget
 
     table = TABLES["horizon_ablation"](Budget(quick=True))
     tasks = {c.trial.policy.demos.env_id for r in table.rows for c in r.cells}
     cells = [
-        {"row": env_id, "column": column, "text": "7/9 [0, 1]"}
+        {"row": env_id, "column": column, "counts": [7], "episodes": [9]}
         for env_id in tasks
         for column in ("observed 60 Hz", "observed chunked sync", "observed chunked inpaint")
     ]
@@ -415,34 +416,41 @@ def test_a_ceilings_table_of_another_revision_is_run_again_not_read(tmp_path, mo
 
     def run(out, env_id, label, episodes, kwargs, latency):
         calls.append((env_id, label, episodes))
-        return "3/5"
+        return 3, episodes
 
     monkeypatch.setattr(study, "ceiling_at", run)
-    for revision, read in ((REVISION, "7/9"), (REVISION - 1, "3/5"), (None, "3/5")):
+    for revision, read in ((REVISION, "7/9"), (REVISION - 1, "3/9"), (None, "3/9")):
         calls.clear()
         record = {"revision": revision, "episodes": 9, "cells": cells}
         (tmp_path / "ceilings.json").write_text(json.dumps(record))
         row = study.ceiling_row(study.table_ceilings(table, tmp_path))
         assert read in row and ("7/9" in row) == (read == "7/9"), (revision, row)
-        assert bool(calls) == (read == "3/5")
+        assert bool(calls) == (read == "3/9")
         assert all(episodes == 9 for *_, episodes in calls)
+        assert ("ceilings revision" in capsys.readouterr().err) == (read == "3/9")
+    (tmp_path / "ceilings.json").write_text(json.dumps({"revision": REVISION, "cells": cells}))
+    with pytest.raises(CeilingsError, match=r"is not a ceilings table \(no 'episodes'\)"):
+        study.table_ceilings(table, tmp_path)
 
 
 def test_the_ceiling_row_names_modes_and_tasks_only_where_a_column_has_several():
     from ec2c_gym.studies.ceiling_row import ceiling_row
 
-    one = {PLUG_CLEAR: {"60 Hz": "50/50", "sync": "49/50"}}
+    one = {PLUG_CLEAR: {"60 Hz": (50, 50), "sync": (49, 50)}}
     two = {
-        PLUG_CLEAR: {"60 Hz": "50/50", "sync": "49/50", "inpaint": "48/50"},
-        TOSS: {"60 Hz": "-"},
+        PLUG_CLEAR: {"60 Hz": (50, 50), "sync": (49, 50), "inpaint": (48, 50)},
+        TOSS: {"60 Hz": None, "sync": None},
     }
     row = ceiling_row([one, two])
     assert row.endswith("| 50/50 · 49/50 | PlugClear 50/50 · sync 49/50 · inpaint 48/50; Toss - |")
 
 
-def test_a_sweeps_figure_draws_each_tasks_chunked_ceilings_against_the_swept_value(tmp_path):
+def test_a_sweeps_figure_draws_each_tasks_chunked_ceilings_against_the_swept_value(
+    tmp_path, monkeypatch
+):
     """The contact-variation sweep's figure: per task's panel, its observed chunked ceiling at
-    each variation as a dashed line (a missing cell a gap); the 60 Hz cell is not drawn."""
+    each variation as a dashed line (a missing cell a gap, a mode missing everywhere no line);
+    the 60 Hz cell is not drawn; each panel draws its own task's."""
     from ec2c_gym.studies import figures
     from ec2c_gym.studies.reproduce import STUDIES
     from ec2c_gym.studies.tables import Budget
@@ -450,9 +458,10 @@ def test_a_sweeps_figure_draws_each_tasks_chunked_ceilings_against_the_swept_val
     table = STUDIES["sweep_contact_variation"](Budget(quick=True))
     tasks = list(dict.fromkeys(r.cells[0].trial.policy.demos.env_id for r in table.rows))
     ceilings = [
-        {env_id: {"60 Hz": "50/50", "sync": f"{10 * c}/50"} for env_id in tasks} for c in range(4)
+        {env_id: {"60 Hz": (50, 50), "sync": (10 * c, 50), "inpaint": None} for env_id in tasks}
+        for c in range(4)
     ]
-    del ceilings[2][tasks[0]]["sync"]
+    ceilings[2][tasks[0]]["sync"] = None
 
     class Axes:
         def __init__(self):
@@ -467,6 +476,10 @@ def test_a_sweeps_figure_draws_each_tasks_chunked_ceilings_against_the_swept_val
     assert x == list(table.x_values) and style["linestyle"] == "--"
     assert y[:2] + y[3:] == [0.0, 0.2, 0.6] and np.isnan(y[2])
     assert style["label"] == "ceiling: observed, chunked sync"
+    drawn = []
+    real = figures._plot_ceilings
+    monkeypatch.setattr(figures, "_plot_ceilings", lambda *a: (drawn.append(a[4]), real(*a))[1])
     cells = [{"counts": [5], "episodes": [20]} for _ in range(len(table.rows) * 4)]
     figures.plot(table, cells, tmp_path / "sweep.png", ceilings)
+    assert drawn == [[env_id] for env_id in tasks]
     assert (tmp_path / "sweep.png").stat().st_size > 5000

@@ -129,21 +129,35 @@ def test_success_rate_stays_within_tolerance():
 
 
 def test_a_told_hold_reaches_the_inner_operator_less_the_delay():
-    """The inner plan meets the hold delay_ticks later: told 12 of 15 with a 9-tick delay, the
-    inner operator hears 3; told 5, it hears 11 (the next hold); None clears it."""
+    """The inner plan meets the hold delay_ticks later: told the planner's count at every tick
+    (``period - t % period``), the inner operator hears at t what the planner says at t + k,
+    behind an observation-only operator too (as the ceilings compose them); before reset (no
+    delay yet) as told; None clears it; a bad count raises as the scripted operator's does."""
+    from ec2c_gym.teleop.observed import ObservationOnly
+
     cfg = HumanModelConfig(**{**OFF, "delay_range_s": (0.15, 0.15)})
+    k = round(0.15 / CONTROL_DT_S)
     env = gym.make("EC2C-Toss-v7")
-    human = make_human_operator("EC2C-Toss-v7", cfg)
-    human.tell_pause(12, 15)  # before reset: no delay yet
-    assert human.inner.ticks_to_pause == 12
-    obs, info = env.reset(seed=1)
-    human.reset(env, obs, info)
-    assert human.params.delay_ticks == 9
-    human.tell_pause(12, 15)
-    assert (human.inner.ticks_to_pause, human.inner.pause_period) == (3, 15)
-    human.tell_pause(5, 15)
-    assert human.inner.ticks_to_pause == 11
-    human.tell_pause(None)
-    assert human.inner.ticks_to_pause is None
-    with pytest.raises(ValueError, match="must be <= period"):
-        human.tell_pause(16, 15)
+    for observed in (False, True):
+        human = HumanOperator(make_operator("EC2C-Toss-v7"), cfg)
+        told = ObservationOnly(human) if observed else human
+        told.tell_pause(12, 15)
+        assert (human.ticks_to_pause, human.inner.ticks_to_pause) == (12, 12)
+        obs, info = env.reset(seed=1)
+        told.reset(env, obs, info)
+        human = told.inner if observed else told  # ObservationOnly copies what it wraps
+        assert human.params.delay_ticks == k
+        for period in (3, 15, 45):
+            count = [period - t % period for t in range(3 * period + k)]
+            for t in range(3 * period):
+                told.tell_pause(count[t], period)
+                assert human.ticks_to_pause == count[t]
+                assert (human.inner.ticks_to_pause, human.inner.pause_period) == (
+                    count[t + k],
+                    period,
+                )
+        told.tell_pause(None)
+        assert human.ticks_to_pause is None and human.inner.ticks_to_pause is None
+        with pytest.raises(ValueError, match="must be <= period"):
+            told.tell_pause(16, 15)
+    env.close()

@@ -149,18 +149,15 @@ def test_the_tasks_ceilings_are_shown_under_a_table_when_measured(quick_all, tmp
     _, _, out, _ = quick_all
     copy = tmp_path / "out"
     shutil.copytree(out, copy)
-    cells = [
-        {"row": "EC2C-PlugClear-v8", "column": "observed 60 Hz", "text": "47/50 [0.84, 0.98]"},
-        {"row": "EC2C-PlugClear-v8", "column": "observed chunked sync", "text": "26/50 [0, 1]"},
-        {"row": "EC2C-PlugBlind-v8", "column": "observed 60 Hz", "text": "45/50 [0, 1]"},
-        {"row": "EC2C-PlugBlind-v8", "column": "observed chunked sync", "text": "23/50 [0, 1]"},
-        {
-            "row": "EC2C-ConveyorSort-v7",
-            "column": "observed chunked inpaint",
-            "text": "4/50 [0, 1]",
-        },
+    counts = [
+        ("EC2C-PlugClear-v8", "observed 60 Hz", 47),
+        ("EC2C-PlugClear-v8", "observed chunked sync", 26),
+        ("EC2C-PlugBlind-v8", "observed 60 Hz", 45),
+        ("EC2C-PlugBlind-v8", "observed chunked sync", 23),
+        ("EC2C-ConveyorSort-v7", "observed chunked inpaint", 4),
     ]
-    record = {"revision": REVISION, "cells": cells}
+    cells = [{"row": r, "column": c, "counts": [k], "episodes": [50]} for r, c, k in counts]
+    record = {"revision": REVISION, "episodes": 50, "cells": cells}
     (copy / "ceilings.json").write_text(json.dumps(record))
     result = reproduce("horizon_ablation", copy, quick=True, progress=False)
     assert result.markdown.count("| ceiling (observed operator") == 1
@@ -180,7 +177,7 @@ def test_a_sweeps_ceiling_row_is_measured_at_each_columns_setting(quick_sweeps, 
     copy = tmp_path / "out"
     shutil.copytree(quick_sweeps, copy)
     cells = [
-        {"row": env_id, "column": column, "text": "7/9 [0, 1]"}
+        {"row": env_id, "column": column, "counts": [7], "episodes": [9]}
         for env_id in ("EC2C-PlugClear-v8", "EC2C-PlugBlind-v8")
         for column in ("observed 60 Hz", "observed chunked sync")
     ]

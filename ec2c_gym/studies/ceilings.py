@@ -240,8 +240,8 @@ def ceiling_at(
     episodes: int,
     env_kwargs: dict[str, Any] | None = None,
     latency: float = LATENCY_S,
-) -> str:
-    """One column's successes (``"k/n"``) at a setting the table does not hold (keywords of
+) -> tuple[int, int]:
+    """One column's (successes, episodes) at a setting the table does not hold (keywords of
     ``gym.make``, a chunked column's latency): a sweep's column. Run on the table's held-out
     seeds and kept beside its cells in ``<out>/ceilings_cells/``. ``CeilingsError`` for a
     label that is no column."""
@@ -258,7 +258,7 @@ def ceiling_at(
     path = _cell_path(cache, env_id, ceiling, seeds, env_kwargs, latency)
     if not path.exists():
         _write_cell(path, run_ceiling(env_id, ceiling, seeds, env_kwargs, latency))
-    return f"{sum(json.loads(path.read_text()))}/{episodes}"
+    return sum(json.loads(path.read_text())), episodes
 
 
 def ceilings(

@@ -11,12 +11,17 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ec2c_gym.chunking.report import wilson
-from ec2c_gym.studies.ceiling_row import CLOSED, Ceilings
 from ec2c_gym.studies.cells import short_name
 from ec2c_gym.studies.tables import Table
+
+if TYPE_CHECKING:  # the ceilings' module brings the operators and runners
+    from ec2c_gym.studies.ceiling_row import Ceilings
+
+#: One marker per task where a panel holds several tasks' ceilings.
+_CEILING_MARKERS = ("_", "x", "+", "1", "2", "3", "4", "|")
 
 
 def _pooled(cell: dict[str, Any]) -> tuple[float, float, float]:
@@ -53,7 +58,9 @@ def plot(
             cells_r = [rows[r][c] for c in counted]
             _plot_row(ax, table, table.rows[r].label, cells_r, counted, (k, len(members)))
         if ceilings is not None and table.x_values:
-            tasks = dict.fromkeys(table.rows[r].cells[0].trial.policy.demos.env_id for r in members)
+            tasks = dict.fromkeys(
+                c.trial.policy.demos.env_id for r in members for c in table.rows[r].cells
+            )
             _plot_ceilings(ax, table, ceilings, counted, list(tasks))
         if table.x_values:
             ax.set_xlabel(table.x_label)
@@ -91,24 +98,22 @@ def _plot_row(
 def _plot_ceilings(
     ax: Any, table: Table, ceilings: Ceilings, counted: list[int], tasks: list[str]
 ) -> None:
-    """Each task's observed chunked ceilings (every mode its rows use) against the swept value;
-    a column without the cell leaves a gap."""
+    """Each task's observed chunked ceilings (every mode its rows use) against the swept value,
+    dashed grey, a marker per task; a column without the cell leaves a gap."""
+    from ec2c_gym.studies.ceiling_row import CLOSED
+
     x = [table.x_values[c] for c in counted]
-    for env_id in tasks:
-        modes = dict.fromkeys(m for c in counted for m in ceilings[c].get(env_id, {}))
-        for mode in (m for m in modes if m != CLOSED):
-            rate = [_rate(ceilings[c].get(env_id, {}).get(mode)) for c in counted]
+    for i, env_id in enumerate(tasks):
+        cells = [ceilings[c].get(env_id, {}) for c in counted]
+        for mode in dict.fromkeys(m for cell in cells for m in cell if m != CLOSED):
+            counts = [cell.get(mode) for cell in cells]
+            if all(v is None for v in counts):
+                continue
+            rate = [math.nan if v is None or v[1] == 0 else v[0] / v[1] for v in counts]
             name = f"{short_name(env_id)} " if len(tasks) > 1 else ""
+            marker = _CEILING_MARKERS[i % len(_CEILING_MARKERS)]
             label = f"{name}ceiling: observed, chunked {mode}"
-            ax.plot(x, rate, linestyle="--", color="0.5", marker="_", label=label)
-
-
-def _rate(text: str | None) -> float:
-    """``"k/n"`` as a rate; NaN for a missing cell."""
-    if text is None or "/" not in text:
-        return math.nan
-    k, n = text.split("/")
-    return int(k) / int(n) if int(n) else math.nan
+            ax.plot(x, rate, linestyle="--", color="0.5", marker=marker, label=label)
 
 
 __all__ = ["plot"]

@@ -319,11 +319,11 @@ class HumanOperator(ScriptedOperator):
         """The inner operator's plan reaches the command ``delay_ticks`` later, so it is told
         the ticks before the hold that its plan will meet: ``ticks`` less the delay, on the
         holds' period (before ``reset`` there is no delay yet: forwarded as told)."""
+        super().tell_pause(ticks, period)  # validated, and kept as told
+        ticks, period = self.ticks_to_pause, self.pause_period
+        if self.params is not None and ticks is not None and period is not None:
+            ticks = (ticks - self.params.delay_ticks - 1) % period + 1
         self.inner.tell_pause(ticks, period)
-        told, period = self.inner.ticks_to_pause, self.inner.pause_period
-        if self.params is None or told is None or period is None:
-            return
-        self.inner.tell_pause((told - self.params.delay_ticks - 1) % period + 1, period)
 
     @property
     def name(self) -> str:

@@ -77,6 +77,7 @@ class ObservationOnly(ScriptedOperator):
         self.inner.set_command(command)
 
     def tell_pause(self, ticks: int | None, period: int | None = None) -> None:
+        super().tell_pause(ticks, period)
         self.inner.tell_pause(ticks, period)
 
 
