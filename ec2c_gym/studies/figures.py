@@ -11,14 +11,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from ec2c_gym.chunking.report import wilson
+from ec2c_gym.studies.ceiling_row import CLOSED, Ceilings
 from ec2c_gym.studies.cells import short_name
 from ec2c_gym.studies.tables import Table
-
-if TYPE_CHECKING:  # the ceilings' module brings the operators and runners
-    from ec2c_gym.studies.ceiling_row import Ceilings
 
 #: One marker per task where a panel holds several tasks' ceilings.
 _CEILING_MARKERS = ("_", "x", "+", "1", "2", "3", "4", "|")
@@ -100,8 +98,6 @@ def _plot_ceilings(
 ) -> None:
     """Each task's observed chunked ceilings (every mode its rows use) against the swept value,
     dashed grey, a marker per task; a column without the cell leaves a gap."""
-    from ec2c_gym.studies.ceiling_row import CLOSED
-
     x = [table.x_values[c] for c in counted]
     for i, env_id in enumerate(tasks):
         cells = [ceilings[c].get(env_id, {}) for c in counted]
