@@ -317,9 +317,15 @@ def ceilings(
     seconds = time.perf_counter() - t0
     text = markdown(cells, n, seconds)
     (out / "ceilings.md").write_text(text)
-    record = {"table": "ceilings", "revision": REVISION, "episodes": n, "quick": quick}
-    record |= {"seeds": seeds}
-    record |= {"seconds": seconds, "cells": cells}
+    record = {
+        "table": "ceilings",
+        "revision": REVISION,
+        "episodes": n,
+        "quick": quick,
+        "seeds": seeds,
+        "seconds": seconds,
+        "cells": cells,
+    }
     (out / "ceilings.json").write_text(json.dumps(record, indent=1))
     return text
 
