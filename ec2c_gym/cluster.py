@@ -91,7 +91,7 @@ def one_thread() -> None:
     Torch gets one thread, and Mesa's software rasteriser (llvmpipe) renders on the calling
     thread (``LP_NUM_THREADS=0`` unless set; read when the process makes its first GL
     context): at policy-camera sizes its worker threads cost more than they save (a 96 x 96
-    frame: 2.2 ms against 2.8 ms with its default threads, ``scripts/bench_vector.py``).
+    frame: 2.2 ms against 2.8 ms with its default threads, ``benchmarks/bench_vector.py``).
     """
     os.environ.setdefault("LP_NUM_THREADS", "0")
     try:

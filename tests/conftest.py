@@ -49,8 +49,9 @@ def pose_noise(rng, n_arms: int, pos: float, rot: float, grip: float = 0.0) -> n
     )
 
 
-def run_script(name: str, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    """``python scripts/<name> *args`` as a user runs it, its output captured as text."""
-    script = Path(__file__).parents[1] / "scripts" / name
+def run_script(path: str, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """``python <path> *args`` (``path`` from the checkout's root, ``tools/x.py``) as a user
+    runs it, its output captured as text."""
+    script = Path(__file__).parents[1] / path
     cmd = [sys.executable, str(script), *args]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)

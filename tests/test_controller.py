@@ -148,7 +148,7 @@ def test_force_is_linear_in_mismatch_and_near_table_2(stiffness, axis):
 
 
 def _joint_speed_rows(*extra: str) -> dict[str, list[list[float]]]:
-    script = Path(__file__).parents[1] / "scripts" / "joint_speeds.py"
+    script = Path(__file__).parents[1] / "tools" / "joint_speeds.py"
     args = [sys.executable, str(script), "--env", "EC2C-PlugClear-v8", "--steps", "240", *extra]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -161,7 +161,7 @@ def _joint_speed_rows(*extra: str) -> dict[str, list[list[float]]]:
 
 
 def test_random_actions_keep_the_joints_near_their_rated_speeds():
-    """scripts/joint_speeds.py, short, contacts off: the servo targets move at most at the rated
+    """tools/joint_speeds.py, short, contacts off: the servo targets move at most at the rated
     speeds (the stack's rate limit) and the joints themselves, held by their reflected rotor
     inertia and the drives' velocity envelope, stay within 1.2x of them (before the envelope,
     the base joint reached 3.5x)."""
@@ -173,7 +173,7 @@ def test_random_actions_keep_the_joints_near_their_rated_speeds():
 
 
 def test_with_contacts_only_collisions_drive_a_joint_past_its_rated_speed():
-    """scripts/joint_speeds.py, contacts on: random commands bury the hand in the table, and the
+    """tools/joint_speeds.py, contacts on: random commands bury the hand in the table, and the
     wrist is driven far past its rating; every such tick lies within the window after a step
     where a contact pressed a joint of the arm beyond its motor's torque limit, so the ticks
     outside those windows (the drive-limited rows) stay within 1.3x."""
@@ -244,10 +244,10 @@ def test_the_arm_drives_are_dcmotors_with_the_gain_layout_the_arm_writes():
 
 
 def test_servo_figures_are_nominal_by_default_and_ranges_under_variation():
-    """scripts/characterize_servo.py (docs/robot.md): one figure per line at the nominal servo,
+    """tools/characterize_servo.py (docs/robot.md): one figure per line at the nominal servo,
     a range over the seeds where each episode draws its servo gain and gravity compensation, and
     the drawn gains spread the gravity sag by more than a millimetre."""
-    script = [sys.executable, str(Path(__file__).parents[1] / "scripts" / "characterize_servo.py")]
+    script = [sys.executable, str(Path(__file__).parents[1] / "tools" / "characterize_servo.py")]
     nominal = subprocess.run(script, capture_output=True, text=True, check=True).stdout
     varied = subprocess.run(
         [*script, "--contact-variation", "1", "--seeds", "4"],

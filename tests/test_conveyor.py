@@ -253,7 +253,7 @@ def test_the_mass_classifier_table_runs(tmp_path):
     import sys
     from pathlib import Path
 
-    script = Path(__file__).parents[1] / "scripts" / "mass_mismatch.py"
+    script = Path(__file__).parents[1] / "tools" / "mass_mismatch.py"
     proc = subprocess.run(
         [sys.executable, str(script), "--classifier", "10", "--episodes", "0"],
         capture_output=True,

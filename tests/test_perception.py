@@ -9,7 +9,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
-from conftest import ENV_IDS, run_script
+from conftest import ENV_IDS
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.envs.registry import CONVEYOR_SORT, PLUG_BLIND, PLUG_CLEAR, WIPE
@@ -238,18 +238,6 @@ def test_bad_camera_models_and_declarations_are_rejected_naming_the_problem():
         TossEnv(task=NoSuchCamera())
 
 
-def test_the_perception_error_script_measures_the_plug_to_hole_error():
-    """scripts/perception_error.py, short: the relative error is the smallest of the three."""
-    proc = run_script("perception_error.py", "--seeds", "8", timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    rows = {}
-    for line in proc.stdout.splitlines()[1:]:
-        name, values = line.rsplit(maxsplit=3)[0], line.split()[-3:]
-        rows[name.strip()] = [float(v) for v in values]
-    assert set(rows) == {"plug", "hole", "plug - hole"}
-    assert max(rows["plug - hole"]) < min(min(rows["plug"]), min(rows["hole"]))
-
-
 def test_every_camera_ends_with_the_grippers_it_sees():
     for env_id in ENV_IDS:
         task = gym.make(env_id).unwrapped.task
@@ -295,14 +283,3 @@ def test_the_hand_seen_beside_an_object_cancels_the_cameras_calibration():
         seen.append(np.linalg.norm(u.task.perceived(obs)[:3] - true))
     assert np.mean(raw) > 0.006
     assert np.mean(seen) < 0.35 * np.mean(raw)
-
-
-def test_the_hand_relative_error_script_measures_the_cancellation():
-    """scripts/hand_relative_error.py, short: on a head camera's task the perceived estimate is
-    closer than the raw one, at the reset and near the hand."""
-    proc = run_script("hand_relative_error.py", "--seeds", "3", timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    rows = {line.split()[0]: line.split()[1:] for line in proc.stdout.splitlines()[2:]}
-    assert set(rows) == set(ENV_IDS)
-    raw, _, seen, raw_near, _, seen_near = rows["EC2C-Toss-v7"][:6]
-    assert float(seen) < float(raw) and float(seen_near) < float(raw_near)

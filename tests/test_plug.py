@@ -391,15 +391,17 @@ def test_the_blind_operators_correction_is_recorded_with_each_episode():
 
 
 def test_the_plug_alignment_script_measures_the_prongs_at_the_faceplate(tmp_path):
-    """scripts/plug_alignment.py, one episode: the operator planned on the true state arrives
+    """tools/plug_alignment.py, one episode: the operator planned on the true state arrives
     within the clearance's reach and inserts; a call with no driver is a usage error."""
     import json
 
     out = tmp_path / "rows.json"
-    proc = run_script("plug_alignment.py", "--episodes", "1", "--operators", "--json", str(out))
+    proc = run_script(
+        "tools/plug_alignment.py", "--episodes", "1", "--operators", "--json", str(out)
+    )
     assert proc.returncode == 0, proc.stderr
     (true,) = json.loads(out.read_text())["operator, true state"]
     assert true["success"] and 0.0 <= true["lateral_mm"] < 1.0 and true["yaw_deg"] < 0.5
     assert "operator, observed: inserted" in proc.stdout
-    bad = run_script("plug_alignment.py")
+    bad = run_script("tools/plug_alignment.py")
     assert bad.returncode == 2 and "--operators" in bad.stderr

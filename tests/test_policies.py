@@ -401,7 +401,7 @@ def test_wilson_intervals():
 
 @pytest.mark.slow
 def test_the_learned_baselines_script_runs_quick(tmp_path):
-    script = Path(__file__).parents[1] / "scripts" / "learned_baselines.py"
+    script = Path(__file__).parents[1] / "tools" / "learned_baselines.py"
     proc = subprocess.run(
         [sys.executable, str(script), "--out", str(tmp_path), "--quick"],
         capture_output=True,

@@ -84,8 +84,8 @@ def test_the_batched_save_writes_the_tables_lerobot_writes(tmp_path, monkeypatch
 
 @pytest.mark.slow
 def test_the_camera_recording_benchmark_runs_short():
-    """scripts/bench_record_cameras.py, one tiny episode a setting: every setting writes."""
-    script = Path(__file__).parents[1] / "scripts" / "bench_record_cameras.py"
+    """benchmarks/bench_record_cameras.py, one tiny episode a setting: every setting writes."""
+    script = Path(__file__).parents[1] / "benchmarks" / "bench_record_cameras.py"
     args = [sys.executable, str(script), "--episodes", "1", "--workers", "1", "--size", "48", "64"]
     out = subprocess.run(args, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]

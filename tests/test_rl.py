@@ -287,7 +287,7 @@ def test_learning_curve_script_quick_run_and_report(tmp_path):
     import sys
     from pathlib import Path
 
-    script = Path(__file__).parents[1] / "scripts" / "rl_curves.py"
+    script = Path(__file__).parents[1] / "tools" / "rl_curves.py"
     run = [sys.executable, str(script), "--target", "wipe_press", "--seeds", "0", "1", "--quick"]
     out = ["--out", str(tmp_path / "runs")]
     proc = subprocess.run([*run, *out], capture_output=True, text=True, timeout=600)

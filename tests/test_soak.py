@@ -1,6 +1,6 @@
 """The soak's short form (CI): uniform-random, adversarial and smooth-random actions on every
 id; what must never happen does not (the full run, 10^6 steps per task, is
-``python scripts/soak.py``)."""
+``python benchmarks/soak.py``)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 
 pytestmark = pytest.mark.slow
 
-SCRIPT = Path(__file__).parents[1] / "scripts" / "soak.py"
+SCRIPT = Path(__file__).parents[1] / "benchmarks" / "soak.py"
 
 
 @pytest.fixture(scope="module")

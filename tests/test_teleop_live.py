@@ -341,7 +341,7 @@ def test_the_viewer_draws_a_recorded_session_in_real_time_on_a_virtual_display(t
     assert proc.returncode == 0, proc.stderr[-2000:]
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     # At most a frame a tick, dropping some rather than fall behind, never faster than real
-    # time (the frame rate itself is a benchmark's: scripts/bench_teleop.py).
+    # time (the frame rate itself is a benchmark's: benchmarks/bench_teleop.py).
     assert 30 <= report["frames"] <= 91 and report["wall_s"] >= 1.5 - 2 / 30
     (meta,) = load_episode_metadata(tmp_path / "ds")
     assert meta["operator_stats"] == {"ended_by": "save"} and meta["steps"] == 91

@@ -177,15 +177,15 @@ def test_the_toss_overview_shows_the_bin():
 
 
 def test_the_toss_landing_script_finds_the_release_and_the_landing(tmp_path):
-    """scripts/toss_landing.py, one episode: the true-state operator at 60 Hz releases the cube
+    """tools/toss_landing.py, one episode: the true-state operator at 60 Hz releases the cube
     upward and lands it within the bin; a call with no driver is a usage error."""
     import json
 
     out = tmp_path / "rows.json"
-    proc = run_script("toss_landing.py", "--episodes", "1", "--operators", "--json", str(out))
+    proc = run_script("tools/toss_landing.py", "--episodes", "1", "--operators", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     (row,) = json.loads(out.read_text())["operator, true state, 60 Hz"]
     assert row["success"] and row["speed"] > 0.5 and row["elevation_deg"] > 10
     assert abs(row["range_m"]) < 0.11 and abs(row["lateral_m"]) < 0.11
-    bad = run_script("toss_landing.py")
+    bad = run_script("tools/toss_landing.py")
     assert bad.returncode == 2 and "--operators" in bad.stderr

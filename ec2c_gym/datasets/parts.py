@@ -34,7 +34,7 @@ from ec2c_gym.robot.config import CONTROL_DT_S, camera_feature
 FPS = round(1.0 / CONTROL_DT_S)
 #: The cameras' video codec: H.264 (libx264) wrote a 600-frame 96 x 96 episode in 1.3 s here
 #: against 1.6 s for LeRobot's default AV1 (libsvtav1), both through LeRobot's encoder
-#: (docs/datasets.md, ``scripts/bench_record_cameras.py``).
+#: (docs/datasets.md, ``benchmarks/bench_record_cameras.py``).
 VCODEC = "h264"
 #: Per-episode metadata file, in the dataset's ``meta`` folder.
 EPISODES_SIDECAR = "meta/ec2c_episodes.jsonl"

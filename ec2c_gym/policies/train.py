@@ -45,7 +45,7 @@ from ec2c_gym.policies.spec import PolicySpec
 from ec2c_gym.policies.vision import VISION_BACKBONES
 from ec2c_gym.robot.config import camera_of_feature, check_int
 
-#: Default training steps per backbone (CPU-sized; ``scripts/bench_policy.py`` times them). The
+#: Default training steps per backbone (CPU-sized; ``benchmarks/bench_policy.py`` times them). The
 #: flow's 16,000: at 4,000 its validation loss was still falling and its Toss policy landed
 #: 5/30, at 16,000 26/30 (200 demonstrations, EC2C with inpainting; docs/policies.md).
 DEFAULT_STEPS = {"mlp": 4000, "act": 3000, "diffusion": 3000, "flow": 16000}

@@ -42,8 +42,9 @@ def set_drive_envelope(
     """Rewrite the arm drives' velocity-envelope knee (rad/s) and torque lag (s) in ``model``
     (None: keep ``arx_r5.xml``'s): the resistance is knee / torque limit (motorconst 1,
     ``gainprm[0]``), the lag the dcmotor's electrical time constant (``dynprm[0]``). A study
-    knob (``scripts/joint_speeds.py``, ``scripts/drive_envelope.py`` sweep them). A knee or lag
-    that is not a positive number raises ValueError (MuJoCo would abort on it)."""
+    knob (``tools/joint_speeds.py`` and ``docs/results/archive/scripts/drive_envelope.py``
+    sweep them). A knee or lag that is not a positive number raises ValueError (MuJoCo would
+    abort on it)."""
     for name, value in (("knee", knee), ("lag", lag)):
         if value is not None and not check_number(name, value) > 0.0:
             raise ValueError(f"{name} must be positive, got {value}")

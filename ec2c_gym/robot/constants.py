@@ -74,6 +74,6 @@ WORKSPACE_HIGH: tuple[float, ...] = (0.60, 0.40, 0.45, math.pi, math.pi, math.pi
 #: Bounds of the measured pose in observations (the arm cannot leave them). Measured
 #: roll-pitch-yaw has pitch in [-pi/2, pi/2]; the gripper bounds leave room for the fingers
 #: to be pushed past their end stops (MuJoCo's limits are soft: under violent random commands a
-#: slide passes its stop by up to 15 mm, scripts/soak.py), 25 mm per finger.
+#: slide passes its stop by up to 15 mm, benchmarks/soak.py), 25 mm per finger.
 POSE_OBS_LOW: tuple[float, ...] = (-1.0, -1.0, -1.0, -math.pi, -math.pi / 2, -math.pi, -0.05)
 POSE_OBS_HIGH: tuple[float, ...] = (1.0, 1.0, 1.0, math.pi, math.pi / 2, math.pi, 0.138)

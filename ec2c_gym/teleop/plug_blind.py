@@ -71,7 +71,7 @@ class PlugBlindOperator(PlugOperator):
       paper's operators had "side views for contact-heavy tasks such as Blind Plug Insertion"
       (privileged context the policy does not get); the demonstrations hold the collision with
       the faceplate, the felt jam and the correction after it. Seeds 0-49: 50/50 bare, 33/50
-      with the human model, 36 corrections in those 33 (``scripts/operator_success.py``).
+      with the human model, 36 corrections in those 33 (``tools/operator_success.py``).
     * ``correction="spiral"``: search by feel alone. Pressing ``press_m`` below the contact
       height, it slides the plug over the faceplate along an outward spiral
       (``search_pitch_m`` per turn, at ``search_speed`` m/s, out to ``search_radius_m``) until

@@ -1,7 +1,7 @@
 """Configuration of :class:`~ec2c_gym.policies.flow_chunk.modeling_flow_chunk.FlowChunkPolicy`.
 
 Registered with LeRobot as policy type ``"flow_chunk"``. The defaults are sized for one CPU core
-(``scripts/bench_policy.py`` measures them): a residual MLP of 3 blocks of width 512 as the
+(``benchmarks/bench_policy.py`` measures them): a residual MLP of 3 blocks of width 512 as the
 velocity field over the whole flattened chunk, 10 Euler steps at inference, pi0's Beta(1.5, 1)
 distribution of the noise fraction, AdamW 1e-3 with a cosine decay, MEAN_STD normalisation (as
 ``chunk_mlp``).

@@ -2,7 +2,7 @@
 
 Registered with LeRobot as policy type ``"inpaint_diffusion"``; a :class:`DiffusionConfig`
 subclass, so LeRobot's Diffusion processors serve it. Defaults are sized for one CPU core
-(``scripts/bench_policy.py`` measures them): U-Net ``down_dims`` (64, 128, 256), DDIM with 10
+(``benchmarks/bench_policy.py`` measures them): U-Net ``down_dims`` (64, 128, 256), DDIM with 10
 inference steps of 100 training steps, horizon 32 (a multiple of 2^3; the runner executes the
 paper's T_pred = 30 first rows), MIN_MAX normalisation of state, task state and action (the
 range LeRobot's sampler clips to), learning rate 1e-3 (LeRobot's default, 1e-4, is for far

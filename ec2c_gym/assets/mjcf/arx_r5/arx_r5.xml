@@ -65,7 +65,7 @@
       <default class="finger">
         <!-- Stiff travel limits (MuJoCo's default 20 ms limit time constant let a finger struck
              at speed slide 4 cm past its end stop): the slides stay within about 6 mm of
-             0..0.044 under any command (scripts/soak.py). -->
+             0..0.044 under any command (benchmarks/soak.py). -->
         <joint type="slide" range="0 0.044" armature="0.02" frictionloss="0.2" damping="2"
                solreflimit="0.005 1" solimplimit="0.95 0.99 0.001"/>
         <position kp="1000" kv="20" forcerange="-10 10" ctrlrange="0 0.044" nsample="96" delay="0.0"/>

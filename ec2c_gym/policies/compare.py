@@ -1,11 +1,11 @@
-"""The command line and the loop that ``plug_alignment.py`` and ``toss_landing.py`` share.
+"""Drivers side by side on a task's held-out evaluation seeds: the loop that the policy
+diagnostics ``tools/plug_alignment.py`` and ``tools/toss_landing.py`` share.
 
-Both watch episodes of several drivers on one task's held-out evaluation seeds: ``--policy``
-training runs (checked to be runs of that task, none twice) and, with ``--operators``, the
-scripted operator. :func:`parser` gives the shared arguments, :func:`checked` validates them
-(exit code 2 with one line), :func:`checkpoint` makes a run's chunk runner as ``evaluate``
-does, and :func:`compare` runs every driver's episodes, prints one line each and writes every
-episode to ``--json``.
+The drivers are ``--policy`` training runs (checked to be runs of that task, none twice) and,
+with ``--operators``, the scripted operator. :func:`parser` gives the shared arguments,
+:func:`checked` validates them (exit code 2 with one line), :func:`checkpoint` makes a run's
+chunk runner as ``evaluate`` does, and :func:`compare` runs every driver's episodes, prints one
+line each and writes every episode to ``--json``.
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.report import EVAL_SEED_START
 from ec2c_gym.cluster import one_thread
 from ec2c_gym.policies.checkpoint import CheckpointPolicy

@@ -2,7 +2,7 @@
 
 Prints k (N/m) and R^2 per axis in the contracted and extended pose in the paper's layout,
 with the paper's values beside them, and saves a force-vs-mismatch plot.
-Usage: ``python scripts/characterize_stiffness.py [--out stiffness.png] [--gain-scale 1.0]``.
+Usage: ``python tools/characterize_stiffness.py [--out stiffness.png] [--gain-scale 1.0]``.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ kept episode spent being written, for:
 * frames stored as images (PNG) in the Parquet files instead of a video;
 * LeRobot's row-by-row image embedding instead of the batched save.
 
-    python scripts/bench_record_cameras.py [--episodes 20] [--workers 2]
+    python benchmarks/bench_record_cameras.py [--episodes 20] [--workers 2]
 """
 
 from __future__ import annotations

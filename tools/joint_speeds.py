@@ -1,6 +1,6 @@
 """Joint speeds under uniform-random actions, against the servo targets' rated speeds.
 
-    python scripts/joint_speeds.py [--env ID ...] [--steps 3000] [--seed 3] [--no-contacts]
+    python tools/joint_speeds.py [--env ID ...] [--steps 3000] [--seed 3] [--no-contacts]
                                    [--knee RAD_S] [--lag S]
 
 For each id: ``--steps`` control ticks of actions drawn uniformly from the action space (reset

@@ -1,6 +1,6 @@
 """Where learned throws go: the cube's release and where it comes down against the bin.
 
-    python scripts/toss_landing.py [--episodes 20] [--policy RUN ...] [--operators] [--json F]
+    python tools/toss_landing.py [--episodes 20] [--policy RUN ...] [--operators] [--json F]
 
 For each driver, on Toss's held-out evaluation seeds: the release (the first tick after the
 grasp with neither finger touching the cube, the cube off the table), the cube's speed and its
@@ -22,14 +22,14 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from driver_comparison import Driver, checked, checkpoint, compare
-from driver_comparison import parser as driver_parser
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
 from ec2c_gym.chunking.runner import ChunkRunner
 from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.envs.registry import TOSS
+from ec2c_gym.policies.compare import Driver, checked, checkpoint, compare
+from ec2c_gym.policies.compare import parser as driver_parser
 from ec2c_gym.policies.spec import run_spec
 from ec2c_gym.tasks.toss import BIN_RIM_Z, CUBE_HALF
 from ec2c_gym.teleop import make_operator

@@ -1,7 +1,7 @@
 """How much of a camera's calibration error the hands cancel: the object's estimate, raw and
 perceived (``Task.perceived``), at the reset and once the hand is near it.
 
-    python scripts/hand_relative_error.py [--seeds 50] [--near 0.05]
+    python docs/results/archive/scripts/hand_relative_error.py [--seeds 50] [--near 0.05]
 
 For every id, per seed: the privileged scripted operator drives the episode; the error of the
 first task-state point (every task's object: the plug, box, body, cube or object) against the

@@ -30,10 +30,10 @@ processes.
 
 Usage::
 
-    python scripts/latency_study.py                      # 20 episodes per cell, both envs
-    python scripts/latency_study.py --episodes 50        # the paper's size
-    python scripts/latency_study.py --env ConveyorSort --modes naive_async,inpaint \\
-        --latencies 0,0.2
+    python docs/results/archive/scripts/latency_study.py                # 20 episodes a cell
+    python docs/results/archive/scripts/latency_study.py --episodes 50  # the paper's size
+    python docs/results/archive/scripts/latency_study.py --env ConveyorSort \\
+        --modes naive_async,inpaint --latencies 0,0.2
 """
 
 from __future__ import annotations

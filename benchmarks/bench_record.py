@@ -1,7 +1,7 @@
 """Recording throughput: episodes per minute, state-only and with one camera, on 1 and 2 workers,
 and state-only on the vector env (``num_envs``, one process).
 
-    python scripts/bench_record.py [--env EC2C-PlugClear-v8] [--episodes 12] [--camera wrist]
+    python benchmarks/bench_record.py [--env EC2C-PlugClear-v8] [--episodes 12] [--camera wrist]
         [--workers 1 2] [--num-envs 4]
 
 Each configuration records ``--episodes`` successful episodes with the human operator model into

@@ -1,6 +1,6 @@
 """How far an inpainting policy's committed prefix pulls its free steps off its own plan.
 
-    python scripts/inpaint_pull.py RUN [--episodes 20] [--latencies 0.1,0.2,0.3,0.4]
+    python tools/inpaint_pull.py RUN [--episodes 20] [--latencies 0.1,0.2,0.3,0.4]
 
 RUN is a training run trained with committed prefixes (``train --inpaint``). It runs in
 ``inpaint`` mode at each latency on the held-out evaluation seeds of its task, and every

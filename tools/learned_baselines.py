@@ -1,4 +1,4 @@
-"""Train and evaluate the learned-policy baselines of the learned-policies issue, one table.
+"""Train and evaluate the learned-policy baselines, one table.
 
 For each (task, backbone, I/O) cell: record the demonstrations once (``ec2c-gym record``'s
 function, cached by folder), train with ``ec2c-gym train``'s defaults (cached: a finished run is
@@ -11,8 +11,8 @@ rarely insert (millimetre lateral precision from 100 demonstrations); on Conveyo
 belt the policy must track, EC2C >= E2C in sort rate, with inpainting smoother (lower max jerk)
 than naive async.
 
-    python scripts/learned_baselines.py --out runs/baselines            # the full matrix
-    python scripts/learned_baselines.py --out /tmp/b --quick             # minutes, for tests
+    python tools/learned_baselines.py --out runs/baselines            # the full matrix
+    python tools/learned_baselines.py --out /tmp/b --quick             # minutes, for tests
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ environment counted):
   thread count (the physics alone); vector and raw are timed in ``--repeats`` interleaved runs
   and the best of each is kept, as ``bench_step.py`` does (the VM's speed swings between runs);
 
-and the ratios the issue names (vector / loop, vector / raw). Then one single env with a
+and the two ratios (vector / loop, vector / raw). Then one single env with a
 96 x 96 wrist camera rendered every tick (60 Hz) and every third tick (20 Hz): once in this
 process (Mesa's llvmpipe with its default worker threads, so on both cores) and once in a
 child process pinned to one core with ``LP_NUM_THREADS=0`` (the rasteriser on the env's own

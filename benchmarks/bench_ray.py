@@ -7,7 +7,7 @@ policy (trained here on a small recording unless ``--policy`` is given) evaluate
 2-vs-1 worker ratio of each, and how much of each recording this process spent writing (the
 single writer); the datasets and summaries are checked equal to the local ones.
 
-    python scripts/bench_ray.py [--episodes 32] [--eval-episodes 40] [--policy RUN]
+    python benchmarks/bench_ray.py [--episodes 32] [--eval-episodes 40] [--policy RUN]
 """
 
 from __future__ import annotations

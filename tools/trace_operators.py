@@ -4,7 +4,7 @@ Runs every registered id's operator for seeds 0-3, bare and with the human model
 one SHA-256 per episode over every observation, reward, flag and info entry of every step
 (bytes of the arrays, so equal digests mean equal bits). Run it on two commits and diff:
 
-    python scripts/trace_operators.py > after.txt
+    python tools/trace_operators.py > after.txt
 """
 
 from __future__ import annotations

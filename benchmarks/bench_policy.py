@@ -18,8 +18,8 @@ instead: ``mlp``, ``act`` (``vision_act``), ``flow`` and ``diffusion`` reading t
 task state) through the CPU trunk, and ``mlp`` through the ResNet-18 option, from the frames
 decoded once (the frame cache's build time is printed).
 
-    python scripts/bench_policy.py --dataset data/conveyor [--only mlp,flow]
-    python scripts/bench_policy.py --dataset data/plug_wrist --obs-history 1 --obs images
+    python benchmarks/bench_policy.py --dataset data/conveyor [--only mlp,flow]
+    python benchmarks/bench_policy.py --dataset data/plug_wrist --obs-history 1 --obs images
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ for the same number of steps. All figures come from one run, so the ratios compa
 like. ``SubprocVecEnv`` runs one process per environment (the machine's cores are shared by
 all of them); ``DummyVecEnv`` steps the single envs in a Python loop.
 
-    python scripts/bench_rl.py --env EC2C-PlugClear-v8 --n-envs 8 16 --steps 20000
+    python benchmarks/bench_rl.py --env EC2C-PlugClear-v8 --n-envs 8 16 --steps 20000
 """
 
 from __future__ import annotations

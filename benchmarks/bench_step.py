@@ -6,7 +6,7 @@ inserts), (b) the same through ``gym.make``'s wrappers, and (c) raw ``mj_step`` 
 substeps on the same model, replaying the actuator controls that (a) produced from the same
 initial state, so that both do the same physics; it prints the ratios (best of the repeats,
 interleaved). Run it pinned to one
-core for the README figures: ``taskset -c 0 python scripts/bench_step.py``.
+core for the README figures: ``taskset -c 0 python benchmarks/bench_step.py``.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """How far outside its training data a checkpoint's inputs go in closed loop.
 
-    python scripts/input_range.py RUN [--episodes 5] [--mode sync] [--latency 0.1]
+    python tools/input_range.py RUN [--episodes 5] [--mode sync] [--latency 0.1]
                                   [--env-kwargs '{"payload_mass": 0.5}']
 
 Runs RUN's checkpoint (``<RUN>/pretrained_model``) on its task's held-out evaluation seeds in

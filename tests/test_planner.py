@@ -1,15 +1,11 @@
-"""The latency study (issue 5, item 4): the operator-derived chunk policy and its script."""
+"""The operator-derived chunk policy (``ec2c_gym.chunking.planner``): its plans, their
+committed prefixes, and what it tells its operator of the execution's holds."""
 
 from __future__ import annotations
-
-import subprocess
-import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import run_script
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.planner import (
@@ -22,7 +18,6 @@ from ec2c_gym.chunking.planner import (
 from ec2c_gym.teleop import ConveyorOperator, TossOperator
 
 ENV_ID = "EC2C-ConveyorSort-v7"
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "latency_study.py"
 #: The conveyor operator's free-space speed (m/s) times the control period: its largest
 #: tick-to-tick command step (m).
 OPERATOR_STEP_M = 0.25 / 60.0
@@ -137,119 +132,6 @@ def test_policy_errors():
         policy(obs)
     with pytest.raises(ValueError, match="exec_horizon"):
         OperatorChunkPolicy(ConveyorOperator, horizon=10, exec_horizon=11)
-
-
-# ---------------------------------------------------------------------------------- the script
-def _run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=300
-    )
-
-
-def test_cli_tiny_study_prints_table_and_writes_outputs(tmp_path):
-    proc = _run(
-        "--env",
-        "ConveyorSort",
-        "--episodes",
-        "1",
-        "--latencies",
-        "0.1",
-        "--modes",
-        "naive_async,inpaint",
-        "--out",
-        str(tmp_path),
-    )
-    assert proc.returncode == 0, proc.stderr
-    out = proc.stdout
-    for text in ("100 ms", "Succ", "Jerk", "Naive Async", "Ours (Inpaint)", "[50/50 0.75]"):
-        assert text in out, text
-    assert "Sync " not in out and "Temporal Ensemble" not in out
-    rows = [line for line in out.splitlines() if line.startswith(("Naive Async", "Ours"))]
-    assert len(rows) == 2 and all("1/1" in r for r in rows)
-    assert (tmp_path / "latency_study.png").stat().st_size > 1000
-    assert (tmp_path / "latency_study.json").stat().st_size > 100
-
-
-@pytest.mark.parametrize(
-    "args",
-    [
-        ("--episodes", "0"),
-        ("--episodes", "many"),
-        ("--modes", "sync,bogus"),
-        ("--latencies", "0.8"),  # above the asynchronous modes' 0.75 s limit
-        ("--latencies=-0.1",),
-        ("--latencies", "fast"),
-        ("--env", "Nope"),
-        ("--jobs", "0"),
-        ("--bogus",),
-    ],
-)
-def test_cli_bad_arguments_exit_2_with_one_line(args):
-    proc = _run(*args)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "error" in lines[0], proc.stderr
-
-
-@pytest.fixture(scope="module")
-def tiny_inpaint_run(tmp_path_factory):
-    """A ConveyorSort EC2C run trained for 10 steps with committed prefixes, on 2 episodes."""
-    from ec2c_gym.datasets.record import record
-    from ec2c_gym.policies.train import train
-
-    root = tmp_path_factory.mktemp("tiny_inpaint")
-    record(ENV_ID, 2, root / "data", progress=False)
-    train(root / "data", "EC2C", root / "run", steps=10, eval_every=10, inpaint=True,
-          progress=False)  # fmt: skip
-    return root / "run"
-
-
-def test_the_inpaint_pull_script_compares_the_prefixed_chunk_with_the_own_plan(
-    tiny_inpaint_run, tmp_path
-):
-    """scripts/inpaint_pull.py on a tiny inpainting checkpoint: one latency, one episode; the
-    committed length is the latency's (0.1 s: 6 ticks, 2 model steps) and every distance is
-    finite; a folder that is no training run is a usage error."""
-    import json
-
-    out = tmp_path / "pull.json"
-    args = ["--episodes", "1", "--latencies", "0.1", "--json", str(out)]
-    proc = run_script("inpaint_pull.py", str(tiny_inpaint_run), *args)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    (row,) = json.loads(out.read_text())
-    assert row["k"] == 2 and row["episodes"] == 1
-    assert all(np.isfinite(row[k]) for k in ("prefix_end_mm", "first_free_mm", "later_mm"))
-    bad = run_script("inpaint_pull.py", str(tmp_path))
-    assert bad.returncode == 2 and "not a training run" in bad.stderr
-
-
-def test_the_input_range_script_reports_the_normalised_inputs(tiny_inpaint_run, tmp_path):
-    """scripts/input_range.py: the inputs named from the recording (E_... and C_... for the EC
-    state), magnitudes in standard deviations; a shift that moves the inputs (a heavy
-    payload on the wrist) moves the state's largest; bad keywords are a usage error."""
-    import json
-
-    def run(kwargs: str) -> dict:
-        out = tmp_path / "range.json"
-        proc = run_script("input_range.py", str(tiny_inpaint_run), "--episodes", "1",
-                       "--env-kwargs", kwargs, "--json", str(out))  # fmt: skip
-        assert proc.returncode == 0, proc.stderr[-2000:]
-        return json.loads(out.read_text())
-
-    nominal = run("{}")
-    state = nominal["observation.state"]
-    assert 0 < state["p99"] <= state["max"]
-    assert all(name.split("_")[0] in ("E", "C") for name, _ in state["top"])
-    assert "observation.environment_state" in nominal
-    heavy = run('{"payload_mass": 1.0}')
-    assert heavy["observation.state"]["max"] != state["max"]
-    for args, says in (
-        (["--env-kwargs", "[1]"], "JSON object"),
-        (["--env-kwargs", '{"obs_history": 3}'], "observation keywords"),
-        (["--mode", "fast"], "--mode must be one of"),
-    ):
-        bad = run_script("input_range.py", str(tiny_inpaint_run), *args)
-        assert bad.returncode == 2 and says in bad.stderr, bad.stderr
 
 
 class _PauseLog(ConveyorOperator):

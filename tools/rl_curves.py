@@ -6,8 +6,8 @@ a time on this 2-core machine. ``--report`` reads the runs' ``eval.csv`` files a
 markdown table (start and end rate of the stage per seed, their mean and spread, wall time)
 and one figure per target.
 
-    python scripts/rl_curves.py --target plug_grasp --seeds 0 1 2 --out runs/rl_curves
-    python scripts/rl_curves.py --report --out runs/rl_curves   # docs/results/rl_curves.md
+    python tools/rl_curves.py --target plug_grasp --seeds 0 1 2 --out runs/rl_curves
+    python tools/rl_curves.py --report --out runs/rl_curves   # docs/results/rl_curves.md
 
 Episodes are shortened (``max_episode_steps``) where the stage comes early in the task: a
 stage-targeted run needs no time for the later stages. Why each target and budget was chosen

@@ -1,6 +1,6 @@
 """The arm drives' velocity envelope under a saturated jump, swept over its knee and lag.
 
-    python scripts/drive_envelope.py [--knee 0.5 1 2] [--lag 0.001 0.002 0.005]
+    python docs/results/archive/scripts/drive_envelope.py [--knee 0.5 1 2] [--lag 0.001 0.002 0.005]
 
 For each (knee, lag) pair and each arm joint of EC2C-PlugClear (contacts off, seed 0): the
 joint's target is jumped by 1 rad straight into ``ctrl`` (past the stack's rate limit, so the

@@ -1,6 +1,6 @@
 """Scripted-operator success on every id: the bare operator and the human model, 50 seeds each.
 
-``python scripts/operator_success.py [--episodes N]`` prints one line per id: successes of the
+``python tools/operator_success.py [--episodes N]`` prints one line per id: successes of the
 bare scripted operator and of :class:`ec2c_gym.teleop.human.HumanOperator` over it, on seeds
 0 .. N-1, with the default settings, the per-stage counts of the bare operator and the
 operators' per-episode counts (``episode_stats``: retries, PlugBlind's corrections) summed over

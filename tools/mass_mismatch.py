@@ -7,7 +7,7 @@ separation measures (the gap between the lightest heavy peak and the heaviest li
 the AUC: the fraction of heavy/light pairs where the heavy peak is the larger), and saves a plot:
 the traces aligned at lift start (heavy red, light blue) beside a histogram of the peaks.
 
-Usage: ``python scripts/mass_mismatch.py [--episodes 40] [--out mass_mismatch.png]``; any
+Usage: ``python tools/mass_mismatch.py [--episodes 40] [--out mass_mismatch.png]``; any
 further ``--speed``, ``--payload-mass``, ``--command-delay`` change the env's defaults.
 
 ``--classifier N`` also measures whether E alone reveals the mass, for each encoder model (exact,

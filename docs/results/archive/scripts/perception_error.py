@@ -1,13 +1,13 @@
 """The task state's error against the truth in PlugClear: the plug, the hole and their difference.
 
-    python scripts/perception_error.py [--seeds 50] [--above 0.015]
+    python docs/results/archive/scripts/perception_error.py [--seeds 50] [--above 0.015]
 
 Per seed: reset, put the plug ``--above`` m above the hole centre at rest, hold the arm for one
 tick, and compare ``obs["task_state"]`` with the noiseless task state of the same tick
 (``Task.task_state``). Prints, per axis (m), the std over seeds of the plug position's error,
 the hole estimate's error and the plug-to-hole error (plug minus hole, estimated minus true):
 what a scripted operator reading only the task state has to align within the 0.5 mm clearance.
-The figures of the perception issue (issue 22, item 2).
+The figures of docs/envs.md's camera model (the plug-to-hole error).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The live viewer's pace: frames drawn per second, the real-time factor, the time a frame's
 sync takes, and the input-to-command latency, for a scripted device driving an env for a few
 seconds in MuJoCo's passive viewer. Needs a display; headless: ``xvfb-run -a -s "-screen 0
-1024x768x24" python scripts/bench_teleop.py``. Prints one line per measurement.
+1024x768x24" python benchmarks/bench_teleop.py``. Prints one line per measurement.
 """
 
 from __future__ import annotations

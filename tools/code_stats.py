@@ -1,6 +1,6 @@
 """Size figures of a checkout: lines per package folder, long files and functions, the README.
 
-    python scripts/code_stats.py [ROOT]
+    python tools/code_stats.py [ROOT]
 
 Counts every line of the ``.py`` files under ``ROOT/ec2c_gym`` (by first folder; loose modules
 as ``(top)``) and of ``ROOT/rust``; lists the files over 400 lines and the functions over 80

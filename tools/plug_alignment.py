@@ -1,6 +1,6 @@
 """Where plug insertion fails: how far off the prongs are when they reach the faceplate.
 
-    python scripts/plug_alignment.py [--task PlugClear|PlugBlind] [--episodes 20]
+    python tools/plug_alignment.py [--task PlugClear|PlugBlind] [--episodes 20]
                                      [--policy RUN ...] [--operators]
 
 For each driver, through the chunked protocol the learned tables use (sync, 0.1 s latency), on
@@ -23,12 +23,12 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from driver_comparison import Driver, checked, checkpoint, compare
-from driver_comparison import parser as driver_parser
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
 from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
+from ec2c_gym.policies.compare import Driver, checked, checkpoint, compare
+from ec2c_gym.policies.compare import parser as driver_parser
 from ec2c_gym.teleop import make_operator
 from ec2c_gym.teleop.observed import ObservationOnly
 
