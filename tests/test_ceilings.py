@@ -287,7 +287,7 @@ def test_the_table_has_every_id_and_ceiling():
     assert [h.strip() for h in header.strip("|").split("|")][1:] == [c.label for c in CEILINGS]
     for env_id in ec2c_gym.REGISTRY:
         assert f"| {env_id} | 0/2" in text
-    assert text.startswith("## ceilings: ") and "Expected before the run:" in text
+    assert text.startswith("## ceilings: ") and "Expected before the run (" in text
 
 
 def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:

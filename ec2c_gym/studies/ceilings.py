@@ -34,6 +34,7 @@ from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
 from ec2c_gym.chunking.report import EVAL_SEED_START, wilson
 from ec2c_gym.envs.registry import REGISTRY
 from ec2c_gym.robot.config import check_int
+from ec2c_gym.studies.expectations import expected_line
 from ec2c_gym.teleop.base import ScriptedOperator, rollout
 from ec2c_gym.teleop.human import make_human_operator
 from ec2c_gym.teleop.lookup import make_operator
@@ -47,7 +48,7 @@ EPISODES, QUICK_EPISODES = 50, 2
 #: chunk planner) changes without an id bump, so every kept cell and ``ceilings.json`` carry
 #: this revision and a cache written by another one is run again rather than read. Bumped with
 #: any change of their behaviour; 2: the planner that keeps what earlier frames showed, feels
-#: Wipe's pad and is told sync's holds (session 16).
+#: Wipe's pad and is told sync's holds.
 REVISION = 2
 
 
@@ -89,52 +90,6 @@ CEILINGS = (
 COLUMNS = {c.label: c for c in CEILINGS}
 
 TITLE = "Ceilings: the scripted operator from the true state and from the policy's observation"
-EXPECTED = (
-    "written on v5 (per-camera perception, the v5 drives, the slower-turning toss) before its "
-    "50-seed run, after 10-seed pilots on v4: privileged near 100 % at 60 Hz everywhere; "
-    "observed near it on ConveyorSort, Toss and Wipe, PlugClear now high (its plug-to-hole "
-    "error fell to the 0.3-0.4 mm jitter, under the 0.5 mm clearance; v4's pilot: 2/10), "
-    "PlugBlind low unless its operator corrects by feel (the recorded operator feels the jam "
-    "through the wrench and realigns by a side view), Microwave above v4's half (the door "
-    "angle is now a joint angle with jitter only); the human model costs ConveyorSort about a "
-    "third (it judges the mass while the delayed hand still rises); chunked no better than "
-    "60 Hz: Toss inpaint near 100 %, sync about 80 % (a 0.1 s hold in the last 0.17 s before "
-    "the release spoils the throw). PlugBlind's row rerun with the re-aiming operator (written "
-    "after its 10-seed pilots, before the 50-seed cells): near 100 % at 60 Hz, privileged and "
-    "observed, about 80 % with the human model; privileged chunked near 100 %; observed "
-    "chunked as low as PlugClear's (the same one-frame plug-to-hole error at the insertion). "
-    "v6 (the grippers as the cameras see them; the observers read the task state through "
-    "Task.perceived), written before its 50-seed run after 12-seed pilots of the observed "
-    "chunked columns (seeds from 900,000): the 60 Hz and privileged columns as on v5; observed "
-    "chunked near the privileged chunked on ConveyorSort, Wipe, Toss and Microwave (pilots "
-    "11-12/12, Toss sync 8/12 as its privileged sync), since the head camera's calibration was "
-    "their whole gap; PlugClear above v5's third (pilots 7/12 sync, 10/12 inpaint), still "
-    "limited by the one-frame plug-to-hole jitter; PlugBlind as low as on v5. "
-    "v7 (hidden contact variation at its default 1), written before its 50-seed run after a "
-    "10-seed check of the privileged operators at 60 Hz (seeds from 900,000: 10/10 on every "
-    "task at variation 0 and 1; at 2, Wipe 7/10 and the rest 10/10): every column within a "
-    "few episodes of v6, since the operators press, insert and open by feel or by sight, not "
-    "by a replayed depth; the observed Wipe and PlugBlind columns may lose a little, because "
-    "their felt force is a law fitted at the nominal servo gain, which now varies by 15 %. "
-    "The plugs' v8 (a 1 mm lead-in on the prongs), written before its 50-seed run after "
-    "20-seed pilots (seeds from 900,000; v7's prongs: observed chunked sync PlugClear 13/20, "
-    "PlugBlind 5/20; with the lead-in: PlugClear 20/20 in every column, PlugBlind 19-20/20 at "
-    "60 Hz and privileged, 9/20 observed chunked sync and 7/20 inpaint): PlugClear 47-50/50 "
-    "in every column, the observed chunked ones too (a one-frame error of 0.3-0.4 mm per axis "
-    "is now well inside the 1.5 mm the tip may be off); PlugBlind as on v7 at 60 Hz and "
-    "privileged, its observed chunked columns at most a little above v7's 23-24/50, since its "
-    "2-4 mm blind error is beyond the lead-in. The other tasks' cells are v7's (their ids "
-    "did not change). Session 16's planners (no id changes: the tasks are the same), written "
-    "before the 50-seed cells after 20-seed pilots (seeds from 900,000): PlugBlind's observer "
-    "keeps the holes it last saw clear of the occlusion (pilot: observed chunked sync 9 -> "
-    "20/20, inpaint 20/20), so its observed chunked columns near the privileged 50/50, its "
-    "60 Hz columns unchanged; the sync planner tells the toss operator when the execution "
-    "holds and the swing waits for a chunk it fits in (pilot: sync 16 -> 20/20 privileged, "
-    "14 -> 20/20 observed), so Toss's chunked sync columns near its inpainting ones' 50/50; "
-    "the Wipe plans take the pad drop the observer felt (pilot: sync 19 -> 19/20, inpaint "
-    "17 -> 20/20), so its observed chunked columns between v7's 41-42 and the privileged "
-    "48/50."
-)
 NOTES = (
     "observed = the EC observation with the task state (obs_mode EC, T_obs 1, camera "
     "perception), read through BeliefView; the chunked columns: 0.1 s latency, 20 Hz, H 30, "
@@ -187,7 +142,7 @@ def markdown(cells: list[dict[str, Any]], episodes: int, seconds: float) -> str:
     for env_id in REGISTRY:
         row = {c["column"]: c["text"] for c in cells if c["row"] == env_id}
         lines.append(f"| {env_id} | " + " | ".join(row[label] for label in labels) + " |")
-    lines += ["", f"Expected before the run: {EXPECTED}", "", f"Notes: {NOTES}"]
+    lines += ["", expected_line("ceilings"), "", f"Notes: {NOTES}"]
     lines += ["", f"Took {seconds / 60:.1f} min here."]
     return "\n".join(lines) + "\n"
 

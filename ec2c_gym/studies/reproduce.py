@@ -32,6 +32,7 @@ from ec2c_gym.robot.config import check_int
 from ec2c_gym.studies.ceiling_row import ceiling_row, table_ceilings
 from ec2c_gym.studies.cells import Cache
 from ec2c_gym.studies.distributed import run_on_ray
+from ec2c_gym.studies.expectations import expected_line
 from ec2c_gym.studies.figures import plot
 from ec2c_gym.studies.sweeps import SWEEPS
 from ec2c_gym.studies.tables import TABLES, Budget, Cell, Table
@@ -128,7 +129,7 @@ def _markdown(
         lines.append(f"| {row.label} | " + " | ".join(shown) + " |")
     if ceilings is not None:
         lines.append(ceilings)
-    lines += ["", f"Expected before the run: {table.expected}"]
+    lines += ["", expected_line(table.expected_file or table.name)]
     if table.notes:
         lines += ["", f"Notes: {table.notes}"]
     took = f"Took {seconds / 60:.1f} min here (cached work counts nothing)"

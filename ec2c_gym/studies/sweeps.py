@@ -8,9 +8,10 @@ encoders, the operator), demonstrations are recorded, and policies trained, at e
 where it is a deployment condition (a payload, the latency), one policy trained at the nominal
 setting is evaluated at each value. ConveyorSort is the sweeps' task wherever the paper's
 question is the mass cue (its EC2C advantage is the mismatch during the lift); the Wipe
-threshold sweep answers the review's question about the 10 N choice.
+threshold sweep asks what the 10 N default decides.
 
-Every expected outcome was written before the sweep's first run.
+What each sweep is expected to find is data: dated entries in ``expected/<name>.md``
+(:mod:`ec2c_gym.studies.expectations`), each written before the run it predicts.
 """
 
 from __future__ import annotations
@@ -43,7 +44,6 @@ def _conveyor_table(
     policy_at: object,
     trial_at: object = None,
     *,
-    expected: str,
     notes: str = "",
     rows: tuple[tuple[str, str, bool, str], ...] = CONVEYOR_ROWS,
 ) -> Table:
@@ -66,7 +66,7 @@ def _conveyor_table(
         )
         table_rows.append(Row(label, cells))
     columns = tuple(f"{x_label} {x:g}" for x in x_values)
-    return Table(name, title, columns, tuple(table_rows), expected, notes, x_values, x_label)
+    return Table(name, title, columns, tuple(table_rows), notes, x_values, x_label)
 
 
 def _conveyor_policy(budget: Budget, demos: Demos, io: str, inpaint: bool, **changes) -> Policy:
@@ -88,12 +88,7 @@ def sweep_belt_speed(budget: Budget) -> Table:
         speeds,
         "belt m/s",
         policy_at,
-        expected=(
-            "Success falls with speed for every I/O (a moving grasp under 0.1 s latency); the "
-            "EC2C-E2C gap is the mass cue and should not depend much on the speed; inpainting "
-            "gains over naive async grow with speed."
-        ),
-        notes="The default 8 cm/s was chosen so that sync degrades (a review finding).",
+        notes="The default 8 cm/s was chosen so that sync degrades.",
     )
 
 
@@ -112,12 +107,6 @@ def sweep_payload(budget: Budget) -> Table:
         "payload kg",
         lambda x, io, inpaint: _conveyor_policy(budget, demos, io, inpaint),
         trial_at,
-        expected=(
-            "A payload adds to the lift's mismatch, so EC2C, which reads the mass from it, "
-            "should start sorting light boxes as heavy as the payload grows: its advantage "
-            "shrinks and may reverse; E2C degrades less on sorting (it never used the cue) "
-            "but both lose grasps as the sag grows."
-        ),
         notes=(
             "On ConveyorSort the payload confounds the very cue EC2C uses; the paper's payload "
             "table (Microwave) is `payload_generalization`."
@@ -140,10 +129,6 @@ def sweep_latency(budget: Budget) -> Table:
         "latency s",
         lambda x, io, inpaint: _conveyor_policy(budget, demos, io, inpaint),
         trial_at,
-        expected=(
-            "Every variant degrades with latency; inpainting least, up to the 0.5 s (10 model "
-            "steps) it was trained on; beyond that its prefix is longer than any in training."
-        ),
         notes="Inpainting trains with committed prefixes of 0-10 model steps (0-0.5 s).",
     )
 
@@ -161,10 +146,6 @@ def sweep_gain(budget: Budget) -> Table:
         gains,
         "gain x",
         policy_at,
-        expected=(
-            "Stiffer servos shrink the mismatch, so the mass cue fades: the EC2C-E2C gap "
-            "should be largest at low gains and vanish towards 2x."
-        ),
         rows=WITHOUT_INPAINTING,
     )
 
@@ -189,11 +170,6 @@ def sweep_encoders(budget: Budget) -> Table:
         tuple(ENCODERS),
         "encoder mrad",
         policy_at,
-        expected=(
-            "Exact encoders let E alone carry the mass (the classifier probe), so E2C gains "
-            "most there; coarser encoders blur E's cue more than the mismatch's, widening "
-            "EC2C's advantage."
-        ),
         rows=WITHOUT_INPAINTING,
     )
 
@@ -214,11 +190,6 @@ def sweep_operator(budget: Budget) -> Table:
         tuple(variation),
         "variation",
         policy_at,
-        expected=(
-            "Without variation the lift is the same every episode, so E's carry height and "
-            "wrist pitch reveal the mass and E2C sorts nearly as well as EC2C; with it, E2C "
-            "falls behind."
-        ),
         rows=WITHOUT_INPAINTING,
     )
 
@@ -238,10 +209,6 @@ def sweep_demos(budget: Budget) -> Table:
         counts,
         "demos",
         policy_at,
-        expected=(
-            "Success grows with demonstrations for both; EC2C ahead with few (the cue is one "
-            "channel), the gap narrowing as E2C finds E's weaker correlates."
-        ),
         rows=WITHOUT_INPAINTING,
     )
 
@@ -251,7 +218,7 @@ def sweep_demos(budget: Budget) -> Table:
 #: one's episodes and each recording is made once (seeds far from one another and from the
 #: evaluation's 1,000,000).
 DEMO_PARTS = ((50, 0), (50, 10_000), (100, 20_000), (200, 30_000), (400, 40_000))
-#: 800 (the fifth part) is one more count here: the sweep was first run to 400 for time.
+#: The counts swept: 800 (every part) would be one more, left out for time.
 DEMO_COUNTS = (50, 100, 200, 400)
 #: The dynamic tasks, whose policies see 9 model steps of history (the dynamic-task table's).
 _HISTORY_9 = (CONVEYOR, TOSS)
@@ -286,18 +253,6 @@ def sweep_demos_tasks(budget: Budget) -> Table:
         "EC2C success vs the number of demonstrations, every task (inpainting at 0.1 s)",
         tuple(f"{c} demos" for c in counts),
         tuple(rows),
-        expected=(
-            "Written before the first run, after 200-demonstration pilots of EC2C with "
-            "inpainting on v6 (T_obs 1, 30 held-out episodes in inpainting): PlugClear MLP "
-            "2/30 (grasping 16/30), flow at 4,000 steps 1/30 and at 16,000 2/30 (grasping "
-            "9/30); Toss MLP 8/30, flow 5/30 at 4,000 steps and 26/30 at 16,000; the MLP "
-            "gains nothing from longer training (its validation loss stops it near 4,000 "
-            "steps: PlugClear 1/30, Toss 8/30). With the flow: success grows "
-            "with the demonstrations on every task; the plugs and Toss stay far below their "
-            "observed chunked ceilings (PlugClear 34/50, PlugBlind 17/50, Toss 50/50 in "
-            "inpainting) at 400, not yet levelled off; ConveyorSort, Wipe and Microwave "
-            "level off by 200-400, nearer their ceilings (48, 50 and 50/50)."
-        ),
         notes=(
             "EC2C trained with the committed prefix (T_obs 9 on ConveyorSort and Toss, 1 "
             "elsewhere, as in the tables), evaluated in inpainting at 0.1 s on held-out seeds; "
@@ -324,10 +279,6 @@ def sweep_steps(budget: Budget) -> Table:
         steps,
         "steps",
         policy_at,
-        expected=(
-            "A learning-speed gap: EC2C reaches its plateau in fewer steps than E2C (the "
-            "feasibility probe: 40/40 vs 24/38 sorted after 1,000 steps, both 40/40 at 3,000)."
-        ),
         rows=WITHOUT_INPAINTING,
     )
 
@@ -347,14 +298,7 @@ def sweep_erase_force(budget: Budget) -> Table:
         "Wipe strict success vs the erase threshold (N; demonstrations at each)",
         tuple(f"{f:g} N" for f in forces),
         tuple(rows),
-        expected=(
-            "At 6 N the gravity sag alone (3-9 N) erases part of the ink, so E2E, which "
-            "clones the executed surface height, approaches the others; the higher the "
-            "threshold, the more the commanded press below the surface matters and the more "
-            "E2E falls behind E2C and EC2C. The scripted operator itself fails more often at "
-            "14 N (its press is only just enough)."
-        ),
-        notes="The default 10 N was chosen just above the gravity sag alone (a review finding).",
+        notes="The default 10 N was chosen just above the gravity sag alone.",
         x_values=forces,
         x_label="erase N",
     )
@@ -393,7 +337,6 @@ def sweep_contact_variation(budget: Budget) -> Table:
         "Success vs the hidden contact variation (contact_variation; demonstrations at each)",
         tuple(f"variation {x:g}" for x in VARIATIONS),
         rows,
-        expected=_VARIATION_EXPECTED,
         notes=(
             "Demonstrations recorded, policies trained and evaluated at each variation (the "
             "hidden parameters and their ranges: docs/hidden.md); T_obs 1, synchronous chunked "
@@ -404,40 +347,6 @@ def sweep_contact_variation(budget: Budget) -> Table:
         x_values=VARIATIONS,
         x_label="contact variation",
     )
-
-
-_VARIATION_EXPECTED = (
-    "Written before the first run, from the physics of the ranges and after a 10-seed check "
-    "of the privileged operators at 60 Hz (seeds from 900,000; variations 0, 1 and 2: 10/10 "
-    "on every task, but Wipe at 2, 7/10). Wipe: the pad presses with about 1.36 N per mm of "
-    "mismatch, so the +-3 mm pad offset and the +-15 % gain move the force of a replayed "
-    "press depth (14 N nominal) by up to +-4 to 6 N at 1 and twice that at 2. At 0 "
-    "every I/O wipes (a replayed depth works, as E2C's 60/60 on v5); at 1 little changes (14 "
-    "+- 4 N stays above 10 N mostly); at 2 C2C and E2C fall (a press below 10 N erases "
-    "nothing, above 35 N drags the body), E2C less than C2C (E shows where contact began), "
-    "EC2C least, since the mismatch shows the force: the paper's ordering appears, if at "
-    "all, only at 2. The plugs: the MLP sits at the floor at 0 (v6 pilots: 2/30 and 0/30), "
-    "so no I/O is expected to rise above it at any variation; the sweep cannot tell the I/Os "
-    "apart there. Microwave Open: the door's swing is in the task state, so every I/O can "
-    "push until it opens; the trigger force (8.6-11.4 N at 1) changes how deep the push "
-    "goes, not whether the door is seen to open: flat across variations and I/Os within the "
-    "intervals. The v7 rerun (EC2C on pooled E and C statistics, the tables' demonstration "
-    "counts; written before any of its cells was read): its variation-1 column is the main "
-    "table's cells (Wipe strict 59, 60, 55 of 60; PlugClear 15, 7, 4; PlugBlind 2, 1, 2). "
-    "Wipe EC2C now 55-60 at 0 to 1 like the others; at 2 EC2C at or above E2C (41) and C2C "
-    "(44), if the mismatch carries the force as in the paper, and no lower than them if it does "
-    "not. PlugClear with 200 demonstrations: E2C above the floor (10-20 of 60) at every "
-    "variation, EC2C and C2C below it, no trend with the variation (a 1 mm height offset is "
-    "within the chamfer); PlugBlind at the floor everywhere; Microwave Open flat at 60. "
-    "The plugs' v8 rows (a 1 mm lead-in on the prongs; written before any of their cells "
-    "ran): the variation-1 column is the v8 main table's cells (PlugClear E2C 33, EC2C 43, "
-    "C2C 31 of 60; PlugBlind 9, 2, 3). PlugClear: every commanding I/O above the floor at "
-    "every variation, EC2C the highest row or tied within the intervals; 0 and 0.5 within "
-    "the seeds' swing of 1; at 2 (insertion friction +-66 %, the servo's gain +-30 %) C2C "
-    "and E2C, which replay the push, lower than EC2C, if the mismatch shows the stiffer "
-    "push. The seeds swing widely (C2C 1-17 of 20 a seed at 1), so differences under about "
-    "15 of 60 are noise. PlugBlind at the floor (0-10 of 60) everywhere."
-)
 
 
 #: The lead-in sweep's values (``prong_chamfer``, m: v7's flat prongs, then v8's 1 mm about).
@@ -451,15 +360,6 @@ def sweep_prong_chamfer(budget: Budget) -> Table:
         "Plug insertion vs the prongs' lead-in (prong_chamfer, mm; demonstrations at each)",
         tuple(f"{x * 1000:g} mm" for x in CHAMFERS),
         _commanding_rows(budget, plugs, "prong_chamfer", CHAMFERS),
-        expected=(
-            "Written before its first run, after the v8 ceilings and main_results' seed-0 "
-            "cells at 1 mm (PlugClear E2C 4, EC2C 18, C2C 13 of 20; PlugBlind 2, 2, 0) and "
-            "v7's at 0 (PlugClear E2C 15, EC2C 7, C2C 4 of 60 over three seeds). PlugClear: "
-            "EC2C and C2C rise from 0 to 1 mm and level off from 1 to 1.5 mm, as the "
-            "observation-only chunked ceiling does (pilot: 13, 16, 20, 20 of 20); E2C "
-            "without a trend beyond its seeds' swing. PlugBlind at the floor at every "
-            "chamfer (0-3/20 a cell): its 2-4 mm blind error is beyond every lead-in swept."
-        ),
         notes=(
             "The default 1 mm was chosen as the smallest of these values at which the "
             "observation-only chunked planner inserted as the privileged one, and a pin's "

@@ -10,7 +10,8 @@ vision (or the cameras, ``--obs images``).
 Evaluation episodes are the paper's count per cell (20 on the quasi-static tasks and Toss, 50
 on ConveyorSort), from seed 1,000,000 on: never a training seed.
 
-Every expected outcome below was written before the first run of the table.
+What each table is expected to find is data: dated entries in ``expected/<name>.md``
+(:mod:`ec2c_gym.studies.expectations`), each written before the run it predicts.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
 #: Demonstrations per task, chosen from ``sweep_demos_tasks`` on v7 (MLP, 50-400): the smallest
 #: count past which success stopped rising (Wipe, Microwave: flat from 100), or the count of its
 #: best cell where it still rose (ConveyorSort, Toss, PlugBlind: 400; PlugClear: 200, 5/30 against
-#: 3/30 at 400). Until v7's rerun: 100 (ConveyorSort 150).
+#: 3/30 at 400).
 DEMOS = {PLUG_CLEAR: 200, PLUG_BLIND: 400, CONVEYOR: 400, WIPE: 100, TOSS: 400, MICROWAVE: 100}
 #: The cameras of a camera policy (``--obs images``): the paper's wrist camera, and on the
 #: Microwave its three streams (the head camera and both wrists).
@@ -108,20 +109,21 @@ class Row:
 
 @dataclass(frozen=True)
 class Table:
-    """A table: its rows of cells under ``columns``, and what was expected of it.
+    """A table: its rows of cells under ``columns``, and where what was expected of it lives.
 
     A sweep's columns are the values ``x_values`` of one parameter (``x_label``): its rows are
-    also plotted against them.
+    also plotted against them. ``expected_file`` is the key of its expectations file
+    (:func:`~ec2c_gym.studies.expectations.path`; "" for ``name``).
     """
 
     name: str
     title: str
     columns: tuple[str, ...]
     rows: tuple[Row, ...]
-    expected: str
     notes: str = ""
     x_values: tuple[float, ...] = ()
     x_label: str = ""
+    expected_file: str = ""
 
     def trials(self) -> list[Trial]:
         seen: dict[Trial, None] = {}
@@ -181,49 +183,13 @@ def main_results(budget: Budget) -> Table:
         ("Microwave Open", "Grasp", "Place", "Close", "Plug (Clear)", "Plug (Blind)",
          "Wipe strict", "Wipe effective"),
         tuple(rows),
-        expected=(
-            "E2E fails the force stages: Microwave Open (the button needs the command beyond "
-            "the surface), Wipe strict (no pressing offset) and the plug insertions (under-"
-            "clamped grasp); E2C and EC2C open the door and wipe. EC2C >= E2C on PlugBlind and "
-            "Wipe strict, where contact timing matters; on the motion stages (Grasp, Place) "
-            "all I/Os are alike. C2C, without the execution, close to E2C. Absolute rates "
-            "below the paper's: 100 state-only demonstrations and a small CPU policy. "
-            "On v5 (written before its rerun, after the v5 ceilings): both plugs stay at the "
-            "floor for every I/O (0-5/60), since the observation-only operator through the "
-            "chunked protocol inserts 18/50 (PlugClear, sync) and 4/50 (PlugBlind) and the "
-            "default MLP from 100 demonstrations inserted 0/20 even with the perception fixed; "
-            "the other columns as on v4 within the training seeds' swing. PlugBlind, "
-            "recorded by the re-aiming operator (written after its 10-seed pilots, before its "
-            "50-seed ceilings and this table): still at the floor (0-5/60), EC2C at most a "
-            "few above E2C: the re-aim keeps an aim taken above the occlusion, which a T_obs 1 "
-            "policy that sees only the occluded estimate during the descent cannot hold. "
-            "On v7 (written before its rerun, after the v7 ceilings and sweeps, with the "
-            "sweep's demonstration counts): Microwave Open 18-20/20 a seed for E2C, EC2C and "
-            "C2C (59-60/60 in the variation sweep), E2E below; Wipe strict E2C and C2C 18-20/20 "
-            "a seed and EC2C well below them (23/60 at variation 1 in the sweep), the opposite "
-            "of the paper's; the plugs still near the floor for every I/O (PlugClear 0-4/20 a "
-            "seed from 200 demonstrations, PlugBlind 0-2/20: the sweep's 5/30 and 2/30 in "
-            "inpainting, against observed chunked sync ceilings of 26/50 and 23/50). With E and C "
-            "normalised by their pooled statistics (the training default since that run; "
-            "written before its rerun, after a 3-seed pilot on Wipe): Wipe strict EC2C "
-            "18-20/20 a seed, like E2C and C2C; the plugs and the Microwave as with each "
-            "column's own statistics within the seeds' swing (the plug policies' inputs had "
-            "stayed within 3 standard deviations). The plugs' v8 (a 1 mm lead-in on the "
-            "prongs; written before its rerun, after its ceilings' pilot and one pilot of v7's "
-            "seed-0 checkpoints evaluated at 1 mm without retraining: E2C 1 -> 2/20, EC2C "
-            "7 -> 14/20, C2C 0 -> 0/20): PlugClear E2C and EC2C 6-16/20 a seed, C2C below "
-            "them (its chunks arrived 4.7 mm off, beyond the lead-in), E2E at the floor (the "
-            "under-clamped grasp); PlugBlind 0-5/20 a seed for every I/O (its 2-4 mm blind "
-            "error is beyond the lead-in; the observed chunked ceiling stays under half)."
-        ),
         notes=(
             "Each Microwave stage is scored from where the scripted operator begins it "
             "(start_stage), as the paper scores the stages independently. The PlugBlind "
             "demonstrations come from PlugBlindOperator: it aims at the policy's estimate, "
             "feels the jam on the faceplate in the mismatch and re-aims from where the holes "
-            "show (until v5's rerun: it corrected with a side view, as the paper's operators "
-            "did). Since v7's rerun EC2C normalises E and C by their pooled statistics; the "
-            "I/Os that read one column keep its own (docs/policies.md)."
+            "show. EC2C normalises E and C by their pooled statistics; the I/Os that read one "
+            "column keep its own (docs/policies.md)."
         ),
     )  # fmt: skip
 
@@ -281,29 +247,6 @@ def dynamic_tasks(budget: Budget) -> Table:
         "grasped / placed, as the paper does)",
         ("Conveyor Grasp", "Place", "Sort", "Toss"),
         tuple(rows),
-        expected=(
-            "Sort is where EC2C should beat E2E and E2C: the mass shows in the mismatch. With "
-            "encoder noise and operator variability in the demonstrations (the learned-policy "
-            "issue's probe: E alone separated the masses in 80-97 % of windows before them), "
-            "E2C may still sort above chance. Sync below the async modes on the moving box; "
-            "inpainting at least as good as naive async at 0.1 s latency (2 committed model "
-            "steps). Toss: all I/Os alike (no contact cue), sync lowest. On v5 (written "
-            "before its rerun): Toss above v4's 0-1/20 a seed but far below its observation-"
-            "only chunked ceilings (sync 21/50, inpainting 33/50), a few landings a seed at "
-            "most; ConveyorSort as on v4 within the training seeds' swing. On v7 (written "
-            "before its rerun, from 400 demonstrations a task): EC2C inpainting sorts 30-40/50 "
-            "(the sweep: 23/30 sorted) and is the best ConveyorSort row; Toss in inpainting "
-            "10-16/20 a seed (the sweep: 23/30), sync lower (its observed ceiling 37/50 "
-            "against 50/50); naive async between them. Trained with E and C's pooled "
-            "statistics (the default since main_results' rerun): EC2C's rows at or above "
-            "those figures, since the pooling removes the loop that undid it on Wipe. With "
-            "the flow backbone (--policy flow, 16,000 steps; written before its first run, "
-            "after one Toss pilot of EC2C inpainting: 23/30, the MLP's row 25/60): Toss above "
-            "the MLP's rows for every I/O but E2E (which never grasps), EC2C inpainting 12-18 "
-            "of 20 a seed (the pilot: 14 on the same seeds), E2C and C2C within its swing (no "
-            "contact cue); ConveyorSort's "
-            "ordering as with the MLP (EC2C far above E2C and C2C on the sort)."
-        ),
         notes=(
             "The EC2C sync and inpainting rows are one checkpoint trained with committed "
             "prefixes (inpainting); the naive-async rows are trained without."
@@ -333,16 +276,6 @@ def horizon_ablation(budget: Budget) -> Table:
         "Observation horizon, EC2C (paper: pi0)",
         ("T_obs = 1", "T_obs = 9"),
         tuple(rows),
-        expected=(
-            "T_obs 9 no better than 1 on the plug tasks (the history shortcut) and better on "
-            "Weight Sorting, whose mass cue is the mismatch peak during the lift. On v5 "
-            "(written before its rerun): both plug rows at the floor (0-3/60) at both "
-            "horizons; Weight Sorting as on v4. On v7 (written before its rerun): the plug "
-            "rows near the floor at both horizons (0-4/20 a seed); Weight Sorting T_obs 9 at "
-            "or above T_obs 1. The plugs' v8 (a 1 mm lead-in; written before its rerun): "
-            "PlugClear T_obs 1 as main_results' EC2C cell (the same checkpoint), T_obs 9 no "
-            "higher; PlugBlind 0-5/20 a seed at both horizons."
-        ),
     )
 
 
@@ -376,13 +309,6 @@ def latency_results(budget: Budget) -> Table:
         "switches, mm; paper: pi0, its jerk in its own units)",
         columns,
         tuple(rows),
-        expected=(
-            "Inpainting's success falls less with latency than naive async's, and its switch "
-            "jump stays smaller as latency grows; the first switch carries the largest jump "
-            "for naive async (as with the planner). On v7 (written before its rerun: 400 "
-            "demonstrations, EC2C with E and C's pooled statistics): the same ordering, "
-            "success at 0.1 s near the dynamic table's EC2C sort rates."
-        ),
     )
 
 
@@ -402,13 +328,6 @@ def payload_generalization(budget: Budget) -> Table:
         "(paper: pi0; its visual variants 1/2 need camera policies: --obs images)",
         ("A -> A", "A -> B", "B -> B", "A+B -> A", "A+B -> B"),
         _generalization_rows(budget, cells, PAYLOAD_PAPER),
-        expected=(
-            "EC2C above E2C on A -> B (the payload shows in the mismatch before the task "
-            "fails); trained on both, both I/Os recover. C2C like E2C. On v7 (written before "
-            "its rerun): as on v6 within the training seeds' swing: E2C and C2C 12-17/20 on "
-            "A -> A, EC2C below them (v6: 2-3/20 a seed, its grasp failing), A -> B near 0 for "
-            "E2C and EC2C."
-        ),
         notes=(
             "The paper's subscripts are two visual scenes; the policies here see the task "
             "state, not images, so a visual shift leaves their inputs unchanged and its cells "
@@ -459,13 +378,7 @@ def _visual_generalization(budget: Budget) -> Table:
         "payload on the wrist; 1 and 2 two visual scenes (visual_condition A1, A2) (paper: pi0)",
         ("A1 -> A1", "A1 -> B2", "B2 -> B2", "A1 B2 -> A2", "A1 A2 B2 -> A2"),
         _generalization_rows(budget, cells, PAYLOAD_PAPER),
-        expected=(
-            "Written before the first run: every camera policy far below the paper's on the "
-            "Microwave from 100 demonstrations a scene on this CPU budget; A1 -> B2 lowest "
-            "(both shifts at once, the scene unseen); A1 B2 -> A2 below A1 A2 B2 -> A2 if the "
-            "encoder ties the payload to the scene (the paper's reading: EC2C's mismatch "
-            "separates the two, so EC2C above E2C on A1 B2 -> A2); C2C like E2C."
-        ),
+        expected_file="payload_generalization_images",
         notes=(
             "Scene 2 is visual_condition A2 (docs/envs.md): another key light and headlight, "
             "another tabletop, the cameras remounted each episode. The payload is on every "
