@@ -5,11 +5,13 @@ from __future__ import annotations
 from typing import ClassVar
 
 from ec2c_gym.envs.base import EC2CEnv
+from ec2c_gym.envs.docstrings import documented
 from ec2c_gym.envs.versions import version_history
 from ec2c_gym.tasks.hidden import hidden_section
 from ec2c_gym.tasks.plug import PlugBlindTask, PlugTask
 
 
+@documented
 class PlugEnv(EC2CEnv):
     """Grasp a two-prong plug from its holder and insert it into a tight socket.
 
@@ -25,40 +27,16 @@ class PlugEnv(EC2CEnv):
     task-state's hole position is off by a few millimetres.
 
     ## Action Space
-    ``Box(7,)`` float64: the commanded TCP pose in the arm's base frame,
-    ``[x, y, z, roll, pitch, yaw, gripper_width]`` (m, rad, m). Roll-pitch-yaw is extrinsic XYZ;
-    the identity orientation points the gripper straight down with the fingers opening along y.
-    Commands outside the workspace (``ec2c_gym.robot.constants.WORKSPACE_LOW/HIGH``) are clipped and
-    flagged in ``info["command_clipped"]``. Non-finite or wrongly shaped actions raise
-    ``ValueError``.
+    Roll-pitch-yaw is extrinsic XYZ; the identity orientation points the gripper straight down
+    with the fingers opening along y. Commands outside the workspace
+    (``ec2c_gym.robot.constants.WORKSPACE_LOW/HIGH``) are clipped and flagged in
+    ``info["command_clipped"]``. Non-finite or wrongly shaped actions raise ``ValueError``.
 
     ## Observation Space
-    A ``Dict``: ``execution`` and/or ``command`` (``(obs_history, 7)``, as ``obs_mode`` selects),
-    ``state`` (the window flattened per tick in the paper's order ``[E, C]``),
-    ``task_state`` (11: plug position (3) and quaternion w,x,y,z (4), hole-pair centre (3) and
-    the socket's yaw (1), all as the wrist camera sees them: its hand-eye calibration error
-    (0.3 degrees, 1 mm per axis, per episode) moves the plug and the holes together, so their
-    relative position is as good as the 0.3 mm jitter; in PlugBlind the hole centre carries a
-    further per-episode error of 2-4 mm once a prong tip is within 2 cm of the faceplate; see
-    ``ec2c_gym.tasks.perception``) and, with ``cameras``, ``images`` (uint8 RGB).
-
-    ## Rewards
-    The sum of the weighted terms below; weights, ``sparse_reward`` and the
-    ``info["reward_<term>"]`` entries as :mod:`ec2c_gym.tasks.reward` describes.
-    ``closeness(d, s) = 1 - tanh(d / s)``.
-
-    ==========  ======  =================================================================
-    term        weight  value per step
-    ==========  ======  =================================================================
-    reach       1       closeness(TCP to the plug's grasp point, 0.1 m)
-    grasp       1       1 while the plug is held (both fingers touch it, open at least
-                        half its width)
-    lift        1       while held: the plug's lift above its rest, / 5 cm, up to 1
-    align       2       while held: closeness(prong-tip centre to 2 mm above the holes,
-                        2 cm)
-    insert      5       insertion depth of the shallower prong / 12 mm, up to 1
-    success     10      1 when inserted (the episode then ends)
-    ==========  ======  =================================================================
+    The task state is what the wrist camera sees: its hand-eye calibration error (0.3 degrees,
+    1 mm per axis, per episode) moves the plug and the holes together, so their relative
+    position is as good as the 0.3 mm jitter; in PlugBlind the hole centre carries a further
+    per-episode error of 2-4 mm once a prong tip is within 2 cm of the faceplate.
 
     ## Starting State
     The arm at its ``home`` keyframe (TCP 0.25 m forward, 0.15 m up, pointing down, gripper
@@ -68,18 +46,12 @@ class PlugEnv(EC2CEnv):
 
     ## Episode End
     Terminated on success: both prong tips at least 12 mm below the faceplate top and inside
-    their holes. Truncated after 15 s (900 steps, registered ``max_episode_steps``) or when the
-    physics becomes unstable (``info["physics_unstable"]``).
+    their holes.
 
     ## Arguments
-    The controller and observation knobs of every EC2C env (``obs_mode="EC"``,
-    ``obs_history=1``, ``cameras=()``, ``image_size=(96, 96)``, ``task_state=True``,
-    ``gain_scale=1.0``, ``gravcomp_scale=0.9``, ``command_delay=0.03`` s,
-    ``payload_mass=0.0`` kg, ``render_mode=None``), plus ``plug_mass`` (kg, default 0.04),
-    ``socket_range`` (m, default 0.03), ``socket_yaw_range`` (rad, default 0.35) and
-    ``prong_chamfer`` (m, default 0.001; 0 is v7's flat-ended prongs; up to 0.0016): a
-    45-degree chamfer at each prong's tip, a lead-in that lets a tip slide in from up to about
-    0.5 mm plus the chamfer off its hole.
+    ``plug_mass`` (kg), ``socket_range`` (m), ``socket_yaw_range`` (rad) and ``prong_chamfer``
+    (m, up to 0.0016; 0 is v7's flat-ended prongs): a 45-degree chamfer at each prong's tip, a
+    lead-in that lets a tip slide in from up to about 0.5 mm plus the chamfer off its hole.
     """
 
     __doc__ += hidden_section(PlugTask.hidden)
@@ -90,14 +62,32 @@ class PlugEnv(EC2CEnv):
         "Scenes, observations, rewards and the operators are as in v7."
     )
 
+    #: The Rewards table's value per step of each term (the weights are the task's).
+    reward_doc: ClassVar[dict[str, str]] = {
+        "reach": "closeness(TCP to the plug's grasp point, 0.1 m)",
+        "grasp": "1 while the plug is held (both fingers touch it, open at least half its width)",
+        "lift": "while held: the plug's lift above its rest, / 5 cm, up to 1",
+        "align": "while held: closeness(prong-tip centre to 2 mm above the holes, 2 cm)",
+        "insert": "insertion depth of the shallower prong / 12 mm, up to 1",
+        "success": "1 when inserted (the episode then ends)",
+    }
+    #: The meaning of each ``info["stages"]`` key.
+    stage_doc: ClassVar[dict[str, str]] = {
+        "grasped": "the plug between both fingers, at least 1 cm above its rest (or inserted)",
+        "aligned": "the prong tips' centre within 2.5 mm of the holes' centre across the "
+        "faceplate, both tips less than 5 mm above it (or inserted)",
+        "inserted": "both prong tips at least 12 mm deep in their holes (``is_success``)",
+    }
+
     task_class: ClassVar[type[PlugTask]] = PlugTask
     task: PlugTask
 
 
+@documented
 class PlugClearEnv(PlugEnv):
-    __doc__ = PlugEnv.__doc__
+    pass
 
 
+@documented
 class PlugBlindEnv(PlugEnv):
-    __doc__ = PlugEnv.__doc__
     task_class: ClassVar[type[PlugTask]] = PlugBlindTask

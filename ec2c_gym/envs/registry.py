@@ -23,7 +23,6 @@ from ec2c_gym.envs.plug import PlugBlindEnv, PlugClearEnv
 from ec2c_gym.envs.toss import TossEnv
 from ec2c_gym.envs.vector import vector_entry_point
 from ec2c_gym.envs.wipe import WipeEnv
-from ec2c_gym.robot.config import CONTROL_DT_S
 
 #: The version of the changes every task shares (``EC2C-<Name>-v<VERSION>``); see
 #: ``CHANGELOG.md``.
@@ -60,7 +59,7 @@ class EnvEntry:
     @property
     def max_episode_steps(self) -> int:
         """The time limit in control ticks (the task's ``episode_s`` at 60 Hz)."""
-        return round(self.env_class.task_class.episode_s / CONTROL_DT_S)
+        return self.env_class.task_class.episode_steps()
 
     def keyword_defaults(self) -> dict[str, Any]:
         """Every ``gym.make`` keyword that has a default (the env's and its task's), with it."""

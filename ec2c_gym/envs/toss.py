@@ -5,11 +5,13 @@ from __future__ import annotations
 from typing import ClassVar
 
 from ec2c_gym.envs.base import EC2CEnv
+from ec2c_gym.envs.docstrings import documented
 from ec2c_gym.envs.versions import version_history
 from ec2c_gym.tasks.hidden import hidden_section
 from ec2c_gym.tasks.toss import TossTask
 
 
+@documented
 class TossEnv(EC2CEnv):
     """Grasp a 40 mm cube and throw it into a bin placed beyond the arm's reach.
 
@@ -29,39 +31,15 @@ class TossEnv(EC2CEnv):
     commanded lines faster than about 3 m/s are not followed.)
 
     ## Action Space
-    ``Box(7,)`` float64: the commanded TCP pose in the arm's base frame,
-    ``[x, y, z, roll, pitch, yaw, gripper_width]`` (m, rad, m), as in every EC2C env
-    (extrinsic XYZ roll-pitch-yaw; identity = gripper pointing down, fingers along y).
-    Commands outside the workspace are clipped and flagged in ``info["command_clipped"]``.
+    As in every EC2C env (extrinsic XYZ roll-pitch-yaw; identity = gripper pointing down,
+    fingers along y). Commands outside the workspace are clipped and flagged in
+    ``info["command_clipped"]``.
 
     ## Observation Space
-    A ``Dict``: ``execution`` and/or ``command`` (``(obs_history, 7)``), ``state`` (flattened
-    ``[E, C]``), ``task_state`` (13: cube position (3), quaternion w,x,y,z (4), linear
-    velocity (3), bin centre on its floor (3), as the head camera sees them: its extrinsic error
-    (0.5 degrees, 3 mm per axis, per episode) moves the cube and the bin together, plus 1 mm of
-    jitter on positions and 9 mm/s on the velocity; see ``ec2c_gym.tasks.perception``) and,
-    with ``cameras``, ``images``.
-    The paper uses ``obs_history=9`` for this dynamic task.
-
-    ## Rewards
-    The sum of the weighted terms below; weights, ``sparse_reward`` and the
-    ``info["reward_<term>"]`` entries as :mod:`ec2c_gym.tasks.reward` describes.
-    ``closeness(d, s) = 1 - tanh(d / s)``.
-
-    ============  ======  ==========================================================
-    term          weight  value per step
-    ============  ======  ==========================================================
-    reach         1       closeness(TCP to the cube, 0.1 m); 1 once the cube has
-                          been held
-    grasp         1       1 while the cube is held 1 cm up (both fingers touch it,
-                          open at least half its width)
-    toward        2       once held: closeness(cube to 0.1 m above the bin centre,
-                          0.2 m)
-    inside        3       1 while the cube is inside the bin's footprint below its
-                          rim
-    success       10      1 when a thrown cube rests in the bin (the episode then
-                          ends)
-    ============  ======  ==========================================================
+    The cube and the bin as the head camera sees them: its extrinsic error (0.5 degrees, 3 mm
+    per axis, per episode) moves the cube and the bin together, plus 1 mm of jitter on positions
+    and 9 mm/s on the velocity; the bin's centre is that of its floor. The paper uses
+    ``obs_history=9`` for this dynamic task.
 
     ## Starting State
     The arm at its ``home`` keyframe (TCP 0.25 m forward, 0.15 m up, gripper 20 mm open). The
@@ -71,20 +49,35 @@ class TossEnv(EC2CEnv):
     ## Episode End
     Terminated on success: the cube's centre inside the bin's inner footprint and below its rim,
     at rest (speed under 0.05 m/s and 0.5 rad/s), after the arm has held it (``grasped`` is
-    sticky for the success: a cube swatted off the table into the bin does not count).
-    Truncated after 10 s (600 steps) or on a physics instability. A cube that has come to rest
-    anywhere else is not a success (the episode runs on until it is truncated).
+    sticky for the success: a cube swatted off the table into the bin does not count). A cube
+    that has come to rest anywhere else is not a success (the episode runs on until it is
+    truncated).
 
     ## Arguments
-    The controller and observation knobs of every EC2C env (``obs_mode``, ``obs_history``,
-    ``cameras``, ``image_size``, ``task_state``, ``gain_scale``, ``gravcomp_scale``,
-    ``command_delay``, ``payload_mass``, ``render_mode``...), plus ``object_mass`` (kg, default
-    0.06, in [0.01, 0.3]) and ``bin_range`` (m, default 0.05, in [0, 0.08]: half-range of the
+    ``object_mass`` (kg, in [0.01, 0.3]) and ``bin_range`` (m, in [0, 0.08]: half-range of the
     bin centre's uniform randomisation along x and y).
     """
 
     __doc__ += hidden_section(TossTask.hidden)
     __doc__ += version_history(v1="only a held cube lands.")
+
+    #: The Rewards table's value per step of each term (the weights are the task's).
+    reward_doc: ClassVar[dict[str, str]] = {
+        "reach": "closeness(TCP to the cube, 0.1 m); 1 once the cube has been held",
+        "grasp": "1 while the cube is held 1 cm up (both fingers touch it, open at least half "
+        "its width)",
+        "toward": "once held: closeness(cube to 0.1 m above the bin centre, 0.2 m)",
+        "inside": "1 while the cube is inside the bin's footprint below its rim",
+        "success": "1 when a thrown cube rests in the bin (the episode then ends)",
+    }
+    #: The meaning of each ``info["stages"]`` key.
+    stage_doc: ClassVar[dict[str, str]] = {
+        "grasped": "the cube between both fingers, at least 1 cm above its rest, now",
+        "in_bin": "the cube's centre inside the bin's inner footprint, between its floor and "
+        "its rim",
+        "resting": "the cube slower than 0.05 m/s and 0.5 rad/s, wherever it is",
+        "landed": "in the bin and resting, after the arm has held it (``is_success``)",
+    }
 
     task_class: ClassVar[type[TossTask]] = TossTask
     task: TossTask

@@ -5,11 +5,13 @@ from __future__ import annotations
 from typing import ClassVar
 
 from ec2c_gym.envs.base import EC2CEnv
+from ec2c_gym.envs.docstrings import documented
 from ec2c_gym.envs.versions import version_history
 from ec2c_gym.tasks.hidden import hidden_section
 from ec2c_gym.tasks.wipe import WipeTask
 
 
+@documented
 class WipeEnv(EC2CEnv):
     """Erase ink marks from the top of an unsecured microwave body with a held wiper.
 
@@ -40,36 +42,15 @@ class WipeEnv(EC2CEnv):
     sensor, and :meth:`pad_force` gives the pad's contact force alone.
 
     ## Action Space
-    ``Box(7,)`` float64: the commanded TCP pose in the arm's base frame,
-    ``[x, y, z, roll, pitch, yaw, gripper_width]`` (m, rad, m), as in every EC2C env. The
-    gripper width only moves the fingers (they do not collide with the welded wiper).
+    As in every EC2C env. The gripper width only moves the fingers (they do not collide with the
+    welded wiper).
 
     ## Observation Space
-    A ``Dict``: ``execution`` and/or ``command`` (``(obs_history, 7)``), ``state`` (flattened
-    ``[E, C]``), ``task_state`` (10: microwave position (3) and quaternion w,x,y,z (4), centroid
-    x, y of the remaining ink in the base frame (2; the patch centre once all is erased), the
-    fraction of ink remaining (1, exact); the body and the ink as the head camera sees them: its
-    extrinsic error (0.5 degrees, 3 mm per axis, per episode) moves both together, plus 1 mm of
-    jitter; see ``ec2c_gym.tasks.perception``) and, with ``cameras``, ``images`` (the ink cells
-    are visible, erased cells vanish).
-
-    ## Rewards
-    The sum of the weighted terms below; weights, ``sparse_reward`` and the
-    ``info["reward_<term>"]`` entries as :mod:`ec2c_gym.tasks.reward` describes.
-    ``closeness(d, s) = 1 - tanh(d / s)``.
-
-    ============  ======  ==========================================================
-    term          weight  value per step
-    ============  ======  ==========================================================
-    reach         1       closeness(pad centre to the remaining ink's centroid on
-                          the top, 0.1 m)
-    press         1       pad flat, at most 60 N: normal force / erase_force, up to 1
-    erase         5       the fraction of the ink erased
-    shift         -2      the body's displacement on the table / 30 mm (the failure
-                          limit)
-    success       10      1 when all ink is erased with the body in place (the
-                          episode then ends)
-    ============  ======  ==========================================================
+    The body and the ink as the head camera sees them: its extrinsic error (0.5 degrees, 3 mm
+    per axis, per episode) moves both together, plus 1 mm of jitter. The ink's centroid is that
+    of the remaining ink, in the base frame (the patch centre once all is erased); the fraction
+    of ink remaining is exact. With ``cameras``, the ink cells are visible and erased cells
+    vanish.
 
     ## Starting State
     The arm holding the wiper with the TCP at ``(0.20, 0.0, 0.23)`` m, pointing down, in front of
@@ -80,19 +61,15 @@ class WipeEnv(EC2CEnv):
 
     ## Episode End
     Terminated on strict success (every marked cell erased) or on failure (the body's centre
-    moved more than 30 mm on the table: ``info["stages"]["pushed_away"]``). Truncated after 25 s
-    (1500 steps) or on a physics instability. ``info["stages"]``: ``pressing`` (pad normal force
-    at least 10 N now), ``effective`` (residue below 50 %), ``strict`` (100 % erased),
-    ``pushed_away``; ``is_success`` is strict (and not pushed away). :meth:`fraction_erased` and
+    moved more than 30 mm on the table: ``info["stages"]["pushed_away"]``).
+
+    ## Stages
+    ``is_success`` is ``strict`` and not ``pushed_away``. :meth:`fraction_erased` and
     :meth:`displacement` give the scores.
 
     ## Arguments
-    The controller and observation knobs of every EC2C env (``obs_mode``, ``obs_history``,
-    ``cameras``, ``image_size``, ``task_state``, ``gain_scale``, ``gravcomp_scale``,
-    ``command_delay``, ``payload_mass``, ``render_mode``...), plus ``microwave_mass`` (kg,
-    default 3.5, in [1, 10]), ``wiper_mass`` (kg, default 0.1, in [0.02, 0.5]) and
-    ``erase_force`` (N, default 10, in [2, 30]: the lower erase threshold, swept by the
-    studies).
+    ``microwave_mass`` (kg, in [1, 10]), ``wiper_mass`` (kg, in [0.02, 0.5]) and
+    ``erase_force`` (N, in [2, 30]: the lower erase threshold, swept by the studies).
     """
 
     __doc__ += hidden_section(WipeTask.hidden)
@@ -100,6 +77,23 @@ class WipeEnv(EC2CEnv):
         v1="Wipe erases only under a sustained wipe (10-60 N, pad flat, for 0.1 s while "
         "sliding at 1-50 cm/s)."
     )
+
+    #: The Rewards table's value per step of each term (the weights are the task's).
+    reward_doc: ClassVar[dict[str, str]] = {
+        "reach": "closeness(pad centre to the remaining ink's centroid on the top, 0.1 m)",
+        "press": "pad flat, at most 60 N: normal force / erase_force, up to 1",
+        "erase": "the fraction of the ink erased",
+        "shift": "the body's displacement on the table / 30 mm (the failure limit)",
+        "success": "1 when all ink is erased with the body in place (the episode then ends)",
+    }
+    #: The meaning of each ``info["stages"]`` key.
+    stage_doc: ClassVar[dict[str, str]] = {
+        "pressing": "the pad's normal force at least ``erase_force`` now",
+        "effective": "less than 50 % of the ink left",
+        "strict": "all the ink erased",
+        "pushed_away": "the body's centre moved more than 30 mm on the table (sticky; the "
+        "episode fails)",
+    }
 
     task_class: ClassVar[type[WipeTask]] = WipeTask
     task: WipeTask

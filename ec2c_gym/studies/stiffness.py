@@ -63,7 +63,6 @@ class StiffnessTask(Task):
 
     kind: ClassVar[str] = "fixture"
     xml_file: ClassVar[str] = "arx_r5/scene.xml"
-    task_state_dim: ClassVar[int] = 0
     state_kinds: ClassVar[str] = ""
     episode_s: ClassVar[float] = 60.0
     terminate_on_success: ClassVar[bool] = False

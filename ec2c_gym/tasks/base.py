@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from ec2c_gym import _core
-from ec2c_gym.robot.config import check_number
+from ec2c_gym.robot.config import CONTROL_DT_S, check_number
 from ec2c_gym.robot.constants import MJCF_DIR
 from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed
@@ -167,6 +167,24 @@ def grip_config(arm: Any, touch: np.ndarray, tcp: int, object_width: float) -> d
     }
 
 
+def layout_slices(owner: str, layout: Any) -> dict[str, slice]:
+    """The slices of a :attr:`Task.task_state_layout` by slot name (TypeError or ValueError
+    naming ``owner`` and the bad slot)."""
+    if not isinstance(layout, tuple):
+        raise TypeError(f"{owner}.task_state_layout must be a tuple, got {type(layout).__name__}")
+    out: dict[str, slice] = {}
+    at = 0
+    for slot in layout:
+        ok = isinstance(slot, tuple) and len(slot) == 2 and isinstance(slot[0], str)
+        if not ok or not slot[0].isidentifier() or type(slot[1]) is not int or slot[1] < 1:
+            raise ValueError(f"{owner}.task_state_layout: {slot!r} is not (name, entries >= 1)")
+        if slot[0] in out:
+            raise ValueError(f"{owner}.task_state_layout names {slot[0]!r} twice")
+        out[slot[0]] = slice(at, at + slot[1])
+        at += slot[1]
+    return out
+
+
 class Task:
     """Base class of the tasks; see the module docstring for the hooks."""
 
@@ -176,8 +194,13 @@ class Task:
     xml_file: ClassVar[str]
     #: Name prefix of each arm in the scene, in action order.
     arm_prefixes: ClassVar[tuple[str, ...]] = ("",)
-    #: Length of the task-state vector.
-    task_state_dim: ClassVar[int]
+    #: The task state's slots in order, each ``(name, entries)``: what the env's docstring
+    #: lists and the belief hooks read by name (:attr:`state_slices`).
+    task_state_layout: ClassVar[tuple[tuple[str, int], ...]] = ()
+    #: Length of the task-state vector: the layout's total (set with the layout; never declared).
+    task_state_dim: ClassVar[int] = 0
+    #: Each slot's entries in the task state, by name (set with the layout).
+    state_slices: ClassVar[dict[str, slice]] = {}
     #: The keys of :attr:`Evaluation.stages`, in the task's order (``evaluate`` builds its
     #: stages from them with :meth:`stages`).
     stage_names: ClassVar[tuple[str, ...]]
@@ -204,6 +227,18 @@ class Task:
     overview_camera: ClassVar[str] = "overview"
     #: :attr:`state_kinds` parsed (by :meth:`bind`).
     view: StateView
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "task_state_dim" in cls.__dict__ or "state_slices" in cls.__dict__:
+            raise TypeError(f"{cls.__name__}: declare task_state_layout, the size follows from it")
+        cls.state_slices = layout_slices(cls.__name__, cls.task_state_layout)
+        cls.task_state_dim = sum(size for _, size in cls.task_state_layout)
+
+    @classmethod
+    def episode_steps(cls) -> int:
+        """The time limit in control ticks (:attr:`episode_s` at 60 Hz, ``max_episode_steps``)."""
+        return round(cls.episode_s / CONTROL_DT_S)
 
     @property
     def noise_std(self) -> np.ndarray:

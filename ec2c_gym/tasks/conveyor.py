@@ -71,7 +71,14 @@ class ConveyorSortTask(Task):
 
     kind: ClassVar[str] = "conveyor"
     xml_file: ClassVar[str] = "tasks/conveyor_sort.xml"
-    task_state_dim: ClassVar[int] = 19
+    task_state_layout: ClassVar[tuple[tuple[str, int], ...]] = (
+        ("box_position", 3),
+        ("box_quaternion", 4),
+        ("box_velocity", 3),
+        ("light_bin", 3),
+        ("heavy_bin", 3),
+        ("tcp", 3),
+    )
     #: The head camera tracks the box on the belt (position, quaternion, velocity from its
     #: track); the bins are fixtures the experimenter placed and measured: exact. Then the
     #: gripper as the head camera sees it (its TCP).
@@ -165,11 +172,11 @@ class ConveyorSortTask(Task):
         """The box at its estimated pose and linear velocity, the belt at its configured speed
         (a setting of the scene, like the bins), and the mass class from the arm's sag while the
         box is seen lifted (:data:`HEAVY_SAG_M`; light before it is lifted)."""
-        s = seen.task_state
+        s, slot = seen.task_state, self.state_slices
         data.qpos[self.obj_qpos] = pose(s)
-        data.qvel[self.obj_qvel] = s[7:10]
+        data.qvel[self.obj_qvel] = s[slot["box_velocity"]]
         data.qvel[self.belt_dof] = -self.conveyor_speed
-        lifted = float(s[2]) > OBJECT_REST_Z + LIFT_HEIGHT
+        lifted = float(s[slot["box_position"]][2]) > OBJECT_REST_Z + LIFT_HEIGHT
         heavy = lifted and float(seen.mismatch()[2]) > HEAVY_SAG_M
         record.heavy, record.object_mass = heavy, self.object_masses[int(heavy)]
 

@@ -82,7 +82,14 @@ class MicrowaveTask(Task):
     kind: ClassVar[str] = "microwave"
     xml_file: ClassVar[str] = "tasks/microwave.xml"
     arm_prefixes: ClassVar[tuple[str, ...]] = ("left/", "right/")
-    task_state_dim: ClassVar[int] = 15
+    task_state_layout: ClassVar[tuple[tuple[str, int], ...]] = (
+        ("object_position", 3),
+        ("object_quaternion", 4),
+        ("button_depth", 1),
+        ("door_angle", 1),
+        ("left_tcp", 3),
+        ("right_tcp", 3),
+    )
     #: The scene's head camera (fixed to the world between the two arms, so one calibration for
     #: the whole scene, not one per arm's base) sees the object's pose and the door; the door's
     #: angle is read against the oven in the same image (a joint angle: the rotation error turns
@@ -155,13 +162,13 @@ class MicrowaveTask(Task):
         0), and the latch as its mechanism implies from them: holding while the door is shut
         and the button short of its trigger depth (a door pushed shut after the button came
         back out has latched again)."""
-        s = seen.task_state
+        s, slot = seen.task_state, self.state_slices
+        button, door = float(s[slot["button_depth"]][0]), float(s[slot["door_angle"]][0])
         data.qpos[self.object_qpos] = pose(s)
         data.qvel[self.object_qvel] = 0.0
-        data.qpos[self.button_qpos], data.qpos[self.door_qpos] = s[7], s[8]
+        data.qpos[self.button_qpos], data.qpos[self.door_qpos] = button, door
         data.qvel[self.button_dof] = data.qvel[self.door_dof] = 0.0
-        shut = float(s[8]) < DOOR_LATCH_RAD
-        data.eq_active[self.latch] = int(shut and float(s[7]) < BUTTON_TRIGGER_M)
+        data.eq_active[self.latch] = int(door < DOOR_LATCH_RAD and button < BUTTON_TRIGGER_M)
 
     # ------------------------------------------------------------------ accessors
     def door_angle(self, data: Any) -> float:

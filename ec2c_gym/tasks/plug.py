@@ -98,7 +98,13 @@ class PlugTask(Task):
 
     kind: ClassVar[str] = "plug"
     xml_file: ClassVar[str] = "tasks/plug_clear.xml"
-    task_state_dim: ClassVar[int] = 14
+    task_state_layout: ClassVar[tuple[tuple[str, int], ...]] = (
+        ("plug_position", 3),
+        ("plug_quaternion", 4),
+        ("hole_centre", 3),
+        ("socket_yaw", 1),
+        ("tcp", 3),
+    )
     #: The wrist camera looks down at the plug, its prongs and the socket's holes together from a
     #: few centimetres: plug position and quaternion, hole centre (PlugBlind's occlusion error
     #: added before the camera's), socket yaw (an angle about the world z, from the hole marker);
@@ -221,10 +227,10 @@ class PlugTask(Task):
         as the blind error (its world's own view then shows what the observation shows; in the
         margin the difference is the jitter's); with nothing kept, under the current estimate
         with no error."""
-        s = seen.task_state
+        s, slot = seen.task_state, self.state_slices
         data.qpos[self.plug_qpos] = pose(s)
         data.qvel[self.plug_qvel] = 0.0
-        yaw, centre = float(s[10]), s[7:10]
+        yaw, centre = float(s[slot["socket_yaw"]][0]), s[slot["hole_centre"]]
         error = np.zeros(3)
         if self.blind:
             height = self.prong_tips_at(pose(s))[:, 2].min() - centre[2]

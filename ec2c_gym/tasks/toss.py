@@ -62,7 +62,13 @@ class TossTask(Task):
 
     kind: ClassVar[str] = "toss"
     xml_file: ClassVar[str] = "tasks/toss.xml"
-    task_state_dim: ClassVar[int] = 16
+    task_state_layout: ClassVar[tuple[tuple[str, int], ...]] = (
+        ("cube_position", 3),
+        ("cube_quaternion", 4),
+        ("cube_velocity", 3),
+        ("bin_centre", 3),
+        ("tcp", 3),
+    )
     #: The head camera sees the cube (pose and the velocity of its track) and the bin, whose
     #: place changes every episode (its floor's centre: a point); then the gripper (its TCP).
     state_kinds: ClassVar[str] = "head:pppqqqqvvvppphhh"
@@ -127,11 +133,12 @@ class TossTask(Task):
     def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
         """The cube at its estimated pose and linear velocity (its spin is not estimated: 0),
         the bin at its estimated centre."""
-        s = seen.task_state
+        s, slot = seen.task_state, self.state_slices
         data.qpos[self.cube_qpos] = pose(s)
-        data.qvel[self.cube_qvel] = (*s[7:10], 0.0, 0.0, 0.0)
-        data.mocap_pos[self.bin_mocap, :2] = s[10:12]
-        record.bin_xy = s[10:12]
+        data.qvel[self.cube_qvel] = (*s[slot["cube_velocity"]], 0.0, 0.0, 0.0)
+        bin_xy = s[slot["bin_centre"]][:2]
+        data.mocap_pos[self.bin_mocap, :2] = bin_xy
+        record.bin_xy = bin_xy
 
     # ------------------------------------------------------------------ accessors
     def cube_position(self, data: Any) -> np.ndarray:

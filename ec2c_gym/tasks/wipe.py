@@ -101,7 +101,13 @@ class WipeTask(Task):
 
     kind: ClassVar[str] = "wipe"
     xml_file: ClassVar[str] = "tasks/wipe.xml"
-    task_state_dim: ClassVar[int] = 13
+    task_state_layout: ClassVar[tuple[tuple[str, int], ...]] = (
+        ("body_position", 3),
+        ("body_quaternion", 4),
+        ("ink_centroid", 2),
+        ("ink_remaining", 1),
+        ("tcp", 3),
+    )
     #: The head camera sees the body's pose and the ink on its top (the remaining ink's centroid,
     #: x and y of a point at the top's height); the fraction remaining is a count of cells: exact.
     #: Then the gripper as the head camera sees it (its TCP).
@@ -225,23 +231,23 @@ class WipeTask(Task):
         the pad pressing (:data:`FELT_CONTACT_N`) adds a sample of the pad's drop to
         ``seen.kept["pad_drop"]`` (:data:`CONTACT_GAP_M` less the TCP's height above the
         believed top; :meth:`believed_hidden`)."""
-        s = seen.task_state
+        s, slot = seen.task_state, self.state_slices
         # The body stands on the table: an observer keeps its estimated place and yaw, not the
         # camera's tilt and height (a 2-degree tilt error moves the top's far edge by 6 mm).
         body = pose(s)
         yaw = 2.0 * math.atan2(body[6], body[3])
         body[2:] = (0.0, math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
         data.qpos[self.mw_qpos] = body
-        dx, dy = s[7] - body[0], s[8] - body[1]
+        dx, dy = s[slot["ink_centroid"]] - body[:2]
         u = math.cos(yaw) * dx + math.sin(yaw) * dy
         v = -math.sin(yaw) * dx + math.cos(yaw) * dy
         n = len(self.ink)
-        left = round(float(s[9]) * n)
+        left = round(float(s[slot["ink_remaining"]][0]) * n)
         nearest = np.argsort((self.cell_x - u) ** 2 + (self.cell_y - v) ** 2)[:left]
         cells = np.zeros(n, dtype=bool)
         cells[nearest] = True
         record.marks, record.remaining, record.n_marks, record.n_left = cells, cells, n, left
-        record.start = seen.first_state[:2]
+        record.start = seen.first_state[slot["body_position"]][:2]
         force = felt_force(seen, PAD_FORCE_LAW)  # what the pad sensor would read
         data.sensordata[self.pad_adr + 1 : self.pad_adr + 4] = (0.0, 0.0, -force)
         if force >= FELT_CONTACT_N:
