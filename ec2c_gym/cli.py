@@ -6,124 +6,198 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
 import gymnasium as gym
 
+from ec2c_gym.chunking.report import EVAL_SEED_START
 from ec2c_gym.chunking.runner import MODES
 from ec2c_gym.cluster import LOCAL
 from ec2c_gym.datasets.record import RecordError, record
 from ec2c_gym.datasets.record_live import record_teleop, teleop_episodes
 from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS
 from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.robot.config import check_int
 from ec2c_gym.studies.ceilings import CeilingsError, ceilings
 from ec2c_gym.studies.reproduce import STUDIES, ReproduceError, reproduce
 from ec2c_gym.studies.sweeps import SWEEPS
 from ec2c_gym.studies.tables import TABLES
+from ec2c_gym.tasks.base import check_range
 from ec2c_gym.teleop.demo import run_demo
 from ec2c_gym.teleop.devices import DEVICES, make_device
-from ec2c_gym.teleop.live import LiveOperator
+from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator, check_rate
+
+#: The chunk policies ``train`` and ``reproduce`` build.
+POLICIES = ("mlp", "act", "diffusion", "flow")
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
-        # One line and exit code 2, as every bad-input path of the project does.
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        # One line and exit code 2, as every bad-input path of the project does, even where a
+        # library's message holds several (pynput's without a display).
+        line = " ".join(part.strip() for part in message.splitlines() if part.strip())
+        sys.stderr.write(f"{self.prog}: error: {line}\n")
         raise SystemExit(2)
 
 
-def _int_at_least(minimum: int, what: str):
-    """An argparse type: an integer >= ``minimum``, named ``what`` in the error."""
+def _int_in(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer in [low, high], by ``check_int``'s rule and in its words."""
 
     def parse(text: str) -> int:
         try:
-            value = int(text)
+            value: object = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
-        return value
+            value = text  # check_int refuses it in the same words as a number out of range
+        return check_int("value", value, low, high, error=argparse.ArgumentTypeError)
 
     return parse
 
 
-_positive_int = _int_at_least(1, "a positive integer")
-_non_negative_int = _int_at_least(0, "an integer >= 0")
+def _number(check: Callable[[str, float], float]) -> Callable[[str], float]:
+    """An argparse type: a number that ``check(name, value)``, a project validator, accepts."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"value must be a number, got {text!r}") from None
+        try:
+            return check("value", value)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return parse
+
+
+_positive_int = _int_in(1)
+_non_negative_int = _int_in(0)
+#: Every seed flag's type (numpy's seeding refuses negative seeds).
+_seed = _non_negative_int
+_seconds = _number(lambda name, value: check_range(name, value, 0.0, math.inf, "s"))
+_speed = _number(lambda name, value: check_rate(name, value, MAX_SPEED_M_S, "m/s"))
+_turn = _number(lambda name, value: check_rate(name, value, MAX_TURN_RAD_S, "rad/s"))
+
+
+def build_parser() -> _Parser:
+    """The ``ec2c-gym`` parser, one subparser a command."""
+    parser = _Parser(prog="ec2c-gym", description=__doc__)
+    sub = parser.add_subparsers(
+        dest="command", required=True, parser_class=_Parser, help="the command to run"
+    )
+    commands = (_add_demo, _add_record, _add_train, _add_eval, _add_rl, _add_reproduce, _add_teleop)
+    for add in commands:
+        add(sub)
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = _Parser(prog="ec2c-gym", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    run = {
+        "demo": _demo,
+        "record": _record,
+        "train": _train,
+        "eval": _eval,
+        "rl": _rl,
+        "reproduce": _reproduce,
+        "teleop": _teleop,
+    }[args.command]
+    return run(parser, args)
+
+
+def _env_arg(parser: Any, note: str = "", **kwargs: Any) -> None:
+    parser.add_argument("--env", help=f"task id, one of {', '.join(REGISTRY)}{note}", **kwargs)
+
+
+def _add_demo(sub: Any) -> None:
     demo = sub.add_parser("demo", help="roll out every env with its scripted operator")
-    demo.add_argument("--episodes", type=_positive_int, default=5, help="episodes per env")
-    demo.add_argument("--out", type=Path, default=Path("demo_out"), help="output folder")
+    demo.add_argument(
+        "--episodes", type=_positive_int, default=5, help="episodes per env (default: %(default)s)"
+    )
+    demo.add_argument(
+        "--out", type=Path, default=Path("demo_out"), help="output folder (default: %(default)s)"
+    )
     demo.add_argument("--no-video", action="store_true", help="skip the GIFs (no rendering)")
     demo.add_argument(
         "--camera", default=None, help="the videos' camera (default: each task's overview)"
     )
+
+
+def _demo(parser: _Parser, args: argparse.Namespace) -> int:
+    try:
+        run_demo(args.out, episodes=args.episodes, video=not args.no_video, camera=args.camera)
+    except ValueError as exc:  # a camera some task lacks
+        parser.error(str(exc))
+    return 0
+
+
+def _add_record(sub: Any) -> None:
     rec = sub.add_parser(
         "record",
-        help="record teleoperation demos into a LeRobot dataset (needs ec2c-gym[lerobot])",
+        help="record the task's scripted operator (under the human model) into a LeRobot "
+        "dataset (needs ec2c-gym[lerobot])",
     )
-    rec.add_argument("--env", required=True, help=f"task id, one of {', '.join(REGISTRY)}")
-    rec.add_argument("--episodes", type=_positive_int, required=True, help="episodes to keep")
+    _env_arg(rec, required=True)
+    rec.add_argument(
+        "--episodes",
+        type=_positive_int,
+        required=True,
+        help="successful episodes to keep (every one tried with --keep-failures)",
+    )
     rec.add_argument("--out", type=Path, required=True, help="dataset folder (must not exist)")
-    rec.add_argument("--workers", type=_positive_int, default=1, help="simulation processes")
+    rec.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=1,
+        help="simulation processes (default: %(default)s)",
+    )
     rec.add_argument(
         "--num-envs",
         type=_positive_int,
         default=1,
-        help="episodes simulated at once on the vector env, in this process (no cameras)",
+        help="episodes simulated at once on the vector env, in this process (no cameras; "
+        "default: %(default)s)",
     )
     rec.add_argument("--keep-failures", action="store_true", help="keep failed episodes too")
     rec.add_argument(
         "--cameras", default="", help="comma-separated cameras to record as video (wrist,head)"
     )
     rec.add_argument(
-        "--image-size", type=_positive_int, nargs=2, default=(96, 96), metavar=("H", "W")
+        "--image-size",
+        type=_positive_int,
+        nargs=2,
+        default=(96, 96),
+        metavar=("H", "W"),
+        help="camera image height and width, pixels (default: %(default)s)",
     )
     rec.add_argument(
         "--camera-fps",
         type=_positive_int,
         default=20,
-        help="camera frames per second, a divisor of 60 (default 20: the model rate)",
+        help="camera frames per second, a divisor of 60 (default %(default)s: the model rate)",
     )
-    rec.add_argument("--seed", type=_non_negative_int, default=0, help="first episode seed")
+    rec.add_argument(
+        "--seed",
+        type=_seed,
+        default=0,
+        help="the first episode's seed, counting up (default: %(default)s)",
+    )
     rec.add_argument(
         "--no-human-model", action="store_true", help="bare scripted operator (no human model)"
     )
     rec.add_argument("--resume", action="store_true", help="continue an interrupted recording")
-    rec.add_argument("--part-size", type=_positive_int, default=25, help="episodes per checkpoint")
+    rec.add_argument(
+        "--part-size",
+        type=_positive_int,
+        default=25,
+        help="episodes per checkpoint (default: %(default)s)",
+    )
     _add_ray(rec)
-    _add_train(sub)
-    _add_eval(sub)
-    _add_rl(sub)
-    _add_reproduce(sub)
-    _add_teleop(sub)
-    args = parser.parse_args(argv)
-    if args.command == "reproduce":
-        return _reproduce(parser, args)
-    if args.command == "train":
-        return _train(parser, args)
-    if args.command == "rl":
-        return _rl(parser, args)
-    if args.command == "eval":
-        return _eval(parser, args)
-    if args.command == "demo":
-        try:
-            run_demo(args.out, episodes=args.episodes, video=not args.no_video, camera=args.camera)
-        except ValueError as exc:  # a camera some task lacks
-            parser.error(str(exc))
-    elif args.command == "record":
-        return _record(parser, args)
-    elif args.command == "teleop":
-        return _teleop(parser, args)
-    return 0
 
 
 def _add_ray(parser: Any) -> None:
-
     parser.add_argument(
         "--ray",
         nargs="?",
@@ -141,7 +215,6 @@ def _interrupted(out: Path) -> int:
 
 
 def _record(parser: _Parser, args: argparse.Namespace) -> int:
-
     cameras = tuple(c.strip() for c in args.cameras.split(",") if c.strip())
     try:
         summary = record(
@@ -176,81 +249,134 @@ def _record(parser: _Parser, args: argparse.Namespace) -> int:
 
 
 def _add_obs(parser: argparse.ArgumentParser, help: str) -> None:
-    parser.add_argument("--obs", default="state", choices=OBS_INPUTS, help=help)
+    parser.add_argument(
+        "--obs", default="state", choices=OBS_INPUTS, help=f"{help} (default: %(default)s)"
+    )
 
 
 def _add_train(sub: Any) -> None:
-
     tr = sub.add_parser(
         "train", help="train a chunk policy on a recording (needs ec2c-gym[lerobot])"
     )
     tr.add_argument("--dataset", type=Path, required=True, help="a recorded dataset folder")
     tr.add_argument("--io", required=True, choices=IO_NAMES, help="the policy's I/O")
-    tr.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion", "flow"))
-    tr.add_argument("--obs-history", type=_positive_int, default=1, help="T_obs, 20 Hz steps")
+    tr.add_argument(
+        "--policy", default="mlp", choices=POLICIES, help="policy family (default: %(default)s)"
+    )
+    tr.add_argument(
+        "--obs-history",
+        type=_positive_int,
+        default=1,
+        help="T_obs, in 20 Hz model steps (default: %(default)s)",
+    )
     tr.add_argument("--inpaint", action="store_true", help="train with the committed prefix")
     tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
     tr.add_argument(
         "--shared-pose-stats",
         action=argparse.BooleanOptionalAction,
         default=True,
-        help="EC2C: E and C normalised by their pooled statistics, or each by its own",
+        help="EC2C: E and C normalised by their pooled statistics, or each by its own "
+        "(default: pooled)",
     )
     _add_obs(tr, "beside the state: the task state, or the recording's cameras")
     tr.add_argument(
-        "--vision-backbone", default="conv", choices=("conv", "resnet18"), help="camera encoder"
+        "--vision-backbone",
+        default="conv",
+        choices=("conv", "resnet18"),
+        help="camera encoder (default: %(default)s)",
     )
-    tr.add_argument("--steps", type=_positive_int, default=None, help="training steps")
-    tr.add_argument("--batch", type=_positive_int, default=64, help="batch size")
-    tr.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
-    tr.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
     tr.add_argument(
-        "--eval-every", type=_positive_int, help="validation period (default: 250; flow: 1000)"
+        "--steps", type=_positive_int, default=None, help="training steps (default: per policy)"
+    )
+    tr.add_argument(
+        "--batch", type=_positive_int, default=64, help="batch size (default: %(default)s)"
+    )
+    tr.add_argument("--seed", type=_seed, default=0, help="training seed (default: %(default)s)")
+    tr.add_argument(
+        "--threads", type=_positive_int, default=1, help="torch threads (default: %(default)s)"
+    )
+    tr.add_argument(
+        "--eval-every",
+        type=_positive_int,
+        help="validation period, training steps (default: 250; flow: 1000)",
     )
     tr.add_argument("--resume", action="store_true", help="continue the run in --out")
     tr.add_argument("--out", type=Path, required=True, help="output folder")
 
 
 def _add_eval(sub: Any) -> None:
-
     ev = sub.add_parser("eval", help="evaluate a trained policy on held-out seeds")
     ev.add_argument("--policy", type=Path, required=True, help="a checkpoint folder")
-    ev.add_argument("--env", default=None, help="env id (default: the training env)")
-    ev.add_argument("--episodes", type=_positive_int, default=50, help="episodes")
-    ev.add_argument("--mode", default="sync", choices=MODES, help="chunk executor mode")
-    ev.add_argument("--latency", type=_seconds, default=0.1, help="inference latency (s)")
-    ev.add_argument("--seed-start", type=_non_negative_int, default=None, help="first seed")
+    _env_arg(ev, " (default: the policy's training env)", default=None)
+    ev.add_argument(
+        "--episodes", type=_positive_int, default=50, help="episodes (default: %(default)s)"
+    )
+    ev.add_argument(
+        "--mode", default="sync", choices=MODES, help="chunk executor mode (default: %(default)s)"
+    )
+    ev.add_argument(
+        "--latency",
+        type=_seconds,
+        default=0.1,
+        help="simulated inference latency, seconds >= 0 (default: %(default)s)",
+    )
+    ev.add_argument(
+        "--seed-start",
+        type=_seed,
+        default=EVAL_SEED_START,
+        help="the first held-out seed, counting up (default: %(default)s)",
+    )
     ev.add_argument("--start-stage", default=None, help="start where the operator begins it")
-    ev.add_argument("--video", type=_non_negative_int, default=0, help="GIFs of the first N")
-    ev.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
+    ev.add_argument(
+        "--video",
+        type=_non_negative_int,
+        default=0,
+        help="GIFs of the first N (default: %(default)s)",
+    )
+    ev.add_argument(
+        "--threads", type=_positive_int, default=1, help="torch threads (default: %(default)s)"
+    )
     ev.add_argument("--out", type=Path, default=None, help="folder for eval.json / eval.md")
     _add_ray(ev)
 
 
 def _add_rl(sub: Any) -> None:
     rl = sub.add_parser("rl", help="train PPO or SAC on the vector env (needs ec2c-gym[rl])")
-    rl.add_argument("--env", required=True, help=f"task id, one of {', '.join(REGISTRY)}")
-    rl.add_argument("--algo", required=True, choices=("ppo", "sac"))
-    rl.add_argument("--steps", type=_positive_int, default=200_000, help="environment steps")
-    rl.add_argument("--n-envs", type=_positive_int, default=16, help="parallel environments")
-    rl.add_argument("--seed", type=_non_negative_int, default=0, help="training seed")
-    rl.add_argument("--eval-every", type=_positive_int, default=20_000, help="steps")
-    rl.add_argument("--eval-episodes", type=_positive_int, default=20, help="held-out episodes")
-    rl.add_argument("--checkpoint-every", type=_positive_int, default=20_000, help="steps")
-    rl.add_argument("--max-episode-steps", type=_positive_int, default=None, help="time limit")
+    _env_arg(rl, required=True)
+    rl.add_argument("--algo", required=True, choices=("ppo", "sac"), help="the RL algorithm")
+    steps = {
+        "--steps": (200_000, "environment steps in all"),
+        "--eval-every": (20_000, "environment steps between held-out evaluations"),
+        "--checkpoint-every": (20_000, "environment steps between checkpoints"),
+        "--n-envs": (16, "parallel environments"),
+        "--eval-episodes": (20, "held-out episodes an evaluation"),
+    }
+    for flag, (default, what) in steps.items():
+        rl.add_argument(
+            flag, type=_positive_int, default=default, help=f"{what} (default: %(default)s)"
+        )
+    rl.add_argument("--seed", type=_seed, default=0, help="training seed (default: %(default)s)")
+    rl.add_argument(
+        "--max-episode-steps",
+        type=_positive_int,
+        default=None,
+        help="time limit, 60 Hz control ticks (default: the task's)",
+    )
     rl.add_argument(
         "--reward-weights", type=_weights, default=None, help="override weights: reach=2,grasp=1"
     )
     rl.add_argument("--sparse-reward", action="store_true", help="reward success only")
     rl.add_argument(
-        "--demos", type=_non_negative_int, default=0, help="SAC: operator episodes in the buffer"
+        "--demos",
+        type=_non_negative_int,
+        default=0,
+        help="SAC: operator episodes in the buffer (default: %(default)s)",
     )
     rl.add_argument("--resume", action="store_true", help="continue the run in --out")
     rl.add_argument("--out", type=Path, required=True, help="output folder")
 
 
 def _add_reproduce(sub: Any) -> None:
-
     rp = sub.add_parser(
         "reproduce", help="record, train and evaluate one of the paper's tables (ec2c-gym[lerobot])"
     )
@@ -260,16 +386,31 @@ def _add_reproduce(sub: Any) -> None:
         help="a paper table's label or a sweep; all: the paper's tables; sweeps: every sweep; "
         "ceilings: the scripted operators from the true state and from the observation",
     )
-    rp.add_argument("--out", type=Path, default=Path("reproduce_out"), help="cache and results")
-    rp.add_argument("--seeds", type=_positive_int, default=1, help="training seeds per cell")
-    rp.add_argument("--policy", default="mlp", choices=("mlp", "act", "diffusion", "flow"))
+    rp.add_argument(
+        "--out",
+        type=Path,
+        default=Path("reproduce_out"),
+        help="cache and results (default: %(default)s)",
+    )
+    rp.add_argument(
+        "--seeds",
+        type=_positive_int,
+        default=1,
+        help="training seeds per cell (default: %(default)s)",
+    )
+    rp.add_argument(
+        "--policy", default="mlp", choices=POLICIES, help="policy family (default: %(default)s)"
+    )
     rp.add_argument("--quick", action="store_true", help="tiny data, steps and episodes")
     _add_obs(rp, "policies read the task state, or the cameras (recorded with them)")
     rp.add_argument(
-        "--episodes", type=_positive_int, default=None, help="ceilings: episodes a cell (50)"
+        "--episodes",
+        type=_positive_int,
+        default=None,
+        help="ceilings: episodes a cell (default: 50)",
     )
     rp.add_argument(
-        "--jobs", type=_positive_int, default=None, help="ceilings: processes at once (1)"
+        "--jobs", type=_positive_int, default=None, help="ceilings: processes at once (default: 1)"
     )
     _add_ray(rp)
 
@@ -329,16 +470,6 @@ def _weights(text: str) -> dict[str, float]:
     return weights
 
 
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"expected finite seconds >= 0, got {text!r}")
-    return value
-
-
 def _train(parser: _Parser, args: argparse.Namespace) -> int:
     from ec2c_gym.policies.train import TrainError, train
 
@@ -377,7 +508,7 @@ def _train(parser: _Parser, args: argparse.Namespace) -> int:
 def _eval(parser: _Parser, args: argparse.Namespace) -> int:
     import torch
 
-    from ec2c_gym.policies.evaluate import EVAL_SEED_START, EvalError, evaluate
+    from ec2c_gym.policies.evaluate import EvalError, evaluate
 
     # One thread per process is fastest on a small machine (two evaluations side by side).
     torch.set_num_threads(args.threads)
@@ -388,7 +519,7 @@ def _eval(parser: _Parser, args: argparse.Namespace) -> int:
             episodes=args.episodes,
             mode=args.mode,
             latency=args.latency,
-            seed_start=EVAL_SEED_START if args.seed_start is None else args.seed_start,
+            seed_start=args.seed_start,
             start_stage=args.start_stage,
             video=args.video,
             out=args.out,
@@ -441,15 +572,30 @@ def _rl(parser: _Parser, args: argparse.Namespace) -> int:
 
 
 def _add_teleop(sub: Any) -> None:
-
     tp = sub.add_parser("teleop", help="drive an env live from a device in MuJoCo's viewer")
-    tp.add_argument("--env", required=True, help=f"task id, one of {', '.join(REGISTRY)}")
+    _env_arg(tp, required=True)
     tp.add_argument("--device", required=True, help=f"one of {', '.join(DEVICES)}")
     tp.add_argument("--out", type=Path, default=None, help="record the saved episodes here")
-    tp.add_argument("--episodes", type=_positive_int, default=10, help="episodes to save")
-    tp.add_argument("--speed", type=float, default=0.15, help="m/s at a full deflection")
-    tp.add_argument("--turn", type=float, default=1.0, help="rad/s at a full deflection")
-    tp.add_argument("--seed", type=int, default=0, help="the first episode's seed")
+    tp.add_argument(
+        "--episodes", type=_positive_int, default=10, help="episodes to save (default: %(default)s)"
+    )
+    tp.add_argument(
+        "--speed",
+        type=_speed,
+        default=0.15,
+        help=f"the command's speed at a full deflection, m/s in (0, {MAX_SPEED_M_S:g}] "
+        "(default: %(default)s)",
+    )
+    tp.add_argument(
+        "--turn",
+        type=_turn,
+        default=1.0,
+        help=f"the command's turn rate at a full deflection, rad/s in (0, {MAX_TURN_RAD_S:g}] "
+        "(default: %(default)s)",
+    )
+    tp.add_argument(
+        "--seed", type=_seed, default=0, help="the first episode's seed (default: %(default)s)"
+    )
     tp.add_argument("--no-viewer", action="store_true", help="headless, as fast as it runs")
     tp.add_argument("--resume", action="store_true", help="continue the recording in --out")
     tp.add_argument(

@@ -1,11 +1,18 @@
-"""The console script: the demo runs and writes its outputs; bad arguments exit 2, one line."""
+"""The console script: the demo runs and writes its outputs; every flag has help; bad arguments
+exit 2, one line."""
 
 from __future__ import annotations
 
+import argparse
 import subprocess
 import sys
 
 import pytest
+
+from ec2c_gym.cli import build_parser, main
+from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.teleop.devices import ScriptedDevice
+from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
@@ -65,3 +72,103 @@ def test_demo_names_a_camera_some_task_lacks_in_one_line(tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "no camera named 'nope'" in lines[0]
+
+
+def _parsers(parser: argparse.ArgumentParser):
+    """``parser`` and every subparser below it."""
+    yield parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                yield from _parsers(sub)
+
+
+def test_every_action_of_every_command_has_help():
+    missing = []
+    for parser in _parsers(build_parser()):
+        parser.format_help()  # a stray % in a help text raises here
+        for action in parser._actions:
+            pseudo = getattr(action, "_choices_actions", [])  # the commands' own lines
+            for a in [action, *pseudo]:
+                if not isinstance(a, argparse._HelpAction) and a.help in (
+                    None,
+                    "",
+                    argparse.SUPPRESS,
+                ):
+                    missing.append(f"{parser.prog} {'/'.join(a.option_strings) or a.dest}")
+    assert not missing, f"actions without help: {missing}"
+
+
+#: Every seed flag of the command line, by command (reproduce's --seeds counts, it seeds nothing).
+SEED_FLAGS = [
+    ("record", "--seed"),
+    ("train", "--seed"),
+    ("eval", "--seed-start"),
+    ("rl", "--seed"),
+    ("teleop", "--seed"),
+]
+
+
+def test_seed_flags_lists_every_seed_flag_of_the_parser():
+    found = {
+        (parser.prog.split()[-1], flag)
+        for parser in _parsers(build_parser())
+        for action in parser._actions
+        for flag in action.option_strings
+        if flag == "--seed" or flag.startswith("--seed-")
+    }
+    assert found == set(SEED_FLAGS)
+
+
+def _refusal(capsys, *argv: str) -> str:
+    """The one stderr line of a command line the parser refuses with exit code 2."""
+    with pytest.raises(SystemExit) as exit_:
+        main(list(argv))
+    assert exit_.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+@pytest.mark.parametrize(("command", "flag"), SEED_FLAGS)
+@pytest.mark.parametrize("value", ["-1", "1.5"])
+def test_a_seed_that_is_not_a_non_negative_integer_exits_2_naming_the_flag(
+    capsys, command, flag, value
+):
+    line = _refusal(capsys, command, flag, value)
+    assert f"argument {flag}:" in line and "non-negative integer" in line and value in line
+
+
+TELEOP = ("teleop", "--env", next(iter(REGISTRY)), "--device", "keyboard")
+RATES = [("--speed", "speed", MAX_SPEED_M_S), ("--turn", "turn", MAX_TURN_RAD_S)]
+
+
+@pytest.mark.parametrize(("flag", "name", "top"), RATES)
+@pytest.mark.parametrize("value", ["0", "-0.1", "over", "nan", "inf", "fast"])
+def test_teleop_refuses_a_speed_out_of_range_in_one_line_naming_the_flag(
+    capsys, flag, name, top, value
+):
+    text = str(2 * top) if value == "over" else value
+    line = _refusal(capsys, *TELEOP, flag, text)
+    assert line.startswith("ec2c-gym teleop: error:") and f"argument {flag}:" in line
+
+
+@pytest.mark.parametrize(("flag", "name", "top"), RATES)
+@pytest.mark.parametrize("fraction", [0.01, 0.5, 1.0, 1.01])
+def test_teleop_takes_the_speeds_the_live_operator_takes(flag, name, top, fraction):
+    value = top * fraction
+    try:
+        LiveOperator(ScriptedDevice([{"t": 0}]), **{name: value})
+    except ValueError:
+        with pytest.raises(SystemExit):
+            build_parser().parse_args([*TELEOP, flag, str(value)])
+        assert fraction > 1
+    else:
+        assert getattr(build_parser().parse_args([*TELEOP, flag, str(value)]), name) == value
+
+
+def test_a_message_of_several_lines_is_refused_in_one(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        build_parser().error("no display:\n  * set DISPLAY\n")
+    assert exit_.value.code == 2
+    assert capsys.readouterr().err == "ec2c-gym: error: no display: * set DISPLAY\n"

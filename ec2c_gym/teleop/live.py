@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.robot.commands import RelativeMapping
+from ec2c_gym.robot.config import check_number
 from ec2c_gym.robot.constants import GRIPPER_MAX_WIDTH_M, WRENCH_DIM
 from ec2c_gym.teleop.base import ScriptedOperator
 from ec2c_gym.teleop.devices import Device
@@ -35,6 +36,17 @@ MAX_FRAME_GAP_S = 1.0 / 30.0
 ENDING = ("save", "discard", "reset", "quit")
 #: The overlay's key help.
 KEYS = "device: move C | save, discard, reset, quit | switch arm"
+#: The fastest a full deflection may move the command (m/s) and turn it (rad/s).
+MAX_SPEED_M_S = 0.6
+MAX_TURN_RAD_S = 3.0
+
+
+def check_rate(name: str, value: float, top: float, unit: str) -> float:
+    """``value`` as a float in (0, ``top``] ``unit``, or TypeError/ValueError naming ``name``."""
+    rate = check_number(name, value)
+    if not 0.0 < rate <= top:
+        raise ValueError(f"{name} must be in (0, {top:g}] {unit}, got {value}")
+    return rate
 
 
 class LiveOperator(ScriptedOperator):
@@ -43,9 +55,9 @@ class LiveOperator(ScriptedOperator):
     def __init__(
         self, device: Device, speed: float = 0.15, turn: float = 1.0, wait_for_start: bool = False
     ) -> None:
-        if not 0.0 < speed <= 0.6 or not 0.0 < turn <= 3.0:
-            raise ValueError("speed must be in (0, 0.6] m/s and turn in (0, 3] rad/s")
-        self.device, self.speed, self.turn = device, float(speed), float(turn)
+        self.speed = check_rate("speed", speed, MAX_SPEED_M_S, "m/s")
+        self.turn = check_rate("turn", turn, MAX_TURN_RAD_S, "rad/s")
+        self.device = device
         self.wait_for_start = wait_for_start
         #: Called while the operator waits for the start (the viewer draws; default: a tick's
         #: sleep).
