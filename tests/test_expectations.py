@@ -16,19 +16,24 @@ from ec2c_gym.studies.reproduce import STUDIES, _markdown
 from ec2c_gym.studies.tables import TABLES, Budget, Table
 
 PACKAGE = Path(__file__).parents[1] / "ec2c_gym"
-#: The camera variant of Table 5 keeps its own file.
-IMAGES = "payload_generalization_images"
-KEYS = (*STUDIES, "ceilings", IMAGES)
+#: A table's variants that keep their own file: Table 5 from cameras, the dynamic tasks with
+#: the flow backbone (key: the table and the budget that builds it).
+VARIANTS = {
+    "payload_generalization_images": ("payload_generalization", Budget(quick=True, obs="images")),
+    "dynamic_tasks_flow": ("dynamic_tasks", Budget(quick=True, backbone="flow")),
+}
+KEYS = (*STUDIES, "ceilings", *VARIANTS)
 #: The paper's tables and the ceilings are run again on every id bump: their newest entry
 #: predicts the registered ids. A sweep's newest entry may predict older ids of its tasks.
-CURRENT = (*TABLES, IMAGES, "ceilings")
+CURRENT = (*TABLES, *VARIANTS, "ceilings")
 #: The longest string a module may hold outside a docstring.
 LONGEST = 1200
 
 
 def _table(key: str) -> Table:
-    if key == IMAGES:
-        return TABLES["payload_generalization"](Budget(quick=True, obs="images"))
+    if key in VARIANTS:
+        name, budget = VARIANTS[key]
+        return TABLES[name](budget)
     return STUDIES[key](Budget(quick=True))
 
 
@@ -67,7 +72,7 @@ def test_the_tables_and_ceilings_newest_entry_predicts_the_registered_ids(key):
     assert set(latest(key).ids) <= set(REGISTRY)
 
 
-@pytest.mark.parametrize("key", [*STUDIES, IMAGES])
+@pytest.mark.parametrize("key", [*STUDIES, *VARIANTS])
 def test_a_generated_table_prints_its_newest_entry(key):
     table = _table(key)
     texts = [["1/2 [0.09, 0.91]"] * len(row.cells) for row in table.rows]

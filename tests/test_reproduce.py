@@ -309,35 +309,38 @@ def test_merged_recordings_hold_both_in_order(tmp_path):
         merge_recordings([a], tmp_path / "e")
 
 
-def test_the_results_page_is_regenerated_below_its_marker(quick_sweeps, tmp_path):
+def test_the_results_page_rewrites_its_marked_blocks_from_the_records(quick_sweeps, tmp_path):
     from ec2c_gym.studies import STUDIES
 
     page = tmp_path / "docs" / "results.md"
     page.parent.mkdir()
-    page.write_text("# Results\n\nThe discussion, kept.\n")
-    # The ceilings, where run, lead the generated part (a stand-in table: the study is tested
-    # in tests/test_ceilings.py).
-    stand_in = [quick_sweeps / "ceilings.md", quick_sweeps / "ceilings.json"]
-    stand_in[0].write_text("## ceilings: stand-in\n")
-    stand_in[1].write_text("{}")
-    script = [sys.executable, "scripts/results_page.py", "--out", str(quick_sweeps)]
-    try:
-        for _ in range(2):  # a second run replaces the generated part, it does not append
-            proc = subprocess.run(
-                [*script, "--page", str(page)], capture_output=True, text=True, cwd=_ROOT
-            )
-            assert proc.returncode == 0, proc.stderr[-2000:]
-    finally:
-        for path in stand_in:  # the shared output folder stays as the other tests expect
-            path.unlink()
-    text = page.read_text()
-    assert text.startswith("# Results\n\nThe discussion, kept.\n")
-    assert text.count("Everything below is generated") == 1
+    blocks = "".join(
+        f"Before {n}.\n<!-- table: {n} -->\nstale\n<!-- end table -->\n" for n in STUDIES
+    )
+    page.write_text("# Results\n\nThe discussion, kept.\n\n" + blocks + "After.\n")
+    script = [sys.executable, "tools/results_page.py", "--from", str(quick_sweeps)]
+    texts = []
+    for _ in range(2):  # a second run writes the same page: blocks are replaced, not appended
+        proc = subprocess.run(
+            [*script, "--page", str(page)], capture_output=True, text=True, cwd=_ROOT
+        )
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        texts.append(page.read_text())
+    text = texts[1]
+    assert texts[0] == text and "stale" not in text
+    assert text.startswith("# Results\n\nThe discussion, kept.\n") and text.endswith("After.\n")
     for name in STUDIES:
-        assert f"## {name}" in text and f"reproduce {name} --policy mlp" in text
+        record = _load(quick_sweeps, name)
+        block = text.split(f"<!-- table: {name} -->")[1].split("<!-- end table -->")[0]
+        assert f"### {name}: " in block and f"reproduce {name} --policy mlp" in block
+        for cell in record["cells"]:  # every cell of the record, as the table shows it
+            assert cell["text"] in block
         assert (tmp_path / "docs" / "results" / "reproduce" / f"{name}.png").is_file()
-    first = text.index("## ceilings: stand-in")
-    assert first < min(text.index(f"## {name}") for name in STUDIES)
+        assert text.index(f"Before {name}.") < text.index(f"<!-- table: {name} -->")
+    page.write_text("<!-- table: no_such_table -->\n<!-- end table -->\n")
+    proc = subprocess.run([*script, "--page", str(page)], capture_output=True, text=True, cwd=_ROOT)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert "no_such_table" in proc.stderr
 
 
 def test_the_papers_backbone_runs_a_table_through_the_same_path(tmp_path):

@@ -9,11 +9,9 @@ prose, then entries, oldest first::
 
     What the run on those ids should find, and why.
 
-An entry's heading gives the date it was written (ISO) and the env ids it predicts (the ids a
-run is on; an entry about a planner or a training default names the ids it ran on). A table
-shows its newest entry (:func:`latest`); the file keeps the rest. A missing file, a first line
-other than the title, an entry without a date, ids or text, or dates out of order raise
-:class:`ExpectationError`.
+The heading gives the date the entry was written and the env ids it predicts. A table shows
+its newest entry (:func:`latest`). A missing file, a first line other than the title, an entry
+without a date, ids or text, or dates out of order raise :class:`ExpectationError`.
 """
 
 from __future__ import annotations

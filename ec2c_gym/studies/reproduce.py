@@ -6,16 +6,18 @@ tables and sweeps) for each training seed, does every cell's work through the
 settings, so a second run only reads results), then writes ``<out>/<table>.md`` (ours beside
 the paper's), ``<out>/<table>.json`` (every cell's numbers per seed) and ``<out>/<table>.png``
 (:mod:`.figures`); with the tasks' ceilings in ``<out>/ceilings.json`` a row under the table
-and the figure show them (:mod:`.ceiling_row`). A count cell reads ``k/n [low, high]`` with its
-Wilson 95 % interval for one training seed; over several seeds the mean ± sd of the per-seed
-counts, each seed's count, and the count pooled over the seeds with its Wilson interval (the one
-to compare for a conditional cell, whose denominators differ between seeds). A value cell
-(jerk, jumps) gives the mean over seeds (± sd). An unknown table or backbone, ``seeds`` < 1 or
+and the figure show them (:mod:`.ceiling_row`). A count cell reads ``k/n [low, high]``: the
+successes pooled over the training seeds with their Wilson 95 % interval (the json keeps each
+seed's count); a value cell (jerk, jumps) the mean over seeds (± sd). Every record names the
+env ids, the package version and the date it was measured on; :func:`render` writes a table
+again from its record alone. An unknown table or backbone, ``seeds`` < 1 or
 an unreachable Ray raise :class:`ReproduceError`. What each file holds: ``docs/studies.md``.
 """
 
 from __future__ import annotations
 
+import datetime as dt
+import importlib.metadata
 import json
 import math
 import statistics
@@ -29,7 +31,7 @@ from ec2c_gym.cluster import ClusterError, check
 from ec2c_gym.datasets.views import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.config import check_int
-from ec2c_gym.studies.ceiling_row import ceiling_row, table_ceilings
+from ec2c_gym.studies.ceiling_row import Ceilings, ceiling_row, table_ceilings
 from ec2c_gym.studies.cells import Cache
 from ec2c_gym.studies.distributed import run_on_ray
 from ec2c_gym.studies.expectations import expected_line
@@ -43,6 +45,14 @@ STUDIES = {**TABLES, **SWEEPS}
 
 class ReproduceError(ValueError):
     """A reproduction cannot run: an unknown table, backbone or seed count."""
+
+
+def measured_on(table: Table) -> dict[str, Any]:
+    """What a record names its measurement by: the env ids of its cells, the package version
+    and today's date."""
+    ids = dict.fromkeys(t.policy.demos.env_id for t in table.trials())
+    version = importlib.metadata.version("ec2c-gym")
+    return {"ids": list(ids), "version": version, "date": dt.date.today().isoformat()}
 
 
 @dataclass
@@ -74,28 +84,32 @@ def _is_count(cell: Cell) -> bool:
     return cell.read == "success" or cell.read in stages
 
 
-def _format(cell: Cell, summaries: list[dict[str, Any]]) -> tuple[str, dict[str, Any]]:
-    """The cell's text and its numbers, from one evaluation summary per training seed."""
+def _numbers(cell: Cell, summaries: list[dict[str, Any]]) -> dict[str, Any]:
+    """The cell's numbers, from one evaluation summary per training seed: a count cell's
+    ``counts`` and ``episodes`` per seed, a value cell's ``values``."""
     if _is_count(cell):
         counts = [_count(s, cell) for s in summaries]
-        ks, ns = [k for k, _ in counts], [n for _, n in counts]
-        k, n = sum(ks), sum(ns)
+        return {"counts": [k for k, _ in counts], "episodes": [n for _, n in counts]}
+    return {"values": [float(s[cell.read]) for s in summaries]}
+
+
+def cell_text(numbers: dict[str, Any]) -> str:
+    """A cell as the table shows it: a count pooled over the training seeds with its Wilson
+    95 % interval (``43/60 [0.59, 0.81]``; the per-seed counts are in the json), a value's
+    mean over seeds (± sd), or ``-`` where no value is finite."""
+    if "counts" in numbers:
+        k, n = sum(numbers["counts"]), sum(numbers["episodes"])
+        if not n:
+            return "0/0"
         low, high = wilson(k, n)
-        pooled = f"{k}/{n}" + (f" [{low:.2f}, {high:.2f}]" if n else "")
-        if len(counts) == 1:
-            text = pooled
-        else:
-            mean, sd = statistics.mean(ks), statistics.stdev(ks)
-            text = f"{mean:.1f} ± {sd:.1f} ({', '.join(map(str, ks))}); pooled {pooled}"
-        return text, {"counts": ks, "episodes": ns}
-    values = [float(s[cell.read]) for s in summaries]
-    finite = [v for v in values if math.isfinite(v)]
+        return f"{k}/{n} [{low:.2f}, {high:.2f}]"
+    finite = [v for v in numbers["values"] if math.isfinite(v)]
     if not finite:
-        return "-", {"values": values}
+        return "-"
     text = f"{statistics.mean(finite):.1f}"
     if len(finite) > 1:
         text += f" ± {statistics.stdev(finite):.1f}"
-    return text, {"values": values}
+    return text
 
 
 def _markdown(
@@ -106,10 +120,12 @@ def _markdown(
     seconds: float,
     ceilings: str | None = None,
     work_seconds: float | None = None,
+    measured: dict[str, Any] | None = None,
 ) -> str:
     header = "| | " + " | ".join(table.columns) + " |"
     lines = [
-        f"## {table.name}: {table.title}",
+        f"## {table.name}{'' if budget.backbone == 'mlp' else f', {budget.backbone} backbone'}: "
+        f"{table.title}",
         "",
         f"Backbone {budget.backbone}, {seeds} training seed(s)"
         + (
@@ -117,8 +133,18 @@ def _markdown(
             if budget.obs == "images"
             else ""
         )
-        + "; each cell: ours (paper).",
+        + "; a count cell: successes pooled over the seeds / episodes, Wilson 95 % interval (each "
+        "seed's count: the json), then the paper's in parentheses.",
         "",
+        *(
+            [
+                f"Measured on {', '.join(measured['ids'])} with ec2c-gym {measured['version']}, "
+                f"{measured['date']}.",
+                "",
+            ]
+            if measured
+            else []
+        ),
         header,
         "|---" * (len(table.columns) + 1) + "|",
     ]
@@ -223,7 +249,8 @@ def reproduce(
         row_texts = []
         for c, cell in enumerate(row.cells):
             per_seed = [cache.trial(table.rows[r].cells[c].trial) for table in tables]
-            text, numbers = _format(cell, per_seed)
+            numbers = _numbers(cell, per_seed)
+            text = cell_text(numbers)
             row_texts.append(text)
             column = tables[0].columns[c]
             cells.append({"row": row.label, "column": column, "text": text, **numbers})
@@ -232,12 +259,16 @@ def reproduce(
     settings = {"seeds": seeds, "backbone": backbone, "obs": obs, "quick": quick}
     work_seconds = _work_seconds(out / f"{name}.json", settings, seconds, worked)
     ceiling_text = None if ceilings is None else ceiling_row(ceilings)
-    markdown = _markdown(tables[0], texts, seeds, budget, seconds, ceiling_text, work_seconds)
+    measured = measured_on(tables[0])
+    markdown = _markdown(
+        tables[0], texts, seeds, budget, seconds, ceiling_text, work_seconds, measured
+    )
     (out / f"{name}.md").write_text(markdown)
     timing = {k: getattr(cache.timings, k) for k in ("record", "train", "evaluate")}
     record = {
         "table": name,
         **settings,
+        "measured": measured,
         "seconds": seconds,
         "work_seconds": work_seconds,
         "seconds_by_kind": timing,
@@ -252,4 +283,66 @@ def reproduce(
     return Result(tables[0], markdown, cells, seconds)
 
 
-__all__ = ["STUDIES", "ReproduceError", "Result", "reproduce"]
+def _json_ceilings(ceilings: Any) -> Ceilings | None:
+    """A record's ceilings as :func:`table_ceilings` gives them (json keeps pairs as lists)."""
+    if ceilings is None:
+        return None
+    return [
+        {env: {k: None if v is None else (v[0], v[1]) for k, v in cells.items()}
+         for env, cells in column.items()}
+        for column in ceilings
+    ]  # fmt: skip
+
+
+def render(record_path: str | Path, *, progress: bool = False) -> Result:
+    """Writes a table's ``.md`` and ``.png`` again from its json record alone (``<table>.json``
+    as :func:`reproduce` writes it, under any name), beside it: the same cells, in the current
+    layout and with the study's newest expectation. A record without its ceilings gets them
+    (:func:`table_ceilings` on ``ceilings.json`` beside it; a column at another setting runs its
+    cells, kept under ``ceilings_cells/`` there) and keeps them.
+
+    Raises:
+        ReproduceError: a missing record, one of no study, or one whose cells are not its
+            study's.
+    """
+    path = Path(record_path)
+    if not path.is_file():
+        raise ReproduceError(f"{path} does not exist: run `ec2c-gym reproduce` first")
+    record = json.loads(path.read_text())
+    name = record.get("table")
+    if name not in STUDIES:
+        raise ReproduceError(f"{path} is the record of no study (table {name!r})")
+    budget = Budget(record["backbone"], record["quick"], record.get("obs", "state"))
+    table = STUDIES[name](budget)
+    by_place = {(c["row"], c["column"]): c for c in record["cells"]}
+    places = [(row.label, column) for row in table.rows for column in table.columns]
+    missing = [p for p in places if p not in by_place]
+    if missing:
+        raise ReproduceError(f"{path}: no cell {missing[0]} of {name}")
+    cells = [by_place[p] for p in places]
+    for cell in cells:
+        cell["text"] = cell_text(cell)
+    width = len(table.columns)
+    texts = [[c["text"] for c in cells[i : i + width]] for i in range(0, len(cells), width)]
+    folder = path.parent
+    if "ceilings" in record:
+        ceilings = _json_ceilings(record["ceilings"])
+    else:
+        ceilings = table_ceilings(table, folder, quick=budget.quick, progress=progress)
+    ceiling_text = None if ceilings is None else ceiling_row(ceilings)
+    seconds = float(record["seconds"])
+    work = record.get("work_seconds")
+    measured = record.get("measured")
+    markdown = _markdown(
+        table, texts, record["seeds"], budget, seconds, ceiling_text, work, measured
+    )
+    path.with_suffix(".md").write_text(markdown)
+    record.update(cells=cells, ceilings=ceilings)
+    partial = path.with_name(f".{path.name}.partial")
+    partial.write_text(json.dumps(record, indent=1))
+    partial.replace(path)
+    plot(table, cells, path.with_suffix(".png"), ceilings)
+    return Result(table, markdown, cells, seconds)
+
+
+__all__ = ["STUDIES", "ReproduceError", "Result", "render", "reproduce"]

@@ -251,6 +251,8 @@ def dynamic_tasks(budget: Budget) -> Table:
             "The EC2C sync and inpainting rows are one checkpoint trained with committed "
             "prefixes (inpainting); the naive-async rows are trained without."
         ),
+        # The flow backbone's run was expected apart (a stronger learner, not another table).
+        expected_file="dynamic_tasks_flow" if budget.backbone == "flow" else "",
     )
 
 
