@@ -43,6 +43,7 @@ def section(name: str, assets: Path) -> str:
     record = json.loads(path.read_text())
     if record.get("table") == "ceilings":
         body = ceilings.markdown(record["cells"], record["episodes"], record["seconds"])
+        path.with_suffix(".md").write_text(body)
         return _demoted(body) + "\n\nRun: `ec2c-gym reproduce ceilings --out reproduce_out`.\n"
     result = render(path)
     command = f"ec2c-gym reproduce {record['table']} --policy {record['backbone']}"
