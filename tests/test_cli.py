@@ -4,8 +4,10 @@ exit 2, one line."""
 from __future__ import annotations
 
 import argparse
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -13,6 +15,8 @@ from ec2c_gym.cli import build_parser, main
 from ec2c_gym.envs.registry import REGISTRY
 from ec2c_gym.teleop.devices import ScriptedDevice
 from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator
+
+ROOT = Path(__file__).parents[1]
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
@@ -65,6 +69,15 @@ def test_demo_reports_every_env_and_writes_plot_and_video(tmp_path):
 
     single, double = (iio.imread(tmp_path / f"{s}-v7.png").shape[1] for s in ("toss", "microwave"))
     assert double == 2 * single
+    # The README shows what the demo prints: the same lines for the same ids, in order.
+    shown = README_DEMO.search((ROOT / "README.md").read_text())
+    assert shown, "README.md shows no demo output"
+    printed = [line.split()[0] for line in proc.stdout.splitlines() if " success " in line]
+    assert [line.split()[0] for line in shown[1].splitlines() if " success " in line] == printed
+
+
+#: The demo's output as the README shows it (the block after "It prints").
+README_DEMO = re.compile(r"It prints.*?\n```\n(.*?)```", re.DOTALL)
 
 
 def test_demo_names_a_camera_some_task_lacks_in_one_line(tmp_path):
