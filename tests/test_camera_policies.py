@@ -259,13 +259,13 @@ def test_act_reads_the_cameras_through_the_project_trunk(camera_data):
 
 
 def test_the_table_cells_script_runs_chosen_cells_on_the_study_cache(tmp_path):
-    """scripts/run_table_cells.py, quick: Wipe's two EC2C camera cells of training seed 1 (one
+    """tools/run_table_cells.py, quick: Wipe's two EC2C camera cells of training seed 1 (one
     trial) run through the study's cache, where the whole table would find them, and no seed-0
     cell; a malformed --seeds exits 2."""
     from ec2c_gym.studies.cells import Cache
     from ec2c_gym.studies.tables import TABLES, Budget
 
-    script = Path(__file__).parents[1] / "scripts" / "run_table_cells.py"
+    script = Path(__file__).parents[1] / "tools" / "run_table_cells.py"
     args = [sys.executable, str(script), "main_results", "--out", str(tmp_path), "--quick"]
     args += ["--obs", "images", "--ios", "EC2C", "--tasks", "Wipe", "--seeds", "1"]
     out = subprocess.run(args, capture_output=True, text=True, timeout=600)

@@ -4,7 +4,7 @@ When a whole table does not fit the time at hand, this runs the cells of the cho
 and tasks through the same cache ``ec2c-gym reproduce`` uses (``--out``), so that the full
 table later reuses them, and prints each cell's count and stages.
 
-    python scripts/run_table_cells.py main_results --obs images --ios E2C,EC2C \\
+    python tools/run_table_cells.py main_results --obs images --ios E2C,EC2C \\
         --tasks PlugClear,PlugBlind,Wipe --out reproduce_images [--seeds 0,1,2] [--ray]
 
 ``--seeds`` names the training seeds (``reproduce --seeds 3`` runs 0, 1 and 2), so that a
