@@ -42,7 +42,9 @@ def section(name: str, assets: Path) -> str:
         raise ReproduceError(f"no record {path} for the page's table {name!r}")
     record = json.loads(path.read_text())
     if record.get("table") == "ceilings":
-        body = ceilings.markdown(record["cells"], record["episodes"], record["seconds"])
+        body = ceilings.markdown(
+            record["cells"], record["episodes"], record["seconds"], record.get("measured")
+        )
         path.with_suffix(".md").write_text(body)
         return _demoted(body) + "\n\nRun: `ec2c-gym reproduce ceilings --out reproduce_out`.\n"
     result = render(path)

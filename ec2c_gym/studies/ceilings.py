@@ -17,7 +17,9 @@ keywords or latency) on the same seeds, kept beside the table's cells; every kep
 
 from __future__ import annotations
 
+import datetime as dt
 import hashlib
+import importlib.metadata
 import json
 import multiprocessing
 import re
@@ -127,8 +129,11 @@ def _text(k: int, n: int) -> str:
     return f"{k}/{n} [{low:.2f}, {high:.2f}]"
 
 
-def markdown(cells: list[dict[str, Any]], episodes: int, seconds: float) -> str:
-    """The table in the reproduce tables' layout (one row per id)."""
+def markdown(
+    cells: list[dict[str, Any]], episodes: int, seconds: float, measured: dict | None = None
+) -> str:
+    """The table in the reproduce tables' layout (one row per id); ``measured``: the package
+    version and date of the run, as the record keeps them."""
     labels = [c.label for c in CEILINGS]
     lines = [
         f"## ceilings: {TITLE}",
@@ -136,6 +141,11 @@ def markdown(cells: list[dict[str, Any]], episodes: int, seconds: float) -> str:
         f"{episodes} held-out episodes a cell, seeds from {EVAL_SEED_START:,}; each cell: "
         "successes, Wilson 95 % interval.",
         "",
+        *(
+            [f"Measured with ec2c-gym {measured['version']}, {measured['date']}.", ""]
+            if measured
+            else []
+        ),
         "| | " + " | ".join(labels) + " |",
         "|---" * (len(labels) + 1) + "|",
     ]
@@ -270,10 +280,15 @@ def ceilings(
             }
         )
     seconds = time.perf_counter() - t0
-    text = markdown(cells, n, seconds)
+    measured = {
+        "version": importlib.metadata.version("ec2c-gym"),
+        "date": dt.date.today().isoformat(),
+    }
+    text = markdown(cells, n, seconds, measured)
     (out / "ceilings.md").write_text(text)
     record = {
         "table": "ceilings",
+        "measured": measured,
         "revision": REVISION,
         "episodes": n,
         "quick": quick,
