@@ -118,7 +118,8 @@ def test_perturbation_happens_is_recorded_and_recovered():
 def test_success_rate_stays_within_tolerance():
     """Small-sample check (10 seeds; tolerance 2 episodes = 20 points, for the sample size).
 
-    The 10-point criterion is measured on 50 seeds per task in the dataset issue's closing note.
+    The 10-point criterion is measured on 50 seeds per task by ``tools/operator_success.py``
+    (``docs/results/operator_success.txt``).
     """
     env = gym.make("EC2C-PlugClear-v8")
     bare, human = make_operator("EC2C-PlugClear-v8"), make_human_operator("EC2C-PlugClear-v8")

@@ -263,7 +263,7 @@ REFUSALS = {
 }
 
 
-#: The issue's own case stays in the development loop; the others run with the slow tests.
+#: The lost sidecar stays in the development loop; the others run with the slow tests.
 FAST_REFUSAL = "sidecar-missing"
 
 

@@ -1,5 +1,5 @@
 """Action-chunk execution under inference latency: the executor, the latency model and the
-ChunkRunner, through the Python API (issue 5)."""
+ChunkRunner, through the Python API."""
 
 from __future__ import annotations
 

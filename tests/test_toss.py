@@ -110,7 +110,7 @@ def test_cube_resting_in_the_bin_is_success_and_outside_is_not():
     # Over the bin but above the rim (still flying): not in the bin.
     _place_cube(env, (b[0], b[1], BIN_RIM_Z + 0.05))
     assert not u.evaluate().stages["in_bin"]
-    # Inside but still moving: not yet.
+    # Inside but still moving: not landed.
     _place_cube(env, (b[0], b[1], BIN_FLOOR_Z + CUBE_HALF))
     u.data.qvel[u.task.cube_qvel][:3] = (0.5, 0.0, 0.0)
     assert not u.evaluate().success

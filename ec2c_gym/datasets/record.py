@@ -1,4 +1,4 @@
-"""Record teleoperation demonstrations of an EC2C task into a LeRobot dataset (v3 format).
+"""Record an EC2C task's scripted-operator demonstrations into a LeRobot dataset (v3 format).
 
 :func:`record` simulates seeds ``seed, seed + 1, ...`` of ``env_id`` with its scripted operator
 (under the human model unless ``human_model=False``) and writes the first ``episodes`` successful

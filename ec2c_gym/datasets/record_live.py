@@ -78,7 +78,7 @@ def record_teleop(
     vcodec: str = VCODEC,
 ) -> RecordSummary:
     """Record ``device`` driving ``env_id`` into ``out`` until the dataset holds ``episodes``
-    (or the person quits); ``viewer`` as :func:`~ec2c_gym.teleop.live.teleop_episodes` takes it.
+    (or the person quits); ``viewer`` as :func:`teleop_episodes` takes it.
 
     Raises:
         RecordError: a bad request or a refused resume (one line), before anything is written.
