@@ -1,5 +1,5 @@
-"""``ec2c-gym`` command line: ``demo``, ``record``, ``train``, ``eval``, ``rl``, ``reproduce``,
-``teleop``."""
+"""``ec2c-gym`` command line: ``demo``, ``record``, ``train``, ``eval``, ``dagger``, ``rl``,
+``reproduce``, ``teleop``."""
 
 from __future__ import annotations
 
@@ -78,6 +78,8 @@ _seed = _non_negative_int
 _seconds = _number(lambda name, value: check_range(name, value, 0.0, math.inf, "s"))
 _speed = _number(lambda name, value: check_rate(name, value, MAX_SPEED_M_S, "m/s"))
 _turn = _number(lambda name, value: check_rate(name, value, MAX_TURN_RAD_S, "rad/s"))
+#: DAgger's beta: the expert's share of round i is beta^i.
+_beta = _number(lambda name, value: check_range(name, value, 0.0, 1.0))
 
 
 def build_parser() -> _Parser:
@@ -86,7 +88,16 @@ def build_parser() -> _Parser:
     sub = parser.add_subparsers(
         dest="command", required=True, parser_class=_Parser, help="the command to run"
     )
-    commands = (_add_demo, _add_record, _add_train, _add_eval, _add_rl, _add_reproduce, _add_teleop)
+    commands = (
+        _add_demo,
+        _add_record,
+        _add_train,
+        _add_eval,
+        _add_dagger,
+        _add_rl,
+        _add_reproduce,
+        _add_teleop,
+    )
     for add in commands:
         add(sub)
     return parser
@@ -100,6 +111,7 @@ def main(argv: list[str] | None = None) -> int:
         "record": _record,
         "train": _train,
         "eval": _eval,
+        "dagger": _dagger,
         "rl": _rl,
         "reproduce": _reproduce,
         "teleop": _teleop,
@@ -338,6 +350,84 @@ def _add_eval(sub: Any) -> None:
     )
     ev.add_argument("--out", type=Path, default=None, help="folder for eval.json / eval.md")
     _add_ray(ev)
+
+
+def _add_dagger(sub: Any) -> None:
+    dg = sub.add_parser(
+        "dagger",
+        help="DAgger: roll a trained run out, label it with the observation-only expert, "
+        "retrain on the aggregate (needs ec2c-gym[lerobot])",
+    )
+    dg.add_argument("--policy", type=Path, required=True, help="a training run (ec2c-gym train)")
+    dg.add_argument(
+        "--out", type=Path, required=True, help="output folder: the aggregate and a run"
+    )
+    dg.add_argument("--rounds", type=_positive_int, default=3, help="rounds (default: %(default)s)")
+    dg.add_argument(
+        "--episodes",
+        type=_positive_int,
+        default=20,
+        help="rollouts a round (default: %(default)s)",
+    )
+    dg.add_argument(
+        "--beta",
+        type=_beta,
+        default=0.5,
+        help="the expert's share decays as beta^round, beta in [0, 1] (default: %(default)s)",
+    )
+    dg.add_argument(
+        "--steps",
+        type=_positive_int,
+        default=None,
+        help="training steps a round (default: the run's own)",
+    )
+    dg.add_argument(
+        "--seed-start",
+        type=_seed,
+        default=None,
+        help="the first rollout seed, counting up, below the evaluation seeds "
+        "(default: above the demonstrations')",
+    )
+    dg.add_argument(
+        "--mode",
+        default=None,
+        choices=tuple(m for m in MODES if m != "temporal_ensemble"),
+        help="chunk executor mode (default: inpaint for a policy trained with --inpaint, else "
+        "sync)",
+    )
+    dg.add_argument(
+        "--latency",
+        type=_seconds,
+        default=0.1,
+        help="simulated inference latency, seconds >= 0 (default: %(default)s)",
+    )
+    dg.add_argument("--resume", action="store_true", help="continue the run in --out")
+    _add_ray(dg)
+
+
+def _dagger(parser: _Parser, args: argparse.Namespace) -> int:
+    from ec2c_gym.policies.dagger import DaggerError, dagger
+
+    try:
+        result = dagger(
+            args.policy,
+            args.out,
+            rounds=args.rounds,
+            episodes=args.episodes,
+            beta=args.beta,
+            steps=args.steps,
+            seed_start=args.seed_start,
+            mode=args.mode,
+            latency=args.latency,
+            resume=args.resume,
+            ray=args.ray,
+        )
+    except DaggerError as exc:
+        parser.error(f"dagger: {exc}")
+    except KeyboardInterrupt:
+        return _interrupted(args.out)
+    print(result.markdown, end="")
+    return 0
 
 
 def _add_rl(sub: Any) -> None:

@@ -117,6 +117,7 @@ SEED_FLAGS = [
     ("record", "--seed"),
     ("train", "--seed"),
     ("eval", "--seed-start"),
+    ("dagger", "--seed-start"),
     ("rl", "--seed"),
     ("teleop", "--seed"),
 ]
