@@ -1,0 +1,287 @@
+"""``ec2c-gym dagger``: the observation-only expert labels the learner's own rollouts, mixed by
+chunk, into the recorder's aggregate; the result is a run ``ec2c-gym eval`` takes; a killed
+run resumes losing at most the episode in progress; bad input exits 2, one line, nothing
+written."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+pytest.importorskip("torch", reason="needs the lerobot extra")
+import torch
+
+from ec2c_gym.chunking.planner import (
+    CommandRecorder,
+    ObservedStart,
+    OperatorChunkPolicy,
+    TrueStart,
+)
+from ec2c_gym.chunking.report import EVAL_SEED_START
+from ec2c_gym.cli import build_parser, main
+from ec2c_gym.datasets.parts import load_episode_metadata
+from ec2c_gym.datasets.record import record
+from ec2c_gym.envs.registry import PLUG_CLEAR
+from ec2c_gym.policies import dagger as dagger_module
+from ec2c_gym.policies import dagger_episode
+from ec2c_gym.policies.dagger_episode import (
+    dagger_setup,
+    expert_view,
+    learner_view,
+    observation_only_expert,
+)
+from ec2c_gym.policies.spec import SPEC_FILE, PolicySpec
+from ec2c_gym.policies.train import train
+from ec2c_gym.teleop.observed import ObservationOnly
+
+pytestmark = pytest.mark.lerobot
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> Path:
+    """A tiny run: 3 demonstrations, an MLP trained for 20 steps."""
+    torch.set_num_threads(1)
+    root = tmp_path_factory.mktemp("dagger")
+    record(PLUG_CLEAR, 3, root / "demos", progress=False)
+    train(root / "demos", "EC2C", root / "run", steps=20, eval_every=10, progress=False)
+    return root / "run"
+
+
+def _dagger(run: Path, out: Path, *flags: str) -> int:
+    return main(["dagger", "--policy", str(run), "--out", str(out), "--steps", "10", *flags])
+
+
+def _dagger_meta(out: Path) -> list[dict]:
+    return [m for m in load_episode_metadata(out / "data") if "dagger" in m]
+
+
+class HoldE:
+    """A stand-in learner: holds the latest execution (an E2C policy's view)."""
+
+    uses_prefix = False
+
+    def __init__(self, spec: PolicySpec) -> None:
+        self.spec = spec
+
+    def reset(self, env, obs, info) -> None:
+        pass
+
+    def __call__(self, obs, prefix=None, mask=None):
+        return np.tile(np.asarray(obs["execution"])[-1], (self.spec.t_pred, 1))
+
+
+def _spec(io: str, t_obs: int) -> PolicySpec:
+    return PolicySpec("mlp", io, t_obs, 3, 30, 30, True, 0, True, PLUG_CLEAR, "demos", ())
+
+
+def _setting(mode: str, beta: float) -> dict:
+    return {"env_id": PLUG_CLEAR, "mode": mode, "latency": 0.1, "beta": beta, "round": 1}
+
+
+# ---------------------------------------------------------------------------- the episode
+@pytest.mark.parametrize("io", ["E2C", "C2C"])
+def test_the_learner_sees_what_an_env_of_its_own_mode_observes(io):
+    spec = _spec(io, 3)
+    ec = gym.make(PLUG_CLEAR, **{**spec.env_kwargs(), "obs_mode": "EC"})
+    own = gym.make(PLUG_CLEAR, **spec.env_kwargs())
+    (a, _), (b, info) = ec.reset(seed=4), own.reset(seed=4)
+    for _ in range(8):
+        view = learner_view(a, spec.obs_mode)
+        assert view.keys() == b.keys()
+        for key in b:
+            np.testing.assert_array_equal(view[key], b[key])
+        a, *_ = ec.step(info["command"])
+        b, *_, info = own.step(info["command"])
+
+
+@pytest.mark.parametrize("mode", ["sync", "naive_async", "inpaint"])
+def test_with_beta_1_every_label_is_the_command_sent(mode):
+    setup = dagger_setup(HoldE(_spec("E2C", 2)), {**_setting(mode, 1.0), "policy": "hold"})
+    sent = CommandRecorder(setup.env)
+    setup.runner.env = sent
+    episode = dagger_episode.dagger_episode(setup, 7)
+    np.testing.assert_array_equal(episode["frames"]["action"], np.array(sent.commands))
+    d = episode["meta"]["dagger"]
+    assert d["expert_chunks"] == d["chunks"] > 0
+
+
+def test_where_the_learner_ran_the_labels_are_the_experts_not_the_commands_sent():
+    setup = dagger_setup(HoldE(_spec("E2C", 1)), {**_setting("sync", 0.0), "policy": "hold"})
+    sent = CommandRecorder(setup.env)
+    setup.runner.env = sent
+    episode = dagger_episode.dagger_episode(setup, 7)
+    labels, commands = episode["frames"]["action"], np.array(sent.commands)
+    moved = np.linalg.norm(labels[:, :3] - commands[:, :3], axis=1) > 1e-3
+    assert moved.mean() > 0.5  # the expert moves on where the holding learner does not
+    assert episode["meta"]["dagger"]["expert_chunks"] == 0
+    assert episode["meta"]["dagger"]["agreement_mm"] > 1.0
+
+
+def test_the_expert_reads_the_observation_only_never_the_true_state():
+    """The expert is the ceilings' observed planner; moving the true plug, which the
+    observation does not show, leaves its chunk as it was (the privileged planner's moves)."""
+    env = gym.make(PLUG_CLEAR, obs_mode="EC", obs_history=1)
+    expert = observation_only_expert(PLUG_CLEAR, 30, 3, "sync")
+    assert isinstance(expert, OperatorChunkPolicy) and isinstance(expert.start, ObservedStart)
+    assert isinstance(expert._factory(), ObservationOnly)
+
+    def chunks(move_mm: float) -> tuple[np.ndarray, np.ndarray]:
+        obs, info = env.reset(seed=3)
+        u = env.unwrapped
+        u.data.qpos[u.task.plug_qpos.start] += move_mm / 1000
+        mujoco.mj_forward(u.model, u.data)
+        out = []
+        for start in (ObservedStart(), TrueStart()):
+            planner = observation_only_expert(PLUG_CLEAR, 30, 3, "sync")
+            planner.start = start
+            planner.reset(env, expert_view(obs), info)
+            out.append(planner(expert_view(obs)))
+        return out[0], out[1]
+
+    observed, privileged = chunks(0.0)
+    observed_moved, privileged_moved = chunks(20.0)
+    np.testing.assert_array_equal(observed, observed_moved)
+    assert np.abs(privileged - privileged_moved).max() > 1e-3
+
+
+# ---------------------------------------------------------------------------- the command
+def test_the_commands_defaults_are_the_modules():
+    args = build_parser().parse_args(["dagger", "--policy", "r", "--out", "o"])
+    assert (args.rounds, args.episodes, args.beta) == (
+        dagger_module.DEFAULT_ROUNDS,
+        dagger_module.DEFAULT_EPISODES,
+        dagger_module.DEFAULT_BETA,
+    )
+    assert args.latency == dagger_module.LATENCY_S
+
+
+def _edited(run: Path, tmp: Path, **changes) -> Path:
+    """A copy of ``run`` with its spec changed."""
+    copy = tmp / "edited"
+    shutil.copytree(run, copy)
+    path = copy / "pretrained_model" / SPEC_FILE
+    path.write_text(json.dumps({**json.loads(path.read_text()), **changes}))
+    return copy
+
+
+def _without_spec(run: Path, tmp: Path) -> Path:
+    copy = _edited(run, tmp)
+    (copy / "pretrained_model" / SPEC_FILE).unlink()
+    return copy
+
+
+BAD = {
+    "no run": (lambda run, tmp: tmp, (), "not a training run"),
+    "no spec": (lambda run, tmp: _without_spec(run, tmp), (), "no ec2c_policy.json"),
+    "no expert": (
+        lambda run, tmp: _edited(run, tmp, env_id="EC2C-PlugClear-v6"),
+        (),
+        "no observation-only expert",
+    ),
+    "E2E": (lambda run, tmp: _edited(run, tmp, io="E2E"), (), "E2E policy"),
+    "evaluation seeds": (
+        lambda run, tmp: run,
+        ("--seed-start", str(EVAL_SEED_START - 1), "--rounds", "1", "--episodes", "2"),
+        "reach the evaluation seeds",
+    ),
+    "demonstration seeds": (lambda run, tmp: run, ("--seed-start", "0"), "demonstrations' seed"),
+    "beta above 1": (lambda run, tmp: run, ("--beta", "1.5"), "--beta"),
+    "beta below 0": (lambda run, tmp: run, ("--beta=-0.1",), "--beta"),
+    "beta nan": (lambda run, tmp: run, ("--beta", "nan"), "--beta"),
+    "no rounds": (lambda run, tmp: run, ("--rounds", "0"), "--rounds"),
+    "temporal ensembling": (lambda run, tmp: run, ("--mode", "temporal_ensemble"), "--mode"),
+}
+
+
+@pytest.mark.parametrize("case", BAD)
+def test_bad_input_exits_2_in_one_line_and_writes_nothing(run, tmp_path, capsys, case):
+    make, flags, words = BAD[case]
+    policy, out = make(run, tmp_path), tmp_path / "out"
+    with pytest.raises(SystemExit) as exit_:
+        _dagger(policy, out, *flags)
+    assert exit_.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert words in line, line
+    assert not out.exists()
+
+
+def test_an_existing_out_is_refused_without_resume_and_left_as_it_was(run, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    with pytest.raises(SystemExit) as exit_:
+        _dagger(run, out)
+    assert exit_.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "exists" in line and "--resume" in line
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+def test_the_python_error_is_a_value_error():
+    assert issubclass(dagger_module.DaggerError, ValueError)
+    with pytest.raises(dagger_module.DaggerError, match="beta must be"):
+        dagger_module.plan("nowhere", beta=2)
+    with pytest.raises(dagger_module.DaggerError, match="rounds"):
+        dagger_module.plan("nowhere", rounds=0)
+
+
+@pytest.mark.slow
+def test_beta_1_records_the_commands_sent_as_the_labels(run, tmp_path):
+    import pandas as pd
+
+    out = tmp_path / "out"
+    assert _dagger(run, out, "--rounds", "1", "--episodes", "1", "--beta", "1") == 0
+    (meta,) = _dagger_meta(out)
+    frames = pd.concat(pd.read_parquet(f) for f in sorted((out / "data/data").rglob("*.parquet")))
+    ep = frames[frames["episode_index"] == meta["episode_index"]]
+    action = np.stack(ep["action"].to_numpy())
+    command = np.stack(ep["observation.command"].to_numpy())
+    np.testing.assert_array_equal(action[:-1], command[1:])  # action[t] == C[t+1], as recorded
+
+
+@pytest.mark.slow
+def test_a_killed_run_resumes_losing_at_most_the_episode_in_progress(run, tmp_path, monkeypatch):
+    """Two rounds of two episodes, killed at the fourth episode: everything before it is
+    kept; the resumed run ends with every round, its seeds below the evaluation seeds and
+    disjoint, every episode naming its round, beta, policy and expert; ``eval`` takes it."""
+    out, calls = tmp_path / "out", []
+    real = dagger_episode.dagger_episode
+
+    def killed(setup, seed):
+        calls.append(seed)
+        if len(calls) == 4:
+            raise RuntimeError("killed")
+        return real(setup, seed)
+
+    monkeypatch.setattr(dagger_episode, "dagger_episode", killed)
+    with pytest.raises(RuntimeError, match="killed"):
+        _dagger(run, out, "--rounds", "2", "--episodes", "2")
+    state = json.loads((out / "data/.ec2c_record/state.json").read_text())
+    demos = len(load_episode_metadata(run.parent / "demos"))
+    assert sum(p["episodes"] for p in state["parts"]) == demos + 3  # the fourth was lost
+    monkeypatch.setattr(dagger_episode, "dagger_episode", real)
+    assert _dagger(run, out, "--rounds", "2", "--episodes", "2", "--resume") == 0
+
+    meta = _dagger_meta(out)
+    seeds = [m["seed"] for m in meta]
+    demo_seeds = {m["seed"] for m in load_episode_metadata(run.parent / "demos")}
+    assert len(meta) == 4 and len(set(seeds)) == 4 and max(seeds) < EVAL_SEED_START
+    assert not set(seeds) & demo_seeds
+    assert [m["dagger"]["round"] for m in meta] == [1, 1, 2, 2]
+    for m in meta:
+        d = m["dagger"]
+        assert d["beta"] == 0.5 ** d["round"] and "ObservationOnly" in d["expert"]
+        assert d["policy"].endswith("pretrained_model")
+    assert meta[0]["dagger"]["policy"] != meta[2]["dagger"]["policy"]  # round 1's policy
+    rounds = json.loads((out / "dagger.json").read_text())["rounds"]
+    assert [r["round"] for r in rounds] == [1, 2]
+    table = (out / "dagger.md").read_text()
+    assert "| 1 | 0.5 |" in table and "| 2 | 0.25 |" in table
+    assert PolicySpec.load(out / "pretrained_model").train_seeds[-1] == seeds[-1]
+    assert main(["eval", "--policy", str(out), "--episodes", "1"]) == 0
