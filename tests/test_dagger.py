@@ -6,6 +6,7 @@ written."""
 from __future__ import annotations
 
 import json
+import shlex
 import shutil
 from pathlib import Path
 
@@ -16,6 +17,7 @@ import pytest
 
 pytest.importorskip("torch", reason="needs the lerobot extra")
 import torch
+from readme_blocks import doc_blocks
 
 from ec2c_gym.chunking.planner import (
     CommandRecorder,
@@ -285,3 +287,18 @@ def test_a_killed_run_resumes_losing_at_most_the_episode_in_progress(run, tmp_pa
     assert "| 1 | 0.5 |" in table and "| 2 | 0.25 |" in table
     assert PolicySpec.load(out / "pretrained_model").train_seeds[-1] == seeds[-1]
     assert main(["eval", "--policy", str(out), "--episodes", "1"]) == 0
+
+
+@pytest.mark.slow
+def test_the_docs_recipe_runs_as_written(run, tmp_path):
+    """docs/policies.md's DAgger block on the tiny run, its sizes shrunk by appended flags."""
+    (recipe,) = doc_blocks("bash", "ec2c-gym dagger")
+    out = tmp_path / "dagger"
+    text = recipe.replace("runs/plugclear-ec2c-mlp-dagger", str(out))
+    text = text.replace("runs/plugclear-ec2c-mlp", str(run))
+    shrink = {"dagger": ["--rounds", "1", "--episodes", "1", "--steps", "10"]}
+    for line in text.strip().splitlines():
+        command, *argv = shlex.split(line)
+        assert command == "ec2c-gym"
+        assert main([*argv, *shrink.get(argv[0], ["--episodes", "1"])]) == 0
+    assert "| 1 | 0.5 |" in (out / "dagger.md").read_text()

@@ -268,7 +268,7 @@ def dagger(
 
 
 def _rounds(p: Plan, out: Path, state: dict[str, Any], ray: str | None, progress: bool) -> None:
-    """The rounds not yet done, each recorded in the state once finished."""
+    """The rounds the state does not hold, each recorded in it once finished."""
     data = out / "data"
     store = Store(data, {"source": "dagger", **p.settings}, resume=data.exists())
     try:
