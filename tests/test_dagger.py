@@ -235,12 +235,10 @@ def test_the_python_error_is_a_value_error():
 
 @pytest.mark.slow
 def test_beta_1_records_the_commands_sent_as_the_labels(run, tmp_path):
-    import pandas as pd
-
     out = tmp_path / "out"
     assert _dagger(run, out, "--rounds", "1", "--episodes", "1", "--beta", "1") == 0
     (meta,) = _dagger_meta(out)
-    frames = pd.concat(pd.read_parquet(f) for f in sorted((out / "data/data").rglob("*.parquet")))
+    frames = _frames(out)
     ep = frames[frames["episode_index"] == meta["episode_index"]]
     action = np.stack(ep["action"].to_numpy())
     command = np.stack(ep["observation.command"].to_numpy())
@@ -302,3 +300,31 @@ def test_the_docs_recipe_runs_as_written(run, tmp_path):
         assert command == "ec2c-gym"
         assert main([*argv, *shrink.get(argv[0], ["--episodes", "1"])]) == 0
     assert "| 1 | 0.5 |" in (out / "dagger.md").read_text()
+
+
+def _frames(out: Path):
+    import pandas as pd
+
+    files = sorted((out / "data/data").rglob("*.parquet"))
+    return pd.concat(pd.read_parquet(f) for f in files).reset_index(drop=True)
+
+
+@pytest.mark.slow
+@pytest.mark.ray
+@pytest.mark.xdist_group("cluster")  # beside test_cluster.py's Ray runtime, on one worker
+def test_on_ray_the_aggregate_is_the_local_one(run, tmp_path):
+    import ray
+
+    started = not ray.is_initialized()
+    flags = ("--rounds", "1", "--episodes", "2")
+    try:
+        assert _dagger(run, tmp_path / "ray", *flags, "--ray") == 0
+    finally:
+        if started:
+            ray.shutdown()
+    assert _dagger(run, tmp_path / "local", *flags) == 0
+    ray_meta, local_meta = (load_episode_metadata(tmp_path / k / "data") for k in ("ray", "local"))
+    assert ray_meta == local_meta
+    a, b = _frames(tmp_path / "ray"), _frames(tmp_path / "local")
+    for key in ("action", "observation.state", "observation.environment_state"):
+        np.testing.assert_array_equal(np.stack(a[key]), np.stack(b[key]))
