@@ -123,6 +123,14 @@ def test_where_the_learner_ran_the_labels_are_the_experts_not_the_commands_sent(
     assert moved.mean() > 0.5  # the expert moves on where the holding learner does not
     assert episode["meta"]["dagger"]["expert_chunks"] == 0
     assert episode["meta"]["dagger"]["agreement_mm"] > 1.0
+    # Each chunk's ticks are labelled with the expert's chunk of that inference, as the
+    # executor runs one: in sync from tick + latency, model step j reached at its k-th tick.
+    ex, d = setup.runner.executor, 6  # 0.1 s at 60 Hz
+    for inf in setup.policy.log:
+        for j in range(ex.exec_horizon):
+            t = inf.tick + d + (j + 1) * ex.interp - 1
+            if t < len(labels):
+                np.testing.assert_allclose(labels[t], inf.expert[j], atol=1e-12)
 
 
 def test_the_expert_reads_the_observation_only_never_the_true_state():

@@ -9,7 +9,7 @@ through :class:`~ec2c_gym.teleop.observed.ObservationOnly`, planning on
 plan a chunk from the same tick, and the expert's runs with probability ``beta`` (coins seeded
 by the episode's seed). :func:`dagger_episode` returns the frames and sidecar line the recorder
 writes; the ``action`` of tick t is the command the executor sends at t when the expert's chunk
-is delivered at the last inference begun by t (:func:`expert_labels`), and the sidecar holds
+is delivered in place of the one that runs at t (:func:`expert_labels`), and the sidecar holds
 the mean learner-expert TCP distance over the rows that run (:func:`agreement_mm`).
 """
 
@@ -130,22 +130,44 @@ def expert_labels(
     latencies: list[int],
     ticks: int,
 ) -> np.ndarray:
-    """The label of every tick (see the module docstring): for each inference, a replica of
-    ``ex`` replays the episode's deliveries up to it, is handed the expert's chunk there and
-    runs until the next inference."""
+    """The label of every tick: the command ``ex`` sends there when the expert's chunk is
+    delivered in place of the chunk that runs there (the last to have taken effect, at its
+    inference's tick plus latency; before the first, the reset's hold as sent). For each
+    chunk a replica of ``ex`` replays the episode with that one delivery swapped."""
     labels = np.empty((ticks, ex.dim))
-    for i, now in enumerate(log):
-        replica = _replica(ex)
-        replica.reset(initial)
-        for j, past in enumerate(log[: i + 1]):
-            while replica.now < past.tick:
-                replica.tick()
-            replica.begin_inference(latencies[j])
-            replica.deliver_chunk(now.expert if j == i else past.delivered)
-        end = log[i + 1].tick if i + 1 < len(log) else ticks
-        for t in range(now.tick, end):
-            labels[t] = replica.tick()
+    starts = [inf.tick + d for inf, d in zip(log, latencies, strict=True)]
+    bounds = [0, *starts, ticks]
+    for swap in range(-1, len(log)):
+        lo, hi = min(bounds[swap + 1], ticks), min(bounds[swap + 2], ticks)
+        if lo < hi:
+            _replay(ex, initial, log, latencies, swap, lo, hi, labels)
     return labels
+
+
+def _replay(
+    ex: _core.ChunkExecutor,
+    initial: np.ndarray,
+    log: list[Inference],
+    latencies: list[int],
+    swap: int,
+    lo: int,
+    hi: int,
+    out: np.ndarray,
+) -> None:
+    """Ticks ``lo .. hi - 1`` of the episode replayed with inference ``swap``'s chunk the
+    expert's, into ``out``."""
+    replica = _replica(ex)
+    replica.reset(initial)
+    j = 0
+    while replica.now < hi:
+        if replica.needs_inference():
+            replica.begin_inference(latencies[j])
+            replica.deliver_chunk(log[j].expert if j == swap else log[j].delivered)
+            j += 1
+        t = replica.now
+        command = replica.tick()
+        if t >= lo:
+            out[t] = command
 
 
 def agreement_mm(log: list[Inference], latencies: list[int], ex: _core.ChunkExecutor) -> float:
