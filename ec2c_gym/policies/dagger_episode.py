@@ -59,7 +59,9 @@ def expert_view(obs: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def observation_only_expert(env_id: str, t_pred: int, interp: int, mode: str) -> Any:
+def observation_only_expert(
+    env_id: str, t_pred: int, interp: int, mode: str
+) -> OperatorChunkPolicy:
     """The ceilings' observed chunked planner of ``env_id`` (its ``exec_horizon`` is set by
     :func:`dagger_setup` to the runner's)."""
     return OperatorChunkPolicy(
@@ -91,6 +93,7 @@ class MixedPolicy:
         self.uses_prefix = bool(getattr(learner, "uses_prefix", False))
         self.clock: Callable[[], int] = lambda: 0
         self.log: list[Inference] = []
+        self.seed_coins(0)
 
     def reset(self, env: Any, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.learner.reset(env, learner_view(obs, self.obs_mode), info)
