@@ -193,7 +193,7 @@ def test_a_sweeps_ceiling_row_is_measured_at_each_columns_setting(quick_sweeps, 
     assert len(kept) == 12 and all("prong_chamfer=" in name for name in kept)
 
 
-def test_several_training_seeds_give_mean_and_spread(quick_all):
+def test_several_training_seeds_pool_their_counts(quick_all):
     """The several-seed recipe of docs/studies.md, quick, over the one-seed run's cache."""
     cwd, _, out, _ = quick_all
     (recipe,) = doc_blocks("bash", "ec2c-gym reproduce all")
@@ -209,7 +209,8 @@ def test_several_training_seeds_give_mean_and_spread(quick_all):
     assert record["work_done"]["train"] == (seeds - 1) * len(policies)  # seed 0 cached
     for one, many in zip(single, record["cells"], strict=True):
         assert len(many["counts"]) == seeds and many["counts"][0] == one["counts"][0]
-        assert "±" in many["text"] and "pooled" in many["text"]
+        k, n = sum(many["counts"]), sum(many["episodes"])  # the table shows the pooled count
+        assert many["text"].startswith(f"{k}/{n}") and n == seeds * sum(one["episodes"])
 
 
 def test_cache_folders_follow_the_settings(tmp_path):
@@ -250,7 +251,7 @@ def test_a_trial_evaluates_on_its_recordings_settings_unless_shifted():
 
 
 def test_conditional_counts_read_among_the_earlier_stage():
-    from ec2c_gym.studies.reproduce import _format
+    from ec2c_gym.studies.reproduce import _numbers, cell_text
 
     stages = [(True, True, False), (True, False, False), (False, False, False), (True, True, True)]
     reports = [
@@ -259,10 +260,13 @@ def test_conditional_counts_read_among_the_earlier_stage():
     ]
     policy = Policy(Demos("EC2C-ConveyorSort-v7", 3), "EC2C")
     trial = Trial(policy)
-    text, numbers = _format(Cell(trial, "placed", given="grasped"), [{"reports": reports}])
-    assert numbers == {"counts": [2], "episodes": [3]} and text.startswith("2/3 [")
-    text, numbers = _format(Cell(trial, "grasped"), [{"reports": reports}] * 2)
-    assert numbers["counts"] == [3, 3] and text.startswith("3.0 ± 0.0 (3, 3); pooled 6/8 [")
+    numbers = _numbers(Cell(trial, "placed", given="grasped"), [{"reports": reports}])
+    assert numbers == {"counts": [2], "episodes": [3]} and cell_text(numbers).startswith("2/3 [")
+    numbers = _numbers(Cell(trial, "grasped"), [{"reports": reports}] * 2)
+    assert numbers["counts"] == [3, 3] and cell_text(numbers) == "6/8 [0.41, 0.93]"
+    assert cell_text({"counts": [0], "episodes": [0]}) == "0/0"
+    assert cell_text({"values": [1.0, float("nan"), 3.0]}) == "2.0 ± 1.4"
+    assert cell_text({"values": [float("nan")]}) == "-"
 
 
 def test_evaluation_refuses_to_override_the_checkpoints_observation(quick_all):
