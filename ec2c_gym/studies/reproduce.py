@@ -294,6 +294,19 @@ def _json_ceilings(ceilings: Any) -> Ceilings | None:
     ]  # fmt: skip
 
 
+def _record_cells(record: dict[str, Any], table: Table, path: Path) -> list[dict[str, Any]]:
+    """The record's cells in the table's order (row by row), each with its text written anew."""
+    by_place = {(c["row"], c["column"]): c for c in record["cells"]}
+    places = [(row.label, column) for row in table.rows for column in table.columns]
+    missing = [p for p in places if p not in by_place]
+    if missing:
+        raise ReproduceError(f"{path}: no cell {missing[0]} of {table.name}")
+    cells = [by_place[p] for p in places]
+    for cell in cells:
+        cell["text"] = cell_text(cell)
+    return cells
+
+
 def render(record_path: str | Path, *, progress: bool = False) -> Result:
     """Writes a table's ``.md`` and ``.png`` again from its json record alone (``<table>.json``
     as :func:`reproduce` writes it, under any name), beside it: the same cells, in the current
@@ -314,14 +327,7 @@ def render(record_path: str | Path, *, progress: bool = False) -> Result:
         raise ReproduceError(f"{path} is the record of no study (table {name!r})")
     budget = Budget(record["backbone"], record["quick"], record.get("obs", "state"))
     table = STUDIES[name](budget)
-    by_place = {(c["row"], c["column"]): c for c in record["cells"]}
-    places = [(row.label, column) for row in table.rows for column in table.columns]
-    missing = [p for p in places if p not in by_place]
-    if missing:
-        raise ReproduceError(f"{path}: no cell {missing[0]} of {name}")
-    cells = [by_place[p] for p in places]
-    for cell in cells:
-        cell["text"] = cell_text(cell)
+    cells = _record_cells(record, table, path)
     width = len(table.columns)
     texts = [[c["text"] for c in cells[i : i + width]] for i in range(0, len(cells), width)]
     folder = path.parent
