@@ -310,6 +310,19 @@ def test_the_docs_recipe_runs_as_written(run, tmp_path):
     assert "| 1 | 0.5 |" in (out / "dagger.md").read_text()
 
 
+@pytest.mark.slow
+def test_a_finished_run_goes_on_with_more_rounds_and_no_other_change(run, tmp_path, capsys):
+    out, flags = tmp_path / "out", ("--episodes", "1")
+    assert _dagger(run, out, *flags, "--rounds", "1") == 0
+    with pytest.raises(SystemExit) as exit_:
+        _dagger(run, out, *flags, "--rounds", "2", "--beta", "0.4", "--resume")
+    assert exit_.value.code == 2
+    assert "other settings (beta)" in capsys.readouterr().err
+    assert _dagger(run, out, *flags, "--rounds", "2", "--resume") == 0
+    assert [m["dagger"]["round"] for m in _dagger_meta(out)] == [1, 2]
+    assert "| 2 | 0.25 |" in (out / "dagger.md").read_text()
+
+
 def _frames(out: Path):
     import pandas as pd
 

@@ -10,7 +10,8 @@ then the run's backbone and settings retrained on the aggregate into ``out/round
 and copied to ``out/pretrained_model`` (a run ``ec2c-gym eval`` takes); ``out/dagger.json`` and
 ``out/dagger.md`` (:mod:`.dagger_table`). Rollout seeds count up from ``seed_start`` (default:
 above the demonstrations'), none a demonstration's, all below :data:`EVAL_SEED_START`.
-``resume`` continues a killed run, losing at most the episode in progress. Bad input raises
+``resume`` continues a killed run (or a finished one with more ``rounds``), losing at most the
+episode in progress. Bad input raises
 :class:`DaggerError` (one line) before anything is written.
 """
 
@@ -198,10 +199,20 @@ def _check_out(out: Path, settings: dict[str, Any], resume: bool) -> dict[str, A
     if not (out / STATE_FILE).is_file():
         raise _fail(f"{out} exists but is no DAgger run (no {STATE_FILE})")
     state = json.loads((out / STATE_FILE).read_text())
-    if state["settings"] != settings:
-        changed = sorted(k for k in settings if state["settings"].get(k) != settings[k])
+    before, now = _fixed(state["settings"]), _fixed(settings)
+    if before != now:
+        changed = sorted(k for k in now if before.get(k) != now[k])
         raise _fail(f"{out} holds a DAgger run with other settings ({', '.join(changed)})")
+    if len(state["rounds"]) > settings["rounds"]:
+        raise _fail(f"{out} holds {len(state['rounds'])} rounds, more than {settings['rounds']}")
+    state["settings"] = settings
     return state
+
+
+def _fixed(settings: dict[str, Any]) -> dict[str, Any]:
+    """What a resumed run must share with the one it continues: all but the rounds, whose
+    seeds are one block each (a finished run goes on with more)."""
+    return {k: v for k, v in settings.items() if k != "rounds"}
 
 
 @dataclass
@@ -270,7 +281,7 @@ def dagger(
 def _rounds(p: Plan, out: Path, state: dict[str, Any], ray: str | None, progress: bool) -> None:
     """The rounds the state does not hold, each recorded in it once finished."""
     data = out / "data"
-    store = Store(data, {"source": "dagger", **p.settings}, resume=data.exists())
+    store = Store(data, {"source": "dagger", **_fixed(p.settings)}, resume=data.exists())
     try:
         for r in range(len(state["rounds"]) + 1, p.settings["rounds"] + 1):
             t = time.perf_counter()
