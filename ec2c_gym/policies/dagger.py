@@ -274,7 +274,7 @@ def dagger(
     try:
         _rounds(p, out, state, ray, progress)
     except RecordError as exc:
-        raise _fail(f"{exc}; it can be resumed") from None
+        raise _fail(str(exc)) from None
     return DaggerResult(out, state["rounds"], markdown(state))
 
 
