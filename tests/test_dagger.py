@@ -102,35 +102,57 @@ def test_the_learner_sees_what_an_env_of_its_own_mode_observes(io):
         b, *_, info = own.step(info["command"])
 
 
-@pytest.mark.parametrize("mode", ["sync", "naive_async", "inpaint"])
-def test_with_beta_1_every_label_is_the_command_sent(mode):
-    setup = dagger_setup(HoldE(_spec("E2C", 2)), {**_setting(mode, 1.0), "policy": "hold"})
+def _episode(mode: str, beta: float, t_obs: int = 2):
+    """A stand-in learner's episode of seed 7: its frames and meta, the commands sent, the
+    inference log and the executor."""
+    setup = dagger_setup(HoldE(_spec("E2C", t_obs)), {**_setting(mode, beta), "policy": "hold"})
     sent = CommandRecorder(setup.env)
     setup.runner.env = sent
     episode = dagger_episode.dagger_episode(setup, 7)
-    np.testing.assert_array_equal(episode["frames"]["action"], np.array(sent.commands))
+    return episode, np.array(sent.commands), setup.policy.log, setup.runner.executor
+
+
+@pytest.mark.parametrize("mode", ["sync", "naive_async", "inpaint"])
+@pytest.mark.parametrize("beta", [1.0, 0.0])
+def test_each_inference_labels_its_ticks_with_the_experts_chunk_on_its_own_time_line(mode, beta):
+    """As a demonstration's frames hold the operator's commands, so that the window of an
+    inference tick has the expert's chunk as its targets: row j at the tick + (j+1) k - 1."""
+    episode, _, log, ex = _episode(mode, beta)
+    labels = episode["frames"]["action"]
+    checked = 0
+    for inf, end in zip(log, [i.tick for i in log[1:]] + [len(labels)], strict=True):
+        for j in range(ex.horizon):
+            t = inf.tick + (j + 1) * ex.interp - 1
+            if t < end:
+                np.testing.assert_allclose(labels[t], inf.expert[j], atol=1e-12)
+                checked += 1
+    assert checked >= len(labels) // ex.interp - len(log)
     d = episode["meta"]["dagger"]
-    assert d["expert_chunks"] == d["chunks"] > 0
+    assert d["expert_chunks"] == (d["chunks"] if beta else 0) and d["chunks"] > 0
+
+
+def test_with_beta_1_in_inpainting_every_label_is_the_command_sent():
+    episode, sent, _, _ = _episode("inpaint", 1.0)
+    np.testing.assert_allclose(episode["frames"]["action"], sent, rtol=0, atol=1e-12)
+
+
+def test_the_labels_leave_out_the_holds_of_sync():
+    """In sync the robot holds while each inference runs; the expert's labels move on."""
+    episode, sent, log, _ = _episode("sync", 1.0)
+    labels = episode["frames"]["action"]
+    for inf in log[1:-1]:
+        held = sent[inf.tick : inf.tick + 6, :3]  # 0.1 s at 60 Hz
+        assert np.abs(held - held[0]).max() == 0.0
+    moving = [np.abs(np.diff(labels[i.tick : i.tick + 6, :3], axis=0)).max() for i in log[1:-1]]
+    assert max(moving) > 1e-4
 
 
 def test_where_the_learner_ran_the_labels_are_the_experts_not_the_commands_sent():
-    setup = dagger_setup(HoldE(_spec("E2C", 1)), {**_setting("sync", 0.0), "policy": "hold"})
-    sent = CommandRecorder(setup.env)
-    setup.runner.env = sent
-    episode = dagger_episode.dagger_episode(setup, 7)
-    labels, commands = episode["frames"]["action"], np.array(sent.commands)
-    moved = np.linalg.norm(labels[:, :3] - commands[:, :3], axis=1) > 1e-3
+    episode, sent, _, _ = _episode("sync", 0.0, t_obs=1)
+    labels = episode["frames"]["action"]
+    moved = np.linalg.norm(labels[:, :3] - sent[:, :3], axis=1) > 1e-3
     assert moved.mean() > 0.5  # the expert moves on where the holding learner does not
-    assert episode["meta"]["dagger"]["expert_chunks"] == 0
     assert episode["meta"]["dagger"]["agreement_mm"] > 1.0
-    # Each chunk's ticks are labelled with the expert's chunk of that inference, as the
-    # executor runs one: in sync from tick + latency, model step j reached at its k-th tick.
-    ex, d = setup.runner.executor, 6  # 0.1 s at 60 Hz
-    for inf in setup.policy.log:
-        for j in range(ex.exec_horizon):
-            t = inf.tick + d + (j + 1) * ex.interp - 1
-            if t < len(labels):
-                np.testing.assert_allclose(labels[t], inf.expert[j], atol=1e-12)
 
 
 def test_the_expert_reads_the_observation_only_never_the_true_state():
@@ -242,15 +264,16 @@ def test_the_python_error_is_a_value_error():
 
 
 @pytest.mark.slow
-def test_beta_1_records_the_commands_sent_as_the_labels(run, tmp_path):
+def test_beta_1_in_inpainting_records_the_commands_sent_as_the_labels(run, tmp_path):
     out = tmp_path / "out"
-    assert _dagger(run, out, "--rounds", "1", "--episodes", "1", "--beta", "1") == 0
+    flags = ("--rounds", "1", "--episodes", "1", "--beta", "1", "--mode", "inpaint")
+    assert _dagger(run, out, *flags) == 0
     (meta,) = _dagger_meta(out)
     frames = _frames(out)
     ep = frames[frames["episode_index"] == meta["episode_index"]]
     action = np.stack(ep["action"].to_numpy())
     command = np.stack(ep["observation.command"].to_numpy())
-    np.testing.assert_array_equal(action[:-1], command[1:])  # action[t] == C[t+1], as recorded
+    np.testing.assert_allclose(action[:-1], command[1:], rtol=0, atol=1e-6)  # C[t+1], as recorded
 
 
 @pytest.mark.slow

@@ -8,15 +8,16 @@ through :class:`~ec2c_gym.teleop.observed.ObservationOnly`, planning on
 :class:`~ec2c_gym.chunking.planner.ObservedStart`, from the latest tick, :func:`expert_view`)
 plan a chunk from the same tick, and the expert's runs with probability ``beta`` (coins seeded
 by the episode's seed). :func:`dagger_episode` returns the frames and sidecar line the recorder
-writes; the ``action`` of tick t is the command the executor sends at t when the expert's chunk
-is delivered in place of the one that runs at t (:func:`expert_labels`), and the sidecar holds
-the mean learner-expert TCP distance over the rows that run (:func:`agreement_mm`).
+writes; the ``action`` of tick t is the expert's chunk of the last inference begun by t on the
+chunk's own time line, as a demonstration's frames hold the operator's commands
+(:func:`expert_labels`), and the sidecar the mean learner-expert TCP distance over the rows
+that run (:func:`agreement_mm`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Generator
+from collections.abc import Generator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -79,6 +80,8 @@ class Inference:
     """One inference of an episode: its tick, whose chunk ran and both chunks."""
 
     tick: int
+    #: The command sent before it (the executor's, the chunk's interpolation starts there).
+    start: np.ndarray
     expert_ran: bool
     delivered: np.ndarray
     expert: np.ndarray
@@ -91,14 +94,13 @@ class MixedPolicy:
     def __init__(self, learner: Any, expert: Any, beta: float, obs_mode: str) -> None:
         self.learner, self.expert, self.beta, self.obs_mode = learner, expert, beta, obs_mode
         self.uses_prefix = bool(getattr(learner, "uses_prefix", False))
-        self.clock: Callable[[], int] = lambda: 0
+        self.executor: Any = None
         self.log: list[Inference] = []
         self.seed_coins(0)
 
     def reset(self, env: Any, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.learner.reset(env, learner_view(obs, self.obs_mode), info)
         self.expert.reset(env, expert_view(obs), info)
-        self.initial = np.asarray(info["command"], dtype=np.float64).copy()
         self.log = []
 
     def seed_coins(self, seed: int) -> None:
@@ -111,66 +113,29 @@ class MixedPolicy:
         theirs = np.asarray(self.expert(expert_view(obs), **kw), np.float64)
         expert_ran = bool(self.rng.random() < self.beta)
         chunk = theirs if expert_ran else mine
-        self.log.append(Inference(self.clock(), expert_ran, chunk, theirs, mine))
+        ex = self.executor
+        self.log.append(Inference(ex.now, ex.last_command, expert_ran, chunk, theirs, mine))
         return chunk
 
 
-def _replica(ex: _core.ChunkExecutor) -> _core.ChunkExecutor:
-    return _core.ChunkExecutor(
-        ex.dim,
-        horizon=ex.horizon,
-        exec_horizon=ex.exec_horizon,
-        interp=ex.interp,
-        mode=ex.mode,
-        ensemble_m=ex.ensemble_m,
-    )
-
-
-def expert_labels(
-    ex: _core.ChunkExecutor,
-    initial: np.ndarray,
-    log: list[Inference],
-    latencies: list[int],
-    ticks: int,
-) -> np.ndarray:
-    """The label of every tick: the command ``ex`` sends there when the expert's chunk is
-    delivered in place of the chunk that runs there (the last to have taken effect, at its
-    inference's tick plus latency; before the first, the reset's hold as sent). For each
-    chunk a replica of ``ex`` replays the episode with that one delivery swapped."""
+def expert_labels(ex: _core.ChunkExecutor, log: list[Inference], ticks: int) -> np.ndarray:
+    """The label of every tick: the expert's chunk of the last inference begun by then, on
+    that chunk's own time line (a replica of ``ex`` without latency, from the command sent
+    before the inference: row j at the inference's tick + (j+1) k - 1, interpolated as ``ex``
+    interpolates, its last row held once it runs out)."""
     labels = np.empty((ticks, ex.dim))
-    starts = [inf.tick + d for inf, d in zip(log, latencies, strict=True)]
-    bounds = [0, *starts, ticks]
-    for swap in range(-1, len(log)):
-        lo, hi = min(bounds[swap + 1], ticks), min(bounds[swap + 2], ticks)
-        if lo < hi:
-            _replay(ex, initial, log, latencies, swap, lo, hi, labels)
+    ends = [inf.tick for inf in log[1:]] + [ticks]
+    for inf, end in zip(log, ends, strict=True):
+        replica = _core.ChunkExecutor(
+            ex.dim, horizon=ex.horizon, exec_horizon=ex.horizon, interp=ex.interp,
+            mode="naive_async",
+        )  # fmt: skip
+        replica.reset(inf.start)
+        replica.begin_inference(0)
+        replica.deliver_chunk(inf.expert)
+        for t in range(inf.tick, min(end, ticks)):
+            labels[t] = labels[t - 1] if replica.needs_inference() else replica.tick()
     return labels
-
-
-def _replay(
-    ex: _core.ChunkExecutor,
-    initial: np.ndarray,
-    log: list[Inference],
-    latencies: list[int],
-    swap: int,
-    lo: int,
-    hi: int,
-    out: np.ndarray,
-) -> None:
-    """Ticks ``lo .. hi - 1`` of the episode replayed with inference ``swap``'s chunk the
-    expert's, into ``out``."""
-    replica = _replica(ex)
-    replica.reset(initial)
-    j = 0
-    while replica.now < hi:
-        if replica.needs_inference():
-            replica.begin_inference(latencies[j])
-            replica.deliver_chunk(log[j].expert if j == swap else log[j].delivered)
-            j += 1
-        t = replica.now
-        command = replica.tick()
-        if t >= lo:
-            out[t] = command
 
 
 def agreement_mm(log: list[Inference], latencies: list[int], ex: _core.ChunkExecutor) -> float:
@@ -212,7 +177,7 @@ def dagger_setup(learner: Any, setting: dict[str, Any]) -> DaggerSetup:
         latency=setting["latency"],
     )
     expert.exec_horizon = runner.executor.exec_horizon
-    mixed.clock = lambda: runner.executor.now
+    mixed.executor = runner.executor
     return DaggerSetup(env, runner, mixed, setting)
 
 
@@ -237,7 +202,7 @@ def dagger_episode(setup: DaggerSetup, seed: int) -> dict[str, Any]:
     ex, log = setup.runner.executor, setup.policy.log
     frames = {k: np.asarray(v, dtype=np.float64) for k, v in cols.items()}
     ticks = len(frames["execution"])
-    frames["action"] = expert_labels(ex, setup.policy.initial, log, report.latency_ticks, ticks)
+    frames["action"] = expert_labels(ex, log, ticks)
     for c in cameras:
         frames[f"images.{c}"] = np.asarray(images[c], dtype=np.uint8)
     meta = _meta(u, setup, report, seed)
