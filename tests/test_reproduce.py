@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as dt
 import json
 import shlex
 import subprocess
@@ -410,17 +411,37 @@ def test_the_chamfer_sweeps_default_column_is_the_main_tables_plug_cell():
 def test_the_work_time_survives_reruns_and_ignores_what_it_cannot_read(tmp_path):
     """``work_seconds``: summed over the runs that worked, kept by a cached rerun, reset by a
     record of other settings, and 0 for a file that is not a record."""
-    from ec2c_gym.studies.reproduce import _work_seconds
+    from ec2c_gym.studies.reproduce import _previous, _work_seconds
 
     settings = {"seeds": 3, "backbone": "mlp", "obs": "state", "quick": False}
     path = tmp_path / "t.json"
-    assert _work_seconds(path, settings, 5.0, True) == 5.0
+
+    def work(seconds: float, worked: bool, at: dict = settings) -> float:
+        return _work_seconds(_previous(path, at), seconds, worked)
+
+    assert work(5.0, True) == 5.0
     path.write_text(json.dumps({**settings, "seconds": 60.0, "work_done": {"train": 2}}))
-    assert _work_seconds(path, settings, 1.0, False) == 60.0
-    assert _work_seconds(path, settings, 10.0, True) == 70.0
+    assert work(1.0, False) == 60.0
+    assert work(10.0, True) == 70.0
     path.write_text(json.dumps({**settings, "seconds": 1.0, "work_seconds": 70.0}))
-    assert _work_seconds(path, settings, 1.0, False) == 70.0
-    assert _work_seconds(path, {**settings, "seeds": 1}, 1.0, False) == 0.0
+    assert work(1.0, False) == 70.0
+    assert work(1.0, False, {**settings, "seeds": 1}) == 0.0
     for broken in ('{"seeds": 3', "[1, 2]", '{"seeds": 3, "work_done": {"x": 1}}'):
         path.write_text(broken)
-        assert _work_seconds(path, {"seeds": 3}, 2.0, True) == 2.0
+        assert work(2.0, True, {"seeds": 3}) == 2.0
+
+
+def test_a_cached_rerun_keeps_the_date_its_cells_were_measured(tmp_path):
+    from ec2c_gym.studies.reproduce import _measured, _previous
+
+    table = TABLES["horizon_ablation"](Budget(quick=True))
+    settings = {"seeds": 1, "backbone": "mlp", "obs": "state", "quick": True}
+    path = tmp_path / "t.json"
+    earlier = {"ids": ["EC2C-PlugClear-v8"], "version": "0.0.9", "date": "2026-01-02"}
+    path.write_text(json.dumps({**settings, "measured": earlier}))
+    assert _measured(_previous(path, settings), table, worked=False) == earlier
+    today = _measured(_previous(path, settings), table, worked=True)
+    assert today["date"] == dt.date.today().isoformat() and today != earlier
+    assert set(today["ids"]) == {t.policy.demos.env_id for t in table.trials()}
+    path.write_text(json.dumps({**settings, "measured": {"date": "2026-01-02"}}))  # malformed
+    assert _measured(_previous(path, settings), table, worked=False) == today

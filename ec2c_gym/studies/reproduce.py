@@ -165,23 +165,41 @@ def _markdown(
     return "\n".join(lines) + "\n"
 
 
-def _work_seconds(previous: Path, settings: dict, seconds: float, worked: bool) -> float:
-    """The seconds of every run that did work in this folder for this table and ``settings``
-    (seeds, backbone, obs, quick): the previous record's (its ``work_seconds``, or its
-    ``seconds`` if it did work), plus this run's if it did any. A rerun from the cache so keeps
-    the figure of the runs that did the work; a record of other settings, or one that cannot
-    be read, counts nothing."""
-    earlier = 0.0
+def _previous(path: Path, settings: dict[str, Any]) -> dict[str, Any]:
+    """The earlier record at ``path`` if it is of the same ``settings`` (seeds, backbone, obs,
+    quick), else ``{}`` (also for one that cannot be read)."""
     try:
-        record = json.loads(previous.read_text())
-        if all(record.get(k) == v for k, v in settings.items()):
-            if "work_seconds" in record:
-                earlier = float(record["work_seconds"])
-            elif any(record.get("work_done", {}).values()):
-                earlier = float(record["seconds"])
-    except (OSError, ValueError, TypeError, AttributeError, KeyError):
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    same = isinstance(record, dict) and all(record.get(k) == v for k, v in settings.items())
+    return record if same else {}
+
+
+def _work_seconds(previous: dict[str, Any], seconds: float, worked: bool) -> float:
+    """The seconds of every run that did work in this folder for this table and settings: the
+    previous record's (its ``work_seconds``, or its ``seconds`` if it did work), plus this
+    run's if it did any. A rerun from the cache so keeps the figure of the runs that did the
+    work; a record that holds neither counts nothing."""
+    try:
+        if "work_seconds" in previous:
+            earlier = float(previous["work_seconds"])
+        elif any(previous.get("work_done", {}).values()):
+            earlier = float(previous["seconds"])
+        else:
+            earlier = 0.0
+    except (TypeError, ValueError, AttributeError, KeyError):
         earlier = 0.0
     return earlier + (seconds if worked else 0.0)
+
+
+def _measured(previous: dict[str, Any], table: Table, worked: bool) -> dict[str, Any]:
+    """What the record names its cells by: a rerun that only read the cache keeps the earlier
+    record's (the cells were measured then); a run that did work, today's."""
+    kept = previous.get("measured")
+    if not worked and isinstance(kept, dict) and {"ids", "version", "date"} <= set(kept):
+        return kept
+    return measured_on(table)
 
 
 def reproduce(
@@ -257,9 +275,10 @@ def reproduce(
         texts.append(row_texts)
     worked = any(cache.timings.done.values())
     settings = {"seeds": seeds, "backbone": backbone, "obs": obs, "quick": quick}
-    work_seconds = _work_seconds(out / f"{name}.json", settings, seconds, worked)
+    previous = _previous(out / f"{name}.json", settings)
+    work_seconds = _work_seconds(previous, seconds, worked)
     ceiling_text = None if ceilings is None else ceiling_row(ceilings)
-    measured = measured_on(tables[0])
+    measured = _measured(previous, tables[0], worked)
     markdown = _markdown(
         tables[0], texts, seeds, budget, seconds, ceiling_text, work_seconds, measured
     )
