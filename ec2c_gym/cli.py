@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from collections.abc import Callable
@@ -17,8 +18,8 @@ from ec2c_gym.chunking.runner import MODES
 from ec2c_gym.cluster import LOCAL
 from ec2c_gym.datasets.record import RecordError, record
 from ec2c_gym.datasets.record_live import record_teleop, teleop_episodes
-from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS
-from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, OBS_MODES
+from ec2c_gym.envs.registry import REGISTRY, entry
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.studies.ceilings import CeilingsError, ceilings
 from ec2c_gym.studies.reproduce import STUDIES, ReproduceError, reproduce
@@ -31,6 +32,8 @@ from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator, ch
 
 #: The chunk policies ``train`` and ``reproduce`` build.
 POLICIES = ("mlp", "act", "diffusion", "flow")
+#: The I/Os an RL policy can have: its action is always a command C, never an E2E target.
+RL_IO_NAMES = tuple(io for io in IO_NAMES if io.endswith("2C"))
 
 
 class _Parser(argparse.ArgumentParser):
@@ -457,6 +460,21 @@ def _add_rl(sub: Any) -> None:
     )
     rl.add_argument("--sparse-reward", action="store_true", help="reward success only")
     rl.add_argument(
+        "--io",
+        choices=RL_IO_NAMES,
+        default=None,
+        help="the observation the policy reads: E2C the execution E (obs_mode E), EC2C E and "
+        "the command C (EC), C2C C alone (C); no E2E, the action is always a command "
+        "(default: EC2C, the env's own obs_mode)",
+    )
+    rl.add_argument(
+        "--env-kwargs",
+        type=_json_object,
+        default={},
+        metavar="JSON",
+        help='gym.make keywords, a JSON object: {"contact_variation": 0}',
+    )
+    rl.add_argument(
         "--demos",
         type=_non_negative_int,
         default=0,
@@ -464,6 +482,35 @@ def _add_rl(sub: Any) -> None:
     )
     rl.add_argument("--resume", action="store_true", help="continue the run in --out")
     rl.add_argument("--out", type=Path, required=True, help="output folder")
+
+
+def _json_object(text: str) -> dict[str, Any]:
+    """An argparse type: a JSON object (its keys checked against an env by
+    :func:`_env_kwargs`)."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not JSON ({exc}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object of keywords, got {text!r}")
+    return value
+
+
+def _env_kwargs(parser: _Parser, env_id: str, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``kwargs`` if ``env_id`` takes every one of them with its value (the env is made once
+    to check), else exit 2 naming the problem."""
+    try:
+        known = entry(env_id).keyword_defaults()
+    except ValueError as exc:
+        parser.error(str(exc))
+    unknown = sorted(set(kwargs) - set(known))
+    if unknown:
+        parser.error(f"--env-kwargs: {env_id} takes no {unknown}; it takes {sorted(known)}")
+    try:
+        gym.make(env_id, **kwargs).close()
+    except (ValueError, TypeError, gym.error.Error) as exc:
+        parser.error(f"--env-kwargs: {exc}")
+    return kwargs
 
 
 def _add_reproduce(sub: Any) -> None:
@@ -622,17 +669,22 @@ def _eval(parser: _Parser, args: argparse.Namespace) -> int:
 
 
 def _rl(parser: _Parser, args: argparse.Namespace) -> int:
-    import gymnasium as gym
-
+    flags = {
+        "obs_mode": None if args.io is None else OBS_MODES[args.io],
+        "reward_weights": args.reward_weights,
+        "sparse_reward": args.sparse_reward or None,
+    }
+    flags = {k: v for k, v in flags.items() if v is not None}
+    # obs_mode is --io's alone; the reward keywords may come from either, not from both.
+    twice = sorted(set(args.env_kwargs) & {"obs_mode", *flags})
+    if twice:
+        parser.error(f"--env-kwargs: {twice} have their own flags (--io for obs_mode)")
+    # Checked before the rl extra is imported and before anything is written.
+    env_kwargs = _env_kwargs(parser, args.env, {**args.env_kwargs, **flags})
     try:
         from ec2c_gym.rl.train import RLError, train_rl
     except ImportError as exc:
         parser.error(f"rl: {exc.name} is missing: pip install -e '.[rl]'")
-    env_kwargs: dict[str, Any] = {}
-    if args.reward_weights is not None:
-        env_kwargs["reward_weights"] = args.reward_weights
-    if args.sparse_reward:
-        env_kwargs["sparse_reward"] = True
     try:
         result = train_rl(
             args.env,

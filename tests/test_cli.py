@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from ec2c_gym.cli import build_parser, main
-from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.envs.registry import REGISTRY, WIPE
 from ec2c_gym.teleop.devices import ScriptedDevice
 from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator
 
@@ -179,6 +179,53 @@ def test_teleop_takes_the_speeds_the_live_operator_takes(flag, name, top, fracti
         assert fraction > 1
     else:
         assert getattr(build_parser().parse_args([*TELEOP, flag, str(value)]), name) == value
+
+
+#: ``rl`` keyword refusals, each before the rl extra is imported or anything is written.
+RL_ENV_KWARGS_REFUSALS = [
+    (("--env-kwargs", "{contact_variation: 0}"), "not JSON"),
+    (("--env-kwargs", "[1, 2]"), "JSON object"),
+    (("--env-kwargs", '{"friction": 1}'), "takes no ['friction']"),
+    (("--env-kwargs", '{"contact_variation": -1}'), "contact_variation must be in"),
+    (("--env-kwargs", '{"sparse_reward": "yes"}'), "sparse_reward must be a bool"),
+    (("--env-kwargs", '{"obs_mode": "C"}'), "--io for obs_mode"),
+    (("--sparse-reward", "--env-kwargs", '{"sparse_reward": true}'), "their own flags"),
+    (("--io", "E2E"), "invalid choice: 'E2E'"),
+]
+
+
+@pytest.mark.parametrize(("extra", "words"), RL_ENV_KWARGS_REFUSALS)
+def test_rl_refuses_bad_env_kwargs_or_io_in_one_line_writing_nothing(
+    capsys, tmp_path, extra, words
+):
+    out = tmp_path / "run"
+    line = _refusal(capsys, "rl", "--env", WIPE, "--algo", "ppo", *extra, "--out", str(out))
+    assert "error:" in line and words in line, line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(("io", "obs_mode"), [("C2C", "C"), ("E2C", "E"), (None, None)])
+def test_rl_passes_the_io_s_obs_mode_and_the_env_kwargs_to_train_rl(
+    monkeypatch, tmp_path, io, obs_mode
+):
+    pytest.importorskip("stable_baselines3")
+    import ec2c_gym.rl.train as rl_train
+
+    calls = []
+
+    def fake(env_id, algo, out, **kwargs):
+        calls.append((env_id, algo, kwargs))
+        return rl_train.RLResult(Path(out), 0, 0.0, {"success_rate": 0.0})
+
+    monkeypatch.setattr(rl_train, "train_rl", fake)
+    chosen = ("--io", io) if io else ()
+    argv = ["rl", "--env", WIPE, "--algo", "sac", *chosen, "--sparse-reward"]
+    assert main([*argv, "--env-kwargs", '{"contact_variation": 0}', "--out", "x"]) == 0
+    [(env_id, algo, kwargs)] = calls
+    expected = {"contact_variation": 0, "sparse_reward": True}
+    if obs_mode:
+        expected["obs_mode"] = obs_mode
+    assert (env_id, algo, kwargs["env_kwargs"]) == (WIPE, "sac", expected)
 
 
 def test_a_message_of_several_lines_is_refused_in_one(capsys):
