@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 import re
 import socket
+from collections.abc import Iterator
 from typing import Any
 
 #: Seconds to wait for the head's TCP port before giving up on an address.
@@ -107,6 +108,16 @@ def remote(ray: Any, fn: Any) -> Any:
     return ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(fn)
 
 
+def in_blocks(ray: Any, fn: Any, seeds: list[int], size: int, *args: Any) -> Iterator[Any]:
+    """``fn(*args, block)`` as one Ray task a block of ``size`` seeds, all submitted at once;
+    yields each block's result in seed order as it is fetched."""
+    task = remote(ray, fn)
+    blocks = [seeds[i : i + size] for i in range(0, len(seeds), size)]
+    refs = [task.remote(*args, block) for block in blocks]
+    for ref in refs:
+        yield ray.get(ref)
+
+
 __all__ = [
     "CONNECT_TIMEOUT_S",
     "LOCAL",
@@ -115,6 +126,7 @@ __all__ = [
     "check",
     "connect",
     "cpus",
+    "in_blocks",
     "one_thread",
     "remote",
 ]

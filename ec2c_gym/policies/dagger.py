@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ec2c_gym.cluster import ClusterError, check, connect, remote
+from ec2c_gym.cluster import ClusterError, check, connect, in_blocks
 from ec2c_gym.datasets.parts import (
     EPISODES_SIDECAR,
     PartWriter,
@@ -217,11 +217,8 @@ def _ray_episodes(
         ray = connect(address)
     except ClusterError as exc:
         raise dagger_error(str(exc)) from None
-    task = remote(ray, dagger_block)
-    blocks = [seeds[i : i + RAY_BLOCK] for i in range(0, len(seeds), RAY_BLOCK)]
-    refs = [task.remote(str(checkpoint), setting, block) for block in blocks]
-    for ref in refs:
-        yield from ray.get(ref)
+    for block in in_blocks(ray, dagger_block, seeds, RAY_BLOCK, str(checkpoint), setting):
+        yield from block
 
 
 def _retrain(p: Plan, out: Path, r: int, state: dict[str, Any], progress: bool) -> dict[str, Any]:

@@ -26,7 +26,7 @@ import numpy as np
 
 from ec2c_gym.chunking.report import EVAL_SEED_START, EpisodeReport, wilson
 from ec2c_gym.chunking.runner import MODES, ChunkRunner
-from ec2c_gym.cluster import ClusterError, check, connect, one_thread, remote
+from ec2c_gym.cluster import ClusterError, check, connect, in_blocks, one_thread
 from ec2c_gym.envs.video import FrameRecorder, write_gif
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.teleop.stages import StageStart
@@ -280,15 +280,11 @@ def _on_ray(
         ray = connect(address)
     except ClusterError as exc:
         raise EvalError(str(exc)) from None
-    task = remote(ray, evaluate_block)
-    blocks = [seeds[i : i + RAY_BLOCK] for i in range(0, len(seeds), RAY_BLOCK)]
-    refs = [task.remote(str(policy), setting, block) for block in blocks]
     reports: list[Any] = []
     with tqdm(
         total=len(seeds), desc=f"eval {policy.parent.name} (Ray)", disable=not progress
     ) as bar:
-        for ref in refs:
-            block = ray.get(ref)
+        for block in in_blocks(ray, evaluate_block, seeds, RAY_BLOCK, str(policy), setting):
             reports += [EpisodeReport(**r) for r in block]
             bar.update(len(block))
     return reports
