@@ -19,6 +19,7 @@ from ec2c_gym.cluster import LOCAL
 from ec2c_gym.datasets.record import RecordError, record
 from ec2c_gym.datasets.record_live import record_teleop, teleop_episodes
 from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, OBS_MODES
+from ec2c_gym.envs.memory import MAX_FRAMES, MAX_STRIDE
 from ec2c_gym.envs.registry import REGISTRY, entry
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.studies.ceilings import CeilingsError, ceilings
@@ -283,6 +284,19 @@ def _add_train(sub: Any) -> None:
         type=_positive_int,
         default=1,
         help="T_obs, in 20 Hz model steps (default: %(default)s)",
+    )
+    tr.add_argument(
+        "--memory",
+        type=_int_in(0, MAX_FRAMES),
+        default=0,
+        help="earlier frames of the I/O's state and the task state the policy reads besides "
+        "T_obs (0: none; needs --obs state; default: %(default)s)",
+    )
+    tr.add_argument(
+        "--memory-stride",
+        type=_int_in(1, MAX_STRIDE),
+        default=15,
+        help="control ticks between the memory's frames (60 Hz; default: %(default)s, 0.25 s)",
     )
     tr.add_argument("--inpaint", action="store_true", help="train with the committed prefix")
     tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
@@ -628,6 +642,8 @@ def _train(parser: _Parser, args: argparse.Namespace) -> int:
             resume=args.resume,
             obs=args.obs,
             vision_backbone=args.vision_backbone,
+            memory=args.memory,
+            memory_stride=args.memory_stride,
         )
     except TrainError as exc:
         parser.error(f"train: {exc}")

@@ -6,6 +6,7 @@ table later reuses them, and prints each cell's count and stages.
 
     python tools/run_table_cells.py main_results --obs images --ios E2C,EC2C \\
         --tasks PlugClear,PlugBlind,Wipe --out reproduce_images [--seeds 0,1,2] [--ray]
+        [--memory 8 --memory-stride 15]
 
 ``--seeds`` names the training seeds (``reproduce --seeds 3`` runs 0, 1 and 2), so that a
 later seed's cells can run without the earlier ones.
@@ -34,6 +35,8 @@ def main() -> None:
     parser.add_argument("--ray", action="store_true", help="on a local Ray runtime")
     parser.add_argument("--quick", action="store_true", help="reproduce's tiny budget")
     parser.add_argument("--seeds", default="0", help="comma-separated training seeds")
+    parser.add_argument("--memory", type=int, default=0, help="memory frames of every policy")
+    parser.add_argument("--memory-stride", type=int, default=15, help="ticks between them")
     args = parser.parse_args()
     ios, tasks = set(args.ios.split(",")), set(args.tasks.split(","))
     try:
@@ -42,7 +45,8 @@ def main() -> None:
         parser.error(f"--seeds must be comma-separated integers, got {args.seeds!r}")
     if min(seeds) < 0:
         parser.error(f"--seeds must be non-negative, got {args.seeds!r}")
-    table = STUDIES[args.table](Budget(backbone=args.policy, quick=args.quick, obs=args.obs))
+    budget = Budget(args.policy, args.quick, args.obs, args.memory, args.memory_stride)
+    table = STUDIES[args.table](budget)
     chosen = [
         (row.label, column, seed, cell)
         for seed in seeds

@@ -26,6 +26,7 @@ from tqdm import tqdm
 from ec2c_gym.datasets.frames import FrameCache
 from ec2c_gym.datasets.parts import FPS, load_episode_metadata
 from ec2c_gym.datasets.windows import EpisodeWindows
+from ec2c_gym.envs.memory import check_memory, memory_offsets
 from ec2c_gym.robot.config import camera_feature, camera_of_feature, check_int
 
 IO_NAMES = ("E2E", "E2C", "EC2C", "C2C")
@@ -114,6 +115,10 @@ class TrainingView:
         cameras: Camera keys to pass through (default: every camera in the dataset).
         environment_state: Also pass ``observation.environment_state`` (current frame).
         window_environment_state: Window the task state over the history like the state.
+        memory: Earlier frames of the I/O's state row and the task state appended to
+            ``observation.environment_state`` (:mod:`ec2c_gym.envs.memory`; 0: none;
+            needs ``environment_state``).
+        memory_stride: Frames between them.
         flatten_history: ``observation.state`` as one ``(T_obs * d,)`` vector.
         relative_targets: targets (and ``action_previous``) minus the I/O's anchor pose at
             frame t (:data:`ANCHORS`), with statistics of the relative targets.
@@ -146,6 +151,8 @@ class TrainingView:
         cameras: tuple[str, ...] | None = None,
         environment_state: bool = False,
         window_environment_state: bool = False,
+        memory: int = 0,
+        memory_stride: int = 15,
         flatten_history: bool = False,
         relative_targets: bool = False,
         row_stats: bool = False,
@@ -161,6 +168,9 @@ class TrainingView:
             check_int(name, value, 1, error=ValueError)
         if row_stats and not relative_targets:
             raise ValueError("row_stats needs relative_targets (absolute rows share one range)")
+        check_memory(memory, memory_stride)
+        if memory and not environment_state:
+            raise ValueError("memory needs environment_state (it follows the task state)")
         if not (isinstance(std_floor, (int, float)) and std_floor > 0):
             raise ValueError(f"std_floor must be a positive number, got {std_floor!r}")
         torch, LeRobotDataset, FeatureType, PolicyFeature = _lerobot()
@@ -170,6 +180,9 @@ class TrainingView:
         self.flatten_history = bool(flatten_history)
         self.environment_state = bool(environment_state or window_environment_state)
         self.window_environment_state = bool(window_environment_state)
+        if memory and window_environment_state:
+            raise ValueError("memory and window_environment_state both extend the task state")
+        self.memory_offsets = memory_offsets(memory, memory_stride)
         self.relative_targets = bool(relative_targets)
         self.anchor = ANCHORS[io]
         self.state_source, self.target_source, shift = IO_SOURCES[io]
@@ -222,9 +235,14 @@ class TrainingView:
             ACTION: _stats(stats[self.target_source], std_floor, 1),
         }
         if self.environment_state:
-            shape = tuple(feats[ENV_STATE]["shape"])
+            env_stats = _stats(stats[ENV_STATE], std_floor, 1)
+            row = _stats(state_stats, std_floor, 1)
+            frame = {k: np.concatenate([row[k], env_stats[k]]) for k in env_stats}
+            self.stats[ENV_STATE] = {
+                k: np.concatenate([env_stats[k], np.tile(frame[k], memory)]) for k in env_stats
+            }
+            shape = self.stats[ENV_STATE]["mean"].shape
             self.input_features[ENV_STATE] = PolicyFeature(FeatureType.ENV, shape)
-            self.stats[ENV_STATE] = _stats(stats[ENV_STATE], std_floor, 1)
         for cam in self.cameras:
             key = camera_feature(cam)
             h, w, c = feats[key]["shape"]
@@ -298,7 +316,7 @@ class TrainingView:
             anchor = item[self.anchor]
             out[ACTION] = out[ACTION] - (anchor[t - 1] if anchor.ndim == 2 else anchor)
         if self.environment_state:
-            out[ENV_STATE] = item[ENV_STATE]
+            out[ENV_STATE] = self._with_memory(item[ENV_STATE][None], self._torch.tensor([idx]))[0]
         for cam in self.cameras:
             out[camera_feature(cam)] = item[camera_feature(cam)]
         for key in ("task", "episode_index", "frame_index", "index", "timestamp"):
@@ -326,7 +344,9 @@ class TrainingView:
             env, _ = w.gather(
                 ENV_STATE, items, self.past_offsets if self.window_environment_state else [0]
             )
-            out[ENV_STATE] = env if self.window_environment_state else env[:, 0]
+            out[ENV_STATE] = (
+                env if self.window_environment_state else self._with_memory(env[:, 0], items)
+            )
         if previous_target:
             prev, _ = w.gather(self.target_source, items, [self.previous_target_offset])
             out["action_previous"] = prev[:, 0]
@@ -343,6 +363,15 @@ class TrainingView:
                 out[key] = torch.stack([self.dataset[int(i)][key] for i in items])
         out["episode_index"] = w.episode[items]
         return out
+
+    def _with_memory(self, env_state: Any, items: Any) -> Any:
+        """``(B, n)`` task states followed by the memory frames of ``items``, if any."""
+        if not self.memory_offsets:
+            return env_state
+        rows, _ = self.windows.gather(self.state_source, items, self.memory_offsets)
+        tasks, _ = self.windows.gather(ENV_STATE, items, self.memory_offsets)
+        memory = self._torch.cat([rows, tasks], dim=-1).flatten(start_dim=1)
+        return self._torch.cat([env_state, memory], dim=-1)
 
     def __repr__(self) -> str:
         return (

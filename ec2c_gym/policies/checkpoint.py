@@ -93,6 +93,13 @@ class CheckpointPolicy:
         batch = {"observation.state": torch.from_numpy(state)[None]}
         if "observation.environment_state" in self.policy.config.input_features:
             env_state = np.asarray(obs["task_state"], dtype=np.float32)
+            if spec.memory:
+                if "memory" not in obs:
+                    raise ValueError(
+                        f"this policy reads a memory of {spec.memory} frames: wrap its env "
+                        "with PolicySpec.wrap"
+                    )
+                env_state = np.concatenate([env_state, np.asarray(obs["memory"], np.float32)])
             batch["observation.environment_state"] = torch.from_numpy(env_state)[None]
         for cam in spec.cameras:
             if cam not in obs.get("images", {}):

@@ -252,6 +252,8 @@ def _retrain(p: Plan, out: Path, r: int, state: dict[str, Any], progress: bool) 
             progress=progress,
             obs="images" if spec.cameras else "state",
             vision_backbone=ts.get("vision_backbone") or "conv",
+            memory=spec.memory,
+            memory_stride=spec.memory_stride,
         )
     except TrainError as exc:
         raise dagger_error(f"round {r}'s training: {exc}") from None

@@ -165,7 +165,7 @@ def dagger_setup(learner: Any, setting: dict[str, Any]) -> DaggerSetup:
     for ``setting``: ``env_id``, ``mode``, ``latency``, ``beta`` and what the sidecar names
     (``round``, ``policy``)."""
     spec = learner.spec
-    env = gym.make(setting["env_id"], **{**spec.env_kwargs(), "obs_mode": "EC"})
+    env = spec.wrap(gym.make(setting["env_id"], **{**spec.env_kwargs(), "obs_mode": "EC"}))
     expert = observation_only_expert(setting["env_id"], spec.t_pred, spec.step, setting["mode"])
     mixed = MixedPolicy(learner, expert, setting["beta"], spec.obs_mode)
     runner = ChunkRunner(

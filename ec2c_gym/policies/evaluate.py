@@ -251,7 +251,7 @@ def _runner(
     """The evaluation env and the chunk runner of ``chunk_policy`` on it."""
 
     spec = chunk_policy.spec
-    env = _make_env(env_id, kwargs, start_stage, video)
+    env = _make_env(env_id, kwargs, start_stage, video, spec.wrap)
     runner = ChunkRunner(
         env, chunk_policy, mode=mode, horizon=spec.t_pred, interp=spec.step, latency=latency
     )
@@ -290,8 +290,11 @@ def _on_ray(
     return reports
 
 
-def _make_env(env_id: str, kwargs: dict[str, Any], start_stage: str | None, video: int) -> Any:
-    """The evaluation env: the checkpoint's observation, a stage start, a frame recorder."""
+def _make_env(
+    env_id: str, kwargs: dict[str, Any], start_stage: str | None, video: int, wrap: Any = None
+) -> Any:
+    """The evaluation env: the checkpoint's observation (``wrap``: its memory), a stage start,
+    a frame recorder."""
     import gymnasium as gym
 
     render: dict[str, Any] = (
@@ -301,6 +304,8 @@ def _make_env(env_id: str, kwargs: dict[str, Any], start_stage: str | None, vide
         env = gym.make(env_id, **kwargs, **render)
     except (gym.error.Error, TypeError, ValueError) as exc:
         raise EvalError(f"cannot make {env_id!r}: {exc}") from None
+    if wrap is not None:
+        env = wrap(env)
     if start_stage is not None:
         try:
             env = StageStart(env, start_stage)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ec2c_gym.datasets.views import ANCHORS, OBS_MODES
 
@@ -38,6 +39,9 @@ class PolicySpec:
         cameras: the cameras the policy reads (``--obs images``; empty: the task state).
         image_size: their (height, width), pixels.
         camera_every: control ticks between their frames, as recorded.
+        memory: earlier ticks of the I/O's state and the task state the policy reads
+            (:mod:`ec2c_gym.envs.memory`; 0: none).
+        memory_stride: control ticks between them.
     """
 
     backbone: str
@@ -55,6 +59,8 @@ class PolicySpec:
     cameras: tuple[str, ...] = ()
     image_size: tuple[int, int] = (96, 96)
     camera_every: int = 1
+    memory: int = 0
+    memory_stride: int = 15
 
     @property
     def obs_mode(self) -> str:
@@ -79,6 +85,16 @@ class PolicySpec:
             kwargs["image_size"] = self.image_size
             kwargs["camera_every"] = self.camera_every
         return kwargs
+
+    def wrap(self, env: Any) -> Any:
+        """``env`` with the policy's memory (:class:`~ec2c_gym.envs.memory.ObservationMemory`
+        of its I/O's columns), or ``env`` itself for a policy without one."""
+        if not self.memory:
+            return env
+        from ec2c_gym.envs.memory import MEMORY_COLUMNS, ObservationMemory
+
+        columns = MEMORY_COLUMNS[self.obs_mode]
+        return ObservationMemory(env, self.memory, self.memory_stride, columns)
 
     def save(self, folder: str | Path) -> None:
         data = asdict(self)

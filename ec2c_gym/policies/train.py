@@ -30,6 +30,7 @@ import numpy as np
 
 from ec2c_gym.datasets.record import load_episode_metadata
 from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, TrainingView
+from ec2c_gym.envs.memory import check_memory
 from ec2c_gym.policies.backbones import (
     BACKBONES,
     INPAINT_K_MAX,
@@ -267,10 +268,14 @@ def train(
     progress: bool = True,
     obs: str = "state",
     vision_backbone: str = "conv",
+    memory: int = 0,
+    memory_stride: int = 15,
 ) -> TrainResult:
     """Trains ``policy`` for ``io`` on ``dataset``; see the module docstring. ``obs="images"``
     reads the recording's cameras (encoded by ``vision_backbone``,
-    :mod:`ec2c_gym.policies.vision`) instead of the task state.
+    :mod:`ec2c_gym.policies.vision`) instead of the task state. ``memory`` earlier frames,
+    ``memory_stride`` ticks apart, of the I/O's state and the task state follow the task state
+    (:mod:`ec2c_gym.envs.memory`).
 
     Raises:
         TrainError: bad arguments, a folder that is not a recording, an output folder that
@@ -290,8 +295,15 @@ def train(
         raise TrainError(f"obs must be one of {', '.join(OBS_INPUTS)}, got {obs!r}")
     if vision_backbone not in VISION_BACKBONES:
         raise TrainError(f"vision_backbone must be one of {', '.join(VISION_BACKBONES)}")
+    try:
+        check_memory(memory, memory_stride)
+    except ValueError as exc:
+        raise TrainError(str(exc)) from None
     if obs == "images":
+        if memory:
+            raise TrainError("a memory holds the task state: train it with obs='state'")
         spec = replace(spec, **_camera_fields(dataset))
+    spec = replace(spec, memory=memory, memory_stride=memory_stride if memory else 15)
     settings = {
         **asdict(spec),
         "train_seeds": None,
@@ -315,6 +327,8 @@ def train(
         step=step,
         cameras=spec.cameras,
         environment_state=not spec.cameras,
+        memory=spec.memory,
+        memory_stride=spec.memory_stride,
         flatten_history=spec.flatten_history,
         relative_targets=spec.relative_targets,
         row_stats=row_stats,

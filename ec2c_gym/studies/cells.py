@@ -104,7 +104,8 @@ class Demos:
 @dataclass(frozen=True)
 class Policy:
     """A training run: ``backbone`` for ``io`` on ``demos`` (``steps`` None: the default;
-    ``obs``: ``"state"``, the task state, or ``"images"``, the demonstrations' cameras)."""
+    ``obs``: ``"state"``, the task state, or ``"images"``, the demonstrations' cameras;
+    ``memory`` frames ``memory_stride`` ticks apart: :mod:`ec2c_gym.envs.memory`)."""
 
     demos: Demos
     io: str
@@ -114,10 +115,13 @@ class Policy:
     seed: int = 0
     steps: int | None = None
     obs: str = "state"
+    memory: int = 0
+    memory_stride: int = 15
 
     def folder(self, root: Path) -> Path:
         name = f"{short_name(self.demos.env_id)}-{self.backbone}-{self.io}"
         name += "-images" if self.obs == "images" else ""
+        name += f"-M{self.memory}x{self.memory_stride}" if self.memory else ""
         name += f"{'-inpaint' if self.inpaint else ''}-T{self.obs_history}-s{self.seed}"
         return root / "runs" / f"{name}-{_key(self)}"
 
@@ -236,6 +240,8 @@ class Cache:
             resume=out.exists(),
             progress=self.progress,
             obs=policy.obs,
+            memory=policy.memory,
+            memory_stride=policy.memory_stride,
         )
         (out / "settings.json").write_text(json.dumps(asdict(policy), indent=1, default=str))
         summary = {k: v for k, v in asdict(result).items() if k != "out"}

@@ -64,12 +64,15 @@ class Budget:
 
     ``backbone`` is the policy every cell trains (``mlp``, ``act``, ``diffusion`` or ``flow``);
     ``obs="images"`` records every task with its cameras (:data:`CAMERAS`) and trains camera
-    policies (no task state) instead of task-state ones.
+    policies (no task state) instead of task-state ones; ``memory`` frames ``memory_stride``
+    ticks apart give every policy a memory (:mod:`ec2c_gym.envs.memory`).
     """
 
     backbone: str = "mlp"
     quick: bool = False
     obs: str = "state"
+    memory: int = 0
+    memory_stride: int = 15
 
     def demos(self, env_id: str, seed: int = 0, **env_kwargs: object) -> Demos:
         """The demonstrations of ``env_id``; a keyword at the env's default is left out, so that
@@ -81,7 +84,18 @@ class Budget:
 
     def policy(self, demos: Demos, io: str, obs_history: int = 1, inpaint: bool = False) -> Policy:
         steps = 20 if self.quick else None
-        return Policy(demos, io, self.backbone, obs_history, inpaint, 0, steps, self.obs)
+        return Policy(
+            demos,
+            io,
+            self.backbone,
+            obs_history,
+            inpaint,
+            0,
+            steps,
+            self.obs,
+            self.memory,
+            self.memory_stride,
+        )
 
     def episodes(self, n: int) -> int:
         return 2 if self.quick else n

@@ -1,0 +1,115 @@
+"""A policy's memory of its own observations: :class:`ObservationMemory` and :func:`memory_offsets`.
+
+A policy with one tick of history cannot keep what the observation-only operator keeps:
+PlugBlind's holes as the wrist camera saw them before the flange hid them (within 2 cm of the
+faceplate), or the pad drop Wipe's operator felt once. A memory gives the policy ``frames``
+earlier ticks of what it observed, ``stride`` control ticks apart.
+
+Specification:
+
+- Frame ``k`` (k = 1 .. ``frames``) is tick ``t - k * stride``; the memory lists them oldest
+  first, ``frames * (d + n)`` values: each frame's latest row of the I/O's columns (``d``: E, C
+  or both, as the I/O's state row, E before C) followed by its task state (``n``). Nothing the
+  env does not give enters: the task state is the one the env observes at that tick, its
+  camera errors and occlusions included.
+- Before the episode's first tick a frame repeats the first observation, as LeRobot pads a
+  window that reaches before the episode's start: training and the env agree from tick 0.
+- The env side is :class:`ObservationMemory`, a Gymnasium observation wrapper that adds
+  ``obs["memory"]`` (float64, unbounded: the task state is); the recording side is
+  :class:`~ec2c_gym.datasets.views.TrainingView`'s ``memory`` and ``memory_stride``, which read
+  the same frames at :func:`memory_offsets`. The policy reads the memory after the task state,
+  in ``observation.environment_state``.
+- ``frames`` is in [1, :data:`MAX_FRAMES`], ``stride`` in [1, :data:`MAX_STRIDE`] ticks; a wrapped
+  env that does not observe the columns or the task state raises ``ValueError``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ec2c_gym.robot.config import check_int
+
+#: The observation columns whose latest row a memory frame holds, per ``obs_mode``.
+MEMORY_COLUMNS = {"E": ("execution",), "C": ("command",), "EC": ("execution", "command")}
+#: Frames a memory may hold.
+MAX_FRAMES = 64
+#: Control ticks between frames, at most (10 s at 60 Hz).
+MAX_STRIDE = 600
+
+
+def check_memory(frames: int, stride: int, error: type[Exception] = ValueError) -> None:
+    """``frames`` in [0, MAX_FRAMES] (0: no memory) and ``stride`` in [1, MAX_STRIDE]."""
+    check_int("memory", frames, 0, MAX_FRAMES, error=error)
+    check_int("memory_stride", stride, 1, MAX_STRIDE, error=error)
+
+
+def memory_offsets(frames: int, stride: int) -> list[int]:
+    """The memory's frame offsets from tick t, oldest first: ``-frames * stride .. -stride``."""
+    return [-(frames - i) * stride for i in range(frames)]
+
+
+class ObservationMemory(gym.ObservationWrapper):
+    """Adds ``obs["memory"]``: ``frames`` earlier ticks of ``columns`` and the task state.
+
+    Args:
+        env: an env observing ``columns`` and ``task_state``.
+        frames: earlier ticks held (>= 1).
+        stride: control ticks between them.
+        columns: observation keys whose latest row a frame holds (:data:`MEMORY_COLUMNS`).
+    """
+
+    def __init__(
+        self, env: gym.Env, frames: int, stride: int, columns: tuple[str, ...] = ("execution",)
+    ) -> None:
+        super().__init__(env)
+        check_memory(frames, stride)
+        if frames == 0:
+            raise ValueError("memory must hold at least one frame")
+        space = env.observation_space
+        assert isinstance(space, spaces.Dict)
+        missing = [k for k in (*columns, "task_state") if k not in space.spaces]
+        if missing:
+            raise ValueError(f"a memory needs the env to observe {missing}")
+        widths = [int(space[k].shape[-1]) for k in (*columns, "task_state")]  # type: ignore[index]
+        self.frames, self.stride, self.columns = int(frames), int(stride), tuple(columns)
+        self._row = np.zeros(sum(widths))
+        self._ring = np.zeros((self.frames * self.stride + 1, self._row.size))
+        self._tick = 0
+        shape = (self.frames * self._row.size,)
+        self.observation_space = spaces.Dict(
+            {**space.spaces, "memory": spaces.Box(-np.inf, np.inf, shape, np.float64)}
+        )
+
+    def reset(self, **kwargs: Any) -> tuple[dict[str, Any], dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._ring[:] = self._frame(obs)
+        self._tick = 0
+        return self.observation(obs), info
+
+    def step(self, action: Any) -> tuple[dict[str, Any], Any, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._tick += 1
+        self._ring[self._tick % len(self._ring)] = self._frame(obs)
+        return self.observation(obs), reward, terminated, truncated, info
+
+    def _frame(self, obs: dict[str, Any]) -> np.ndarray:
+        parts = [np.asarray(obs[k])[-1] for k in self.columns] + [obs["task_state"]]
+        return np.concatenate(parts, out=self._row)
+
+    def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        ticks = self._tick + np.asarray(memory_offsets(self.frames, self.stride))
+        return {**observation, "memory": self._ring[ticks % len(self._ring)].reshape(-1)}
+
+
+__all__ = [
+    "MAX_FRAMES",
+    "MAX_STRIDE",
+    "MEMORY_COLUMNS",
+    "ObservationMemory",
+    "check_memory",
+    "memory_offsets",
+]
