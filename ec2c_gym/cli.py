@@ -30,6 +30,7 @@ from ec2c_gym.tasks.base import check_range
 from ec2c_gym.teleop.demo import run_demo
 from ec2c_gym.teleop.devices import DEVICES, make_device
 from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator, check_rate
+from ec2c_gym.torch_device import TORCH_DEVICES
 
 #: The chunk policies ``train`` and ``reproduce`` build.
 POLICIES = ("mlp", "act", "diffusion", "flow")
@@ -44,6 +45,15 @@ class _Parser(argparse.ArgumentParser):
         line = " ".join(part.strip() for part in message.splitlines() if part.strip())
         sys.stderr.write(f"{self.prog}: error: {line}\n")
         raise SystemExit(2)
+
+
+def _device_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--device",
+        default="auto",
+        choices=TORCH_DEVICES,
+        help="where torch runs (auto: cuda where torch sees a GPU, else cpu; default: auto)",
+    )
 
 
 def _int_in(low: int, high: int | None = None) -> Callable[[str], int]:
@@ -275,6 +285,7 @@ def _add_train(sub: Any) -> None:
         "train", help="train a chunk policy on a recording (needs ec2c-gym[lerobot])"
     )
     tr.add_argument("--dataset", type=Path, required=True, help="a recorded dataset folder")
+    _device_arg(tr)
     tr.add_argument("--io", required=True, choices=IO_NAMES, help="the policy's I/O")
     tr.add_argument(
         "--policy", default="mlp", choices=POLICIES, help="policy family (default: %(default)s)"
@@ -336,6 +347,7 @@ def _add_train(sub: Any) -> None:
 def _add_eval(sub: Any) -> None:
     ev = sub.add_parser("eval", help="evaluate a trained policy on held-out seeds")
     ev.add_argument("--policy", type=Path, required=True, help="a checkpoint folder")
+    _device_arg(ev)
     _env_arg(ev, " (default: the policy's training env)", default=None)
     ev.add_argument(
         "--episodes", type=_positive_int, default=50, help="episodes (default: %(default)s)"
@@ -376,6 +388,7 @@ def _add_dagger(sub: Any) -> None:
         "retrain on the aggregate (needs ec2c-gym[lerobot])",
     )
     dg.add_argument("--policy", type=Path, required=True, help="a training run (ec2c-gym train)")
+    _device_arg(dg)
     dg.add_argument(
         "--out", type=Path, required=True, help="output folder: the aggregate and a run"
     )
@@ -438,6 +451,7 @@ def _dagger(parser: _Parser, args: argparse.Namespace) -> int:
             latency=args.latency,
             resume=args.resume,
             ray=args.ray,
+            device=args.device,
         )
     except DaggerError as exc:
         parser.error(f"dagger: {exc}")
@@ -451,6 +465,7 @@ def _add_rl(sub: Any) -> None:
     rl = sub.add_parser("rl", help="train PPO or SAC on the vector env (needs ec2c-gym[rl])")
     _env_arg(rl, required=True)
     rl.add_argument("--algo", required=True, choices=("ppo", "sac"), help="the RL algorithm")
+    _device_arg(rl)
     steps = {
         "--steps": (200_000, "environment steps in all"),
         "--eval-every": (20_000, "environment steps between held-out evaluations"),
@@ -531,6 +546,7 @@ def _add_reproduce(sub: Any) -> None:
     rp = sub.add_parser(
         "reproduce", help="record, train and evaluate one of the paper's tables (ec2c-gym[lerobot])"
     )
+    _device_arg(rp)
     rp.add_argument(
         "table",
         choices=(*STUDIES, "all", "sweeps", "ceilings"),
@@ -591,6 +607,7 @@ def _tables(parser: _Parser, args: argparse.Namespace) -> None:
             backbone=args.policy,
             ray=args.ray,
             obs=args.obs,
+            device=args.device,
         )
         print(result.markdown)
 
@@ -642,6 +659,7 @@ def _train(parser: _Parser, args: argparse.Namespace) -> int:
             resume=args.resume,
             obs=args.obs,
             vision_backbone=args.vision_backbone,
+            device=args.device,
             memory=args.memory,
             memory_stride=args.memory_stride,
         )
@@ -677,6 +695,7 @@ def _eval(parser: _Parser, args: argparse.Namespace) -> int:
             video=args.video,
             out=args.out,
             ray=args.ray,
+            device=args.device,
         )
     except EvalError as exc:
         parser.error(f"eval: {exc}")
@@ -716,6 +735,7 @@ def _rl(parser: _Parser, args: argparse.Namespace) -> int:
             env_kwargs=env_kwargs,
             demos=args.demos,
             resume=args.resume,
+            device=args.device,
         )
     except (RLError, ValueError, TypeError, gym.error.Error) as exc:
         parser.error(f"rl: {exc}")

@@ -76,9 +76,23 @@ class FrameCache:
         step = np.array([every[int(e)] for e in episode], dtype=np.int64)
         self._row = torch.from_numpy(base + np.asarray(position, dtype=np.int64) // step)
 
+    def to(self, device: str, fraction: float = 0.5) -> bool:
+        """Moves the frames onto ``device`` if they take at most ``fraction`` of its free memory
+        (a CUDA device; the CPU holds them already); returns whether they are there."""
+        import torch
+
+        if device != "cuda":
+            return device == "cpu"
+        size = sum(f.numel() for f in self.frames.values())
+        if size > fraction * torch.cuda.mem_get_info()[0]:
+            return False
+        self.frames = {k: f.to(device) for k, f in self.frames.items()}
+        self._row = self._row.to(device)
+        return True
+
     def gather(self, key: str, items: Any) -> Any:
-        """The frames ``(B, C, H, W)`` (``uint8``) of ``key`` at ``items``."""
-        return self.frames[key][self._row[items]]
+        """The frames ``(B, C, H, W)`` (``uint8``, on their device) of ``key`` at ``items``."""
+        return self.frames[key][self._row[items.to(self._row.device)]]
 
     @property
     def nbytes(self) -> int:

@@ -43,10 +43,16 @@ def samples_noise(backbone: str) -> bool:
 
 
 def build_config(
-    backbone: str, view: Any, obs_history: int, inpaint_k_max: int, vision_backbone: str = "conv"
+    backbone: str,
+    view: Any,
+    obs_history: int,
+    inpaint_k_max: int,
+    vision_backbone: str = "conv",
+    device: str = "cpu",
 ) -> Any:
     """The LeRobot config of ``backbone`` for ``view``'s features (prefix feature added;
-    ``vision_backbone``: the camera encoder of ``mlp`` and ``flow``)."""
+    ``vision_backbone``: the camera encoder of ``mlp`` and ``flow``; ``device``: a resolved torch
+    device, where LeRobot's preprocessor puts every batch)."""
     from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 
     from ec2c_gym.policies.prefix import PREFIX_KEY
@@ -54,7 +60,7 @@ def build_config(
     inputs = dict(view.input_features)
     if inpaint_k_max > 0:
         inputs[PREFIX_KEY] = PolicyFeature(FeatureType.STATE, view.output_features["action"].shape)
-    common = {"input_features": inputs, "output_features": view.output_features, "device": "cpu"}
+    common = {"input_features": inputs, "output_features": view.output_features, "device": device}
     if backbone == "mlp":
         from ec2c_gym.policies.chunk_mlp.configuration_chunk_mlp import ChunkMLPConfig
 

@@ -30,8 +30,10 @@ def save_checkpoint(folder: Path, policy: Any, pre: Any, post: Any, spec: Policy
     spec.save(folder)
 
 
-def load_checkpoint(folder: str | Path) -> tuple[Any, Any, Any, PolicySpec]:
-    """``(policy, preprocessor, postprocessor, spec)`` of a checkpoint folder, on the CPU."""
+def load_checkpoint(folder: str | Path, device: str = "cpu") -> tuple[Any, Any, Any, PolicySpec]:
+    """``(policy, preprocessor, postprocessor, spec)`` of a checkpoint folder, on ``device`` (a
+    resolved torch device: :func:`~ec2c_gym.torch_device.resolve_device`), wherever it was
+    trained."""
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import make_pre_post_processors
 
@@ -40,10 +42,14 @@ def load_checkpoint(folder: str | Path) -> tuple[Any, Any, Any, PolicySpec]:
     folder = Path(folder)
     spec = PolicySpec.load(folder)
     config = PreTrainedConfig.from_pretrained(folder)
-    config.device = "cpu"
+    config.device = device
     policy = policy_class(config).from_pretrained(folder, config=config)
+    policy.to(device)
     policy.eval()
-    pre, post = make_pre_post_processors(config, pretrained_path=str(folder))
+    overrides = {"device_processor": {"device": device}}
+    pre, post = make_pre_post_processors(
+        config, pretrained_path=str(folder), preprocessor_overrides=overrides
+    )
     return policy, pre, post, spec
 
 
@@ -57,13 +63,20 @@ class CheckpointPolicy:
 
     Args:
         folder: the checkpoint folder, or an already loaded ``load_checkpoint`` tuple.
-        seed: seed of the sampling noise.
+        seed: seed of the sampling noise (drawn on the CPU, so a chunk does not depend on the
+            device's generator).
+        device: a resolved torch device the policy runs on.
     """
 
-    def __init__(self, folder: str | Path | tuple[Any, Any, Any, PolicySpec], seed: int = 0):
+    def __init__(
+        self,
+        folder: str | Path | tuple[Any, Any, Any, PolicySpec],
+        seed: int = 0,
+        device: str = "cpu",
+    ):
         import torch
 
-        loaded = folder if isinstance(folder, tuple) else load_checkpoint(folder)
+        loaded = folder if isinstance(folder, tuple) else load_checkpoint(folder, device)
         self.policy, self.pre, self.post, self.spec = loaded
         self.uses_prefix = self.spec.inpaint_k_max > 0
         self.seed = int(seed)
@@ -135,7 +148,7 @@ class CheckpointPolicy:
             if samples_noise(self.spec.backbone):
                 cfg = self.policy.config
                 shape = (1, cfg.horizon, cfg.action_feature.shape[0])
-                noise = torch.randn(shape, generator=self._generator)
+                noise = torch.randn(shape, generator=self._generator).to(cfg.device)
                 chunk = self.policy.predict_action_chunk(batch, noise=noise)
             else:
                 chunk = self.policy.predict_action_chunk(batch)

@@ -84,13 +84,16 @@ def dagger(
     resume: bool = False,
     ray: str | None = None,
     progress: bool = True,
+    device: str = "auto",
 ) -> DaggerResult:
     """Runs DAgger from the training run ``policy`` into ``out`` (see the module docstring).
 
     ``mode``: the executor's (default: ``inpaint`` for a policy trained with the committed
     prefix, else ``sync``; temporal ensembling mixes every chunk into every tick and is
     refused); ``latency`` in seconds; ``ray``: roll out on Ray (``"local"`` or an address;
-    the workers read the checkpoints, so on a cluster ``out`` must be shared storage).
+    the workers read the checkpoints, so on a cluster ``out`` must be shared storage);
+    ``device``: where the learner rolls out and retrains
+    (:data:`~ec2c_gym.torch_device.TORCH_DEVICES`).
 
     Raises:
         DaggerError: bad input, before anything is written.
@@ -106,6 +109,7 @@ def dagger(
         seed_start=seed_start,
         mode=mode,
         latency=latency,
+        device=device,
     )
     if ray is not None:
         try:
@@ -171,7 +175,7 @@ def _collect(store: Store, p: Plan, out: Path, r: int, ray: str | None, progress
     seeds = list(range(first, first + target - store.done))
     checkpoint = _checkpoint(p, out, r)
     setting = {**p.settings, "round": r, "beta": beta_at(p.settings["beta"], r)}
-    setting["policy"] = str(checkpoint)
+    setting["policy"], setting["device"] = str(checkpoint), p.device
     found = (
         _ray_episodes(ray, checkpoint, setting, seeds)
         if ray is not None
@@ -254,6 +258,7 @@ def _retrain(p: Plan, out: Path, r: int, state: dict[str, Any], progress: bool) 
             vision_backbone=ts.get("vision_backbone") or "conv",
             memory=spec.memory,
             memory_stride=spec.memory_stride,
+            device=p.device,
         )
     except TrainError as exc:
         raise dagger_error(f"round {r}'s training: {exc}") from None

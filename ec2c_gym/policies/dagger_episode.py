@@ -218,7 +218,8 @@ def local_episodes(
     checkpoint: Path, setting: dict[str, Any], seeds: list[int]
 ) -> Generator[tuple[int, dict[str, Any]], None, None]:
     """``(seed, episode)`` of ``seeds`` in order, the learner loaded from ``checkpoint``."""
-    setup = dagger_setup(CheckpointPolicy(checkpoint), setting)
+    device = setting.get("device", "cpu")
+    setup = dagger_setup(CheckpointPolicy(checkpoint, device=device), setting)
     try:
         for seed in seeds:
             yield seed, dagger_episode(setup, seed)

@@ -34,6 +34,7 @@ from ec2c_gym.datasets.record import part_writer_spec
 from ec2c_gym.envs.registry import REGISTRY
 from ec2c_gym.policies.spec import PolicySpec, run_spec
 from ec2c_gym.robot.config import check_int
+from ec2c_gym.torch_device import resolve_device
 
 #: Rounds, episodes a round and the decay of beta by default.
 DEFAULT_ROUNDS, DEFAULT_EPISODES, DEFAULT_BETA = 3, 20, 0.5
@@ -63,6 +64,8 @@ class Plan:
     demos: Path
     n_demos: int
     writer_spec: dict[str, Any]
+    #: Where the learner rolls out and retrains (resolved; not a setting a resume must share).
+    device: str = "cpu"
 
     @property
     def seeds(self) -> range:
@@ -133,9 +136,14 @@ def plan(
     seed_start: int | None = None,
     mode: str | None = None,
     latency: float = LATENCY_S,
+    device: str = "auto",
 ) -> Plan:
     """The checked request (see :func:`dagger`); reads only."""
     _numbers(rounds, episodes, beta, steps, latency)
+    try:
+        device = resolve_device(device)
+    except ValueError as exc:
+        raise dagger_error(str(exc)) from None
     run = Path(policy)
     spec, train_settings = _run(run)
     mode = mode or ("inpaint" if spec.inpaint_k_max else "sync")
@@ -169,7 +177,7 @@ def plan(
         check_first_part(demos, writer_spec, len(demo_seeds), spec.env_id)
     except RecordError as exc:
         raise dagger_error(f"the run's demonstrations cannot be aggregated: {exc}") from None
-    return Plan(run, spec, train_settings, settings, demos, len(demo_seeds), writer_spec)
+    return Plan(run, spec, train_settings, settings, demos, len(demo_seeds), writer_spec, device)
 
 
 def check_out(out: Path, settings: dict[str, Any], resume: bool) -> dict[str, Any]:

@@ -30,6 +30,7 @@ from ec2c_gym.cluster import ClusterError, check, connect, in_blocks, one_thread
 from ec2c_gym.envs.video import FrameRecorder, write_gif
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.teleop.stages import StageStart
+from ec2c_gym.torch_device import resolve_device
 
 #: Episodes per Ray task.
 RAY_BLOCK = 5
@@ -120,6 +121,7 @@ def evaluate(
     out: str | Path | None = None,
     ray: str | None = None,
     progress: bool = True,
+    device: str = "auto",
 ) -> EvalSummary:
     """Runs ``episodes`` held-out episodes of the checkpoint ``policy``; see the module doc.
 
@@ -143,6 +145,8 @@ def evaluate(
             runtime, or a cluster's address; :mod:`ec2c_gym.cluster`); every worker reads the
             checkpoint from ``policy``, so on a cluster it must be on shared storage. The
             summary equals a local run's: every episode depends on its seed alone.
+        device: where the policy runs, one of :data:`~ec2c_gym.torch_device.TORCH_DEVICES`
+            (``auto``: CUDA where there is a GPU); the Ray workers use it too.
 
     Raises:
         EvalError: bad arguments, or evaluation seeds among the training seeds.
@@ -157,6 +161,10 @@ def evaluate(
     check_int("video", video, 0, error=EvalError)
     if video and out is None:
         raise EvalError("video needs an output folder (out)")
+    try:
+        device = resolve_device(device)
+    except ValueError as exc:
+        raise EvalError(str(exc)) from None
     if ray is not None:
         try:
             check(ray)
@@ -166,7 +174,7 @@ def evaluate(
     if (policy / "pretrained_model").is_dir():  # a training run's folder
         policy = policy / "pretrained_model"
     try:
-        chunk_policy = CheckpointPolicy(policy)
+        chunk_policy = CheckpointPolicy(policy, device=device)
     except ValueError as exc:
         raise EvalError(str(exc)) from None
     spec = chunk_policy.spec
@@ -182,7 +190,7 @@ def evaluate(
         if video:
             raise EvalError("videos are written locally: evaluate without --ray to record them")
         _make_env(env_id, kwargs, start_stage, 0).close()  # bad keywords fail here, not remotely
-        reports = _on_ray(ray, policy, setting, seeds, progress)
+        reports = _on_ray(ray, policy, setting, device, seeds, progress)
     else:
         env, runner = _runner(chunk_policy, *setting, video)
         reports = _run(runner, env, seeds, video, out, f"eval {policy.parent.name}", progress)
@@ -258,12 +266,14 @@ def _runner(
     return env, runner
 
 
-def evaluate_block(policy: str, setting: tuple, seeds: list[int]) -> list[dict[str, Any]]:
+def evaluate_block(
+    policy: str, setting: tuple, device: str, seeds: list[int]
+) -> list[dict[str, Any]]:
     """The episode reports of ``seeds`` (as dicts), from a fresh runner: a Ray task."""
     from ec2c_gym.policies.checkpoint import CheckpointPolicy
 
     one_thread()
-    env, runner = _runner(CheckpointPolicy(policy), *setting)
+    env, runner = _runner(CheckpointPolicy(policy, device=device), *setting)
     try:
         return [asdict(runner.run_episode(seed)) for seed in seeds]
     finally:
@@ -271,7 +281,7 @@ def evaluate_block(policy: str, setting: tuple, seeds: list[int]) -> list[dict[s
 
 
 def _on_ray(
-    address: str, policy: Path, setting: tuple, seeds: list[int], progress: bool
+    address: str, policy: Path, setting: tuple, device: str, seeds: list[int], progress: bool
 ) -> list[Any]:
     """The episodes of ``seeds`` as Ray tasks of :data:`RAY_BLOCK` seeds, in seed order."""
     from tqdm import tqdm
@@ -284,7 +294,8 @@ def _on_ray(
     with tqdm(
         total=len(seeds), desc=f"eval {policy.parent.name} (Ray)", disable=not progress
     ) as bar:
-        for block in in_blocks(ray, evaluate_block, seeds, RAY_BLOCK, str(policy), setting):
+        blocks = in_blocks(ray, evaluate_block, seeds, RAY_BLOCK, str(policy), setting, device)
+        for block in blocks:
             reports += [EpisodeReport(**r) for r in block]
             bar.update(len(block))
     return reports

@@ -1,7 +1,8 @@
 """Training a chunk policy on a recording: ``ec2c-gym train``.
 
 :func:`train` trains one backbone (:mod:`ec2c_gym.policies.backbones`) for one I/O on one
-recorded dataset, on the CPU with ``threads`` torch threads, and returns a :class:`TrainResult`.
+recorded dataset, on ``device`` (the CPU with ``threads`` torch threads, or a GPU), and returns
+a :class:`TrainResult`.
 The episodes are split by a seeded permutation (``val_fraction``, at least one validation
 episode; no episode on both sides); batches of ``batch_size`` windows are drawn uniformly from
 the training windows (with ``inpaint``, each with a committed prefix of its own target commands,
@@ -10,7 +11,8 @@ optimizer. Every ``eval_every`` steps (default per backbone, :data:`DEFAULT_EVAL
 250) the validation loss (fixed windows and noise) is measured,
 the last state checkpointed and the best model kept as ``<out>/pretrained_model``; ``patience``
 evaluations without improvement stop it. ``<out>`` also holds ``loss.csv``, ``loss.png``,
-``split.json`` and ``train_settings.json``. ``resume=True`` continues from the last checkpoint to
+TensorBoard's events (``tensorboard/``: both losses, the learning rate, steps/s), ``split.json``
+and ``train_settings.json``. ``resume=True`` continues from the last checkpoint to
 the model an uninterrupted run gives. Bad arguments, a folder that is not a recording or an
 existing ``out`` without ``resume`` raise :class:`TrainError`. Details: ``docs/policies.md``.
 """
@@ -45,6 +47,7 @@ from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY, training_prefix
 from ec2c_gym.policies.spec import PolicySpec
 from ec2c_gym.policies.vision import VISION_BACKBONES
 from ec2c_gym.robot.config import camera_of_feature, check_int
+from ec2c_gym.torch_device import resolve_device
 
 #: Default training steps per backbone (CPU-sized; ``benchmarks/bench_policy.py`` times them). The
 #: flow's 16,000: at 4,000 its validation loss was still falling and its Toss policy landed
@@ -109,6 +112,7 @@ class _Run:
         val_fraction: float,
         patience: int,
         vision_backbone: str = "conv",
+        device: str = "cpu",
     ) -> None:
         import torch
         from lerobot.policies.factory import make_pre_post_processors
@@ -127,12 +131,14 @@ class _Run:
         self.val_items = torch.from_numpy(np.sort(val_items[pick]))
         self.val_episodes = [int(e) for e in val_eps]
         self.config = build_config(
-            spec.backbone, view, spec.obs_history, spec.inpaint_k_max, vision_backbone
+            spec.backbone, view, spec.obs_history, spec.inpaint_k_max, vision_backbone, device
         )
         stats = dict(view.stats)
         if spec.inpaint_k_max > 0:
             stats[PREFIX_KEY] = stats["action"]
-        self.policy = policy_class(self.config)(self.config)
+        self.policy = policy_class(self.config)(self.config).to(device)
+        if view.frame_cache is not None:
+            view.frame_cache.to(device)  # stays on the CPU if it does not fit
         self.pre, self.post = make_pre_post_processors(self.config, dataset_stats=stats)
         self.optimizer = self.config.get_optimizer_preset().build(self.policy.get_optim_params())
         self.scheduler = None
@@ -270,12 +276,15 @@ def train(
     vision_backbone: str = "conv",
     memory: int = 0,
     memory_stride: int = 15,
+    device: str = "auto",
 ) -> TrainResult:
     """Trains ``policy`` for ``io`` on ``dataset``; see the module docstring. ``obs="images"``
     reads the recording's cameras (encoded by ``vision_backbone``,
     :mod:`ec2c_gym.policies.vision`) instead of the task state. ``memory`` earlier frames,
     ``memory_stride`` ticks apart, of the I/O's state and the task state follow the task state
-    (:mod:`ec2c_gym.envs.memory`).
+    (:mod:`ec2c_gym.envs.memory`). ``device`` is one of
+    :data:`~ec2c_gym.torch_device.TORCH_DEVICES` (``auto``: CUDA where there is a GPU); a
+    checkpoint trained on one device loads on any.
 
     Raises:
         TrainError: bad arguments, a folder that is not a recording, an output folder that
@@ -287,6 +296,10 @@ def train(
     if eval_every is None:
         eval_every = DEFAULT_EVAL_EVERY.get(policy, 250)
     _check(policy, io, obs_history, steps, batch_size)
+    try:
+        device = resolve_device(device)
+    except ValueError as exc:
+        raise TrainError(str(exc)) from None
     if inpaint and policy == "act":
         raise TrainError("inpainting is built into every backbone but ACT")
     dataset, out = Path(dataset), Path(out)
@@ -335,14 +348,14 @@ def train(
         shared_pose_stats=shared_pose_stats,
         cache_frames=True,
     )
-    run = _Run(spec, view, seed, val_fraction, patience, vision_backbone)
+    run = _Run(spec, view, seed, val_fraction, patience, vision_backbone, device)
     run.make_scheduler(steps)
     out.mkdir(parents=True, exist_ok=True)
     (out / "train_settings.json").write_text(json.dumps(settings, indent=1))
     (out / "split.json").write_text(json.dumps({"validation_episodes": run.val_episodes}))
     last = out / "checkpoints" / "last" / "training_state.pt"
     if resume and last.is_file():
-        run.load_state(torch.load(last, weights_only=False))
+        run.load_state(torch.load(last, weights_only=False, map_location=device))
     return _loop(run, out, steps, batch_size, eval_every, progress)
 
 
@@ -405,19 +418,26 @@ def _check_out(out: Path, settings: dict[str, Any], resume: bool) -> None:
 def _loop(
     run: _Run, out: Path, steps: int, batch_size: int, eval_every: int, progress: bool
 ) -> TrainResult:
-    """Steps until ``steps`` or early stopping, validating and checkpointing on the way."""
+    """Steps until ``steps`` or early stopping, validating and checkpointing on the way; the
+    curves also go to TensorBoard (``<out>/tensorboard``; a resumed run drops the events past
+    its checkpoint, so they are written once)."""
+    from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
     t0, losses, stopped = time.perf_counter(), [], False
     desc = f"train {run.spec.backbone} {run.spec.io}"
     bar = tqdm(total=steps, initial=run.step, desc=desc, disable=not progress)
+    board = SummaryWriter(str(out / "tensorboard"), purge_step=run.step or None)
+    lap = (time.perf_counter(), run.step)
     while run.step < steps and not stopped:
         losses.append(run.train_step(batch_size))
         bar.update(1)
         if run.step % eval_every == 0 or run.step == steps:
             stopped = _evaluate_and_checkpoint(run, out, float(np.mean(losses)))
             bar.set_postfix(loss=f"{np.mean(losses):.4f}", val=f"{run.history[-1]['val_loss']:.4f}")
-            losses = []
+            _log_board(board, run, lap)
+            lap, losses = (time.perf_counter(), run.step), []
+    board.close()
     bar.close()
     _write_curves(out, run.history)
     best_val, best_step = run.best
@@ -430,6 +450,17 @@ def _loop(
         time.perf_counter() - t0,
         stopped,
     )
+
+
+def _log_board(board: Any, run: _Run, lap: tuple[float, int]) -> None:
+    """The latest validation's losses, the learning rate and the steps/s since ``lap``."""
+    last = run.history[-1]
+    board.add_scalar("loss/train", last["train_loss"], run.step)
+    board.add_scalar("loss/validation", last["val_loss"], run.step)
+    board.add_scalar("learning_rate", run.optimizer.param_groups[0]["lr"], run.step)
+    seconds = time.perf_counter() - lap[0]
+    board.add_scalar("steps_per_s", (run.step - lap[1]) / max(seconds, 1e-9), run.step)
+    board.flush()
 
 
 def _evaluate_and_checkpoint(run: _Run, out: Path, train_loss: float) -> bool:

@@ -30,6 +30,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from ec2c_gym.rl.actions import RelativeMapping
 from ec2c_gym.rl.demos import add_demonstrations, operator_transitions
 from ec2c_gym.robot.config import check_int
+from ec2c_gym.torch_device import resolve_device
 
 #: Algorithms and their SB3 settings here (everything else is SB3's default).
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -83,14 +84,20 @@ def train_rl(
     demos: int = 0,
     resume: bool = False,
     progress: bool = True,
+    device: str = "auto",
 ) -> RLResult:
-    """Trains ``algo`` on ``env_id``; see the module docstring.
+    """Trains ``algo`` on ``env_id``; see the module docstring. ``device``: where SB3's networks
+    run (:data:`~ec2c_gym.torch_device.TORCH_DEVICES`; not a setting: a run resumes on any).
 
     Raises:
         RLError: bad arguments, an output folder that exists without ``resume`` (or holds a
             run with other settings with it).
     """
     _check_args(algo, demos, seed, n_envs, steps, eval_every, eval_episodes, checkpoint_every)
+    try:
+        device = resolve_device(device)
+    except ValueError as exc:
+        raise RLError(str(exc)) from None
     out = Path(out)
     settings = {
         "env_id": env_id,
@@ -110,7 +117,7 @@ def train_rl(
     import torch
 
     torch.set_num_threads(1)
-    run = _Run(out, settings)
+    run = _Run(out, settings, device)
     try:
         run.learn(progress)
     except KeyboardInterrupt:
@@ -165,7 +172,7 @@ def _check_out(out: Path, settings: dict[str, Any], resume: bool) -> None:
 class _Run:
     """The model, its envs, the evaluator and the files of one training run."""
 
-    def __init__(self, out: Path, settings: dict[str, Any]) -> None:
+    def __init__(self, out: Path, settings: dict[str, Any], device: str = "cpu") -> None:
         from stable_baselines3 import PPO, SAC
         from stable_baselines3.common.logger import configure
         from stable_baselines3.common.vec_env import VecNormalize
@@ -182,7 +189,7 @@ class _Run:
         (out / "settings.json").write_text(json.dumps(settings, indent=1))
         if last.is_file():
             self.env = VecNormalize.load(str(last.with_name("last_vecnormalize.pkl")), env)
-            self.model = cls.load(str(last), env=self.env, device="cpu")
+            self.model = cls.load(str(last), env=self.env, device=device)
             if isinstance(self.model, SAC):  # algo "sac"
                 self.model.load_replay_buffer(str(last.with_name("last_replay_buffer.pkl")))
         else:
@@ -191,7 +198,7 @@ class _Run:
                 "MlpPolicy",
                 self.env,
                 seed=seed,
-                device="cpu",
+                device=device,
                 verbose=0,
                 # A copy: SB3 adds its own entries to policy_kwargs.
                 **copy.deepcopy(ALGO_DEFAULTS[algo]),

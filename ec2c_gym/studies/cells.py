@@ -178,11 +178,13 @@ _MARKERS: dict[type, str] = {Demos: "settings.json", Policy: "done.json", Trial:
 
 
 class Cache:
-    """Does a study's work under ``root``, each piece once (see the module doc)."""
+    """Does a study's work under ``root``, each piece once (see the module doc); ``device``:
+    where training and evaluation run (not part of any key: a cell is the same work on any)."""
 
-    def __init__(self, root: str | Path, progress: bool = True) -> None:
+    def __init__(self, root: str | Path, progress: bool = True, device: str = "cpu") -> None:
         self.root = Path(root)
         self.progress = progress
+        self.device = device
         self.timings = Timings()
 
     def has(self, item: Demos | Policy | Trial) -> bool:
@@ -242,6 +244,7 @@ class Cache:
             obs=policy.obs,
             memory=policy.memory,
             memory_stride=policy.memory_stride,
+            device=self.device,
         )
         (out / "settings.json").write_text(json.dumps(asdict(policy), indent=1, default=str))
         summary = {k: v for k, v in asdict(result).items() if k != "out"}
@@ -268,6 +271,7 @@ class Cache:
             env_kwargs=trial.eval_kwargs,
             out=out,
             progress=self.progress,
+            device=self.device,
         )
         (out / "settings.json").write_text(json.dumps(asdict(trial), indent=1, default=str))
         self.timings.add("evaluate", time.perf_counter() - t)

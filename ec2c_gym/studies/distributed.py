@@ -19,11 +19,11 @@ from ec2c_gym.cluster import connect, one_thread, remote
 from ec2c_gym.studies.cells import Cache, Demos, Policy, Timings, Trial
 
 
-def _do(root: str, item: Demos | Policy | Trial) -> Timings:
+def _do(root: str, device: str, item: Demos | Policy | Trial) -> Timings:
     """A Ray task: ``item``'s work in the cache at ``root``; returns what it spent."""
 
     one_thread()
-    cache = Cache(root, progress=False)
+    cache = Cache(root, progress=False, device=device)
     cache.ensure(item)
     return cache.timings
 
@@ -45,7 +45,7 @@ def run_on_ray(cache: Cache, trials: list[Trial], address: str, progress: bool =
     task = remote(ray, _do)
     for name, items in _waves(list(dict.fromkeys(trials))):
         todo = [item for item in items if not cache.has(item)]
-        refs = [task.remote(str(Path(cache.root)), item) for item in todo]
+        refs = [task.remote(str(Path(cache.root)), cache.device, item) for item in todo]
         for ref in tqdm(refs, desc=f"{name} (Ray)", disable=not progress or not refs):
             cache.timings.merge(ray.get(ref))
 

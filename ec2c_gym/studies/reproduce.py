@@ -38,6 +38,7 @@ from ec2c_gym.studies.expectations import expected_line
 from ec2c_gym.studies.figures import plot
 from ec2c_gym.studies.sweeps import SWEEPS
 from ec2c_gym.studies.tables import TABLES, Budget, Cell, Table
+from ec2c_gym.torch_device import resolve_device
 
 #: Every study by name: the paper's tables, then the sweeps past them.
 STUDIES = {**TABLES, **SWEEPS}
@@ -212,10 +213,12 @@ def reproduce(
     ray: str | None = None,
     progress: bool = True,
     obs: str = "state",
+    device: str = "auto",
 ) -> Result:
     """Runs study ``name`` (a key of :data:`STUDIES`); see the module doc. ``obs="images"``:
     camera policies on demonstrations recorded with the tasks' cameras
-    (:class:`~ec2c_gym.studies.tables.Budget`).
+    (:class:`~ec2c_gym.studies.tables.Budget`); ``device``: where training and evaluation
+    run (:data:`~ec2c_gym.torch_device.TORCH_DEVICES`).
 
     ``ray`` (``"local"`` or a cluster's address) does the work as Ray tasks first
     (:mod:`ec2c_gym.studies.distributed`); the table is then read from the cache as locally.
@@ -233,6 +236,10 @@ def reproduce(
     check_int("seeds", seeds, 1, error=ReproduceError)
     if obs not in OBS_INPUTS:
         raise ReproduceError(f"obs must be one of {', '.join(OBS_INPUTS)}, got {obs!r}")
+    try:
+        device = resolve_device(device)
+    except ValueError as exc:
+        raise ReproduceError(str(exc)) from None
     if ray is not None:
         try:
             check(ray)
@@ -240,7 +247,7 @@ def reproduce(
             raise ReproduceError(str(exc)) from None
     budget = Budget(backbone=backbone, quick=quick, obs=obs)
     out = Path(out)
-    cache = Cache(out, progress=progress)
+    cache = Cache(out, progress=progress, device=device)
     t0 = time.perf_counter()
     tables = [STUDIES[name](budget).with_seed(s) for s in range(seeds)]
     trials = [t for table in tables for t in table.trials()]
