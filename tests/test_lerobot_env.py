@@ -17,7 +17,8 @@ from readme_blocks import doc_blocks
 pytest.importorskip("lerobot")
 
 from ec2c_gym.datasets.record import record
-from ec2c_gym.policies.lerobot_env import EC2CEnvConfig
+from ec2c_gym.envs.registry import entry
+from ec2c_gym.policies.lerobot_env import EC2CEnvConfig, LeRobotObservation
 
 pytestmark = pytest.mark.lerobot
 
@@ -49,6 +50,10 @@ def test_the_config_makes_the_env_lerobot_reads():
         steps += 1
     assert steps == 5
     assert env.get_wrapper_attr("task_description").startswith("Press the button")
+    # LeRobot reads both names on the outermost env of its vector env, and renders it.
+    assert isinstance(env, LeRobotObservation)
+    assert env.task == env.task_description == entry("EC2C-Microwave-v7").task_text
+    assert env.render().shape == (cfg.render_height, cfg.render_width, 3)
 
 
 def test_an_unknown_task_is_a_value_error_naming_the_ids():
@@ -89,3 +94,46 @@ def test_lerobot_train_evaluates_on_the_env_and_lerobot_eval_runs_its_checkpoint
     overall = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
     assert overall["n_episodes"] == 2
     assert 0.0 <= overall["pc_success"] <= 100.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("policy", ["act", "diffusion"])
+def test_stock_lerobot_policies_train_and_evaluate_with_a_video_of_every_episode(tmp_path, policy):
+    """LeRobot's own ACT and Diffusion Policy: ``lerobot-train`` a few steps on a recording,
+    ``lerobot-eval`` on the env, no warning about the task, an mp4 of every episode."""
+    import av
+
+    data = tmp_path / "plug"
+    record(ENV, 3, data, progress=False)
+    stock = [f"--policy.type={policy}", "--policy.discover_packages_path=ec2c_gym.policies"]
+    if policy == "diffusion":  # the U-Net's horizon and LeRobot's 16-row default chunk
+        stock += ["--policy.n_obs_steps=2", "--policy.horizon=16", "--policy.n_action_steps=8"]
+    train = _run(lerobot_train_command(policy, data, tmp_path / "out", *stock))
+    assert train.returncode == 0, train.stderr[-3000:]
+    checkpoint = tmp_path / "out" / "checkpoints" / "last" / "pretrained_model"
+    evaluated = _run(
+        [
+            "lerobot-eval",
+            _DISCOVER,
+            "--env.type=ec2c",
+            f"--env.task={ENV}",
+            "--env.episode_length=30",
+            f"--policy.path={checkpoint}",
+            "--policy.device=cpu",
+            "--eval.n_episodes=2",
+            "--eval.batch_size=2",
+            f"--output_dir={tmp_path / 'eval'}",
+        ]
+    )
+    assert evaluated.returncode == 0, evaluated.stderr[-3000:]
+    assert "does not have 'task_description' and 'task'" not in evaluated.stderr
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    videos = sorted((tmp_path / "eval" / "videos").rglob("*.mp4"))
+    assert len(videos) == info["overall"]["n_episodes"] == 2
+    listed = {p.rsplit("/", 1)[-1] for p in info["overall"]["video_paths"]}
+    assert listed == {v.name for v in videos}
+    for video in videos:
+        with av.open(str(video)) as container:
+            frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+        assert len(frames) >= 30 and frames[0].shape == (240, 320, 3)
+        assert frames[0].std() > 5  # a rendered scene, not a blank frame

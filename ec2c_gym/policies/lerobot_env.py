@@ -11,6 +11,15 @@ discovery (``--env.discover_packages_path=ec2c_gym.policies``, which imports the
 ``pixels``: the cameras). The config's ``features`` and ``features_map`` say the same, so a
 policy trained on a recording evaluates without a rename map. The I/O views of ``ec2c-gym
 train`` (E2C, C2C, 20 Hz targets relative to E) run through ``ec2c-gym eval`` instead.
+
+LeRobot looks for ``task`` and ``task_description`` (the language instruction pi0 and SmolVLA
+read) on the outermost env of its vector env, and Gymnasium 1.x wrappers do not forward
+attributes: so the ``ec2c`` ids are registered without Gymnasium's own wrappers (no order
+enforcer, no passive checker, as LeRobot makes them; the time limit applied inside the entry
+point) and :class:`LeRobotObservation`,
+which holds both, is what ``gym.make`` returns. The env renders its overview camera
+(``render_mode="rgb_array"``, ``render_height`` x ``render_width``), so LeRobot's evaluator
+writes every episode's video.
 """
 
 from __future__ import annotations
@@ -40,11 +49,13 @@ FEATURES_MAP = {
 
 
 class LeRobotObservation(gym.ObservationWrapper):
-    """An EC2C env's observation under LeRobot's env keys (see the module docstring)."""
+    """An EC2C env's observation under LeRobot's env keys (see the module docstring);
+    ``task`` and ``task_description`` are the task's instruction (LeRobot's ``task``)."""
 
     def __init__(self, env: EC2CEnv, task_description: str = "") -> None:
         super().__init__(env)
-        if env.obs_config.obs_mode != "EC" or env.obs_config.obs_history != 1:
+        config = env.unwrapped.obs_config  # type: ignore[attr-defined]
+        if config.obs_mode != "EC" or config.obs_history != 1:
             raise ValueError("LeRobotObservation needs obs_mode='EC' and obs_history=1")
         inner = env.observation_space
         obs: dict[str, spaces.Space] = {"agent_pos": inner["state"]}
@@ -55,6 +66,8 @@ class LeRobotObservation(gym.ObservationWrapper):
         self.observation_space = spaces.Dict(obs)
         #: The dataset's language instruction (LeRobot's ``task``).
         self.task_description = task_description
+        #: The same text, under the other name LeRobot's evaluator reads.
+        self.task = task_description
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
         out = {"agent_pos": observation["state"]}
@@ -65,11 +78,14 @@ class LeRobotObservation(gym.ObservationWrapper):
         return out
 
 
-def make_lerobot_env(env_id: str, **kwargs: Any) -> gym.Env:
-    """The entry point of ``ec2c/<env_id>``: ``env_id`` observed as LeRobot reads it (the
-    namespace's registration adds the time limit)."""
+def make_lerobot_env(env_id: str, episode_length: int | None = None, **kwargs: Any) -> gym.Env:
+    """The entry point of ``ec2c/<env_id>``: ``env_id`` observed as LeRobot reads it, cut at
+    ``episode_length`` ticks (default: the task's limit), the outermost wrapper (a
+    ``max_episode_steps`` given to ``gym.make`` would wrap it in another time limit)."""
     e = entry(env_id)
-    return LeRobotObservation(e.env_class(obs_mode="EC", obs_history=1, **kwargs), e.task_text)
+    env = e.env_class(obs_mode="EC", obs_history=1, **kwargs)
+    limited = gym.wrappers.TimeLimit(env, episode_length or e.max_episode_steps)
+    return LeRobotObservation(limited, e.task_text)  # type: ignore[arg-type]
 
 
 @EnvConfig.register_subclass("ec2c")
@@ -83,6 +99,8 @@ class EC2CEnvConfig(EnvConfig):
         observation_height, observation_width: the cameras' image size (pixels).
         episode_length: the time limit in control ticks (None: the registered one).
         contact_variation: the hidden contact variation's scale (``docs/hidden.md``).
+        render_height, render_width: the size of the overview camera's frames LeRobot's
+            evaluator writes as videos (pixels).
     """
 
     task: str | None = PLUG_CLEAR
@@ -92,6 +110,8 @@ class EC2CEnvConfig(EnvConfig):
     observation_width: int = 96
     episode_length: int | None = None
     contact_variation: float = 1.0
+    render_height: int = 240
+    render_width: int = 320
 
     def __post_init__(self) -> None:
         task = entry(str(self.task)).env_class.task_class
@@ -123,22 +143,25 @@ class EC2CEnvConfig(EnvConfig):
             "cameras": tuple(self.cameras),
             "image_size": (self.observation_height, self.observation_width),
             "contact_variation": self.contact_variation,
+            "render_mode": "rgb_array",
+            "render_size": (self.render_height, self.render_width),
         }
         if self.episode_length is not None:
-            kwargs["max_episode_steps"] = self.episode_length
+            kwargs["episode_length"] = self.episode_length
         return kwargs
 
 
 def register_lerobot_ids() -> None:
     """Register ``ec2c/<id>`` for every id (idempotent; importing this module calls it)."""
-    for env_id, e in REGISTRY.items():
+    for env_id in REGISTRY:
         name = f"{NAMESPACE}/{env_id}"
         if name not in registry:
             register(
                 id=name,
                 entry_point=f"{__name__}:make_lerobot_env",
                 kwargs={"env_id": env_id},
-                max_episode_steps=e.max_episode_steps,
+                order_enforce=False,
+                disable_env_checker=True,  # LeRobot's default; the ids' own envs are checked
             )
 
 
