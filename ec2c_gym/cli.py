@@ -19,7 +19,7 @@ from ec2c_gym.cluster import LOCAL
 from ec2c_gym.datasets.record import RecordError, record
 from ec2c_gym.datasets.record_live import record_teleop, teleop_episodes
 from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, OBS_MODES
-from ec2c_gym.envs.memory import MAX_FRAMES, MAX_STRIDE
+from ec2c_gym.envs.memory import MAX_FRAMES, MAX_STRIDE, MEMORY_OF
 from ec2c_gym.envs.registry import REGISTRY, entry
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.studies.ceilings import CeilingsError, ceilings
@@ -308,6 +308,13 @@ def _add_train(sub: Any) -> None:
         type=_int_in(1, MAX_STRIDE),
         default=15,
         help="control ticks between the memory's frames (60 Hz; default: %(default)s, 0.25 s)",
+    )
+    tr.add_argument(
+        "--memory-of",
+        default="all",
+        choices=MEMORY_OF,
+        help="what a memory frame holds: all (the I/O's state and the task state) or task (the "
+        "task state alone; default: %(default)s)",
     )
     tr.add_argument("--inpaint", action="store_true", help="train with the committed prefix")
     tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
@@ -662,6 +669,7 @@ def _train(parser: _Parser, args: argparse.Namespace) -> int:
             device=args.device,
             memory=args.memory,
             memory_stride=args.memory_stride,
+            memory_of=args.memory_of,
         )
     except TrainError as exc:
         parser.error(f"train: {exc}")

@@ -62,7 +62,8 @@ def data(tmp_path_factory) -> Path:
 
 
 @pytest.mark.lerobot
-def test_training_reads_the_memory_the_env_gives(data):
+@pytest.mark.parametrize("of", ["all", "task"])
+def test_training_reads_the_memory_the_env_gives(data, of):
     """Replaying a recorded episode's commands, the wrapped env's task state and memory equal
     the training view's ``observation.environment_state``, frame by frame."""
     import torch
@@ -70,7 +71,7 @@ def test_training_reads_the_memory_the_env_gives(data):
     from ec2c_gym.datasets.views import TrainingView
 
     view = TrainingView(
-        data, "EC2C", 1, 8, step=3, environment_state=True, memory=3, memory_stride=5
+        data, "EC2C", 1, 8, step=3, environment_state=True, memory=3, memory_stride=5, memory_of=of
     )
     items = np.nonzero(view.episode_of_item == 0)[0]
     env_state = view.batch(torch.as_tensor(items))["observation.environment_state"].numpy()
@@ -80,7 +81,7 @@ def test_training_reads_the_memory_the_env_gives(data):
     frames = pd.concat(pd.read_parquet(f) for f in sorted((data / "data").rglob("*.parquet")))
     actions = np.stack(frames[frames.episode_index == 0]["action"].to_numpy())
     seed = json.loads((data / "meta" / "ec2c_episodes.jsonl").read_text().splitlines()[0])["seed"]
-    env = ObservationMemory(gym.make(ENV, obs_mode="EC"), 3, 5, COLUMNS)
+    env = ObservationMemory(gym.make(ENV, obs_mode="EC"), 3, 5, COLUMNS if of == "all" else ())
     obs, _ = env.reset(seed=seed)
     for t in range(120):  # float32 commands replay the episode to ~1e-7 this far
         mine = np.concatenate([obs["task_state"], obs["memory"]])
@@ -115,10 +116,22 @@ def test_a_memory_policy_trains_evaluates_and_keeps_its_memory_in_its_spec(data,
     env.close()
     summary = evaluate(run, episodes=1, progress=False)
     assert summary.success.n == 1
+    task_only = tmp_path / "task"
+    train(data, "EC2C", task_only, steps=4, progress=False, memory=2, memory_of="task")
+    spec = run_spec(task_only)
+    env = spec.wrap(gym.make(ENV, **spec.env_kwargs()))
+    obs, _ = env.reset(seed=1_000_000)
+    assert obs["memory"].size == 2 * obs["task_state"].size  # the task state alone
+    assert CheckpointPolicy(task_only / "pretrained_model")(obs).shape == (spec.t_pred, 7)
+    env.close()
+    summary = evaluate(task_only, episodes=1, progress=False)
+    assert summary.success.n == 1
     with pytest.raises(TrainError, match="memory"):
         train(data, "E2C", tmp_path / "bad", steps=2, progress=False, memory=-1)
     with pytest.raises(TrainError, match="memory_stride"):
         train(data, "E2C", tmp_path / "bad", steps=2, progress=False, memory=2, memory_stride=0)
+    with pytest.raises(TrainError, match="memory_of"):
+        train(data, "E2C", tmp_path / "bad", steps=2, progress=False, memory=2, memory_of="c")
     with pytest.raises(TrainError, match="obs='state'"):
         train(data, "E2C", tmp_path / "bad", steps=2, progress=False, memory=2, obs="images")
     assert not (tmp_path / "bad").exists()

@@ -18,6 +18,7 @@ import argparse
 import time
 
 from ec2c_gym.datasets.views import OBS_INPUTS
+from ec2c_gym.envs.memory import MEMORY_OF
 from ec2c_gym.studies.cells import Cache, short_name
 from ec2c_gym.studies.distributed import run_on_ray
 from ec2c_gym.studies.reproduce import STUDIES
@@ -37,6 +38,7 @@ def main() -> None:
     parser.add_argument("--seeds", default="0", help="comma-separated training seeds")
     parser.add_argument("--memory", type=int, default=0, help="memory frames of every policy")
     parser.add_argument("--memory-stride", type=int, default=15, help="ticks between them")
+    parser.add_argument("--memory-of", default="all", choices=MEMORY_OF, help="what they hold")
     args = parser.parse_args()
     ios, tasks = set(args.ios.split(",")), set(args.tasks.split(","))
     try:
@@ -45,7 +47,9 @@ def main() -> None:
         parser.error(f"--seeds must be comma-separated integers, got {args.seeds!r}")
     if min(seeds) < 0:
         parser.error(f"--seeds must be non-negative, got {args.seeds!r}")
-    budget = Budget(args.policy, args.quick, args.obs, args.memory, args.memory_stride)
+    budget = Budget(
+        args.policy, args.quick, args.obs, args.memory, args.memory_stride, args.memory_of
+    )
     table = STUDIES[args.table](budget)
     chosen = [
         (row.label, column, seed, cell)

@@ -119,6 +119,8 @@ class TrainingView:
             ``observation.environment_state`` (:mod:`ec2c_gym.envs.memory`; 0: none;
             needs ``environment_state``).
         memory_stride: Frames between them.
+        memory_of: ``"all"``: a memory frame holds the state row and the task state;
+            ``"task"``: the task state alone.
         flatten_history: ``observation.state`` as one ``(T_obs * d,)`` vector.
         relative_targets: targets (and ``action_previous``) minus the I/O's anchor pose at
             frame t (:data:`ANCHORS`), with statistics of the relative targets.
@@ -153,6 +155,7 @@ class TrainingView:
         window_environment_state: bool = False,
         memory: int = 0,
         memory_stride: int = 15,
+        memory_of: str = "all",
         flatten_history: bool = False,
         relative_targets: bool = False,
         row_stats: bool = False,
@@ -168,7 +171,7 @@ class TrainingView:
             check_int(name, value, 1, error=ValueError)
         if row_stats and not relative_targets:
             raise ValueError("row_stats needs relative_targets (absolute rows share one range)")
-        check_memory(memory, memory_stride)
+        check_memory(memory, memory_stride, memory_of)
         if memory and not environment_state:
             raise ValueError("memory needs environment_state (it follows the task state)")
         if not (isinstance(std_floor, (int, float)) and std_floor > 0):
@@ -183,6 +186,7 @@ class TrainingView:
         if memory and window_environment_state:
             raise ValueError("memory and window_environment_state both extend the task state")
         self.memory_offsets = memory_offsets(memory, memory_stride)
+        self.memory_of = memory_of
         self.relative_targets = bool(relative_targets)
         self.anchor = ANCHORS[io]
         self.state_source, self.target_source, shift = IO_SOURCES[io]
@@ -237,7 +241,10 @@ class TrainingView:
         if self.environment_state:
             env_stats = _stats(stats[ENV_STATE], std_floor, 1)
             row = _stats(state_stats, std_floor, 1)
-            frame = {k: np.concatenate([row[k], env_stats[k]]) for k in env_stats}
+            frame = {
+                k: np.concatenate([row[k], env_stats[k]]) if memory_of == "all" else env_stats[k]
+                for k in env_stats
+            }
             self.stats[ENV_STATE] = {
                 k: np.concatenate([env_stats[k], np.tile(frame[k], memory)]) for k in env_stats
             }
@@ -368,9 +375,11 @@ class TrainingView:
         """``(B, n)`` task states followed by the memory frames of ``items``, if any."""
         if not self.memory_offsets:
             return env_state
-        rows, _ = self.windows.gather(self.state_source, items, self.memory_offsets)
-        tasks, _ = self.windows.gather(ENV_STATE, items, self.memory_offsets)
-        memory = self._torch.cat([rows, tasks], dim=-1).flatten(start_dim=1)
+        frames, _ = self.windows.gather(ENV_STATE, items, self.memory_offsets)
+        if self.memory_of == "all":
+            rows, _ = self.windows.gather(self.state_source, items, self.memory_offsets)
+            frames = self._torch.cat([rows, frames], dim=-1)
+        memory = frames.flatten(start_dim=1)
         return self._torch.cat([env_state, memory], dim=-1)
 
     def __repr__(self) -> str:

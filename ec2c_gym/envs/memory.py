@@ -9,9 +9,11 @@ Specification:
 
 - Frame ``k`` (k = 1 .. ``frames``) is tick ``t - k * stride``; the memory lists them oldest
   first, ``frames * (d + n)`` values: each frame's latest row of the I/O's columns (``d``: E, C
-  or both, as the I/O's state row, E before C) followed by its task state (``n``). Nothing the
-  env does not give enters: the task state is the one the env observes at that tick, its
-  camera errors and occlusions included.
+  or both, as the I/O's state row, E before C) followed by its task state (``n``). A memory
+  ``of="task"`` holds the task state alone (``d`` = 0): past commands predict the next ones
+  so well that a policy which remembers them stops reading the scene (the history shortcut).
+  Nothing the env does not give enters: the task state is the one the env observes at that
+  tick, its camera errors and occlusions included.
 - Before the episode's first tick a frame repeats the first observation, as LeRobot pads a
   window that reaches before the episode's start: training and the env agree from tick 0.
 - The env side is :class:`ObservationMemory`, a Gymnasium observation wrapper that adds
@@ -39,12 +41,19 @@ MEMORY_COLUMNS = {"E": ("execution",), "C": ("command",), "EC": ("execution", "c
 MAX_FRAMES = 64
 #: Control ticks between frames, at most (10 s at 60 Hz).
 MAX_STRIDE = 600
+#: What a frame holds: the I/O's state row and the task state, or the task state alone.
+MEMORY_OF = ("all", "task")
 
 
-def check_memory(frames: int, stride: int, error: type[Exception] = ValueError) -> None:
-    """``frames`` in [0, MAX_FRAMES] (0: no memory) and ``stride`` in [1, MAX_STRIDE]."""
+def check_memory(
+    frames: int, stride: int, of: str = "all", error: type[Exception] = ValueError
+) -> None:
+    """``frames`` in [0, MAX_FRAMES] (0: no memory), ``stride`` in [1, MAX_STRIDE] and ``of``
+    in :data:`MEMORY_OF`."""
     check_int("memory", frames, 0, MAX_FRAMES, error=error)
     check_int("memory_stride", stride, 1, MAX_STRIDE, error=error)
+    if of not in MEMORY_OF:
+        raise error(f"memory_of must be one of {', '.join(MEMORY_OF)}, got {of!r}")
 
 
 def memory_offsets(frames: int, stride: int) -> list[int]:
@@ -59,7 +68,8 @@ class ObservationMemory(gym.ObservationWrapper):
         env: an env observing ``columns`` and ``task_state``.
         frames: earlier ticks held (>= 1).
         stride: control ticks between them.
-        columns: observation keys whose latest row a frame holds (:data:`MEMORY_COLUMNS`).
+        columns: observation keys whose latest row a frame holds before the task state
+            (:data:`MEMORY_COLUMNS`; none: the task state alone).
     """
 
     def __init__(
@@ -109,6 +119,7 @@ __all__ = [
     "MAX_FRAMES",
     "MAX_STRIDE",
     "MEMORY_COLUMNS",
+    "MEMORY_OF",
     "ObservationMemory",
     "check_memory",
     "memory_offsets",

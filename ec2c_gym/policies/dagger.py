@@ -258,6 +258,7 @@ def _retrain(p: Plan, out: Path, r: int, state: dict[str, Any], progress: bool) 
             vision_backbone=ts.get("vision_backbone") or "conv",
             memory=spec.memory,
             memory_stride=spec.memory_stride,
+            memory_of=spec.memory_of,
             device=p.device,
         )
     except TrainError as exc:

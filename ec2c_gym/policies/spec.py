@@ -42,6 +42,8 @@ class PolicySpec:
         memory: earlier ticks of the I/O's state and the task state the policy reads
             (:mod:`ec2c_gym.envs.memory`; 0: none).
         memory_stride: control ticks between them.
+        memory_of: what a frame holds: ``"all"`` (the I/O's state row and the task state) or
+            ``"task"`` (the task state alone).
     """
 
     backbone: str
@@ -61,6 +63,7 @@ class PolicySpec:
     camera_every: int = 1
     memory: int = 0
     memory_stride: int = 15
+    memory_of: str = "all"
 
     @property
     def obs_mode(self) -> str:
@@ -93,7 +96,7 @@ class PolicySpec:
             return env
         from ec2c_gym.envs.memory import MEMORY_COLUMNS, ObservationMemory
 
-        columns = MEMORY_COLUMNS[self.obs_mode]
+        columns = MEMORY_COLUMNS[self.obs_mode] if self.memory_of == "all" else ()
         return ObservationMemory(env, self.memory, self.memory_stride, columns)
 
     def save(self, folder: str | Path) -> None:

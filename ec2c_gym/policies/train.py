@@ -276,15 +276,16 @@ def train(
     vision_backbone: str = "conv",
     memory: int = 0,
     memory_stride: int = 15,
+    memory_of: str = "all",
     device: str = "auto",
 ) -> TrainResult:
     """Trains ``policy`` for ``io`` on ``dataset``; see the module docstring. ``obs="images"``
     reads the recording's cameras (encoded by ``vision_backbone``,
     :mod:`ec2c_gym.policies.vision`) instead of the task state. ``memory`` earlier frames,
-    ``memory_stride`` ticks apart, of the I/O's state and the task state follow the task state
-    (:mod:`ec2c_gym.envs.memory`). ``device`` is one of
-    :data:`~ec2c_gym.torch_device.TORCH_DEVICES` (``auto``: CUDA where there is a GPU); a
-    checkpoint trained on one device loads on any.
+    ``memory_stride`` ticks apart, of the I/O's state and the task state (``memory_of="all"``)
+    or of the task state alone (``"task"``) follow the task state (:mod:`ec2c_gym.envs.memory`).
+    ``device`` is one of :data:`~ec2c_gym.torch_device.TORCH_DEVICES` (``auto``: CUDA where
+    there is a GPU); a checkpoint trained on one device loads on any.
 
     Raises:
         TrainError: bad arguments, a folder that is not a recording, an output folder that
@@ -309,14 +310,15 @@ def train(
     if vision_backbone not in VISION_BACKBONES:
         raise TrainError(f"vision_backbone must be one of {', '.join(VISION_BACKBONES)}")
     try:
-        check_memory(memory, memory_stride)
+        check_memory(memory, memory_stride, memory_of)
     except ValueError as exc:
         raise TrainError(str(exc)) from None
     if obs == "images":
         if memory:
             raise TrainError("a memory holds the task state: train it with obs='state'")
         spec = replace(spec, **_camera_fields(dataset))
-    spec = replace(spec, memory=memory, memory_stride=memory_stride if memory else 15)
+    if memory:
+        spec = replace(spec, memory=memory, memory_stride=memory_stride, memory_of=memory_of)
     settings = {
         **asdict(spec),
         "train_seeds": None,
@@ -342,6 +344,7 @@ def train(
         environment_state=not spec.cameras,
         memory=spec.memory,
         memory_stride=spec.memory_stride,
+        memory_of=spec.memory_of,
         flatten_history=spec.flatten_history,
         relative_targets=spec.relative_targets,
         row_stats=row_stats,

@@ -117,11 +117,13 @@ class Policy:
     obs: str = "state"
     memory: int = 0
     memory_stride: int = 15
+    memory_of: str = "all"
 
     def folder(self, root: Path) -> Path:
         name = f"{short_name(self.demos.env_id)}-{self.backbone}-{self.io}"
         name += "-images" if self.obs == "images" else ""
-        name += f"-M{self.memory}x{self.memory_stride}" if self.memory else ""
+        of = "" if self.memory_of == "all" else self.memory_of
+        name += f"-M{self.memory}x{self.memory_stride}{of}" if self.memory else ""
         name += f"{'-inpaint' if self.inpaint else ''}-T{self.obs_history}-s{self.seed}"
         return root / "runs" / f"{name}-{_key(self)}"
 
@@ -244,6 +246,7 @@ class Cache:
             obs=policy.obs,
             memory=policy.memory,
             memory_stride=policy.memory_stride,
+            memory_of=policy.memory_of,
             device=self.device,
         )
         (out / "settings.json").write_text(json.dumps(asdict(policy), indent=1, default=str))

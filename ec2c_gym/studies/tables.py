@@ -73,6 +73,7 @@ class Budget:
     obs: str = "state"
     memory: int = 0
     memory_stride: int = 15
+    memory_of: str = "all"
 
     def demos(self, env_id: str, seed: int = 0, **env_kwargs: object) -> Demos:
         """The demonstrations of ``env_id``; a keyword at the env's default is left out, so that
@@ -95,6 +96,7 @@ class Budget:
             self.obs,
             self.memory,
             self.memory_stride,
+            self.memory_of,
         )
 
     def episodes(self, n: int) -> int:
