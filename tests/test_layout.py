@@ -12,7 +12,7 @@ PACKAGE = Path(__file__).parents[1] / "ec2c_gym"
 #: The layers, bottom to top (DESIGN.md section 2). A module may import its own layer and the
 #: ones below it. ``cluster`` (connecting to Ray) is a leaf every scale-out layer uses.
 LAYERS = (
-    ("_core", "robot", "cluster"),
+    ("_core", "robot", "cluster", "torch_device"),
     ("tasks",),
     ("envs",),
     ("teleop",),

@@ -1,28 +1,16 @@
 """A policy's memory of its own observations: :class:`ObservationMemory` and :func:`memory_offsets`.
 
 A policy with one tick of history cannot keep what the observation-only operator keeps:
-PlugBlind's holes as the wrist camera saw them before the flange hid them (within 2 cm of the
-faceplate), or the pad drop Wipe's operator felt once. A memory gives the policy ``frames``
-earlier ticks of what it observed, ``stride`` control ticks apart.
-
-Specification:
-
-- Frame ``k`` (k = 1 .. ``frames``) is tick ``t - k * stride``; the memory lists them oldest
-  first, ``frames * (d + n)`` values: each frame's latest row of the I/O's columns (``d``: E, C
-  or both, as the I/O's state row, E before C) followed by its task state (``n``). A memory
-  ``of="task"`` holds the task state alone (``d`` = 0): past commands predict the next ones
-  so well that a policy which remembers them stops reading the scene (the history shortcut).
-  Nothing the env does not give enters: the task state is the one the env observes at that
-  tick, its camera errors and occlusions included.
-- Before the episode's first tick a frame repeats the first observation, as LeRobot pads a
-  window that reaches before the episode's start: training and the env agree from tick 0.
-- The env side is :class:`ObservationMemory`, a Gymnasium observation wrapper that adds
-  ``obs["memory"]`` (float64, unbounded: the task state is); the recording side is
-  :class:`~ec2c_gym.datasets.views.TrainingView`'s ``memory`` and ``memory_stride``, which read
-  the same frames at :func:`memory_offsets`. The policy reads the memory after the task state,
-  in ``observation.environment_state``.
-- ``frames`` is in [1, :data:`MAX_FRAMES`], ``stride`` in [1, :data:`MAX_STRIDE`] ticks; a wrapped
-  env that does not observe the columns or the task state raises ``ValueError``.
+PlugBlind's holes as the wrist camera saw them before the flange hid them, Wipe's felt pad drop.
+A memory holds ``frames`` earlier ticks, ``stride`` ticks apart (t - k * stride, k = 1 ..
+frames, oldest first), each the I/O's latest state row (E, C or both, E first) then the task
+state, or the task state alone (``of="task"``: past commands predict the next ones so well that
+a policy remembering them stops reading the scene, the history shortcut). Only what the env
+observed enters. Before tick 0 a frame repeats the first observation, as LeRobot pads a window.
+The env side is :class:`ObservationMemory` (``obs["memory"]``, float64, unbounded); the
+recording side :class:`~ec2c_gym.datasets.views.TrainingView`'s ``memory*`` arguments, at
+:func:`memory_offsets`; the policy reads it after the task state in
+``observation.environment_state``. Bad sizes, or an env without the columns, raise ValueError.
 """
 
 from __future__ import annotations

@@ -10,16 +10,8 @@ discovery (``--env.discover_packages_path=ec2c_gym.policies``, which imports the
 (``agent_pos``: the latest [E, C], ``observation.state``; ``environment_state``: the task state;
 ``pixels``: the cameras). The config's ``features`` and ``features_map`` say the same, so a
 policy trained on a recording evaluates without a rename map. The I/O views of ``ec2c-gym
-train`` (E2C, C2C, 20 Hz targets relative to E) run through ``ec2c-gym eval`` instead.
-
-LeRobot looks for ``task`` and ``task_description`` (the language instruction pi0 and SmolVLA
-read) on the outermost env of its vector env, and Gymnasium 1.x wrappers do not forward
-attributes: so the ``ec2c`` ids are registered without Gymnasium's own wrappers (no order
-enforcer, no passive checker, as LeRobot makes them; the time limit applied inside the entry
-point) and :class:`LeRobotObservation`,
-which holds both, is what ``gym.make`` returns. The env renders its overview camera
-(``render_mode="rgb_array"``, ``render_height`` x ``render_width``), so LeRobot's evaluator
-writes every episode's video.
+train`` (E2C, C2C, 20 Hz targets relative to E) run through ``ec2c-gym eval`` instead. The env
+renders its overview camera, so LeRobot's evaluator writes every episode's video.
 """
 
 from __future__ import annotations
@@ -49,8 +41,14 @@ FEATURES_MAP = {
 
 
 class LeRobotObservation(gym.ObservationWrapper):
-    """An EC2C env's observation under LeRobot's env keys (see the module docstring);
-    ``task`` and ``task_description`` are the task's instruction (LeRobot's ``task``)."""
+    """An EC2C env's observation under LeRobot's env keys (see the module docstring).
+
+    ``task`` and ``task_description`` are the task's instruction (what pi0 and SmolVLA read).
+    LeRobot looks for them on the outermost env of its vector env, and Gymnasium 1.x wrappers
+    do not forward attributes, so the ``ec2c`` ids are registered without Gymnasium's own
+    wrappers (no order enforcer, no passive checker, as LeRobot makes them; the time limit
+    inside the entry point) and this wrapper is what ``gym.make`` returns.
+    """
 
     def __init__(self, env: EC2CEnv, task_description: str = "") -> None:
         super().__init__(env)

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ec2c_gym.datasets.views import ANCHORS, OBS_MODES
+from ec2c_gym.envs.memory import MEMORY_COLUMNS, ObservationMemory
 
 SPEC_FILE = "ec2c_policy.json"
 
@@ -94,8 +95,6 @@ class PolicySpec:
         of its I/O's columns), or ``env`` itself for a policy without one."""
         if not self.memory:
             return env
-        from ec2c_gym.envs.memory import MEMORY_COLUMNS, ObservationMemory
-
         columns = MEMORY_COLUMNS[self.obs_mode] if self.memory_of == "all" else ()
         return ObservationMemory(env, self.memory, self.memory_stride, columns)
 

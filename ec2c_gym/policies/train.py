@@ -1,19 +1,17 @@
 """Training a chunk policy on a recording: ``ec2c-gym train``.
 
 :func:`train` trains one backbone (:mod:`ec2c_gym.policies.backbones`) for one I/O on one
-recorded dataset, on ``device`` (the CPU with ``threads`` torch threads, or a GPU), and returns
-a :class:`TrainResult`.
+recording, on ``device`` (the CPU with ``threads`` threads, or a GPU): a :class:`TrainResult`.
 The episodes are split by a seeded permutation (``val_fraction``, at least one validation
-episode; no episode on both sides); batches of ``batch_size`` windows are drawn uniformly from
-the training windows (with ``inpaint``, each with a committed prefix of its own target commands,
+episode; none on both sides); batches of ``batch_size`` windows are drawn uniformly from the
+training windows (with ``inpaint``, each with a committed prefix of its own target commands,
 :mod:`.prefix`), normalised with the view's statistics and minimised with the config's
 optimizer. Every ``eval_every`` steps (default per backbone, :data:`DEFAULT_EVAL_EVERY`, else
-250) the validation loss (fixed windows and noise) is measured,
-the last state checkpointed and the best model kept as ``<out>/pretrained_model``; ``patience``
-evaluations without improvement stop it. ``<out>`` also holds ``loss.csv``, ``loss.png``,
-TensorBoard's events (``tensorboard/``: both losses, the learning rate, steps/s), ``split.json``
-and ``train_settings.json``. ``resume=True`` continues from the last checkpoint to
-the model an uninterrupted run gives. Bad arguments, a folder that is not a recording or an
+250) the validation loss (fixed windows and noise) is measured, the last state checkpointed and
+the best model kept as ``<out>/pretrained_model``; ``patience`` evaluations without improvement
+stop it. ``<out>`` also holds ``loss.csv``, ``loss.png``, TensorBoard's ``tensorboard/``,
+``split.json`` and ``train_settings.json``. ``resume=True`` continues from the last checkpoint
+to the model an uninterrupted run gives. Bad arguments, a folder that is not a recording or an
 existing ``out`` without ``resume`` raise :class:`TrainError`. Details: ``docs/policies.md``.
 """
 
