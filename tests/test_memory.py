@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pandas as pd
 import pytest
+from readme_blocks import doc_blocks
 
 import ec2c_gym  # noqa: F401
 from ec2c_gym.envs.memory import ObservationMemory, memory_offsets
@@ -135,3 +136,10 @@ def test_a_memory_policy_trains_evaluates_and_keeps_its_memory_in_its_spec(data,
     with pytest.raises(TrainError, match="obs='state'"):
         train(data, "E2C", tmp_path / "bad", steps=2, progress=False, memory=2, obs="images")
     assert not (tmp_path / "bad").exists()
+
+
+def test_the_docs_memory_example_runs_as_written(capsys):
+    (block,) = doc_blocks("python", "ObservationMemory(gym.make")
+    exec(compile(block, "docs/policies.md", "exec"), {})
+    n = gym.make(ENV).observation_space["task_state"].shape[0]
+    assert capsys.readouterr().out.strip() == f"({8 * (14 + n)},)"
