@@ -382,6 +382,11 @@ def _add_eval(sub: Any) -> None:
         help="GIFs of the first N (default: %(default)s)",
     )
     ev.add_argument(
+        "--render",
+        action="store_true",
+        help="watch the episodes live in MuJoCo's viewer, in real time (needs a display)",
+    )
+    ev.add_argument(
         "--threads", type=_positive_int, default=1, help="torch threads (default: %(default)s)"
     )
     ev.add_argument("--out", type=Path, default=None, help="folder for eval.json / eval.md")
@@ -704,6 +709,7 @@ def _eval(parser: _Parser, args: argparse.Namespace) -> int:
             out=args.out,
             ray=args.ray,
             device=args.device,
+            render=args.render,
         )
     except EvalError as exc:
         parser.error(f"eval: {exc}")

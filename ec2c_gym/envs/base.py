@@ -22,6 +22,7 @@ from ec2c_gym import _core
 from ec2c_gym.envs.info import InfoSchema
 from ec2c_gym.envs.scene import Scene, as_action
 from ec2c_gym.envs.state import PHYSICS_STATE, EnvState, copy_tree
+from ec2c_gym.envs.viewer import LiveView, check_display, overlay
 from ec2c_gym.envs.views import EnvView
 from ec2c_gym.envs.visual import VisualScene
 from ec2c_gym.robot.config import CONTROL_DT_S, ControllerConfig, ObservationConfig, ObsMode
@@ -52,7 +53,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
     """Base class; see the task classes for the Gymnasium-style documentation."""
 
     metadata: ClassVar[dict[str, Any]] = {  # type: ignore[misc]
-        "render_modes": ["rgb_array"],
+        "render_modes": ["rgb_array", "human"],
         "render_fps": round(1.0 / CONTROL_DT_S),
     }
 
@@ -125,8 +126,12 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
+        if render_mode == "human":
+            check_display()
         self.reward = Reward.for_task(task.reward_weights, reward_weights, sparse_reward)
         self.render_mode = render_mode
+        #: MuJoCo's passive viewer under ``render_mode="human"`` (opened at the first reset).
+        self._view: LiveView | None = None
         self._render_size = ObservationConfig.check_size("render_size", render_size)
         self._render_camera = render_camera or task.overview_camera
 
@@ -305,6 +310,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         obs = self._observation(out, hooks.state[0])
         _, info = self._info(out, hooks, clipped=False, ik_ok=True)
         self._last = (obs, info)
+        if self.render_mode == "human":
+            self.render()
         return obs, info
 
     def evaluate(self) -> Evaluation:
@@ -357,14 +364,26 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         obs = self._observation(out, hooks.state[0])
         reward, info = self._info(out, hooks, clipped=clipped, ik_ok=ik_ok)
         self._last = (obs, info)
+        if self.render_mode == "human":
+            self.render()
         return obs, reward, terminated, False, info
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
-            return None
-        return self._render_camera_image(self._render_camera, self._render_size)
+        """``rgb_array``: the render camera's frame; ``human``: the tick drawn in MuJoCo's
+        viewer with its overlay, paced to real time (reset and step call it); else None."""
+        if self.render_mode == "rgb_array":
+            return self._render_camera_image(self._render_camera, self._render_size)
+        if self.render_mode == "human" and self._last is not None:
+            if self._view is None:
+                self._view = LiveView(self.model, self.data, self.control_dt)
+            if self._view.running:
+                self._view.draw(*overlay(self.data.time, self._last[1], self.n_arms))
+        return None
 
     def close(self) -> None:
+        if self._view is not None:
+            self._view.close()
+            self._view = None
         _close_all(self._renderers)
 
     # ------------------------------------------------------------------ env state

@@ -28,6 +28,7 @@ from ec2c_gym.chunking.report import EVAL_SEED_START, EpisodeReport, wilson
 from ec2c_gym.chunking.runner import MODES, ChunkRunner
 from ec2c_gym.cluster import ClusterError, check, connect, in_blocks, one_thread
 from ec2c_gym.envs.video import FrameRecorder, write_gif
+from ec2c_gym.envs.viewer import check_display
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.teleop.stages import StageStart
 from ec2c_gym.torch_device import resolve_device
@@ -122,6 +123,7 @@ def evaluate(
     ray: str | None = None,
     progress: bool = True,
     device: str = "auto",
+    render: bool = False,
 ) -> EvalSummary:
     """Runs ``episodes`` held-out episodes of the checkpoint ``policy``; see the module doc.
 
@@ -147,6 +149,8 @@ def evaluate(
             summary equals a local run's: every episode depends on its seed alone.
         device: where the policy runs, one of :data:`~ec2c_gym.torch_device.TORCH_DEVICES`
             (``auto``: CUDA where there is a GPU); the Ray workers use it too.
+        render: watch the episodes live in MuJoCo's viewer (``render_mode="human"``, real
+            time; needs a display), not with ``ray`` or ``video``.
 
     Raises:
         EvalError: bad arguments, or evaluation seeds among the training seeds.
@@ -161,6 +165,13 @@ def evaluate(
     check_int("video", video, 0, error=EvalError)
     if video and out is None:
         raise EvalError("video needs an output folder (out)")
+    if render and (ray is not None or video):
+        raise EvalError("render watches the episodes here, one window: not with ray or video")
+    if render:
+        try:
+            check_display()
+        except ValueError as exc:
+            raise EvalError(str(exc)) from None
     try:
         device = resolve_device(device)
     except ValueError as exc:
@@ -192,7 +203,7 @@ def evaluate(
         _make_env(env_id, kwargs, start_stage, 0).close()  # bad keywords fail here, not remotely
         reports = _on_ray(ray, policy, setting, device, seeds, progress)
     else:
-        env, runner = _runner(chunk_policy, *setting, video)
+        env, runner = _runner(chunk_policy, *setting, video, render)
         reports = _run(runner, env, seeds, video, out, f"eval {policy.parent.name}", progress)
         env.close()
     summary = _summarise(str(policy), setting, seeds, reports)
@@ -255,11 +266,13 @@ def _runner(
     mode: str,
     latency: float,
     video: int = 0,
+    human: bool = False,
 ) -> tuple[Any, Any]:
-    """The evaluation env and the chunk runner of ``chunk_policy`` on it."""
+    """The evaluation env and the chunk runner of ``chunk_policy`` on it (``human``: shown in
+    MuJoCo's viewer)."""
 
     spec = chunk_policy.spec
-    env = _make_env(env_id, kwargs, start_stage, video, spec.wrap)
+    env = _make_env(env_id, kwargs, start_stage, video, spec.wrap, human)
     runner = ChunkRunner(
         env, chunk_policy, mode=mode, horizon=spec.t_pred, interp=spec.step, latency=latency
     )
@@ -302,15 +315,22 @@ def _on_ray(
 
 
 def _make_env(
-    env_id: str, kwargs: dict[str, Any], start_stage: str | None, video: int, wrap: Any = None
+    env_id: str,
+    kwargs: dict[str, Any],
+    start_stage: str | None,
+    video: int,
+    wrap: Any = None,
+    human: bool = False,
 ) -> Any:
     """The evaluation env: the checkpoint's observation (``wrap``: its memory), a stage start,
-    a frame recorder."""
+    a frame recorder or MuJoCo's viewer (``human``)."""
     import gymnasium as gym
 
     render: dict[str, Any] = (
         {"render_mode": "rgb_array", "render_size": (240, 320)} if video else {}
     )
+    if human:
+        render = {"render_mode": "human"}
     try:
         env = gym.make(env_id, **kwargs, **render)
     except (gym.error.Error, TypeError, ValueError) as exc:

@@ -21,17 +21,16 @@ from typing import TYPE_CHECKING, Any, cast
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.envs.viewer import LiveView, overlay
 from ec2c_gym.robot.commands import RelativeMapping
 from ec2c_gym.robot.config import check_number
-from ec2c_gym.robot.constants import GRIPPER_MAX_WIDTH_M, WRENCH_DIM
+from ec2c_gym.robot.constants import GRIPPER_MAX_WIDTH_M
 from ec2c_gym.teleop.base import ScriptedOperator
 from ec2c_gym.teleop.devices import Device
 
 if TYPE_CHECKING:
     from ec2c_gym.envs.base import EC2CEnv
 
-#: The longest the viewer goes without drawing while it drops frames to keep real time (s).
-MAX_FRAME_GAP_S = 1.0 / 30.0
 #: The events that end an episode, in their order of precedence when several come at once.
 ENDING = ("save", "discard", "reset", "quit")
 #: The overlay's key help.
@@ -137,86 +136,50 @@ class EndOnRequest(gym.Wrapper):
 
 
 class Viewer:
-    """MuJoCo's passive viewer on an env, paced to real time, with the overlay."""
+    """MuJoCo's passive viewer on an env (:class:`~ec2c_gym.envs.viewer.LiveView`), paced to
+    real time, with the overlay and the keys; a closed window asks the session to quit."""
 
     def __init__(self, env: gym.Env, operator: LiveOperator) -> None:
-        import mujoco.viewer
-
         u = cast("EC2CEnv", env.unwrapped)
         self.env, self.operator = u, operator
-        self.handle = mujoco.viewer.launch_passive(
-            u.model, u.data, show_left_ui=False, show_right_ui=False
-        )
-        with self.handle.lock():  # a view of the workspace from behind and above the base
-            cam = self.handle.cam
-            cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = (0.3, 0, 0.1), 1.3, 180, -30
-        self._next = time.perf_counter()
-        #: Seconds between a tick's command and its drawing, and the frame times (for the docs).
-        self.lags: list[float] = []
-        self.frames: list[float] = []
+        self.view = LiveView(u.model, u.data, u.control_dt)
+
+    @property
+    def lags(self) -> list[float]:
+        """Seconds between a tick and its drawing (for the docs)."""
+        return self.view.lags
+
+    @property
+    def frames(self) -> list[float]:
+        """The times the frames were drawn."""
+        return self.view.frames
 
     def __call__(self, obs: Any, info: dict[str, Any], action: Any, nobs: Any, ninfo: Any):
-        if not self.handle.is_running():
+        if not self.view.running:
             self.operator.request = self.operator.request or "quit"
             return
-        self._next += self.env.control_dt
-        start = time.perf_counter()
-        # Draw when the tick leaves time for it, and at least every MAX_FRAME_GAP_S: the
-        # physics keeps real time and a slow renderer drops frames rather than slowing it.
-        if not self.frames or start < self._next or start - self.frames[-1] > MAX_FRAME_GAP_S:
-            self.handle.set_texts(self._texts(ninfo))
-            self.handle.sync()
-            now = time.perf_counter()
-            self.lags.append(now - start)
-            self.frames.append(now)
-        pause = self._next - time.perf_counter()
-        if pause > 0:
-            time.sleep(pause)
-        elif pause < -MAX_FRAME_GAP_S:
-            self._next = time.perf_counter()  # far behind (a stall): do not race to catch up
+        self.view.draw(*self._texts(ninfo))
 
     def idle(self) -> None:
         """Draw the scene while the session waits for the start (one tick's time)."""
-        import mujoco
-
-        if not self.handle.is_running():
+        if not self.view.running:
             self.operator.request = self.operator.request or "quit"
             return
-        scale, corner = mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT
-        self.handle.set_texts([(scale, corner, "waiting", "start (space) or move the device")])
-        self.handle.sync()
-        time.sleep(self.env.control_dt)
-        self._next = time.perf_counter()
+        self.view.hold(["waiting"], ["start (space) or move the device"])
 
-    def _texts(self, info: dict[str, Any]) -> list[tuple[Any, ...]]:
-        import mujoco
-
+    def _texts(self, info: dict[str, Any]) -> tuple[list[str], list[str]]:
+        """The env's overlay for the arm the device drives, the arm and the keys."""
         a = self.operator.arm
-        mismatch = np.asarray(info["mismatch"])[7 * a : 7 * a + 3] * 1000
-        force = np.asarray(info["tcp_wrench"])[WRENCH_DIM * a : WRENCH_DIM * a + 3]
-        reached = [k for k, v in info["stages"].items() if v]
-        left = "\n".join(("time", "arm", "stages", "C - E (mm)", "force (N)", "keys"))
-        right = "\n".join(
-            (
-                f"{self.env.data.time:.1f} s",
-                f"{a}",
-                ", ".join(reached) or "-",
-                " ".join(f"{v:+.1f}" for v in mismatch),
-                " ".join(f"{v:+.1f}" for v in force),
-                KEYS,
-            )
-        )
-        scale, corner = mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT
-        return [(scale, corner, left, right)]
+        labels, values = overlay(self.env.data.time, info, self.env.n_arms)
+        if self.env.n_arms > 1:  # the driven arm's lines only
+            keep = [0, 1, 2 + 2 * a, 3 + 2 * a]
+            labels, values = [labels[i] for i in keep], [values[i] for i in keep]
+            labels = [label.replace(f" ({a})", "") for label in labels]
+        labels = [*labels[:2], "arm", *labels[2:], "keys"]
+        return labels, [*values[:2], f"{a}", *values[2:], KEYS]
 
     def close(self) -> None:
-        """Close the window and wait for the viewer's thread to let its GL context go (a
-        process that exits while it still holds it crashes in the GL driver's teardown)."""
-        self.handle.close()
-        deadline = time.perf_counter() + 5.0
-        while self.handle.is_running() and time.perf_counter() < deadline:
-            time.sleep(0.01)
-        time.sleep(0.2)
+        self.view.close()
 
 
 def script_from_commands(
