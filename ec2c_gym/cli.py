@@ -382,6 +382,13 @@ def _add_eval(sub: Any) -> None:
         help="GIFs of the first N (default: %(default)s)",
     )
     ev.add_argument(
+        "--num-envs",
+        type=_int_in(1, 256),
+        default=1,
+        help="episodes simulated at once on the vector env, one batched policy call a tick "
+        "(default: %(default)s)",
+    )
+    ev.add_argument(
         "--render",
         action="store_true",
         help="watch the episodes live in MuJoCo's viewer, in real time (needs a display)",
@@ -710,6 +717,7 @@ def _eval(parser: _Parser, args: argparse.Namespace) -> int:
             ray=args.ray,
             device=args.device,
             render=args.render,
+            num_envs=args.num_envs,
         )
     except EvalError as exc:
         parser.error(f"eval: {exc}")

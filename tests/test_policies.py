@@ -456,3 +456,46 @@ def test_the_validation_period_defaults_per_backbone(data, tmp_path):
         train(data, "EC2C", out, policy=backbone, steps=2, progress=False)
         settings = json.loads((out / "train_settings.json").read_text())
         assert settings["eval_every"] == period
+
+
+@pytest.mark.parametrize("backbone", ["mlp", "flow"])
+def test_batched_evaluation_runs_the_vector_env_with_the_checkpoints_chunks(
+    data, tmp_path, backbone
+):
+    """``num_envs``: the same seeds and episodes as one env at a time; the batched chunks are
+    the single ones to float32 rounding, each row's noise its own episode's."""
+    run = tmp_path / backbone
+    train(data, "EC2C", run, policy=backbone, steps=4, eval_every=2, progress=False)
+    policy = CheckpointPolicy(run / "pretrained_model")
+    env = gym.make(ENV, **policy.spec.env_kwargs())
+    observations = [env.reset(seed=1_000_000 + s)[0] for s in range(3)]
+    singles = []
+    for obs in observations:
+        policy.reset()
+        singles.append(policy(obs))
+    for row in range(3):
+        policy.reset_row(row)
+    batched = policy.chunk_batch(observations, rows=[0, 1, 2])
+    np.testing.assert_allclose(batched, np.stack(singles), atol=1e-5)
+    serial = evaluate(run, episodes=4, progress=False)
+    vector = evaluate(run, episodes=4, progress=False, num_envs=3, out=tmp_path / "ev")
+    assert vector.seeds == serial.seeds and vector.success.n == 4
+    assert [r["seed"] for r in json.loads((tmp_path / "ev" / "eval.json").read_text())[
+        "reports"]] == serial.seeds  # fmt: skip
+
+
+def test_batched_evaluation_refuses_what_the_vector_env_cannot_run(data, tmp_path):
+    run = tmp_path / "run"
+    train(data, "EC2C", run, steps=2, eval_every=2, progress=False)
+    for kwargs, match in (
+        ({"num_envs": 0}, "num_envs"),
+        ({"num_envs": 2, "start_stage": "inserted"}, "start_stage"),
+        ({"num_envs": 2, "video": 1, "out": tmp_path / "v"}, "video"),
+    ):
+        with pytest.raises(EvalError, match=match):
+            evaluate(run, episodes=2, progress=False, **kwargs)
+    memory = tmp_path / "memory"
+    train(data, "EC2C", memory, steps=2, eval_every=2, progress=False, memory=2)
+    with pytest.raises(EvalError, match="memory"):
+        evaluate(memory, episodes=2, progress=False, num_envs=2, out=tmp_path / "m")
+    assert not (tmp_path / "m").exists() and not (tmp_path / "v").exists()

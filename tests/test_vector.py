@@ -160,6 +160,47 @@ def test_vector_chunk_runner_equals_the_single_runner(mode):
         assert a.jerk == b.jerk and a.jerk_max == b.jerk_max
 
 
+class _BatchedRamp:
+    """The ramp as a batched policy: one call a tick for the rows that need a chunk."""
+
+    uses_prefix = False
+
+    def __init__(self) -> None:
+        self.calls: list[list[int]] = []
+        self.started: list[int] = []
+
+    def __call__(self, obs, prefix=None, mask=None):
+        return _ramp_policy(obs)
+
+    def reset_row(self, row):
+        self.started.append(row)
+
+    def chunk_batch(self, observations, prefixes=None, masks=None, rows=None):
+        self.calls.append(list(rows))
+        return np.stack([_ramp_policy(o) for o in observations])
+
+
+@pytest.mark.parametrize("mode", ["sync", "inpaint"])
+def test_a_batched_policy_is_called_once_a_tick_and_the_runs_equal_the_single_runner(mode):
+    from ec2c_gym.chunking.runner import ChunkRunner
+    from ec2c_gym.chunking.vector_runner import VectorChunkRunner
+
+    seeds = [3, 1, 4, 1, 5, 9]
+    kwargs = {"mode": mode, "latency": 0.1, "seed": 7}
+    single = ChunkRunner(gym.make("EC2C-Toss-v7", max_episode_steps=70), _ramp_policy, **kwargs)
+    venv = gym.make_vec(
+        "EC2C-Toss-v7", num_envs=3, vectorization_mode="vector_entry_point", max_episode_steps=70
+    )
+    policy = _BatchedRamp()
+    vector = VectorChunkRunner(venv, policy, **kwargs)
+    for a, b in zip(single.run(seeds), vector.run(seeds), strict=True):
+        assert (a.seed, a.steps, a.success, a.stages) == (b.seed, b.steps, b.success, b.stages)
+        assert a.latency_ticks == b.latency_ticks and a.jerk == b.jerk
+        assert a == b  # every field, the switch jumps included
+    assert max(len(c) for c in policy.calls) == 3  # the rows that start together share a call
+    assert sorted(policy.started) == [0, 0, 1, 1, 2, 2]  # each row's noise restarts per episode
+
+
 def test_vector_chunk_runner_refuses_what_it_cannot_run():
     from ec2c_gym.chunking.planner import OperatorChunkPolicy
     from ec2c_gym.chunking.vector_runner import VectorChunkRunner

@@ -182,19 +182,31 @@ class ChunkRunner:
         h = self.executor.horizon
         return {"prefix": np.tile(command, (h, 1)), "mask": np.zeros(h)}
 
+    def begin_inference(self, command: np.ndarray) -> tuple[int, dict[str, np.ndarray]]:
+        """An inference at this tick under the latency model (``command``: the last one sent):
+        its latency in ticks and the policy's prefix arguments (the committed prefix in
+        ``"inpaint"`` mode; nothing committed otherwise, for a prefix-trained policy). The
+        chunk goes to :meth:`deliver`; the vector runner batches the calls in between."""
+        d = self._model_ticks()
+        prefix, mask = self.executor.begin_inference(d)
+        if self.mode == "inpaint":
+            return d, {"prefix": prefix, "mask": mask}
+        return d, self._uncommitted(command)
+
+    def deliver(self, chunk: Any) -> None:
+        """The chunk of the inference :meth:`begin_inference` started."""
+        self.executor.deliver_chunk(np.asarray(chunk, dtype=np.float64))
+
     def _infer(self, obs: dict[str, Any], command: np.ndarray) -> int:
         """Runs one inference at this tick (``command``: the last one sent); returns its
         latency in ticks."""
         ex = self.executor
         inpaint = self.mode == "inpaint"
         if not self.measure_latency:
-            d = self._model_ticks()
-            prefix, mask = ex.begin_inference(d)
-            if inpaint:
-                chunk = self.policy(obs, prefix=prefix, mask=mask)
-            else:
-                chunk = self.policy(obs, **self._uncommitted(command))
-        elif inpaint:
+            d, kwargs = self.begin_inference(command)
+            self.deliver(self.policy(obs, **kwargs))
+            return d
+        if inpaint:
             d = self._estimate_ticks if self._estimate_ticks is not None else self._model_ticks()
             prefix, mask = ex.begin_inference(d)
             chunk, elapsed = self._timed_call(obs, prefix=prefix, mask=mask)

@@ -1,16 +1,14 @@
 """Chunked policy execution over an EC2C vector env: many episodes at once, as a loop runs them.
 
-:class:`VectorChunkRunner` keeps one :class:`~ec2c_gym.chunking.ChunkRunner` per environment of an
-:class:`ec2c_gym.envs.vector.EC2CVectorEnv` (its own chunk executor and latency model, reseeded per
-episode exactly as the single runner reseeds its own) and steps all environments together,
-handing episodes to free environments in seed order. Because the vector env is bit-identical
-to single envs, ``VectorChunkRunner(envs, ...).run(seeds)`` returns the reports
-``ChunkRunner(gym.make(id), ...).run(seeds)`` returns, in seed order (tested).
-
-The policy is shared by the environments and called once per environment that needs an
-inference, with that environment's observation; it must not keep per-episode state across
-calls (LeRobot policies wrapped by :func:`ec2c_gym.chunking.runner.as_chunk_policy`, or any function
-of the observation). Policies that plan on a fork of a single env
+:class:`VectorChunkRunner` keeps one :class:`~ec2c_gym.chunking.ChunkRunner` per environment of
+an :class:`ec2c_gym.envs.vector.EC2CVectorEnv` (its chunk executor and latency model, reseeded
+per episode as the single runner reseeds its own), steps all environments together and hands
+episodes to free environments in seed order: ``run(seeds)`` returns the reports
+``ChunkRunner(gym.make(id), ...).run(seeds)`` returns, in seed order (tested). A policy with
+``chunk_batch(observations, prefixes, masks, rows)`` and ``reset_row(row)``
+(:class:`~ec2c_gym.policies.checkpoint.CheckpointPolicy`) is called once a tick for every row
+that needs an inference, its sampling noise kept per row; any other policy once per such row,
+and must keep no per-episode state. Policies that plan on a fork of a single env
 (:class:`ec2c_gym.chunking.planner.OperatorChunkPolicy`) need :class:`ChunkRunner`. Measured
 latency raises ``ValueError``, an ``OperatorChunkPolicy`` ``TypeError``.
 """
@@ -38,6 +36,8 @@ class _Row:
         row_info = venv.row_info(info, row)
         self.trace = self.runner.start_episode(seed, None, venv.row_obs(obs, row), row_info)
         self.outcome = EpisodeOutcome.start(seed, row_info)
+        if owner.batched:
+            owner.runners[row].policy.reset_row(row)
 
     def act(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         row, venv = self.row, self.owner.envs
@@ -88,8 +88,32 @@ class VectorChunkRunner:
         ]
         self.mode = self.runners[0].mode
         self.control_dt = venv.control_dt
+        self.batched = callable(getattr(self.runners[0].policy, "chunk_batch", None))
 
-    def run(self, seeds: Any) -> list[EpisodeReport]:
-        """One episode per seed, spread over the environments; reports in seed order."""
-        reports = dict(run_rows(self.envs, seeds, lambda *start: _Row(self, *start)))
+    def run(self, seeds: Any, on_done: Any = None) -> list[EpisodeReport]:
+        """One episode per seed, spread over the environments; reports in seed order
+        (``on_done()`` after each episode, as it ends)."""
+        before = self._infer_rows if self.batched else None
+        reports = {}
+        for k, report in run_rows(self.envs, seeds, lambda *start: _Row(self, *start), before):
+            reports[k] = report
+            if on_done is not None:
+                on_done()
         return [reports[k] for k in range(len(reports))]
+
+    def _infer_rows(self, obs: Any, info: Any, drivers: dict[int, _Row]) -> None:
+        """One batched policy call for the rows whose executor needs an inference this tick;
+        each row's latency draw, prefix and trace as its own runner would make them."""
+        need = [r for r, d in drivers.items() if d.runner.executor.needs_inference()]
+        if not need:
+            return
+        started = [drivers[r].runner.begin_inference(info["command"][r]) for r in need]
+        kwargs = [k for _, k in started]
+        prefixes = np.stack([k["prefix"] for k in kwargs]) if "prefix" in kwargs[0] else None
+        masks = np.stack([k["mask"] for k in kwargs]) if "mask" in kwargs[0] else None
+        policy = self.runners[0].policy
+        views = [self.envs.row_obs(obs, r) for r in need]
+        chunks = policy.chunk_batch(views, prefixes, masks, rows=need)
+        for r, (d, _), chunk in zip(need, started, chunks, strict=True):
+            drivers[r].runner.deliver(chunk)
+            drivers[r].trace.inference(d)

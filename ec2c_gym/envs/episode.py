@@ -112,7 +112,14 @@ class RowDriver(Protocol):
 StartRow = Callable[[int, int, dict[str, Any], dict[str, Any]], RowDriver]
 
 
-def run_rows(venv: Any, seeds: Iterable[int], start: StartRow) -> Iterator[tuple[int, Any]]:
+#: ``before_act(obs, info, drivers)``: called each tick before the rows act, with the running
+#: rows' drivers by row (a batched policy call for the rows that need one).
+BeforeAct = Callable[[dict[str, Any], dict[str, Any], dict[int, Any]], None]
+
+
+def run_rows(
+    venv: Any, seeds: Iterable[int], start: StartRow, before_act: BeforeAct | None = None
+) -> Iterator[tuple[int, Any]]:
     """Episodes of ``seeds`` on an EC2C vector env; yields ``(index of the seed, result)`` as
     each episode ends (rows end out of seed order). ``seeds`` may be endless."""
     n = venv.num_envs
@@ -124,6 +131,8 @@ def run_rows(venv: Any, seeds: Iterable[int], start: StartRow) -> Iterator[tuple
         running[row] = (k, start(row, seed, obs, info))
     while any(job is not None for job in running):
         actions = np.array(info["command"], dtype=np.float64)
+        if before_act is not None:
+            before_act(obs, info, {row: job[1] for row, job in enumerate(running) if job})
         for row, job in enumerate(running):
             if job is not None:
                 actions[row] = job[1].act(obs, info)

@@ -82,6 +82,7 @@ class CheckpointPolicy:
         self.seed = int(seed)
         self._torch = torch
         self._generator = torch.Generator().manual_seed(self.seed)
+        self._row_generators: dict[int, Any] = {}
         feats = self.policy.config.input_features
         self._state_dim = int(np.prod(feats["observation.state"].shape))
         if not self.spec.flatten_history:
@@ -139,21 +140,48 @@ class CheckpointPolicy:
         return np.asarray(obs[self.spec.anchor_key], dtype=np.float64).reshape(-1)[-d:]
 
     def __call__(self, obs: dict[str, Any], prefix: Any = None, mask: Any = None) -> np.ndarray:
+        prefixes = None if prefix is None else np.asarray(prefix)[None]
+        masks = None if mask is None else np.asarray(mask)[None]
+        return self.chunk_batch([obs], prefixes, masks)[0]
+
+    def reset_row(self, row: int) -> None:
+        """A vector env's row starts an episode: its sampling noise restarts from ``seed``, as
+        :meth:`reset` restarts a single env's."""
+        self._row_generators[row] = self._torch.Generator().manual_seed(self.seed)
+
+    def chunk_batch(
+        self,
+        observations: list[dict[str, Any]],
+        prefixes: Any = None,
+        masks: Any = None,
+        rows: list[int] | None = None,
+    ) -> np.ndarray:
+        """The chunks ``(B, t_pred, D)`` of ``B`` observations in one call of the network
+        (``prefixes`` ``(B, H, D)`` absolute and ``masks`` ``(B, H)`` for a prefix policy; the
+        noise of entry ``b`` drawn from vector row ``rows[b]``'s generator (:meth:`reset_row`),
+        without ``rows`` from the single env's (:meth:`reset`)). The network's arithmetic on a
+        batch rounds differently in float32's last bits from one observation at a time (about
+        1e-7 m)."""
         torch = self._torch
-        anchor = self.anchor(obs)
-        if prefix is not None:
-            prefix = np.asarray(prefix, dtype=np.float64) - anchor
-        batch = self.pre(self.batch(obs, prefix, mask))
+        anchors = [self.anchor(o) for o in observations]
+        items = []
+        for b, obs in enumerate(observations):
+            prefix = None if prefixes is None else np.asarray(prefixes[b], np.float64) - anchors[b]
+            items.append(self.batch(obs, prefix, None if masks is None else masks[b]))
+        batch = self.pre({k: torch.cat([i[k] for i in items]) for k in items[0]})
         with torch.inference_mode():
             if samples_noise(self.spec.backbone):
                 cfg = self.policy.config
                 shape = (1, cfg.horizon, cfg.action_feature.shape[0])
-                noise = torch.randn(shape, generator=self._generator).to(cfg.device)
-                chunk = self.policy.predict_action_chunk(batch, noise=noise)
+                gens = (
+                    [self._generator] if rows is None else [self._row_generators[r] for r in rows]
+                )
+                noise = torch.cat([torch.randn(shape, generator=g) for g in gens])
+                chunk = self.policy.predict_action_chunk(batch, noise=noise.to(cfg.device))
             else:
                 chunk = self.policy.predict_action_chunk(batch)
             chunk = self.post(chunk)
-        return chunk[0, : self.spec.t_pred].double().numpy() + anchor
+        return chunk[:, : self.spec.t_pred].double().numpy() + np.stack(anchors)[:, None]
 
 
 __all__ = ["CheckpointPolicy", "load_checkpoint", "save_checkpoint"]

@@ -124,6 +124,7 @@ def evaluate(
     progress: bool = True,
     device: str = "auto",
     render: bool = False,
+    num_envs: int = 1,
 ) -> EvalSummary:
     """Runs ``episodes`` held-out episodes of the checkpoint ``policy``; see the module doc.
 
@@ -151,6 +152,10 @@ def evaluate(
             (``auto``: CUDA where there is a GPU); the Ray workers use it too.
         render: watch the episodes live in MuJoCo's viewer (``render_mode="human"``, real
             time; needs a display), not with ``ray`` or ``video``.
+        num_envs: episodes simulated at once on the vector env, one batched policy call a
+            tick for the rows that need an inference (:mod:`ec2c_gym.chunking.vector_runner`;
+            the task state's policies, from the first tick: no ``start_stage``, ``video``,
+            ``render``, memory or cameras).
 
     Raises:
         EvalError: bad arguments, or evaluation seeds among the training seeds.
@@ -165,6 +170,12 @@ def evaluate(
     check_int("video", video, 0, error=EvalError)
     if video and out is None:
         raise EvalError("video needs an output folder (out)")
+    check_int("num_envs", num_envs, 1, 256, error=EvalError)
+    if num_envs > 1 and (start_stage is not None or video or render or ray is not None):
+        raise EvalError(
+            "num_envs > 1 runs from the first tick, here: not with start_stage, "
+            "video, render or ray"
+        )
     if render and (ray is not None or video):
         raise EvalError("render watches the episodes here, one window: not with ray or video")
     if render:
@@ -189,6 +200,8 @@ def evaluate(
     except ValueError as exc:
         raise EvalError(str(exc)) from None
     spec = chunk_policy.spec
+    if num_envs > 1 and (spec.memory or spec.cameras):
+        raise EvalError("num_envs > 1: the vector env gives neither a memory nor cameras")
     seeds = list(range(seed_start, seed_start + episodes))
     _check_seeds(seeds, spec.train_seeds)
     env_id = env_id or spec.env_id
@@ -202,6 +215,8 @@ def evaluate(
             raise EvalError("videos are written locally: evaluate without --ray to record them")
         _make_env(env_id, kwargs, start_stage, 0).close()  # bad keywords fail here, not remotely
         reports = _on_ray(ray, policy, setting, device, seeds, progress)
+    elif num_envs > 1:
+        reports = _on_vector(chunk_policy, setting, num_envs, seeds, progress)
     else:
         env, runner = _runner(chunk_policy, *setting, video, render)
         reports = _run(runner, env, seeds, video, out, f"eval {policy.parent.name}", progress)
@@ -211,6 +226,34 @@ def evaluate(
         (out / "eval.json").write_text(json.dumps(asdict(summary), indent=1))
         (out / "eval.md").write_text(summary.markdown())
     return summary
+
+
+def _on_vector(
+    chunk_policy: Any, setting: tuple, num_envs: int, seeds: list[int], progress: bool
+) -> list[Any]:
+    """The episodes of ``seeds`` on the vector env, ``num_envs`` at a time, in seed order."""
+    import gymnasium as gym
+    from tqdm import tqdm
+
+    from ec2c_gym.chunking.vector_runner import VectorChunkRunner
+
+    env_id, kwargs, _, mode, latency = setting
+    spec = chunk_policy.spec
+    try:
+        venv = gym.make_vec(
+            env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+        )
+    except (gym.error.Error, TypeError, ValueError) as exc:
+        raise EvalError(f"cannot make {env_id!r} x {num_envs}: {exc}") from None
+    runner = VectorChunkRunner(
+        venv, chunk_policy, mode=mode, horizon=spec.t_pred, interp=spec.step, latency=latency
+    )
+    bar = tqdm(total=len(seeds), desc=f"eval x{num_envs}", disable=not progress)
+    try:
+        return runner.run(seeds, on_done=lambda: bar.update(1))
+    finally:
+        bar.close()
+        venv.close()
 
 
 def _summarise(policy: str, setting: tuple, seeds: list[int], reports: list[Any]) -> EvalSummary:
