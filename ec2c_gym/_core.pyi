@@ -119,7 +119,7 @@ class ArmKinematics:
         tol_pos_m: float = 1e-5,
         tol_rot_rad: float = 1e-5,
         max_iters: int = 100,
-    ) -> tuple[_F64, bool, float, float]:
+    ) -> IkSolution:
         """Inverse kinematics for ``target`` ``(6,)`` ``[x, y, z, roll, pitch, yaw]``.
 
         Damped least squares (Levenberg-Marquardt step control) on the error
@@ -129,10 +129,43 @@ class ArmKinematics:
         the ranges) and returns the first converged solution or else the best one.
 
         Returns:
-            ``(q, converged, pos_err_m, rot_err_rad)``: joints ``(6,)`` (always inside the
-            limits), whether both tolerances were met, the final position error (m) and the
-            final rotation error angle (rad).
+            An :class:`IkSolution`: joints ``q`` ``(6,)`` (always inside the limits),
+            ``converged`` (both tolerances met), the final position error ``pos_err_m`` (m) and
+            rotation error angle ``rot_err_rad`` (rad).
         """
+
+class IkSolution:
+    """What :meth:`ArmKinematics.ik` found, by name (read-only; built only by ``ik``)."""
+
+    @property
+    def q(self) -> _F64:
+        """The joints ``(6,)``, always inside the joint limits."""
+    @property
+    def converged(self) -> bool:
+        """Whether both tolerances were met."""
+    @property
+    def pos_err_m(self) -> float:
+        """The final position error (m)."""
+    @property
+    def rot_err_rad(self) -> float:
+        """The final rotation error angle (rad)."""
+
+class StackCommand:
+    """What :meth:`ArmStack.command` (one stack) and :meth:`ArmStackBatch.command` (``n`` rows,
+    a leading ``n`` axis on every field) computed, by name (read-only)."""
+
+    @property
+    def joint_targets(self) -> _F64:
+        """Joint targets ``(6 * n_arms,)`` (batch: ``(n, 6 * n_arms)``)."""
+    @property
+    def gripper_targets(self) -> _F64:
+        """Gripper targets ``(n_arms,)`` (batch: ``(n, n_arms)``)."""
+    @property
+    def clipped(self) -> bool | npt.NDArray[np.bool_]:
+        """Whether clipping moved any component by more than 1e-12 (batch: ``(n,)``)."""
+    @property
+    def ik_converged(self) -> bool | npt.NDArray[np.bool_]:
+        """Whether IK met its tolerances for every arm (batch: ``(n,)``)."""
 
 @type_check_only
 class Observation(TypedDict):
@@ -213,7 +246,7 @@ class ArmStack:
         """Start an episode from measured joints ``q`` ``(6 * n_arms,)`` and gripper widths
         ``grip`` ``(n_arms,)``: E = FK(q), C = E, the whole history filled with (E, C), IK warm
         start q. Must be called before :meth:`command` / :meth:`observe` (else CoreError)."""
-    def command(self, action: _ArrayLike) -> tuple[_F64, _F64, bool, bool]:
+    def command(self, action: _ArrayLike) -> StackCommand:
         """Apply a command ``action`` ``(7 * n_arms,)``.
 
         Wraps roll/pitch/yaw to ``(-pi, pi]``, clips every component into the workspace box,
@@ -221,10 +254,11 @@ class ArmStack:
         as the current command C. On error nothing changes.
 
         Returns:
-            ``(joint_targets (6 * n_arms,), gripper_targets (n_arms,), clipped, ik_converged)``;
-            ``clipped`` is True if clipping moved any component by more than 1e-12 (wrapping
-            alone does not count), ``ik_converged`` is True if IK met its tolerances for every
-            arm (otherwise the joint targets are the best effort, inside the joint limits).
+            A :class:`StackCommand`: ``joint_targets`` ``(6 * n_arms,)``, ``gripper_targets``
+            ``(n_arms,)``, ``clipped`` (True if clipping moved any component by more than
+            1e-12; wrapping alone does not count) and ``ik_converged`` (True if IK met its
+            tolerances for every arm; otherwise the joint targets are the best effort, inside
+            the joint limits).
 
         Raises:
             ShapeError: wrong length (e.g. "action: expected 7 values (7 per arm x 1 arm),
@@ -294,11 +328,10 @@ class ArmStackBatch:
     def set(self, i: int, stack: ArmStack) -> None:
         """Replace environment ``i``'s stack with a copy of ``stack`` (same arms, mode and
         history)."""
-    def command(
-        self, actions: _ArrayLike
-    ) -> tuple[_F64, _F64, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
-        """Commands ``(n, 7 n_arms)`` -> joint targets ``(n, 6 n_arms)``, gripper targets
-        ``(n, n_arms)``, clipped ``(n,)``, ik_converged ``(n,)``."""
+    def command(self, actions: _ArrayLike) -> StackCommand:
+        """Commands ``(n, 7 n_arms)`` -> a :class:`StackCommand` of joint targets
+        ``(n, 6 n_arms)``, gripper targets ``(n, n_arms)``, clipped ``(n,)`` and ik_converged
+        ``(n,)``."""
     def observe_qpos(self, qpos: _ArrayLike, noise: _ArrayLike | None = None) -> dict[str, _F64]:
         """Record every environment's measurement from ``qpos`` ``(n, nq)``, the arm joints as
         the encoders read them (plus ``noise`` ``(n, 6 n_arms)``); returns the keys of
@@ -373,6 +406,16 @@ class TaskHooks:
         :class:`ShapeError` / :class:`CoreError` before writing anything."""
 
 @final
+class InferencePrefix:
+    """What :meth:`ChunkExecutor.begin_inference` hands the policy, by name (read-only)."""
+
+    @property
+    def prefix(self) -> _F64:
+        """The committed prefix ``(H, D)``, the current command past it."""
+    @property
+    def mask(self) -> _F64:
+        """1.0 on the committed rows, 0.0 after ``(H,)``."""
+
 class TickResult:
     """What :meth:`TaskHooks.tick` computed, by name (read-only; built only by ``tick``). Rows
     outside ``ids`` are 0; the terms and stages are term-major (one row per term or stage)."""
@@ -542,13 +585,14 @@ class ChunkExecutor:
     def needs_inference(self) -> bool:
         """True at the ticks where a new inference starts (call :meth:`begin_inference` before
         :meth:`tick`)."""
-    def begin_inference(self, latency_ticks: int) -> tuple[_F64, _F64]:
+    def begin_inference(self, latency_ticks: int) -> InferencePrefix:
         """Start the inference due at this tick with a latency of ``latency_ticks`` control
         ticks (>= 0, at most :attr:`max_latency_ticks`).
 
         Returns:
-            ``(prefix, mask)``: the committed prefix ``(H, D)`` and its validity mask ``(H,)``
-            (1.0 committed model step, 0.0 padding), fresh arrays; see the class docstring.
+            An :class:`InferencePrefix`: the committed ``prefix`` ``(H, D)`` and its validity
+            ``mask`` ``(H,)`` (1.0 committed model step, 0.0 padding), fresh arrays; see the
+            class docstring.
         """
     def deliver_chunk(self, chunk: _ArrayLike) -> None:
         """Deliver the chunk ``(H, D)`` of the oldest inference awaiting one; it takes effect

@@ -53,7 +53,8 @@ def test_ik_reaches_reachable_targets_and_respects_limits(arm_env):
     for q in qs:
         target = kin.fk(q)
         q_init = np.clip(q + rng.uniform(-0.1, 0.1, 6), kin.q_lower, kin.q_upper)
-        sol, ok, pos_err, rot_err = kin.ik(target, q_init)
+        found = kin.ik(target, q_init)
+        sol, ok, pos_err, rot_err = found.q, found.converged, found.pos_err_m, found.rot_err_rad
         assert ok
         assert pos_err < 1e-4 and rot_err < 1e-3
         assert np.all(sol >= kin.q_lower) and np.all(sol <= kin.q_upper)
@@ -64,7 +65,8 @@ def test_ik_reaches_reachable_targets_and_respects_limits(arm_env):
 def test_ik_unreachable_target_is_flagged_best_effort(arm_env):
     kin = arm_env.arms[0].kinematics
     q0 = np.array([0.0, 1.5, 1.1, -1.2, 0.0, 0.0])
-    sol, ok, pos_err, _ = kin.ik(np.array([2.0, 0.0, 0.3, 0.0, 0.0, 0.0]), q0)
+    found = kin.ik(np.array([2.0, 0.0, 0.3, 0.0, 0.0, 0.0]), q0)
+    sol, ok, pos_err = found.q, found.converged, found.pos_err_m
     assert not ok
     assert np.isfinite(sol).all() and np.isfinite(pos_err)
     assert np.all(sol >= kin.q_lower) and np.all(sol <= kin.q_upper)

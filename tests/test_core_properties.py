@@ -31,7 +31,8 @@ def test_command_accepts_or_rejects_without_side_effects(values):
     s = _stack()
     before = s.current()
     try:
-        targets, widths, _, _ = s.command(np.array(values, dtype=np.float64))
+        sent = s.command(np.array(values, dtype=np.float64))
+        targets, widths = sent.joint_targets, sent.gripper_targets
     except ValueError:
         after = s.current()
         assert all(np.array_equal(before[k], after[k]) for k in before)

@@ -118,7 +118,8 @@ def test_targets_lie_on_the_executors_grid(data):
     ex.begin_inference(0)
     ex.deliver_chunk(np.array([[1.0], [2.0], [3.0], [4.0]]))
     sent = [ex.tick()[0] for _ in range(6)]  # E * k ticks, then the next inference
-    prefix, mask = ex.begin_inference(4)  # 4 ticks: ceil(4 / 3) = 2 committed model steps
+    committed = ex.begin_inference(4)  # 4 ticks: ceil(4 / 3) = 2 committed model steps
+    prefix, mask = committed.prefix, committed.mask
     assert mask.tolist() == [1.0, 1.0, 0.0, 0.0]
     # The old chunk's row j + 2 is reached at the end of the new chunk's model step j.
     assert prefix[:, 0].tolist() == [3.0, 4.0, 4.0, 4.0] and sent[2] == 1.0 and sent[5] == 2.0

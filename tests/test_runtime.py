@@ -35,7 +35,8 @@ def drive(x, plan, n):
         if x.needs_inference():
             d, chunk = plan.pop(0)
             starts.append(x.now)
-            prefixes.append(x.begin_inference(d))
+            committed = x.begin_inference(d)
+            prefixes.append((committed.prefix, committed.mask))
             x.deliver_chunk(np.asarray(chunk, dtype=np.float64).reshape(x.horizon, x.dim))
         cmds.append(x.tick())
     return np.array(cmds), starts, prefixes
@@ -128,7 +129,8 @@ def test_inpaint_prefix_mask_and_seamless_continuation():
     np.testing.assert_allclose(cmds[:, 0], [0, 0, 10, 20, 25, 30, 35, 40])
     np.testing.assert_allclose(cmds[:, 1], [0, 0, -10, -20, -25, -30, -35, -40])
     assert x.now == 8 and x.needs_inference()
-    p2, m2 = x.begin_inference(0)
+    committed = x.begin_inference(0)
+    p2, m2 = committed.prefix, committed.mask
     np.testing.assert_allclose(p2, np.tile([40, -40], (4, 1)))  # nothing committed: current
     np.testing.assert_array_equal(m2, np.zeros(4))
 
@@ -158,7 +160,7 @@ def test_temporal_ensemble_weights_match_a_hand_computation():
     got = []
     for t in range(12):
         assert x.needs_inference()
-        _, mask = x.begin_inference(0)
+        mask = x.begin_inference(0).mask
         assert not mask.any()
         x.deliver_chunk(chunks[t])
         got.append(x.tick())

@@ -188,9 +188,9 @@ class ChunkRunner:
         ``"inpaint"`` mode; nothing committed otherwise, for a prefix-trained policy). The
         chunk goes to :meth:`deliver`; the vector runner batches the calls in between."""
         d = self._model_ticks()
-        prefix, mask = self.executor.begin_inference(d)
+        committed = self.executor.begin_inference(d)
         if self.mode == "inpaint":
-            return d, {"prefix": prefix, "mask": mask}
+            return d, {"prefix": committed.prefix, "mask": committed.mask}
         return d, self._uncommitted(command)
 
     def deliver(self, chunk: Any) -> None:
@@ -208,8 +208,8 @@ class ChunkRunner:
             return d
         if inpaint:
             d = self._estimate_ticks if self._estimate_ticks is not None else self._model_ticks()
-            prefix, mask = ex.begin_inference(d)
-            chunk, elapsed = self._timed_call(obs, prefix=prefix, mask=mask)
+            committed = ex.begin_inference(d)
+            chunk, elapsed = self._timed_call(obs, prefix=committed.prefix, mask=committed.mask)
             if elapsed is not None:
                 ticks = _core.latency_to_ticks(elapsed, self.control_dt)
                 self._estimate_ticks = self._checked(ticks, elapsed)

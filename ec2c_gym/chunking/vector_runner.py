@@ -37,7 +37,7 @@ class _Row:
         self.trace = self.runner.start_episode(seed, None, venv.row_obs(obs, row), row_info)
         self.outcome = EpisodeOutcome.start(seed, row_info)
         if owner.batched:
-            owner.runners[row].policy.reset_row(row)
+            owner.batch_policy.reset_row(row)
 
     def act(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         row, venv = self.row, self.owner.envs
@@ -88,7 +88,9 @@ class VectorChunkRunner:
         ]
         self.mode = self.runners[0].mode
         self.control_dt = venv.control_dt
-        self.batched = callable(getattr(self.runners[0].policy, "chunk_batch", None))
+        #: The shared policy, when it infers a batch (``chunk_batch``, ``reset_row``).
+        self.batch_policy: Any = self.runners[0].policy
+        self.batched = callable(getattr(self.batch_policy, "chunk_batch", None))
 
     def run(self, seeds: Any, on_done: Any = None) -> list[EpisodeReport]:
         """One episode per seed, spread over the environments; reports in seed order
@@ -111,9 +113,8 @@ class VectorChunkRunner:
         kwargs = [k for _, k in started]
         prefixes = np.stack([k["prefix"] for k in kwargs]) if "prefix" in kwargs[0] else None
         masks = np.stack([k["mask"] for k in kwargs]) if "mask" in kwargs[0] else None
-        policy = self.runners[0].policy
         views = [self.envs.row_obs(obs, r) for r in need]
-        chunks = policy.chunk_batch(views, prefixes, masks, rows=need)
+        chunks = self.batch_policy.chunk_batch(views, prefixes, masks, rows=need)
         for r, (d, _), chunk in zip(need, started, chunks, strict=True):
             drivers[r].runner.deliver(chunk)
             drivers[r].trace.inference(d)

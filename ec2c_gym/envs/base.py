@@ -336,9 +336,10 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
         action = as_action(action, self.action_space.shape)
-        targets, widths, clipped, ik_ok = self._stack.command(action)
+        cmd = self._stack.command(action)
+        clipped, ik_ok = bool(cmd.clipped), bool(cmd.ik_converged)
         d = self.data
-        d.ctrl[self._ctrl_idx] = self.scene.ctrl_values(targets, widths)
+        d.ctrl[self._ctrl_idx] = self.scene.ctrl_values(cmd.joint_targets, cmd.gripper_targets)
         mujoco.mj_step(self.model, d, self.n_substeps)
         self._tick += 1
 

@@ -297,8 +297,9 @@ class EC2CVectorEnv(VectorEnv):
         stacks = self._stacks
         if any_reset:
             actions = np.where(resetting[:, None], stacks.current()["command_now"], actions)
-        targets, widths, clipped, ik_ok = stacks.command(actions)
-        ctrl = self.scene.ctrl_values(targets, widths)
+        cmd = stacks.command(actions)
+        clipped, ik_ok = np.asarray(cmd.clipped), np.asarray(cmd.ik_converged)
+        ctrl = self.scene.ctrl_values(cmd.joint_targets, cmd.gripper_targets)
         if any_reset:
             ctrl[resetting] = self._ctrl[resetting][:, self._ctrl_idx]
         self._ctrl[:, self._ctrl_idx] = ctrl

@@ -148,7 +148,8 @@ class WipeTask(Task):
         self.pad_adr = int(model.sensor("wipe_pad_contact").adr[0])
         arm = self.arm = arms[0]
         home = model.key("home").qpos[arm.qpos_adr]
-        q, ok, _, _ = arm.kinematics.ik(np.array([*READY_TCP, 0.0, 0.0, 0.0]), home)
+        solution = arm.kinematics.ik(np.array([*READY_TCP, 0.0, 0.0, 0.0]), home)
+        q, ok = solution.q, solution.converged
         if not ok:  # pragma: no cover - a fixed, reachable pose
             raise RuntimeError("wipe: the ready pose is unreachable")
         self.ready_q = q

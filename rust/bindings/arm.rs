@@ -24,13 +24,31 @@ fn read_fixed<const N: usize>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<[f
     Ok(std::array::from_fn(|i| v[i]))
 }
 
-/// `(joint_targets, gripper_targets, clipped, ik_converged)`.
-type CommandTuple<'py> = (
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    bool,
-    bool,
-);
+/// What `ArmStack.command` and `ArmStackBatch.command` computed, by name (see the stub file).
+#[pyclass(module = "ec2c_gym._core", name = "StackCommand", frozen, get_all)]
+pub struct StackCommand {
+    /// Joint targets: (6 n_arms,), or (n, 6 n_arms) for a batch.
+    pub joint_targets: Py<PyAny>,
+    /// Gripper targets: (n_arms,), or (n, n_arms).
+    pub gripper_targets: Py<PyAny>,
+    /// Whether the workspace box clipped the command: a bool, or (n,).
+    pub clipped: Py<PyAny>,
+    /// Whether every arm's IK converged: a bool, or (n,).
+    pub ik_converged: Py<PyAny>,
+}
+
+/// What `ArmKinematics.ik` found, by name (see the stub file).
+#[pyclass(module = "ec2c_gym._core", name = "IkSolution", frozen, get_all)]
+pub struct IkSolution {
+    /// The joints (6,), always inside the joint limits.
+    q: Py<PyAny>,
+    /// Whether both tolerances were met.
+    converged: bool,
+    /// The remaining position error (m).
+    pos_err_m: f64,
+    /// The remaining rotation error (rad).
+    rot_err_rad: f64,
+}
 
 /// Kinematics of one 6-joint arm: FK, Jacobian and IK (see the stub file for conventions).
 #[pyclass(module = "ec2c_gym._core", name = "ArmKinematics", frozen)]
@@ -97,8 +115,8 @@ impl ArmKinematics {
         new_array2(q.py(), 6, 6, &data)
     }
 
-    /// Damped-least-squares IK for target (6,) xyz+rpy, warm-started from q_init (6,).
-    /// Returns (q, converged, pos_err_m, rot_err_rad); q is always inside the joint limits.
+    /// Damped-least-squares IK for target (6,) xyz+rpy, warm-started from q_init (6,); an
+    /// `IkSolution` (q, converged, pos_err_m, rot_err_rad), q always inside the joint limits.
     #[pyo3(signature = (target, q_init, tol_pos_m=1e-5, tol_rot_rad=1e-5, max_iters=100))]
     fn ik<'py>(
         &self,
@@ -107,7 +125,7 @@ impl ArmKinematics {
         tol_pos_m: f64,
         tol_rot_rad: f64,
         max_iters: i64,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, bool, f64, f64)> {
+    ) -> PyResult<IkSolution> {
         let t = F64Input::new(target, "target")?;
         let tv = t.vector("target")?;
         if tv.len() != 6 {
@@ -127,12 +145,12 @@ impl ArmKinematics {
             ..IkOptions::default()
         };
         let s = self.chain.ik(&tv, q0.vector("q_init")?, &opts)?;
-        Ok((
-            PyArray1::from_slice(target.py(), &s.q),
-            s.converged,
-            s.pos_err_m,
-            s.rot_err_rad,
-        ))
+        Ok(IkSolution {
+            q: PyArray1::from_slice(target.py(), &s.q).into_any().unbind(),
+            converged: s.converged,
+            pos_err_m: s.pos_err_m,
+            rot_err_rad: s.rot_err_rad,
+        })
     }
 
     #[getter]
@@ -214,9 +232,8 @@ impl ArmStack {
         Ok(())
     }
 
-    /// Apply a command (7 per arm): wrap, clip, IK. Returns
-    /// (joint_targets, gripper_targets, clipped, ik_converged).
-    fn command<'py>(&mut self, action: &Bound<'py, PyAny>) -> PyResult<CommandTuple<'py>> {
+    /// Apply a command (7 per arm): wrap, clip, IK; a `StackCommand`.
+    fn command(&mut self, action: &Bound<'_, PyAny>) -> PyResult<StackCommand> {
         let a = F64Input::new(action, "action")?;
         let n_arms = self.inner.n_arms();
         let mut jt = [0.0; N_JOINTS * MAX_ARMS];
@@ -227,12 +244,19 @@ impl ArmStack {
             &mut gt[..n_arms],
         )?;
         let py = action.py();
-        Ok((
-            PyArray1::from_slice(py, &jt[..N_JOINTS * n_arms]),
-            PyArray1::from_slice(py, &gt[..n_arms]),
-            st.clipped,
-            st.ik_converged,
-        ))
+        Ok(StackCommand {
+            joint_targets: PyArray1::from_slice(py, &jt[..N_JOINTS * n_arms])
+                .into_any()
+                .unbind(),
+            gripper_targets: PyArray1::from_slice(py, &gt[..n_arms]).into_any().unbind(),
+            clipped: st.clipped.into_pyobject(py)?.to_owned().into_any().unbind(),
+            ik_converged: st
+                .ik_converged
+                .into_pyobject(py)?
+                .to_owned()
+                .into_any()
+                .unbind(),
+        })
     }
 
     /// Record measured joints and gripper widths; returns a dict of fresh arrays
@@ -464,6 +488,8 @@ fn wrap_angle(x: f64) -> PyResult<f64> {
 pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ArmKinematics>()?;
     m.add_class::<ArmStack>()?;
+    m.add_class::<StackCommand>()?;
+    m.add_class::<IkSolution>()?;
     m.add_function(wrap_pyfunction!(pose_mismatch, m)?)?;
     m.add_function(wrap_pyfunction!(apply_pose_delta, m)?)?;
     m.add_function(wrap_pyfunction!(pose_delta, m)?)?;

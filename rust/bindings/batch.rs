@@ -1,6 +1,6 @@
 //! Bindings of [`crate::batch::StackBatch`]: `ArmStackBatch`, the vector env's robot stack.
 
-use super::arm::ArmStack;
+use super::arm::{ArmStack, StackCommand};
 use super::{non_negative, CoreError, F64Input};
 use crate::batch::{BatchOutputs, StackBatch as RsStackBatch};
 use crate::error::Error;
@@ -16,13 +16,6 @@ use pyo3::types::PyDict;
 pub struct ArmStackBatch {
     inner: RsStackBatch,
 }
-
-type CommandTuple<'py> = (
-    Bound<'py, PyArrayDyn<f64>>,
-    Bound<'py, PyArrayDyn<f64>>,
-    Bound<'py, PyArray1<bool>>,
-    Bound<'py, PyArray1<bool>>,
-);
 
 fn zeros<'py>(py: Python<'py>, shape: &[usize]) -> Bound<'py, PyArrayDyn<f64>> {
     PyArrayDyn::<f64>::zeros(py, shape, false)
@@ -112,9 +105,9 @@ impl ArmStackBatch {
         Ok(self.inner.set(i, stack.inner.clone())?)
     }
 
-    /// Commands ``(n, 7 n_arms)`` -> (joint targets ``(n, 6 n_arms)``, gripper targets
-    /// ``(n, n_arms)``, clipped ``(n,)``, ik_converged ``(n,)``).
-    fn command<'py>(&mut self, actions: &Bound<'py, PyAny>) -> PyResult<CommandTuple<'py>> {
+    /// Commands ``(n, 7 n_arms)`` -> a `StackCommand` of joint targets ``(n, 6 n_arms)``,
+    /// gripper targets ``(n, n_arms)``, clipped ``(n,)`` and ik_converged ``(n,)``.
+    fn command(&mut self, actions: &Bound<'_, PyAny>) -> PyResult<StackCommand> {
         let py = actions.py();
         let (n, arms) = (self.inner.len(), self.n_arms());
         let inp = F64Input::new(actions, "actions")?;
@@ -130,12 +123,12 @@ impl ArmStackBatch {
             &mut clipped,
             &mut ok,
         )?;
-        Ok((
-            jt,
-            gt,
-            PyArray1::from_vec(py, clipped),
-            PyArray1::from_vec(py, ok),
-        ))
+        Ok(StackCommand {
+            joint_targets: jt.into_any().unbind(),
+            gripper_targets: gt.into_any().unbind(),
+            clipped: PyArray1::from_vec(py, clipped).into_any().unbind(),
+            ik_converged: PyArray1::from_vec(py, ok).into_any().unbind(),
+        })
     }
 
     /// Record every environment's measurement from ``qpos`` ``(n, nq)``, the arm joints as the

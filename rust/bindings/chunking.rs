@@ -6,12 +6,18 @@ use super::{fmt_shape, new_array2, non_negative, CoreError, F64Input};
 use crate::chunking::{ChunkConfig, ChunkExecutor as RsChunkExecutor, ChunkMode};
 use crate::error::Error;
 use crate::latency::{seconds_to_ticks, LatencyDist, LatencyModel as RsLatencyModel};
-use numpy::{PyArray1, PyArray2};
+use numpy::PyArray1;
 use pyo3::exceptions::PyOverflowError;
 use pyo3::prelude::*;
 
-/// `(prefix (H, D), mask (H,))` of `begin_inference`.
-type PrefixMask<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+/// What `ChunkExecutor.begin_inference` hands the policy, by name (see the stub file).
+#[pyclass(module = "ec2c_gym._core", name = "InferencePrefix", frozen, get_all)]
+pub struct InferencePrefix {
+    /// The committed prefix (H, D), the current command past it.
+    prefix: Py<PyAny>,
+    /// 1 on the committed rows, 0 after (H,).
+    mask: Py<PyAny>,
+}
 
 /// Executes action chunks under inference latency (see the stub file).
 #[pyclass(module = "ec2c_gym._core", name = "ChunkExecutor")]
@@ -85,18 +91,14 @@ impl ChunkExecutor {
         self.inner.needs_inference()
     }
 
-    /// Start the due inference; returns (prefix (H, D), mask (H,)).
-    fn begin_inference<'py>(
-        &mut self,
-        py: Python<'py>,
-        latency_ticks: i64,
-    ) -> PyResult<PrefixMask<'py>> {
+    /// Start the due inference; an `InferencePrefix` (prefix (H, D), mask (H,)).
+    fn begin_inference(&mut self, py: Python<'_>, latency_ticks: i64) -> PyResult<InferencePrefix> {
         let (h, d) = (self.inner.config().horizon, self.inner.dim());
         let (prefix, mask) = self.inner.begin_inference(latency_arg(latency_ticks)?)?;
-        Ok((
-            new_array2(py, h, d, prefix)?,
-            PyArray1::from_slice(py, mask),
-        ))
+        Ok(InferencePrefix {
+            prefix: new_array2(py, h, d, prefix)?.into_any().unbind(),
+            mask: PyArray1::from_slice(py, mask).into_any().unbind(),
+        })
     }
 
     /// Deliver the chunk (H, D) of the oldest inference awaiting one.
@@ -312,6 +314,7 @@ fn latency_to_ticks(seconds: f64, dt: f64) -> PyResult<u64> {
 /// Adds this file's classes and functions to the module.
 pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ChunkExecutor>()?;
+    m.add_class::<InferencePrefix>()?;
     m.add_class::<LatencyModel>()?;
     m.add_function(wrap_pyfunction!(latency_to_ticks, m)?)?;
     Ok(())
