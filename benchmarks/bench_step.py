@@ -19,7 +19,7 @@ import gymnasium as gym
 import mujoco
 
 import ec2c_gym
-from ec2c_gym.teleop import make_operator, rollout
+from ec2c_gym.operators import make_operator, rollout
 
 
 def bench(env_id: str, obs_mode: str, n: int, repeats: int) -> tuple[float, ...]:

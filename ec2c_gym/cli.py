@@ -21,13 +21,13 @@ from ec2c_gym.datasets.record_live import record_teleop, teleop_episodes
 from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, OBS_MODES
 from ec2c_gym.envs.memory import MAX_FRAMES, MAX_STRIDE, MEMORY_OF
 from ec2c_gym.envs.registry import REGISTRY, entry
+from ec2c_gym.operators.demo import run_demo
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.studies.ceilings import CeilingsError, ceilings
 from ec2c_gym.studies.reproduce import STUDIES, ReproduceError, reproduce
 from ec2c_gym.studies.sweeps import SWEEPS
 from ec2c_gym.studies.tables import TABLES
 from ec2c_gym.tasks.base import check_range
-from ec2c_gym.teleop.demo import run_demo
 from ec2c_gym.teleop.devices import DEVICES, make_device
 from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator, check_rate
 from ec2c_gym.torch_device import TORCH_DEVICES

@@ -19,10 +19,10 @@ from ec2c_gym.chunking.report import EVAL_SEED_START
 from ec2c_gym.envs.beliefs import BeliefView
 from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.envs.registry import CONVEYOR_SORT, MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE
+from ec2c_gym.operators import make_operator, rollout
+from ec2c_gym.operators.observed import ObservationOnly
 from ec2c_gym.studies.ceilings import CEILINGS, markdown
 from ec2c_gym.tasks.wipe import CONTACT_GAP_M, TOP_Z
-from ec2c_gym.teleop import make_operator, rollout
-from ec2c_gym.teleop.observed import ObservationOnly
 
 #: Per task, what its operator reads through the view's accessors, with the tolerance a belief
 #: meets under exact perception (the true xpos and site_xpos lag qpos by a substep: 0.4 mm for

@@ -7,6 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from ec2c_gym.operators import ConveyorOperator, rollout
+from ec2c_gym.operators.conveyor import lift_mismatch
 from ec2c_gym.tasks.conveyor import (
     BIN_RIM_Z,
     HEAVY_BIN,
@@ -15,8 +17,6 @@ from ec2c_gym.tasks.conveyor import (
     OBJECT_REST_Z,
     START_Y_RANGE,
 )
-from ec2c_gym.teleop import ConveyorOperator, rollout
-from ec2c_gym.teleop.conveyor import lift_mismatch
 
 ENV_ID = "EC2C-ConveyorSort-v7"
 EPISODES = 50

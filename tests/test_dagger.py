@@ -30,6 +30,7 @@ from ec2c_gym.cli import build_parser, main
 from ec2c_gym.datasets.parts import load_episode_metadata
 from ec2c_gym.datasets.record import record
 from ec2c_gym.envs.registry import PLUG_CLEAR
+from ec2c_gym.operators.observed import ObservationOnly
 from ec2c_gym.policies import dagger as dagger_module
 from ec2c_gym.policies import dagger_episode
 from ec2c_gym.policies.dagger_episode import (
@@ -40,7 +41,6 @@ from ec2c_gym.policies.dagger_episode import (
 )
 from ec2c_gym.policies.spec import SPEC_FILE, PolicySpec
 from ec2c_gym.policies.train import train
-from ec2c_gym.teleop.observed import ObservationOnly
 
 pytestmark = pytest.mark.lerobot
 

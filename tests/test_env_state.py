@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import ec2c_gym
-from ec2c_gym.teleop import make_operator
+from ec2c_gym.operators import make_operator
 
 IDS = sorted(ec2c_gym.REGISTRY)
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import ec2c_gym  # noqa: F401
+from ec2c_gym.operators import make_operator, rollout
+from ec2c_gym.operators.human import HumanModelConfig, HumanOperator, make_human_operator
 from ec2c_gym.robot.config import CONTROL_DT_S
-from ec2c_gym.teleop import make_operator, rollout
-from ec2c_gym.teleop.human import HumanModelConfig, HumanOperator, make_human_operator
 
 OFF = {
     "delay_range_s": (0.0, 0.0),
@@ -134,7 +134,7 @@ def test_a_told_hold_reaches_the_inner_operator_less_the_delay():
     (``period - t % period``), the inner operator hears at t what the planner says at t + k,
     behind an observation-only operator too (as the ceilings compose them); before reset (no
     delay yet) as told; None clears it; a bad count raises as the scripted operator's does."""
-    from ec2c_gym.teleop.observed import ObservationOnly
+    from ec2c_gym.operators.observed import ObservationOnly
 
     cfg = HumanModelConfig(**{**OFF, "delay_range_s": (0.15, 0.15)})
     k = round(0.15 / CONTROL_DT_S)

@@ -15,6 +15,7 @@ LAYERS = (
     ("_core", "robot", "cluster", "torch_device"),
     ("tasks",),
     ("envs",),
+    ("operators",),
     ("teleop",),
     ("chunking",),
     ("datasets",),

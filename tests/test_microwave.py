@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from ec2c_gym.operators import MicrowaveOperator, Replay, rollout
 from ec2c_gym.tasks.microwave import BUTTON_TRIGGER_M
-from ec2c_gym.teleop import MicrowaveOperator, Replay, rollout
 
 EPISODES = 50
 

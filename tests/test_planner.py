@@ -15,7 +15,7 @@ from ec2c_gym.chunking.planner import (
     run_cell,
     run_operator,
 )
-from ec2c_gym.teleop import ConveyorOperator, TossOperator
+from ec2c_gym.operators import ConveyorOperator, TossOperator
 
 ENV_ID = "EC2C-ConveyorSort-v7"
 #: The conveyor operator's free-space speed (m/s) times the control period: its largest

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from conftest import run_script
 
+from ec2c_gym.operators import PlugOperator, Replay, rollout
 from ec2c_gym.tasks.plug import FACEPLATE_Z, INSERT_DEPTH
-from ec2c_gym.teleop import PlugOperator, Replay, rollout
 
 EPISODES = 50
 MARKERS = ("hole_marker_neg_y", "hole_marker_pos_y", "hole_marker_neg_x", "hole_marker_pos_x")
@@ -235,7 +235,7 @@ def test_insertion_is_judged_in_the_socket_frame():
 def _first_jam_and_episode(correction: str):
     """Run PlugBlindOperator(correction) on seed 0, noting where each felt jam happened."""
     from ec2c_gym.envs.episode import run_episode
-    from ec2c_gym.teleop import PlugBlindOperator
+    from ec2c_gym.operators import PlugBlindOperator
 
     env = gym.make("EC2C-PlugBlind-v8")
     op = PlugBlindOperator(correction=correction)
@@ -265,7 +265,7 @@ def _first_jam_and_episode(correction: str):
 
 
 def test_the_blind_operator_aims_at_the_estimate_and_reaims_after_a_felt_jam():
-    from ec2c_gym.teleop import PlugBlindOperator, make_operator
+    from ec2c_gym.operators import PlugBlindOperator, make_operator
 
     made = make_operator("EC2C-PlugBlind-v8")
     assert type(made) is PlugBlindOperator and made.correction == "reaim"  # the recording default
@@ -282,7 +282,7 @@ def test_the_side_view_correction_is_kept_as_an_option():
 
 def test_the_blind_operator_searches_by_feel_on_request():
     from ec2c_gym.envs.episode import run_episode
-    from ec2c_gym.teleop import PlugBlindOperator
+    from ec2c_gym.operators import PlugBlindOperator
 
     with pytest.raises(ValueError, match="correction"):
         PlugBlindOperator(correction="guess")
@@ -317,8 +317,8 @@ def test_the_reaim_reads_neither_the_holes_nor_the_prongs_nor_the_wrench(monkeyp
     """The re-aim, bare and through the observation, inserts with the true holes, the true
     prongs and the wrench all unreadable: it has only what a policy's observation holds."""
     from ec2c_gym.envs.episode import run_episode
-    from ec2c_gym.teleop import PlugBlindOperator, rollout
-    from ec2c_gym.teleop.observed import ObservationOnly
+    from ec2c_gym.operators import PlugBlindOperator, rollout
+    from ec2c_gym.operators.observed import ObservationOnly
 
     env = gym.make("EC2C-PlugBlind-v8")
     _holes_unavailable(env, monkeypatch, prongs=True)
@@ -334,7 +334,7 @@ def test_the_reaim_reads_neither_the_holes_nor_the_prongs_nor_the_wrench(monkeyp
 
 def test_the_feel_correction_inserts_without_the_holes_or_the_wrench(monkeypatch):
     from ec2c_gym.envs.episode import run_episode
-    from ec2c_gym.teleop import PlugBlindOperator
+    from ec2c_gym.operators import PlugBlindOperator
 
     env = gym.make("EC2C-PlugBlind-v8")
     _holes_unavailable(env, monkeypatch)
@@ -347,8 +347,8 @@ def test_the_feel_correction_inserts_without_the_holes_or_the_wrench(monkeypatch
 
 
 def test_the_feel_correction_works_through_the_observation(monkeypatch):
-    from ec2c_gym.teleop import PlugBlindOperator, rollout
-    from ec2c_gym.teleop.observed import ObservationOnly
+    from ec2c_gym.operators import PlugBlindOperator, rollout
+    from ec2c_gym.operators.observed import ObservationOnly
 
     # The mechanism at the nominal physics (its thresholds were set there; under the default
     # hidden variation it inserts fewer: docs/hidden.md).
@@ -363,7 +363,7 @@ def test_the_feel_correction_works_through_the_observation(monkeypatch):
 
 
 def test_square_spiral_sweeps_strips_along_the_axes():
-    from ec2c_gym.teleop.plug_blind import square_spiral
+    from ec2c_gym.operators.plug_blind import square_spiral
 
     corners = square_spiral(0.001, 0.004)
     legs = np.diff(corners, axis=0)
@@ -375,9 +375,9 @@ def test_square_spiral_sweeps_strips_along_the_axes():
 
 def test_the_blind_operators_correction_is_recorded_with_each_episode():
     from ec2c_gym.datasets.simulate import simulate_episode
-    from ec2c_gym.teleop import PlugBlindOperator
-    from ec2c_gym.teleop.human import HumanOperator
-    from ec2c_gym.teleop.observed import ObservationOnly
+    from ec2c_gym.operators import PlugBlindOperator
+    from ec2c_gym.operators.human import HumanOperator
+    from ec2c_gym.operators.observed import ObservationOnly
 
     assert PlugBlindOperator().settings() == {"correction": "reaim"}
     assert HumanOperator(PlugBlindOperator(correction="feel")).settings() == {"correction": "feel"}

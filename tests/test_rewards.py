@@ -11,7 +11,7 @@ import pytest
 from readme_blocks import DOCS
 
 import ec2c_gym
-from ec2c_gym.teleop import make_operator
+from ec2c_gym.operators import make_operator
 
 IDS = list(ec2c_gym.REGISTRY)
 

@@ -8,7 +8,7 @@ import pytest
 
 import ec2c_gym
 from ec2c_gym.chunking.runner import ChunkRunner
-from ec2c_gym.teleop.stages import StageStart
+from ec2c_gym.envs.wrappers import StageStart
 
 
 @pytest.mark.parametrize("env_id", sorted(ec2c_gym.REGISTRY))

@@ -15,7 +15,7 @@ import pytest
 
 from ec2c_gym.datasets.record_live import teleop_episodes
 from ec2c_gym.envs.episode import run_episode
-from ec2c_gym.teleop import make_operator
+from ec2c_gym.operators import make_operator
 from ec2c_gym.teleop.devices import ScriptedDevice, make_device
 from ec2c_gym.teleop.live import LiveOperator, script_from_commands
 

@@ -9,8 +9,8 @@ import pytest
 from conftest import run_script
 
 from ec2c_gym.chunking import run_cell
+from ec2c_gym.operators import TossOperator, rollout
 from ec2c_gym.tasks.toss import ARM_REACH, BIN_FLOOR_Z, BIN_INNER_HALF, BIN_RIM_Z, CUBE_HALF
-from ec2c_gym.teleop import TossOperator, rollout
 
 EPISODES = 50
 #: Thickness (m) of the bin's walls (toss.xml).

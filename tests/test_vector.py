@@ -9,8 +9,8 @@ from gymnasium.vector import AutoresetMode
 from readme_blocks import doc_blocks
 
 import ec2c_gym
+from ec2c_gym.operators import make_operator
 from ec2c_gym.tasks.view import TaskView
-from ec2c_gym.teleop import make_operator
 
 IDS = sorted(ec2c_gym.REGISTRY)
 LIMIT = 90  # a short time limit, so that every run crosses an autoreset
@@ -204,7 +204,7 @@ def test_a_batched_policy_is_called_once_a_tick_and_the_runs_equal_the_single_ru
 def test_vector_chunk_runner_refuses_what_it_cannot_run():
     from ec2c_gym.chunking.planner import OperatorChunkPolicy
     from ec2c_gym.chunking.vector_runner import VectorChunkRunner
-    from ec2c_gym.teleop import TossOperator
+    from ec2c_gym.operators import TossOperator
 
     venv = gym.make_vec("EC2C-Toss-v7", num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(TypeError, match="ChunkRunner"):

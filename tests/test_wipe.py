@@ -8,8 +8,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from ec2c_gym.operators import Replay, WipeOperator, rollout
 from ec2c_gym.tasks.wipe import ERASE_FORCE_N, ERASE_HOLD_TICKS, PUSH_LIMIT_M, TOP_Z
-from ec2c_gym.teleop import Replay, WipeOperator, rollout
 
 EPISODES = 50
 
@@ -208,7 +208,7 @@ def test_only_a_sustained_flat_wipe_in_the_force_and_speed_range_erases(
 
 def test_the_erase_threshold_is_a_keyword_that_decides_erasing():
     from ec2c_gym.envs.episode import run_episode
-    from ec2c_gym.teleop import make_operator
+    from ec2c_gym.operators import make_operator
 
     outcomes = {}
     for force in (10.0, 25.0):

@@ -28,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 import ec2c_gym  # noqa: F401  (registers the ids)
-from ec2c_gym.teleop.conveyor import ConveyorOperator, lift_mismatch
+from ec2c_gym.operators.conveyor import ConveyorOperator, lift_mismatch
 
 BEFORE_S, AFTER_S = 0.5, 1.5
 
@@ -45,7 +45,7 @@ def lift_windows(
     """Per episode: the E and C windows (9, 7) 30 frames after the top of the lift, and the
     label (heavy); episodes whose operator never lifted are left out."""
     from ec2c_gym.envs.episode import run_episode
-    from ec2c_gym.teleop.human import NO_VARIATION, HumanModelConfig, HumanOperator
+    from ec2c_gym.operators.human import NO_VARIATION, HumanModelConfig, HumanOperator
 
     config = HumanModelConfig() if variation else HumanModelConfig(**NO_VARIATION)
 

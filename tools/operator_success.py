@@ -1,7 +1,7 @@
 """Scripted-operator success on every id: the bare operator and the human model, 50 seeds each.
 
 ``python tools/operator_success.py [--episodes N]`` prints one line per id: successes of the
-bare scripted operator and of :class:`ec2c_gym.teleop.human.HumanOperator` over it, on seeds
+bare scripted operator and of :class:`ec2c_gym.operators.human.HumanOperator` over it, on seeds
 0 .. N-1, with the default settings, the per-stage counts of the bare operator and the
 operators' per-episode counts (``episode_stats``: retries, PlugBlind's corrections) summed over
 the successful human-model episodes. ``--env ID`` (repeatable) limits it to those ids.
@@ -14,8 +14,8 @@ import argparse
 import gymnasium as gym
 
 import ec2c_gym
-from ec2c_gym.teleop import make_operator, rollout
-from ec2c_gym.teleop.human import HumanOperator
+from ec2c_gym.operators import make_operator, rollout
+from ec2c_gym.operators.human import HumanOperator
 
 
 def main() -> None:

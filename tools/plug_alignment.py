@@ -27,10 +27,10 @@ import numpy as np
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
 from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
+from ec2c_gym.operators import make_operator
+from ec2c_gym.operators.observed import ObservationOnly
 from ec2c_gym.policies.compare import Driver, checked, checkpoint, compare
 from ec2c_gym.policies.compare import parser as driver_parser
-from ec2c_gym.teleop import make_operator
-from ec2c_gym.teleop.observed import ObservationOnly
 
 #: The tips count as at the faceplate this close above its top (m).
 AT_FACEPLATE_M = 0.0005

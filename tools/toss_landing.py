@@ -28,12 +28,12 @@ from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
 from ec2c_gym.chunking.runner import ChunkRunner
 from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.envs.registry import TOSS
+from ec2c_gym.operators import make_operator
+from ec2c_gym.operators.observed import ObservationOnly
 from ec2c_gym.policies.compare import Driver, checked, checkpoint, compare
 from ec2c_gym.policies.compare import parser as driver_parser
 from ec2c_gym.policies.spec import run_spec
 from ec2c_gym.tasks.toss import BIN_RIM_Z, CUBE_HALF
-from ec2c_gym.teleop import make_operator
-from ec2c_gym.teleop.observed import ObservationOnly
 
 #: The cube counts as off the table this far above its resting height (m).
 OFF_TABLE_M = 0.02

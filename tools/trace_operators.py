@@ -17,8 +17,8 @@ import gymnasium as gym
 import numpy as np
 
 import ec2c_gym
-from ec2c_gym.teleop import make_operator
-from ec2c_gym.teleop.human import HumanOperator
+from ec2c_gym.operators import make_operator
+from ec2c_gym.operators.human import HumanOperator
 
 
 def feed(h: Any, value: Any) -> None:

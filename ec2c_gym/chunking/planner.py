@@ -1,6 +1,6 @@
 """Chunk policies derived from the scripted operators, for latency studies of chunked execution.
 
-:class:`OperatorChunkPolicy` turns a :class:`ec2c_gym.teleop.ScriptedOperator` (a class, a
+:class:`OperatorChunkPolicy` turns a :class:`ec2c_gym.operators.ScriptedOperator` (a class, a
 factory or an instance) into a chunk policy for :class:`ec2c_gym.chunking.runner.ChunkRunner`.
 Each inference returns a ``(horizon, 7 n_arms)`` chunk planned on a fork of the env brought to
 the inference tick (``env.fork``, ``set_state(env.get_state())``; the real episode is never
@@ -29,9 +29,9 @@ from ec2c_gym import _core
 from ec2c_gym.chunking.report import EpisodeReport, motion_jerk
 from ec2c_gym.chunking.runner import MODES, ChunkRunner
 from ec2c_gym.envs.beliefs import believe_state, observed, perceived
+from ec2c_gym.operators.base import ScriptedOperator, rollout
+from ec2c_gym.operators.lookup import operator_class
 from ec2c_gym.robot.config import check_int
-from ec2c_gym.teleop.base import ScriptedOperator, rollout
-from ec2c_gym.teleop.lookup import operator_class
 
 if TYPE_CHECKING:
     from ec2c_gym.envs.base import EC2CEnv
@@ -78,7 +78,7 @@ class OperatorChunkPolicy:
 
     Args:
         operator: a scripted operator class or factory (called once per episode), e.g.
-            :class:`ec2c_gym.teleop.ConveyorOperator`, or an instance (cloned per episode).
+            :class:`ec2c_gym.operators.ConveyorOperator`, or an instance (cloned per episode).
         horizon: H, model steps per chunk (the runner's ``horizon``).
         exec_horizon: E, model steps the runner executes per chunk (the runner's executor
             ``exec_horizon``: 1 for temporal ensembling).
@@ -89,7 +89,7 @@ class OperatorChunkPolicy:
             default: the true state) or :class:`ObservedStart` (what the observation shows).
         pauses: the execution holds the command while it waits for each inference (``"sync"``):
             before every planned tick the operator is told the ticks left before the next hold
-            (:meth:`~ec2c_gym.teleop.base.ScriptedOperator.tell_pause`), counted from the plan's
+            (:meth:`~ec2c_gym.operators.base.ScriptedOperator.tell_pause`), counted from the plan's
             start in blocks of ``exec_horizon * interp``.
 
     Raises:

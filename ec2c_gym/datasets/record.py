@@ -125,9 +125,9 @@ def record(
         camera_fps: Frames rendered per second (a divisor of 60; default 20, the model rate);
             the dataset stays at 60 Hz and holds each frame until the next.
         seed: The first episode seed.
-        human_model: Drive with :class:`ec2c_gym.teleop.human.HumanOperator` over the task's
+        human_model: Drive with :class:`ec2c_gym.operators.human.HumanOperator` over the task's
             scripted operator (False: the bare scripted operator).
-        human_config: A :class:`ec2c_gym.teleop.human.HumanModelConfig` (default parameters
+        human_config: A :class:`ec2c_gym.operators.human.HumanModelConfig` (default parameters
             if None).
         env_kwargs: Further ``gym.make`` keyword arguments (controller settings, masses).
         resume: Continue the recording in ``out`` (it must have been made with the same

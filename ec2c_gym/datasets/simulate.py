@@ -22,8 +22,8 @@ from ec2c_gym.cluster import one_thread
 from ec2c_gym.datasets.parts import FPS, FRAME_COLUMNS
 from ec2c_gym.envs.episode import EpisodeOutcome, run_episode, run_rows
 from ec2c_gym.envs.views import RowEpisode
-from ec2c_gym.teleop.human import HumanOperator
-from ec2c_gym.teleop.lookup import make_operator
+from ec2c_gym.operators.human import HumanOperator
+from ec2c_gym.operators.lookup import make_operator
 
 #: The cameras' rate in a recording, frames per second: the paper's cameras run at its 20 Hz
 #: model rate, and a frame rendered at 60 Hz would repeat information the policy never reads.

@@ -5,11 +5,13 @@ is one edit of :data:`VERSION` (every task) or of :data:`TASK_VERSIONS` (one tas
 as Gymnasium versions each env). :func:`register_all` registers the ids with Gymnasium (the single
 env as ``entry_point``, the vector env as ``vector_entry_point``); importing ``ec2c_gym`` calls
 it. The operator is named by an entry point (``"module:Class"``), as Gymnasium names an env,
-because operators sit above the envs: :func:`ec2c_gym.teleop.make_operator` resolves it.
+because operators sit above the envs: :meth:`EnvEntry.operator_class` resolves it when called
+(:func:`ec2c_gym.operators.make_operator` makes one).
 """
 
 from __future__ import annotations
 
+import importlib
 import inspect
 from dataclasses import dataclass
 from typing import Any
@@ -61,6 +63,12 @@ class EnvEntry:
         """The time limit in control ticks (the task's ``episode_s`` at 60 Hz)."""
         return self.env_class.task_class.episode_steps()
 
+    def operator_class(self) -> type[Any]:
+        """The class :attr:`operator` names. Its module is imported here, on the call: the
+        operators import the envs, so an env module importing them at its top would be a cycle."""
+        module, _, name = self.operator.partition(":")
+        return getattr(importlib.import_module(module), name)
+
     def keyword_defaults(self) -> dict[str, Any]:
         """Every ``gym.make`` keyword that has a default (the env's and its task's), with it."""
         defaults: dict[str, Any] = {}
@@ -76,37 +84,37 @@ _ENTRIES = (
     EnvEntry(
         PLUG_CLEAR,
         PlugClearEnv,
-        "ec2c_gym.teleop.plug:PlugOperator",
+        "ec2c_gym.operators.plug:PlugOperator",
         "Grasp the two-prong plug and insert it into the socket.",
     ),
     EnvEntry(
         PLUG_BLIND,
         PlugBlindEnv,
-        "ec2c_gym.teleop.plug_blind:PlugBlindOperator",
+        "ec2c_gym.operators.plug_blind:PlugBlindOperator",
         "Grasp the flanged plug and insert it into the socket.",
     ),
     EnvEntry(
         CONVEYOR_SORT,
         ConveyorSortEnv,
-        "ec2c_gym.teleop.conveyor:ConveyorOperator",
+        "ec2c_gym.operators.conveyor:ConveyorOperator",
         "Pick the box from the conveyor and drop it in the bin for its weight.",
     ),
     EnvEntry(
         WIPE,
         WipeEnv,
-        "ec2c_gym.teleop.wipe:WipeOperator",
+        "ec2c_gym.operators.wipe:WipeOperator",
         "Wipe the ink off the top of the microwave.",
     ),
     EnvEntry(
         TOSS,
         TossEnv,
-        "ec2c_gym.teleop.toss:TossOperator",
+        "ec2c_gym.operators.toss:TossOperator",
         "Grasp the cube and toss it into the bin.",
     ),
     EnvEntry(
         MICROWAVE,
         MicrowaveEnv,
-        "ec2c_gym.teleop.microwave:MicrowaveOperator",
+        "ec2c_gym.operators.microwave:MicrowaveOperator",
         "Press the button to open the microwave, put the object inside, close it.",
     ),
 )

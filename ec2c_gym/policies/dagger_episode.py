@@ -4,7 +4,7 @@
 the :class:`~ec2c_gym.chunking.runner.ChunkRunner` of the checkpoint's protocol, driving a
 :class:`MixedPolicy`: at every inference the learner (its I/O's part of the observation,
 :func:`learner_view`) and the expert (the ceilings' observed chunked planner: the task's operator
-through :class:`~ec2c_gym.teleop.observed.ObservationOnly`, planning on
+through :class:`~ec2c_gym.operators.observed.ObservationOnly`, planning on
 :class:`~ec2c_gym.chunking.planner.ObservedStart`, from the latest tick, :func:`expert_view`)
 plan a chunk from the same tick, and the expert's runs with probability ``beta`` (coins seeded
 by the episode's seed). :func:`dagger_episode` returns the frames and sidecar line the recorder
@@ -30,9 +30,9 @@ from ec2c_gym.chunking.planner import ObservedStart, OperatorChunkPolicy
 from ec2c_gym.chunking.runner import ChunkRunner
 from ec2c_gym.cluster import one_thread
 from ec2c_gym.datasets.parts import FRAME_COLUMNS
+from ec2c_gym.operators.lookup import make_operator
+from ec2c_gym.operators.observed import ObservationOnly
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
-from ec2c_gym.teleop.lookup import make_operator
-from ec2c_gym.teleop.observed import ObservationOnly
 
 #: The column of the observation that holds each one-column I/O's state.
 _ONE_COLUMN = {"E": ("execution", "command"), "C": ("command", "execution")}

@@ -5,7 +5,7 @@
 env's observation, the chunk length and the interpolation, so a policy cannot run with settings
 other than its own; episodes run through :class:`~ec2c_gym.chunking.runner.ChunkRunner` in
 ``mode`` with a simulated ``latency`` (s), from ``start_stage`` on if given
-(:class:`~ec2c_gym.teleop.stages.StageStart`). Seeds start at ``seed_start`` (default
+(:class:`~ec2c_gym.envs.wrappers.StageStart`). Seeds start at ``seed_start`` (default
 :data:`EVAL_SEED_START`); an overlap with the policy's training seeds raises :class:`EvalError`,
 as do bad arguments. The summary holds each stage's and the success count with its Wilson 95 %
 interval (:func:`wilson`, :class:`Rate`), the mean and per-episode maximum jerk and the chunk
@@ -29,8 +29,8 @@ from ec2c_gym.chunking.runner import MODES, ChunkRunner
 from ec2c_gym.cluster import ClusterError, check, connect, in_blocks, one_thread
 from ec2c_gym.envs.video import FrameRecorder, write_gif
 from ec2c_gym.envs.viewer import check_display
+from ec2c_gym.envs.wrappers import StageStart
 from ec2c_gym.robot.config import check_int
-from ec2c_gym.teleop.stages import StageStart
 from ec2c_gym.torch_device import resolve_device
 
 #: Episodes per Ray task.
@@ -136,7 +136,7 @@ def evaluate(
         mode: the executor mode (``sync``, ``naive_async``, ``temporal_ensemble``, ``inpaint``).
         latency: the simulated inference latency in seconds.
         start_stage: start every episode where the scripted operator begins this stage
-            (:class:`~ec2c_gym.teleop.stages.StageStart`); the summary then scores this stage
+            (:class:`~ec2c_gym.envs.wrappers.StageStart`); the summary then scores this stage
             and the later ones.
         env_kwargs: further ``gym.make`` keywords of the evaluation env (a payload, a belt
             speed: a shift from training); the observation keywords are the checkpoint's and

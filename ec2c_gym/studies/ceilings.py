@@ -5,7 +5,7 @@ inputs. For every registered id, on held-out seeds (from
 :data:`EVAL_SEED_START`, the learned policies' evaluation seeds,
 disjoint from every recording seed), :func:`ceilings` counts the successes of the scripted
 operator in each :data:`CEILINGS` column: privileged (the true state) or observation-only
-(:class:`~ec2c_gym.teleop.observed.ObservationOnly`: the EC observation with the task state),
+(:class:`~ec2c_gym.operators.observed.ObservationOnly`: the EC observation with the task state),
 bare or with the human model, closed loop at 60 Hz or through the paper's chunked protocol (0.1 s
 latency, 20 Hz, horizon 30, execute 15, 3x interpolation; the observation-only planner plans on
 what the observation shows, :class:`~ec2c_gym.chunking.planner.ObservedStart`). It writes
@@ -35,12 +35,12 @@ from tqdm import tqdm
 from ec2c_gym.chunking.planner import ObservedStart, operator_chunk_runner
 from ec2c_gym.chunking.report import EVAL_SEED_START, wilson
 from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.operators.base import ScriptedOperator, rollout
+from ec2c_gym.operators.human import make_human_operator
+from ec2c_gym.operators.lookup import make_operator
+from ec2c_gym.operators.observed import ObservationOnly
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.studies.expectations import expected_line
-from ec2c_gym.teleop.base import ScriptedOperator, rollout
-from ec2c_gym.teleop.human import make_human_operator
-from ec2c_gym.teleop.lookup import make_operator
-from ec2c_gym.teleop.observed import ObservationOnly
 
 #: The chunked protocol's latency (s): the paper's deployment, as the learned tables use.
 LATENCY_S = 0.1

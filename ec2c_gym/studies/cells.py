@@ -28,7 +28,7 @@ from typing import Any
 from ec2c_gym.datasets.merge import merge_recordings
 from ec2c_gym.datasets.record import record
 from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
-from ec2c_gym.teleop.human import HumanModelConfig
+from ec2c_gym.operators.human import HumanModelConfig
 
 Kwargs = tuple[tuple[str, Any], ...]
 
@@ -78,7 +78,7 @@ class Demos:
     """Recorded demonstrations: ``episodes`` successful episodes from seed ``seed`` on.
 
     ``env_kwargs`` are the recording env's ``gym.make`` keywords (a payload, a belt speed).
-    ``human`` overrides fields of the operator's :class:`~ec2c_gym.teleop.human.HumanModelConfig`
+    ``human`` overrides fields of the operator's :class:`~ec2c_gym.operators.human.HumanModelConfig`
     (``kwargs(**NO_VARIATION)``: the same lift every episode). With ``parts``, the
     demonstrations are the union of those recordings (same env id, merged with LeRobot's dataset
     aggregation); ``episodes``, ``env_kwargs``, ``human`` and ``cameras`` are then unused.

@@ -20,9 +20,9 @@ from dataclasses import replace
 from typing import Any
 
 from ec2c_gym.envs.registry import MICROWAVE, PLUG_BLIND, PLUG_CLEAR, REGISTRY
+from ec2c_gym.operators.human import NO_VARIATION
 from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs, short_name
 from ec2c_gym.studies.tables import CONVEYOR, TOSS, WIPE, Budget, Cell, Row, Table
-from ec2c_gym.teleop.human import NO_VARIATION
 
 #: ConveyorSort's I/O variants: (label, I/O, trained with inpainting, executor mode).
 CONVEYOR_ROWS = (

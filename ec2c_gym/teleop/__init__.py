@@ -1,27 +1,30 @@
-"""Scripted teleoperators and the rollout/replay helpers."""
+"""A person at the controls: input devices and the live operator in MuJoCo's viewer."""
 
-from ec2c_gym.teleop.base import Episode, Replay, ScriptedOperator, rollout
-from ec2c_gym.teleop.conveyor import ConveyorOperator
-from ec2c_gym.teleop.lookup import make_operator, operator_class
-from ec2c_gym.teleop.microwave import MicrowaveOperator
-from ec2c_gym.teleop.plug import PlugOperator
-from ec2c_gym.teleop.plug_blind import PlugBlindOperator
-from ec2c_gym.teleop.stages import StageStart
-from ec2c_gym.teleop.toss import TossOperator
-from ec2c_gym.teleop.wipe import WipeOperator
+from ec2c_gym.teleop.devices import (
+    DEVICES,
+    EVENTS,
+    Device,
+    DeviceState,
+    KeyboardDevice,
+    LeRobotDevice,
+    ScriptedDevice,
+    SpaceMouseDevice,
+    make_device,
+)
+from ec2c_gym.teleop.live import EndOnRequest, LiveOperator, Viewer, script_from_commands
 
 __all__ = [
-    "ConveyorOperator",
-    "Episode",
-    "MicrowaveOperator",
-    "PlugBlindOperator",
-    "PlugOperator",
-    "Replay",
-    "ScriptedOperator",
-    "StageStart",
-    "TossOperator",
-    "WipeOperator",
-    "make_operator",
-    "operator_class",
-    "rollout",
+    "DEVICES",
+    "EVENTS",
+    "Device",
+    "DeviceState",
+    "EndOnRequest",
+    "KeyboardDevice",
+    "LeRobotDevice",
+    "LiveOperator",
+    "ScriptedDevice",
+    "SpaceMouseDevice",
+    "Viewer",
+    "make_device",
+    "script_from_commands",
 ]

@@ -22,10 +22,10 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.viewer import LiveView, overlay
+from ec2c_gym.operators.base import ScriptedOperator
 from ec2c_gym.robot.commands import RelativeMapping
 from ec2c_gym.robot.config import check_number
 from ec2c_gym.robot.constants import GRIPPER_MAX_WIDTH_M
-from ec2c_gym.teleop.base import ScriptedOperator
 from ec2c_gym.teleop.devices import Device
 
 if TYPE_CHECKING:

@@ -21,8 +21,8 @@ import numpy as np
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.operators import make_operator
 from ec2c_gym.robot.config import CONTROL_DT_S
-from ec2c_gym.teleop import make_operator
 
 
 def _errors(u, obs: dict) -> tuple[float, float]:

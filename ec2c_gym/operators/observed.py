@@ -1,8 +1,8 @@
 """The observation-only operator: a scripted operator reading only what a policy's observation
 holds.
 
-:class:`ObservationOnly` wraps any :class:`~ec2c_gym.teleop.base.ScriptedOperator` (a bare one
-or a :class:`~ec2c_gym.teleop.human.HumanOperator`) and hands it a
+:class:`ObservationOnly` wraps any :class:`~ec2c_gym.operators.base.ScriptedOperator` (a bare one
+or a :class:`~ec2c_gym.operators.human.HumanOperator`) and hands it a
 :class:`~ec2c_gym.envs.beliefs.BeliefView` instead of the env's privileged view: before every
 call the view is rewritten from the observation, and the operator gets the view's ``info`` (C,
 E, their mismatch, a felt force) instead of the env's. The operator's code is the same; what it
@@ -17,8 +17,8 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.beliefs import BeliefView
+from ec2c_gym.operators.base import ScriptedOperator
 from ec2c_gym.tasks.view import TaskView
-from ec2c_gym.teleop.base import ScriptedOperator
 
 
 class ObservationOnly(ScriptedOperator):

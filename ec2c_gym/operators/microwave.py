@@ -7,9 +7,9 @@ from typing import Any, cast
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.operators.base import ScriptedOperator, move_toward
 from ec2c_gym.tasks.microwave import OBJECT_WIDTH_M, MicrowaveTask
 from ec2c_gym.tasks.view import TaskView, task_view
-from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 
 class MicrowaveOperator(ScriptedOperator):

@@ -1,4 +1,5 @@
-"""Stage-wise evaluation: episodes that start where the operator begins a given stage.
+"""Wrappers of a single env. :class:`StageStart`, for stage-wise evaluation: episodes that
+start where the task's scripted operator begins a given stage.
 
 The paper scores the Microwave's stages independently (a policy can fail to open the door and
 still place the object when started from an open door). :class:`StageStart` wraps an env so that
@@ -19,7 +20,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from ec2c_gym.teleop.lookup import make_operator
+from ec2c_gym.envs.registry import entry
 
 
 class StageStart(gym.Wrapper):
@@ -52,7 +53,8 @@ class StageStart(gym.Wrapper):
         if not self.before:
             return obs, info
         base = self.env.unwrapped
-        operator = make_operator(self._env_id)
+        # Resolved from the registry's entry point: the operators sit above the envs.
+        operator = entry(self._env_id).operator_class()()
         operator.reset(base, obs, info)
         for _ in range(self.max_ticks):
             if all(info["stages"][s] for s in self.before):

@@ -1,6 +1,6 @@
 """PlugBlind's scripted operator: it aims at the blind estimate and corrects after a felt jam.
 
-:class:`PlugBlindOperator` is :class:`~ec2c_gym.teleop.plug.PlugOperator` reading the holes
+:class:`PlugBlindOperator` is :class:`~ec2c_gym.operators.plug.PlugOperator` reading the holes
 from the task state; its corrections (:data:`CORRECTIONS`) and what each reads are in its
 docstring and ``docs/operators.md``.
 """
@@ -12,9 +12,9 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.operators.plug import PlugOperator
 from ec2c_gym.tasks.observed import pose
 from ec2c_gym.tasks.view import TaskView
-from ec2c_gym.teleop.plug import PlugOperator
 
 #: :class:`PlugBlindOperator`'s corrections after a felt jam.
 CORRECTIONS = ("reaim", "feel", "side_view", "spiral")

@@ -8,10 +8,10 @@ from typing import Any, cast
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.operators.base import ScriptedOperator, move_toward
 from ec2c_gym.robot.constants import JOINT_VELOCITY_LIMITS_RAD_S
 from ec2c_gym.tasks.toss import CUBE_HALF, CUBE_WIDTH_M, TossTask
 from ec2c_gym.tasks.view import TaskView, task_view
-from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 GRIPPER_OPEN_M = 0.088
 #: The throw, planned in joint space because the joint velocity limits (not the workspace) bound

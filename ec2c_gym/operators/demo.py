@@ -13,9 +13,9 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.operators.base import rollout
+from ec2c_gym.operators.lookup import make_operator
 from ec2c_gym.robot.constants import WRENCH_DIM
-from ec2c_gym.teleop.base import rollout
-from ec2c_gym.teleop.lookup import make_operator
 
 if TYPE_CHECKING:
     from ec2c_gym.envs.base import EC2CEnv

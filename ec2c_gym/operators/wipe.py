@@ -8,9 +8,9 @@ from typing import Any, cast
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.operators.base import ScriptedOperator, move_toward
 from ec2c_gym.tasks.view import TaskView, task_view
 from ec2c_gym.tasks.wipe import PAD_DROP, PATCH_CENTRE, PATCH_HALF, TOP_Z, WipeTask
-from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 #: Height (m) the TCP travels at when moving over the microwave.
 SAFE_Z = 0.22

@@ -1,7 +1,7 @@
 """PlugClear's scripted operator: grip tighter than the plug, push beyond the floor.
 
 PlugBlind's, which aims at the blind estimate and corrects after a felt jam, is
-:mod:`ec2c_gym.teleop.plug_blind`.
+:mod:`ec2c_gym.operators.plug_blind`.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from typing import Any, ClassVar, cast
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.operators.base import ScriptedOperator, move_toward
 from ec2c_gym.tasks.plug import (
     FACEPLATE_Z,
     GRASP_OFFSET_M,
@@ -19,7 +20,6 @@ from ec2c_gym.tasks.plug import (
     PlugTask,
 )
 from ec2c_gym.tasks.view import TaskView, task_view
-from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 
 class PlugOperator(ScriptedOperator):

@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import importlib
-
 from ec2c_gym.envs.registry import entry
-from ec2c_gym.teleop.base import ScriptedOperator
+from ec2c_gym.operators.base import ScriptedOperator
 
 
 def operator_class(env_id: str) -> type[ScriptedOperator]:
     """The scripted operator class of a registered id (its registry entry's ``operator``)."""
-    module, _, name = entry(env_id).operator.partition(":")
-    return getattr(importlib.import_module(module), name)
+    return entry(env_id).operator_class()
 
 
 def make_operator(env_id: str) -> ScriptedOperator:

@@ -1,6 +1,6 @@
 """A human-like teleoperation model layered over any task's scripted operator.
 
-:class:`HumanOperator` wraps a privileged scripted operator (:func:`ec2c_gym.teleop.make_operator`;
+:class:`HumanOperator` wraps a privileged scripted operator (:func:`make_operator`;
 :func:`make_human_operator` does both) and is itself a :class:`ScriptedOperator`: ``reset(env,
 obs, info, seed=None)``, then one command per call. It adds a perception delay (its output is
 the inner operator's plan of k ticks before, slowed in the inner operator's
@@ -24,10 +24,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.operators.base import ScriptedOperator
+from ec2c_gym.operators.lookup import make_operator
 from ec2c_gym.robot.config import CONTROL_DT_S
 from ec2c_gym.tasks.view import TaskView, task_view
-from ec2c_gym.teleop.base import ScriptedOperator
-from ec2c_gym.teleop.lookup import make_operator
 
 #: Reaction time (s) of the servo to a command step (90 % of a free-space step, README): the
 #: loop delay a scripted operator's fine corrections were tuned for.
@@ -94,7 +94,7 @@ class HumanModelConfig:
             on a leader arm is not level to a degree). Range [0, 0.2].
 
     The last three reach the scripted operator through
-    :meth:`~ec2c_gym.teleop.base.ScriptedOperator.apply_variation`; operators without a lift
+    :meth:`~ec2c_gym.operators.base.ScriptedOperator.apply_variation`; operators without a lift
     ignore them.
     """
 

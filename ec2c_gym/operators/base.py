@@ -55,7 +55,7 @@ class ScriptedOperator:
 
     def apply_variation(self, variation: Any) -> None:
         """Take a person's per-episode variation of the script
-        (:class:`~ec2c_gym.teleop.human.OperatorVariation`) for the next episodes; the base
+        (:class:`~ec2c_gym.operators.human.OperatorVariation`) for the next episodes; the base
         operator has nothing to vary. Called by the human model before :meth:`reset`."""
 
     def episode_stats(self) -> dict[str, Any]:

@@ -8,9 +8,9 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.episode import run_episode
+from ec2c_gym.operators.base import ScriptedOperator, move_toward
 from ec2c_gym.tasks.conveyor import OBJECT_WIDTH_M, ConveyorSortTask
 from ec2c_gym.tasks.view import TaskView, task_view
-from ec2c_gym.teleop.base import ScriptedOperator, move_toward
 
 
 class ConveyorOperator(ScriptedOperator):
