@@ -15,7 +15,7 @@ latency raises ``ValueError``, an ``OperatorChunkPolicy`` ``TypeError``.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -37,7 +37,8 @@ class _Row:
         self.trace = self.runner.start_episode(seed, None, venv.row_obs(obs, row), row_info)
         self.outcome = EpisodeOutcome.start(seed, row_info)
         if owner.batched:
-            owner.runners[row].policy.reset_row(row)
+            # A batched policy (``chunk_batch``) keeps per-row state the runner's type omits.
+            cast(Any, owner.runners[row].policy).reset_row(row)
 
     def act(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         row, venv = self.row, self.owner.envs
@@ -111,7 +112,7 @@ class VectorChunkRunner:
         kwargs = [k for _, k in started]
         prefixes = np.stack([k["prefix"] for k in kwargs]) if "prefix" in kwargs[0] else None
         masks = np.stack([k["mask"] for k in kwargs]) if "mask" in kwargs[0] else None
-        policy = self.runners[0].policy
+        policy = cast(Any, self.runners[0].policy)  # batched: has chunk_batch (see __init__)
         views = [self.envs.row_obs(obs, r) for r in need]
         chunks = policy.chunk_batch(views, prefixes, masks, rows=need)
         for r, (d, _), chunk in zip(need, started, chunks, strict=True):

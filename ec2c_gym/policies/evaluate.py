@@ -26,6 +26,7 @@ import numpy as np
 
 from ec2c_gym.chunking.report import EVAL_SEED_START, EpisodeReport, wilson
 from ec2c_gym.chunking.runner import MODES, ChunkRunner
+from ec2c_gym.chunking.vector_runner import VectorChunkRunner
 from ec2c_gym.cluster import ClusterError, check, connect, in_blocks, one_thread
 from ec2c_gym.envs.video import FrameRecorder, write_gif
 from ec2c_gym.envs.viewer import check_display
@@ -234,8 +235,6 @@ def _on_vector(
     """The episodes of ``seeds`` on the vector env, ``num_envs`` at a time, in seed order."""
     import gymnasium as gym
     from tqdm import tqdm
-
-    from ec2c_gym.chunking.vector_runner import VectorChunkRunner
 
     env_id, kwargs, _, mode, latency = setting
     spec = chunk_policy.spec
