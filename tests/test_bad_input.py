@@ -8,8 +8,9 @@ import pytest
 
 from ec2c_gym import _core
 from ec2c_gym.chunking.runner import ChunkRunner
+from ec2c_gym.envs.registry import PLUG_CLEAR
 
-ENV = "EC2C-PlugClear-v8"
+ENV = PLUG_CLEAR
 
 
 @pytest.fixture()

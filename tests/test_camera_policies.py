@@ -17,6 +17,7 @@ import torch
 
 from ec2c_gym.datasets.record import record
 from ec2c_gym.datasets.views import TrainingView
+from ec2c_gym.envs.registry import MICROWAVE, PLUG_CLEAR
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
 from ec2c_gym.policies.evaluate import evaluate
 from ec2c_gym.policies.spec import PolicySpec
@@ -25,7 +26,7 @@ from ec2c_gym.policies.vision import CameraEncoder
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v8"
+ENV = PLUG_CLEAR
 SIZE = (32, 40)
 
 
@@ -201,7 +202,7 @@ def test_a_study_cell_with_camera_policies_runs(tmp_path):
     trained and evaluated in scene 2."""
     from ec2c_gym.studies.cells import Cache, Demos, Policy, Trial, kwargs
 
-    demos = Demos("EC2C-Microwave-v7", 2, cameras=("head", "left/wrist", "right/wrist"))
+    demos = Demos(MICROWAVE, 2, cameras=("head", "left/wrist", "right/wrist"))
     policy = Policy(demos, "EC2C", steps=4, obs="images")
     trial = Trial(policy, episodes=1, env_kwargs=kwargs(visual_condition="A2"))
     summary = Cache(tmp_path).trial(trial)

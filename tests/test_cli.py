@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from ec2c_gym.cli import build_parser, main
-from ec2c_gym.envs.registry import REGISTRY, WIPE
+from ec2c_gym.envs.registry import PLUG_CLEAR, REGISTRY, WIPE
 from ec2c_gym.teleop.devices import ScriptedDevice
 from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator
 
@@ -27,9 +27,9 @@ def _run(*args: str) -> subprocess.CompletedProcess:
 
 #: Refusals that import the rl extra's stable-baselines3 (and torch) first: seconds each.
 RL_REFUSALS = [
-    ("rl", "--env", "EC2C-Wipe-v7", "--algo", "ppo", "--demos", "2", "--out", "x"),
+    ("rl", "--env", WIPE, "--algo", "ppo", "--demos", "2", "--out", "x"),
     ("rl", "--env", "EC2C-Nope-v7", "--algo", "ppo", "--out", "x"),
-    ("rl", "--env", "EC2C-Wipe-v7", "--algo", "ppo", "--reward-weights", "fly=1", "--out", "x"),
+    ("rl", "--env", WIPE, "--algo", "ppo", "--reward-weights", "fly=1", "--out", "x"),
 ]
 
 
@@ -41,8 +41,8 @@ RL_REFUSALS = [
         ("demo", "--bogus"),
         ("nonsense",),
         (),
-        ("rl", "--env", "EC2C-Wipe-v7", "--algo", "dqn", "--out", "x"),
-        ("rl", "--env", "EC2C-Wipe-v7", "--algo", "ppo", "--reward-weights", "press", "--out", "x"),
+        ("rl", "--env", WIPE, "--algo", "dqn", "--out", "x"),
+        ("rl", "--env", WIPE, "--algo", "ppo", "--reward-weights", "press", "--out", "x"),
         *(pytest.param(args, marks=pytest.mark.slow) for args in RL_REFUSALS),
         ("reproduce", "table9"),
         ("reproduce", "main_results", "--seeds", "0"),
@@ -63,7 +63,7 @@ def test_demo_reports_every_env_and_writes_plot_and_video(tmp_path):
     for stem in ("plugclear-v8", "plugblind-v8"):
         assert (tmp_path / f"{stem}.png").stat().st_size > 1000
         assert (tmp_path / f"{stem}.gif").stat().st_size > 1000
-    assert "EC2C-PlugClear-v8" in proc.stdout and "success 1/1" in proc.stdout
+    assert PLUG_CLEAR in proc.stdout and "success 1/1" in proc.stdout
     # One column of plots per arm: the bimanual Microwave's figure is twice as wide.
     import imageio.v3 as iio
 

@@ -16,6 +16,8 @@ pytest.importorskip("ray", reason="needs the ray extra")
 pytest.importorskip("lerobot", reason="needs the lerobot extra")
 import pyarrow.parquet as pq
 
+from ec2c_gym.envs.registry import PLUG_CLEAR
+
 pytestmark = [
     pytest.mark.ray,
     pytest.mark.lerobot,
@@ -23,7 +25,7 @@ pytestmark = [
     pytest.mark.xdist_group("ray"),
 ]
 
-ENV = "EC2C-PlugClear-v8"
+ENV = PLUG_CLEAR
 
 
 @pytest.fixture(scope="module")

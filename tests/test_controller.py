@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from ec2c_gym.envs.registry import PLUG_CLEAR
 from ec2c_gym.studies.stiffness import AXES, PAPER_TABLE2, POSES, measure_stiffness
 
 
@@ -24,7 +25,7 @@ def _settle(env, command, seconds):
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
 def test_free_space_step_reaches_90_percent_in_50_to_300_ms(axis):
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     _, info = env.reset(seed=0)
     command = info["command"].copy()
     start = _settle(env, command, 1.0)["execution"][axis]
@@ -43,7 +44,7 @@ def test_free_space_step_reaches_90_percent_in_50_to_300_ms(axis):
 def test_gravity_sag_grows_with_an_unmodelled_payload():
     sags = []
     for payload in (0.0, 0.5):
-        env = gym.make("EC2C-PlugClear-v8", payload_mass=payload)
+        env = gym.make(PLUG_CLEAR, payload_mass=payload)
         _, info = env.reset(seed=0)
         info = _settle(env, info["command"].copy(), 2.0)
         sags.append(info["mismatch"][2])  # command above execution: positive z mismatch
@@ -53,7 +54,7 @@ def test_gravity_sag_grows_with_an_unmodelled_payload():
 
 def test_lower_gravity_compensation_sags_more_and_higher_gain_less():
     def sag(**kw):
-        env = gym.make("EC2C-PlugClear-v8", **kw)
+        env = gym.make(PLUG_CLEAR, **kw)
         _, info = env.reset(seed=0)
         return _settle(env, info["command"].copy(), 2.0)["mismatch"][2]
 
@@ -64,7 +65,7 @@ def test_lower_gravity_compensation_sags_more_and_higher_gain_less():
 
 @pytest.mark.parametrize("delay", [0.0, 0.05, 0.1])
 def test_command_delay_of_d_seconds_shifts_the_servo_input_by_exactly_d(delay):
-    env = gym.make("EC2C-PlugClear-v8", command_delay=delay)
+    env = gym.make(PLUG_CLEAR, command_delay=delay)
     u = env.unwrapped
     _, info = env.reset(seed=0)
     command = info["command"].copy()
@@ -94,7 +95,7 @@ def test_command_delay_of_d_seconds_shifts_the_servo_input_by_exactly_d(delay):
 
 def test_command_delay_delays_the_motion():
     def first_motion(delay):
-        env = gym.make("EC2C-PlugClear-v8", command_delay=delay)
+        env = gym.make(PLUG_CLEAR, command_delay=delay)
         _, info = env.reset(seed=0)
         command = info["command"].copy()
         start = _settle(env, command, 0.5)["execution"][1]
@@ -111,18 +112,18 @@ def test_command_delay_delays_the_motion():
 
 def test_masses_are_set_from_nominal_never_compounded():
     kwargs = {"payload_mass": 0.5, "plug_mass": 0.08}
-    a = gym.make("EC2C-PlugClear-v8", **kwargs, contact_variation=0).unwrapped
-    b = gym.make("EC2C-PlugClear-v8", **kwargs, contact_variation=0).unwrapped
+    a = gym.make(PLUG_CLEAR, **kwargs, contact_variation=0).unwrapped
+    b = gym.make(PLUG_CLEAR, **kwargs, contact_variation=0).unwrapped
     for env in (a, b):
         for seed in range(3):
             env.reset(seed=seed)
     assert a.model.body("payload").mass[0] == pytest.approx(0.5)
     assert a.model.body("plug").mass[0] == pytest.approx(0.08)
     np.testing.assert_array_equal(a.model.body_mass, b.model.body_mass)
-    c = gym.make("EC2C-PlugClear-v8", contact_variation=0).unwrapped
+    c = gym.make(PLUG_CLEAR, contact_variation=0).unwrapped
     assert c.model.body("plug").mass[0] == pytest.approx(0.04)
     # The hidden variation scales the configured mass, from it each episode.
-    varied = gym.make("EC2C-PlugClear-v8", **kwargs).unwrapped
+    varied = gym.make(PLUG_CLEAR, **kwargs).unwrapped
     for seed in (0, 1, 0):
         varied.reset(seed=seed)
         x = varied.hidden_params["plug_mass"]
@@ -149,7 +150,7 @@ def test_force_is_linear_in_mismatch_and_near_table_2(stiffness, axis):
 
 def _joint_speed_rows(*extra: str) -> dict[str, list[list[float]]]:
     script = Path(__file__).parents[1] / "tools" / "joint_speeds.py"
-    args = [sys.executable, str(script), "--env", "EC2C-PlugClear-v8", "--steps", "240", *extra]
+    args = [sys.executable, str(script), "--env", PLUG_CLEAR, "--steps", "240", *extra]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     rows: dict[str, list[list[float]]] = {}
@@ -193,7 +194,7 @@ def test_the_drive_envelope_holds_a_joint_at_its_velocity_limit(joint):
     from ec2c_gym.robot.constants import JOINT_VELOCITY_LIMITS_RAD_S
 
     def peak(vmax: float | None) -> float:
-        env = gym.make("EC2C-PlugClear-v8")
+        env = gym.make(PLUG_CLEAR)
         u = env.unwrapped
         env.reset(seed=0)
         u.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
@@ -216,7 +217,7 @@ def test_the_drive_envelope_holds_a_joint_at_its_velocity_limit(joint):
 def test_a_drive_envelope_that_is_not_positive_is_refused(knee, lag):
     from ec2c_gym.robot.arm import set_drive_envelope
 
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     u = env.unwrapped
     before = u.model.actuator_gainprm.copy()
     with pytest.raises(ValueError, match=r"knee|lag"):

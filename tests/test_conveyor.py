@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from ec2c_gym.envs.registry import CONVEYOR_SORT
 from ec2c_gym.operators import ConveyorOperator, rollout
 from ec2c_gym.operators.conveyor import lift_mismatch
 from ec2c_gym.tasks.conveyor import (
@@ -18,7 +19,7 @@ from ec2c_gym.tasks.conveyor import (
     START_Y_RANGE,
 )
 
-ENV_ID = "EC2C-ConveyorSort-v7"
+ENV_ID = CONVEYOR_SORT
 EPISODES = 50
 
 

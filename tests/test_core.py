@@ -9,11 +9,12 @@ import pytest
 
 import ec2c_gym  # noqa: F401  (registers the envs)
 from ec2c_gym import _core
+from ec2c_gym.envs.registry import PLUG_CLEAR
 
 
 @pytest.fixture(scope="module")
 def arm_env():
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     yield env.unwrapped
     env.close()
 

@@ -23,10 +23,11 @@ from ec2c_gym.datasets.record import load_episode_metadata, record
 from ec2c_gym.datasets.simulate import make_env_and_operator, simulate_episode
 from ec2c_gym.datasets.store import STATE_DIR
 from ec2c_gym.datasets.views import TrainingView
+from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v8"
+ENV = PLUG_CLEAR
 CLI = [sys.executable, "-m", "ec2c_gym.cli", "record"]
 
 
@@ -102,7 +103,7 @@ def test_episode_metadata(recorded):
         assert m["human_model"]["episode"]["seed"] == m["seed"]
         assert "delay_range_s" in m["human_model"]["config"]
     # Each episode's hidden contact parameters, as the env drew them for its seed.
-    env = gym.make("EC2C-PlugClear-v8").unwrapped
+    env = gym.make(PLUG_CLEAR).unwrapped
     for m in meta:
         env.reset(seed=m["seed"])
         assert m["hidden_params"] == pytest.approx(env.hidden_params)
@@ -218,7 +219,7 @@ def test_a_vector_recording_equals_the_single_env_one(tmp_path, recorded):
     assert _files(tmp_path / "vec") == _files(recorded)
     # PlugBlind: episodes fail and end at different ticks, so they finish out of seed order
     # (from seed 27 on v8: seed 29 runs out of time).
-    blind = "EC2C-PlugBlind-v8"
+    blind = PLUG_BLIND
     single = record(blind, 3, tmp_path / "b1", seed=27, progress=False)
     three = record(blind, 3, tmp_path / "b3", seed=27, num_envs=3, progress=False)
     assert single.tried > 3 and three.seeds == single.seeds

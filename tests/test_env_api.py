@@ -8,6 +8,8 @@ import pytest
 from conftest import ENV_IDS, OBS_MODES, pose_noise
 from gymnasium.utils.env_checker import check_env
 
+from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
+
 
 def _home_command(info):
     return info["command"].copy()
@@ -46,7 +48,7 @@ def test_observations_in_space_and_not_shared(env_id, obs_mode):
 
 
 def test_state_layout_follows_e_then_c():
-    env = gym.make("EC2C-PlugClear-v8", obs_mode="EC", obs_history=2)
+    env = gym.make(PLUG_CLEAR, obs_mode="EC", obs_history=2)
     obs, info = env.reset(seed=0)
     for _ in range(5):
         obs, _, _, _, info = env.step(info["command"] + np.r_[0.01, 0, 0, 0, 0, 0, 0])
@@ -58,7 +60,7 @@ def test_state_layout_follows_e_then_c():
 
 
 def test_history_shifts_by_exactly_one_tick_per_step():
-    env = gym.make("EC2C-PlugClear-v8", obs_mode="EC", obs_history=3)
+    env = gym.make(PLUG_CLEAR, obs_mode="EC", obs_history=3)
     obs, info = env.reset(seed=0)
     e0 = info["execution"]
     assert (obs["execution"] == e0).all()
@@ -91,7 +93,7 @@ def test_same_seed_same_actions_bit_identical(env_id):
 
 
 def test_reset_randomises_and_seeds():
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     t1 = env.reset(seed=1)[0]["task_state"]
     t2 = env.reset(seed=2)[0]["task_state"]
     t1b = env.reset(seed=1)[0]["task_state"]
@@ -115,7 +117,7 @@ INFO_KEYS = {
 
 
 def test_info_is_complete_whatever_the_observation_mode():
-    env = gym.make("EC2C-PlugBlind-v8", obs_mode="E", task_state=False)
+    env = gym.make(PLUG_BLIND, obs_mode="E", task_state=False)
     obs, info = env.reset(seed=0)
     assert set(obs) == {"execution", "state"}
     assert set(info) == INFO_KEYS
@@ -125,7 +127,7 @@ def test_info_is_complete_whatever_the_observation_mode():
 
 
 def test_unwrapped_exposes_mujoco_handles():
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     u = env.unwrapped
     assert u.control_dt == pytest.approx(1 / 60)
     assert u.n_substeps * u.model.opt.timestep == pytest.approx(u.control_dt)

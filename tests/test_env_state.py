@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import ec2c_gym
+from ec2c_gym.envs.registry import CONVEYOR_SORT, MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS
 from ec2c_gym.operators import make_operator
 
 IDS = sorted(ec2c_gym.REGISTRY)
@@ -43,8 +44,8 @@ def test_set_state_replays_bit_exactly_on_a_fork(env_id):
 
 
 def test_set_state_rejects_another_task():
-    plug = gym.make("EC2C-PlugClear-v8").unwrapped
-    toss = gym.make("EC2C-Toss-v7").unwrapped
+    plug = gym.make(PLUG_CLEAR).unwrapped
+    toss = gym.make(TOSS).unwrapped
     plug.reset(seed=0)
     toss.reset(seed=0)
     with pytest.raises(ValueError, match="another task"):
@@ -54,7 +55,7 @@ def test_set_state_rejects_another_task():
 
 
 def test_task_state_noise_does_not_depend_on_how_often_it_is_read():
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     u = env.unwrapped
     _, info = env.reset(seed=1)
     u.last_step()
@@ -77,13 +78,13 @@ def test_task_state_noise_does_not_depend_on_how_often_it_is_read():
     ],
 )
 def test_bad_reset_options_are_rejected(options, error, match):
-    env = gym.make("EC2C-ConveyorSort-v7")
+    env = gym.make(CONVEYOR_SORT)
     with pytest.raises(error, match=match):
         env.reset(seed=0, options=options)
 
 
 def test_payload_per_reset_from_nominal_never_compounding():
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     u = env.unwrapped
     body = u.arms[0].payload_body
     inertia = {}
@@ -100,7 +101,7 @@ def test_payload_per_reset_from_nominal_never_compounding():
 
 
 def test_payload_sags_more_and_can_be_swapped_mid_episode():
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     u = env.unwrapped
 
     def sag(steps=90):
@@ -124,8 +125,8 @@ def test_payload_sags_more_and_can_be_swapped_mid_episode():
 
 
 def test_payload_range_is_drawn_per_episode_without_moving_the_scene():
-    fixed = gym.make("EC2C-PlugClear-v8")
-    ranged = gym.make("EC2C-PlugClear-v8", payload_range=(0.1, 0.6))
+    fixed = gym.make(PLUG_CLEAR)
+    ranged = gym.make(PLUG_CLEAR, payload_range=(0.1, 0.6))
     u = ranged.unwrapped
     masses = []
     for seed in range(8):
@@ -136,11 +137,11 @@ def test_payload_range_is_drawn_per_episode_without_moving_the_scene():
         assert np.array_equal(a["task_state"], b["task_state"])
     assert len(set(masses)) == 8 and all(0.1 <= m <= 0.6 for m in masses)
     with pytest.raises(ValueError, match="payload_range"):
-        gym.make("EC2C-PlugClear-v8", payload_range=(0.5, 0.1))
+        gym.make(PLUG_CLEAR, payload_range=(0.5, 0.1))
 
 
 def test_cameras_render_every_kth_tick_and_repeat_in_between():
-    env = gym.make("EC2C-PlugBlind-v8", cameras=("wrist",), image_size=(32, 32), camera_every=3)
+    env = gym.make(PLUG_BLIND, cameras=("wrist",), image_size=(32, 32), camera_every=3)
     u = env.unwrapped
     calls = []
     render = u._render_camera_image
@@ -161,7 +162,7 @@ def test_cameras_render_every_kth_tick_and_repeat_in_between():
     assert np.array_equal(frames[1], frames[0]) and np.array_equal(frames[2], frames[0])
     assert not np.array_equal(frames[3], frames[0])  # the arm moved: a new frame
     with pytest.raises(ValueError, match="camera_every"):
-        gym.make("EC2C-PlugBlind-v8", camera_every=0)
+        gym.make(PLUG_BLIND, camera_every=0)
 
 
 @pytest.mark.parametrize(
@@ -178,12 +179,12 @@ def test_cameras_render_every_kth_tick_and_repeat_in_between():
 )
 def test_nonsense_keywords_are_rejected(kwargs, error, match):
     with pytest.raises(error, match=match):
-        gym.make("EC2C-PlugClear-v8", **kwargs)
+        gym.make(PLUG_CLEAR, **kwargs)
 
 
 def test_numpy_scalars_are_accepted_for_numeric_keywords():
     env = gym.make(
-        "EC2C-ConveyorSort-v7",
+        CONVEYOR_SORT,
         gain_scale=np.float32(1.0),
         command_delay=np.float64(0.03),
         obs_history=np.int64(2),
@@ -194,9 +195,9 @@ def test_numpy_scalars_are_accepted_for_numeric_keywords():
 
 
 def test_operator_copy_shares_the_view_and_nothing_else():
-    env = gym.make("EC2C-Microwave-v7")
+    env = gym.make(MICROWAVE)
     obs, info = env.reset(seed=0)
-    op = make_operator("EC2C-Microwave-v7")
+    op = make_operator(MICROWAVE)
     op.reset(env, obs, info)
     for _ in range(30):
         obs, _, _, _, info = env.step(op(obs, info))
@@ -214,11 +215,11 @@ def test_operator_copy_shares_the_view_and_nothing_else():
 def test_run_episode_sees_every_transition_and_accumulates_stages():
     from ec2c_gym.envs.episode import run_episode
 
-    env = gym.make("EC2C-ConveyorSort-v7")
+    env = gym.make(CONVEYOR_SORT)
     seen = []
     out = run_episode(
         env,
-        make_operator("EC2C-ConveyorSort-v7"),
+        make_operator(CONVEYOR_SORT),
         0,
         options={"heavy": True},
         on_step=lambda o, i, a, no, ni: seen.append((i["command"], ni["command"])),
@@ -231,7 +232,7 @@ def test_run_episode_sees_every_transition_and_accumulates_stages():
 
 
 def test_strided_history_rows_are_stride_ticks_apart_and_start_padded():
-    env = gym.make("EC2C-ConveyorSort-v7", obs_history=3, history_stride=3)
+    env = gym.make(CONVEYOR_SORT, obs_history=3, history_stride=3)
     obs, info = env.reset(seed=0)
     executions = [info["execution"]]
     assert np.array_equal(obs["execution"], np.stack(executions * 3))  # padded with the reset
@@ -245,7 +246,7 @@ def test_encoders_quantise_and_add_noise_to_the_arm_joints_only():
     from ec2c_gym import _core
 
     # The Rust stack reads the encoders: numpy's round(q / step) * step + noise, bit for bit.
-    env = gym.make("EC2C-PlugClear-v8").unwrapped
+    env = gym.make(PLUG_CLEAR).unwrapped
     env.reset(seed=0)
     stack, exact = env.get_state().stack, env.get_state().stack
     exact.set_encoder_resolution(0.0)
@@ -263,8 +264,8 @@ def test_encoders_quantise_and_add_noise_to_the_arm_joints_only():
     with pytest.raises(_core.ShapeError, match="noise"):
         batch.observe_qpos(np.tile(qpos, (2, 1)), np.zeros((2, 5)))
 
-    noisy = gym.make("EC2C-PlugClear-v8")
-    exact = gym.make("EC2C-PlugClear-v8", encoder_resolution=0.0, encoder_noise=0.0)
+    noisy = gym.make(PLUG_CLEAR)
+    exact = gym.make(PLUG_CLEAR, encoder_resolution=0.0, encoder_noise=0.0)
     _, a = noisy.reset(seed=3)
     _, b = exact.reset(seed=3)
     diff = []
@@ -277,7 +278,7 @@ def test_encoders_quantise_and_add_noise_to_the_arm_joints_only():
     err = np.abs(np.array(diff))
     assert 1e-5 < err.mean() < 5e-4  # a few tenths of a millimetre at the TCP
     with pytest.raises(ValueError, match="encoder_noise"):
-        gym.make("EC2C-PlugClear-v8", encoder_noise=-1.0)
+        gym.make(PLUG_CLEAR, encoder_noise=-1.0)
 
 
 def test_a_worker_renders_on_its_own_thread_unless_told_otherwise(monkeypatch):

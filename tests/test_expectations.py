@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from ec2c_gym.envs.registry import REGISTRY
+from ec2c_gym.envs.registry import PLUG_CLEAR, REGISTRY, WIPE
 from ec2c_gym.studies import ceilings, expectations
 from ec2c_gym.studies.expectations import ExpectationError, expected_line, latest
 from ec2c_gym.studies.reproduce import STUDIES, _markdown
@@ -93,16 +93,16 @@ def test_the_ceilings_table_prints_its_newest_entry():
     assert latest("ceilings").text in md and expected_line("ceilings") in md
 
 
-GOOD = """# s
+GOOD = f"""# s
 
 What the study is.
 
-## 2026-12-20 · EC2C-Wipe-v7, EC2C-PlugClear-v8
+## 2026-12-20 · {WIPE}, {PLUG_CLEAR}
 
 The first
 entry's text.
 
-## 2026-12-24 · EC2C-Wipe-v7
+## 2026-12-24 · {WIPE}
 
 The second.
 """
@@ -113,11 +113,11 @@ def test_a_file_parses_into_dated_entries_oldest_first(tmp_path, monkeypatch):
     (tmp_path / "s.md").write_text(GOOD)
     first, second = expectations.expectations("s")
     assert first.date == dt.date(2026, 12, 20)
-    assert first.ids == ("EC2C-Wipe-v7", "EC2C-PlugClear-v8")
+    assert first.ids == (WIPE, PLUG_CLEAR)
     assert first.text == "The first entry's text."
     assert latest("s") == second and second.text == "The second."
     line = expected_line("s")
-    assert "(2026-12-24, EC2C-Wipe-v7): The second." in line and "expected/s.md" in line
+    assert f"(2026-12-24, {WIPE}): The second." in line and "expected/s.md" in line
 
 
 @pytest.mark.parametrize(
@@ -128,10 +128,10 @@ def test_a_file_parses_into_dated_entries_oldest_first(tmp_path, monkeypatch):
         ("", "title"),
         ("# s\n\nOnly prose.\n", "no entry"),
         (GOOD.replace("2026-12-20 · ", ""), "heading must read"),
-        (GOOD.replace(" · EC2C-Wipe-v7\n", "\n"), "heading must read"),
+        (GOOD.replace(f" · {WIPE}\n", "\n"), "heading must read"),
         (GOOD.replace("2026-12-20", "2026-13-40"), "not a date"),
-        (GOOD.replace("EC2C-PlugClear-v8", "PlugClear-v8"), "not an env id"),
-        (GOOD.replace("EC2C-PlugClear-v8", "EC2C-PlugClear-v8,"), "not an env id"),
+        (GOOD.replace(PLUG_CLEAR, "PlugClear-v8"), "not an env id"),
+        (GOOD.replace(PLUG_CLEAR, f"{PLUG_CLEAR},"), "not an env id"),
         (GOOD.replace("The second.\n", "\n"), "no text"),
         (GOOD.replace("2026-12-24", "2026-12-19"), "oldest first"),
     ],

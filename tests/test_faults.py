@@ -8,6 +8,7 @@ import pytest
 from conftest import ENV_IDS
 
 from ec2c_gym import ControllerConfig, ObservationConfig, PlugClearEnv
+from ec2c_gym.envs.registry import PLUG_CLEAR
 
 
 @pytest.fixture(params=ENV_IDS)
@@ -97,7 +98,7 @@ def test_physics_instability_truncates_with_last_valid_observation(env):
 )
 def test_bad_keyword_arguments_raise_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("EC2C-PlugClear-v8", **kwargs)
+        gym.make(PLUG_CLEAR, **kwargs)
 
 
 def test_unsupported_render_mode_raises():

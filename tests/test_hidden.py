@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import ec2c_gym
+from ec2c_gym.envs.registry import MICROWAVE, PLUG_CLEAR, TOSS, WIPE
 from ec2c_gym.robot.arm import DCMOTOR_KP
 from ec2c_gym.tasks.hidden import ARM_HIDDEN, MODEL_FIELDS, Hidden, markdown_table
 
@@ -61,7 +62,7 @@ def test_every_draw_lies_in_its_range_scaled_by_the_variation(env_id):
 
 
 def test_the_model_is_written_from_nominal_values_and_restored_by_the_state():
-    env = gym.make("EC2C-Wipe-v7").unwrapped
+    env = gym.make(WIPE).unwrapped
     env.reset(seed=1)
     first, state = _fields(env.model), env.get_state()
     for seed in (2, 3):
@@ -78,7 +79,7 @@ def test_the_model_is_written_from_nominal_values_and_restored_by_the_state():
     # The pad's face moved by the drawn offset; its softness scaled the time constant.
     x = env.hidden_params
     pad = env.model.geom("wiper_pad").id
-    nominal = gym.make("EC2C-Wipe-v7", contact_variation=0).unwrapped.model
+    nominal = gym.make(WIPE, contact_variation=0).unwrapped.model
     assert env.model.geom_pos[pad, 2] == pytest.approx(nominal.geom_pos[pad, 2] + x["pad_drop"])
     assert env.model.geom_solref[pad, 0] == pytest.approx(
         nominal.geom_solref[pad, 0] * (1 + x["pad_softness"])
@@ -86,7 +87,7 @@ def test_the_model_is_written_from_nominal_values_and_restored_by_the_state():
 
 
 def test_each_arm_draws_its_own_servo():
-    env = gym.make("EC2C-Microwave-v7", gravcomp_scale=0.97, contact_variation=2).unwrapped
+    env = gym.make(MICROWAVE, gravcomp_scale=0.97, contact_variation=2).unwrapped
     for seed in range(10):
         env.reset(seed=seed)
         x = env.hidden_params
@@ -100,7 +101,7 @@ def test_each_arm_draws_its_own_servo():
 
 
 def test_a_stiffer_or_better_compensated_servo_sags_less():
-    env = gym.make("EC2C-PlugClear-v8", contact_variation=2).unwrapped
+    env = gym.make(PLUG_CLEAR, contact_variation=2).unwrapped
     draws, sags = [], []
     for seed in range(16):
         obs, _ = env.reset(seed=seed)
@@ -119,7 +120,7 @@ def test_a_stiffer_or_better_compensated_servo_sags_less():
 
 
 def test_a_reset_option_sets_one_episodes_variation():
-    env = gym.make("EC2C-Toss-v7").unwrapped
+    env = gym.make(TOSS).unwrapped
     env.reset(seed=3, options={"contact_variation": 0})
     assert set(env.hidden_params.values()) == {0.0}
     env.reset(seed=3, options={"contact_variation": 2})
@@ -132,8 +133,8 @@ def test_a_reset_option_sets_one_episodes_variation():
 @pytest.mark.parametrize("value", [-0.1, 2.5, float("nan")])
 def test_a_variation_out_of_range_is_a_value_error(value):
     with pytest.raises(ValueError, match="contact_variation"):
-        gym.make("EC2C-Wipe-v7", contact_variation=value)
-    env = gym.make("EC2C-Wipe-v7")
+        gym.make(WIPE, contact_variation=value)
+    env = gym.make(WIPE)
     with pytest.raises(ValueError, match="contact_variation"):
         env.reset(seed=0, options={"contact_variation": value})
 
@@ -141,7 +142,7 @@ def test_a_variation_out_of_range_is_a_value_error(value):
 @pytest.mark.parametrize("value", ["1", True, None])
 def test_a_variation_that_is_no_number_is_a_type_error(value):
     with pytest.raises(TypeError, match="contact_variation"):
-        gym.make("EC2C-Wipe-v7", contact_variation=value)
+        gym.make(WIPE, contact_variation=value)
 
 
 def test_a_parameter_naming_what_variation_cannot_write_is_refused():
@@ -152,9 +153,9 @@ def test_a_parameter_naming_what_variation_cannot_write_is_refused():
 
 
 def test_the_vector_env_rows_run_their_own_hidden_physics():
-    venv = gym.make_vec("EC2C-Wipe-v7", num_envs=3, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(WIPE, num_envs=3, vectorization_mode="vector_entry_point")
     venv.reset(seed=10)
-    single = gym.make("EC2C-Wipe-v7").unwrapped
+    single = gym.make(WIPE).unwrapped
     friction = venv.unwrapped.batch.expanded("geom_friction")
     assert friction is not None
     for i in range(3):
@@ -182,7 +183,7 @@ def test_the_docs_recipe_runs_as_written():
 
 
 def test_a_draw_of_felt_values_sets_those_and_leaves_the_rest_nominal():
-    env = gym.make("EC2C-Wipe-v7")
+    env = gym.make(WIPE)
     hidden = env.unwrapped.scene.hidden
     assert hidden.draw_of({}) is None
     values = hidden.as_dict(hidden.draw_of({"pad_drop": 0.002}))

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import ec2c_gym  # noqa: F401
+from ec2c_gym.envs.registry import PLUG_CLEAR, TOSS
 from ec2c_gym.operators import make_operator, rollout
 from ec2c_gym.operators.human import HumanModelConfig, HumanOperator, make_human_operator
 from ec2c_gym.robot.config import CONTROL_DT_S
@@ -40,8 +41,8 @@ def test_config_rejects_bad_values(kwargs):
 
 
 def test_params_are_seeded_in_range_and_recorded():
-    env = gym.make("EC2C-PlugClear-v8")
-    op = make_human_operator("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
+    op = make_human_operator(PLUG_CLEAR)
     records = []
     for seed in (3, 3, 4):
         obs, info = env.reset(seed=seed)
@@ -61,9 +62,9 @@ def test_params_are_seeded_in_range_and_recorded():
 
 
 def test_model_does_not_change_the_scene():
-    env_a, env_b = gym.make("EC2C-PlugClear-v8"), gym.make("EC2C-PlugClear-v8")
+    env_a, env_b = gym.make(PLUG_CLEAR), gym.make(PLUG_CLEAR)
     obs_a, info_a = env_a.reset(seed=5)
-    make_human_operator("EC2C-PlugClear-v8").reset(env_a, obs_a, info_a)
+    make_human_operator(PLUG_CLEAR).reset(env_a, obs_a, info_a)
     obs_b, _ = env_b.reset(seed=5)
     np.testing.assert_array_equal(obs_a["task_state"], obs_b["task_state"])
 
@@ -72,9 +73,9 @@ def test_delay_shifts_the_plan_by_exactly_its_ticks():
     """With only the delay on, the command at tick t is the bare operator's at t - k."""
     cfg = HumanModelConfig(**{**OFF, "delay_range_s": (0.15, 0.15)})
     k = round(0.15 / CONTROL_DT_S)
-    env_h, env_b = gym.make("EC2C-PlugClear-v8"), gym.make("EC2C-PlugClear-v8")
-    human = HumanOperator(make_operator("EC2C-PlugClear-v8"), cfg)
-    bare = make_operator("EC2C-PlugClear-v8")
+    env_h, env_b = gym.make(PLUG_CLEAR), gym.make(PLUG_CLEAR)
+    human = HumanOperator(make_operator(PLUG_CLEAR), cfg)
+    bare = make_operator(PLUG_CLEAR)
     obs_h, info_h = env_h.reset(seed=1)
     obs_b, info_b = env_b.reset(seed=1)
     human.reset(env_h, obs_h, info_h)
@@ -96,8 +97,8 @@ def test_delay_shifts_the_plan_by_exactly_its_ticks():
 
 def test_perturbation_happens_is_recorded_and_recovered():
     cfg = HumanModelConfig(**{**OFF, "perturb_prob": 1.0, "perturb_after_range_s": (0.2, 0.2)})
-    env = gym.make("EC2C-PlugClear-v8")
-    op = HumanOperator(make_operator("EC2C-PlugClear-v8"), cfg)
+    env = gym.make(PLUG_CLEAR)
+    op = HumanOperator(make_operator(PLUG_CLEAR), cfg)
     ep = rollout(env, op, seed=2)
     params = op.episode_params()
     assert params["episode"]["perturb"] is True
@@ -121,8 +122,8 @@ def test_success_rate_stays_within_tolerance():
     The 10-point criterion is measured on 50 seeds per task by ``tools/operator_success.py``
     (``docs/results/operator_success.txt``).
     """
-    env = gym.make("EC2C-PlugClear-v8")
-    bare, human = make_operator("EC2C-PlugClear-v8"), make_human_operator("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
+    bare, human = make_operator(PLUG_CLEAR), make_human_operator(PLUG_CLEAR)
     n = 10
     s_bare = sum(rollout(env, bare, s, record=False).success for s in range(n))
     s_human = sum(rollout(env, human, s, record=False).success for s in range(n))
@@ -138,9 +139,9 @@ def test_a_told_hold_reaches_the_inner_operator_less_the_delay():
 
     cfg = HumanModelConfig(**{**OFF, "delay_range_s": (0.15, 0.15)})
     k = round(0.15 / CONTROL_DT_S)
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     for observed in (False, True):
-        human = HumanOperator(make_operator("EC2C-Toss-v7"), cfg)
+        human = HumanOperator(make_operator(TOSS), cfg)
         told = ObservationOnly(human) if observed else human
         told.tell_pause(12, 15)
         assert (human.ticks_to_pause, human.inner.ticks_to_pause) == (12, 12)

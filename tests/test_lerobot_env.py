@@ -17,18 +17,18 @@ from readme_blocks import doc_blocks
 pytest.importorskip("lerobot")
 
 from ec2c_gym.datasets.record import record
-from ec2c_gym.envs.registry import entry
+from ec2c_gym.envs.registry import MICROWAVE, PLUG_CLEAR, entry
 from ec2c_gym.policies.lerobot_env import EC2CEnvConfig, LeRobotObservation
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v8"
+ENV = PLUG_CLEAR
 _DISCOVER = "--env.discover_packages_path=ec2c_gym.policies"
 
 
 def test_the_config_makes_the_env_lerobot_reads():
-    cfg = EC2CEnvConfig(task="EC2C-Microwave-v7", cameras=["head"], episode_length=5)
-    assert cfg.type == "ec2c" and cfg.gym_id == "ec2c/EC2C-Microwave-v7"
+    cfg = EC2CEnvConfig(task=MICROWAVE, cameras=["head"], episode_length=5)
+    assert cfg.type == "ec2c" and cfg.gym_id == f"ec2c/{MICROWAVE}"
     env = gym.make(cfg.gym_id, **cfg.gym_kwargs)
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
@@ -52,12 +52,12 @@ def test_the_config_makes_the_env_lerobot_reads():
     assert env.get_wrapper_attr("task_description").startswith("Press the button")
     # LeRobot reads both names on the outermost env of its vector env, and renders it.
     assert isinstance(env, LeRobotObservation)
-    assert env.task == env.task_description == entry("EC2C-Microwave-v7").task_text
+    assert env.task == env.task_description == entry(MICROWAVE).task_text
     assert env.render().shape == (cfg.render_height, cfg.render_width, 3)
 
 
 def test_an_unknown_task_is_a_value_error_naming_the_ids():
-    with pytest.raises(ValueError, match="EC2C-PlugClear-v8"):
+    with pytest.raises(ValueError, match=PLUG_CLEAR):
         EC2CEnvConfig(task="EC2C-Nope-v1")
     with pytest.raises(ValueError, match="episode_length"):
         EC2CEnvConfig(episode_length=0)

@@ -13,8 +13,9 @@ from readme_blocks import doc_blocks
 
 import ec2c_gym  # noqa: F401
 from ec2c_gym.envs.memory import ObservationMemory, memory_offsets
+from ec2c_gym.envs.registry import PLUG_BLIND
 
-ENV = "EC2C-PlugBlind-v8"
+ENV = PLUG_BLIND
 COLUMNS = ("execution", "command")
 
 

@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from ec2c_gym.envs.registry import MICROWAVE
 from ec2c_gym.operators import MicrowaveOperator, Replay, rollout
 from ec2c_gym.tasks.microwave import BUTTON_TRIGGER_M
 
@@ -15,7 +16,7 @@ EPISODES = 50
 
 @pytest.mark.slow
 def test_operator_completes_every_stage():
-    env = gym.make("EC2C-Microwave-v7")
+    env = gym.make(MICROWAVE)
     counts = dict.fromkeys(("open", "grasp", "place", "close"), 0)
     for seed in range(EPISODES):
         ep = rollout(env, MicrowaveOperator(), seed, record=False)
@@ -28,7 +29,7 @@ def test_operator_completes_every_stage():
 
 @pytest.mark.slow
 def test_execution_replay_never_opens_the_door_command_replay_does():
-    env = gym.make("EC2C-Microwave-v7")
+    env = gym.make(MICROWAVE)
     for seed in range(3):
         ep = rollout(env, MicrowaveOperator(), seed)
         assert ep.success
@@ -46,7 +47,7 @@ def test_execution_replay_never_opens_the_door_command_replay_does():
 
 
 def test_button_needs_about_ten_newtons():
-    env = gym.make("EC2C-Microwave-v7")
+    env = gym.make(MICROWAVE)
     env.reset(seed=0)
     u = env.unwrapped
     m, d = u.model, u.data
@@ -61,7 +62,7 @@ def test_button_needs_about_ten_newtons():
 
 
 def test_latch_holds_until_triggered_and_reengages_on_close():
-    env = gym.make("EC2C-Microwave-v7")
+    env = gym.make(MICROWAVE)
     _, info = env.reset(seed=0)
     u = env.unwrapped
     hold = info["command"]
@@ -96,7 +97,7 @@ def m_dof(u, joint: str) -> int:
 
 def test_two_arms_in_their_own_base_frames():
     exact = {"encoder_resolution": 0.0, "encoder_noise": 0.0}
-    env = gym.make("EC2C-Microwave-v7", obs_mode="EC", **exact)
+    env = gym.make(MICROWAVE, obs_mode="EC", **exact)
     obs, info = env.reset(seed=0)
     assert env.action_space.shape == (14,)
     assert obs["execution"].shape == (1, 14) and obs["state"].shape == (28,)
@@ -106,7 +107,7 @@ def test_two_arms_in_their_own_base_frames():
 
 
 def test_payload_reaches_both_arms():
-    env = gym.make("EC2C-Microwave-v7", payload_mass=0.5)
+    env = gym.make(MICROWAVE, payload_mass=0.5)
     m = env.unwrapped.model
     assert m.body("left/payload").mass[0] == pytest.approx(0.5)
     assert m.body("right/payload").mass[0] == pytest.approx(0.5)
@@ -114,4 +115,4 @@ def test_payload_reaches_both_arms():
 
 def test_bad_object_mass():
     with pytest.raises(ValueError, match="object_mass"):
-        gym.make("EC2C-Microwave-v7", object_mass=-1.0)
+        gym.make(MICROWAVE, object_mass=-1.0)

@@ -12,7 +12,7 @@ import pytest
 from conftest import ENV_IDS
 
 import ec2c_gym  # noqa: F401  (registers the ids)
-from ec2c_gym.envs.registry import CONVEYOR_SORT, PLUG_BLIND, PLUG_CLEAR, WIPE
+from ec2c_gym.envs.registry import CONVEYOR_SORT, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE
 from ec2c_gym.envs.toss import TossEnv
 from ec2c_gym.tasks.perception import CAMERAS, KINDS, CameraModel, parse_view
 from ec2c_gym.tasks.toss import TossTask
@@ -268,7 +268,7 @@ def test_the_hand_seen_beside_an_object_cancels_the_cameras_calibration():
     """Toss's cube held 3 cm under the TCP: the head camera's estimate is off by its
     calibration (about 10 mm); perceived against the seen gripper, by the jitter of the two
     and the rotation error across 3 cm."""
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     u = env.unwrapped
     raw, seen = [], []
     for seed in range(20):

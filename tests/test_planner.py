@@ -15,9 +15,10 @@ from ec2c_gym.chunking.planner import (
     run_cell,
     run_operator,
 )
+from ec2c_gym.envs.registry import CONVEYOR_SORT, TOSS
 from ec2c_gym.operators import ConveyorOperator, TossOperator
 
-ENV_ID = "EC2C-ConveyorSort-v7"
+ENV_ID = CONVEYOR_SORT
 #: The conveyor operator's free-space speed (m/s) times the control period: its largest
 #: tick-to-tick command step (m).
 OPERATOR_STEP_M = 0.25 / 60.0
@@ -163,7 +164,7 @@ def test_only_a_sync_planner_tells_its_operator_when_the_execution_holds(mode):
 
 
 def test_the_toss_waits_for_a_chunk_its_swing_fits_in():
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     op = TossOperator()
     op.reset(env, *env.reset(seed=0))
     assert op._swing_fits()  # one command a tick: never held
@@ -192,7 +193,7 @@ def test_a_pause_told_in_anything_but_whole_ticks_is_a_value_error(ticks, period
 
 def test_the_sync_toss_still_throws_when_no_chunk_holds_its_swing():
     # 5 model steps of 3 ticks: a 15-tick chunk, shorter than the 20-tick swing.
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     runner, policy = operator_chunk_runner(env, TossOperator, "sync", 0.1, exec_horizon=5)
     runner.run_episode(900_000)
     thrower = min(policy._snaps.items())[1]  # where the last plan began
@@ -202,5 +203,5 @@ def test_the_sync_toss_still_throws_when_no_chunk_holds_its_swing():
 def test_the_sync_planner_lands_the_toss_where_a_hold_spoiled_its_swing():
     # Seeds on which the privileged sync planner missed when its operator swung regardless of
     # the holds (16/20 of 900,000-900,019).
-    cell = run_cell("EC2C-Toss-v7", "sync", 0.1, [900_001, 900_003])
+    cell = run_cell(TOSS, "sync", 0.1, [900_001, 900_003])
     assert cell.successes == 2

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from conftest import run_script
 
+from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
 from ec2c_gym.operators import PlugOperator, Replay, rollout
 from ec2c_gym.tasks.plug import FACEPLATE_Z, INSERT_DEPTH
 
@@ -16,9 +17,7 @@ MARKERS = ("hole_marker_neg_y", "hole_marker_pos_y", "hole_marker_neg_x", "hole_
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("env_id", "min_rate"), [("EC2C-PlugClear-v8", 0.9), ("EC2C-PlugBlind-v8", 0.8)]
-)
+@pytest.mark.parametrize(("env_id", "min_rate"), [(PLUG_CLEAR, 0.9), (PLUG_BLIND, 0.8)])
 def test_operator_success_rate(env_id, min_rate):
     env = gym.make(env_id)
     successes = sum(
@@ -30,7 +29,7 @@ def test_operator_success_rate(env_id, min_rate):
 
 @pytest.mark.slow
 def test_command_replay_succeeds_and_execution_replay_fails():
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     cmd_ok = exe_ok = 0
     exe_grasped = 0
     for seed in range(10):
@@ -48,7 +47,7 @@ def test_command_replay_succeeds_and_execution_replay_fails():
 
 def test_execution_under_clamps_the_plug():
     """E2E clones the executed gripper width, which is the plug's width: no clamping force."""
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     ep = rollout(env, PlugOperator(), 0)
     widths_c = np.array(ep.commands)[:, 6]
     widths_e = np.array(ep.executions)[:, 6]
@@ -81,7 +80,7 @@ def test_blind_hole_estimate_is_off_by_millimetres_near_the_faceplate():
     far from the faceplate and in PlugClear; with them, the camera adds its own (PlugOperator
     reads the truth, so both runs take the same path to the same tick)."""
     for seed in range(3):
-        for env_id, blind in (("EC2C-PlugBlind-v8", True), ("EC2C-PlugClear-v8", False)):
+        for env_id, blind in ((PLUG_BLIND, True), (PLUG_CLEAR, False)):
             env, far, near = _approach_contact(env_id, seed, perception="exact")
             assert np.abs(far).max() < 1e-12
             if blind:
@@ -105,27 +104,27 @@ def _marker_pixels(env) -> int:
 
 def test_wrist_camera_loses_the_holes_only_in_blind():
     for seed in range(2):
-        env_b, _, _ = _approach_contact("EC2C-PlugBlind-v8", seed)
-        env_c, _, _ = _approach_contact("EC2C-PlugClear-v8", seed)
+        env_b, _, _ = _approach_contact(PLUG_BLIND, seed)
+        env_c, _, _ = _approach_contact(PLUG_CLEAR, seed)
         assert _marker_pixels(env_b) == 0
         assert _marker_pixels(env_c) > 50
 
 
 def test_camera_observation_is_an_image():
-    env = gym.make("EC2C-PlugClear-v8", cameras=("wrist", "head"), image_size=(64, 80))
+    env = gym.make(PLUG_CLEAR, cameras=("wrist", "head"), image_size=(64, 80))
     obs, _ = env.reset(seed=0)
     for cam in ("wrist", "head"):
         img = obs["images"][cam]
         assert img.shape == (64, 80, 3) and img.dtype == np.uint8
         assert img.std() > 5  # not a blank frame
     assert env.observation_space.contains(obs)
-    env_r = gym.make("EC2C-PlugClear-v8", render_mode="rgb_array", render_size=(120, 160))
+    env_r = gym.make(PLUG_CLEAR, render_mode="rgb_array", render_size=(120, 160))
     env_r.reset(seed=0)
     assert env_r.render().shape == (120, 160, 3)
 
 
 def test_resting_on_the_faceplate_is_not_inserted():
-    env = gym.make("EC2C-PlugClear-v8", socket_yaw_range=0.0)
+    env = gym.make(PLUG_CLEAR, socket_yaw_range=0.0)
     env.reset(seed=0)
     u = env.unwrapped
     hole = u.task.hole_centre(u.record)
@@ -145,7 +144,7 @@ def test_resting_on_the_faceplate_is_not_inserted():
 def _dropped_tip_depth(chamfer: float, offset_m: float) -> float:
     """How deep (m) the lower prong tip ends below the faceplate after the plug, released at
     rest with its tips 1 mm above the holes and ``offset_m`` off them along x, falls for 1 s."""
-    env = gym.make("EC2C-PlugClear-v8", socket_yaw_range=0.0, prong_chamfer=chamfer)
+    env = gym.make(PLUG_CLEAR, socket_yaw_range=0.0, prong_chamfer=chamfer)
     env.reset(seed=0)
     u = env.unwrapped
     hole = u.task.hole_centre(u.record)
@@ -170,8 +169,8 @@ def test_a_chamfered_prong_slides_into_a_hole_a_flat_one_stops_on():
 def test_the_chamfer_keeps_the_prongs_and_their_tips_where_they_were():
     from ec2c_gym.tasks.plug import MAX_PRONG_CHAMFER, prong_vertices
 
-    flat = gym.make("EC2C-PlugClear-v8", prong_chamfer=0.0).unwrapped  # v7's prongs
-    env = gym.make("EC2C-PlugClear-v8").unwrapped  # the default: 1 mm
+    flat = gym.make(PLUG_CLEAR, prong_chamfer=0.0).unwrapped  # v7's prongs
+    env = gym.make(PLUG_CLEAR).unwrapped  # the default: 1 mm
     for u in (flat, env):
         u.reset(seed=3)
     g = env.model.geom("prong_neg_x").id
@@ -190,11 +189,11 @@ def test_the_chamfer_keeps_the_prongs_and_their_tips_where_they_were():
     assert prong_vertices(MAX_PRONG_CHAMFER)[-1, 0] > 0.0  # a tip face is left at the largest
     for bad in (-0.0001, MAX_PRONG_CHAMFER + 1e-4):
         with pytest.raises(ValueError, match="prong_chamfer"):
-            gym.make("EC2C-PlugClear-v8", prong_chamfer=bad)
+            gym.make(PLUG_CLEAR, prong_chamfer=bad)
 
 
 def test_socket_pose_is_randomised_within_its_range():
-    env = gym.make("EC2C-PlugClear-v8", perception="exact")
+    env = gym.make(PLUG_CLEAR, perception="exact")
     centres, yaws = [], []
     for seed in range(20):
         obs, _ = env.reset(seed=seed)
@@ -213,7 +212,7 @@ def test_socket_pose_is_randomised_within_its_range():
 
 
 def test_insertion_is_judged_in_the_socket_frame():
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     u = env.unwrapped
     for seed in range(50):
         env.reset(seed=seed)
@@ -237,7 +236,7 @@ def _first_jam_and_episode(correction: str):
     from ec2c_gym.envs.episode import run_episode
     from ec2c_gym.operators import PlugBlindOperator
 
-    env = gym.make("EC2C-PlugBlind-v8")
+    env = gym.make(PLUG_BLIND)
     op = PlugBlindOperator(correction=correction)
     jams = []
     original = op.on_jam
@@ -267,7 +266,7 @@ def _first_jam_and_episode(correction: str):
 def test_the_blind_operator_aims_at_the_estimate_and_reaims_after_a_felt_jam():
     from ec2c_gym.operators import PlugBlindOperator, make_operator
 
-    made = make_operator("EC2C-PlugBlind-v8")
+    made = make_operator(PLUG_BLIND)
     assert type(made) is PlugBlindOperator and made.correction == "reaim"  # the recording default
     op, out = _first_jam_and_episode("reaim")
     assert out.success and not op.side_view and op.corrections >= 1
@@ -286,7 +285,7 @@ def test_the_blind_operator_searches_by_feel_on_request():
 
     with pytest.raises(ValueError, match="correction"):
         PlugBlindOperator(correction="guess")
-    env = gym.make("EC2C-PlugBlind-v8", max_episode_steps=600)
+    env = gym.make(PLUG_BLIND, max_episode_steps=600)
     op = PlugBlindOperator(correction="spiral")
     run_episode(env, op, 0)
     assert not op.side_view and op.corrections >= 1
@@ -320,7 +319,7 @@ def test_the_reaim_reads_neither_the_holes_nor_the_prongs_nor_the_wrench(monkeyp
     from ec2c_gym.operators import PlugBlindOperator, rollout
     from ec2c_gym.operators.observed import ObservationOnly
 
-    env = gym.make("EC2C-PlugBlind-v8")
+    env = gym.make(PLUG_BLIND)
     _holes_unavailable(env, monkeypatch, prongs=True)
     for seed in (0, 2):
         op = _without_wrench(PlugBlindOperator())
@@ -336,7 +335,7 @@ def test_the_feel_correction_inserts_without_the_holes_or_the_wrench(monkeypatch
     from ec2c_gym.envs.episode import run_episode
     from ec2c_gym.operators import PlugBlindOperator
 
-    env = gym.make("EC2C-PlugBlind-v8")
+    env = gym.make(PLUG_BLIND)
     _holes_unavailable(env, monkeypatch)
     inserted = []
     for seed in range(4):  # the search finds the holes in about half to three quarters
@@ -352,7 +351,7 @@ def test_the_feel_correction_works_through_the_observation(monkeypatch):
 
     # The mechanism at the nominal physics (its thresholds were set there; under the default
     # hidden variation it inserts fewer: docs/hidden.md).
-    env = gym.make("EC2C-PlugBlind-v8", contact_variation=0)
+    env = gym.make(PLUG_BLIND, contact_variation=0)
     _holes_unavailable(env, monkeypatch)
     inserted = []
     for seed in range(4):
@@ -384,7 +383,7 @@ def test_the_blind_operators_correction_is_recorded_with_each_episode():
     assert ObservationOnly(PlugBlindOperator(correction="spiral")).settings()["correction"] == (
         "spiral"
     )
-    env = gym.make("EC2C-PlugBlind-v8", max_episode_steps=30)
+    env = gym.make(PLUG_BLIND, max_episode_steps=30)
     meta = simulate_episode(env, PlugBlindOperator(correction="side_view"), 0)["meta"]
     assert meta["operator"] == "PlugBlindOperator"
     assert meta["operator_settings"] == {"correction": "side_view"}

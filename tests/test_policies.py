@@ -21,6 +21,7 @@ from ec2c_gym import _core
 from ec2c_gym.chunking.runner import ChunkRunner
 from ec2c_gym.datasets.record import record
 from ec2c_gym.datasets.views import IO_NAMES, TrainingView
+from ec2c_gym.envs.registry import PLUG_CLEAR
 from ec2c_gym.policies.backbones import build_config, model_horizon, policy_class
 from ec2c_gym.policies.checkpoint import CheckpointPolicy, save_checkpoint
 from ec2c_gym.policies.evaluate import EvalError, evaluate, wilson
@@ -30,7 +31,7 @@ from ec2c_gym.policies.train import TrainError, train
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v8"
+ENV = PLUG_CLEAR
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from ec2c_gym import REGISTRY
+from ec2c_gym.envs.registry import WIPE
 
 ROOT = Path(__file__).parents[1]
 #: Phrases that say how the project was made, not what it is.
@@ -76,7 +77,7 @@ def test_the_phrases_are_caught(text):
 
 @pytest.mark.parametrize(
     "text",
-    ["a teleoperation session", "the reviewed ids", "EC2C-Wipe-v7", "issued commands"],
+    ["a teleoperation session", "the reviewed ids", WIPE, "issued commands"],
 )
 def test_plain_words_pass(text):
     assert not PHRASES.search(text)

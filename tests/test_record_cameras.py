@@ -18,10 +18,11 @@ import ec2c_gym.datasets.parts as parts
 from ec2c_gym.datasets.record import RecordError, record
 from ec2c_gym.datasets.simulate import make_env_and_operator
 from ec2c_gym.envs.episode import run_episode
+from ec2c_gym.envs.registry import PLUG_CLEAR
 
 pytestmark = pytest.mark.lerobot
 
-ENV = "EC2C-PlugClear-v8"
+ENV = PLUG_CLEAR
 
 
 def _frames(fps: int, ticks: int) -> list[np.ndarray]:

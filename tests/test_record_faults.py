@@ -25,13 +25,14 @@ from ec2c_gym.datasets import parts as parts_module
 from ec2c_gym.datasets import store as store_module
 from ec2c_gym.datasets.record import RecordError, load_episode_metadata, record
 from ec2c_gym.datasets.store import STATE_DIR, Store
+from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
 
 pytestmark = pytest.mark.lerobot
 
 record_module = importlib.import_module("ec2c_gym.datasets.record")
 CLI = [sys.executable, "-m", "ec2c_gym.cli", "record"]
 
-ENV = "EC2C-PlugClear-v8"
+ENV = PLUG_CLEAR
 KW = {"part_size": 1, "progress": False, "human_model": False}
 #: Transitions of a fresh 3-episode recording (part size 1), and of extending 2 to 3 episodes.
 FRESH = ["created", "part-finished", "part-listed", "phase-merging", "merged"]
@@ -258,7 +259,7 @@ REFUSALS = {
     "other-fps": (_other_fps, [], "30 fps", True),
     "other-features": (_other_features, [], "features differ", False),
     "data-lost": (_lost_data, [], "is missing", False),
-    "other-env": (None, ["--env", "EC2C-PlugBlind-v8"], "other settings (env_id)", True),
+    "other-env": (None, ["--env", PLUG_BLIND], "other settings (env_id)", True),
     "other-cameras": (None, ["--cameras", "wrist"], "other settings (camera_fps, cameras)", True),
 }
 

@@ -14,9 +14,10 @@ import pytest
 
 import ec2c_gym  # noqa: F401
 from ec2c_gym.cli import main
+from ec2c_gym.envs.registry import MICROWAVE, PLUG_CLEAR
 from ec2c_gym.envs.viewer import overlay
 
-ENV = "EC2C-PlugClear-v8"
+ENV = PLUG_CLEAR
 XVFB = pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs Xvfb (docs/teleop.md)")
 
 
@@ -27,7 +28,7 @@ def _xvfb(*argv: str, timeout: float = 300) -> subprocess.CompletedProcess:
 
 
 def test_the_overlay_names_time_stages_mismatch_and_force_per_arm():
-    env = gym.make("EC2C-Microwave-v7")
+    env = gym.make(MICROWAVE)
     _, info = env.reset(seed=0)
     labels, values = overlay(1.25, info, 2)
     assert labels == [
@@ -56,8 +57,9 @@ _PROBE = """
 import json, sys, time
 import gymnasium as gym
 import ec2c_gym
+from ec2c_gym.envs.registry import PLUG_CLEAR
 
-env = gym.make("EC2C-PlugClear-v8", render_mode="human")
+env = gym.make(PLUG_CLEAR, render_mode="human")
 obs, info = env.reset(seed=0)
 t0 = time.perf_counter()
 for _ in range(60):

@@ -14,7 +14,15 @@ import numpy as np
 import pytest
 from readme_blocks import doc_blocks
 
-from ec2c_gym.envs.registry import entry
+from ec2c_gym.envs.registry import (
+    CONVEYOR_SORT,
+    MICROWAVE,
+    PLUG_BLIND,
+    PLUG_CLEAR,
+    TOSS,
+    WIPE,
+    entry,
+)
 from ec2c_gym.studies import TABLES, Budget, Cell, Demos, Policy, Trial
 from ec2c_gym.studies.ceilings import REVISION
 from ec2c_gym.studies.cells import kwargs
@@ -151,11 +159,11 @@ def test_the_tasks_ceilings_are_shown_under_a_table_when_measured(quick_all, tmp
     copy = tmp_path / "out"
     shutil.copytree(out, copy)
     counts = [
-        ("EC2C-PlugClear-v8", "observed 60 Hz", 47),
-        ("EC2C-PlugClear-v8", "observed chunked sync", 26),
-        ("EC2C-PlugBlind-v8", "observed 60 Hz", 45),
-        ("EC2C-PlugBlind-v8", "observed chunked sync", 23),
-        ("EC2C-ConveyorSort-v7", "observed chunked inpaint", 4),
+        (PLUG_CLEAR, "observed 60 Hz", 47),
+        (PLUG_CLEAR, "observed chunked sync", 26),
+        (PLUG_BLIND, "observed 60 Hz", 45),
+        (PLUG_BLIND, "observed chunked sync", 23),
+        (CONVEYOR_SORT, "observed chunked inpaint", 4),
     ]
     cells = [{"row": r, "column": c, "counts": [k], "episodes": [50]} for r, c, k in counts]
     record = {"revision": REVISION, "episodes": 50, "cells": cells}
@@ -179,7 +187,7 @@ def test_a_sweeps_ceiling_row_is_measured_at_each_columns_setting(quick_sweeps, 
     shutil.copytree(quick_sweeps, copy)
     cells = [
         {"row": env_id, "column": column, "counts": [7], "episodes": [9]}
-        for env_id in ("EC2C-PlugClear-v8", "EC2C-PlugBlind-v8")
+        for env_id in (PLUG_CLEAR, PLUG_BLIND)
         for column in ("observed 60 Hz", "observed chunked sync")
     ]
     record = {"revision": REVISION, "episodes": 1, "cells": cells}
@@ -215,12 +223,12 @@ def test_several_training_seeds_pool_their_counts(quick_all):
 
 
 def test_cache_folders_follow_the_settings(tmp_path):
-    demos = Demos("EC2C-PlugClear-v8", 3)
+    demos = Demos(PLUG_CLEAR, 3)
     policy = Policy(demos, "EC2C")
-    assert policy.folder(tmp_path) == Policy(Demos("EC2C-PlugClear-v8", 3), "EC2C").folder(tmp_path)
+    assert policy.folder(tmp_path) == Policy(Demos(PLUG_CLEAR, 3), "EC2C").folder(tmp_path)
     assert policy.folder(tmp_path) != replace(policy, seed=1).folder(tmp_path)
     assert policy.folder(tmp_path) != replace(policy, io="E2C").folder(tmp_path)
-    heavy = Demos("EC2C-PlugClear-v8", 3, env_kwargs=kwargs(payload_mass=0.5))
+    heavy = Demos(PLUG_CLEAR, 3, env_kwargs=kwargs(payload_mass=0.5))
     assert demos.folder(tmp_path) != heavy.folder(tmp_path)
     trial = Trial(policy)
     assert trial.folder(tmp_path) != replace(trial, latency=0.2).folder(tmp_path)
@@ -230,10 +238,10 @@ def test_cache_folders_follow_the_settings(tmp_path):
 def test_a_recording_revision_renames_that_tasks_cells_only(tmp_path, monkeypatch):
     from ec2c_gym.studies import cells
 
-    plug, sort = Demos("EC2C-PlugBlind-v8", 3), Demos("EC2C-ConveyorSort-v7", 3)
+    plug, sort = Demos(PLUG_BLIND, 3), Demos(CONVEYOR_SORT, 3)
     before = [x.folder(tmp_path) for x in (plug, sort, Trial(Policy(plug, "EC2C")))]
-    bumped = cells.RECORDING_REVISIONS["EC2C-PlugBlind-v8"] + 1
-    revisions = {**cells.RECORDING_REVISIONS, "EC2C-PlugBlind-v8": bumped}
+    bumped = cells.RECORDING_REVISIONS[PLUG_BLIND] + 1
+    revisions = {**cells.RECORDING_REVISIONS, PLUG_BLIND: bumped}
     monkeypatch.setattr(cells, "RECORDING_REVISIONS", revisions)
     after = [x.folder(tmp_path) for x in (plug, sort, Trial(Policy(plug, "EC2C")))]
     assert after[0] != before[0] and after[2] != before[2]  # the demos and what they made
@@ -241,13 +249,13 @@ def test_a_recording_revision_renames_that_tasks_cells_only(tmp_path, monkeypatc
 
 
 def test_a_trial_evaluates_on_its_recordings_settings_unless_shifted():
-    a = Demos("EC2C-Microwave-v7", 3)
-    b = Demos("EC2C-Microwave-v7", 3, 100, kwargs(payload_mass=0.5))
+    a = Demos(MICROWAVE, 3)
+    b = Demos(MICROWAVE, 3, 100, kwargs(payload_mass=0.5))
     assert Trial(Policy(b, "EC2C")).eval_kwargs == {"payload_mass": 0.5}
     assert Trial(Policy(a, "EC2C")).eval_kwargs == {}
     shifted = Trial(Policy(a, "EC2C"), env_kwargs=kwargs(payload_mass=0.5))
     assert shifted.eval_kwargs == {"payload_mass": 0.5}
-    both = Demos("EC2C-Microwave-v7", parts=(a, b))
+    both = Demos(MICROWAVE, parts=(a, b))
     assert both.total == 6 and Trial(Policy(both, "EC2C")).eval_kwargs == {}
 
 
@@ -259,7 +267,7 @@ def test_conditional_counts_read_among_the_earlier_stage():
         {"success": s[2], "stages": dict(zip(("grasped", "placed", "sorted"), s, strict=True))}
         for s in stages
     ]
-    policy = Policy(Demos("EC2C-ConveyorSort-v7", 3), "EC2C")
+    policy = Policy(Demos(CONVEYOR_SORT, 3), "EC2C")
     trial = Trial(policy)
     numbers = _numbers(Cell(trial, "placed", given="grasped"), [{"reports": reports}])
     assert numbers == {"counts": [2], "episodes": [3]} and cell_text(numbers).startswith("2/3 [")
@@ -288,8 +296,8 @@ def test_merged_recordings_hold_both_in_order(tmp_path):
     from ec2c_gym.datasets.record import RecordError, load_episode_metadata, record
 
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
-    record("EC2C-PlugClear-v8", 1, a, seed=0, progress=False)
-    record("EC2C-PlugClear-v8", 1, b, seed=50, env_kwargs={"payload_mass": 0.5}, progress=False)
+    record(PLUG_CLEAR, 1, a, seed=0, progress=False)
+    record(PLUG_CLEAR, 1, b, seed=50, env_kwargs={"payload_mass": 0.5}, progress=False)
     assert merge_recordings([a, b], c) == 2
     meta = load_episode_metadata(c)
     assert [m["episode_index"] for m in meta] == [0, 1]
@@ -364,16 +372,16 @@ def test_the_task_demos_sweep_nests_disjoint_recordings():
 
     full = Budget()
     for count in DEMO_COUNTS:
-        demos = _demos_up_to(full, "EC2C-Toss-v7", count)
+        demos = _demos_up_to(full, TOSS, count)
         assert demos.total == count
         parts = demos.parts or (demos,)
         assert len({p.seed for p in parts}) == len(parts)
         starts = sorted(p.seed for p in parts)
         gaps = zip(starts[:-1], starts[1:], parts[:-1], strict=True)
         assert all(b - a > 2 * p.episodes for a, b, p in gaps)
-    small = _demos_up_to(full, "EC2C-Toss-v7", 100).parts
-    assert small == _demos_up_to(full, "EC2C-Toss-v7", 800).parts[:2]
-    assert _demos_up_to(Budget(quick=True), "EC2C-Toss-v7", 4).total == 4
+    small = _demos_up_to(full, TOSS, 100).parts
+    assert small == _demos_up_to(full, TOSS, 800).parts[:2]
+    assert _demos_up_to(Budget(quick=True), TOSS, 4).total == 4
 
 
 def test_a_sweeps_default_column_is_the_tables_cell():
@@ -383,14 +391,12 @@ def test_a_sweeps_default_column_is_the_tables_cell():
     from ec2c_gym.studies.sweeps import sweep_contact_variation
 
     full = Budget()
-    assert entry("EC2C-Wipe-v7").keyword_defaults()["erase_force"] == 10.0
-    assert full.demos("EC2C-Wipe-v7", erase_force=10.0, contact_variation=1.0) == full.demos(
-        "EC2C-Wipe-v7"
-    )
-    assert dict(full.demos("EC2C-Wipe-v7", erase_force=8.0).env_kwargs) == {"erase_force": 8.0}
+    assert entry(WIPE).keyword_defaults()["erase_force"] == 10.0
+    assert full.demos(WIPE, erase_force=10.0, contact_variation=1.0) == full.demos(WIPE)
+    assert dict(full.demos(WIPE, erase_force=8.0).env_kwargs) == {"erase_force": 8.0}
     table = sweep_contact_variation(full)
     wipe = table.rows[0].cells[table.columns.index("variation 1")].trial.policy.demos
-    assert wipe == full.demos("EC2C-Wipe-v7") and wipe.env_kwargs == ()
+    assert wipe == full.demos(WIPE) and wipe.env_kwargs == ()
 
 
 def test_the_chamfer_sweeps_default_column_is_the_main_tables_plug_cell():
@@ -437,7 +443,7 @@ def test_a_cached_rerun_keeps_the_date_its_cells_were_measured(tmp_path):
     table = TABLES["horizon_ablation"](Budget(quick=True))
     settings = {"seeds": 1, "backbone": "mlp", "obs": "state", "quick": True}
     path = tmp_path / "t.json"
-    earlier = {"ids": ["EC2C-PlugClear-v8"], "version": "0.0.9", "date": "2026-01-02"}
+    earlier = {"ids": [PLUG_CLEAR], "version": "0.0.9", "date": "2026-01-02"}
     path.write_text(json.dumps({**settings, "measured": earlier}))
     assert _measured(_previous(path, settings), table, worked=False) == earlier
     today = _measured(_previous(path, settings), table, worked=True)

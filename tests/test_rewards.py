@@ -11,6 +11,7 @@ import pytest
 from readme_blocks import DOCS
 
 import ec2c_gym
+from ec2c_gym.envs.registry import CONVEYOR_SORT, PLUG_CLEAR, WIPE
 from ec2c_gym.operators import make_operator
 
 IDS = list(ec2c_gym.REGISTRY)
@@ -46,7 +47,7 @@ def test_weighted_terms_sum_to_the_reward_and_every_term_is_reached_by_the_opera
     assert len(set(np.round(rewards[:30], 9))) > 10
 
 
-@pytest.mark.parametrize("env_id", ["EC2C-PlugClear-v8", "EC2C-Wipe-v7"])
+@pytest.mark.parametrize("env_id", [PLUG_CLEAR, WIPE])
 def test_reward_weights_scale_their_terms_and_sparse_keeps_success(env_id):
     base = gym.make(env_id)
     names = list(base.unwrapped.task.reward_weights)
@@ -79,7 +80,7 @@ def test_reward_weights_scale_their_terms_and_sparse_keeps_success(env_id):
 )
 def test_bad_reward_settings_raise(kwargs, error, match):
     with pytest.raises(error, match=match):
-        gym.make("EC2C-PlugClear-v8", **kwargs)
+        gym.make(PLUG_CLEAR, **kwargs)
 
 
 def _doc_table(doc: str) -> dict[str, float]:
@@ -104,8 +105,8 @@ def test_docstring_and_readme_tables_list_the_terms_and_default_weights(env_id):
 
 def test_vector_env_reward_terms_equal_the_single_env():
     n, steps = 3, 40
-    venv = gym.make_vec("EC2C-ConveyorSort-v7", num_envs=n, vectorization_mode="vector_entry_point")
-    envs = [gym.make("EC2C-ConveyorSort-v7") for _ in range(n)]
+    venv = gym.make_vec(CONVEYOR_SORT, num_envs=n, vectorization_mode="vector_entry_point")
+    envs = [gym.make(CONVEYOR_SORT) for _ in range(n)]
     venv.reset(seed=5)
     infos = [env.reset(seed=5 + i)[1] for i, env in enumerate(envs)]
     rng = np.random.default_rng(0)
@@ -123,7 +124,7 @@ def test_vector_env_reward_terms_equal_the_single_env():
 def test_closed_fingers_pressing_on_the_plug_earn_no_grasp():
     # An RL policy found this: both touch sensors read contact when the closed fingertips press
     # on the plug's top, so a grasp term on touch alone paid for pushing down.
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     u = env.unwrapped
     _, info = env.reset(seed=0)
     plug = u.data.xpos[u.task.plug_body].copy()

@@ -15,6 +15,7 @@ from stable_baselines3.common.env_checker import check_env
 from stable_baselines3.common.vec_env import VecNormalize
 
 from ec2c_gym import _core
+from ec2c_gym.envs.registry import CONVEYOR_SORT, MICROWAVE, PLUG_CLEAR, TOSS
 from ec2c_gym.rl import (
     NormalizedCommand,
     NormalizedMapping,
@@ -101,7 +102,7 @@ def test_bad_actions_raise():
         _core.pose_delta(np.zeros(7), np.r_[np.nan, np.zeros(6)])
 
 
-@pytest.mark.parametrize("env_id", ["EC2C-PlugClear-v8", "EC2C-Microwave-v7"])
+@pytest.mark.parametrize("env_id", [PLUG_CLEAR, MICROWAVE])
 @pytest.mark.parametrize("wrapper", [RelativeCommand, NormalizedCommand])
 @pytest.mark.parametrize("flat", [False, True])
 def test_check_env_is_clean_through_the_wrappers(env_id, wrapper, flat):
@@ -113,7 +114,7 @@ def test_check_env_is_clean_through_the_wrappers(env_id, wrapper, flat):
 
 
 def test_relative_random_actions_stay_reachable_and_observations_in_their_spaces():
-    env = select_observation(RelativeCommand(gym.make("EC2C-PlugClear-v8")), flat=True)
+    env = select_observation(RelativeCommand(gym.make(PLUG_CLEAR)), flat=True)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(1)
     converged = clipped = 0
@@ -129,7 +130,7 @@ def test_relative_random_actions_stay_reachable_and_observations_in_their_spaces
 
 
 def test_selector_flattens_in_the_given_order():
-    env = gym.make("EC2C-ConveyorSort-v7", obs_history=3)
+    env = gym.make(CONVEYOR_SORT, obs_history=3)
     sel = ObservationSelector(env.observation_space, ("task_state", "execution"), flat=True)
     obs, _ = env.reset(seed=0)
     np.testing.assert_array_equal(
@@ -144,14 +145,14 @@ def test_selector_flattens_in_the_given_order():
 def test_sb3_vec_env_equals_the_vector_env_step_for_step():
     n, limit = 3, 25
     sb3 = make_vec_env(
-        "EC2C-PlugClear-v8",
+        PLUG_CLEAR,
         n,
         seed=7,
         action="absolute",
         max_episode_steps=limit,
         monitor=False,
     )
-    envs = [gym.make("EC2C-PlugClear-v8", max_episode_steps=limit) for _ in range(n)]
+    envs = [gym.make(PLUG_CLEAR, max_episode_steps=limit) for _ in range(n)]
     obs = sb3.reset()
     single = [env.reset(seed=7 + i) for i, env in enumerate(envs)]
     rng = np.random.default_rng(2)
@@ -181,7 +182,7 @@ def test_multi_input_and_mlp_policies_work_out_of_the_box():
     from stable_baselines3 import PPO
 
     for flat, policy in ((False, "MultiInputPolicy"), (True, "MlpPolicy")):
-        venv = make_vec_env("EC2C-Toss-v7", 2, seed=0, flatten_obs=flat, max_episode_steps=40)
+        venv = make_vec_env(TOSS, 2, seed=0, flatten_obs=flat, max_episode_steps=40)
         model = PPO(policy, venv, n_steps=64, batch_size=64, n_epochs=1, device="cpu")
         model.learn(256)
         assert model.num_timesteps >= 256
@@ -189,7 +190,7 @@ def test_multi_input_and_mlp_policies_work_out_of_the_box():
 
 def test_gymnasium_normalize_observation_on_the_flattened_keys():
     env = gym.wrappers.NormalizeObservation(
-        select_observation(RelativeCommand(gym.make("EC2C-ConveyorSort-v7")), flat=True)
+        select_observation(RelativeCommand(gym.make(CONVEYOR_SORT)), flat=True)
     )
     obs, _ = env.reset(seed=0)
     for _ in range(50):
@@ -199,7 +200,7 @@ def test_gymnasium_normalize_observation_on_the_flattened_keys():
 
 
 def test_vec_normalize_sees_every_float_key():
-    venv = VecNormalize(make_vec_env("EC2C-ConveyorSort-v7", 2, seed=0))
+    venv = VecNormalize(make_vec_env(CONVEYOR_SORT, 2, seed=0))
     obs = venv.reset()
     assert set(obs) == {"state", "task_state"}
     for _ in range(5):
@@ -220,7 +221,7 @@ def test_a_short_run_trains_evaluates_checkpoints_and_resumes(algo, tmp_path):
         max_episode_steps=60,
         progress=False,
     )
-    first = train_rl("EC2C-PlugClear-v8", algo, out, steps=1000, **kwargs)
+    first = train_rl(PLUG_CLEAR, algo, out, steps=1000, **kwargs)
     # PPO finishes its last rollout (n_steps x n_envs = 256 steps).
     assert 1000 <= first.timesteps <= 1024
     for name in ("model.zip", "vecnormalize.pkl", "curve.png", "logs/progress.csv"):
@@ -232,10 +233,10 @@ def test_a_short_run_trains_evaluates_checkpoints_and_resumes(algo, tmp_path):
     steps = [int(r.split(",")[0]) for r in rows[1:]]
     assert steps[:2] == [0, 500] and steps[-1] == first.timesteps
     with pytest.raises(RLError, match="exists"):
-        train_rl("EC2C-PlugClear-v8", algo, out, steps=1000, **kwargs)
+        train_rl(PLUG_CLEAR, algo, out, steps=1000, **kwargs)
     with pytest.raises(RLError, match="other settings"):
         train_rl(
-            "EC2C-PlugClear-v8",
+            PLUG_CLEAR,
             algo,
             out,
             steps=1000,
@@ -243,7 +244,7 @@ def test_a_short_run_trains_evaluates_checkpoints_and_resumes(algo, tmp_path):
             seed=1,
             **{**kwargs, "n_envs": 4},
         )
-    second = train_rl("EC2C-PlugClear-v8", algo, out, steps=1500, resume=True, **kwargs)
+    second = train_rl(PLUG_CLEAR, algo, out, steps=1500, resume=True, **kwargs)
     assert 1500 <= second.timesteps <= 1536
     assert int((out / "eval.csv").read_text().splitlines()[-1].split(",")[0]) == second.timesteps
     assert json.loads((out / "settings.json").read_text())["steps"] == 1500
@@ -252,7 +253,7 @@ def test_a_short_run_trains_evaluates_checkpoints_and_resumes(algo, tmp_path):
 @pytest.mark.parametrize("seed, n_envs", [(100, 1), (99, 10_001), (-1, 1)])
 def test_training_seeds_that_could_reach_the_held_out_ones_raise(seed, n_envs, tmp_path):
     with pytest.raises(RLError, match="held-out"):
-        train_rl("EC2C-PlugClear-v8", "ppo", tmp_path / "x", seed=seed, n_envs=n_envs)
+        train_rl(PLUG_CLEAR, "ppo", tmp_path / "x", seed=seed, n_envs=n_envs)
 
 
 @pytest.mark.parametrize("gripper", ["absolute", "delta"])
@@ -267,9 +268,9 @@ def test_operator_demonstrations_fill_a_sac_replay_buffer(tmp_path):
 
     from ec2c_gym.rl.demos import add_demonstrations, operator_transitions
 
-    venv = make_vec_env("EC2C-PlugClear-v8", 2, flatten_obs=True)
+    venv = make_vec_env(PLUG_CLEAR, 2, flatten_obs=True)
     model = SAC("MlpPolicy", venv, buffer_size=5_000, device="cpu")
-    transitions = list(operator_transitions("EC2C-PlugClear-v8", 2, RelativeMapping()))
+    transitions = list(operator_transitions(PLUG_CLEAR, 2, RelativeMapping()))
     # The operator still inserts the plug through the learner's one-tick action limits.
     assert sum(t[6] for t in transitions) == 2
     assert all(venv.observation_space.contains(t[0]) for t in transitions[::50])

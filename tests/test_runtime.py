@@ -14,6 +14,7 @@ from ec2c_gym import _core
 from ec2c_gym.chunking.adapter import LeRobotPolicyAdapter, as_chunk_policy
 from ec2c_gym.chunking.report import EpisodeReport, motion_jerk
 from ec2c_gym.chunking.runner import MODES, ChunkRunner
+from ec2c_gym.envs.registry import PLUG_CLEAR
 
 DT = 1.0 / 60.0
 
@@ -391,7 +392,7 @@ class LinePolicy:
 
 @pytest.fixture(scope="module")
 def env():
-    e = gym.make("EC2C-PlugClear-v8", max_episode_steps=STEPS)
+    e = gym.make(PLUG_CLEAR, max_episode_steps=STEPS)
     yield e
     e.close()
 

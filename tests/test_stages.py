@@ -8,6 +8,7 @@ import pytest
 
 import ec2c_gym
 from ec2c_gym.chunking.runner import ChunkRunner
+from ec2c_gym.envs.registry import MICROWAVE
 from ec2c_gym.envs.wrappers import StageStart
 
 
@@ -19,7 +20,7 @@ def test_every_task_reports_its_stage_names_in_order(env_id):
 
 
 def test_a_stage_start_is_the_operators_state_at_that_stage():
-    env = StageStart(gym.make("EC2C-Microwave-v7"), "place")
+    env = StageStart(gym.make(MICROWAVE), "place")
     obs, info = env.reset(seed=3)
     assert info["stages"] == {"open": True, "grasp": True, "place": False, "close": False}
     again, _ = env.reset(seed=3)  # seeded and deterministic, bit for bit
@@ -27,15 +28,15 @@ def test_a_stage_start_is_the_operators_state_at_that_stage():
         np.testing.assert_array_equal(obs[key], again[key])
     other, _ = env.reset(seed=4)
     assert not np.array_equal(obs["task_state"], other["task_state"])
-    first = StageStart(gym.make("EC2C-Microwave-v7"), "open")
+    first = StageStart(gym.make(MICROWAVE), "open")
     _, info = first.reset(seed=3)
     assert not any(info["stages"].values()) and first.unwrapped._tick == 0
     with pytest.raises(ValueError, match="stage must be one of"):
-        StageStart(gym.make("EC2C-Microwave-v7"), "opened")
+        StageStart(gym.make(MICROWAVE), "opened")
 
 
 def test_the_operators_ticks_do_not_use_up_the_time_limit():
-    env = StageStart(gym.make("EC2C-Microwave-v7", max_episode_steps=50), "close")
+    env = StageStart(gym.make(MICROWAVE, max_episode_steps=50), "close")
     _, info = env.reset(seed=1)
     assert env.unwrapped._tick > 50  # the operator needed more than the whole limit
     hold = np.asarray(info["command"])
@@ -45,7 +46,7 @@ def test_the_operators_ticks_do_not_use_up_the_time_limit():
 
 
 def test_a_chunk_runner_episode_from_a_stage_start():
-    env = StageStart(gym.make("EC2C-Microwave-v7", max_episode_steps=120), "grasp")
+    env = StageStart(gym.make(MICROWAVE, max_episode_steps=120), "grasp")
 
     def hold(obs, prefix=None, mask=None):
         return np.tile(obs["command"][-1], (30, 1))  # both arms' last command

@@ -10,11 +10,12 @@ import pytest
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym import _core
+from ec2c_gym.envs.registry import MICROWAVE, PLUG_CLEAR, WIPE
 from ec2c_gym.tasks.base import arms_config, hook_fields
 
 
 def _plug():
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     env.reset(seed=0)
     return env.unwrapped
 
@@ -114,7 +115,7 @@ def test_tick_rejects_bad_input_and_changes_nothing():
 
 
 def test_tick_takes_its_settings_by_name():
-    env = gym.make("EC2C-PlugClear-v8")
+    env = gym.make(PLUG_CLEAR)
     env.reset(seed=0)
     u = env.unwrapped
     with pytest.raises(TypeError):
@@ -124,7 +125,7 @@ def test_tick_takes_its_settings_by_name():
 
 
 def test_record_fields_read_as_their_kind_and_write_through():
-    env = gym.make("EC2C-Wipe-v7")
+    env = gym.make(WIPE)
     env.reset(seed=3)
     record = env.unwrapped.record
     assert isinstance(record.n_left, int) and record.n_left == record.n_marks > 0
@@ -144,7 +145,7 @@ def test_record_fields_read_as_their_kind_and_write_through():
 
 
 def test_microwave_latch_is_a_mechanism_of_the_compiled_update():
-    env = gym.make("EC2C-Microwave-v7")
+    env = gym.make(MICROWAVE)
     env.reset(seed=0)
     u = env.unwrapped
     task = u.task

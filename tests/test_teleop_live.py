@@ -15,12 +15,13 @@ import pytest
 
 from ec2c_gym.datasets.record_live import teleop_episodes
 from ec2c_gym.envs.episode import run_episode
+from ec2c_gym.envs.registry import MICROWAVE, PLUG_CLEAR, TOSS, WIPE
 from ec2c_gym.operators import make_operator
 from ec2c_gym.teleop.devices import ScriptedDevice, make_device
 from ec2c_gym.teleop.live import LiveOperator, script_from_commands
 
 
-def _env(env_id="EC2C-PlugClear-v8"):
+def _env(env_id=PLUG_CLEAR):
     return gym.make(env_id, obs_mode="EC", obs_history=1)
 
 
@@ -218,7 +219,7 @@ def test_a_waiting_session_starts_on_the_start_event_or_the_first_input(script):
 
 
 def test_switch_arm_drives_the_other_arm_and_the_first_holds():
-    env = _env("EC2C-Microwave-v7")
+    env = _env(MICROWAVE)
     script = [{"t": 0, "twist": [0, 0, 1, 0, 0, 0]}, {"t": 0.25, "events": ["switch_arm"]}]
     script.append({"t": 0.26, "twist": [0, 0, 1, 0, 0, 0]})
     op = LiveOperator(ScriptedDevice(script))
@@ -280,7 +281,7 @@ def _replay_script(env_id: str, seed: int, op: LiveOperator) -> list[dict]:
 
 @pytest.mark.slow
 @pytest.mark.lerobot
-@pytest.mark.parametrize("env_id", ["EC2C-PlugClear-v8", "EC2C-Wipe-v7"])
+@pytest.mark.parametrize("env_id", [PLUG_CLEAR, WIPE])
 def test_a_person_at_a_device_records_episodes_that_train_a_policy(tmp_path, env_id):
     from ec2c_gym.datasets.record import load_episode_metadata
     from ec2c_gym.datasets.record_live import record_teleop
@@ -314,11 +315,11 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 def test_the_command_line_runs_a_scripted_session_and_refuses_bad_devices(tmp_path):
     script = tmp_path / "s.jsonl"
     script.write_text('{"t": 0, "twist": [0, 0, 0.2, 0, 0, 0]}\n{"t": 0.1, "events": ["save"]}\n')
-    ok = _cli("--env", "EC2C-Toss-v7", "--device", f"script:{script}", "--no-viewer")
+    ok = _cli("--env", TOSS, "--device", f"script:{script}", "--no-viewer")
     assert ok.returncode == 0, ok.stderr
     assert ok.stdout.count("seed ") == 10 and "seed 0: failure, 7 ticks" in ok.stdout
     for device in ("nope", f"script:{tmp_path / 'missing.jsonl'}"):
-        bad = _cli("--env", "EC2C-Toss-v7", "--device", device, "--no-viewer")
+        bad = _cli("--env", TOSS, "--device", device, "--no-viewer")
         lines = bad.stderr.strip().splitlines()
         assert bad.returncode == 2 and len(lines) == 1 and "teleop:" in lines[0]
 
@@ -371,6 +372,7 @@ _VIEWER_PROBE = """
 import json, os, sys, time
 from PIL import ImageGrab
 from ec2c_gym.datasets.record_live import record_teleop
+from ec2c_gym.envs.registry import PLUG_CLEAR
 from ec2c_gym.teleop.devices import ScriptedDevice
 from ec2c_gym.teleop.live import Viewer
 
@@ -390,7 +392,7 @@ def viewer(env, op):
 
 
 t0 = time.perf_counter()
-record_teleop("EC2C-PlugClear-v8", ScriptedDevice(sys.argv[1]), sys.argv[2], 1, viewer=viewer)
+record_teleop(PLUG_CLEAR, ScriptedDevice(sys.argv[1]), sys.argv[2], 1, viewer=viewer)
 frames = views[0].frames
 print(json.dumps({
     "frames": len(frames),

@@ -8,6 +8,7 @@ import csv
 import pytest
 
 from ec2c_gym.cli import main
+from ec2c_gym.envs.registry import PLUG_CLEAR, WIPE
 
 torch = pytest.importorskip("torch", reason="needs the lerobot extra")
 
@@ -35,7 +36,7 @@ COMMANDS = {
     "train": ("train", "--dataset", "{tmp}/none", "--io", "EC2C", "--out", "{tmp}/out"),
     "eval": ("eval", "--policy", "{tmp}/none", "--out", "{tmp}/out"),
     "dagger": ("dagger", "--policy", "{tmp}/none", "--out", "{tmp}/out"),
-    "rl": ("rl", "--env", "EC2C-Wipe-v7", "--algo", "ppo", "--out", "{tmp}/out"),
+    "rl": ("rl", "--env", WIPE, "--algo", "ppo", "--out", "{tmp}/out"),
     "reproduce": ("reproduce", "main_results", "--quick", "--out", "{tmp}/out"),
 }
 
@@ -64,7 +65,7 @@ def test_training_writes_its_curves_to_tensorboard(tmp_path):
     from ec2c_gym.policies.train import train
 
     data = tmp_path / "demos"
-    record("EC2C-PlugClear-v8", 2, data, progress=False)
+    record(PLUG_CLEAR, 2, data, progress=False)
     out = tmp_path / "run"
     train(data, "EC2C", out, steps=9, eval_every=3, progress=False, device="cpu")
     board = EventAccumulator(str(out / "tensorboard"))

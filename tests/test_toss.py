@@ -9,6 +9,7 @@ import pytest
 from conftest import run_script
 
 from ec2c_gym.chunking import run_cell
+from ec2c_gym.envs.registry import TOSS
 from ec2c_gym.operators import TossOperator, rollout
 from ec2c_gym.tasks.toss import ARM_REACH, BIN_FLOOR_Z, BIN_INNER_HALF, BIN_RIM_Z, CUBE_HALF
 
@@ -19,11 +20,11 @@ WALL_THICKNESS = 0.015
 
 @pytest.mark.slow
 def test_operator_success_rate():
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     successes = sum(
         rollout(env, TossOperator(), seed, record=False).success for seed in range(EPISODES)
     )
-    print(f"EC2C-Toss-v7: operator {successes}/{EPISODES}")
+    print(f"{TOSS}: operator {successes}/{EPISODES}")
     assert successes >= 0.8 * EPISODES
 
 
@@ -44,7 +45,7 @@ def _throw(env, seed, **kwargs):
 
 
 def test_the_throw_is_physically_plausible():
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     dt = env.unwrapped.model.opt.timestep
     for seed in range(3):
         ep, release, peak = _throw(env, seed)
@@ -59,7 +60,7 @@ def test_the_throw_is_physically_plausible():
 
 
 def test_release_timing_decides():
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     early = sum(_throw(env, seed, release_delay_s=-0.1)[0].success for seed in range(4))
     slow = sum(_throw(env, seed, swing_fraction=0.5)[0].success for seed in range(4))
     print(f"early release {early}/4, slow swing {slow}/4")
@@ -70,7 +71,7 @@ def test_release_timing_decides():
 def test_release_tolerates_two_ticks(ticks):
     # The release sits at the range's maximum over release time on a slowly turning hand path,
     # so an open command two control ticks early or late (what 20 Hz chunks do to it) still lands.
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     delay = TossOperator().release_delay_s + ticks * env.unwrapped.control_dt
     landed = sum(_throw(env, seed, release_delay_s=delay)[0].success for seed in range(3))
     assert landed == 3
@@ -79,7 +80,7 @@ def test_release_tolerates_two_ticks(ticks):
 @pytest.mark.slow
 def test_operator_lands_through_chunked_inpainting():
     # The paper's protocol: 20 Hz chunks (H 30, E 15, 3x interpolation), 0.1 s latency.
-    cell = run_cell("EC2C-Toss-v7", "inpaint", 0.1, range(3))
+    cell = run_cell(TOSS, "inpaint", 0.1, range(3))
     assert cell.successes == 3
 
 
@@ -91,7 +92,7 @@ def _place_cube(env, xyz):
 
 
 def test_cube_resting_in_the_bin_is_success_and_outside_is_not():
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     env.reset(seed=0)
     u = env.unwrapped
     b = u.task.bin_centre(u.record)
@@ -117,7 +118,7 @@ def test_cube_resting_in_the_bin_is_success_and_outside_is_not():
 
 
 def test_a_cube_dropped_outside_never_succeeds():
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     _, info = env.reset(seed=0)
     for _ in range(120):  # the cube stays on the table where it started
         _, _, term, _, info = env.step(info["command"])
@@ -125,7 +126,7 @@ def test_a_cube_dropped_outside_never_succeeds():
 
 
 def test_bin_is_randomised_within_its_range():
-    env = gym.make("EC2C-Toss-v7", bin_range=0.04, perception="exact")
+    env = gym.make(TOSS, bin_range=0.04, perception="exact")
     centres = []
     for seed in range(20):
         obs, _ = env.reset(seed=seed)
@@ -138,9 +139,7 @@ def test_bin_is_randomised_within_its_range():
 
 def test_object_mass_comes_from_the_keyword_without_compounding():
     for variation in (0.0, 1.0):
-        env = gym.make(
-            "EC2C-Toss-v7", object_mass=0.1, payload_mass=0.5, contact_variation=variation
-        )
+        env = gym.make(TOSS, object_mass=0.1, payload_mass=0.5, contact_variation=variation)
         u = env.unwrapped
         for seed in (0, 1, 2, 0):
             env.reset(seed=seed)
@@ -161,11 +160,11 @@ def test_object_mass_comes_from_the_keyword_without_compounding():
 )
 def test_bad_keyword_arguments_raise_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("EC2C-Toss-v7", **kwargs)
+        gym.make(TOSS, **kwargs)
 
 
 def test_the_toss_overview_shows_the_bin():
-    env = gym.make("EC2C-Toss-v7", render_mode="rgb_array", render_size=(120, 160))
+    env = gym.make(TOSS, render_mode="rgb_array", render_size=(120, 160))
     env.reset(seed=0)
     u = env.unwrapped
     image = env.render()

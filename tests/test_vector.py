@@ -9,6 +9,7 @@ from gymnasium.vector import AutoresetMode
 from readme_blocks import doc_blocks
 
 import ec2c_gym
+from ec2c_gym.envs.registry import CONVEYOR_SORT, MICROWAVE, PLUG_CLEAR, TOSS, WIPE
 from ec2c_gym.operators import make_operator
 from ec2c_gym.tasks.view import TaskView
 
@@ -62,7 +63,7 @@ def test_vector_env_equals_single_envs_through_autoreset(env_id):
 
 def test_same_step_autoreset_reports_the_final_observation():
     venv = gym.make_vec(
-        "EC2C-PlugClear-v8",
+        PLUG_CLEAR,
         num_envs=2,
         vectorization_mode="vector_entry_point",
         max_episode_steps=5,
@@ -86,7 +87,7 @@ def test_same_step_autoreset_reports_the_final_observation():
 
 
 def test_per_environment_options_and_reset_mask():
-    venv = gym.make_vec("EC2C-ConveyorSort-v7", num_envs=2, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(CONVEYOR_SORT, num_envs=2, vectorization_mode="vector_entry_point")
     venv.reset(seed=0, options={"heavy": True, "payload_mass": 0.3})
     u = venv.unwrapped
     assert [u.row_view(i).record.heavy for i in range(2)] == [True, True]
@@ -108,11 +109,11 @@ def test_per_environment_options_and_reset_mask():
 )
 def test_bad_vector_arguments(kwargs, error, match):
     with pytest.raises(error, match=match):
-        gym.make_vec("EC2C-PlugClear-v8", vectorization_mode="vector_entry_point", **kwargs)
+        gym.make_vec(PLUG_CLEAR, vectorization_mode="vector_entry_point", **kwargs)
 
 
 def test_bad_actions_and_seeds_are_rejected():
-    venv = gym.make_vec("EC2C-Toss-v7", num_envs=2, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(TOSS, num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(RuntimeError, match="reset"):
         venv.step(np.zeros((2, 7)))
     _, info = venv.reset(seed=0)
@@ -149,9 +150,9 @@ def test_vector_chunk_runner_equals_the_single_runner(mode):
 
     seeds = [3, 1, 4, 1, 5]
     kwargs = {"mode": mode, "latency": 0.1, "seed": 7}
-    single = ChunkRunner(gym.make("EC2C-Toss-v7", max_episode_steps=70), _ramp_policy, **kwargs)
+    single = ChunkRunner(gym.make(TOSS, max_episode_steps=70), _ramp_policy, **kwargs)
     venv = gym.make_vec(
-        "EC2C-Toss-v7", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=70
+        TOSS, num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=70
     )
     vector = VectorChunkRunner(venv, _ramp_policy, **kwargs)
     for a, b in zip(single.run(seeds), vector.run(seeds), strict=True):
@@ -187,9 +188,9 @@ def test_a_batched_policy_is_called_once_a_tick_and_the_runs_equal_the_single_ru
 
     seeds = [3, 1, 4, 1, 5, 9]
     kwargs = {"mode": mode, "latency": 0.1, "seed": 7}
-    single = ChunkRunner(gym.make("EC2C-Toss-v7", max_episode_steps=70), _ramp_policy, **kwargs)
+    single = ChunkRunner(gym.make(TOSS, max_episode_steps=70), _ramp_policy, **kwargs)
     venv = gym.make_vec(
-        "EC2C-Toss-v7", num_envs=3, vectorization_mode="vector_entry_point", max_episode_steps=70
+        TOSS, num_envs=3, vectorization_mode="vector_entry_point", max_episode_steps=70
     )
     policy = _BatchedRamp()
     vector = VectorChunkRunner(venv, policy, **kwargs)
@@ -206,16 +207,16 @@ def test_vector_chunk_runner_refuses_what_it_cannot_run():
     from ec2c_gym.chunking.vector_runner import VectorChunkRunner
     from ec2c_gym.operators import TossOperator
 
-    venv = gym.make_vec("EC2C-Toss-v7", num_envs=2, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(TOSS, num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(TypeError, match="ChunkRunner"):
         VectorChunkRunner(venv, OperatorChunkPolicy(TossOperator))
     with pytest.raises(ValueError, match="latency"):
         VectorChunkRunner(venv, _ramp_policy, measure_latency=True)
     with pytest.raises(TypeError, match="vector env"):
-        VectorChunkRunner(gym.make("EC2C-Toss-v7"), _ramp_policy)
+        VectorChunkRunner(gym.make(TOSS), _ramp_policy)
 
 
-@pytest.mark.parametrize("env_id", ["EC2C-Microwave-v7", "EC2C-Wipe-v7"])
+@pytest.mark.parametrize("env_id", [MICROWAVE, WIPE])
 def test_a_row_view_is_what_an_operator_drives_like_a_single_env(env_id):
     """A scripted operator on a row's task view sends what it sends on a single env."""
     n, seed, steps = 2, 40, 90
@@ -249,9 +250,9 @@ def test_a_row_view_is_what_an_operator_drives_like_a_single_env(env_id):
 
 
 def test_a_view_before_any_reset_says_so():
-    env = gym.make("EC2C-Toss-v7")
+    env = gym.make(TOSS)
     with pytest.raises(RuntimeError, match="reset"):
         _ = env.unwrapped.task_view().record
-    venv = gym.make_vec("EC2C-Toss-v7", num_envs=2, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(TOSS, num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(RuntimeError, match="reset"):
         _ = venv.unwrapped.row_view(0).record

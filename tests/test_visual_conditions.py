@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 import ec2c_gym
+from ec2c_gym.envs.registry import PLUG_CLEAR
 from ec2c_gym.envs.visual import LOOKS
 
-ENV = "EC2C-PlugClear-v8"
+ENV = PLUG_CLEAR
 
 
 def _env(condition: str, **kw):

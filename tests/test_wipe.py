@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from ec2c_gym.envs.registry import WIPE
 from ec2c_gym.operators import Replay, WipeOperator, rollout
 from ec2c_gym.tasks.wipe import ERASE_FORCE_N, ERASE_HOLD_TICKS, PUSH_LIMIT_M, TOP_Z
 
@@ -16,14 +17,14 @@ EPISODES = 50
 
 @pytest.mark.slow
 def test_operator_strict_success_rate():
-    env = gym.make("EC2C-Wipe-v7")
+    env = gym.make(WIPE)
     strict = effective = pushed = 0
     for seed in range(EPISODES):
         ep = rollout(env, WipeOperator(), seed, record=False)
         strict += ep.success
         effective += ep.stages["effective"]
         pushed += ep.stages["pushed_away"]
-    print(f"EC2C-Wipe-v7: operator strict {strict}/{EPISODES}, effective {effective}/{EPISODES}")
+    print(f"{WIPE}: operator strict {strict}/{EPISODES}, effective {effective}/{EPISODES}")
     assert strict >= 0.8 * EPISODES
     assert pushed == 0
 
@@ -31,7 +32,7 @@ def test_operator_strict_success_rate():
 @pytest.mark.slow
 def test_wiping_at_the_surface_leaves_residue():
     """Without a pressing offset (command at the surface) the servo's sag alone is too weak."""
-    env = gym.make("EC2C-Wipe-v7")
+    env = gym.make(WIPE)
     fractions = []
     for seed in range(3):
         rollout(env, WipeOperator(press_force=None), seed, record=False)
@@ -42,7 +43,7 @@ def test_wiping_at_the_surface_leaves_residue():
 
 @pytest.mark.slow
 def test_command_replay_wipes_and_execution_replay_leaves_residue():
-    env = gym.make("EC2C-Wipe-v7")
+    env = gym.make(WIPE)
     for seed in range(2):
         ep = rollout(env, WipeOperator(), seed)
         assert ep.success
@@ -54,7 +55,7 @@ def test_command_replay_wipes_and_execution_replay_leaves_residue():
 
 
 def test_erases_only_while_sliding_with_enough_force():
-    env = gym.make("EC2C-Wipe-v7", render_mode="rgb_array", render_size=(64, 64))
+    env = gym.make(WIPE, render_mode="rgb_array", render_size=(64, 64))
     obs, info = env.reset(seed=0)
     op = WipeOperator()
     op.reset(env, obs, info)
@@ -84,7 +85,7 @@ def test_erases_only_while_sliding_with_enough_force():
 
 
 def test_pressing_too_hard_pushes_the_body_away_and_fails():
-    env = gym.make("EC2C-Wipe-v7")
+    env = gym.make(WIPE)
     obs, info = env.reset(seed=0)
     op = WipeOperator(press_force=40.0)
     op.reset(env, obs, info)
@@ -99,7 +100,7 @@ def test_pressing_too_hard_pushes_the_body_away_and_fails():
 
 
 def test_ink_and_microwave_are_randomised_and_reset():
-    env = gym.make("EC2C-Wipe-v7")
+    env = gym.make(WIPE)
     u = env.unwrapped
     seen = []
     for seed in range(5):
@@ -117,7 +118,7 @@ def test_ink_and_microwave_are_randomised_and_reset():
 
 
 def test_masses_come_from_keywords_without_compounding():
-    env = gym.make("EC2C-Wipe-v7", microwave_mass=5.0, wiper_mass=0.2, payload_mass=0.5)
+    env = gym.make(WIPE, microwave_mass=5.0, wiper_mass=0.2, payload_mass=0.5)
     u = env.unwrapped
     for seed in range(3):
         env.reset(seed=seed)
@@ -137,11 +138,11 @@ def test_masses_come_from_keywords_without_compounding():
 )
 def test_bad_keyword_arguments_raise_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("EC2C-Wipe-v7", **kwargs)
+        gym.make(WIPE, **kwargs)
 
 
 def test_tcp_wrench_sees_the_pressing_force():
-    env = gym.make("EC2C-Wipe-v7")
+    env = gym.make(WIPE)
     obs, info = env.reset(seed=0)
     op = WipeOperator()
     op.reset(env, obs, info)
@@ -187,7 +188,7 @@ def _pad_data(u, force_n):
 def test_only_a_sustained_flat_wipe_in_the_force_and_speed_range_erases(
     force, ticks, step_m, tilt_rad, erases
 ):
-    env = gym.make("EC2C-Wipe-v7")
+    env = gym.make(WIPE)
     env.reset(seed=0)
     u = env.unwrapped
     task, record = u.task, u.record
@@ -212,11 +213,11 @@ def test_the_erase_threshold_is_a_keyword_that_decides_erasing():
 
     outcomes = {}
     for force in (10.0, 25.0):
-        env = gym.make("EC2C-Wipe-v7", erase_force=force)
+        env = gym.make(WIPE, erase_force=force)
         assert env.unwrapped.task.erase_force == force
-        outcomes[force] = run_episode(env, make_operator("EC2C-Wipe-v7"), seed=1)
+        outcomes[force] = run_episode(env, make_operator(WIPE), seed=1)
     # The scripted press erases at the default threshold and leaves the ink at 25 N.
     assert outcomes[10.0].success and not outcomes[25.0].success
     assert not outcomes[25.0].stages["effective"]
     with pytest.raises(ValueError, match="erase_force"):
-        gym.make("EC2C-Wipe-v7", erase_force=1.0)
+        gym.make(WIPE, erase_force=1.0)
