@@ -13,8 +13,9 @@ from readme_blocks import doc_blocks
 
 import ec2c_gym  # noqa: F401
 from ec2c_gym.envs.memory import ObservationMemory, memory_offsets
+from ec2c_gym.envs.registry import PLUG_BLIND
 
-ENV = "EC2C-PlugBlind-v8"
+ENV = PLUG_BLIND
 COLUMNS = ("execution", "command")
 
 
@@ -139,7 +140,7 @@ def test_a_memory_policy_trains_evaluates_and_keeps_its_memory_in_its_spec(data,
 
 
 def test_the_docs_memory_example_runs_as_written(capsys):
-    (block,) = doc_blocks("python", "ObservationMemory(gym.make")
+    (block,) = doc_blocks("python", "from ec2c_gym.envs.memory import ObservationMemory")
     exec(compile(block, "docs/policies.md", "exec"), {})
     n = gym.make(ENV).observation_space["task_state"].shape[0]
     assert capsys.readouterr().out.strip() == f"({8 * (14 + n)},)"
