@@ -29,7 +29,7 @@ import time
 
 import torch
 
-from ec2c_gym.datasets.views import OBS_INPUTS
+from ec2c_gym.datasets.training_view import OBS_INPUTS
 
 
 def _batch(view, n: int, gen):
@@ -69,7 +69,7 @@ def main() -> None:
 
     from lerobot.policies.factory import make_pre_post_processors
 
-    from ec2c_gym.datasets.views import TrainingView
+    from ec2c_gym.datasets.training_view import TrainingView
     from ec2c_gym.policies.backbones import build_config, policy_class
 
     t_obs, gen = args.obs_history, torch.Generator().manual_seed(0)

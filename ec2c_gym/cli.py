@@ -18,7 +18,7 @@ from ec2c_gym.chunking.runner import MODES
 from ec2c_gym.cluster import LOCAL
 from ec2c_gym.datasets.record import RecordError, record
 from ec2c_gym.datasets.record_live import record_teleop, teleop_episodes
-from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, OBS_MODES
+from ec2c_gym.datasets.training_view import IO_NAMES, OBS_INPUTS, OBS_MODES
 from ec2c_gym.envs.memory import MAX_FRAMES, MAX_STRIDE, MEMORY_OF
 from ec2c_gym.envs.registry import REGISTRY, entry
 from ec2c_gym.operators.demo import run_demo

@@ -16,7 +16,7 @@ pytest.importorskip("torch", reason="needs the lerobot extra")
 import torch
 
 from ec2c_gym.datasets.record import record
-from ec2c_gym.datasets.views import TrainingView
+from ec2c_gym.datasets.training_view import TrainingView
 from ec2c_gym.envs.registry import MICROWAVE, PLUG_CLEAR
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
 from ec2c_gym.policies.evaluate import evaluate

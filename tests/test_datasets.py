@@ -22,7 +22,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from ec2c_gym.datasets.record import load_episode_metadata, record
 from ec2c_gym.datasets.simulate import make_env_and_operator, simulate_episode
 from ec2c_gym.datasets.store import STATE_DIR
-from ec2c_gym.datasets.views import TrainingView
+from ec2c_gym.datasets.training_view import TrainingView
 from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
 
 pytestmark = pytest.mark.lerobot

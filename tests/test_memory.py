@@ -70,7 +70,7 @@ def test_training_reads_the_memory_the_env_gives(data, of):
     the training view's ``observation.environment_state``, frame by frame."""
     import torch
 
-    from ec2c_gym.datasets.views import TrainingView
+    from ec2c_gym.datasets.training_view import TrainingView
 
     view = TrainingView(
         data, "EC2C", 1, 8, step=3, environment_state=True, memory=3, memory_stride=5, memory_of=of

@@ -20,7 +20,7 @@ import ec2c_gym  # noqa: F401
 from ec2c_gym import _core
 from ec2c_gym.chunking.runner import ChunkRunner
 from ec2c_gym.datasets.record import record
-from ec2c_gym.datasets.views import IO_NAMES, TrainingView
+from ec2c_gym.datasets.training_view import IO_NAMES, TrainingView
 from ec2c_gym.envs.registry import PLUG_CLEAR
 from ec2c_gym.policies.backbones import build_config, model_horizon, policy_class
 from ec2c_gym.policies.checkpoint import CheckpointPolicy, save_checkpoint

@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from ec2c_gym.datasets.views import OBS_INPUTS
+from ec2c_gym.datasets.training_view import OBS_INPUTS
 from ec2c_gym.envs.memory import MEMORY_OF
 from ec2c_gym.studies.cells import Cache, short_name
 from ec2c_gym.studies.distributed import run_on_ray

@@ -8,7 +8,7 @@ state, or the task state alone (``of="task"``: past commands predict the next on
 a policy remembering them stops reading the scene, the history shortcut). Only what the env
 observed enters. Before tick 0 a frame repeats the first observation, as LeRobot pads a window.
 The env side is :class:`ObservationMemory` (``obs["memory"]``, float64, unbounded); the
-recording side :class:`~ec2c_gym.datasets.views.TrainingView`'s ``memory*`` arguments, at
+recording side :class:`~ec2c_gym.datasets.training_view.TrainingView`'s ``memory*`` arguments, at
 :func:`memory_offsets`; the policy reads it after the task state in
 ``observation.environment_state``. Bad sizes, or an env without the columns, raise ValueError.
 """

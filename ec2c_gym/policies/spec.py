@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ec2c_gym.datasets.views import ANCHORS, OBS_MODES
+from ec2c_gym.datasets.training_view import ANCHORS, OBS_MODES
 from ec2c_gym.envs.memory import MEMORY_COLUMNS, ObservationMemory
 
 SPEC_FILE = "ec2c_policy.json"
@@ -33,7 +33,7 @@ class PolicySpec:
         flatten_history: the state history is one vector (MLP, ACT).
         inpaint_k_max: committed model steps drawn in training (0: no prefix input).
         relative_targets: chunks are predicted relative to the I/O's anchor pose at the
-            current step (``ec2c_gym.datasets.views.ANCHORS``) and made absolute here.
+            current step (``ec2c_gym.datasets.training_view.ANCHORS``) and made absolute here.
         env_id: the env the demonstrations were recorded on.
         dataset: the dataset's folder, as given to training.
         train_seeds: episode seeds of the demonstrations (training and validation).

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ec2c_gym.datasets.record import load_episode_metadata
-from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, TrainingView
+from ec2c_gym.datasets.training_view import IO_NAMES, OBS_INPUTS, TrainingView
 from ec2c_gym.envs.memory import check_memory
 from ec2c_gym.policies.backbones import (
     BACKBONES,

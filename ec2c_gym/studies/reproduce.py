@@ -28,7 +28,7 @@ from typing import Any
 
 from ec2c_gym.chunking.report import wilson
 from ec2c_gym.cluster import ClusterError, check
-from ec2c_gym.datasets.views import OBS_INPUTS
+from ec2c_gym.datasets.training_view import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.config import check_int
 from ec2c_gym.studies.ceiling_row import Ceilings, ceiling_row, table_ceilings
