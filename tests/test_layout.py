@@ -1,6 +1,7 @@
 """The package's import graph: no cycles, layers import only downward, no private names across
-modules. Every import counts, the ones inside functions included (only ``TYPE_CHECKING`` blocks
-are left out): a cycle hidden in a function is still a cycle."""
+modules. Every import counts, the ones inside functions and under ``TYPE_CHECKING`` included: a
+cycle hidden in a function is still a cycle, and one through the annotations still ties the
+modules' meanings to each other (the type checker, and a reader, follow it)."""
 
 from __future__ import annotations
 
@@ -37,13 +38,6 @@ def modules() -> dict[str, Path]:
     return {module_name(p): p for p in PACKAGE.rglob("*.py")}
 
 
-def is_type_checking(node: ast.If) -> bool:
-    test = node.test
-    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
-    )
-
-
 def package_of(path: Path) -> str:
     """The package a module's relative imports start from."""
     this = module_name(path)
@@ -76,22 +70,13 @@ def imports(path: Path, known: set[str]) -> list[tuple[str, str, int]]:
     """(imported module, imported name or "", line) of every project import in ``path``."""
     found: list[tuple[str, str, int]] = []
     package = package_of(path)
-
-    def visit(node: ast.AST) -> None:
-        if isinstance(node, ast.If) and is_type_checking(node):
-            for child in node.orelse:
-                visit(child)
-            return
+    for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             found.extend(
                 (module, name, node.lineno)
                 for module, name in targets(node, package, known)
                 if is_project(module)
             )
-        for child in ast.iter_child_nodes(node):
-            visit(child)
-
-    visit(ast.parse(path.read_text()))
     return found
 
 
@@ -166,10 +151,12 @@ def test_no_private_names_across_modules():
 
 
 def test_the_graph_sees_imports():
-    """The checks above would pass on an empty graph: this one knows two real edges."""
+    """The checks above would pass on an empty graph: this one knows real edges, one of them
+    only under ``TYPE_CHECKING``."""
     g = graph()
     assert "ec2c_gym.robot.config" in g["ec2c_gym.robot.arm"]
     assert "ec2c_gym._core" in g["ec2c_gym.robot.arm"]
+    assert "ec2c_gym.tasks.base" in g["ec2c_gym.tasks.view"]
 
 
 #: The optional extras' packages: a module that imports one at its top is only imported where

@@ -15,6 +15,10 @@ from ec2c_gym.tasks.view import TaskView
 
 IDS = sorted(ec2c_gym.REGISTRY)
 LIMIT = 90  # a short time limit, so that every run crosses an autoreset
+#: What a task view has (``TaskView`` is a protocol: a row and the env have it by shape).
+TASK_VIEW_MEMBERS = [
+    name for name, member in vars(TaskView).items() if isinstance(member, property)
+]
 
 
 def _assert_same(vec_obs, vec_info, i, obs, info):
@@ -224,10 +228,11 @@ def test_a_row_view_is_what_an_operator_drives_like_a_single_env(env_id):
     obs, info = venv.reset(seed=seed)
     single = gym.make(env_id)
     s_obs, s_info = single.reset(seed=seed + 1)
-    row, mine_view = venv.row_view(1), single.unwrapped.task_view()
-    assert isinstance(row, TaskView) and row.seed == seed + 1 == mine_view.seed
-    assert row.task is venv.task and row.dt == mine_view.dt
-    np.testing.assert_array_equal(row.record.params, mine_view.record.params)
+    row, u = venv.row_view(1), single.unwrapped
+    assert all(hasattr(row, name) and hasattr(u, name) for name in TASK_VIEW_MEMBERS)
+    assert row.np_random_seed == seed + 1 == u.np_random_seed
+    assert row.task is venv.task and row.control_dt == u.control_dt
+    np.testing.assert_array_equal(row.record.params, u.record.params)
     assert venv.row_episode(1).controller == single.unwrapped.episode_controller
     ops = [make_operator(env_id) for _ in range(n)]
     for i, op in enumerate(ops):
@@ -244,7 +249,7 @@ def test_a_row_view_is_what_an_operator_drives_like_a_single_env(env_id):
         s_obs, _, _, _, s_info = single.step(action)
     # The view follows the row: after the row's reset it reads the new episode.
     venv.reset_rows({1: seed + 7})
-    assert row.seed == seed + 7
+    assert row.np_random_seed == seed + 7
     with pytest.raises(ValueError, match="i must be"):
         venv.row_view(n)
 
@@ -252,7 +257,7 @@ def test_a_row_view_is_what_an_operator_drives_like_a_single_env(env_id):
 def test_a_view_before_any_reset_says_so():
     env = gym.make(TOSS)
     with pytest.raises(RuntimeError, match="reset"):
-        _ = env.unwrapped.task_view().record
+        _ = env.unwrapped.record
     venv = gym.make_vec(TOSS, num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(RuntimeError, match="reset"):
         _ = venv.unwrapped.row_view(0).record

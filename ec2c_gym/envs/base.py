@@ -23,7 +23,6 @@ from ec2c_gym.envs.info import InfoSchema
 from ec2c_gym.envs.scene import Scene, as_action
 from ec2c_gym.envs.state import PHYSICS_STATE, EnvState, copy_tree
 from ec2c_gym.envs.viewer import LiveView, check_display, overlay
-from ec2c_gym.envs.views import EnvView
 from ec2c_gym.envs.visual import VisualScene
 from ec2c_gym.robot.config import CONTROL_DT_S, ControllerConfig, ObservationConfig, ObsMode
 from ec2c_gym.robot.constants import (
@@ -38,7 +37,6 @@ from ec2c_gym.tasks.base import Evaluation, Task, TaskRecord, hook_fields
 from ec2c_gym.tasks.hidden import HiddenDraw
 from ec2c_gym.tasks.perception import draw
 from ec2c_gym.tasks.reward import Reward
-from ec2c_gym.tasks.view import TaskView
 
 logger = logging.getLogger(__name__)
 
@@ -50,7 +48,11 @@ def _close_all(renderers: dict) -> None:
 
 
 class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
-    """Base class; see the task classes for the Gymnasium-style documentation."""
+    """Base class; see the task classes for the Gymnasium-style documentation.
+
+    An env is the :class:`~ec2c_gym.tasks.view.TaskView` of its own episode (``task``, ``data``,
+    ``record``, ``arms``, ``control_dt``, ``np_random_seed``): a scripted operator reads it.
+    """
 
     metadata: ClassVar[dict[str, Any]] = {  # type: ignore[misc]
         "render_modes": ["rgb_array", "human"],
@@ -184,7 +186,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._frames: dict[str, np.ndarray] = {}
         self._applied: tuple[ControllerConfig, HiddenDraw | None] = (self.controller, None)
         self._masses: dict[int, float] = {}
-        self.record: TaskRecord | None = None
+        self._record: TaskRecord | None = None
         self.episode_controller = self.controller
         #: The episode's hidden contact parameters (None: nominal; see :attr:`hidden_params`).
         self.episode_hidden: HiddenDraw | None = None
@@ -205,6 +207,13 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._last: tuple[dict[str, Any], dict[str, Any]] | None = None
 
     @property
+    def record(self) -> TaskRecord:
+        """The episode's task record (``RuntimeError`` before the first reset)."""
+        if self._record is None:
+            raise RuntimeError("the env has not been reset yet")
+        return self._record
+
+    @property
     def episode_steps(self) -> int:
         """Control ticks in an episode: the registered limit, else the nominal length."""
         if self.spec is not None and self.spec.max_episode_steps:
@@ -216,11 +225,6 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         """Rows of the per-episode perception-noise table: the task's nominal episode plus its
         reset, whatever time limit wraps the env (longer episodes wrap around)."""
         return round(self.task.episode_s / self.control_dt) + 1
-
-    def task_view(self) -> TaskView:
-        """This env as a task view, for scripted operators (read live: it follows resets and
-        :meth:`set_state`)."""
-        return EnvView(self)
 
     def fork(self, **overrides: Any) -> EC2CEnv:
         """A new env of the same task and settings (``overrides`` replace settings), unreset.
@@ -261,10 +265,10 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
 
     def set_payload(self, payload_mass: float) -> None:
         """Swap the wrist payload mid-episode (kg; picking up a tool): the next step feels it."""
-        if self._needs_reset or self.record is None:
+        if self._needs_reset or self._record is None:
             raise RuntimeError("call reset() before set_payload()")
         cfg = dataclasses.replace(self.episode_controller, payload_mass=payload_mass)
-        self._apply_episode_model(self.record, cfg, self.episode_hidden)
+        self._apply_episode_model(self._record, cfg, self.episode_hidden)
         self.episode_controller = cfg
 
     # ------------------------------------------------------------------ gym API
@@ -292,7 +296,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.episode_remount = self.visual.draw(rng)  # the last draw, and only under A2
         self._apply_episode_model(record, controller, hidden)
         self.episode_controller, self.episode_hidden = controller, hidden
-        self.record = record
+        self._record = record
         # Fill the command-delay buffers with the home command so that the first
         # ``command_delay`` seconds replay it rather than zeros.
         for act in self.scene.ctrl_idx:
@@ -316,9 +320,9 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
 
     def evaluate(self) -> Evaluation:
         """The task's verdict on the current state (pure: stages, success, reward, failure)."""
-        if self.record is None:
+        if self._record is None:
             raise RuntimeError("call reset() first")
-        return self.task.evaluate(self.data, self.record)
+        return self.task.evaluate(self.data, self._record)
 
     @property
     def hidden_params(self) -> dict[str, float]:
@@ -399,7 +403,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         mujoco.mj_getState(self.model, self.data, physics, PHYSICS_STATE)
         return EnvState(
             physics=physics,
-            record=None if self.record is None else self.record.copy(),
+            record=None if self._record is None else self._record.copy(),
             stack=self._stack.copy(),
             controller=self.episode_controller,
             hidden=self.episode_hidden,
@@ -424,9 +428,9 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         ):
             raise ValueError("state comes from an env of another task")
         m, d = self.model, self.data
-        self.record = None if state.record is None else state.record.copy()
-        if self.record is not None:
-            self._apply_episode_model(self.record, state.controller, state.hidden)
+        self._record = None if state.record is None else state.record.copy()
+        if self._record is not None:
+            self._apply_episode_model(self._record, state.controller, state.hidden)
         self.episode_controller, self.episode_hidden = state.controller, state.hidden
         self.episode_remount = state.remount
         mujoco.mj_setState(m, d, state.physics, PHYSICS_STATE)
@@ -466,7 +470,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         """The compiled task hooks on this tick: mechanisms, evaluation, the task state as the
         cameras see it, the TCP wrench and the weighted reward (``TaskHooks.tick``)."""
         self._hook_tick[0] = self._tick
-        record = self.record
+        record = self._record
         assert record is not None, "hooks run after reset()"
         return self.task.hooks.tick(
             self._hook_fields,
@@ -523,8 +527,8 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         if renderer is None:
             renderer = mujoco.Renderer(self.model, height=size[0], width=size[1])
             self._renderers[size] = renderer
-        if self.record is not None:
-            self.task.apply_visuals(self.model, self.record)
+        if self._record is not None:
+            self.task.apply_visuals(self.model, self._record)
         renderer.update_scene(self.data, camera=camera)
         return renderer.render()
 

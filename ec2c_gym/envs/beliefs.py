@@ -17,32 +17,32 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 
-from ec2c_gym.envs.views import EnvView
+from ec2c_gym.envs.base import EC2CEnv
+from ec2c_gym.envs.views import base_env
 from ec2c_gym.robot.constants import WRENCH_DIM
 from ec2c_gym.tasks.base import Task, TaskRecord
 from ec2c_gym.tasks.observed import Observed, check, felt_force
 
-if TYPE_CHECKING:
-    from ec2c_gym.envs.base import EC2CEnv
 
-
-class BeliefView(EnvView):
+class BeliefView:
     """A single env's episode as its observations show it (see the module docstring): the
-    env's view with ``data`` and ``record`` replaced by beliefs (task, arms, dt and seed are the
-    env's, as :class:`~ec2c_gym.envs.views.EnvView` gives them).
+    env as a task view with ``data`` and ``record`` replaced by beliefs (task, arms, control
+    period and seed are the env's).
 
     Made from an env (wrapped or not) and kept current with :meth:`observe`, called with the
     reset's observation first and then with every step's, before the operator reads it.
     """
 
-    def __init__(self, env: Any) -> None:
-        super().__init__(env.unwrapped)
-        self._data = mujoco.MjData(self._env.model)
+    def __init__(self, env: gym.Env) -> None:
+        self._env = base = base_env(env)
+        self.task, self.arms, self.control_dt = base.task, base.arms, base.control_dt
+        self._data = mujoco.MjData(base.model)
         self._record: TaskRecord | None = None
         self._first: np.ndarray | None = None
         self._kept: dict[str, np.ndarray] = {}
@@ -69,6 +69,11 @@ class BeliefView(EnvView):
         mujoco.mj_kinematics(m, d)
         self._info = observed_info(seen, env.task, env.n_arms)
         return seen
+
+    @property
+    def np_random_seed(self) -> int:
+        """The env's generator's seed (it changes with the env's seeded resets)."""
+        return self._env.np_random_seed
 
     @property
     def info(self) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""One simulation seen as a task view: a single env's, and a vector env's row as an ``MjData``.
+"""A vector env's row as an ``MjData`` and as a task view, and what an operator's view is.
 
 * :class:`BatchRow` holds row ``i`` of the ``mujoco.batch.Batch`` arrays that the task's
   accessors and the scripted operators read (:data:`ROW_FIELDS`), as views: it follows the
@@ -6,29 +6,27 @@
 * :class:`RowEpisode` is what the row's current episode was reset with: its task record (a
   view of the row's record vectors), its controller settings and its seed. The vector env
   updates it in place at every reset.
-* :class:`EnvView` is a single env's :class:`~ec2c_gym.tasks.view.TaskView`
-  (``env.task_view()``).
 * :class:`RowView` is the row's :class:`~ec2c_gym.tasks.view.TaskView`: the task, the
   :class:`BatchRow`, the :class:`RowEpisode`'s record and seed, the arms and control period, so
-  that a scripted operator drives a row as it drives a single env.
+  that a scripted operator drives a row as it drives a single env (which is a task view
+  itself).
+* :func:`task_view` is the view an operator reads of what it is reset with (:func:`base_env`
+  the EC2C env under a wrapper).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.envs.base import EC2CEnv
 from ec2c_gym.robot.arm import Arm
 from ec2c_gym.tasks.base import Task, TaskRecord
 from ec2c_gym.tasks.view import TaskView
-
-if TYPE_CHECKING:
-    import mujoco
-
-    from ec2c_gym.envs.base import EC2CEnv
 
 #: MjData fields the task hooks, the task's accessors and the operators read.
 ROW_FIELDS = (
@@ -71,13 +69,18 @@ class RowEpisode:
     seed: int | None = None
 
 
-class RowView(TaskView):
+class RowView:
     """Row ``i`` of a vector env as a task view (read live: the row follows its resets)."""
 
     def __init__(
-        self, task: Task, arms: Sequence[Arm], dt: float, data: BatchRow, episode: RowEpisode
+        self,
+        task: Task,
+        arms: Sequence[Arm],
+        control_dt: float,
+        data: BatchRow,
+        episode: RowEpisode,
     ) -> None:
-        self._task, self._arms, self._dt = task, tuple(arms), float(dt)
+        self._task, self._arms, self._control_dt = task, tuple(arms), float(control_dt)
         self._data, self._episode = data, episode
 
     @property
@@ -99,46 +102,26 @@ class RowView(TaskView):
         return self._arms
 
     @property
-    def dt(self) -> float:
-        return self._dt
+    def control_dt(self) -> float:
+        return self._control_dt
 
     @property
-    def seed(self) -> int | None:
+    def np_random_seed(self) -> int | None:
         return self._episode.seed
 
 
-class EnvView(TaskView):
-    """A single env as a :class:`~ec2c_gym.tasks.view.TaskView`."""
-
-    def __init__(self, env: EC2CEnv) -> None:
-        self._env = env
-
-    @property
-    def task(self) -> Task:
-        return self._env.task
-
-    @property
-    def data(self) -> mujoco.MjData:
-        return self._env.data
-
-    @property
-    def record(self) -> TaskRecord:
-        record = self._env.record
-        if record is None:
-            raise RuntimeError("the env has not been reset yet")
-        return record
-
-    @property
-    def arms(self) -> Sequence[Arm]:
-        return self._env.arms
-
-    @property
-    def dt(self) -> float:
-        return self._env.control_dt
-
-    @property
-    def seed(self) -> int | None:
-        return self._env.np_random_seed
+def base_env(env: gym.Env) -> EC2CEnv:
+    """The EC2C env under ``env`` (``env.unwrapped``; ``TypeError`` for another env)."""
+    base = env.unwrapped
+    if not isinstance(base, EC2CEnv):
+        raise TypeError(f"{type(base).__name__} is not an EC2C env: it has no task view")
+    return base
 
 
-__all__ = ["ROW_FIELDS", "BatchRow", "EnvView", "RowEpisode", "RowView"]
+def task_view(env: gym.Env | TaskView) -> TaskView:
+    """The view an operator reads: ``env`` itself if it is a view that is no env, else its base
+    env (:func:`base_env`: any EC2C env, wrapped or not, is its own view)."""
+    return base_env(env) if isinstance(env, gym.Env) else env
+
+
+__all__ = ["ROW_FIELDS", "BatchRow", "RowEpisode", "RowView", "base_env", "task_view"]

@@ -41,7 +41,7 @@ class ScriptedOperator:
 
     def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
         """Start an episode on ``env`` (an env, a wrapper or a task view; see
-        :func:`~ec2c_gym.tasks.view.task_view`) from its reset's ``obs`` and ``info``."""
+        :func:`~ec2c_gym.envs.views.task_view`) from its reset's ``obs`` and ``info``."""
         raise NotImplementedError
 
     def __call__(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:

@@ -8,9 +8,10 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.episode import run_episode
+from ec2c_gym.envs.views import task_view
 from ec2c_gym.operators.base import ScriptedOperator, move_toward
 from ec2c_gym.tasks.conveyor import OBJECT_WIDTH_M, ConveyorSortTask
-from ec2c_gym.tasks.view import TaskView, task_view
+from ec2c_gym.tasks.view import TaskView
 
 
 class ConveyorOperator(ScriptedOperator):
@@ -78,7 +79,7 @@ class ConveyorOperator(ScriptedOperator):
     def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.view = task_view(env)
         self.task = cast(ConveyorSortTask, self.view.task)
-        self.dt = self.view.dt
+        self.dt = self.view.control_dt
         self.cmd = info["command"].copy()
         self.phase = "approach"
         self.timer = 0
@@ -180,7 +181,7 @@ def lift_mismatch(
     stages = out.stages
     view = op.view
     heavy_box = bool(view.record.heavy)
-    before, after = round(before_s / view.dt), round(after_s / view.dt)
+    before, after = round(before_s / view.control_dt), round(after_s / view.control_dt)
     trace = np.full(before + after, np.nan)
     if op.lift_tick is None:
         return trace, float("nan"), heavy_box, stages

@@ -24,10 +24,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.envs.views import task_view
 from ec2c_gym.operators.base import ScriptedOperator
 from ec2c_gym.operators.lookup import make_operator
 from ec2c_gym.robot.config import CONTROL_DT_S
-from ec2c_gym.tasks.view import TaskView, task_view
+from ec2c_gym.tasks.view import TaskView
 
 #: Reaction time (s) of the servo to a command step (90 % of a free-space step, README): the
 #: loop delay a scripted operator's fine corrections were tuned for.
@@ -261,7 +262,7 @@ class HumanOperator(ScriptedOperator):
     ) -> None:
         view = task_view(env)
         if seed is None:
-            seed = view.seed
+            seed = view.np_random_seed
             if seed is not None and seed < 0:  # gymnasium: -1 when not seeded by an int
                 seed = None
         p = self._draw(None if seed is None else int(seed))
@@ -275,7 +276,7 @@ class HumanOperator(ScriptedOperator):
             )
         self.inner.apply_variation(p.variation)
         self.inner.reset(view, obs, info)
-        self.dt = view.dt
+        self.dt = view.control_dt
         cmd0 = np.asarray(info["command"], dtype=np.float64).copy()
         self.n_arms = len(cmd0) // 7
         self._angles = np.tile(_ANGLES, self.n_arms)

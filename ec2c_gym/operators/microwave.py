@@ -7,9 +7,10 @@ from typing import Any, cast
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.envs.views import task_view
 from ec2c_gym.operators.base import ScriptedOperator, move_toward
 from ec2c_gym.tasks.microwave import OBJECT_WIDTH_M, MicrowaveTask
-from ec2c_gym.tasks.view import TaskView, task_view
+from ec2c_gym.tasks.view import TaskView
 
 
 class MicrowaveOperator(ScriptedOperator):
@@ -56,7 +57,7 @@ class MicrowaveOperator(ScriptedOperator):
     def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.view = u = task_view(env)
         self.task = task = cast(MicrowaveTask, u.task)
-        self.dt = u.dt
+        self.dt = u.control_dt
         self.base = {
             side: u.data.xpos[arm.base_body].copy()
             for side, arm in zip(("left", "right"), u.arms, strict=True)

@@ -34,7 +34,7 @@ class ObservationOnly(ScriptedOperator):
         self.inner = inner
 
     def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
-        if isinstance(env, TaskView):
+        if not isinstance(env, gym.Env):
             raise TypeError("ObservationOnly is reset with an env, not a task view")
         self.view = self.beliefs = BeliefView(env)
         # The memory of earlier frames is the operator's own: a copy (a plan's snapshot) keeps

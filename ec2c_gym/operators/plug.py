@@ -11,6 +11,7 @@ from typing import Any, ClassVar, cast
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.envs.views import task_view
 from ec2c_gym.operators.base import ScriptedOperator, move_toward
 from ec2c_gym.tasks.plug import (
     FACEPLATE_Z,
@@ -19,7 +20,7 @@ from ec2c_gym.tasks.plug import (
     PLUG_WIDTH_M,
     PlugTask,
 )
-from ec2c_gym.tasks.view import TaskView, task_view
+from ec2c_gym.tasks.view import TaskView
 
 
 class PlugOperator(ScriptedOperator):
@@ -71,7 +72,7 @@ class PlugOperator(ScriptedOperator):
     def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.view = task_view(env)
         self.task = cast(PlugTask, self.view.task)
-        self.dt = self.view.dt
+        self.dt = self.view.control_dt
         self.jam_ticks = round(self.jam_s / self.dt)
         self.back_off_ticks = round(self.back_off_s / self.dt)
         self.align_ticks = round(self.align_s / self.dt)

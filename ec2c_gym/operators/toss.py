@@ -8,10 +8,11 @@ from typing import Any, cast
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.envs.views import task_view
 from ec2c_gym.operators.base import ScriptedOperator, move_toward
 from ec2c_gym.robot.constants import JOINT_VELOCITY_LIMITS_RAD_S
 from ec2c_gym.tasks.toss import CUBE_HALF, CUBE_WIDTH_M, TossTask
-from ec2c_gym.tasks.view import TaskView, task_view
+from ec2c_gym.tasks.view import TaskView
 
 GRIPPER_OPEN_M = 0.088
 #: The throw, planned in joint space because the joint velocity limits (not the workspace) bound
@@ -100,7 +101,7 @@ class TossOperator(ScriptedOperator):
     def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.view = task_view(env)
         self.task = cast(TossTask, self.view.task)
-        self.dt = self.view.dt
+        self.dt = self.view.control_dt
         self.cmd = info["command"].copy()
         self.phase = "approach"
         self.timer = 0

@@ -8,8 +8,9 @@ from typing import Any, cast
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.envs.views import task_view
 from ec2c_gym.operators.base import ScriptedOperator, move_toward
-from ec2c_gym.tasks.view import TaskView, task_view
+from ec2c_gym.tasks.view import TaskView
 from ec2c_gym.tasks.wipe import PAD_DROP, PATCH_CENTRE, PATCH_HALF, TOP_Z, WipeTask
 
 #: Height (m) the TCP travels at when moving over the microwave.
@@ -62,7 +63,7 @@ class WipeOperator(ScriptedOperator):
     def reset(self, env: gym.Env | TaskView, obs: dict[str, Any], info: dict[str, Any]) -> None:
         self.view = task_view(env)
         self.task = cast(WipeTask, self.view.task)
-        self.dt = self.view.dt
+        self.dt = self.view.control_dt
         self.cmd = info["command"].copy()
         self.phase = "rise"
         self.timer = 0
