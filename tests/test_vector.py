@@ -10,7 +10,9 @@ from readme_blocks import doc_blocks
 
 import ec2c_gym
 from ec2c_gym.envs.registry import CONVEYOR_SORT, MICROWAVE, PLUG_CLEAR, TOSS, WIPE
+from ec2c_gym.envs.views import ROW_FIELDS, BatchRow
 from ec2c_gym.operators import make_operator
+from ec2c_gym.tasks.base import HOOK_FIELDS
 from ec2c_gym.tasks.view import TaskView
 
 IDS = sorted(ec2c_gym.REGISTRY)
@@ -261,3 +263,9 @@ def test_a_view_before_any_reset_says_so():
     venv = gym.make_vec(TOSS, num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(RuntimeError, match="reset"):
         _ = venv.unwrapped.row_view(0).record
+
+
+def test_a_batch_row_declares_what_the_task_layer_reads():
+    """The row's declared fields (the type checker's) are its slots, and hold the hooks' too."""
+    assert tuple(BatchRow.__annotations__) == ROW_FIELDS
+    assert set(HOOK_FIELDS) <= set(ROW_FIELDS)

@@ -14,7 +14,7 @@ import itertools
 from collections import deque
 from collections.abc import Generator
 from dataclasses import asdict
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,8 +22,13 @@ from ec2c_gym.cluster import one_thread
 from ec2c_gym.datasets.parts import FPS, FRAME_COLUMNS
 from ec2c_gym.envs.episode import EpisodeOutcome, run_episode, run_rows
 from ec2c_gym.envs.views import RowEpisode
+from ec2c_gym.operators.base import ScriptedOperator
 from ec2c_gym.operators.human import HumanOperator
 from ec2c_gym.operators.lookup import make_operator
+
+if TYPE_CHECKING:
+    from ec2c_gym.envs.scene import Scene
+    from ec2c_gym.envs.vector import EC2CVectorEnv
 
 #: The cameras' rate in a recording, frames per second: the paper's cameras run at its 20 Hz
 #: model rate, and a frame rendered at 60 Hz would repeat information the policy never reads.
@@ -91,11 +96,16 @@ class _Frames:
 
 
 def _meta(
-    env_id: str | None, scene: Any, episode: Any, operator: Any, out: EpisodeOutcome
+    env_id: str | None,
+    scene: Scene,
+    episode: RowEpisode,
+    operator: ScriptedOperator,
+    out: EpisodeOutcome,
 ) -> dict[str, Any]:
     """An episode's metadata; ``episode`` holds what it was reset with (``record``,
     ``controller``, ``hidden``)."""
-    controller = episode.controller
+    controller, record = episode.controller, episode.record
+    assert controller is not None and record is not None, "an episode is recorded after its reset"
     return {
         "env_id": env_id,
         "seed": int(out.seed) if out.seed is not None else None,
@@ -107,7 +117,7 @@ def _meta(
         "physics_unstable": out.unstable,
         "controller": asdict(controller),
         "payload_mass": float(controller.payload_mass),
-        "object_masses": scene.task.episode_params(episode.record),
+        "object_masses": scene.task.episode_params(record),
         "hidden_params": scene.hidden.as_dict(episode.hidden),
         "operator": operator.name,
         "operator_settings": operator.settings(),
@@ -146,7 +156,15 @@ class _Row:
     """One environment of a vector recording: its operator and the episode in progress (a
     :class:`~ec2c_gym.envs.episode.RowDriver`)."""
 
-    def __init__(self, venv: Any, i: int, operator: Any, seed: int, obs: Any, info: Any) -> None:
+    def __init__(
+        self,
+        venv: EC2CVectorEnv,
+        i: int,
+        operator: ScriptedOperator,
+        seed: int,
+        obs: dict[str, Any],
+        info: dict[str, Any],
+    ) -> None:
         self.venv, self.i, self.operator = venv, i, operator
         self.obs, self.info = venv.row_obs(obs, i), venv.row_info(info, i)
         operator.reset(venv.row_view(i), self.obs, self.info)
@@ -172,7 +190,7 @@ class _Row:
 
 
 def simulate_vector(
-    venv: Any, operators: list[Any], first_seed: int
+    venv: EC2CVectorEnv, operators: list[ScriptedOperator], first_seed: int
 ) -> Generator[tuple[int, dict[str, Any]], None, None]:
     """Episodes of seeds ``first_seed, first_seed + 1, ...`` on an EC2C vector env, in seed
     order: each environment runs one episode at a time with its own operator, and a finished

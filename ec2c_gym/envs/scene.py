@@ -26,7 +26,7 @@ from ec2c_gym.robot.constants import (
     WORKSPACE_HIGH,
     WORKSPACE_LOW,
 )
-from ec2c_gym.tasks.base import Task
+from ec2c_gym.tasks.base import Task, TaskRecord
 from ec2c_gym.tasks.hidden import HiddenDraw, HiddenModel, check_variation
 
 #: ``reset(options=...)`` keys every task accepts: per-episode controller settings.
@@ -121,7 +121,7 @@ class Scene:
         self.reset_options = {**CONTROLLER_OPTIONS, **VARIATION_OPTION, **task.reset_options}
 
     # ------------------------------------------------------------------ per-episode settings
-    def set_body_mass(self, model: Any, body: int, mass: float) -> None:
+    def set_body_mass(self, model: mujoco.MjModel, body: int, mass: float) -> None:
         """Set a body's mass from the nominal model, scaling its inertia with it."""
         model.body_mass[body] = mass
         model.body_inertia[body] = self.nominal_inertia[body] * (mass / self.nominal_mass[body])
@@ -164,7 +164,7 @@ class Scene:
         return self.hidden.draw(rng, float(scale))
 
     def episode_masses(
-        self, record: Any, controller: ControllerConfig, hidden: HiddenDraw | None
+        self, record: TaskRecord, controller: ControllerConfig, hidden: HiddenDraw | None
     ) -> dict[int, float]:
         """Body masses (kg, by id) that differ between episodes: the task's, the hidden draw's
         and the payload."""

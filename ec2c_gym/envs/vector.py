@@ -158,6 +158,7 @@ class EC2CVectorEnv(VectorEnv):
             obs, info = s.reset(options=options)
         self._rngs[i] = s.np_random
         st = s.get_state()
+        assert st.record is not None  # the scratch was just reset
         masses = self.scene.episode_masses(st.record, st.controller, st.hidden)
         self._load_episode_model(i, (st.controller, st.hidden, tuple(sorted(masses.items()))))
         self.batch.state[i] = st.physics
@@ -169,7 +170,6 @@ class EC2CVectorEnv(VectorEnv):
         self._warnings_seen[i] = int(s.data.warning.number.sum())
         self._stacks.set(i, st.stack)
         self._fresh_stacks[i] = st.stack
-        assert st.record is not None  # the scratch was just reset
         self._params[i], self._live[i] = st.record.params, st.record.live
         episode = self._episodes[i]
         episode.record, episode.controller, episode.hidden, episode.seed = (

@@ -14,11 +14,14 @@ from __future__ import annotations
 import os
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ec2c_gym.robot.constants import WRENCH_DIM
+
+if TYPE_CHECKING:
+    import mujoco
 
 #: The longest the viewer goes without drawing while it drops frames to keep real time (s).
 MAX_FRAME_GAP_S = 1.0 / 30.0
@@ -52,7 +55,7 @@ def overlay(time_s: float, info: dict[str, Any], n_arms: int) -> tuple[list[str]
 class LiveView:
     """The passive viewer on ``model`` and ``data``, paced to ``control_dt`` (s) a tick."""
 
-    def __init__(self, model: Any, data: Any, control_dt: float) -> None:
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, control_dt: float) -> None:
         import mujoco.viewer
 
         self.control_dt = control_dt

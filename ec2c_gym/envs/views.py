@@ -18,40 +18,43 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.base import EC2CEnv
 from ec2c_gym.robot.arm import Arm
-from ec2c_gym.tasks.base import Task, TaskRecord
+from ec2c_gym.robot.config import ControllerConfig
+from ec2c_gym.tasks.base import SimData, Task, TaskRecord
+from ec2c_gym.tasks.hidden import HiddenDraw
 from ec2c_gym.tasks.view import TaskView
 
-#: MjData fields the task hooks, the task's accessors and the operators read.
-ROW_FIELDS = (
-    "qpos",
-    "qvel",
-    "ctrl",
-    "mocap_pos",
-    "mocap_quat",
-    "eq_active",
-    "xpos",
-    "xmat",
-    "site_xpos",
-    "site_xmat",
-    "geom_xpos",
-    "geom_xmat",
-    "sensordata",
-    "cam_xpos",
-    "cam_xmat",
-)
+#: The MjData fields a row holds: what the task hooks, the task's accessors and the operators
+#: read (:class:`~ec2c_gym.tasks.base.SimData`'s, in its order).
+ROW_FIELDS: tuple[str, ...] = tuple(SimData.__annotations__)
 
 
 class BatchRow:
-    """Row ``i`` of a batch's arrays (``arrays[name]``, shape (N, ...)) seen as an ``MjData``."""
+    """Row ``i`` of a batch's arrays (``arrays[name]``, shape (N, ...)) seen as an ``MjData``:
+    a :class:`~ec2c_gym.tasks.base.SimData` (its fields, declared again for the type checker,
+    which cannot see ``__init__``'s)."""
 
     __slots__ = ROW_FIELDS
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    mocap_pos: np.ndarray
+    mocap_quat: np.ndarray
+    eq_active: np.ndarray
+    xpos: np.ndarray
+    xmat: np.ndarray
+    site_xpos: np.ndarray
+    site_xmat: np.ndarray
+    geom_xpos: np.ndarray
+    geom_xmat: np.ndarray
+    sensordata: np.ndarray
+    cam_xpos: np.ndarray
+    cam_xmat: np.ndarray
 
     def __init__(self, arrays: dict[str, np.ndarray], i: int) -> None:
         for name in ROW_FIELDS:
@@ -63,9 +66,9 @@ class RowEpisode:
     """What a row's current episode was reset with (None before the first reset)."""
 
     record: TaskRecord | None = None
-    controller: Any = None
-    #: The episode's hidden contact parameters (:class:`~ec2c_gym.tasks.hidden.HiddenDraw`).
-    hidden: Any = None
+    controller: ControllerConfig | None = None
+    #: The episode's hidden contact parameters (None also where they are nominal).
+    hidden: HiddenDraw | None = None
     seed: int | None = None
 
 

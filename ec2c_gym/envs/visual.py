@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any
 
 import mujoco
 import numpy as np
@@ -57,7 +56,7 @@ class VisualScene:
     """A compiled model's look under ``condition`` (one of ``VISUAL_CONDITIONS``, checked by
     ``ObservationConfig``) and its observation cameras' remounts."""
 
-    def __init__(self, model: Any, condition: str, cameras: tuple[str, ...]) -> None:
+    def __init__(self, model: mujoco.MjModel, condition: str, cameras: tuple[str, ...]) -> None:
         self.condition = condition
         self.look = look = LOOKS[condition]
         self._cams = np.array(
@@ -85,7 +84,9 @@ class VisualScene:
         return rng.uniform(-1.0, 1.0, (len(self._cams), 6)) * scale
 
     @contextmanager
-    def remounted(self, model: Any, data: Any, remount: np.ndarray | None) -> Iterator[None]:
+    def remounted(
+        self, model: mujoco.MjModel, data: mujoco.MjData, remount: np.ndarray | None
+    ) -> Iterator[None]:
         """Within the block the observation cameras stand remounted (``cam_xpos``/``cam_xmat``
         recomputed); after it, where they were: the perception model reads the cameras' poses,
         and a remount must not change the task state."""

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import mujoco
 import numpy as np
@@ -31,11 +31,36 @@ from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed
 from ec2c_gym.tasks.perception import CALIBRATION_DIM, StateView, parse_view
 
+if TYPE_CHECKING:
+    from ec2c_gym.robot.arm import Arm
+
 #: The MjData fields the compiled hooks read, in the order ``TaskHooks.tick`` takes them.
 HOOK_FIELDS: tuple[str, ...] = tuple(_core.TaskHooks.FIELDS)
 
 
-def hook_fields(data: Any) -> tuple[np.ndarray, ...]:
+class SimData(Protocol):
+    """What the task layer reads of a simulation's state: these fields of an ``MjData``, each an
+    array; a vector env's row holds the same (``ec2c_gym.envs.views.BatchRow``). The task's
+    hooks and accessors take one, its ``reset`` and belief hook the ``MjData`` itself."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    mocap_pos: np.ndarray
+    mocap_quat: np.ndarray
+    eq_active: np.ndarray
+    xpos: np.ndarray
+    xmat: np.ndarray
+    site_xpos: np.ndarray
+    site_xmat: np.ndarray
+    geom_xpos: np.ndarray
+    geom_xmat: np.ndarray
+    sensordata: np.ndarray
+    cam_xpos: np.ndarray
+    cam_xmat: np.ndarray
+
+
+def hook_fields(data: SimData) -> tuple[np.ndarray, ...]:
     """The :data:`HOOK_FIELDS` of one ``MjData`` (or batch row) with a leading axis of 1."""
     return tuple(getattr(data, name)[None] for name in HOOK_FIELDS)
 
@@ -129,19 +154,19 @@ def check_range(name: str, value: Any, low: float, high: float, unit: str = "") 
     return v
 
 
-def sensor_adrs(model: Any, *names: str) -> np.ndarray:
+def sensor_adrs(model: mujoco.MjModel, *names: str) -> np.ndarray:
     """The ``sensordata`` addresses of the named sensors (first value of each)."""
     return np.array([int(model.sensor(n).adr[0]) for n in names])
 
 
-def free_joint_slices(model: Any, joint: str) -> tuple[slice, slice]:
+def free_joint_slices(model: mujoco.MjModel, joint: str) -> tuple[slice, slice]:
     """The ``qpos`` (7) and ``qvel`` (6) slices of a free joint."""
     j = model.joint(joint)
     q, v = int(j.qposadr[0]), int(j.dofadr[0])
     return slice(q, q + 7), slice(v, v + 6)
 
 
-def arms_config(arms: list[Any]) -> dict[str, Any]:
+def arms_config(arms: list[Arm]) -> dict[str, Any]:
     """The TCP-wrench inputs of the arms, as every task's hooks config holds them."""
     return {
         "arm_tcp": [int(a.tcp_site) for a in arms],
@@ -151,7 +176,7 @@ def arms_config(arms: list[Any]) -> dict[str, Any]:
     }
 
 
-def grip_config(arm: Any, touch: np.ndarray, tcp: int, object_width: float) -> dict[str, Any]:
+def grip_config(arm: Arm, touch: np.ndarray, tcp: int, object_width: float) -> dict[str, Any]:
     """The grasp inputs of the arm that grasps (``rust/tasks/grip.rs``): its finger slides
     (whose sum is the gripper width), the touch sensors on the object, the TCP site and the
     object's width across the fingers (m).
@@ -259,11 +284,11 @@ class Task:
         """The task's MJCF file."""
         return MJCF_DIR / self.xml_file
 
-    def load_model(self) -> Any:
+    def load_model(self) -> mujoco.MjModel:
         """Compile the task's scene (once per env); a task may build it with ``MjSpec``."""
         return mujoco.MjModel.from_xml_path(str(self.model_path()))
 
-    def bind(self, model: Any, arms: list[Any]) -> None:
+    def bind(self, model: mujoco.MjModel, arms: list[Arm]) -> None:
         """Resolve names to ids (once per model) and build the compiled hooks."""
         self.resolve(model, arms)
         self.view = parse_view(self.state_kinds, self.task_state_dim)
@@ -299,7 +324,7 @@ class Task:
         tcp = np.array([p + r @ latest[7 * a : 7 * a + 3] for a, (p, r) in bases])
         return self.view.relative_to_hands(np.asarray(obs["task_state"], dtype=np.float64), tcp)
 
-    def resolve(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: mujoco.MjModel, arms: list[Arm]) -> None:
         """Resolve the names the task's Python hooks and accessors use to ids."""
 
     def hooks_config(self) -> dict[str, Any]:
@@ -317,7 +342,7 @@ class Task:
             setattr(record, name, value)
         return record
 
-    def run_hooks(self, data: Any, record: TaskRecord, update: bool) -> _core.TickResult:
+    def run_hooks(self, data: SimData, record: TaskRecord, update: bool) -> _core.TickResult:
         """The compiled hooks once on one ``MjData``, weights 1 and no perception error (for
         tools)."""
         return self.hooks.tick(
@@ -333,11 +358,11 @@ class Task:
             calibration=np.zeros((1, len(self.view.cameras), CALIBRATION_DIM)),
         )
 
-    def update(self, data: Any, record: TaskRecord) -> None:
+    def update(self, data: SimData, record: TaskRecord) -> None:
         """Advance the task's mechanisms after physics (what a step does before evaluating)."""
         self.run_hooks(data, record, update=True)
 
-    def evaluate(self, data: Any, record: TaskRecord) -> Evaluation:
+    def evaluate(self, data: SimData, record: TaskRecord) -> Evaluation:
         """The task's verdict on ``data`` (pure)."""
         out = self.run_hooks(data, record, False)
         return Evaluation(
@@ -348,7 +373,7 @@ class Task:
             dict(zip(self.hooks.measure_names, out.measures[0].tolist(), strict=True)),
         )
 
-    def task_state(self, data: Any, record: TaskRecord) -> np.ndarray:
+    def task_state(self, data: SimData, record: TaskRecord) -> np.ndarray:
         """The noiseless task state of ``data``."""
         return self.run_hooks(data, record, update=False).state[0]
 
@@ -359,13 +384,17 @@ class Task:
     def check_options(self, options: dict[str, Any]) -> None:
         """Validate this task's reset options (unknown keys are caught by the driver)."""
 
-    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
+    def reset(
+        self, data: mujoco.MjData, rng: np.random.Generator, options: dict[str, Any]
+    ) -> TaskRecord:
         raise NotImplementedError
 
-    def after_forward(self, data: Any, record: Any) -> None:
+    def after_forward(self, data: mujoco.MjData, record: TaskRecord) -> None:
         """Cache what stays fixed during the episode (called after the reset's forward pass)."""
 
-    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+    def believe(
+        self, model: mujoco.MjModel, data: mujoco.MjData, record: TaskRecord, seen: Observed
+    ) -> None:
         """Write what an observation implies into ``data`` (an ``MjData`` of this task's model)
         and ``record`` (a record of this task): the objects at the task state's estimates, and
         the record fields and fixtures the accessors read, from what the observation holds
@@ -379,13 +408,13 @@ class Task:
         (an empty dict)."""
         return {}
 
-    def apply_visuals(self, model: Any, record: Any) -> None:
+    def apply_visuals(self, model: mujoco.MjModel, record: TaskRecord) -> None:
         """Write what the record changes in the scene's looks (called before rendering)."""
 
-    def episode_masses(self, record: Any) -> dict[int, float]:
+    def episode_masses(self, record: TaskRecord) -> dict[int, float]:
         """Body masses (kg, by body id) to set from the nominal model for this episode."""
         return {}
 
-    def episode_params(self, record: Any) -> dict[str, Any]:
+    def episode_params(self, record: TaskRecord) -> dict[str, Any]:
         """The episode's physical parameters worth recording (masses, mass class)."""
         return {}

@@ -7,11 +7,12 @@ both fingers; only a carried box is sorted).
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from ec2c_gym.tasks.base import (
+    SimData,
     Task,
     TaskRecord,
     check_range,
@@ -21,6 +22,11 @@ from ec2c_gym.tasks.base import (
 )
 from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, pose
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from ec2c_gym.robot.arm import Arm
 
 #: Belt line: the belt's centre line (x, m) and the height of its top surface (m).
 BELT_X = 0.32
@@ -120,7 +126,7 @@ class ConveyorSortTask(Task):
             )
         self.object_masses = (light, heavy)
 
-    def resolve(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: mujoco.MjModel, arms: list[Arm]) -> None:
         self.obj_body = int(model.body("object").id)
         self.obj_qpos, obj_qvel = free_joint_slices(model, "object_free")
         self.obj_pos = slice(self.obj_qpos.start, self.obj_qpos.start + 3)
@@ -150,7 +156,9 @@ class ConveyorSortTask(Task):
         if "heavy" in options and not isinstance(options["heavy"], (bool, np.bool_)):
             raise ValueError(f"options['heavy'] must be a bool, got {options['heavy']!r}")
 
-    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
+    def reset(
+        self, data: mujoco.MjData, rng: np.random.Generator, options: dict[str, Any]
+    ) -> TaskRecord:
         heavy = bool(rng.integers(2))
         y0 = rng.uniform(*START_Y_RANGE)
         x0 = BELT_X + rng.uniform(-LATERAL_RANGE, LATERAL_RANGE)
@@ -168,7 +176,9 @@ class ConveyorSortTask(Task):
     def episode_masses(self, record: TaskRecord) -> dict[int, float]:
         return {self.obj_body: record.object_mass}
 
-    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+    def believe(
+        self, model: mujoco.MjModel, data: mujoco.MjData, record: TaskRecord, seen: Observed
+    ) -> None:
         """The box at its estimated pose and linear velocity, the belt at its configured speed
         (a setting of the scene, like the bins), and the mass class from the arm's sag while the
         box is seen lifted (:data:`HEAVY_SAG_M`; light before it is lifted)."""
@@ -181,15 +191,15 @@ class ConveyorSortTask(Task):
         record.heavy, record.object_mass = heavy, self.object_masses[int(heavy)]
 
     # ------------------------------------------------------------------ accessors
-    def object_position(self, data: Any) -> np.ndarray:
+    def object_position(self, data: SimData) -> np.ndarray:
         """True position of the box's centre (m, base frame)."""
         return data.qpos[self.obj_pos].copy()
 
-    def object_velocity(self, data: Any) -> np.ndarray:
+    def object_velocity(self, data: SimData) -> np.ndarray:
         """True linear velocity of the box's centre (m/s, base frame)."""
         return data.qvel[self.obj_qvel].copy()
 
-    def belt_velocity(self, data: Any) -> float:
+    def belt_velocity(self, data: SimData) -> float:
         """Velocity of the belt surface along y (m/s; negative: toward the robot's right)."""
         return float(data.qvel[self.belt_dof])
 

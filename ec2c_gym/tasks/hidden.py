@@ -18,11 +18,16 @@ import dataclasses
 import math
 import textwrap
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from ec2c_gym.robot.config import ControllerConfig, check_number
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from ec2c_gym.robot.arm import Arm
 
 #: Largest ``contact_variation``: at 2 a +-25 % range reaches +-50 %; beyond, frictions and
 #: stiffnesses would approach zero, which no real part does.
@@ -103,7 +108,9 @@ class HiddenDraw:
 class HiddenModel:
     """A scene's hidden parameters resolved to ids, with their nominal values."""
 
-    def __init__(self, task_params: tuple[Hidden, ...], model: Any, arms: list[Any]) -> None:
+    def __init__(
+        self, task_params: tuple[Hidden, ...], model: mujoco.MjModel, arms: list[Arm]
+    ) -> None:
         self.params = task_params
         self.n_arms = len(arms)
         arm_names = [f"{a.prefix}{p.name}" for a in arms for p in ARM_HIDDEN]
@@ -116,7 +123,7 @@ class HiddenModel:
         self._slots = [self._resolve(p, model) for p in task_params]
 
     @staticmethod
-    def _resolve(p: Hidden, model: Any) -> tuple[np.ndarray, np.ndarray]:
+    def _resolve(p: Hidden, model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
         """The parameter's indices into its field and their nominal values."""
         element, attribute = _ELEMENTS[p.field]
         ids = []
@@ -140,7 +147,7 @@ class HiddenModel:
     def _value(self, p: Hidden, nominal: np.ndarray | float, x: float) -> Any:
         return nominal * (1.0 + x) if p.law == "scale" else nominal + x
 
-    def apply(self, model: Any, draw: HiddenDraw | None) -> None:
+    def apply(self, model: mujoco.MjModel, draw: HiddenDraw | None) -> None:
         """Write the episode's model fields (not masses: :meth:`masses`) from nominal values."""
         values = draw.values if draw is not None else (0.0,) * len(self.names)
         for p, (index, nominal), x in zip(self.params, self._slots, values, strict=False):

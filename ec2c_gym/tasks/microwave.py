@@ -8,11 +8,12 @@ reached: ``opened``, ``grasped`` (the object lifted between both fingers), ``lat
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from ec2c_gym.tasks.base import (
+    SimData,
     Task,
     TaskRecord,
     check_range,
@@ -22,6 +23,11 @@ from ec2c_gym.tasks.base import (
 )
 from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, pose
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from ec2c_gym.robot.arm import Arm
 
 #: Nominal object position on the table (m, world frame) before randomisation.
 OBJECT_XY = np.array([0.22, -0.33])
@@ -118,7 +124,7 @@ class MicrowaveTask(Task):
     def static_masses(self) -> dict[str, float]:
         return {"object": self.object_mass}
 
-    def resolve(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: mujoco.MjModel, arms: list[Arm]) -> None:
         self.object_qpos, self.object_qvel = free_joint_slices(model, "object_free")
         self.button_dof = int(model.joint("button_slide").dofadr[0])
         self.door_dof = int(model.joint("door_hinge").dofadr[0])
@@ -151,13 +157,17 @@ class MicrowaveTask(Task):
             "rest_z": OBJECT_REST_Z,
         }
 
-    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
+    def reset(
+        self, data: mujoco.MjData, rng: np.random.Generator, options: dict[str, Any]
+    ) -> TaskRecord:
         xy = OBJECT_XY + rng.uniform(-0.02, 0.02, 2)
         data.qpos[self.object_qpos] = (xy[0], xy[1], OBJECT_REST_Z, 1.0, 0.0, 0.0, 0.0)
         data.eq_active[self.latch] = 1
         return self.new_record()
 
-    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+    def believe(
+        self, model: mujoco.MjModel, data: mujoco.MjData, record: TaskRecord, seen: Observed
+    ) -> None:
         """The object, the button and the door at their estimates (no velocity is estimated:
         0), and the latch as its mechanism implies from them: holding while the door is shut
         and the button short of its trigger depth (a door pushed shut after the button came
@@ -171,23 +181,23 @@ class MicrowaveTask(Task):
         data.eq_active[self.latch] = int(door < DOOR_LATCH_RAD and button < BUTTON_TRIGGER_M)
 
     # ------------------------------------------------------------------ accessors
-    def door_angle(self, data: Any) -> float:
+    def door_angle(self, data: SimData) -> float:
         """The door hinge's angle (rad, 0 shut)."""
         return float(data.qpos[self.door_qpos])
 
-    def button_depth(self, data: Any) -> float:
+    def button_depth(self, data: SimData) -> float:
         """How far the button is pressed in (m)."""
         return float(data.qpos[self.button_qpos])
 
-    def object_position(self, data: Any) -> np.ndarray:
+    def object_position(self, data: SimData) -> np.ndarray:
         """True position of the object (m, world frame)."""
         return data.xpos[self.object_body].copy()
 
-    def latched(self, data: Any) -> bool:
+    def latched(self, data: SimData) -> bool:
         """Whether the door latch currently holds the door shut."""
         return bool(data.eq_active[self.latch])
 
-    def object_inside(self, data: Any, record: TaskRecord) -> bool:
+    def object_inside(self, data: SimData, record: TaskRecord) -> bool:
         """Whether the object's centre is inside the cavity."""
         return self.evaluate(data, record).measures["inside"] > 0.0
 

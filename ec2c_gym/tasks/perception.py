@@ -214,7 +214,7 @@ class StateView:
         rows = [camera_model(c).calibration_std() for c in self.cameras]
         return np.array(rows).reshape(len(self.cameras), CALIBRATION_DIM)
 
-    def hooks_config(self, model: Any) -> dict[str, Any]:
+    def hooks_config(self, model: mujoco.MjModel) -> dict[str, Any]:
         """The compiled hooks' view keys: the cameras' ids in ``model``, slots, kinds."""
         ids = []
         for name in self.cameras:

@@ -10,12 +10,13 @@ below its hole's top (0 outside it; the better of the two prong-to-hole pairings
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import mujoco
 import numpy as np
 
 from ec2c_gym.tasks.base import (
+    SimData,
     Task,
     TaskRecord,
     check_range,
@@ -25,6 +26,9 @@ from ec2c_gym.tasks.base import (
 )
 from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, pose
+
+if TYPE_CHECKING:
+    from ec2c_gym.robot.arm import Arm
 
 #: Nominal socket and holder positions (m, base frame) before randomisation.
 SOCKET_XY = np.array([0.32, -0.08])
@@ -143,7 +147,7 @@ class PlugTask(Task):
             "prong_chamfer", prong_chamfer, 0.0, MAX_PRONG_CHAMFER, "m"
         )
 
-    def load_model(self) -> Any:
+    def load_model(self) -> mujoco.MjModel:
         """The scene, its prongs tapered at the tip by ``prong_chamfer`` (a lead-in: a tip
         that lands on a hole's rim within the chamfer slides in where a flat one stops)."""
         if self.prong_chamfer == 0.0:
@@ -161,7 +165,7 @@ class PlugTask(Task):
     def static_masses(self) -> dict[str, float]:
         return {"plug": self.plug_mass}
 
-    def resolve(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: mujoco.MjModel, arms: list[Arm]) -> None:
         self.socket_mocap = int(model.body("socket").mocapid[0])
         self.holder_mocap = int(model.body("plug_holder").mocapid[0])
         self.plug_qpos, _ = free_joint_slices(model, "plug_free")
@@ -194,7 +198,9 @@ class PlugTask(Task):
             "lift_full": LIFT_FULL_M,
         }
 
-    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
+    def reset(
+        self, data: mujoco.MjData, rng: np.random.Generator, options: dict[str, Any]
+    ) -> TaskRecord:
         socket = SOCKET_XY + rng.uniform(-self.socket_range, self.socket_range, 2)
         holder = HOLDER_XY + rng.uniform(-HOLDER_RANGE, HOLDER_RANGE, 2)
         data.mocap_pos[self.socket_mocap, :2] = socket
@@ -209,13 +215,15 @@ class PlugTask(Task):
             socket_yaw=yaw, yaw_cs=(math.cos(yaw), math.sin(yaw)), blind_error=error
         )
 
-    def after_forward(self, data: Any, record: TaskRecord) -> None:
+    def after_forward(self, data: mujoco.MjData, record: TaskRecord) -> None:
         # The socket is fixed during an episode: its hole positions are read once.
         holes = data.site_xpos[self.holes]
         record.hole_xyz = holes
         record.hole_centre = holes.mean(axis=0)
 
-    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+    def believe(
+        self, model: mujoco.MjModel, data: mujoco.MjData, record: TaskRecord, seen: Observed
+    ) -> None:
         """The plug at its estimate (at rest: no velocity is estimated), the socket under the
         estimated hole centre at the estimated yaw, the record's holes from them. The holder is
         not in the task state: unchanged.
@@ -252,7 +260,7 @@ class PlugTask(Task):
         record.hole_xyz, record.hole_centre = holes, centre
 
     # ------------------------------------------------------------------ accessors
-    def plug_pose(self, data: Any) -> np.ndarray:
+    def plug_pose(self, data: SimData) -> np.ndarray:
         """True position (3) and quaternion (4) of the plug."""
         return data.qpos[self.plug_qpos].copy()
 
@@ -264,7 +272,7 @@ class PlugTask(Task):
         """The socket's yaw this episode (rad, true value)."""
         return float(record.socket_yaw)
 
-    def prong_tips(self, data: Any) -> np.ndarray:
+    def prong_tips(self, data: SimData) -> np.ndarray:
         """Positions (2, 3) of the two prong tips (m)."""
         return data.site_xpos[self.tips]
 
@@ -275,7 +283,7 @@ class PlugTask(Task):
         mujoco.mju_quat2Mat(rot, np.asarray(plug_pose[3:7], dtype=np.float64))
         return plug_pose[:3] + self.tip_local @ rot.reshape(3, 3).T
 
-    def insertion_depths(self, data: Any, record: TaskRecord) -> tuple[float, float]:
+    def insertion_depths(self, data: SimData, record: TaskRecord) -> tuple[float, float]:
         """Depth (m) below the faceplate top of each prong tip inside its hole (0 outside)."""
         m = self.evaluate(data, record).measures
         return m["depth_0"], m["depth_1"]

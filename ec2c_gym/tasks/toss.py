@@ -8,11 +8,12 @@ thrown cube lands).
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from ec2c_gym.tasks.base import (
+    SimData,
     Task,
     TaskRecord,
     check_range,
@@ -22,6 +23,11 @@ from ec2c_gym.tasks.base import (
 )
 from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, pose
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from ec2c_gym.robot.arm import Arm
 
 #: Nominal cube position on the table (m, base frame) and its half size (m).
 CUBE_XY = np.array([0.28, -0.10])
@@ -92,7 +98,7 @@ class TossTask(Task):
     def static_masses(self) -> dict[str, float]:
         return {"toss_cube": self.object_mass}
 
-    def resolve(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: mujoco.MjModel, arms: list[Arm]) -> None:
         self.bin_mocap = int(model.body("bin").mocapid[0])
         self.cube_qpos, self.cube_qvel = free_joint_slices(model, "toss_cube_free")
         self.cube_body = int(model.body("toss_cube").id)
@@ -114,7 +120,9 @@ class TossTask(Task):
             "rest_angvel": REST_ANGVEL,
         }
 
-    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
+    def reset(
+        self, data: mujoco.MjData, rng: np.random.Generator, options: dict[str, Any]
+    ) -> TaskRecord:
         cube = CUBE_XY + rng.uniform(-0.02, 0.02, 2)
         half_yaw = 0.5 * rng.uniform(-0.3, 0.3)
         data.qpos[self.cube_qpos] = (
@@ -130,7 +138,9 @@ class TossTask(Task):
         data.mocap_pos[self.bin_mocap, :2] = bin_xy
         return self.new_record(bin_xy=bin_xy)
 
-    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+    def believe(
+        self, model: mujoco.MjModel, data: mujoco.MjData, record: TaskRecord, seen: Observed
+    ) -> None:
         """The cube at its estimated pose and linear velocity (its spin is not estimated: 0),
         the bin at its estimated centre."""
         s, slot = seen.task_state, self.state_slices
@@ -141,15 +151,15 @@ class TossTask(Task):
         record.bin_xy = bin_xy
 
     # ------------------------------------------------------------------ accessors
-    def cube_position(self, data: Any) -> np.ndarray:
+    def cube_position(self, data: SimData) -> np.ndarray:
         """True position of the cube's centre (m, base frame)."""
         return data.xpos[self.cube_body].copy()
 
-    def cube_quaternion(self, data: Any) -> np.ndarray:
+    def cube_quaternion(self, data: SimData) -> np.ndarray:
         """True orientation (w, x, y, z) of the cube."""
         return data.qpos[self.cube_qpos][3:].copy()
 
-    def cube_velocity(self, data: Any) -> np.ndarray:
+    def cube_velocity(self, data: SimData) -> np.ndarray:
         """True linear (3) and angular (3) velocity of the cube."""
         return data.qvel[self.cube_qvel].copy()
 
@@ -157,7 +167,7 @@ class TossTask(Task):
         """True centre of the bin's floor top (m, base frame)."""
         return np.array([*record.bin_xy, BIN_FLOOR_Z])
 
-    def in_bin(self, data: Any, record: TaskRecord) -> bool:
+    def in_bin(self, data: SimData, record: TaskRecord) -> bool:
         """Whether the cube's centre is inside the bin's inner footprint and below its rim."""
         return self.evaluate(data, record).stages["in_bin"]
 

@@ -14,11 +14,11 @@ wrapper, or a view) into its view.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 if TYPE_CHECKING:
     from ec2c_gym.robot.arm import Arm
-    from ec2c_gym.tasks.base import Task, TaskRecord
+    from ec2c_gym.tasks.base import SimData, Task, TaskRecord
 
 
 class TaskView(Protocol):
@@ -30,7 +30,7 @@ class TaskView(Protocol):
         ...
 
     @property
-    def data(self) -> Any:
+    def data(self) -> SimData:
         """The simulation state: an ``MjData`` or a batch row with the fields the task reads."""
         ...
 

@@ -11,15 +11,18 @@ tick's ``pressing``, ``normal_force`` (N), ``flat``, ``shift`` (m), ``pad_uv`` (
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import mujoco
 import numpy as np
 
 from ec2c_gym.robot.config import CONTROL_DT_S
-from ec2c_gym.tasks.base import Task, TaskRecord, check_range, free_joint_slices
+from ec2c_gym.tasks.base import SimData, Task, TaskRecord, check_range, free_joint_slices
 from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, felt_force, pose
+
+if TYPE_CHECKING:
+    from ec2c_gym.robot.arm import Arm
 
 #: Nominal microwave position (m, base frame) and the half-ranges of its randomisation (m, rad).
 MICROWAVE_XY = np.array([0.37, 0.0])
@@ -140,7 +143,7 @@ class WipeTask(Task):
     def static_masses(self) -> dict[str, float]:
         return {"microwave_body": self.microwave_mass, "wiper": self.wiper_mass}
 
-    def resolve(self, model: Any, arms: list[Any]) -> None:
+    def resolve(self, model: mujoco.MjModel, arms: list[Arm]) -> None:
         self.mw_body = int(model.body("microwave_body").id)
         self.mw_qpos, _ = free_joint_slices(model, "microwave_free")
         self.wiper_qpos, self.wiper_qvel = free_joint_slices(model, "wiper_free")
@@ -185,7 +188,9 @@ class WipeTask(Task):
             "patch_centre": PATCH_CENTRE,
         }
 
-    def reset(self, data: Any, rng: np.random.Generator, options: dict[str, Any]) -> TaskRecord:
+    def reset(
+        self, data: mujoco.MjData, rng: np.random.Generator, options: dict[str, Any]
+    ) -> TaskRecord:
         xy = MICROWAVE_XY + rng.uniform(-MICROWAVE_RANGE, MICROWAVE_RANGE)
         yaw = rng.uniform(-MICROWAVE_YAW_RANGE, MICROWAVE_YAW_RANGE)
         data.qpos[self.mw_qpos] = (
@@ -217,14 +222,16 @@ class WipeTask(Task):
         record.remaining, record.n_left = marks, n
         return record
 
-    def after_forward(self, data: Any, record: TaskRecord) -> None:
+    def after_forward(self, data: mujoco.MjData, record: TaskRecord) -> None:
         record.start = data.xpos[self.mw_body, :2]
 
-    def apply_visuals(self, model: Any, record: TaskRecord) -> None:
+    def apply_visuals(self, model: mujoco.MjModel, record: TaskRecord) -> None:
         """Show the remaining ink (the cells' alpha) before rendering."""
         model.geom_rgba[self.ink, 3] = record.remaining.astype(float)
 
-    def believe(self, model: Any, data: Any, record: TaskRecord, seen: Observed) -> None:
+    def believe(
+        self, model: mujoco.MjModel, data: mujoco.MjData, record: TaskRecord, seen: Observed
+    ) -> None:
         """The body upright on the table at its estimated place and yaw; the ink as the task
         state shows it: the remaining fraction of all cells nearest the remaining ink's centroid
         (the marks' layout is not in it); the start where the first observation saw the body;
@@ -271,11 +278,11 @@ class WipeTask(Task):
         """Distance (m) the microwave body has moved on the table since the reset."""
         return float(record.shift)
 
-    def body_pose(self, data: Any) -> np.ndarray:
+    def body_pose(self, data: SimData) -> np.ndarray:
         """True position (3) and quaternion (4) of the microwave body."""
         return data.qpos[self.mw_qpos].copy()
 
-    def body_rotation(self, data: Any) -> np.ndarray:
+    def body_rotation(self, data: SimData) -> np.ndarray:
         """Rotation matrix (3, 3) of the microwave body."""
         return data.xmat[self.mw_body].reshape(3, 3).copy()
 
@@ -287,11 +294,11 @@ class WipeTask(Task):
         """Which marked ink cells are still there (bool)."""
         return record.remaining.copy()
 
-    def cell_positions(self, data: Any) -> np.ndarray:
+    def cell_positions(self, data: SimData) -> np.ndarray:
         """Centres (n, 3) of the ink cells now (m, base frame)."""
         return data.geom_xpos[self.ink].copy()
 
-    def pad_force(self, data: Any) -> np.ndarray:
+    def pad_force(self, data: SimData) -> np.ndarray:
         """Net contact force (N, base frame) of the microwave's top on the pad (up = +z)."""
         return -data.sensordata[self.pad_adr + 1 : self.pad_adr + 4]
 
