@@ -22,14 +22,13 @@ from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, OBS_MODES
 from ec2c_gym.envs.memory import MAX_FRAMES, MAX_STRIDE, MEMORY_OF
 from ec2c_gym.envs.registry import REGISTRY, entry
 from ec2c_gym.operators.demo import run_demo
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int, check_positive, check_range
 from ec2c_gym.studies.ceilings import CeilingsError, ceilings
 from ec2c_gym.studies.reproduce import STUDIES, ReproduceError, reproduce
 from ec2c_gym.studies.sweeps import SWEEPS
 from ec2c_gym.studies.tables import TABLES
-from ec2c_gym.tasks.base import check_range
 from ec2c_gym.teleop.devices import DEVICES, make_device
-from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator, check_rate
+from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator
 from ec2c_gym.torch_device import TORCH_DEVICES
 
 #: The chunk policies ``train`` and ``reproduce`` build.
@@ -90,8 +89,8 @@ _non_negative_int = _int_in(0)
 #: Every seed flag's type (numpy's seeding refuses negative seeds).
 _seed = _non_negative_int
 _seconds = _number(lambda name, value: check_range(name, value, 0.0, math.inf, "s"))
-_speed = _number(lambda name, value: check_rate(name, value, MAX_SPEED_M_S, "m/s"))
-_turn = _number(lambda name, value: check_rate(name, value, MAX_TURN_RAD_S, "rad/s"))
+_speed = _number(lambda name, value: check_positive(name, value, MAX_SPEED_M_S, "m/s"))
+_turn = _number(lambda name, value: check_positive(name, value, MAX_TURN_RAD_S, "rad/s"))
 #: DAgger's beta: the expert's share of round i is beta^i.
 _beta = _number(lambda name, value: check_range(name, value, 0.0, 1.0))
 

@@ -31,7 +31,7 @@ from ec2c_gym.chunking.runner import MODES, ChunkRunner
 from ec2c_gym.envs.beliefs import believe_state, observed, perceived
 from ec2c_gym.operators.base import ScriptedOperator, rollout
 from ec2c_gym.operators.lookup import operator_class
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int
 
 if TYPE_CHECKING:
     from ec2c_gym.envs.base import EC2CEnv

@@ -27,7 +27,7 @@ from ec2c_gym import _core
 from ec2c_gym.chunking.adapter import as_chunk_policy
 from ec2c_gym.chunking.report import ChunkTrace, EpisodeReport, episode_report
 from ec2c_gym.envs.episode import run_episode
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int
 
 #: The executor modes, in documentation order.
 MODES: tuple[str, ...] = ("sync", "naive_async", "temporal_ensemble", "inpaint")

@@ -44,7 +44,7 @@ from ec2c_gym.datasets.record_ray import record_parts_on_ray
 from ec2c_gym.datasets.simulate import CAMERA_FPS, Simulator, make_env_and_operator
 from ec2c_gym.datasets.store import Store
 from ec2c_gym.envs.registry import REGISTRY, entry
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int
 
 LEROBOT_HINT = 'recording needs LeRobot 0.4: pip install "ec2c-gym[lerobot]"'
 
@@ -209,10 +209,6 @@ def record(
         store.close()
 
 
-def _positive(name: str, value: Any, low: int = 1) -> None:
-    check_int(name, value, low, error=RecordError)
-
-
 def check_arguments(
     env_id: str,
     episodes: Any,
@@ -227,15 +223,15 @@ def check_arguments(
     """Refuse a bad request (:class:`RecordError`) before anything is touched."""
     if env_id not in REGISTRY:
         raise fail(f"unknown env {env_id!r}; known: {', '.join(REGISTRY)}")
-    _positive("episodes", episodes)
-    _positive("workers", workers)
-    _positive("num_envs", num_envs)
+    check_int("episodes", episodes, 1, error=RecordError)
+    check_int("workers", workers, 1, error=RecordError)
+    check_int("num_envs", num_envs, 1, error=RecordError)
     if num_envs > 1 and (workers > 1 or cameras or ray is not None):
         raise fail("num_envs > 1 records on one vector env: not with workers, cameras or ray")
-    _positive("part_size", part_size)
-    _positive("seed", seed, low=0)
+    check_int("part_size", part_size, 1, error=RecordError)
+    check_int("seed", seed, 0, error=RecordError)
     if max_tries is not None:
-        _positive("max_tries", max_tries)
+        check_int("max_tries", max_tries, 1, error=RecordError)
 
 
 def settings_and_spec(
@@ -252,7 +248,7 @@ def settings_and_spec(
     """The settings a resume must match (JSON) and the simulation spec of the workers; a
     camera rate that does not divide the control rate is refused (:class:`RecordError`)."""
     cameras = tuple(cameras)
-    _positive("camera_fps", camera_fps)
+    check_int("camera_fps", camera_fps, 1, error=RecordError)
     if FPS % camera_fps:
         raise fail(f"camera_fps must divide the control rate {FPS}, got {camera_fps}")
     settings = {

@@ -27,7 +27,8 @@ from ec2c_gym.datasets.frames import FrameCache
 from ec2c_gym.datasets.parts import FPS, load_episode_metadata
 from ec2c_gym.datasets.windows import EpisodeWindows
 from ec2c_gym.envs.memory import check_memory, memory_offsets
-from ec2c_gym.robot.config import camera_feature, camera_of_feature, check_int
+from ec2c_gym.robot.checks import check_int
+from ec2c_gym.robot.config import camera_feature, camera_of_feature
 
 IO_NAMES = ("E2E", "E2C", "EC2C", "C2C")
 #: What a policy reads beside its I/O's state: the task state (the cameras' stand-in, no

@@ -25,6 +25,7 @@ from ec2c_gym.envs.state import PHYSICS_STATE, EnvState, copy_tree
 from ec2c_gym.envs.viewer import LiveView, check_display, overlay
 from ec2c_gym.envs.views import EnvView
 from ec2c_gym.envs.visual import VisualScene
+from ec2c_gym.robot.checks import check_image_size
 from ec2c_gym.robot.config import CONTROL_DT_S, ControllerConfig, ObservationConfig, ObsMode
 from ec2c_gym.robot.constants import (
     CTRL_HISTORY_SAMPLES,
@@ -132,7 +133,7 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.render_mode = render_mode
         #: MuJoCo's passive viewer under ``render_mode="human"`` (opened at the first reset).
         self._view: LiveView | None = None
-        self._render_size = ObservationConfig.check_size("render_size", render_size)
+        self._render_size = check_image_size("render_size", render_size)
         self._render_camera = render_camera or task.overview_camera
 
         scene = self.scene = Scene(task, self.controller, payload_range, contact_variation)

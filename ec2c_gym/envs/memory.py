@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int
 
 #: The observation columns whose latest row a memory frame holds, per ``obs_mode``.
 MEMORY_COLUMNS = {"E": ("execution",), "C": ("command",), "EC": ("execution", "command")}

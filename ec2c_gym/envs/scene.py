@@ -19,7 +19,8 @@ import numpy as np
 from gymnasium import spaces
 
 from ec2c_gym.robot.arm import Arm
-from ec2c_gym.robot.config import CONTROL_DT_S, ControllerConfig, ObservationConfig, check_number
+from ec2c_gym.robot.checks import check_number
+from ec2c_gym.robot.config import CONTROL_DT_S, ControllerConfig, ObservationConfig
 from ec2c_gym.robot.constants import (
     POSE_OBS_HIGH,
     POSE_OBS_LOW,

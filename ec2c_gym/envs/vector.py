@@ -29,7 +29,7 @@ from ec2c_gym.envs.base import EC2CEnv, as_slice
 from ec2c_gym.envs.scene import as_action
 from ec2c_gym.envs.state import copy_tree
 from ec2c_gym.envs.views import ROW_FIELDS, BatchRow, RowEpisode, RowView
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int
 from ec2c_gym.tasks.base import HOOK_FIELDS
 from ec2c_gym.tasks.hidden import MODEL_FIELDS as HIDDEN_FIELDS
 

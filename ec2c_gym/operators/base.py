@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.envs.episode import run_episode
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int
 from ec2c_gym.tasks.view import TaskView
 
 

@@ -26,6 +26,7 @@ import numpy as np
 
 from ec2c_gym.operators.base import ScriptedOperator
 from ec2c_gym.operators.lookup import make_operator
+from ec2c_gym.robot.checks import check_plain_number, check_plain_pair
 from ec2c_gym.robot.config import CONTROL_DT_S
 from ec2c_gym.tasks.view import TaskView, task_view
 
@@ -35,21 +36,6 @@ SERVO_RESPONSE_S = 0.117
 
 #: Pose components of one arm's command that are angles (wrapped when filtered).
 _ANGLES = np.array([False, False, False, True, True, True, False])
-
-
-def _range(name: str, value: tuple[float, float], low: float, high: float) -> None:
-    if len(value) != 2 or not all(isinstance(v, (int, float)) for v in value):
-        raise TypeError(f"{name} must be a (min, max) pair of numbers, got {value!r}")
-    lo, hi = float(value[0]), float(value[1])
-    if not (math.isfinite(lo) and math.isfinite(hi)) or not low <= lo <= hi <= high:
-        raise ValueError(f"{name} must satisfy {low} <= min <= max <= {high}, got {value!r}")
-
-
-def _scalar(name: str, value: float, low: float, high: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    if not (math.isfinite(value) and low <= value <= high):
-        raise ValueError(f"{name} must be in [{low}, {high}], got {value}")
 
 
 def _min_jerk(s: float) -> float:
@@ -115,21 +101,21 @@ class HumanModelConfig:
     wrist_tilt_max_rad: float = 0.05
 
     def __post_init__(self) -> None:
-        _range("delay_range_s", self.delay_range_s, 0.0, 0.5)
-        _range("speed_factor_range", self.speed_factor_range, 0.2, 2.0)
-        _range("smoothing_range_s", self.smoothing_range_s, 0.0, 0.3)
-        _scalar("path_noise_m", self.path_noise_m, 0.0, 0.03)
-        _scalar("path_noise_time_s", self.path_noise_time_s, 1e-3, 10.0)
-        _range("path_gate_speed", self.path_gate_speed, 0.0, 5.0)
-        _scalar("gate_time_s", self.gate_time_s, 1e-3, 5.0)
-        _scalar("perturb_prob", self.perturb_prob, 0.0, 1.0)
-        _range("perturb_after_range_s", self.perturb_after_range_s, 0.0, 60.0)
-        _range("perturb_magnitude_range_m", self.perturb_magnitude_range_m, 0.0, 0.1)
-        _scalar("perturb_push_s", self.perturb_push_s, 1e-3, 2.0)
-        _range("perturb_recover_range_s", self.perturb_recover_range_s, 1e-3, 5.0)
-        _range("lift_scale_range", self.lift_scale_range, 0.5, 1.5)
-        _range("lift_time_scale_range", self.lift_time_scale_range, 0.5, 2.0)
-        _scalar("wrist_tilt_max_rad", self.wrist_tilt_max_rad, 0.0, 0.2)
+        check_plain_pair("delay_range_s", self.delay_range_s, 0.0, 0.5)
+        check_plain_pair("speed_factor_range", self.speed_factor_range, 0.2, 2.0)
+        check_plain_pair("smoothing_range_s", self.smoothing_range_s, 0.0, 0.3)
+        check_plain_number("path_noise_m", self.path_noise_m, 0.0, 0.03)
+        check_plain_number("path_noise_time_s", self.path_noise_time_s, 1e-3, 10.0)
+        check_plain_pair("path_gate_speed", self.path_gate_speed, 0.0, 5.0)
+        check_plain_number("gate_time_s", self.gate_time_s, 1e-3, 5.0)
+        check_plain_number("perturb_prob", self.perturb_prob, 0.0, 1.0)
+        check_plain_pair("perturb_after_range_s", self.perturb_after_range_s, 0.0, 60.0)
+        check_plain_pair("perturb_magnitude_range_m", self.perturb_magnitude_range_m, 0.0, 0.1)
+        check_plain_number("perturb_push_s", self.perturb_push_s, 1e-3, 2.0)
+        check_plain_pair("perturb_recover_range_s", self.perturb_recover_range_s, 1e-3, 5.0)
+        check_plain_pair("lift_scale_range", self.lift_scale_range, 0.5, 1.5)
+        check_plain_pair("lift_time_scale_range", self.lift_time_scale_range, 0.5, 2.0)
+        check_plain_number("wrist_tilt_max_rad", self.wrist_tilt_max_rad, 0.0, 0.2)
         # Tuples, not lists, so that the frozen config is hashable and records as JSON arrays.
         for name in (
             "delay_range_s",

@@ -15,7 +15,6 @@ the expert's share of a round.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,7 +32,7 @@ from ec2c_gym.datasets.parts import (
 from ec2c_gym.datasets.record import part_writer_spec
 from ec2c_gym.envs.registry import REGISTRY
 from ec2c_gym.policies.spec import PolicySpec, run_spec
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int, check_seconds
 from ec2c_gym.torch_device import resolve_device
 
 #: Rounds, episodes a round and the decay of beta by default.
@@ -85,8 +84,7 @@ def _numbers(rounds: Any, episodes: Any, beta: Any, steps: Any, latency: Any) ->
     ok = isinstance(beta, int | float) and not isinstance(beta, bool) and 0 <= beta <= 1
     if not ok:
         raise dagger_error(f"beta must be a number in [0, 1], got {beta!r}")
-    if not (isinstance(latency, int | float) and math.isfinite(latency) and latency >= 0):
-        raise dagger_error(f"latency must be a finite number of seconds >= 0, got {latency!r}")
+    check_seconds("latency", latency, dagger_error)
 
 
 def _run(policy: Path) -> tuple[PolicySpec, dict[str, Any]]:

@@ -31,7 +31,7 @@ from ec2c_gym.cluster import ClusterError, check, connect, in_blocks, one_thread
 from ec2c_gym.envs.video import FrameRecorder, write_gif
 from ec2c_gym.envs.viewer import check_display
 from ec2c_gym.envs.wrappers import StageStart
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int, check_seconds
 from ec2c_gym.torch_device import resolve_device
 
 #: Episodes per Ray task.
@@ -166,8 +166,7 @@ def evaluate(
     if mode not in MODES:
         raise EvalError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     check_int("episodes", episodes, 1, error=EvalError)
-    if not (isinstance(latency, (int, float)) and math.isfinite(latency) and latency >= 0):
-        raise EvalError(f"latency must be a finite number of seconds >= 0, got {latency!r}")
+    check_seconds("latency", latency, EvalError)
     check_int("video", video, 0, error=EvalError)
     if video and out is None:
         raise EvalError("video needs an output folder (out)")

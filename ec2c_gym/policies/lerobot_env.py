@@ -28,7 +28,8 @@ from lerobot.envs.configs import EnvConfig
 from ec2c_gym.datasets.parts import FPS
 from ec2c_gym.envs.base import EC2CEnv
 from ec2c_gym.envs.registry import PLUG_CLEAR, REGISTRY, entry
-from ec2c_gym.robot.config import camera_feature, check_int
+from ec2c_gym.robot.checks import check_int
+from ec2c_gym.robot.config import camera_feature
 
 #: The Gymnasium namespace of the LeRobot-facing ids (``ec2c/EC2C-PlugClear-v8``).
 NAMESPACE = "ec2c"

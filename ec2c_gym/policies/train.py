@@ -44,7 +44,8 @@ from ec2c_gym.policies.checkpoint import save_checkpoint
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY, training_prefix
 from ec2c_gym.policies.spec import PolicySpec
 from ec2c_gym.policies.vision import VISION_BACKBONES
-from ec2c_gym.robot.config import camera_of_feature, check_int
+from ec2c_gym.robot.checks import check_int
+from ec2c_gym.robot.config import camera_of_feature
 from ec2c_gym.torch_device import resolve_device
 
 #: Default training steps per backbone (CPU-sized; ``benchmarks/bench_policy.py`` times them). The

@@ -29,7 +29,7 @@ from ec2c_gym.rl.actions import (
     VectorCommandWrapper,
 )
 from ec2c_gym.rl.observations import select_observation
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int
 
 if TYPE_CHECKING:
     from ec2c_gym.envs.vector import EC2CVectorEnv

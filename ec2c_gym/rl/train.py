@@ -29,7 +29,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from ec2c_gym.rl.actions import RelativeMapping
 from ec2c_gym.rl.demos import add_demonstrations, operator_transitions
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int
 from ec2c_gym.torch_device import resolve_device
 
 #: Algorithms and their SB3 settings here (everything else is SB3's default).

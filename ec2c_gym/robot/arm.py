@@ -11,7 +11,8 @@ import mujoco
 import numpy as np
 
 from ec2c_gym import _core
-from ec2c_gym.robot.config import PHYSICS_DT_S, ControllerConfig, check_number
+from ec2c_gym.robot.checks import check_number
+from ec2c_gym.robot.config import PHYSICS_DT_S, ControllerConfig
 from ec2c_gym.robot.constants import (
     ARM_ACTUATORS,
     ARM_JOINTS,

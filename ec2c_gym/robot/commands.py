@@ -26,18 +26,11 @@ import numpy as np
 from gymnasium import spaces
 
 from ec2c_gym import _core
-from ec2c_gym.robot.config import check_int, check_number
+from ec2c_gym.robot.checks import check_int, check_positive
 from ec2c_gym.robot.constants import GRIPPER_MAX_WIDTH_M, WORKSPACE_HIGH, WORKSPACE_LOW
 
 #: ``gripper`` modes of :class:`RelativeMapping`.
 GRIPPER_MODES = ("absolute", "delta")
-
-
-def _positive(name: str, value: Any, high: float) -> float:
-    v = check_number(name, value)
-    if not 0.0 < v <= high:
-        raise ValueError(f"{name} must be in (0, {high}], got {value}")
-    return v
 
 
 def _unit_actions(action: Any, dim: int) -> np.ndarray:
@@ -72,9 +65,9 @@ class RelativeMapping(_UnitMapping):
 
     def __post_init__(self) -> None:
         check_int("n_arms", self.n_arms, 1, 2)
-        _positive("max_translation_m", self.max_translation_m, 0.05)
-        _positive("max_rotation_rad", self.max_rotation_rad, 0.5)
-        _positive("max_gripper_m", self.max_gripper_m, GRIPPER_MAX_WIDTH_M)
+        check_positive("max_translation_m", self.max_translation_m, 0.05)
+        check_positive("max_rotation_rad", self.max_rotation_rad, 0.5)
+        check_positive("max_gripper_m", self.max_gripper_m, GRIPPER_MAX_WIDTH_M)
         if self.gripper not in GRIPPER_MODES:
             raise ValueError(f"gripper must be one of {GRIPPER_MODES}, got {self.gripper!r}")
 
@@ -125,8 +118,8 @@ class NormalizedMapping(_UnitMapping):
 
     def __post_init__(self) -> None:
         check_int("n_arms", self.n_arms, 1, 2)
-        _positive("max_tilt_rad", self.max_tilt_rad, math.pi / 2)
-        _positive("max_yaw_rad", self.max_yaw_rad, math.pi)
+        check_positive("max_tilt_rad", self.max_tilt_rad, math.pi / 2)
+        check_positive("max_yaw_rad", self.max_yaw_rad, math.pi)
 
     @cached_property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -8,6 +8,7 @@ from typing import Literal
 
 import numpy as np
 
+from ec2c_gym.robot.checks import check_image_size, check_int, check_number
 from ec2c_gym.robot.constants import CTRL_HISTORY_SAMPLES, ENCODER_NOISE_RAD, ENCODER_RESOLUTION_RAD
 
 #: Physics timestep of every scene (s): 480 Hz, 8 substeps per 60 Hz control tick.
@@ -20,21 +21,6 @@ MAX_COMMAND_DELAY_S = (CTRL_HISTORY_SAMPLES - 1) * PHYSICS_DT_S
 OBS_MODES = ("E", "C", "EC")
 #: The type of an observation mode (one of :data:`OBS_MODES`).
 ObsMode = Literal["E", "C", "EC"]
-
-
-def check_number(name: str, value: float) -> float:
-    """``value`` as a float, or TypeError (not a number) / ValueError (NaN, inf) naming it.
-
-    Python and numpy integers and floats are accepted alike; bools are not numbers here.
-    """
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-        value, (int, float, np.integer, np.floating)
-    ):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -166,7 +152,7 @@ class ObservationConfig:
         if len(set(cams)) != len(cams):
             raise ValueError(f"cameras has duplicates: {cams}")
         object.__setattr__(self, "cameras", tuple(cams))
-        object.__setattr__(self, "image_size", self.check_size("image_size", self.image_size))
+        object.__setattr__(self, "image_size", check_image_size("image_size", self.image_size))
         if not isinstance(self.task_state, (bool, np.bool_)):
             raise TypeError(f"task_state must be a bool, got {self.task_state!r}")
         object.__setattr__(self, "obs_history", int(self.obs_history))
@@ -189,47 +175,3 @@ class ObservationConfig:
             if not (math.isfinite(value) and 0.0 <= value <= 0.1):
                 raise ValueError(f"{name} must be in [0, 0.1] rad, got {value!r}")
             object.__setattr__(self, name, float(value))
-
-    @staticmethod
-    def check_size(name: str, size: object) -> tuple[int, int]:
-        """A (height, width) pair of ints in [8, 2048], or ValueError naming ``name``."""
-        if (
-            isinstance(size, (tuple, list))
-            and len(size) == 2
-            and all(
-                isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 8 <= v <= 2048
-                for v in size
-            )
-        ):
-            return (int(size[0]), int(size[1]))
-        raise ValueError(f"{name} must be two ints (height, width) in [8, 2048], got {size!r}")
-
-
-def check_int(
-    name: str,
-    value: object,
-    low: int,
-    high: int | None = None,
-    *,
-    error: type[Exception] | None = None,
-) -> int:
-    """``value`` as an int in [low, high] (``high`` None: no upper bound; numpy integers
-    accepted, bools not). Otherwise TypeError (not an int) or ValueError (out of range), or
-    with ``error`` that class for both, with one message (a CLI's one-line refusal)."""
-    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
-        number = int(value)
-        if number >= low and (high is None or number <= high):
-            return number
-    elif error is None:
-        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
-    if error is not None:
-        what = (
-            f"an integer in [{low}, {high}]"
-            if high is not None
-            else {0: "a non-negative integer", 1: "a positive integer"}.get(
-                low, f"an integer >= {low}"
-            )
-        )
-        raise error(f"{name} must be {what}, got {value!r}")
-    bound = f"[{low}, {high}]" if high is not None else f"[{low}, inf)"
-    raise ValueError(f"{name} must be in {bound}, got {value}")

@@ -39,7 +39,7 @@ from ec2c_gym.operators.base import ScriptedOperator, rollout
 from ec2c_gym.operators.human import make_human_operator
 from ec2c_gym.operators.lookup import make_operator
 from ec2c_gym.operators.observed import ObservationOnly
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int
 from ec2c_gym.studies.expectations import expected_line
 
 #: The chunked protocol's latency (s): the paper's deployment, as the learned tables use.

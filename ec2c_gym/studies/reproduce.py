@@ -30,7 +30,7 @@ from ec2c_gym.chunking.report import wilson
 from ec2c_gym.cluster import ClusterError, check
 from ec2c_gym.datasets.views import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
-from ec2c_gym.robot.config import check_int
+from ec2c_gym.robot.checks import check_int
 from ec2c_gym.studies.ceiling_row import Ceilings, ceiling_row, table_ceilings
 from ec2c_gym.studies.cells import Cache
 from ec2c_gym.studies.distributed import run_on_ray

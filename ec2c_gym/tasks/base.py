@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from ec2c_gym import _core
-from ec2c_gym.robot.config import CONTROL_DT_S, check_number
+from ec2c_gym.robot.config import CONTROL_DT_S
 from ec2c_gym.robot.constants import MJCF_DIR
 from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed
@@ -118,15 +118,6 @@ class Evaluation:
     #: The task's measurements by name (``TaskHooks.measure_names``: the plug's insertion
     #: depths).
     measures: dict[str, float] = field(default_factory=dict)
-
-
-def check_range(name: str, value: Any, low: float, high: float, unit: str = "") -> float:
-    """``value`` as a float inside [low, high], or TypeError/ValueError naming ``name``."""
-    v = check_number(name, value)
-    if not low <= v <= high:
-        suffix = f" {unit}" if unit else ""
-        raise ValueError(f"{name} must be in [{low}, {high}]{suffix}, got {value}")
-    return v
 
 
 def sensor_adrs(model: Any, *names: str) -> np.ndarray:

@@ -11,10 +11,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ec2c_gym.robot.checks import check_range
 from ec2c_gym.tasks.base import (
     Task,
     TaskRecord,
-    check_range,
     free_joint_slices,
     grip_config,
     sensor_adrs,

@@ -22,7 +22,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ec2c_gym.robot.config import ControllerConfig, check_number
+from ec2c_gym.robot.checks import check_number
+from ec2c_gym.robot.config import ControllerConfig
 
 #: Largest ``contact_variation``: at 2 a +-25 % range reaches +-50 %; beyond, frictions and
 #: stiffnesses would approach zero, which no real part does.

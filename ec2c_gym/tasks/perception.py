@@ -22,7 +22,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ec2c_gym.robot.config import check_number
+from ec2c_gym.robot.checks import check_number
 
 #: The kinds of task-state entry: letter -> (entries in one group, meaning).
 KINDS: dict[str, tuple[int, str]] = {

@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ec2c_gym.robot.config import check_number
+from ec2c_gym.robot.checks import check_number
 
 #: The term every task has: 1 on a tick where the task is solved.
 SUCCESS_TERM = "success"

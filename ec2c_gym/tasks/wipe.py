@@ -16,8 +16,9 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
+from ec2c_gym.robot.checks import check_range
 from ec2c_gym.robot.config import CONTROL_DT_S
-from ec2c_gym.tasks.base import Task, TaskRecord, check_range, free_joint_slices
+from ec2c_gym.tasks.base import Task, TaskRecord, free_joint_slices
 from ec2c_gym.tasks.hidden import Hidden
 from ec2c_gym.tasks.observed import Observed, felt_force, pose
 

@@ -23,8 +23,8 @@ import numpy as np
 
 from ec2c_gym.envs.viewer import LiveView, overlay
 from ec2c_gym.operators.base import ScriptedOperator
+from ec2c_gym.robot.checks import check_positive
 from ec2c_gym.robot.commands import RelativeMapping
-from ec2c_gym.robot.config import check_number
 from ec2c_gym.robot.constants import GRIPPER_MAX_WIDTH_M
 from ec2c_gym.teleop.devices import Device
 
@@ -40,22 +40,14 @@ MAX_SPEED_M_S = 0.6
 MAX_TURN_RAD_S = 3.0
 
 
-def check_rate(name: str, value: float, top: float, unit: str) -> float:
-    """``value`` as a float in (0, ``top``] ``unit``, or TypeError/ValueError naming ``name``."""
-    rate = check_number(name, value)
-    if not 0.0 < rate <= top:
-        raise ValueError(f"{name} must be in (0, {top:g}] {unit}, got {value}")
-    return rate
-
-
 class LiveOperator(ScriptedOperator):
     """The device's twist applied to the command each tick (see the module docstring)."""
 
     def __init__(
         self, device: Device, speed: float = 0.15, turn: float = 1.0, wait_for_start: bool = False
     ) -> None:
-        self.speed = check_rate("speed", speed, MAX_SPEED_M_S, "m/s")
-        self.turn = check_rate("turn", turn, MAX_TURN_RAD_S, "rad/s")
+        self.speed = check_positive("speed", speed, MAX_SPEED_M_S, "m/s")
+        self.turn = check_positive("turn", turn, MAX_TURN_RAD_S, "rad/s")
         self.device = device
         self.wait_for_start = wait_for_start
         #: Called while the operator waits for the start (the viewer draws; default: a tick's
