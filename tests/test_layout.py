@@ -1,16 +1,29 @@
 """The package's import graph: no cycles, layers import only downward, no private names across
 modules. Every import counts, the ones inside functions included (only ``TYPE_CHECKING`` blocks
-are left out): a cycle hidden in a function is still a cycle."""
+are left out): a cycle hidden in a function is still a cycle. A core dependency is imported at
+a module's top, an extra's where it is needed."""
 
 from __future__ import annotations
 
 import ast
+import importlib.metadata
+import re
+import sys
 from pathlib import Path
 
-PACKAGE = Path(__file__).parents[1] / "ec2c_gym"
+import pytest
 
-#: The layers, bottom to top (DESIGN.md section 2). A module may import its own layer and the
-#: ones below it. ``cluster`` (connecting to Ray) is a leaf every scale-out layer uses.
+if sys.version_info >= (3, 11):
+    import tomllib
+else:
+    tomllib = pytest.importorskip("tomli")
+
+ROOT = Path(__file__).parents[1]
+PACKAGE = ROOT / "ec2c_gym"
+
+#: The layers, bottom to top (the layout map of docs/development.md). A module may import its
+#: own layer and the ones below it. ``cluster`` (connecting to Ray) is a leaf every scale-out
+#: layer uses.
 LAYERS = (
     ("_core", "robot", "cluster", "torch_device"),
     ("tasks",),
@@ -220,3 +233,46 @@ def test_imports_inside_functions_are_only_for_modules_that_pull_an_extra():
                     if is_project(target) and target not in heavy and target != m:
                         light.append(f"{m}:{inner.lineno} imports {target} in a function")
     assert not light, "\n".join(sorted(set(light)))
+
+
+#: In-function imports of a core dependency that stay in their function: the viewer opens a
+#: window, and importing it where there is no display fails.
+NEEDS_A_DISPLAY = {"mujoco.viewer"}
+
+
+def core_import_names() -> set[str]:
+    """The top-level import names of the distributions in pyproject.toml's [project]
+    dependencies (``matplotlib`` gives ``matplotlib``, ``mpl_toolkits`` and ``pylab``)."""
+
+    def canonical(name: str) -> str:
+        return re.sub(r"[-_.]+", "-", name).lower()
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    core = {canonical(re.split(r"[\s<>=!~;\[]", d, maxsplit=1)[0]) for d in project["dependencies"]}
+    return {
+        name
+        for name, dists in importlib.metadata.packages_distributions().items()
+        if any(canonical(d) in core for d in dists)
+    }
+
+
+def test_core_dependencies_are_imported_at_the_top():
+    """An extra's package (torch, lerobot, ray, ...) may be imported inside a function, so that
+    the module imports without the extra; a core dependency is always there, so a function
+    that imports one only hides what the module needs."""
+    core = core_import_names()
+    assert {"numpy", "gymnasium", "mujoco", "matplotlib", "imageio", "tqdm"} <= core
+    mods = modules()
+    known = set(mods) | {"ec2c_gym._core"}
+    inside = []
+    for m, path in mods.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for inner in ast.walk(node):
+                if not isinstance(inner, (ast.Import, ast.ImportFrom)):
+                    continue
+                for target, _ in targets(inner, package_of(path), known):
+                    if target.split(".")[0] in core and target not in NEEDS_A_DISPLAY:
+                        inside.append(f"{m}:{inner.lineno} imports {target} in a function")
+    assert not inside, "\n".join(sorted(set(inside)))

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from ec2c_gym.datasets.batched_save import batched_embedding
 from ec2c_gym.robot.config import CONTROL_DT_S, camera_feature
@@ -222,8 +223,6 @@ def write_kept(
 
 def progress_bar(env_id: str, episodes: int, done: int) -> Any:
     """The recording's progress bar (kept episodes, on stderr)."""
-    from tqdm import tqdm
-
     return tqdm(total=episodes, initial=done, unit="ep", desc=env_id, file=sys.stderr)
 
 

@@ -16,6 +16,7 @@ from collections.abc import Generator
 from dataclasses import asdict
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from ec2c_gym.cluster import one_thread
@@ -44,8 +45,6 @@ def make_env_and_operator(
     """The env (EC, T_obs = 1) and operator a recording uses; with ``num_envs`` > 1 the vector
     env (no cameras) and one operator per environment. The cameras render ``camera_fps``
     times a second (a divisor of the control rate) and hold their frame in between."""
-    import gymnasium as gym
-
     kwargs = dict(obs_mode="EC", obs_history=1, **(env_kwargs or {}))
     env: Any
     if num_envs == 1:

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any, cast
 
 import gymnasium as gym
+import imageio.v3 as iio
 import numpy as np
 
 
@@ -52,8 +53,6 @@ class FrameRecorder(gym.Wrapper):
 
 def write_gif(path: str | Path, frames: list[np.ndarray], fps: int = 20) -> None:
     """Writes ``frames`` as a looping GIF at ``fps``."""
-    import imageio.v3 as iio
-
     iio.imwrite(Path(path), np.stack(frames), duration=round(1000 / fps), loop=0)
 
 

@@ -16,6 +16,7 @@ import sys
 import time
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from ec2c_gym.robot.constants import WRENCH_DIM
@@ -75,8 +76,6 @@ class LiveView:
     def draw(self, labels: list[str], values: list[str]) -> None:
         """One tick: drawn when it leaves time for it (and at least every MAX_FRAME_GAP_S),
         then a sleep to the tick's real time."""
-        import mujoco
-
         self._next += self.control_dt
         start = time.perf_counter()
         # The physics keeps real time; a slow renderer drops frames rather than slowing it.
@@ -95,8 +94,6 @@ class LiveView:
 
     def hold(self, labels: list[str], values: list[str]) -> None:
         """Draw the scene without a tick (a session waiting), for one tick's time."""
-        import mujoco
-
         scale, corner = mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT
         self.handle.set_texts([(scale, corner, "\n".join(labels), "\n".join(values))])
         self.handle.sync()

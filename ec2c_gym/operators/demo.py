@@ -10,6 +10,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
+import imageio.v3 as iio
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
 from ec2c_gym.envs.registry import REGISTRY
@@ -24,11 +27,7 @@ if TYPE_CHECKING:
 def plot_episode(ep, env_id: str, path: Path, dt: float) -> None:
     """Command, execution, mismatch and contact force of one episode (z axis and gripper), one
     column per arm."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    matplotlib.use("Agg")  # here, not at import: importing leaves a session's backend alone
     t = np.arange(ep.steps) * dt
     c, e = np.array(ep.commands), np.array(ep.executions)
     mm, w = np.array(ep.mismatches), np.array(ep.wrenches)
@@ -88,8 +87,6 @@ def run_demo(
                 dt = cast("EC2CEnv", env.unwrapped).control_dt
                 plot_episode(ep, env_id, out_dir / f"{stem}.png", dt)
                 if frames:
-                    import imageio.v3 as iio
-
                     iio.imwrite(out_dir / f"{stem}.gif", np.stack(frames), duration=50, loop=0)
         env.close()
         rates[env_id] = successes / episodes

@@ -22,7 +22,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 from ec2c_gym.chunking.report import EVAL_SEED_START, EpisodeReport, wilson
 from ec2c_gym.chunking.runner import MODES, ChunkRunner
@@ -232,9 +234,6 @@ def _on_vector(
     chunk_policy: Any, setting: tuple, num_envs: int, seeds: list[int], progress: bool
 ) -> list[Any]:
     """The episodes of ``seeds`` on the vector env, ``num_envs`` at a time, in seed order."""
-    import gymnasium as gym
-    from tqdm import tqdm
-
     env_id, kwargs, _, mode, latency = setting
     spec = chunk_policy.spec
     try:
@@ -338,8 +337,6 @@ def _on_ray(
     address: str, policy: Path, setting: tuple, device: str, seeds: list[int], progress: bool
 ) -> list[Any]:
     """The episodes of ``seeds`` as Ray tasks of :data:`RAY_BLOCK` seeds, in seed order."""
-    from tqdm import tqdm
-
     try:
         ray = connect(address)
     except ClusterError as exc:
@@ -365,8 +362,6 @@ def _make_env(
 ) -> Any:
     """The evaluation env: the checkpoint's observation (``wrap``: its memory), a stage start,
     a frame recorder or MuJoCo's viewer (``human``)."""
-    import gymnasium as gym
-
     render: dict[str, Any] = (
         {"render_mode": "rgb_array", "render_size": (240, 320)} if video else {}
     )
@@ -398,8 +393,6 @@ def _run(
     progress: bool,
 ) -> list[Any]:
     """The episodes, in seed order; the first ``video`` of them written as GIFs into ``out``."""
-    from tqdm import tqdm
-
     reports = []
     for i, seed in enumerate(tqdm(seeds, desc=desc, disable=not progress)):
         if video:

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 #: The batch key of the committed prefix ``(B, H, D)`` and of its validity mask ``(B, H)``.
 PREFIX_KEY = "observation.command_prefix"
 MASK_KEY = "observation.command_prefix_mask"
@@ -55,8 +57,6 @@ def training_prefix(
 def pad_to_horizon(prefix: Any, mask: Any, horizon: int) -> tuple[Any, Any]:
     """An executor prefix ``(H_exec, D)`` / ``(H_exec,)`` extended to the model's ``horizon``
     (a U-Net needs a multiple of 2^levels): later rows repeat the last one, mask 0."""
-    import numpy as np
-
     extra = horizon - len(prefix)
     if extra < 0:
         raise ValueError(f"the prefix has {len(prefix)} rows, more than the model's {horizon}")

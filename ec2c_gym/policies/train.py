@@ -26,7 +26,10 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from tqdm import tqdm
 
 from ec2c_gym.datasets.record import load_episode_metadata
 from ec2c_gym.datasets.views import IO_NAMES, OBS_INPUTS, TrainingView
@@ -232,11 +235,7 @@ def _write_curves(out: Path, history: list[dict[str, float]]) -> None:
         w = csv.DictWriter(f, fieldnames=["step", "train_loss", "val_loss"])
         w.writeheader()
         w.writerows(history)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    matplotlib.use("Agg")  # here, not at import: importing leaves a session's backend alone
     fig, ax = plt.subplots(figsize=(5, 3.2))
     steps = [h["step"] for h in history]
     ax.plot(steps, [h["train_loss"] for h in history], label="train")
@@ -424,7 +423,6 @@ def _loop(
     curves also go to TensorBoard (``<out>/tensorboard``; a resumed run drops the events past
     its checkpoint, so they are written once)."""
     from torch.utils.tensorboard import SummaryWriter
-    from tqdm import tqdm
 
     t0, losses, stopped = time.perf_counter(), [], False
     desc = f"train {run.spec.backbone} {run.spec.io}"

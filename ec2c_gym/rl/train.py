@@ -25,6 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
 from stable_baselines3.common.callbacks import BaseCallback
 
 from ec2c_gym.rl.actions import RelativeMapping
@@ -324,11 +326,7 @@ class _Every(BaseCallback):
 
 
 def _plot(csv_path: Path, png: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    matplotlib.use("Agg")  # here, not at import: importing leaves a session's backend alone
     with open(csv_path) as f:
         rows = list(csv.DictReader(f))
     x = [int(r["timesteps"]) for r in rows]

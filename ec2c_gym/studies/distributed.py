@@ -15,6 +15,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from ec2c_gym.cluster import connect, one_thread, remote
 from ec2c_gym.studies.cells import Cache, Demos, Policy, Timings, Trial
 
@@ -39,8 +41,6 @@ def _waves(trials: list[Trial]) -> list[tuple[str, list[Any]]]:
 
 def run_on_ray(cache: Cache, trials: list[Trial], address: str, progress: bool = True) -> None:
     """Does every uncached piece of ``trials``' work on Ray (see the module doc)."""
-    from tqdm import tqdm
-
     ray = connect(address)
     task = remote(ray, _do)
     for name, items in _waves(list(dict.fromkeys(trials))):

@@ -13,6 +13,9 @@ import math
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
+
 from ec2c_gym.chunking.report import wilson
 from ec2c_gym.studies.ceiling_row import CLOSED, Ceilings
 from ec2c_gym.studies.cells import short_name
@@ -39,11 +42,7 @@ def plot(
     """Writes ``table``'s figure (``cells`` as :func:`~.reproduce.reproduce` records them): one
     panel per row group (:attr:`~.tables.Row.group`), side by side; a sweep's panels with the
     ``ceilings`` of their tasks where given."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    matplotlib.use("Agg")  # here, not at import: importing leaves a session's backend alone
     n_cols = len(table.columns)
     rows = [cells[r * n_cols : (r + 1) * n_cols] for r in range(len(table.rows))]
     counted = [c for c in range(n_cols) if "counts" in rows[0][c]]
