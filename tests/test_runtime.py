@@ -4,6 +4,7 @@ ChunkRunner, through the Python API."""
 from __future__ import annotations
 
 import math
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -48,6 +49,15 @@ def col(values):
 
 
 # ---------------------------------------------------------------------------------- boundaries
+def test_the_modes_are_the_ones_the_executor_takes():
+    """MODES, written once in Python, is the compiled executor's list, in its order."""
+    with pytest.raises(_core.CoreError, match="mode: expected one of") as refused:
+        _core.ChunkExecutor(1, mode="none")
+    assert tuple(re.findall(r'"(\w+)"', str(refused.value).partition("got")[0])) == MODES
+    for mode in MODES:
+        assert _core.ChunkExecutor(1, mode=mode).mode == mode
+
+
 @pytest.mark.parametrize(
     ("mode", "latency", "starts"),
     [

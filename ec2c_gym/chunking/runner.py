@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any, Literal, cast
+from typing import Any, Literal, cast, get_args
 
 import gymnasium as gym
 import numpy as np
@@ -29,10 +29,11 @@ from ec2c_gym.chunking.report import ChunkTrace, EpisodeReport, episode_report
 from ec2c_gym.envs.episode import run_episode
 from ec2c_gym.robot.checks import check_int
 
-#: The executor modes, in documentation order.
-MODES: tuple[str, ...] = ("sync", "naive_async", "temporal_ensemble", "inpaint")
-#: :data:`MODES` as the type :class:`~ec2c_gym._core.ChunkExecutor` takes.
+#: The executor modes as the type :class:`~ec2c_gym._core.ChunkExecutor` takes, in
+#: documentation order.
 _Mode = Literal["sync", "naive_async", "temporal_ensemble", "inpaint"]
+#: The executor modes, in documentation order.
+MODES: tuple[str, ...] = get_args(_Mode)
 
 
 class ChunkRunner:
