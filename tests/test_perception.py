@@ -3,6 +3,7 @@ per-camera calibration errors that move everything a camera sees together, per-e
 
 from __future__ import annotations
 
+import string
 from typing import ClassVar
 
 import gymnasium as gym
@@ -12,8 +13,10 @@ import pytest
 from conftest import ENV_IDS
 
 import ec2c_gym  # noqa: F401  (registers the ids)
+from ec2c_gym import _core
 from ec2c_gym.envs.registry import CONVEYOR_SORT, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE
 from ec2c_gym.envs.toss import TossEnv
+from ec2c_gym.tasks.base import arms_config
 from ec2c_gym.tasks.perception import CAMERAS, KINDS, CameraModel, parse_view
 from ec2c_gym.tasks.toss import TossTask
 from ec2c_gym.tasks.wipe import TOP_Z
@@ -236,6 +239,34 @@ def test_bad_camera_models_and_declarations_are_rejected_naming_the_problem():
 
     with pytest.raises(ValueError, match="'left/head' is not in the model"):
         TossEnv(task=NoSuchCamera())
+
+
+def test_the_compiled_hooks_take_the_kinds_of_the_python_table():
+    """KINDS is the one table of the kinds in Python; the compiled view
+    (``rust/tasks/perception.rs``) has its own. Asked through ConveyorSort's hooks (16 entries
+    of their own, then one hand group), the compiled view takes exactly KINDS' letters, each in
+    whole groups of KINDS' size."""
+    u = gym.make(CONVEYOR_SORT).unwrapped
+    task = u.task
+    own = len(task.view.kinds) - task.view.kinds.count("h")
+    base = {**arms_config(u.arms), **task.view.hooks_config(u.model), **task.hooks_config()}
+
+    def taken(kinds: str) -> bool:
+        config = {**base, "view_kinds": [ord(k) for k in kinds], "view_slots": [0] * len(kinds)}
+        try:
+            _core.TaskHooks(task.kind, config)
+        except _core.CoreError:
+            return False
+        return True
+
+    def runs(kind: str) -> set[int]:  # the run lengths up to 4 the view takes, where it goes
+        if kind == "h":  # after the hooks' own entries
+            return {m for m in range(1, 5) if taken("x" * own + "h" * m)}
+        return {m for m in range(1, 5) if taken(kind * m + "x" * (own - m) + "hhh")}
+
+    assert {c for c in string.printable if runs(c) or taken("x" * own + c * 3)} == set(KINDS)
+    for kind, (size, _) in KINDS.items():
+        assert runs(kind) == {m for m in range(1, 5) if m % size == 0}, kind
 
 
 def test_every_camera_ends_with_the_grippers_it_sees():

@@ -24,7 +24,9 @@ import numpy as np
 
 from ec2c_gym.robot.checks import check_number
 
-#: The kinds of task-state entry: letter -> (entries in one group, meaning).
+#: The kinds of task-state entry: letter -> (entries in one group, meaning). The compiled view
+#: (``rust/tasks/perception.rs``) takes these letters in groups of these sizes and no others
+#: (``tests/test_perception.py`` asks it).
 KINDS: dict[str, tuple[int, str]] = {
     "p": (3, "a point's x, y, z (m)"),
     "s": (2, "a point's x, y on a surface whose height the hooks give (m)"),
