@@ -22,7 +22,8 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from ec2c_gym.robot.config import ControllerConfig, check_number
+from ec2c_gym.robot.checks import check_number
+from ec2c_gym.robot.config import ControllerConfig
 
 if TYPE_CHECKING:
     import mujoco

@@ -15,11 +15,11 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import mujoco
 import numpy as np
 
+from ec2c_gym.robot.checks import check_range
 from ec2c_gym.tasks.base import (
     SimData,
     Task,
     TaskRecord,
-    check_range,
     free_joint_slices,
     grip_config,
     sensor_adrs,
