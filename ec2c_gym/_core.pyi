@@ -32,9 +32,12 @@ __all__ = [
     "ArmStackBatch",
     "ChunkExecutor",
     "CoreError",
+    "IkSolution",
+    "InferencePrefix",
     "LatencyModel",
     "NonFiniteError",
     "ShapeError",
+    "StackCommand",
     "TaskHooks",
     "TickResult",
     "__version__",
@@ -134,6 +137,7 @@ class ArmKinematics:
             rotation error angle ``rot_err_rad`` (rad).
         """
 
+@final
 class IkSolution:
     """What :meth:`ArmKinematics.ik` found, by name (read-only; built only by ``ik``)."""
 
@@ -150,6 +154,7 @@ class IkSolution:
     def rot_err_rad(self) -> float:
         """The final rotation error angle (rad)."""
 
+@final
 class StackCommand:
     """What :meth:`ArmStack.command` (one stack) and :meth:`ArmStackBatch.command` (``n`` rows,
     a leading ``n`` axis on every field) computed, by name (read-only)."""
@@ -416,6 +421,7 @@ class InferencePrefix:
     def mask(self) -> _F64:
         """1.0 on the committed rows, 0.0 after ``(H,)``."""
 
+@final
 class TickResult:
     """What :meth:`TaskHooks.tick` computed, by name (read-only; built only by ``tick``). Rows
     outside ``ids`` are 0; the terms and stages are term-major (one row per term or stage)."""
