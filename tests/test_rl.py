@@ -125,7 +125,7 @@ def test_relative_random_actions_stay_reachable_and_observations_in_their_spaces
         clipped += info["command_clipped"]
         if term or trunc:
             obs, _ = env.reset()
-    # Under the env's own absolute Box a unit Gaussian left 94 % of steps unconverged.
+    # Under the env's own absolute Box a unit Gaussian leaves most steps unconverged (docs/rl.md).
     assert converged >= 0.95 * 300 and clipped == 0
 
 
