@@ -192,6 +192,20 @@ def top_level_imports(path: Path, known: set[str]) -> tuple[set[str], set[str]]:
     return project, third
 
 
+def function_imports(mods: dict[str, Path], known: set[str]) -> list[tuple[str, int, str]]:
+    """(module, line, imported module) of every import inside a function of ``mods``."""
+    found = []
+    for m, path in mods.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for inner in ast.walk(node):
+                if isinstance(inner, (ast.Import, ast.ImportFrom)):
+                    for target, _ in targets(inner, package_of(path), known):
+                        found.append((m, inner.lineno, target))
+    return found
+
+
 def test_imports_inside_functions_are_only_for_modules_that_pull_an_extra():
     mods = modules()
     known = set(mods) | {"ec2c_gym._core"}
@@ -208,17 +222,11 @@ def test_imports_inside_functions_are_only_for_modules_that_pull_an_extra():
         heavy |= more
         grew = bool(more)
     assert "ec2c_gym" not in heavy, "import ec2c_gym pulls an extra"
-    light = []
-    for m, path in mods.items():
-        for node in ast.walk(ast.parse(path.read_text())):
-            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                continue
-            for inner in ast.walk(node):
-                if not isinstance(inner, (ast.Import, ast.ImportFrom)):
-                    continue
-                for target, _ in targets(inner, package_of(path), known):
-                    if is_project(target) and target not in heavy and target != m:
-                        light.append(f"{m}:{inner.lineno} imports {target} in a function")
+    light = [
+        f"{m}:{line} imports {target} in a function"
+        for m, line, target in function_imports(mods, known)
+        if is_project(target) and target not in heavy and target != m
+    ]
     assert not light, "\n".join(sorted(set(light)))
 
 
@@ -251,15 +259,9 @@ def test_core_dependencies_are_imported_at_the_top():
     assert {"numpy", "gymnasium", "mujoco", "matplotlib", "imageio", "tqdm"} <= core
     mods = modules()
     known = set(mods) | {"ec2c_gym._core"}
-    inside = []
-    for m, path in mods.items():
-        for node in ast.walk(ast.parse(path.read_text())):
-            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                continue
-            for inner in ast.walk(node):
-                if not isinstance(inner, (ast.Import, ast.ImportFrom)):
-                    continue
-                for target, _ in targets(inner, package_of(path), known):
-                    if target.split(".")[0] in core and target not in NEEDS_A_DISPLAY:
-                        inside.append(f"{m}:{inner.lineno} imports {target} in a function")
+    inside = [
+        f"{m}:{line} imports {target} in a function"
+        for m, line, target in function_imports(mods, known)
+        if target.split(".")[0] in core and target not in NEEDS_A_DISPLAY
+    ]
     assert not inside, "\n".join(sorted(set(inside)))
