@@ -178,9 +178,9 @@ def evaluate(
             "num_envs > 1 runs from the first tick, here: not with start_stage, "
             "video, render or ray"
         )
-    if render and (ray is not None or video):
-        raise EvalError("render watches the episodes here, one window: not with ray or video")
     if render:
+        if ray is not None or video:
+            raise EvalError("render watches the episodes here, one window: not with ray or video")
         try:
             check_display()
         except ValueError as exc:
