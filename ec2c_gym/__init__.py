@@ -11,17 +11,7 @@ import os
 # Headless rendering by default; a user's own choice (osmesa, glfw) wins.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from ec2c_gym.envs import (
-    ConveyorSortEnv,
-    EC2CEnv,
-    EC2CVectorEnv,
-    MicrowaveEnv,
-    PlugBlindEnv,
-    PlugClearEnv,
-    PlugEnv,
-    TossEnv,
-    WipeEnv,
-)
+from ec2c_gym.envs import EC2CEnv, EC2CVectorEnv
 from ec2c_gym.envs.registry import REGISTRY, EnvEntry, register_all
 from ec2c_gym.robot.config import (
     CONTROL_DT_S,
@@ -29,6 +19,11 @@ from ec2c_gym.robot.config import (
     ControllerConfig,
     ObservationConfig,
 )
+from ec2c_gym.tasks.conveyor import ConveyorSortEnv
+from ec2c_gym.tasks.microwave import MicrowaveEnv
+from ec2c_gym.tasks.plug import PlugBlindEnv, PlugClearEnv, PlugEnv
+from ec2c_gym.tasks.toss import TossEnv
+from ec2c_gym.tasks.wipe import WipeEnv
 
 __version__ = "0.1.0"
 

@@ -359,6 +359,8 @@ class TaskHooks:
         them from both."""
     FIELDS: ClassVar[list[str]]
     """The MjData fields :meth:`tick` reads, in the order it takes them."""
+    KINDS: ClassVar[list[str]]
+    """The task kinds the hooks know (the registry's tasks and the test fixture)."""
     def __reduce__(self) -> tuple[type[TaskHooks], tuple[str, dict[str, list[float]]]]: ...
     @property
     def kind(self) -> str: ...

@@ -15,8 +15,7 @@ import pytest
 
 import ec2c_gym
 from ec2c_gym.envs.docstrings import documented
-from ec2c_gym.envs.wipe import WipeEnv
-from ec2c_gym.tasks.wipe import WipeTask
+from ec2c_gym.tasks.wipe import WipeEnv, WipeTask
 
 ENTRIES = list(ec2c_gym.REGISTRY.values())
 ENV_KEYWORDS = set(inspect.signature(ec2c_gym.EC2CEnv.__init__).parameters)

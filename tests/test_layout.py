@@ -24,11 +24,17 @@ PACKAGE = ROOT / "ec2c_gym"
 
 #: The layers, bottom to top (the layout map of docs/development.md). A module may import its
 #: own layer and the ones below it. ``cluster`` (connecting to Ray) is a leaf every scale-out
-#: layer uses.
+#: layer uses. A layer names packages (``tasks``) or modules (``tasks.plug``); a module belongs
+#: to the longest name that holds it. The task layer is split around the env machinery: a task
+#: module (its ``Task`` and its env class) builds on the env base, which builds on the task base;
+#: the registry and what reads it sit above every task.
+TASK_MODULES = ("tasks.plug", "tasks.wipe", "tasks.toss", "tasks.conveyor", "tasks.microwave")
 LAYERS = (
     ("_core", "robot", "cluster", "torch_device"),
     ("tasks",),
     ("envs",),
+    TASK_MODULES,
+    ("envs.registry", "envs.wrappers"),
     ("operators",),
     ("teleop",),
     ("chunking",),
@@ -100,11 +106,25 @@ def graph() -> dict[str, set[str]]:
 
 
 def layer(module: str) -> int:
-    top = module.split(".")[1] if "." in module else ""
-    for i, names in enumerate(LAYERS):
-        if top in names:
-            return i
+    """The layer of ``module``: that of the longest layer name holding it."""
+    parts = module.split(".")[1:]
+    for n in range(len(parts), 0 if parts else -1, -1):
+        name = ".".join(parts[:n])
+        for i, names in enumerate(LAYERS):
+            if name in names:
+                return i
     raise AssertionError(f"{module} is in no layer of LAYERS")
+
+
+def test_every_task_module_is_named():
+    """A task module missing from :data:`TASK_MODULES` would fall into the task base's layer,
+    below the env base it imports."""
+    found = {
+        f"tasks.{p.stem}"
+        for p in (PACKAGE / "tasks").glob("*.py")
+        if "from ec2c_gym.envs.base import" in p.read_text()
+    }
+    assert found == set(TASK_MODULES)
 
 
 def test_no_import_cycles():

@@ -15,10 +15,9 @@ from conftest import ENV_IDS
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym import _core
 from ec2c_gym.envs.registry import CONVEYOR_SORT, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE
-from ec2c_gym.envs.toss import TossEnv
 from ec2c_gym.tasks.base import arms_config
 from ec2c_gym.tasks.perception import CAMERAS, KINDS, CameraModel, parse_view
-from ec2c_gym.tasks.toss import TossTask
+from ec2c_gym.tasks.toss import TossEnv, TossTask
 from ec2c_gym.tasks.wipe import TOP_Z
 
 

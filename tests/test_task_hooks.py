@@ -10,7 +10,7 @@ import pytest
 
 import ec2c_gym  # noqa: F401  (registers the ids)
 from ec2c_gym import _core
-from ec2c_gym.envs.registry import MICROWAVE, PLUG_CLEAR, WIPE
+from ec2c_gym.envs.registry import MICROWAVE, PLUG_CLEAR, REGISTRY, WIPE
 from ec2c_gym.tasks.base import arms_config, hook_fields
 
 
@@ -162,3 +162,16 @@ def test_microwave_latch_is_a_mechanism_of_the_compiled_update():
     task.update(u.data, u.record)
     assert task.latched(u.data) and u.record.latched_again
     assert u.evaluate().stages["close"]
+
+
+def test_the_compiled_task_table_is_the_registry_s():
+    """One registration point: every registered task has compiled hooks of its kind, and every
+    compiled kind but the test fixture belongs to a registered task (binding then checks each
+    task's stages, reward terms and task-state size against its hooks)."""
+    registered = {e.env_class.task_class.kind for e in REGISTRY.values()}
+    assert registered == set(_core.TaskHooks.KINDS) - {"fixture"}
+    for e in REGISTRY.values():
+        env = gym.make(e.id)
+        hooks = env.unwrapped.task.hooks
+        assert hooks.kind == e.env_class.task_class.kind
+        env.close()

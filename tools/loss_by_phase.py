@@ -16,6 +16,7 @@ sample of them), with the training's fixed noise and prefixes.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 from pathlib import Path
 
@@ -63,7 +64,7 @@ def phase_losses(run: Path, dataset: Path, edges: list[int]) -> list[tuple[str, 
     with torch.random.fork_rng(), torch.no_grad():
         torch.manual_seed(12345)
         gen = torch.Generator().manual_seed(12345)
-        for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+        for lo, hi in itertools.pairwise(cuts):
             chosen = items[(frame >= lo) & (frame < (hi if hi is not None else np.inf))]
             total = 0.0
             for chunk in np.array_split(chosen, max(1, len(chosen) // 256)):

@@ -1,22 +1,12 @@
-"""The environments: the single env base, one module per task, the vector env, the registry."""
+"""The environments' machinery: the single env base, the vector env, the registry.
+
+Each task's env class sits beside its task in ``ec2c_gym.tasks.<task>`` (re-exported by
+``ec2c_gym``); the registry (:mod:`ec2c_gym.envs.registry`) names them all. This package's
+``__init__`` imports only what the task modules build on, so that a task module can import
+the env base without a cycle.
+"""
 
 from ec2c_gym.envs.base import EC2CEnv
-from ec2c_gym.envs.conveyor import ConveyorSortEnv
-from ec2c_gym.envs.microwave import MicrowaveEnv
-from ec2c_gym.envs.plug import PlugBlindEnv, PlugClearEnv, PlugEnv
-from ec2c_gym.envs.toss import TossEnv
 from ec2c_gym.envs.vector import EC2CVectorEnv, vector_entry_point
-from ec2c_gym.envs.wipe import WipeEnv
 
-__all__ = [
-    "ConveyorSortEnv",
-    "EC2CEnv",
-    "EC2CVectorEnv",
-    "MicrowaveEnv",
-    "PlugBlindEnv",
-    "PlugClearEnv",
-    "PlugEnv",
-    "TossEnv",
-    "WipeEnv",
-    "vector_entry_point",
-]
+__all__ = ["EC2CEnv", "EC2CVectorEnv", "vector_entry_point"]

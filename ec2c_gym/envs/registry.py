@@ -19,12 +19,12 @@ from typing import Any
 from gymnasium.envs.registration import register, registry
 
 from ec2c_gym.envs.base import EC2CEnv
-from ec2c_gym.envs.conveyor import ConveyorSortEnv
-from ec2c_gym.envs.microwave import MicrowaveEnv
-from ec2c_gym.envs.plug import PlugBlindEnv, PlugClearEnv
-from ec2c_gym.envs.toss import TossEnv
 from ec2c_gym.envs.vector import vector_entry_point
-from ec2c_gym.envs.wipe import WipeEnv
+from ec2c_gym.tasks.conveyor import ConveyorSortEnv
+from ec2c_gym.tasks.microwave import MicrowaveEnv
+from ec2c_gym.tasks.plug import PlugBlindEnv, PlugClearEnv
+from ec2c_gym.tasks.toss import TossEnv
+from ec2c_gym.tasks.wipe import WipeEnv
 
 #: The version of the changes every task shares (``EC2C-<Name>-v<VERSION>``); see
 #: ``CHANGELOG.md``.

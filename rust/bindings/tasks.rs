@@ -219,6 +219,13 @@ impl TaskHooks {
         FIELDS.to_vec()
     }
 
+    /// The task kinds the hooks know (the registry's tasks and the test fixture).
+    #[classattr]
+    #[pyo3(name = "KINDS")]
+    fn kinds() -> Vec<&'static str> {
+        crate::tasks::KINDS.to_vec()
+    }
+
     #[getter]
     fn kind(&self) -> &str {
         self.inner.kind()
