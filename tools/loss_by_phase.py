@@ -47,6 +47,7 @@ def view_of(run: Path, dataset: Path) -> TrainingView:
         relative_targets=s["relative_targets"],
         row_stats=s["row_stats"],
         shared_pose_stats=s["shared_pose_stats"],
+        cache_frames=True,
     )
 
 
