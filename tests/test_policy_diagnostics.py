@@ -68,3 +68,52 @@ def test_the_input_range_script_reports_the_normalised_inputs(tiny_inpaint_run, 
     ):
         bad = run_script("tools/input_range.py", str(tiny_inpaint_run), *args)
         assert bad.returncode == 2 and says in bad.stderr, bad.stderr
+
+
+def test_the_loss_by_phase_script_splits_the_validation_episodes(tiny_inpaint_run, tmp_path):
+    """tools/loss_by_phase.py: every window of the run's validation episode falls in exactly
+    one phase, each phase's loss is finite (the committed-prefix path included), a phase past
+    the episode's end is empty, and a folder that is no run or bad edges are usage errors."""
+    data = tiny_inpaint_run.parent / "data"
+    (val,) = json.loads((tiny_inpaint_run / "split.json").read_text())["validation_episodes"]
+    metas = [json.loads(line) for line in (data / "meta" / "ec2c_episodes.jsonl").open()]
+    n = metas[val]["steps"]
+    proc = run_script("tools/loss_by_phase.py", str(tiny_inpaint_run), "--dataset", str(data),
+                      "--edges", f"1,20,{n + 5}")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = [line for line in proc.stdout.splitlines() if line.startswith("frames ")]
+    windows = [int(line.split(": ")[1].split(" windows")[0]) for line in rows]
+    losses = [float(line.rsplit("loss ", 1)[1]) for line in rows]
+    assert windows[0] == 1 and windows[-1] == 0 and sum(windows) == n
+    assert all(np.isfinite(x) and x >= 0 for x in losses[:-1])
+    for args in ([str(tmp_path), "--dataset", str(data)],
+                 [str(tiny_inpaint_run), "--dataset", str(data), "--edges", "0,5"]):  # fmt: skip
+        bad = run_script("tools/loss_by_phase.py", *args)
+        assert bad.returncode == 2 and "error:" in bad.stderr.strip().splitlines()[-1]
+
+
+def test_the_camera_sight_script_finds_when_a_point_enters_a_camera_s_view(tmp_path):
+    """tools/camera_sight.py on one recorded PlugClear episode: the head camera has the holes
+    in view from the first frame to the last; the wrist camera, looking down at the plug in
+    its holder, only later; a site the scene lacks and an episode the recording lacks are
+    usage errors."""
+    from ec2c_gym.datasets.record import record
+    from ec2c_gym.envs.registry import PLUG_CLEAR
+
+    record(PLUG_CLEAR, 1, tmp_path / "data", progress=False)
+    sites = ["--sites", "hole_neg_x,hole_pos_x", "--episodes", "0"]
+
+    def run(camera: str) -> tuple[int, float]:
+        proc = run_script("tools/camera_sight.py", str(tmp_path / "data"), "--camera", camera,
+                          *sites)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        line = next(x for x in proc.stdout.splitlines() if x.startswith("episode 0"))
+        first = line.split("first in view ")[1].split(",")[0]
+        return int(first), float(line.rsplit("share ", 1)[1])
+
+    assert run("head") == (0, 1.0)
+    first, share = run("wrist")
+    assert first > 0 and 0.0 < share < 1.0
+    for args in (["--sites", "no_such_site"], ["--sites", "hole_neg_x", "--episodes", "3"]):
+        bad = run_script("tools/camera_sight.py", str(tmp_path / "data"), *args)
+        assert bad.returncode == 2 and "error:" in bad.stderr.strip().splitlines()[-1]

@@ -39,6 +39,8 @@ def sight(root: Path, camera: str, sites: list[str], episodes: list[int]) -> lis
     frames = pd.concat(pd.read_parquet(f) for f in sorted((root / "data").rglob("*.parquet")))
     out = []
     for ep in episodes:
+        if not 0 <= ep < len(metas):
+            raise ValueError(f"episode {ep} is not in the recording ({len(metas)} episodes)")
         meta = metas[ep]
         actions = np.stack(frames[frames.episode_index == ep]["action"].to_numpy())
         env = gym.make(meta["env_id"], obs_mode="EC")
@@ -47,7 +49,8 @@ def sight(root: Path, camera: str, sites: list[str], episodes: list[int]) -> lis
         cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s) for s in sites]
         if cam < 0 or min(ids) < 0:
-            raise SystemExit(f"{meta['env_id']} has no camera {camera!r} or site of {sites}")
+            env.close()
+            raise ValueError(f"{meta['env_id']} has no camera {camera!r} or no site of {sites}")
         seen = []
         for action in actions:
             seen.append(in_view(d, cam, float(m.cam_fovy[cam]), d.site_xpos[ids].mean(axis=0)))
@@ -71,7 +74,10 @@ def main() -> None:
         parser.error(f"--episodes must be comma-separated integers, got {args.episodes!r}")
     if not (args.data / "meta" / "ec2c_episodes.jsonl").is_file():
         parser.error(f"{args.data} is not a recording: no meta/ec2c_episodes.jsonl")
-    rows = sight(args.data, args.camera, args.sites.split(","), episodes)
+    try:
+        rows = sight(args.data, args.camera, args.sites.split(","), episodes)
+    except ValueError as exc:  # a name the scene lacks, an episode the recording lacks
+        parser.error(str(exc))
     for ep, seed, n, first, share in rows:
         print(f"episode {ep} (seed {seed}): {n} frames, first in view {first}, share {share:.2f}")
     firsts = [r[3] for r in rows if r[3] is not None]

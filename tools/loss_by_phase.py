@@ -67,6 +67,10 @@ def phase_losses(run: Path, dataset: Path, edges: list[int]) -> list[tuple[str, 
         gen = torch.Generator().manual_seed(12345)
         for lo, hi in itertools.pairwise(cuts):
             chosen = items[(frame >= lo) & (frame < (hi if hi is not None else np.inf))]
+            label = f"frames {lo}-{'end' if hi is None else hi}"
+            if not len(chosen):
+                out.append((label, 0, float("nan")))
+                continue
             total = 0.0
             for chunk in np.array_split(chosen, max(1, len(chosen) // 256)):
                 raw = view.batch(torch.from_numpy(chunk), previous_target=spec.inpaint_k_max > 0)
@@ -76,8 +80,7 @@ def phase_losses(run: Path, dataset: Path, edges: list[int]) -> list[tuple[str, 
                     )
                 loss, _ = policy.forward(pre(raw))
                 total += float(loss) * len(chunk)
-            label = f"frames {lo}-{'end' if hi is None else hi}"
-            out.append((label, len(chosen), total / max(len(chosen), 1)))
+            out.append((label, len(chosen), total / len(chosen)))
     return out
 
 
