@@ -372,3 +372,20 @@ def test_on_ray_the_aggregate_is_the_local_one(run, tmp_path):
     a, b = _frames(tmp_path / "ray"), _frames(tmp_path / "local")
     for key in ("action", "observation.state", "observation.environment_state"):
         np.testing.assert_array_equal(np.stack(a[key]), np.stack(b[key]))
+
+
+@pytest.mark.slow
+def test_a_camera_policy_runs_two_rounds_in_one_process(tmp_path):
+    """A wrist-camera learner through two rounds: the aggregate's videos grow by a round and
+    the second round's check of the aggregate passes (the recorder's spec is not changed by the
+    parts it writes: LeRobot fills in each video's encoding on the features it is given)."""
+    torch.set_num_threads(1)
+    record(PLUG_CLEAR, 2, tmp_path / "demos", cameras=("wrist",), image_size=(32, 32),
+           progress=False)  # fmt: skip
+    train(tmp_path / "demos", "EC2C", tmp_path / "run", steps=4, eval_every=4, obs="images",
+          progress=False)  # fmt: skip
+    out = tmp_path / "out"
+    assert _dagger(tmp_path / "run", out, "--episodes", "1", "--rounds", "2") == 0
+    assert [m["dagger"]["round"] for m in _dagger_meta(out)] == [1, 2]
+    info = json.loads((out / "data" / "meta" / "info.json").read_text())
+    assert info["total_episodes"] == 4 and "observation.images.wrist" in info["features"]

@@ -16,6 +16,7 @@ It imports only the robot's config and :mod:`ec2c_gym.datasets.batched_save` of 
 
 from __future__ import annotations
 
+import copy
 import json
 import shutil
 import sys
@@ -116,7 +117,9 @@ class PartWriter:
 
     def __init__(self, root: Path, spec: dict[str, Any]) -> None:
         self.root = root
-        features = spec["features"]
+        # LeRobot writes each video's encoding into its feature's dict ("info"): a copy, so that
+        # the spec stays the one every later part and check of this process reads.
+        features = copy.deepcopy(spec["features"])
         self.ds = spec["lerobot"].create(
             repo_id=f"{spec['repo_id']}-{root.name}",
             fps=FPS,
@@ -299,7 +302,10 @@ def _info_problem(info: dict[str, Any], spec: dict[str, Any], episodes: int) -> 
         return f"meta/info.json counts {info.get('total_episodes')} episodes, not {episodes}"
     features = info["features"]
     found = {k: {a: b for a, b in v.items() if a != "info"} for k, v in features.items()}
-    expected = json.loads(json.dumps({**spec["features"], **DEFAULT_FEATURES}))
+    expected = {
+        k: {a: b for a, b in v.items() if a != "info"}
+        for k, v in json.loads(json.dumps({**spec["features"], **DEFAULT_FEATURES})).items()
+    }
     differ = sorted(k for k in expected.keys() | found.keys() if expected.get(k) != found.get(k))
     if differ:
         return f"its features differ from this recording's ({', '.join(differ)})"
