@@ -287,20 +287,20 @@ def _add_train(sub: Any) -> None:
     _device_arg(tr)
     tr.add_argument("--io", required=True, choices=IO_NAMES, help="the policy's I/O")
     tr.add_argument(
-        "--policy", default="mlp", choices=POLICIES, help="policy family (default: %(default)s)"
+        "--policy", default=None, choices=POLICIES, help="policy family (default: the recipe's)"
     )
     tr.add_argument(
         "--obs-history",
         type=_positive_int,
-        default=1,
-        help="T_obs, in 20 Hz model steps (default: %(default)s)",
+        default=None,
+        help="T_obs, in 20 Hz model steps (default: the recipe's)",
     )
     tr.add_argument(
         "--memory",
         type=_int_in(0, MAX_FRAMES),
-        default=0,
+        default=None,
         help="earlier frames of the I/O's state and the task state the policy reads besides "
-        "T_obs (0: none; needs --obs state; default: %(default)s)",
+        "T_obs (0: none; needs --obs state; default: the recipe's)",
     )
     tr.add_argument(
         "--memory-stride",
@@ -310,12 +310,17 @@ def _add_train(sub: Any) -> None:
     )
     tr.add_argument(
         "--memory-of",
-        default="all",
+        default=None,
         choices=MEMORY_OF,
         help="what a memory frame holds: all (the I/O's state and the task state) or task (the "
-        "task state alone; default: %(default)s)",
+        "task state alone; default: the recipe's)",
     )
-    tr.add_argument("--inpaint", action="store_true", help="train with the committed prefix")
+    tr.add_argument(
+        "--inpaint",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="train with the committed prefix (default: the recipe's)",
+    )
     tr.add_argument("--row-stats", action="store_true", help="action statistics per chunk row")
     tr.add_argument(
         "--shared-pose-stats",
@@ -359,7 +364,11 @@ def _add_eval(sub: Any) -> None:
         "--episodes", type=_positive_int, default=50, help="episodes (default: %(default)s)"
     )
     ev.add_argument(
-        "--mode", default="sync", choices=MODES, help="chunk executor mode (default: %(default)s)"
+        "--mode",
+        default=None,
+        choices=MODES,
+        help="chunk executor mode (default: inpaint for a policy trained with --inpaint, else "
+        "sync)",
     )
     ev.add_argument(
         "--latency",
@@ -656,9 +665,29 @@ def _weights(text: str) -> dict[str, float]:
     return weights
 
 
+def _with_recipe(args: argparse.Namespace) -> None:
+    """The flags not given, from the recipe of the dataset's task (:mod:`ec2c_gym.policies.
+    recipes`); a dataset that is no recording gets the plain defaults (training refuses it)."""
+    from ec2c_gym.policies.recipes import PLAIN, recipe
+    from ec2c_gym.policies.train import TrainError, recording
+
+    try:
+        env_id = recording(args.dataset)[0]
+    except TrainError:
+        env_id = None
+    chosen = recipe(env_id, args.obs) if env_id is not None else PLAIN
+    named = ("policy", "obs_history", "inpaint", "memory", "memory_of")
+    filled = [name for name in named if getattr(args, name) is None]
+    for name in filled:
+        setattr(args, name, getattr(chosen, name))
+    if env_id is not None and filled and chosen is not PLAIN:
+        print(f"{env_id}'s recipe (docs/policies.md; flags override it): {chosen.describe()}")
+
+
 def _train(parser: _Parser, args: argparse.Namespace) -> int:
     from ec2c_gym.policies.train import TrainError, train
 
+    _with_recipe(args)
     try:
         result = train(
             args.dataset,

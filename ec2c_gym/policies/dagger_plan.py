@@ -144,7 +144,7 @@ def plan(
         raise dagger_error(str(exc)) from None
     run = Path(policy)
     spec, train_settings = _run(run)
-    mode = mode or ("inpaint" if spec.inpaint_k_max else "sync")
+    mode = mode or spec.default_mode
     if mode not in MODES or mode == "temporal_ensemble":
         raise dagger_error(
             f"mode must be one of sync, naive_async, inpaint (a chunk a coin), got {mode!r}"

@@ -116,7 +116,7 @@ def evaluate(
     *,
     env_id: str | None = None,
     episodes: int = 50,
-    mode: str = "sync",
+    mode: str | None = None,
     latency: float = 0.1,
     seed_start: int = EVAL_SEED_START,
     start_stage: str | None = None,
@@ -136,7 +136,9 @@ def evaluate(
             folder itself).
         env_id: the env to run (default: the one the demonstrations were recorded on).
         episodes: episodes, seeds ``seed_start ..``.
-        mode: the executor mode (``sync``, ``naive_async``, ``temporal_ensemble``, ``inpaint``).
+        mode: the executor mode (``sync``, ``naive_async``, ``temporal_ensemble``, ``inpaint``;
+            None: the checkpoint's own, ``inpaint`` when trained with the committed prefix, else
+            ``sync``).
         latency: the simulated inference latency in seconds.
         start_stage: start every episode where the scripted operator begins this stage
             (:class:`~ec2c_gym.envs.wrappers.StageStart`); the summary then scores this stage
@@ -165,7 +167,7 @@ def evaluate(
     """
     from ec2c_gym.policies.checkpoint import CheckpointPolicy
 
-    if mode not in MODES:
+    if mode is not None and mode not in MODES:
         raise EvalError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     check_int("episodes", episodes, 1, error=EvalError)
     check_seconds("latency", latency, EvalError)
@@ -202,6 +204,7 @@ def evaluate(
     except ValueError as exc:
         raise EvalError(str(exc)) from None
     spec = chunk_policy.spec
+    mode = mode or spec.default_mode
     if num_envs > 1 and (spec.memory or spec.cameras):
         raise EvalError("num_envs > 1: the vector env gives neither a memory nor cameras")
     seeds = list(range(seed_start, seed_start + episodes))

@@ -71,6 +71,12 @@ class PolicySpec:
         return OBS_MODES[self.io]
 
     @property
+    def default_mode(self) -> str:
+        """The executor mode it runs in unless told: ``inpaint`` when trained with the
+        committed prefix, else ``sync``."""
+        return "inpaint" if self.inpaint_k_max > 0 else "sync"
+
+    @property
     def anchor_key(self) -> str:
         """The observation key whose latest pose anchors relative chunks."""
         return ANCHORS[self.io].removeprefix("observation.")

@@ -88,7 +88,10 @@ def _check(backbone: str, io: str, obs_history: int, steps: int, batch_size: int
         check_int(name, value, 1, error=TrainError)
 
 
-def _recording(dataset: Path) -> tuple[str, tuple[int, ...]]:
+def recording(dataset: str | Path) -> tuple[str, tuple[int, ...]]:
+    """The env id and the episode seeds of the recording at ``dataset`` (TrainError if it is
+    none, or its episodes do not name one env)."""
+    dataset = Path(dataset)
 
     if not (dataset / "meta" / "info.json").is_file():
         raise TrainError(f"{dataset} is not a recorded dataset (no meta/info.json)")
@@ -387,7 +390,7 @@ def _spec(
     relative_targets: bool,
 ) -> PolicySpec:
     """What the checkpoint will carry (the recording's env and seeds included)."""
-    env_id, seeds = _recording(dataset)
+    env_id, seeds = recording(dataset)
     return PolicySpec(
         backbone=policy,
         io=io,
@@ -488,4 +491,11 @@ def _evaluate_and_checkpoint(run: _Run, out: Path, train_loss: float) -> bool:
     return run.since_best >= run.patience
 
 
-__all__ = ["DEFAULT_EVAL_EVERY", "DEFAULT_STEPS", "TrainError", "TrainResult", "train"]
+__all__ = [
+    "DEFAULT_EVAL_EVERY",
+    "DEFAULT_STEPS",
+    "TrainError",
+    "TrainResult",
+    "recording",
+    "train",
+]

@@ -1,0 +1,103 @@
+"""The recipe each task's best learned policy was measured with: what ``ec2c-gym train`` trains
+when its flags do not say.
+
+A :class:`Recipe` is the backbone, T_obs, the committed prefix and the memory of a task-state
+policy (``--obs state``); :data:`RECIPES` holds one for every registered id, each with the
+measurement that chose it (``docs/policies.md``, "The recipe a task measured best with", lists
+them as commands; ``tests/test_recipes.py`` checks the list against this table). A flag given
+on the command line wins over its recipe's value. Camera policies (``--obs images``) take the
+plain defaults (:data:`PLAIN`): no recipe has been measured stronger than them from pixels.
+Studies (``ec2c-gym reproduce``) keep their tables' own settings, recipes apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ec2c_gym.envs.registry import CONVEYOR_SORT, MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """A task-state policy's training settings (the ``ec2c-gym train`` flags of the same names).
+
+    Attributes:
+        policy: the backbone.
+        obs_history: T_obs, model steps.
+        inpaint: trained with the committed prefix (then evaluated in ``inpaint`` mode by
+            default).
+        memory: earlier frames of the policy's memory (0: none).
+        memory_of: what they hold (``"all"`` or ``"task"``).
+        measured: what chose it, and where it is written.
+    """
+
+    policy: str = "mlp"
+    obs_history: int = 1
+    inpaint: bool = False
+    memory: int = 0
+    memory_of: str = "all"
+    measured: str = ""
+
+    def flags(self) -> str:
+        """The ``ec2c-gym train`` flags that give this recipe over the plain defaults."""
+        out = [f"--policy {self.policy}"] if self.policy != PLAIN.policy else []
+        if self.obs_history != PLAIN.obs_history:
+            out.append(f"--obs-history {self.obs_history}")
+        if self.inpaint:
+            out.append("--inpaint")
+        if self.memory:
+            out.append(f"--memory {self.memory}")
+            if self.memory_of != PLAIN.memory_of:
+                out.append(f"--memory-of {self.memory_of}")
+        return " ".join(out)
+
+    def describe(self) -> str:
+        """One line: the backbone and what it adds."""
+        parts = [self.policy, f"T_obs {self.obs_history}"]
+        if self.inpaint:
+            parts.append("committed prefix")
+        if self.memory:
+            parts.append(f"memory {self.memory} ({self.memory_of})")
+        return ", ".join(parts)
+
+
+#: The plain defaults: the MLP, T_obs 1, no prefix, no memory.
+PLAIN = Recipe(measured="the fast baseline")
+
+#: Each registered id's recipe (held-out seeds from 1,000,000, 3 training seeds pooled).
+RECIPES: dict[str, Recipe] = {
+    PLUG_CLEAR: Recipe(
+        "flow",
+        measured="EC2C 53/60 against the MLP's 43/60, E2C 38/60 against 33/60 "
+        "(docs/results/flow_contact_cells_v8.md)",
+    ),
+    PLUG_BLIND: Recipe(
+        memory=8,
+        memory_of="task",
+        measured="E2C 15/60 and EC2C 8/60 with a memory of the task state, 9/60 and 2/60 "
+        "without; the flow 0/20 on seed 0 (docs/results/memory_v8.md)",
+    ),
+    CONVEYOR_SORT: Recipe(
+        obs_history=9,
+        inpaint=True,
+        measured="EC2C inpainting: sorted 127 of the 127 placed (docs/results.md, dynamic_tasks)",
+    ),
+    WIPE: Recipe(measured="EC2C strict 60/60 with the plain defaults (docs/results.md)"),
+    TOSS: Recipe(
+        "flow",
+        obs_history=9,
+        inpaint=True,
+        measured="EC2C inpainting 52/60 against the MLP's 25/60 "
+        "(docs/results/toss_flow_seeds12_v7.md)",
+    ),
+    MICROWAVE: Recipe(measured="every stage 60/60 but the grasp with the plain defaults"),
+}
+
+
+def recipe(env_id: str, obs: str = "state") -> Recipe:
+    """The recipe of ``env_id`` for a policy reading ``obs`` (:data:`PLAIN` for cameras or an
+    id without one)."""
+    return RECIPES.get(env_id, PLAIN) if obs == "state" else PLAIN
+
+
+__all__ = ["PLAIN", "RECIPES", "Recipe", "recipe"]
