@@ -337,6 +337,14 @@ def _add_train(sub: Any) -> None:
         help="camera encoder (default: %(default)s)",
     )
     tr.add_argument(
+        "--aux-state",
+        type=float,
+        default=0.0,
+        metavar="WEIGHT",
+        help="camera MLPs: weight of an auxiliary loss training the camera features to predict "
+        "the task state too (training only; default: %(default)s, none)",
+    )
+    tr.add_argument(
         "--steps", type=_positive_int, default=None, help="training steps (default: per policy)"
     )
     tr.add_argument(
@@ -710,6 +718,7 @@ def _train(parser: _Parser, args: argparse.Namespace) -> int:
             memory=args.memory,
             memory_stride=args.memory_stride,
             memory_of=args.memory_of,
+            aux_state=args.aux_state,
         )
     except TrainError as exc:
         parser.error(f"train: {exc}")

@@ -21,7 +21,7 @@ from ec2c_gym.envs.registry import MICROWAVE, PLUG_CLEAR
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
 from ec2c_gym.policies.evaluate import evaluate
 from ec2c_gym.policies.spec import PolicySpec
-from ec2c_gym.policies.train import train
+from ec2c_gym.policies.train import TrainError, train
 from ec2c_gym.policies.vision import CameraEncoder
 
 pytestmark = pytest.mark.lerobot
@@ -147,6 +147,8 @@ def test_a_camera_policy_refuses_an_observation_without_its_camera(camera_data, 
     [
         (["--policy", "act", "--inpaint"], "inpainting is built into every backbone but ACT"),
         (["--vision-backbone", "vgg"], "invalid choice"),
+        (["--aux-state", "1", "--policy", "flow"], "aux_state is a camera MLP's loss"),
+        (["--aux-state", "-1"], "aux_state must be a weight in [0, 100]"),
     ],
 )
 def test_bad_camera_training_requests_exit_2_with_one_line(camera_data, tmp_path, extra, needle):
@@ -285,3 +287,45 @@ def test_the_table_cells_script_runs_chosen_cells_on_the_study_cache(tmp_path):
     assert cache.has(seed1_wipe.trial) and not cache.has(seed0_wipe.trial)
     bad = subprocess.run([*args[:-1], "1,x"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--seeds must be comma-separated integers" in bad.stderr
+
+
+def test_the_auxiliary_head_learns_the_task_state_in_training_only(camera_data, tmp_path):
+    """``aux_state``: the view hands out the normalised task state, not as an input; training
+    moves the head and lowers its error; the validation loss is the chunk's alone; the
+    checkpoint evaluates without the target; the task-state policy refuses the option."""
+    view = TrainingView(camera_data, "EC2C", 1, 4, step=3, cameras=("wrist",), aux_state=True)
+    batch = view.batch(torch.arange(64))
+    target = batch["observation.aux_task_state"]
+    assert target.shape == (64, view.aux_stats["mean"].shape[0])
+    assert "observation.environment_state" not in view.input_features
+    assert abs(float(target.mean())) < 1.0
+    run = tmp_path / "aux"
+    train(camera_data, "EC2C", run, obs="images", steps=150, eval_every=150, aux_state=1.0,
+          progress=False)  # fmt: skip
+    policy = CheckpointPolicy(run / "pretrained_model").policy
+    assert policy.aux is not None and policy.config.aux_state_dim == target.shape[1]
+    view = TrainingView(camera_data, "EC2C", 1, policy.config.horizon, step=3,
+                        cameras=("wrist",), aux_state=True, relative_targets=True,
+                        flatten_history=True)  # fmt: skip
+    held_out = json.loads((run / "split.json").read_text())["validation_episodes"]
+    trained_on = np.flatnonzero(~np.isin(view.episode_of_item, held_out))[::8][:64]
+    batch = view.batch(torch.as_tensor(trained_on))
+    batch = {k: v for k, v in batch.items() if k != "episode_index"}
+    pre = CheckpointPolicy(run / "pretrained_model").pre
+    normalised = pre(batch)
+    policy.train()
+    _, info = policy.forward(normalised)
+    policy.eval()
+    _, val = policy.forward(normalised)
+    assert "aux_mse" in info and "aux_mse" not in val
+    torch.manual_seed(0)  # the training's own initialisation
+    start = type(policy)(policy.config)
+    start.eval()
+    with torch.no_grad():
+        target = normalised["observation.aux_task_state"]
+        trained = (policy.aux(policy.vision(normalised)) - target).pow(2).mean()
+        untrained = (start.aux(start.vision(normalised)) - target).pow(2).mean()
+    assert trained < 0.8 * untrained, (float(trained), float(untrained))
+    assert evaluate(run, episodes=1, progress=False, device="cpu").success.n == 1
+    with pytest.raises(TrainError, match="camera MLP"):
+        train(camera_data, "EC2C", tmp_path / "state", steps=2, aux_state=1.0, progress=False)

@@ -58,6 +58,10 @@ ANCHORS = {
 OBS_MODES = {"E2E": "E", "E2C": "E", "EC2C": "EC", "C2C": "C"}
 
 STATE, ENV_STATE, ACTION = "observation.state", "observation.environment_state", "action"
+#: A camera policy's auxiliary target (``aux_state``): the task state at the current frame,
+#: normalised by its statistics; no input feature of any policy (named under
+#: ``observation.`` so that LeRobot's processors pass it through to the policy).
+AUX_STATE = "observation.aux_task_state"
 #: The recorded E and C columns (each a pose and a gripper width per arm).
 POSE_KEYS = ("observation.execution", "observation.command")
 
@@ -138,9 +142,15 @@ class TrainingView:
             E_t and reads them back, takes a small error in them for many standard
             deviations. An I/O that reads one column keeps that column's statistics.
         video_backend: LeRobot's decoder (``"pyav"``).
+        cache_frames: decode the cameras' frames once (:class:`~ec2c_gym.datasets.frames.
+            FrameCache`), not per item.
+        aux_state: with cameras, also pass :data:`AUX_STATE`: the task state at frame t,
+            normalised by its statistics (``aux_stats``), the target of a camera policy's
+            auxiliary loss; no input feature.
 
     Raises:
-        ValueError: an unknown I/O, a non-positive size, or a camera the dataset lacks.
+        ValueError: an unknown I/O, a non-positive size, a camera the dataset lacks, or
+            ``aux_state`` without a camera.
     """
 
     def __init__(
@@ -165,6 +175,7 @@ class TrainingView:
         shared_pose_stats: bool = True,
         video_backend: str = "pyav",
         cache_frames: bool = False,
+        aux_state: bool = False,
     ) -> None:
         if io not in IO_NAMES:
             raise ValueError(f"io must be one of {IO_NAMES}, got {io!r}")
@@ -262,6 +273,12 @@ class TrainingView:
         keys = {self.state_source, self.target_source, self.anchor}
         if self.environment_state:
             keys.add(ENV_STATE)
+        self.aux_state = bool(aux_state)
+        if self.aux_state:
+            if not self.cameras:
+                raise ValueError("aux_state is a camera policy's target: the view has no camera")
+            keys.add(ENV_STATE)
+            self.aux_stats = _stats(stats[ENV_STATE], std_floor, 1)
         #: The columns behind :meth:`batch` (:class:`~ec2c_gym.datasets.windows.EpisodeWindows`).
         self.windows = EpisodeWindows(self.dataset, tuple(sorted(keys)))
         #: The cameras' frames decoded once (``cache_frames``), else None: decoded per item.
@@ -355,6 +372,12 @@ class TrainingView:
             out[ENV_STATE] = (
                 env if self.window_environment_state else self._with_memory(env[:, 0], items)
             )
+        if self.aux_state:
+            env, _ = w.gather(ENV_STATE, items, [0])
+            mean, std = (
+                torch.as_tensor(self.aux_stats[k], dtype=env.dtype) for k in ("mean", "std")
+            )
+            out[AUX_STATE] = (env[:, 0] - mean) / std
         if previous_target:
             prev, _ = w.gather(self.target_source, items, [self.previous_target_offset])
             out["action_previous"] = prev[:, 0]
@@ -409,6 +432,7 @@ def training_view(root: str | Path, io: str, obs_history: int = 1, horizon: int 
 
 __all__ = [
     "ANCHORS",
+    "AUX_STATE",
     "IO_NAMES",
     "IO_SOURCES",
     "OBS_INPUTS",

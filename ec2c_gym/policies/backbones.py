@@ -49,10 +49,12 @@ def build_config(
     inpaint_k_max: int,
     vision_backbone: str = "conv",
     device: str = "cpu",
+    aux_state_weight: float = 0.0,
 ) -> Any:
     """The LeRobot config of ``backbone`` for ``view``'s features (prefix feature added;
     ``vision_backbone``: the camera encoder of ``mlp`` and ``flow``; ``device``: a resolved torch
-    device, where LeRobot's preprocessor puts every batch)."""
+    device, where LeRobot's preprocessor puts every batch; ``aux_state_weight`` > 0: the MLP's
+    auxiliary task-state loss, as wide as the view's ``aux_stats``)."""
     from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 
     from ec2c_gym.policies.prefix import PREFIX_KEY
@@ -61,13 +63,20 @@ def build_config(
     if inpaint_k_max > 0:
         inputs[PREFIX_KEY] = PolicyFeature(FeatureType.STATE, view.output_features["action"].shape)
     common = {"input_features": inputs, "output_features": view.output_features, "device": device}
+    if aux_state_weight and backbone != "mlp":
+        raise ValueError("the auxiliary task-state loss is the MLP's (--policy mlp)")
     if backbone == "mlp":
         from ec2c_gym.policies.chunk_mlp.configuration_chunk_mlp import ChunkMLPConfig
 
+        aux: dict[str, Any] = {}
+        if aux_state_weight:
+            dim = len(view.aux_stats["mean"])
+            aux = {"aux_state_dim": dim, "aux_state_weight": float(aux_state_weight)}
         return ChunkMLPConfig(
             horizon=T_PRED,
             inpaint_k_max=inpaint_k_max,
             vision_backbone=vision_backbone,
+            **aux,
             **common,
         )
     if backbone == "diffusion":

@@ -118,6 +118,7 @@ class _Run:
         patience: int,
         vision_backbone: str = "conv",
         device: str = "cpu",
+        aux_state: float = 0.0,
     ) -> None:
         import torch
         from lerobot.policies.factory import make_pre_post_processors
@@ -136,7 +137,13 @@ class _Run:
         self.val_items = torch.from_numpy(np.sort(val_items[pick]))
         self.val_episodes = [int(e) for e in val_eps]
         self.config = build_config(
-            spec.backbone, view, spec.obs_history, spec.inpaint_k_max, vision_backbone, device
+            spec.backbone,
+            view,
+            spec.obs_history,
+            spec.inpaint_k_max,
+            vision_backbone,
+            device,
+            aux_state,
         )
         stats = dict(view.stats)
         if spec.inpaint_k_max > 0:
@@ -279,6 +286,7 @@ def train(
     memory_stride: int = 15,
     memory_of: str = "all",
     device: str = "auto",
+    aux_state: float = 0.0,
 ) -> TrainResult:
     """Trains ``policy`` for ``io`` on ``dataset``; see the module docstring. ``obs="images"``
     reads the recording's cameras (encoded by ``vision_backbone``,
@@ -286,7 +294,9 @@ def train(
     ``memory_stride`` ticks apart, of the I/O's state and the task state (``memory_of="all"``)
     or of the task state alone (``"task"``) follow the task state (:mod:`ec2c_gym.envs.memory`).
     ``device`` is one of :data:`~ec2c_gym.torch_device.TORCH_DEVICES` (``auto``: CUDA where
-    there is a GPU); a checkpoint trained on one device loads on any.
+    there is a GPU); a checkpoint trained on one device loads on any. ``aux_state`` > 0 (camera
+    MLPs): the weight of an auxiliary loss that trains the camera features to predict the task
+    state as well (training only; :mod:`ec2c_gym.policies.chunk_mlp`).
 
     Raises:
         TrainError: bad arguments, a folder that is not a recording, an output folder that
@@ -314,6 +324,10 @@ def train(
         check_memory(memory, memory_stride, memory_of)
     except ValueError as exc:
         raise TrainError(str(exc)) from None
+    if not (isinstance(aux_state, (int, float)) and 0.0 <= aux_state <= 100.0):
+        raise TrainError(f"aux_state must be a weight in [0, 100], got {aux_state!r}")
+    if aux_state and (obs != "images" or policy != "mlp"):
+        raise TrainError("aux_state is a camera MLP's loss: train it with obs='images', mlp")
     if obs == "images":
         if memory:
             raise TrainError("a memory holds the task state: train it with obs='state'")
@@ -332,6 +346,8 @@ def train(
         "row_stats": bool(row_stats),
         "shared_pose_stats": bool(shared_pose_stats),
         "vision_backbone": vision_backbone if spec.cameras else None,
+        # Only where used, so that a run from before the option resumes with equal settings.
+        **({"aux_state": float(aux_state)} if aux_state else {}),
     }
     _check_out(out, settings, resume)
     torch.set_num_threads(threads)
@@ -351,8 +367,9 @@ def train(
         row_stats=row_stats,
         shared_pose_stats=shared_pose_stats,
         cache_frames=True,
+        aux_state=bool(aux_state),
     )
-    run = _Run(spec, view, seed, val_fraction, patience, vision_backbone, device)
+    run = _Run(spec, view, seed, val_fraction, patience, vision_backbone, device, aux_state)
     run.make_scheduler(steps)
     out.mkdir(parents=True, exist_ok=True)
     (out / "train_settings.json").write_text(json.dumps(settings, indent=1))

@@ -53,6 +53,11 @@ class VectorChunkConfig(PreTrainedConfig):
             (:mod:`ec2c_gym.policies.vision`).
         vision_keypoints: spatial-softmax keypoints a camera (2 features each).
         crop_ratio: the crop's share of the frame's height and width, in (0, 1].
+        aux_state_dim: > 0: a linear head on the camera features predicts the task state
+            (that many entries, ``observation.aux_task_state``, normalised), trained beside the
+            chunk in training only: an auxiliary loss that makes the encoder localise what the
+            task state holds. No input at inference.
+        aux_state_weight: the auxiliary loss's weight beside the chunk's.
     """
 
     n_obs_steps: int = 1
@@ -66,6 +71,8 @@ class VectorChunkConfig(PreTrainedConfig):
     vision_backbone: str = "conv"
     vision_keypoints: int = 32
     crop_ratio: float = 0.9
+    aux_state_dim: int = 0
+    aux_state_weight: float = 1.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -85,6 +92,11 @@ class VectorChunkConfig(PreTrainedConfig):
             raise ValueError(f"vision_keypoints must be >= 1, got {self.vision_keypoints}")
         if not 0.0 < self.crop_ratio <= 1.0:
             raise ValueError(f"crop_ratio must be in (0, 1], got {self.crop_ratio}")
+        if self.aux_state_dim < 0 or self.aux_state_weight < 0:
+            raise ValueError(
+                f"aux_state_dim and aux_state_weight must be >= 0, got {self.aux_state_dim} "
+                f"and {self.aux_state_weight}"
+            )
 
     def get_optimizer_preset(self) -> AdamWConfig:
         return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
@@ -97,6 +109,8 @@ class VectorChunkConfig(PreTrainedConfig):
             raise ValueError(f"{self.type} needs an observation.state input")
         if self.action_feature is None:
             raise ValueError(f"{self.type} needs an action output")
+        if self.aux_state_dim and not self.image_features:
+            raise ValueError(f"{self.type}: the auxiliary task-state head reads camera features")
         kinds = {ft.type for ft in self.input_features.values()}
         if not kinds <= {FeatureType.STATE, FeatureType.ENV, FeatureType.VISUAL}:
             raise ValueError(
@@ -127,16 +141,20 @@ def input_width(config: VectorChunkConfig) -> int:
     return width
 
 
-def input_vector(config: VectorChunkConfig, batch: dict[str, Any], vision: Any = None) -> Any:
+def input_vector(
+    config: VectorChunkConfig, batch: dict[str, Any], vision: Any = None, images: Any = None
+) -> Any:
     """The batch's input vectors ``(B, input_width)``, the cameras encoded by ``vision`` (an
-    :class:`~ec2c_gym.policies.vision.ImageFeatures`; ``ValueError`` if an inpainting policy's
-    batch lacks the prefix or its mask)."""
+    :class:`~ec2c_gym.policies.vision.ImageFeatures`) or given encoded as ``images``
+    (``ValueError`` if an inpainting policy's batch lacks the prefix or its mask)."""
     import torch
 
     parts = [batch[STATE]]
     if config.env_state_feature is not None:
         parts.append(batch[ENV_STATE])
-    if vision is not None:
+    if images is not None:
+        parts.append(images)
+    elif vision is not None:
         parts.append(vision(batch))
     if config.inpaint_k_max > 0:
         if PREFIX_KEY not in batch or MASK_KEY not in batch:
