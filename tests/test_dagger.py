@@ -131,6 +131,30 @@ def test_each_inference_labels_its_ticks_with_the_experts_chunk_on_its_own_time_
     assert d["expert_chunks"] == (d["chunks"] if beta else 0) and d["chunks"] > 0
 
 
+@pytest.mark.parametrize("beta", [1.0, 0.0])
+def test_windows_start_only_where_the_state_follows_the_labels_plan(beta):
+    """Where the expert's chunk ran every frame may start a training window; where the
+    learner's ran, its inference tick alone (the state then follows the learner's chunk)."""
+    episode, _, log, _ = _episode("sync", beta)
+    frames = episode["meta"]["dagger"]["train_frames"]
+    ticks = len(episode["frames"]["action"])
+    if beta:
+        assert frames == list(range(log[0].tick, ticks))
+    else:
+        assert frames == [inf.tick for inf in log if inf.tick < ticks]
+
+
+def test_the_training_items_are_the_frames_the_sidecar_allows(tmp_path):
+    """``trainable_items``: a demonstration's every frame, a rollout's named frames only."""
+    from ec2c_gym.policies.train import trainable_items
+
+    class View:
+        episode_of_item = np.repeat([0, 1], [5, 4])
+
+    meta = [{"episode_index": 0}, {"episode_index": 1, "dagger": {"train_frames": [0, 2]}}]
+    assert trainable_items(View(), meta).tolist() == [True] * 5 + [True, False, True, False]
+
+
 def test_with_beta_1_in_inpainting_every_label_is_the_command_sent():
     episode, sent, _, _ = _episode("inpaint", 1.0)
     np.testing.assert_allclose(episode["frames"]["action"], sent, rtol=0, atol=1e-12)
@@ -344,6 +368,10 @@ def test_a_finished_run_goes_on_with_more_rounds_and_no_other_change(run, tmp_pa
     assert _dagger(run, out, *flags, "--rounds", "2", "--resume") == 0
     assert [m["dagger"]["round"] for m in _dagger_meta(out)] == [1, 2]
     assert "| 2 | 0.25 |" in (out / "dagger.md").read_text()
+    # Every round validates on the run's own validation episodes, the rollouts all train.
+    split = json.loads((run / "split.json").read_text())
+    for r in (1, 2):
+        assert json.loads((out / "rounds" / f"round-{r}" / "split.json").read_text()) == split
 
 
 def _frames(out: Path):

@@ -17,6 +17,7 @@ episode in progress. Bad input raises
 
 from __future__ import annotations
 
+import json
 import shutil
 import time
 from collections.abc import Generator
@@ -233,6 +234,9 @@ def _retrain(p: Plan, out: Path, r: int, state: dict[str, Any], progress: bool) 
     if state.get("trained", {}).get("round") == r:
         return state["trained"]
     ts, spec = p.train_settings, p.spec
+    # The run's own validation episodes (demonstrations, the aggregate's first part): the
+    # rollouts all train, and each round stops early on what the run stopped on.
+    split = json.loads((p.run / "split.json").read_text())["validation_episodes"]
     try:
         result = train(
             (out / "data").absolute(),
@@ -260,6 +264,7 @@ def _retrain(p: Plan, out: Path, r: int, state: dict[str, Any], progress: bool) 
             memory_stride=spec.memory_stride,
             memory_of=spec.memory_of,
             device=p.device,
+            val_episodes=split,
         )
     except TrainError as exc:
         raise dagger_error(f"round {r}'s training: {exc}") from None

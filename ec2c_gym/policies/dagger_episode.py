@@ -138,6 +138,21 @@ def expert_labels(ex: _core.ChunkExecutor, log: list[Inference], ticks: int) -> 
     return labels
 
 
+def train_frames(log: list[Inference], ticks: int) -> list[int]:
+    """The frames a training window may start at: every frame of a chunk the expert ran (the
+    state follows the plan its labels come from, as in a demonstration), and of a chunk the
+    learner ran its inference tick alone (later, the state follows the learner's chunk, not the
+    plan the labels were taken from)."""
+    ends = [inf.tick for inf in log[1:]] + [ticks]
+    frames: list[int] = []
+    for inf, end in zip(log, ends, strict=True):
+        if inf.expert_ran:
+            frames.extend(range(inf.tick, min(end, ticks)))
+        elif inf.tick < ticks:
+            frames.append(inf.tick)
+    return frames
+
+
 def agreement_mm(log: list[Inference], latencies: list[int], ex: _core.ChunkExecutor) -> float:
     """The mean over inferences of the learner-expert TCP distance (mm) on the rows that run."""
     dists = []
@@ -209,6 +224,7 @@ def dagger_episode(setup: DaggerSetup, seed: int) -> dict[str, Any]:
     meta["dagger"]["agreement_mm"] = agreement_mm(log, report.latency_ticks, ex)
     meta["dagger"]["chunks"] = len(log)
     meta["dagger"]["expert_chunks"] = sum(i.expert_ran for i in log)
+    meta["dagger"]["train_frames"] = train_frames(log, ticks)
     if cameras:
         meta["camera_every"] = u.obs_config.camera_every
     return {"frames": frames, "meta": meta}
@@ -276,4 +292,5 @@ __all__ = [
     "learner_view",
     "local_episodes",
     "observation_only_expert",
+    "train_frames",
 ]

@@ -103,10 +103,10 @@ def _run(policy: Path) -> tuple[PolicySpec, dict[str, Any]]:
             f"{policy} is an E2E policy: it predicts executions, and the expert labels "
             "commands (E2C, EC2C, C2C)"
         )
-    path = policy / "train_settings.json"
-    if not path.is_file():
-        raise dagger_error(f"{policy} has no train_settings.json: train it with ec2c-gym train")
-    return spec, json.loads(path.read_text())
+    for name in ("train_settings.json", "split.json"):
+        if not (policy / name).is_file():
+            raise dagger_error(f"{policy} has no {name}: train it with ec2c-gym train")
+    return spec, json.loads((policy / "train_settings.json").read_text())
 
 
 def _seeds(settings: dict[str, Any], demo_seeds: list[int]) -> None:

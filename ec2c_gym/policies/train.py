@@ -106,6 +106,23 @@ def recording(dataset: str | Path) -> tuple[str, tuple[int, ...]]:
     return env_id, tuple(int(m["seed"]) for m in meta)
 
 
+def trainable_items(view: Any, meta: list[dict[str, Any]]) -> np.ndarray:
+    """Per item of ``view``, whether a training window may start there: every frame, except in
+    an episode whose sidecar names its ``dagger.train_frames`` (a DAgger rollout's: the frames
+    whose labels are the plan the state follows, :func:`~ec2c_gym.policies.dagger_episode.
+    train_frames`)."""
+    episode = view.episode_of_item
+    ok = np.ones(len(episode), dtype=bool)
+    for m in meta:
+        frames = (m.get("dagger") or {}).get("train_frames")
+        if frames is None:
+            continue
+        items = np.flatnonzero(episode == m["episode_index"])
+        ok[items] = False
+        ok[items[np.asarray(frames, dtype=np.int64)[np.asarray(frames) < len(items)]]] = True
+    return ok
+
+
 class _Run:
     """The state of one training run, checkpointed as a whole."""
 
@@ -119,6 +136,7 @@ class _Run:
         vision_backbone: str = "conv",
         device: str = "cpu",
         aux_state: float = 0.0,
+        val_episodes: list[int] | None = None,
     ) -> None:
         import torch
         from lerobot.policies.factory import make_pre_post_processors
@@ -129,9 +147,10 @@ class _Run:
         episodes = np.unique(view.episode_of_item)
         order = np.random.default_rng(seed).permutation(episodes)
         n_val = max(1, round(val_fraction * len(episodes))) if len(episodes) > 1 else 0
-        val_eps = order[:n_val]
+        val_eps = order[:n_val] if val_episodes is None else np.asarray(val_episodes)
         in_val = np.isin(view.episode_of_item, val_eps)
-        self.train_items = torch.from_numpy(np.flatnonzero(~in_val))
+        trainable = trainable_items(view, load_episode_metadata(Path(view.dataset.root)))
+        self.train_items = torch.from_numpy(np.flatnonzero(~in_val & trainable))
         val_items = np.flatnonzero(in_val) if n_val else np.flatnonzero(~in_val)
         pick = np.random.default_rng(seed + 1).permutation(len(val_items))[:VAL_WINDOWS]
         self.val_items = torch.from_numpy(np.sort(val_items[pick]))
@@ -287,6 +306,7 @@ def train(
     memory_of: str = "all",
     device: str = "auto",
     aux_state: float = 0.0,
+    val_episodes: list[int] | None = None,
 ) -> TrainResult:
     """Trains ``policy`` for ``io`` on ``dataset``; see the module docstring. ``obs="images"``
     reads the recording's cameras (encoded by ``vision_backbone``,
@@ -296,7 +316,9 @@ def train(
     ``device`` is one of :data:`~ec2c_gym.torch_device.TORCH_DEVICES` (``auto``: CUDA where
     there is a GPU); a checkpoint trained on one device loads on any. ``aux_state`` > 0 (camera
     MLPs): the weight of an auxiliary loss that trains the camera features to predict the task
-    state as well (training only; :mod:`ec2c_gym.policies.chunk_mlp`).
+    state as well (training only; :mod:`ec2c_gym.policies.chunk_mlp`). ``val_episodes``: the
+    validation episodes by index (default: a seeded ``val_fraction`` of them). Windows start
+    only at the frames a DAgger rollout's sidecar allows (:func:`trainable_items`).
 
     Raises:
         TrainError: bad arguments, a folder that is not a recording, an output folder that
@@ -346,8 +368,9 @@ def train(
         "row_stats": bool(row_stats),
         "shared_pose_stats": bool(shared_pose_stats),
         "vision_backbone": vision_backbone if spec.cameras else None,
-        # Only where used, so that a run from before the option resumes with equal settings.
+        # Only where used, so that a run from before the options resumes with equal settings.
         **({"aux_state": float(aux_state)} if aux_state else {}),
+        **({"val_episodes": [int(e) for e in val_episodes]} if val_episodes is not None else {}),
     }
     _check_out(out, settings, resume)
     torch.set_num_threads(threads)
@@ -369,7 +392,13 @@ def train(
         cache_frames=True,
         aux_state=bool(aux_state),
     )
-    run = _Run(spec, view, seed, val_fraction, patience, vision_backbone, device, aux_state)
+    if val_episodes is not None:
+        known = set(np.unique(view.episode_of_item).tolist())
+        if not val_episodes or not set(val_episodes) <= known:
+            raise TrainError(f"val_episodes must name episodes of {dataset}, got {val_episodes}")
+    run = _Run(
+        spec, view, seed, val_fraction, patience, vision_backbone, device, aux_state, val_episodes
+    )
     run.make_scheduler(steps)
     out.mkdir(parents=True, exist_ok=True)
     (out / "train_settings.json").write_text(json.dumps(settings, indent=1))
@@ -515,4 +544,5 @@ __all__ = [
     "TrainResult",
     "recording",
     "train",
+    "trainable_items",
 ]
