@@ -114,12 +114,13 @@ def trainable_items(view: Any, meta: list[dict[str, Any]]) -> np.ndarray:
     episode = view.episode_of_item
     ok = np.ones(len(episode), dtype=bool)
     for m in meta:
-        frames = (m.get("dagger") or {}).get("train_frames")
-        if frames is None:
+        named = (m.get("dagger") or {}).get("train_frames")
+        if named is None:
             continue
         items = np.flatnonzero(episode == m["episode_index"])
+        frames = np.asarray(named, dtype=np.int64)
         ok[items] = False
-        ok[items[np.asarray(frames, dtype=np.int64)[np.asarray(frames) < len(items)]]] = True
+        ok[items[frames[frames < len(items)]]] = True
     return ok
 
 
