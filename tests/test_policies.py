@@ -326,7 +326,7 @@ def test_bad_training_and_evaluation_arguments(data, tmp_path):
         train(data, "EC2C", tmp_path / "o", policy="act", inpaint=True)
     with pytest.raises(TrainError, match="io must be"):
         train(data, "E2X", tmp_path / "o")
-    for val in ([], [99]):
+    for val in ([], [99], [0, 1, 2]):
         with pytest.raises(TrainError, match="val_episodes must name episodes"):
             train(data, "E2C", tmp_path / "o", steps=2, val_episodes=val, progress=False)
     train(data, "E2C", tmp_path / "chosen", steps=2, eval_every=2, val_episodes=[1],

@@ -23,38 +23,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ec2c_gym.datasets.training_view import TrainingView
 from ec2c_gym.policies.checkpoint import load_checkpoint
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY, training_prefix
-
-
-def view_of(run: Path, dataset: Path) -> TrainingView:
-    """The run's training view on ``dataset`` (its settings, every frame)."""
-    s = json.loads((run / "train_settings.json").read_text())
-    cameras = tuple(s["cameras"])
-    return TrainingView(
-        dataset,
-        s["io"],
-        s["obs_history"],
-        s["model_horizon"],
-        step=s["step"],
-        cameras=cameras,
-        environment_state=not cameras,
-        memory=s["memory"],
-        memory_stride=s["memory_stride"],
-        memory_of=s["memory_of"],
-        flatten_history=s["flatten_history"],
-        relative_targets=s["relative_targets"],
-        row_stats=s["row_stats"],
-        shared_pose_stats=s["shared_pose_stats"],
-        cache_frames=True,
-    )
+from ec2c_gym.policies.train import spec_view
 
 
 def phase_losses(run: Path, dataset: Path, edges: list[int]) -> list[tuple[str, int, float]]:
     """``(phase, windows, mean loss)`` for each phase of the run's validation episodes."""
     policy, pre, _, spec = load_checkpoint(run / "pretrained_model")
-    view = view_of(run, dataset)
+    settings = json.loads((run / "train_settings.json").read_text())
+    view = spec_view(spec, dataset, settings)
     episodes = json.loads((run / "split.json").read_text())["validation_episodes"]
     episode = view.episode_of_item
     items = np.flatnonzero(np.isin(episode, episodes))

@@ -279,6 +279,9 @@ class TrainingView:
                 raise ValueError("aux_state is a camera policy's target: the view has no camera")
             keys.add(ENV_STATE)
             self.aux_stats = _stats(stats[ENV_STATE], std_floor, 1)
+            self._aux_scale = tuple(
+                torch.as_tensor(self.aux_stats[k], dtype=torch.float32) for k in ("mean", "std")
+            )
         #: The columns behind :meth:`batch` (:class:`~ec2c_gym.datasets.windows.EpisodeWindows`).
         self.windows = EpisodeWindows(self.dataset, tuple(sorted(keys)))
         #: The cameras' frames decoded once (``cache_frames``), else None: decoded per item.
@@ -374,10 +377,8 @@ class TrainingView:
             )
         if self.aux_state:
             env, _ = w.gather(ENV_STATE, items, [0])
-            mean, std = (
-                torch.as_tensor(self.aux_stats[k], dtype=env.dtype) for k in ("mean", "std")
-            )
-            out[AUX_STATE] = (env[:, 0] - mean) / std
+            mean, std = self._aux_scale
+            out[AUX_STATE] = (env[:, 0] - mean.to(env.dtype)) / std.to(env.dtype)
         if previous_target:
             prev, _ = w.gather(self.target_source, items, [self.previous_target_offset])
             out["action_previous"] = prev[:, 0]

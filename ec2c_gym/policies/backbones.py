@@ -63,8 +63,6 @@ def build_config(
     if inpaint_k_max > 0:
         inputs[PREFIX_KEY] = PolicyFeature(FeatureType.STATE, view.output_features["action"].shape)
     common = {"input_features": inputs, "output_features": view.output_features, "device": device}
-    if aux_state_weight and backbone != "mlp":
-        raise ValueError("the auxiliary task-state loss is the MLP's (--policy mlp)")
     if backbone == "mlp":
         from ec2c_gym.policies.chunk_mlp.configuration_chunk_mlp import ChunkMLPConfig
 

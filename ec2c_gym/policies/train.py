@@ -106,6 +106,29 @@ def recording(dataset: str | Path) -> tuple[str, tuple[int, ...]]:
     return env_id, tuple(int(m["seed"]) for m in meta)
 
 
+def spec_view(spec: PolicySpec, dataset: str | Path, settings: dict[str, Any]) -> TrainingView:
+    """The training view of a run (``spec`` and its ``train_settings.json``) on ``dataset``,
+    every frame, the cameras' frames decoded once."""
+    return TrainingView(
+        dataset,
+        spec.io,
+        spec.obs_history,
+        spec.model_horizon,
+        step=spec.step,
+        cameras=spec.cameras,
+        environment_state=not spec.cameras,
+        memory=spec.memory,
+        memory_stride=spec.memory_stride,
+        memory_of=spec.memory_of,
+        flatten_history=spec.flatten_history,
+        relative_targets=spec.relative_targets,
+        row_stats=settings["row_stats"],
+        shared_pose_stats=settings["shared_pose_stats"],
+        cache_frames=True,
+        aux_state=bool(settings.get("aux_state", 0.0)),
+    )
+
+
 def trainable_items(view: Any, meta: list[dict[str, Any]]) -> np.ndarray:
     """Per item of ``view``, whether a training window may start there: every frame, except in
     an episode whose sidecar names its ``dagger.train_frames`` (a DAgger rollout's: the frames
@@ -152,7 +175,7 @@ class _Run:
         in_val = np.isin(view.episode_of_item, val_eps)
         trainable = trainable_items(view, load_episode_metadata(Path(view.dataset.root)))
         self.train_items = torch.from_numpy(np.flatnonzero(~in_val & trainable))
-        val_items = np.flatnonzero(in_val) if n_val else np.flatnonzero(~in_val)
+        val_items = np.flatnonzero(in_val) if len(val_eps) else np.flatnonzero(~in_val)
         pick = np.random.default_rng(seed + 1).permutation(len(val_items))[:VAL_WINDOWS]
         self.val_items = torch.from_numpy(np.sort(val_items[pick]))
         self.val_episodes = [int(e) for e in val_eps]
@@ -351,6 +374,13 @@ def train(
         raise TrainError(f"aux_state must be a weight in [0, 100], got {aux_state!r}")
     if aux_state and (obs != "images" or policy != "mlp"):
         raise TrainError("aux_state is a camera MLP's loss: train it with obs='images', mlp")
+    # Checked on the recording's metadata, before its frames are read: one seed an episode.
+    episodes = set(range(len(spec.train_seeds)))
+    if val_episodes is not None and not (val_episodes and set(val_episodes) < episodes):
+        raise TrainError(
+            f"val_episodes must name episodes of {dataset} and leave one to train on, "
+            f"got {val_episodes}"
+        )
     if obs == "images":
         if memory:
             raise TrainError("a memory holds the task state: train it with obs='state'")
@@ -375,28 +405,7 @@ def train(
     }
     _check_out(out, settings, resume)
     torch.set_num_threads(threads)
-    view = TrainingView(
-        dataset,
-        io,
-        obs_history,
-        spec.model_horizon,
-        step=step,
-        cameras=spec.cameras,
-        environment_state=not spec.cameras,
-        memory=spec.memory,
-        memory_stride=spec.memory_stride,
-        memory_of=spec.memory_of,
-        flatten_history=spec.flatten_history,
-        relative_targets=spec.relative_targets,
-        row_stats=row_stats,
-        shared_pose_stats=shared_pose_stats,
-        cache_frames=True,
-        aux_state=bool(aux_state),
-    )
-    if val_episodes is not None:
-        known = set(np.unique(view.episode_of_item).tolist())
-        if not val_episodes or not set(val_episodes) <= known:
-            raise TrainError(f"val_episodes must name episodes of {dataset}, got {val_episodes}")
+    view = spec_view(spec, dataset, settings)
     run = _Run(
         spec, view, seed, val_fraction, patience, vision_backbone, device, aux_state, val_episodes
     )
@@ -544,6 +553,7 @@ __all__ = [
     "TrainError",
     "TrainResult",
     "recording",
+    "spec_view",
     "train",
     "trainable_items",
 ]

@@ -45,7 +45,7 @@ class ChunkMLPPolicy(ChunkQueue, PreTrainedPolicy):
         layers.append(nn.Linear(width, config.horizon * config.action_feature.shape[0]))
         self.net = nn.Sequential(*layers)
         self.aux = None
-        if config.aux_state_dim and self.vision is not None:
+        if config.aux_state_dim and self.vision is not None:  # validate_features: cameras
             self.aux = nn.Linear(self.vision.width, config.aux_state_dim)
         self._queue: deque[Tensor] = deque(maxlen=config.n_action_steps)
 
@@ -62,7 +62,7 @@ class ChunkMLPPolicy(ChunkQueue, PreTrainedPolicy):
         valid = (~batch["action_is_pad"]).to(err.dtype)
         loss = (err * valid).sum() / valid.sum().clamp(min=1.0)
         info = {"mse": loss.item()}
-        if self.training and self.aux is not None and images is not None and AUX_STATE in batch:
+        if self.training and self.aux is not None and AUX_STATE in batch:
             aux = (self.aux(images) - batch[AUX_STATE]).pow(2).mean()
             info["aux_mse"] = aux.item()
             loss = loss + self.config.aux_state_weight * aux
