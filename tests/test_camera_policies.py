@@ -329,3 +329,44 @@ def test_the_auxiliary_head_learns_the_task_state_in_training_only(camera_data, 
     assert evaluate(run, episodes=1, progress=False, device="cpu").success.n == 1
     with pytest.raises(TrainError, match="camera MLP"):
         train(camera_data, "EC2C", tmp_path / "state", steps=2, aux_state=1.0, progress=False)
+
+
+def test_keypoints_are_the_softmax_s_expected_pixel_position():
+    """tools/camera_keypoints.py: a map whose softmax is all at one cell puts its keypoint on
+    that cell's pixel; one spread evenly, at the crop's centre."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    from camera_keypoints import keypoints_xy
+
+    attention = np.zeros((1, 2, 5, 9))
+    attention[0, 0, 1, 6] = 1.0
+    attention[0, 1] = 1.0 / 45
+    xy = keypoints_xy(attention, (41, 81))
+    np.testing.assert_allclose(xy[0, 0], [6 / 8 * 80, 1 / 4 * 40])
+    np.testing.assert_allclose(xy[0, 1], [40.0, 20.0])
+
+
+def test_the_keypoint_picture_of_a_camera_run(camera_data, tmp_path):
+    """tools/camera_keypoints.py on a camera MLP: a picture and one line a frame, the
+    saliency's share a percentage; a camera the run does not read, a frame past the episode
+    and a task-state run are usage errors."""
+    from conftest import run_script
+
+    run = tmp_path / "run"
+    train(camera_data, "EC2C", run, obs="images", steps=2, eval_every=2, progress=False)
+    out = tmp_path / "kp.png"
+    proc = run_script("tools/camera_keypoints.py", str(run), "--dataset", str(camera_data),
+                      "--out", str(out), "--frames", "0,30")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    lines = [x for x in proc.stdout.splitlines() if x.startswith("frame ")]
+    assert [x.split(":")[0] for x in lines] == ["frame 0", "frame 30"]
+    for line in lines:
+        assert 0 <= int(line.rsplit(": ", 1)[1].rstrip("%")) <= 100
+    state_run = tmp_path / "state"
+    train(camera_data, "EC2C", state_run, steps=2, eval_every=2, progress=False)
+    for run_dir, extra in ((run, ["--camera", "head"]), (run, ["--frames", "100000"]),
+                           (state_run, [])):  # fmt: skip
+        bad = run_script("tools/camera_keypoints.py", str(run_dir), "--dataset",
+                         str(camera_data), "--out", str(tmp_path / "bad.png"), *extra)  # fmt: skip
+        assert bad.returncode == 2 and "error:" in bad.stderr.strip().splitlines()[-1]
+        assert not (tmp_path / "bad.png").exists()
