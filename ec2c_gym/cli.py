@@ -316,6 +316,13 @@ def _add_train(sub: Any) -> None:
         "task state alone; default: the recipe's)",
     )
     tr.add_argument(
+        "--kept",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="the policy also reads what the task's observer keeps from earlier frames "
+        "(PlugBlind: the holes last seen clear; needs --obs state; default: the recipe's)",
+    )
+    tr.add_argument(
         "--inpaint",
         action=argparse.BooleanOptionalAction,
         default=None,
@@ -684,7 +691,7 @@ def _with_recipe(args: argparse.Namespace) -> None:
     except TrainError:
         env_id = None
     chosen = recipe(env_id, args.obs) if env_id is not None else PLAIN
-    named = ("policy", "obs_history", "inpaint", "memory", "memory_of")
+    named = ("policy", "obs_history", "inpaint", "memory", "memory_of", "kept")
     filled = [name for name in named if getattr(args, name) is None]
     for name in filled:
         setattr(args, name, getattr(chosen, name))
@@ -718,6 +725,7 @@ def _train(parser: _Parser, args: argparse.Namespace) -> int:
             memory=args.memory,
             memory_stride=args.memory_stride,
             memory_of=args.memory_of,
+            kept=args.kept,
             aux_state=args.aux_state,
         )
     except TrainError as exc:

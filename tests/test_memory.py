@@ -12,8 +12,8 @@ import pytest
 from readme_blocks import doc_blocks
 
 import ec2c_gym  # noqa: F401
-from ec2c_gym.envs.memory import ObservationMemory, memory_offsets
-from ec2c_gym.envs.registry import PLUG_BLIND
+from ec2c_gym.envs.memory import KeptEstimate, ObservationMemory, kept_track, memory_offsets
+from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR
 
 ENV = PLUG_BLIND
 COLUMNS = ("execution", "command")
@@ -54,6 +54,48 @@ def test_bad_memories_are_refused():
         ObservationMemory(gym.make(ENV, obs_mode="E"), 4, 15, COLUMNS)
 
 
+def test_the_kept_estimate_holds_the_holes_last_seen_clear():
+    """Along a PlugBlind episode of its scripted operator, ``obs["kept"]`` is the current hole
+    estimate while the holes show clear and the estimate of the last such frame while they do
+    not; under the occlusion it differs from the current (blurred) estimate by the blind
+    error. The recording side's :func:`kept_track` gives the same numbers."""
+    from ec2c_gym.operators.lookup import make_operator
+
+    env = KeptEstimate(gym.make(ENV, obs_mode="E", task_state=True))
+    task, centre = env.task, env.task.state_slices["hole_centre"]
+    operator = make_operator(ENV)
+    obs, info = env.reset(seed=3)
+    operator.reset(env, obs, info)
+    states, kept, done = [], [], False
+    while not done:
+        assert env.observation_space.contains(obs)
+        states.append(obs["task_state"])
+        kept.append(obs["kept"])
+        obs, _, terminated, truncated, info = env.step(operator(obs, info))
+        done = terminated or truncated
+    assert info["is_success"]
+    states, kept = np.array(states), np.array(kept)
+    clear = np.array([task.holes_clear(s) for s in states])
+    assert clear.any() and not clear.all()
+    last = None
+    for s, k, c in zip(states, kept, clear, strict=True):
+        last = s[centre] if c or last is None else last
+        np.testing.assert_array_equal(k, last)
+    apart = np.linalg.norm(kept[~clear, :2] - states[~clear][:, centre][:, :2], axis=1)
+    assert apart.max() > 1.5e-3  # PlugBlind's blind error: 2-4 mm
+    starts = np.zeros(len(states), bool)
+    starts[0] = True
+    np.testing.assert_array_equal(kept_track(task, states, starts), kept)
+    env.close()
+
+
+def test_a_task_that_keeps_nothing_has_no_kept_estimate():
+    with pytest.raises(ValueError, match="keeps nothing"):
+        KeptEstimate(gym.make(PLUG_CLEAR, task_state=True))
+    with pytest.raises(ValueError, match="task_state"):
+        KeptEstimate(gym.make(ENV, task_state=False))
+
+
 @pytest.fixture(scope="module")
 def data(tmp_path_factory) -> Path:
     from ec2c_gym.datasets.record import record
@@ -90,6 +132,75 @@ def test_training_reads_the_memory_the_env_gives(data, of):
         np.testing.assert_allclose(mine, env_state[t], atol=1e-5, err_msg=f"frame {t}")
         obs, *_ = env.step(actions[t])
     env.close()
+
+
+@pytest.mark.lerobot
+def test_training_reads_the_kept_estimate_the_env_gives(data):
+    """The view's kept estimate (after the memory) is the wrapped env's on a replayed episode,
+    and its task state and memory are unchanged by it."""
+    import torch
+
+    from ec2c_gym.datasets.training_view import TrainingView
+    from ec2c_gym.envs.memory import kept_task
+
+    args = (data, "E2C", 1, 8)
+    kw = {"step": 3, "environment_state": True, "memory": 2, "memory_stride": 5}
+    view = TrainingView(*args, **kw, kept=kept_task(ENV))
+    plain = TrainingView(*args, **kw)
+    items = torch.as_tensor(np.nonzero(view.episode_of_item == 0)[0])
+    env_state = view.batch(items)["observation.environment_state"].numpy()
+    n = plain.stats["observation.environment_state"]["mean"].size
+    assert view.input_features["observation.environment_state"].shape == (n + 3,)
+    assert view.stats["observation.environment_state"]["mean"].shape == (n + 3,)
+    np.testing.assert_array_equal(
+        env_state[:, :n], plain.batch(items)["observation.environment_state"].numpy()
+    )
+    assert torch.equal(view[int(items[9])]["observation.environment_state"],
+                       torch.tensor(env_state[9]))  # fmt: skip
+    frames = pd.concat(pd.read_parquet(f) for f in sorted((data / "data").rglob("*.parquet")))
+    actions = np.stack(frames[frames.episode_index == 0]["action"].to_numpy())
+    seed = json.loads((data / "meta" / "ec2c_episodes.jsonl").read_text().splitlines()[0])["seed"]
+    env = KeptEstimate(gym.make(ENV, obs_mode="E", task_state=True))
+    obs, _ = env.reset(seed=seed)
+    for t in range(120):
+        np.testing.assert_allclose(obs["kept"], env_state[t, n:], atol=1e-5, err_msg=f"frame {t}")
+        obs, *_ = env.step(actions[t])
+    env.close()
+
+
+@pytest.mark.lerobot
+def test_a_kept_policy_trains_evaluates_and_keeps_it_in_its_spec(data, tmp_path):
+    from ec2c_gym.datasets.record import record
+    from ec2c_gym.policies.checkpoint import CheckpointPolicy
+    from ec2c_gym.policies.evaluate import evaluate
+    from ec2c_gym.policies.spec import run_spec
+    from ec2c_gym.policies.train import TrainError, train
+
+    run = tmp_path / "run"
+    train(data, "EC2C", run, steps=4, progress=False, memory=2, memory_of="task", kept=True)
+    spec = run_spec(run)
+    assert spec.kept and spec.memory == 2
+    policy = CheckpointPolicy(run / "pretrained_model")
+    n = policy.policy.config.input_features["observation.environment_state"].shape[0]
+    env = spec.wrap(gym.make(ENV, **spec.env_kwargs()))
+    obs, _ = env.reset(seed=1_000_000)
+    assert n == 3 * obs["task_state"].size + obs["kept"].size
+    assert policy(obs).shape == (spec.t_pred, 7)
+    with pytest.raises(ValueError, match="kept"):
+        policy({k: v for k, v in obs.items() if k != "kept"})
+    env.close()
+    assert evaluate(run, episodes=1, progress=False).success.n == 1
+    plain = tmp_path / "plain"
+    train(data, "EC2C", plain, steps=2, progress=False)
+    assert "kept" not in json.loads((plain / "train_settings.json").read_text())
+    assert not run_spec(plain).kept
+    clear = tmp_path / "clear"
+    record(PLUG_CLEAR, 1, clear, progress=False)
+    with pytest.raises(TrainError, match="keeps nothing"):
+        train(clear, "E2C", tmp_path / "bad", steps=2, progress=False, kept=True)
+    with pytest.raises(TrainError, match="obs='state'"):
+        train(data, "E2C", tmp_path / "bad", steps=2, progress=False, kept=True, obs="images")
+    assert not (tmp_path / "bad").exists()
 
 
 @pytest.mark.lerobot

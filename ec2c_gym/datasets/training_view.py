@@ -26,7 +26,7 @@ from tqdm import tqdm
 from ec2c_gym.datasets.frames import FrameCache
 from ec2c_gym.datasets.parts import FPS, load_episode_metadata
 from ec2c_gym.datasets.windows import EpisodeWindows
-from ec2c_gym.envs.memory import check_memory, memory_offsets
+from ec2c_gym.envs.memory import check_memory, kept_track, memory_offsets
 from ec2c_gym.robot.checks import check_int
 from ec2c_gym.robot.config import camera_feature, camera_of_feature
 
@@ -144,6 +144,11 @@ class TrainingView:
         video_backend: LeRobot's decoder (``"pyav"``).
         cache_frames: decode the cameras' frames once (:class:`~ec2c_gym.datasets.frames.
             FrameCache`), not per item.
+        kept: a bound task (an env's ``unwrapped.scene.task``) whose kept estimate
+            (:meth:`~ec2c_gym.tasks.base.Task.keep`, over each episode's recorded task states:
+            :func:`~ec2c_gym.envs.memory.kept_track`) follows the task state and the memory in
+            ``observation.environment_state``, with statistics of its own; None: none. Needs
+            ``environment_state``.
         aux_state: with cameras, also pass :data:`AUX_STATE`: the task state at frame t,
             normalised by its statistics (``aux_stats``), the target of a camera policy's
             auxiliary loss; no input feature.
@@ -176,6 +181,7 @@ class TrainingView:
         video_backend: str = "pyav",
         cache_frames: bool = False,
         aux_state: bool = False,
+        kept: Any = None,
     ) -> None:
         if io not in IO_NAMES:
             raise ValueError(f"io must be one of {IO_NAMES}, got {io!r}")
@@ -184,8 +190,8 @@ class TrainingView:
         if row_stats and not relative_targets:
             raise ValueError("row_stats needs relative_targets (absolute rows share one range)")
         check_memory(memory, memory_stride, memory_of)
-        if memory and not environment_state:
-            raise ValueError("memory needs environment_state (it follows the task state)")
+        if (memory or kept is not None) and not environment_state:
+            raise ValueError("a memory needs environment_state (it follows the task state)")
         if not (isinstance(std_floor, (int, float)) and std_floor > 0):
             raise ValueError(f"std_floor must be a positive number, got {std_floor!r}")
         torch, LeRobotDataset, FeatureType, PolicyFeature = _lerobot()
@@ -288,9 +294,25 @@ class TrainingView:
         self.frame_cache = None
         if cache_frames and self.cameras:
             self.frame_cache = _frame_cache(Path(root), self.dataset, self.windows, self.cameras)
+        self._kept = None
+        if kept is not None:
+            self._kept = self._kept_column(kept, std_floor)
+            shape = self.stats[ENV_STATE]["mean"].shape
+            self.input_features[ENV_STATE] = PolicyFeature(FeatureType.ENV, shape)
         self.row_stats = bool(row_stats)
         if self.relative_targets:
             self.stats[ACTION] = self._relative_target_stats(std_floor, self.row_stats)
+
+    def _kept_column(self, task: Any, floor: float) -> Any:
+        """The kept estimate at every item (``(N, w)`` float32), its statistics appended to the
+        task state's."""
+        w = self.windows
+        track = kept_track(task, w.columns[ENV_STATE].numpy(), (w.position == 0).numpy())
+        raw = {"mean": track.mean(0), "std": track.std(0), "min": track.min(0), "max": track.max(0)}
+        extra = _stats(raw, floor, 1)
+        env = self.stats[ENV_STATE]
+        self.stats[ENV_STATE] = {k: np.concatenate([env[k], extra[k]]) for k in env}
+        return self._torch.from_numpy(track.astype(np.float32))
 
     def _relative_target_stats(self, floor: float, per_row: bool) -> dict[str, np.ndarray]:
         """Mean, std, min and max of the relative targets over every window of the view:
@@ -397,15 +419,18 @@ class TrainingView:
         return out
 
     def _with_memory(self, env_state: Any, items: Any) -> Any:
-        """``(B, n)`` task states followed by the memory frames of ``items``, if any."""
-        if not self.memory_offsets:
-            return env_state
-        frames, _ = self.windows.gather(ENV_STATE, items, self.memory_offsets)
-        if self.memory_of == "all":
-            rows, _ = self.windows.gather(self.state_source, items, self.memory_offsets)
-            frames = self._torch.cat([rows, frames], dim=-1)
-        memory = frames.flatten(start_dim=1)
-        return self._torch.cat([env_state, memory], dim=-1)
+        """``(B, n)`` task states followed by the memory frames and the kept estimate of
+        ``items``, where the view has them."""
+        parts = [env_state]
+        if self.memory_offsets:
+            frames, _ = self.windows.gather(ENV_STATE, items, self.memory_offsets)
+            if self.memory_of == "all":
+                rows, _ = self.windows.gather(self.state_source, items, self.memory_offsets)
+                frames = self._torch.cat([rows, frames], dim=-1)
+            parts.append(frames.flatten(start_dim=1))
+        if self._kept is not None:
+            parts.append(self._kept[items])
+        return parts[0] if len(parts) == 1 else self._torch.cat(parts, dim=-1)
 
     def __repr__(self) -> str:
         return (

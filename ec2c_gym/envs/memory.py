@@ -11,11 +11,17 @@ The env side is :class:`ObservationMemory` (``obs["memory"]``, float64, unbounde
 recording side :class:`~ec2c_gym.datasets.training_view.TrainingView`'s ``memory*`` arguments, at
 :func:`memory_offsets`; the policy reads it after the task state in
 ``observation.environment_state``. Bad sizes, or an env without the columns, raise ValueError.
+
+A keyframe memory, :class:`KeptEstimate` (``obs["kept"]``), holds instead what the task's
+observer keeps by its own rule (:meth:`~ec2c_gym.tasks.base.Task.keep`: PlugBlind's hole
+estimate of the latest frame that showed the holes clear), so that a policy need not learn
+which of its memory's frames held the clear view; :func:`kept_track` is the recording side of
+the same rule. It follows the memory in ``observation.environment_state``.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -103,12 +109,78 @@ class ObservationMemory(gym.ObservationWrapper):
         return {**observation, "memory": self._ring[ticks % len(self._ring)].reshape(-1)}
 
 
+class KeptEstimate(gym.ObservationWrapper):
+    """Adds ``obs["kept"]``: what the task's observer keeps from the episode's task states so
+    far (:meth:`~ec2c_gym.tasks.base.Task.keep`, updated every tick; PlugBlind: the hole centre
+    estimate of the latest frame that showed the holes clear of the occlusion), a keyframe
+    memory of the policy's own observations. ``ValueError`` for an env without a task state or
+    whose task keeps nothing."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        u: Any = env.unwrapped
+        self.task = _keeping(u.scene.task, u.spec.id if u.spec else type(u).__name__)
+        width = int(self.task.kept_width)
+        space = env.observation_space
+        assert isinstance(space, spaces.Dict)
+        if "task_state" not in space.spaces:
+            raise ValueError("a kept estimate needs the env to observe its task_state")
+        self.observation_space = spaces.Dict(
+            {**space.spaces, "kept": spaces.Box(-np.inf, np.inf, (width,), np.float64)}
+        )
+        self._kept: np.ndarray | None = None
+
+    def reset(self, **kwargs: Any) -> tuple[dict[str, Any], dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._kept = self.task.keep(np.asarray(obs["task_state"]), None)
+        return self.observation(obs), info
+
+    def step(self, action: Any) -> tuple[dict[str, Any], Any, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._kept = self.task.keep(np.asarray(obs["task_state"]), self._kept)
+        return self.observation(obs), reward, terminated, truncated, info
+
+    def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        return {**observation, "kept": np.array(self._kept, dtype=np.float64)}
+
+
+def _keeping(task: Any, name: str) -> Any:
+    if not task.kept_width:
+        raise ValueError(f"{name} keeps nothing a policy lacks: it has no kept estimate")
+    return task
+
+
+def kept_task(env_id: str) -> Any:
+    """The bound task of ``env_id`` (an env's ``unwrapped.scene.task``) for :func:`kept_track`;
+    ``ValueError`` if it keeps nothing."""
+    env = gym.make(env_id)
+    try:
+        return _keeping(cast(Any, env.unwrapped).scene.task, env_id)
+    finally:
+        env.close()
+
+
+def kept_track(task: Any, task_states: np.ndarray, episode_starts: np.ndarray) -> np.ndarray:
+    """:class:`KeptEstimate`'s ``obs["kept"]`` at every row of recorded ``task_states``
+    ``(N, n)``, its episodes' first rows flagged in ``episode_starts`` ``(N,)`` (a recording's
+    frames in order): the training side of the same rule."""
+    out = np.empty((len(task_states), int(task.kept_width)))
+    kept = None
+    for i, (state, first) in enumerate(zip(task_states, episode_starts, strict=True)):
+        kept = task.keep(np.asarray(state, np.float64), None if first else kept)
+        out[i] = kept
+    return out
+
+
 __all__ = [
     "MAX_FRAMES",
     "MAX_STRIDE",
     "MEMORY_COLUMNS",
     "MEMORY_OF",
+    "KeptEstimate",
     "ObservationMemory",
     "check_memory",
+    "kept_task",
+    "kept_track",
     "memory_offsets",
 ]

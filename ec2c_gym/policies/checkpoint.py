@@ -114,6 +114,13 @@ class CheckpointPolicy:
                         "with PolicySpec.wrap"
                     )
                 env_state = np.concatenate([env_state, np.asarray(obs["memory"], np.float32)])
+            if spec.kept:
+                if "kept" not in obs:
+                    raise ValueError(
+                        "this policy reads the task's kept estimate: wrap its env with "
+                        "PolicySpec.wrap"
+                    )
+                env_state = np.concatenate([env_state, np.asarray(obs["kept"], np.float32)])
             batch["observation.environment_state"] = torch.from_numpy(env_state)[None]
         for cam in spec.cameras:
             if cam not in obs.get("images", {}):

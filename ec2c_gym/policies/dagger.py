@@ -263,6 +263,7 @@ def _retrain(p: Plan, out: Path, r: int, state: dict[str, Any], progress: bool) 
             memory=spec.memory,
             memory_stride=spec.memory_stride,
             memory_of=spec.memory_of,
+            kept=spec.kept,
             device=p.device,
             val_episodes=split,
         )

@@ -205,7 +205,7 @@ def evaluate(
         raise EvalError(str(exc)) from None
     spec = chunk_policy.spec
     mode = mode or spec.default_mode
-    if num_envs > 1 and (spec.memory or spec.cameras):
+    if num_envs > 1 and (spec.memory or spec.kept or spec.cameras):
         raise EvalError("num_envs > 1: the vector env gives neither a memory nor cameras")
     seeds = list(range(seed_start, seed_start + episodes))
     _check_seeds(seeds, spec.train_seeds)

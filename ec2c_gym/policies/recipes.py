@@ -1,7 +1,7 @@
 """The recipe each task's best learned policy was measured with: what ``ec2c-gym train`` trains
 when its flags do not say.
 
-A :class:`Recipe` is the backbone, T_obs, the committed prefix and the memory of a task-state
+A :class:`Recipe` is the backbone, T_obs, the committed prefix and the memories of a task-state
 policy (``--obs state``); :data:`RECIPES` holds one for every registered id, each with the
 measurement that chose it (``docs/policies.md``, "The recipe a task measured best with", lists
 them as commands; ``tests/test_recipes.py`` checks the list against this table). A flag given
@@ -28,6 +28,7 @@ class Recipe:
             default).
         memory: earlier frames of the policy's memory (0: none).
         memory_of: what they hold (``"all"`` or ``"task"``).
+        kept: the policy reads the task's kept estimate (a keyframe memory).
         measured: what chose it, and where it is written.
     """
 
@@ -36,6 +37,7 @@ class Recipe:
     inpaint: bool = False
     memory: int = 0
     memory_of: str = "all"
+    kept: bool = False
     measured: str = ""
 
     def flags(self) -> str:
@@ -49,6 +51,8 @@ class Recipe:
             out.append(f"--memory {self.memory}")
             if self.memory_of != PLAIN.memory_of:
                 out.append(f"--memory-of {self.memory_of}")
+        if self.kept:
+            out.append("--kept")
         return " ".join(out)
 
     def describe(self) -> str:
@@ -58,6 +62,8 @@ class Recipe:
             parts.append("committed prefix")
         if self.memory:
             parts.append(f"memory {self.memory} ({self.memory_of})")
+        if self.kept:
+            parts.append("kept estimate")
         return ", ".join(parts)
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ec2c_gym.datasets.training_view import ANCHORS, OBS_MODES
-from ec2c_gym.envs.memory import MEMORY_COLUMNS, ObservationMemory
+from ec2c_gym.envs.memory import MEMORY_COLUMNS, KeptEstimate, ObservationMemory
 
 SPEC_FILE = "ec2c_policy.json"
 
@@ -45,6 +45,8 @@ class PolicySpec:
         memory_stride: control ticks between them.
         memory_of: what a frame holds: ``"all"`` (the I/O's state row and the task state) or
             ``"task"`` (the task state alone).
+        kept: the policy reads the task's kept estimate after the memory
+            (:class:`~ec2c_gym.envs.memory.KeptEstimate`, a keyframe memory).
     """
 
     backbone: str
@@ -65,6 +67,7 @@ class PolicySpec:
     memory: int = 0
     memory_stride: int = 15
     memory_of: str = "all"
+    kept: bool = False
 
     @property
     def obs_mode(self) -> str:
@@ -98,11 +101,12 @@ class PolicySpec:
 
     def wrap(self, env: Any) -> Any:
         """``env`` with the policy's memory (:class:`~ec2c_gym.envs.memory.ObservationMemory`
-        of its I/O's columns), or ``env`` itself for a policy without one."""
-        if not self.memory:
-            return env
-        columns = MEMORY_COLUMNS[self.obs_mode] if self.memory_of == "all" else ()
-        return ObservationMemory(env, self.memory, self.memory_stride, columns)
+        of its I/O's columns) and kept estimate (:class:`~ec2c_gym.envs.memory.KeptEstimate`),
+        or ``env`` itself for a policy with neither."""
+        if self.memory:
+            columns = MEMORY_COLUMNS[self.obs_mode] if self.memory_of == "all" else ()
+            env = ObservationMemory(env, self.memory, self.memory_stride, columns)
+        return KeptEstimate(env) if self.kept else env
 
     def save(self, folder: str | Path) -> None:
         data = asdict(self)

@@ -33,7 +33,7 @@ from tqdm import tqdm
 
 from ec2c_gym.datasets.record import load_episode_metadata
 from ec2c_gym.datasets.training_view import IO_NAMES, OBS_INPUTS, TrainingView
-from ec2c_gym.envs.memory import check_memory
+from ec2c_gym.envs.memory import check_memory, kept_task
 from ec2c_gym.policies.backbones import (
     BACKBONES,
     INPAINT_K_MAX,
@@ -126,6 +126,7 @@ def spec_view(spec: PolicySpec, dataset: str | Path, settings: dict[str, Any]) -
         shared_pose_stats=settings["shared_pose_stats"],
         cache_frames=True,
         aux_state=bool(settings.get("aux_state", 0.0)),
+        kept=kept_task(spec.env_id) if spec.kept else None,
     )
 
 
@@ -331,6 +332,7 @@ def train(
     device: str = "auto",
     aux_state: float = 0.0,
     val_episodes: list[int] | None = None,
+    kept: bool = False,
 ) -> TrainResult:
     """Trains ``policy`` for ``io`` on ``dataset``; see the module docstring. ``obs="images"``
     reads the recording's cameras (encoded by ``vision_backbone``,
@@ -341,7 +343,9 @@ def train(
     there is a GPU); a checkpoint trained on one device loads on any. ``aux_state`` > 0 (camera
     MLPs): the weight of an auxiliary loss that trains the camera features to predict the task
     state as well (training only; :mod:`ec2c_gym.policies.chunk_mlp`). ``val_episodes``: the
-    validation episodes by index (default: a seeded ``val_fraction`` of them). Windows start
+    validation episodes by index (default: a seeded ``val_fraction`` of them). ``kept``: the
+    policy also reads the task's kept estimate (a keyframe memory,
+    :class:`~ec2c_gym.envs.memory.KeptEstimate`; PlugBlind's holes last seen clear). Windows start
     only at the frames a DAgger rollout's sidecar allows (:func:`trainable_items`).
 
     Raises:
@@ -382,13 +386,21 @@ def train(
             f"got {val_episodes}"
         )
     if obs == "images":
-        if memory:
+        if memory or kept:
             raise TrainError("a memory holds the task state: train it with obs='state'")
         spec = replace(spec, **_camera_fields(dataset))
     if memory:
         spec = replace(spec, memory=memory, memory_stride=memory_stride, memory_of=memory_of)
+    if kept:
+        try:
+            kept_task(spec.env_id)
+        except ValueError as exc:
+            raise TrainError(str(exc)) from None
+        spec = replace(spec, kept=True)
+    # Only where used, so that a run from before the option resumes with equal settings.
+    fields = {k: v for k, v in asdict(spec).items() if k != "kept" or v}
     settings = {
-        **asdict(spec),
+        **fields,
         "train_seeds": None,
         "seed": seed,
         "batch_size": batch_size,

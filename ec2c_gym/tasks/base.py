@@ -392,6 +392,19 @@ class Task:
         (:mod:`ec2c_gym.tasks.observed`). The caller runs the kinematics afterwards."""
         raise NotImplementedError(f"{type(self).__name__} has no belief hook")
 
+    @property
+    def kept_width(self) -> int:
+        """Numbers :meth:`keep` returns; 0: the observer keeps nothing a policy lacks."""
+        return 0
+
+    def keep(self, task_state: np.ndarray, kept: np.ndarray | None) -> np.ndarray:
+        """What the task's observer keeps from an episode's task states, after seeing
+        ``task_state`` (one tick's), given what it kept at the tick before (None at the
+        episode's first tick): a policy's keyframe memory
+        (:class:`~ec2c_gym.envs.memory.KeptEstimate`). ``ValueError`` for a task that keeps
+        nothing (:attr:`kept_width` 0)."""
+        raise ValueError(f"{type(self).__name__} keeps nothing from earlier frames")
+
     def believed_hidden(self, seen: Observed) -> dict[str, float]:
         """The hidden contact parameters the observer has felt (by name, in the units of
         :meth:`~ec2c_gym.tasks.hidden.HiddenModel.as_dict`), from what :meth:`believe` kept in

@@ -248,9 +248,8 @@ class PlugTask(Task):
         yaw, centre = float(s[slot["socket_yaw"]][0]), s[slot["hole_centre"]]
         error = np.zeros(3)
         if self.blind:
-            height = self.prong_tips_at(pose(s))[:, 2].min() - centre[2]
             kept = seen.kept.get("clear_holes")
-            if height >= self.blind_radius_m + CLEAR_MARGIN_M:
+            if self.holes_clear(s):
                 seen.kept["clear_holes"] = centre.copy()
             elif kept is not None:
                 error[:2] = centre[:2] - kept[:2]
@@ -265,6 +264,28 @@ class PlugTask(Task):
         holes[:, 2] += data.mocap_pos[self.socket_mocap, 2]
         record.socket_yaw, record.yaw_cs, record.blind_error = yaw, cs, error
         record.hole_xyz, record.hole_centre = holes, centre
+
+    def holes_clear(self, task_state: np.ndarray) -> bool:
+        """Whether ``task_state`` shows the holes clear of the occlusion: the estimated prong
+        tips at least :data:`CLEAR_MARGIN_M` more than ``blind_radius_m`` above the hole
+        estimate (PlugBlind's observer keeps the estimate of such a frame)."""
+        centre = task_state[self.state_slices["hole_centre"]]
+        height = self.prong_tips_at(pose(task_state))[:, 2].min() - centre[2]
+        return bool(height >= self.blind_radius_m + CLEAR_MARGIN_M)
+
+    @property
+    def kept_width(self) -> int:
+        return 3 if self.blind else 0
+
+    def keep(self, task_state: np.ndarray, kept: np.ndarray | None) -> np.ndarray:
+        """PlugBlind: the hole centre estimate of the latest frame that showed the holes clear
+        (:meth:`holes_clear`), the rule :meth:`believe` keeps ``clear_holes`` by; the current
+        estimate at the first tick and while the holes are clear."""
+        if not self.blind:
+            return super().keep(task_state, kept)
+        if kept is None or self.holes_clear(task_state):
+            return np.array(task_state[self.state_slices["hole_centre"]], dtype=np.float64)
+        return kept
 
     # ------------------------------------------------------------------ accessors
     def plug_pose(self, data: SimData) -> np.ndarray:
