@@ -9,6 +9,10 @@ minute, their ratio, the success counts and how many episode reports are bit-ide
 episode can drift apart).
 
     python benchmarks/bench_eval.py --dataset data/plugclear [--episodes 48] [--num-envs 8]
+        [--obs images]
+
+``--obs images`` trains camera policies on a recording made with ``--cameras``: the vector env
+then renders every row that a step asks for, one scene at a time.
 """
 
 from __future__ import annotations
@@ -35,7 +39,8 @@ def _time(run: Path, episodes: int, num_envs: int):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--dataset", type=Path, required=True, help="a recording (task state)")
+    parser.add_argument("--dataset", type=Path, required=True, help="a recording")
+    parser.add_argument("--obs", default="state", choices=("state", "images"))
     parser.add_argument("--episodes", type=int, default=48)
     parser.add_argument("--num-envs", type=int, default=8)
     parser.add_argument("--only", default="mlp,flow", help="comma-separated backbones")
@@ -47,13 +52,15 @@ def main() -> None:
         for backbone in args.only.split(","):
             run = Path(tmp) / backbone
             steps = STEPS[backbone]
-            train(args.dataset, "EC2C", run, policy=backbone, steps=steps, progress=False)
+            train(args.dataset, "EC2C", run, policy=backbone, steps=steps, obs=args.obs,
+                  progress=False)  # fmt: skip
             serial, t1 = _time(run, args.episodes, 1)
             batched, tn = _time(run, args.episodes, args.num_envs)
             pairs = zip(asdict(serial)["reports"], asdict(batched)["reports"], strict=True)
             same = sum(a == b for a, b in pairs)
             print(
-                f"{backbone} ({steps} steps): serial {60 * args.episodes / t1:.0f} episodes/min, "
+                f"{backbone} ({steps} steps, obs {args.obs}): "
+                f"serial {60 * args.episodes / t1:.0f} episodes/min, "
                 f"num_envs {args.num_envs} {60 * args.episodes / tn:.0f} episodes/min, "
                 f"ratio {t1 / tn:.2f}; success {serial.success} and {batched.success}; "
                 f"{same}/{args.episodes} reports identical"

@@ -182,8 +182,7 @@ def _add_record(sub: Any) -> None:
         "--num-envs",
         type=_positive_int,
         default=1,
-        help="episodes simulated at once on the vector env, in this process (no cameras; "
-        "default: %(default)s)",
+        help="episodes simulated at once on the vector env, in this process (default: %(default)s)",
     )
     rec.add_argument("--keep-failures", action="store_true", help="keep failed episodes too")
     rec.add_argument(

@@ -370,3 +370,21 @@ def test_the_keypoint_picture_of_a_camera_run(camera_data, tmp_path):
                          str(camera_data), "--out", str(tmp_path / "bad.png"), *extra)  # fmt: skip
         assert bad.returncode == 2 and "error:" in bad.stderr.strip().splitlines()[-1]
         assert not (tmp_path / "bad.png").exists()
+
+
+def test_a_camera_policy_evaluates_on_the_vector_env_as_on_one_env(camera_data, tmp_path):
+    """``evaluate(num_envs=2)`` of a camera policy: the vector env renders each row as its
+    single env does (``tests/test_vector.py``), so every seed's outcome and length are the
+    serial ones (the batched network rounds in float32's last bits: not the jerk to the bit)."""
+    run = tmp_path / "run"
+    train(camera_data, "EC2C", run, obs="images", steps=2, eval_every=2, progress=False)
+    serial = evaluate(run, episodes=3, progress=False, out=tmp_path / "one")
+    vector = evaluate(run, episodes=3, progress=False, num_envs=2, out=tmp_path / "two")
+    one, two = (
+        json.loads((tmp_path / n / "eval.json").read_text())["reports"] for n in ("one", "two")
+    )
+    assert vector.seeds == serial.seeds
+    for a, b in zip(one, two, strict=True):
+        assert (a["seed"], a["success"], a["steps"], a["stages"]) == (
+            b["seed"], b["success"], b["steps"], b["stages"]
+        )  # fmt: skip

@@ -193,7 +193,6 @@ def test_resume_after_kill_gives_exactly_the_requested_episodes(tmp_path, record
         (["--env", ENV, "--episodes", "0"], "positive integer"),
         (["--env", ENV, "--episodes", "2", "--workers", "0"], "positive integer"),
         (["--env", ENV, "--episodes", "2", "--num-envs", "2", "--workers", "2"], "vector env"),
-        (["--env", ENV, "--episodes", "2", "--num-envs", "2", "--cameras", "wrist"], "cameras"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(tmp_path, extra, needle):
@@ -224,6 +223,25 @@ def test_a_vector_recording_equals_the_single_env_one(tmp_path, recorded):
     three = record(blind, 3, tmp_path / "b3", seed=27, num_envs=3, progress=False)
     assert single.tried > 3 and three.seeds == single.seeds
     assert _files(tmp_path / "b3") == _files(tmp_path / "b1")
+
+
+def test_a_vector_recording_with_cameras_simulates_the_single_env_s_episodes():
+    """With cameras, the vector recording's episodes (frames, images, metadata) are those of
+    one env at a time, seed for seed."""
+    from ec2c_gym.datasets.simulate import make_env_and_operator, simulate_episode, simulate_vector
+
+    spec = {"cameras": ("wrist", "head"), "image_size": (24, 32), "human_model": False}
+    env, operator = make_env_and_operator(ENV, **spec)
+    single = [simulate_episode(env, operator, seed) for seed in (3, 4, 5)]
+    venv, operators = make_env_and_operator(ENV, **spec, num_envs=2)
+    episodes = simulate_vector(venv.unwrapped, operators, 3)
+    vector = [next(episodes) for _ in range(3)]
+    assert [seed for seed, _ in vector] == [3, 4, 5]
+    for one, (_, other) in zip(single, vector, strict=True):
+        assert one["meta"] == other["meta"] and one["meta"]["camera_every"] == 3
+        assert set(one["frames"]) == set(other["frames"]) >= {"images.wrist", "images.head"}
+        for key, value in one["frames"].items():
+            assert np.array_equal(value, other["frames"][key]), key
 
 
 @pytest.mark.slow

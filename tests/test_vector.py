@@ -24,7 +24,12 @@ TASK_VIEW_MEMBERS = [
 
 
 def _assert_same(vec_obs, vec_info, i, obs, info):
+    assert set(vec_obs) == set(obs)
     for key in obs:
+        if key == "images":
+            for camera, image in obs[key].items():
+                assert np.array_equal(vec_obs[key][camera][i], image), camera
+            continue
         assert np.array_equal(vec_obs[key][i], obs[key]), key
     for key in ("command", "execution", "mismatch", "tcp_wrench"):
         assert np.array_equal(vec_info[key][i], info[key]), key
@@ -36,11 +41,30 @@ def _assert_same(vec_obs, vec_info, i, obs, info):
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_vector_env_equals_single_envs_through_autoreset(env_id):
+    _equals_single_envs(env_id, {}, LIMIT)
+
+
+@pytest.mark.parametrize("condition", ["A1", "A2"])
+def test_vector_env_cameras_equal_single_envs_through_autoreset(condition):
+    """Both cameras, rendered every third tick, under the modelled looks and under A2's (its
+    cameras remounted each episode): every environment's images are its single env's."""
+    kwargs = {
+        "cameras": ("wrist", "head"),
+        "image_size": (24, 32),
+        "camera_every": 3,
+        "visual_condition": condition,
+    }
+    _equals_single_envs(PLUG_CLEAR, kwargs, 40)
+
+
+def _equals_single_envs(env_id, kwargs, limit):
     n = 3
     venv = gym.make_vec(
-        env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=LIMIT
-    )
-    singles = [gym.make(env_id, max_episode_steps=LIMIT) for _ in range(n)]
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=limit,
+        **kwargs,
+    )  # fmt: skip
+    assert venv.observation_space.contains(venv.reset(seed=7)[0])
+    singles = [gym.make(env_id, max_episode_steps=limit, **kwargs) for _ in range(n)]
     ops = [make_operator(env_id) for _ in range(n)]
     vobs, vinfo = venv.reset(seed=7)
     state = []
@@ -50,7 +74,7 @@ def test_vector_env_equals_single_envs_through_autoreset(env_id):
         _assert_same(vobs, vinfo, i, obs, info)
         state.append([obs, info, False])
     resets = 0
-    for _ in range(2 * LIMIT + 5):
+    for _ in range(2 * limit + 5):
         actions = np.stack([op(s[0], s[1]) for op, s in zip(ops, state, strict=True)])
         vobs, vrew, vterm, vtrunc, vinfo = venv.step(actions)
         for i, env in enumerate(singles):
@@ -109,7 +133,8 @@ def test_per_environment_options_and_reset_mask():
     ("kwargs", "error", "match"),
     [
         ({"num_envs": 0}, ValueError, "num_envs"),
-        ({"num_envs": 2, "cameras": ("wrist",)}, ValueError, "renders nothing"),
+        ({"num_envs": 2, "render_mode": "rgb_array"}, ValueError, "render_mode"),
+        ({"num_envs": 2, "cameras": ("no_such_camera",)}, ValueError, "no camera"),
         ({"num_envs": 2, "nthread": 0}, ValueError, "nthread"),
     ],
 )

@@ -117,8 +117,8 @@ def record(
         workers: Simulation processes (1: simulate in this process).
         num_envs: Simulate this many episodes at once in this process, on the vector env
             (:class:`ec2c_gym.envs.vector.EC2CVectorEnv`, one operator per environment); the dataset
-            is the one a single env records, episode for episode. Not with ``workers`` > 1,
-            cameras or ``ray``.
+            is the one a single env records, episode for episode, its camera frames included.
+            Not with ``workers`` > 1 or ``ray``.
         keep_failures: Keep failed episodes too (default: successful ones only).
         cameras: Cameras to record as videos (``"wrist"``, ``"head"``).
         image_size: (H, W) of the camera images.
@@ -226,8 +226,8 @@ def check_arguments(
     check_int("episodes", episodes, 1, error=RecordError)
     check_int("workers", workers, 1, error=RecordError)
     check_int("num_envs", num_envs, 1, error=RecordError)
-    if num_envs > 1 and (workers > 1 or cameras or ray is not None):
-        raise fail("num_envs > 1 records on one vector env: not with workers, cameras or ray")
+    if num_envs > 1 and (workers > 1 or ray is not None):
+        raise fail("num_envs > 1 records on one vector env: not with workers or ray")
     check_int("part_size", part_size, 1, error=RecordError)
     check_int("seed", seed, 0, error=RecordError)
     if max_tries is not None:

@@ -48,15 +48,15 @@ def make_env_and_operator(
     num_envs: int = 1,
 ) -> tuple[Any, Any]:
     """The env (EC, T_obs = 1) and operator a recording uses; with ``num_envs`` > 1 the vector
-    env (no cameras) and one operator per environment. The cameras render ``camera_fps``
-    times a second (a divisor of the control rate) and hold their frame in between."""
+    env and one operator per environment. The cameras render ``camera_fps`` times a second (a
+    divisor of the control rate) and hold their frame in between."""
     kwargs = dict(obs_mode="EC", obs_history=1, **(env_kwargs or {}))
+    kwargs.update(cameras=tuple(cameras), image_size=tuple(image_size))
+    if cameras:
+        kwargs["camera_every"] = FPS // camera_fps
     env: Any
     if num_envs == 1:
-        camera: dict[str, Any] = {"cameras": tuple(cameras), "image_size": tuple(image_size)}
-        if cameras:
-            camera["camera_every"] = FPS // camera_fps
-        env = gym.make(env_id, **camera, **kwargs)
+        env = gym.make(env_id, **kwargs)
     else:
         env = gym.make_vec(
             env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
@@ -167,7 +167,8 @@ class _Row:
         self.venv, self.i, self.operator = venv, i, operator
         self.obs, self.info = venv.row_obs(obs, i), venv.row_info(info, i)
         operator.reset(venv.row_view(i), self.obs, self.info)
-        self.frames = _Frames(())
+        self.cameras = tuple(venv.single_env.obs_config.cameras)
+        self.frames = _Frames(self.cameras)
         self.outcome = EpisodeOutcome.start(seed, self.info)
 
     def act(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
@@ -185,6 +186,8 @@ class _Row:
         self.outcome.end(terminated, truncated, row_info)
         env_id = venv.spec.id if venv.spec is not None else None
         meta = _meta(env_id, venv.scene, venv.row_episode(i), self.operator, self.outcome)
+        if self.cameras:
+            meta["camera_every"] = venv.single_env.obs_config.camera_every
         return {"frames": self.frames.arrays(), "meta": meta}
 
 

@@ -498,12 +498,22 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
             obs["task_state"] = task_state
         if cfg.cameras:
             if self._tick % cfg.camera_every == 0 or not self._frames:
-                with self.visual.remounted(self.model, self.data, self.episode_remount):
-                    self._frames = {
-                        c: self._render_camera_image(c, cfg.image_size) for c in cfg.cameras
-                    }
+                self._frames = self.camera_images(self.data, self._record, self.episode_remount)
             obs["images"] = {c: f.copy() for c, f in self._frames.items()}
         return obs
+
+    def camera_images(
+        self, data: mujoco.MjData, record: TaskRecord | None, remount: np.ndarray | None
+    ) -> dict[str, np.ndarray]:
+        """The observation cameras' images of ``data`` (a state of this env's model, its
+        kinematics computed), the task's looks from ``record`` and the cameras at ``remount``
+        (:meth:`~ec2c_gym.envs.visual.VisualScene.draw`): what the observation shows; the
+        vector env renders its rows with it."""
+        cfg = self.obs_config
+        with self.visual.remounted(self.model, data, remount):
+            return {
+                c: self._render_camera_image(c, cfg.image_size, data, record) for c in cfg.cameras
+            }
 
     def _info(
         self, out: _core.Observation, hooks: _core.TickResult, *, clipped: bool, ik_ok: bool
@@ -523,14 +533,21 @@ class EC2CEnv(gym.Env[dict[str, Any], np.ndarray]):
         )
         return float(hooks.reward[0]), info
 
-    def _render_camera_image(self, camera: str, size: tuple[int, int]) -> np.ndarray:
+    def _render_camera_image(
+        self,
+        camera: str,
+        size: tuple[int, int],
+        data: mujoco.MjData | None = None,
+        record: TaskRecord | None = None,
+    ) -> np.ndarray:
         renderer = self._renderers.get(size)
         if renderer is None:
             renderer = mujoco.Renderer(self.model, height=size[0], width=size[1])
             self._renderers[size] = renderer
-        if self._record is not None:
-            self.task.apply_visuals(self.model, self._record)
-        renderer.update_scene(self.data, camera=camera)
+        record = self._record if data is None else record
+        if record is not None:
+            self.task.apply_visuals(self.model, record)
+        renderer.update_scene(self.data if data is None else data, camera=camera)
         return renderer.render()
 
 

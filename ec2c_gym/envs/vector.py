@@ -5,7 +5,9 @@
 env made with ``gym.make(id, ...)``, reset with seed ``seed + i`` and given row ``i`` of every
 action (tested for every id), through resets and autoresets. A step makes one batched call each
 for the IK, the physics, the observation and the compiled task hooks, with no Python loop over
-environments; observations and infos are batched the Gymnasium way. Autoreset is Gymnasium's
+environments; observations and infos are batched the Gymnasium way. Observation cameras
+(``cameras=...``) are rendered environment by environment, bit-identical to a single env's
+(:mod:`ec2c_gym.envs.vector_cameras`). Autoreset is Gymnasium's
 ``NEXT_STEP`` (default) or ``SAME_STEP`` (``info["final_obs"]`` / ``info["final_info"]``);
 another mode raises ``ValueError``. :meth:`EC2CVectorEnv.reset_rows` resets some environments
 with their seeds. :meth:`EC2CVectorEnv.row_view` is a read-only task view of environment ``i``
@@ -28,6 +30,7 @@ from ec2c_gym import _core
 from ec2c_gym.envs.base import EC2CEnv, as_slice
 from ec2c_gym.envs.scene import as_action
 from ec2c_gym.envs.state import copy_tree
+from ec2c_gym.envs.vector_cameras import RowCameras
 from ec2c_gym.envs.views import ROW_FIELDS, BatchRow, RowEpisode, RowView
 from ec2c_gym.robot.checks import check_int
 from ec2c_gym.tasks.base import HOOK_FIELDS
@@ -57,8 +60,9 @@ class EC2CVectorEnv(VectorEnv):
         max_episode_steps: truncate each episode after this many steps (``make_vec`` passes
             the registered limit); None: the task's nominal length.
         **env_kwargs: the single env's keyword arguments (the same for every environment;
-            per-environment settings go through ``reset(options=...)``). Cameras and
-            rendering are not supported here.
+            per-environment settings go through ``reset(options=...)``). Cameras are
+            rendered environment by environment (:mod:`ec2c_gym.envs.vector_cameras`);
+            ``render_mode`` is not supported here.
     """
 
     def __init__(
@@ -77,8 +81,8 @@ class EC2CVectorEnv(VectorEnv):
         mode = AutoresetMode(autoreset_mode)
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {mode}")
-        if env_kwargs.get("cameras") or env_kwargs.get("render_mode"):
-            raise ValueError("the vector env renders nothing: use cameras=() and no render_mode")
+        if env_kwargs.get("render_mode"):
+            raise ValueError("the vector env has no render_mode: watch a single env")
         scratch = env_class(**env_kwargs)
         self._limit = (
             check_int("max_episode_steps", max_episode_steps, 1, 10**9)
@@ -143,6 +147,7 @@ class EC2CVectorEnv(VectorEnv):
         scratch.reset(seed=0)
         self._obs_keys = list(scratch.observation_space.spaces)
         self._has_task_state = scratch.obs_config.task_state
+        self._cameras = RowCameras(scratch, self.batch, n) if scratch.obs_config.cameras else None
 
     # ------------------------------------------------------------------ resets
     def _reset_one(
@@ -182,6 +187,8 @@ class EC2CVectorEnv(VectorEnv):
         self._calibration[i] = st.calibration
         self._encoder_noise[i] = st.encoder_noise
         self._steps[i] = 0
+        if self._cameras is not None:
+            self._cameras.reset_row(i, obs["images"], s.episode_remount)
         return obs, info
 
     def _load_episode_model(self, i: int, signature: Any) -> None:
@@ -268,6 +275,8 @@ class EC2CVectorEnv(VectorEnv):
         info = self._step_info(out, clipped, ik_ok, unstable, hooks)
         terminated = (success & self.task.terminate_on_success) | hooks.failed
         truncated = unstable | (ok & ~terminated & (self._steps >= self._limit))
+        if self._cameras is not None:
+            self._cameras.render(self._cameras.due(ok, self._ticks), self._records)
         obs = self._batched_obs(out, task_states)
         if any_unstable:
             self._repeat_last(np.flatnonzero(unstable), obs, info)
@@ -275,7 +284,7 @@ class EC2CVectorEnv(VectorEnv):
             self._set_row(obs, info, i, r_obs, r_info)
         ended = terminated | truncated
         if self.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP and ended.any():
-            info["final_obs"] = {k: v.copy() for k, v in obs.items()}
+            info["final_obs"] = copy_tree(obs)
             info["final_info"] = copy_tree(info)
             info["_final_obs"] = info["_final_info"] = ended
             for i in np.flatnonzero(ended).tolist():
@@ -354,19 +363,27 @@ class EC2CVectorEnv(VectorEnv):
         rows, last_obs = ids.tolist(), self._last_obs
         assert last_obs is not None  # a step follows a reset
         for i in rows:
-            for key in obs:
-                obs[key][i] = last_obs[key][i]
+            _set_row_of(obs, i, self.row_obs(last_obs, i))
         self.info_schema.hold_rows(info, self._last_info, rows)
 
     # ------------------------------------------------------------------ assembly
     def _batched_obs(self, out: dict[str, np.ndarray], task_states: np.ndarray) -> dict[str, Any]:
-        return {k: task_states if k == "task_state" else out[k] for k in self._obs_keys}
+        obs: dict[str, Any] = {
+            k: task_states if k == "task_state" else out[k] for k in self._obs_keys if k != "images"
+        }
+        if self._cameras is not None:
+            obs["images"] = self._cameras.observation()
+        return obs
 
     def _gather_obs(
         self, results: dict[int, tuple[dict[str, Any], dict[str, Any]]], previous: Any
     ) -> dict[str, Any]:
-        obs = {}
+        obs: dict[str, Any] = {}
+        if self._cameras is not None:  # the reset rows' frames are in place
+            obs["images"] = self._cameras.observation()
         for key in self._obs_keys:
+            if key == "images":
+                continue
             space = self.observation_space[key]  # type: ignore[index]  # a batched Dict
             arr = (
                 np.zeros(space.shape, dtype=space.dtype)
@@ -403,8 +420,7 @@ class EC2CVectorEnv(VectorEnv):
 
     def _set_row(self, obs: dict, info: dict, i: int, r_obs: dict, r_info: dict) -> None:
         """Write one environment's single-env observation and info into the batched ones."""
-        for key in obs:
-            obs[key][i] = r_obs[key]
+        _set_row_of(obs, i, r_obs)
         self.info_schema.set_row(info, i, r_info)
 
     def row_view(self, i: int) -> RowView:
@@ -425,7 +441,12 @@ class EC2CVectorEnv(VectorEnv):
 
     def row_obs(self, obs: dict[str, Any], i: int) -> dict[str, Any]:
         """Environment ``i``'s observation as the single env gives it (copies)."""
-        return {key: value[i].copy() for key, value in obs.items()}
+        return {
+            key: {c: v[i].copy() for c, v in value.items()}
+            if isinstance(value, dict)
+            else value[i].copy()
+            for key, value in obs.items()
+        }
 
     def row_info(self, info: dict, i: int) -> dict[str, Any]:
         """Environment ``i``'s info as the single env gives it."""
@@ -433,6 +454,16 @@ class EC2CVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self._scratch.close()
+
+
+def _set_row_of(obs: dict[str, Any], i: int, row: dict[str, Any]) -> None:
+    """Row ``i`` of the batched ``obs`` (its camera images included) set to ``row``'s."""
+    for key, value in obs.items():
+        if isinstance(value, dict):
+            for camera, frames in value.items():
+                frames[i] = row[key][camera]
+        else:
+            value[i] = row[key]
 
 
 def vector_entry_point(env_class: type[EC2CEnv]):

@@ -159,8 +159,8 @@ def evaluate(
             time; needs a display), not with ``ray`` or ``video``.
         num_envs: episodes simulated at once on the vector env, one batched policy call a
             tick for the rows that need an inference (:mod:`ec2c_gym.chunking.vector_runner`;
-            the task state's policies, from the first tick: no ``start_stage``, ``video``,
-            ``render``, memory or cameras).
+            from the first tick: no ``start_stage``, ``video``, ``render`` or memory; camera
+            policies too, each row rendered as its single env renders).
 
     Raises:
         EvalError: bad arguments, or evaluation seeds among the training seeds.
@@ -205,8 +205,8 @@ def evaluate(
         raise EvalError(str(exc)) from None
     spec = chunk_policy.spec
     mode = mode or spec.default_mode
-    if num_envs > 1 and (spec.memory or spec.kept or spec.cameras):
-        raise EvalError("num_envs > 1: the vector env gives neither a memory nor cameras")
+    if num_envs > 1 and (spec.memory or spec.kept):
+        raise EvalError("num_envs > 1: the vector env gives no memory (a single env's wrapper)")
     seeds = list(range(seed_start, seed_start + episodes))
     _check_seeds(seeds, spec.train_seeds)
     env_id = env_id or spec.env_id
