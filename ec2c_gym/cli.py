@@ -211,6 +211,12 @@ def _add_record(sub: Any) -> None:
     rec.add_argument(
         "--no-human-model", action="store_true", help="bare scripted operator (no human model)"
     )
+    rec.add_argument(
+        "--expert",
+        action="store_true",
+        help="demonstrate with the observation-only expert (DAgger's planner, chunked, sync, "
+        "zero latency) instead of the scripted operator; no human model",
+    )
     rec.add_argument("--resume", action="store_true", help="continue an interrupted recording")
     rec.add_argument(
         "--part-size",
@@ -253,6 +259,7 @@ def _record(parser: _Parser, args: argparse.Namespace) -> int:
             camera_fps=args.camera_fps,
             seed=args.seed,
             human_model=not args.no_human_model,
+            expert=args.expert,
             resume=args.resume,
             part_size=args.part_size,
             ray=args.ray,

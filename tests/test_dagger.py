@@ -24,6 +24,7 @@ from ec2c_gym.chunking.planner import (
     ObservedStart,
     OperatorChunkPolicy,
     TrueStart,
+    observation_only_expert,
 )
 from ec2c_gym.chunking.report import EVAL_SEED_START
 from ec2c_gym.cli import build_parser, main
@@ -37,7 +38,6 @@ from ec2c_gym.policies.dagger_episode import (
     dagger_setup,
     expert_view,
     learner_view,
-    observation_only_expert,
 )
 from ec2c_gym.policies.spec import SPEC_FILE, PolicySpec
 from ec2c_gym.policies.train import train

@@ -4,7 +4,9 @@
   executor (sync, naive async, temporal ensembling, inpainting) and reports each episode;
 * :mod:`.vector_runner`: :class:`VectorChunkRunner`, the same over the vector env's rows;
 * :mod:`.planner`: :class:`OperatorChunkPolicy`, a scripted operator planned on a fork of the
-  env and executed as a chunk policy (the chunked ceilings and latency studies).
+  env and executed as a chunk policy (the chunked ceilings and latency studies), and the
+  observation-only expert;
+* :mod:`.demonstrator`: :class:`ExpertDemonstrator`, that expert as a recording's operator.
 """
 
 from ec2c_gym.chunking.planner import OperatorChunkPolicy, operator_chunk_runner, run_cell

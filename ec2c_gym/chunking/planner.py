@@ -30,7 +30,8 @@ from ec2c_gym.chunking.report import EpisodeReport, motion_jerk
 from ec2c_gym.chunking.runner import MODES, ChunkRunner
 from ec2c_gym.envs.beliefs import believe_state, observed, perceived
 from ec2c_gym.operators.base import ScriptedOperator, rollout
-from ec2c_gym.operators.lookup import operator_class
+from ec2c_gym.operators.lookup import make_operator, operator_class
+from ec2c_gym.operators.observed import ObservationOnly
 from ec2c_gym.robot.checks import check_int
 
 if TYPE_CHECKING:
@@ -411,6 +412,23 @@ def run_operator(
     return cell
 
 
+def observation_only_expert(
+    env_id: str, t_pred: int, interp: int, mode: str
+) -> OperatorChunkPolicy:
+    """The ceilings' observed chunked planner of ``env_id``: the task's scripted operator
+    reading the observation only (:class:`~ec2c_gym.operators.observed.ObservationOnly`),
+    planning each chunk on :class:`ObservedStart`; DAgger's expert and the recorder's
+    (``ec2c-gym record --expert``). Its ``exec_horizon`` is set by the runner it plans for."""
+    return OperatorChunkPolicy(
+        lambda: ObservationOnly(make_operator(env_id)),
+        horizon=t_pred,
+        exec_horizon=1,
+        interp=interp,
+        start=ObservedStart(),
+        pauses=mode == "sync",
+    )
+
+
 __all__ = [
     "PAPER_EXEC_HORIZON",
     "PAPER_HORIZON",
@@ -421,6 +439,7 @@ __all__ = [
     "OperatorChunkPolicy",
     "TrueStart",
     "max_command_step",
+    "observation_only_expert",
     "operator_chunk_runner",
     "run_cell",
     "run_operator",

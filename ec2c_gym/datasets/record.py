@@ -107,6 +107,7 @@ def record(
     vcodec: str = VCODEC,
     ray: str | None = None,
     progress: bool = True,
+    expert: bool = False,
 ) -> RecordSummary:
     """Record ``episodes`` demonstrations of ``env_id`` into the LeRobot dataset at ``out``.
 
@@ -142,12 +143,21 @@ def record(
             (:mod:`ec2c_gym.datasets.record_ray`), and the dataset is the one a local
             recording with the same settings writes, episode for episode.
         progress: Show a progress bar (on stderr).
+        expert: Demonstrate with the observation-only expert (DAgger's and the observed
+            chunked ceiling's planner, through the paper's chunking in sync at zero latency:
+            :mod:`ec2c_gym.chunking.demonstrator`) instead of the scripted operator; no human
+            model then (``human_model`` and ``human_config`` are unused), and not with
+            ``num_envs`` > 1.
 
     Raises:
         RecordError: a bad request or a refused resume (one-line message); nothing is written
             or moved then.
     """
     check_arguments(env_id, episodes, workers, num_envs, part_size, seed, max_tries, cameras, ray)
+    if expert and num_envs > 1:
+        raise fail("the expert plans on a fork of one env: not with num_envs > 1")
+    if expert:
+        human_model, human_config = False, None
     ray_module = _connect(ray)
     out = Path(out)
     settings, spec = settings_and_spec(
@@ -160,6 +170,7 @@ def record(
         human_config,
         env_kwargs,
         camera_fps,
+        expert,
     )
     writer_spec = part_writer_spec(spec, vcodec)
     store = Store(out, settings, resume)
@@ -244,6 +255,7 @@ def settings_and_spec(
     human_config: Any,
     env_kwargs: dict[str, Any] | None,
     camera_fps: Any = CAMERA_FPS,
+    expert: bool = False,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """The settings a resume must match (JSON) and the simulation spec of the workers; a
     camera rate that does not divide the control rate is refused (:class:`RecordError`)."""
@@ -263,6 +275,8 @@ def settings_and_spec(
     }
     if cameras:
         settings["camera_fps"] = int(camera_fps)
+    if expert:  # only where used, so that an earlier recording resumes with equal settings
+        settings["expert"] = True
     spec = {
         "env_id": env_id,
         "cameras": cameras,
@@ -271,6 +285,7 @@ def settings_and_spec(
         "human_model": human_model,
         "human_config": human_config,
         "env_kwargs": env_kwargs,
+        "expert": bool(expert),
     }
     return settings, spec
 

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
+from ec2c_gym.chunking.demonstrator import ExpertDemonstrator
 from ec2c_gym.cluster import one_thread
 from ec2c_gym.datasets.parts import FPS, FRAME_COLUMNS
 from ec2c_gym.envs.episode import EpisodeOutcome, run_episode, run_rows
@@ -46,10 +47,13 @@ def make_env_and_operator(
     human_config: Any = None,
     env_kwargs: dict[str, Any] | None = None,
     num_envs: int = 1,
+    expert: bool = False,
 ) -> tuple[Any, Any]:
     """The env (EC, T_obs = 1) and operator a recording uses; with ``num_envs`` > 1 the vector
     env and one operator per environment. The cameras render ``camera_fps`` times a second (a
-    divisor of the control rate) and hold their frame in between."""
+    divisor of the control rate) and hold their frame in between. ``expert``: the operator is
+    the observation-only expert (:class:`~ec2c_gym.chunking.demonstrator.ExpertDemonstrator`,
+    one env: it plans on a fork of it; no human model)."""
     kwargs = dict(obs_mode="EC", obs_history=1, **(env_kwargs or {}))
     kwargs.update(cameras=tuple(cameras), image_size=tuple(image_size))
     if cameras:
@@ -61,6 +65,10 @@ def make_env_and_operator(
         env = gym.make_vec(
             env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
         )
+    if expert:
+        if num_envs != 1:
+            raise ValueError("the expert plans on a fork of one env: num_envs must be 1")
+        return env, ExpertDemonstrator(env_id)
     operators = [make_operator(env_id) for _ in range(num_envs)]
     if human_model:
         operators = [HumanOperator(op, human_config) for op in operators]

@@ -1,17 +1,16 @@
 """One DAgger episode: a learned chunk policy and the observation-only expert, mixed by chunk.
 
-:func:`dagger_setup` makes the env (``obs_mode="EC"`` at the checkpoint's history and stride) and
-the :class:`~ec2c_gym.chunking.runner.ChunkRunner` of the checkpoint's protocol, driving a
+:func:`dagger_setup` makes the env (``obs_mode="EC"`` at the checkpoint's history and stride)
+and the :class:`~ec2c_gym.chunking.runner.ChunkRunner` of the checkpoint's protocol, driving a
 :class:`MixedPolicy`: at every inference the learner (its I/O's part of the observation,
-:func:`learner_view`) and the expert (the ceilings' observed chunked planner: the task's operator
-through :class:`~ec2c_gym.operators.observed.ObservationOnly`, planning on
-:class:`~ec2c_gym.chunking.planner.ObservedStart`, from the latest tick, :func:`expert_view`)
-plan a chunk from the same tick, and the expert's runs with probability ``beta`` (coins seeded
-by the episode's seed). :func:`dagger_episode` returns the frames and sidecar line the recorder
-writes; the ``action`` of tick t is the expert's chunk of the last inference begun by t on the
-chunk's own time line, as a demonstration's frames hold the operator's commands
-(:func:`expert_labels`), and the sidecar the mean learner-expert TCP distance over the rows
-that run (:func:`agreement_mm`).
+:func:`learner_view`) and the expert (the ceilings' observed chunked planner,
+:func:`~ec2c_gym.chunking.planner.observation_only_expert`, from the latest tick,
+:func:`expert_view`) plan a chunk from the same tick, and the expert's runs with probability
+``beta`` (coins seeded by the episode's seed). :func:`dagger_episode` returns the frames and
+sidecar line the recorder writes; the ``action`` of tick t is the expert's chunk of the last
+inference begun by t on the chunk's own time line, as a demonstration's frames hold the
+operator's commands (:func:`expert_labels`), and the sidecar the mean learner-expert TCP
+distance over the rows that run (:func:`agreement_mm`).
 """
 
 from __future__ import annotations
@@ -26,12 +25,11 @@ import gymnasium as gym
 import numpy as np
 
 from ec2c_gym import _core
-from ec2c_gym.chunking.planner import ObservedStart, OperatorChunkPolicy
+from ec2c_gym.chunking.planner import observation_only_expert
 from ec2c_gym.chunking.runner import ChunkRunner
 from ec2c_gym.cluster import one_thread
 from ec2c_gym.datasets.parts import FRAME_COLUMNS
 from ec2c_gym.operators.lookup import make_operator
-from ec2c_gym.operators.observed import ObservationOnly
 from ec2c_gym.policies.checkpoint import CheckpointPolicy
 
 #: The column of the observation that holds each one-column I/O's state.
@@ -58,21 +56,6 @@ def expert_view(obs: dict[str, Any]) -> dict[str, Any]:
         "state": np.asarray(obs["state"]).reshape(rows, -1)[-1],
         "task_state": obs["task_state"],
     }
-
-
-def observation_only_expert(
-    env_id: str, t_pred: int, interp: int, mode: str
-) -> OperatorChunkPolicy:
-    """The ceilings' observed chunked planner of ``env_id`` (its ``exec_horizon`` is set by
-    :func:`dagger_setup` to the runner's)."""
-    return OperatorChunkPolicy(
-        lambda: ObservationOnly(make_operator(env_id)),
-        horizon=t_pred,
-        exec_horizon=1,
-        interp=interp,
-        start=ObservedStart(),
-        pauses=mode == "sync",
-    )
 
 
 @dataclass
@@ -291,6 +274,5 @@ __all__ = [
     "expert_view",
     "learner_view",
     "local_episodes",
-    "observation_only_expert",
     "train_frames",
 ]
