@@ -259,6 +259,35 @@ def test_a_trial_evaluates_on_its_recordings_settings_unless_shifted():
     assert both.total == 6 and Trial(Policy(both, "EC2C")).eval_kwargs == {}
 
 
+def test_a_flow_trial_evaluates_on_the_vector_env_and_the_rest_one_env_at_a_time(
+    tmp_path, monkeypatch
+):
+    """The study's evaluations batch where the measured speed-up is (the flow), not for the
+    MLP, a memory or a stage start; the cache key does not depend on it."""
+    from ec2c_gym.policies import evaluate as evaluate_module
+    from ec2c_gym.studies.cells import Cache, eval_envs
+
+    demos = Demos(MICROWAVE, 3)
+    flow = Trial(Policy(demos, "EC2C", backbone="flow"), episodes=20)
+    assert eval_envs(flow) == 8
+    assert eval_envs(Trial(Policy(demos, "EC2C", backbone="flow"), episodes=3)) == 3
+    assert eval_envs(Trial(Policy(demos, "EC2C"), episodes=20)) == 1
+    assert eval_envs(Trial(Policy(demos, "EC2C", backbone="flow", memory=2), episodes=20)) == 1
+    staged = Trial(Policy(demos, "EC2C", backbone="flow"), episodes=20, start_stage="grasp")
+    assert eval_envs(staged) == 1
+    seen = []
+
+    def fake_evaluate(run, *, out, num_envs, **kwargs):
+        seen.append(num_envs)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "eval.json").write_text("{}")
+
+    cache = Cache(tmp_path, progress=False)
+    monkeypatch.setattr(cache, "policy", lambda policy: tmp_path / "run")
+    monkeypatch.setattr(evaluate_module, "evaluate", fake_evaluate)
+    assert cache.trial(flow) == {} and seen == [8]
+
+
 def test_conditional_counts_read_among_the_earlier_stage():
     from ec2c_gym.studies.reproduce import _numbers, cell_text
 

@@ -155,6 +155,22 @@ class Trial:
         return self.policy.folder(root) / f"eval-{self.mode}-{_key(self)}"
 
 
+#: Episodes a trial evaluates at once on the vector env, by backbone: batched where the network
+#: is the cost. Measured (``benchmarks/bench_eval.py``, docs/benchmarks.md): at 8 the flow runs
+#: 2.41 x the serial episodes a minute, the MLP 0.89 x (its chunk costs a millisecond, and the
+#: physics bounds it); the rest is unmeasured and stays serial.
+BATCHED_EVAL = {"flow": 8}
+
+
+def eval_envs(trial: Trial) -> int:
+    """How many of ``trial``'s episodes run at once: :data:`BATCHED_EVAL` for its backbone, one
+    for a policy with a memory (a single env's wrapper) or a trial from a stage start."""
+    policy = trial.policy
+    if policy.memory or trial.start_stage is not None:
+        return 1
+    return min(BATCHED_EVAL.get(policy.backbone, 1), trial.episodes)
+
+
 @dataclass
 class Timings:
     """Seconds spent per kind of work in one study run (cached work costs nothing)."""
@@ -275,10 +291,22 @@ class Cache:
             out=out,
             progress=self.progress,
             device=self.device,
+            num_envs=eval_envs(trial),
         )
         (out / "settings.json").write_text(json.dumps(asdict(trial), indent=1, default=str))
         self.timings.add("evaluate", time.perf_counter() - t)
         return json.loads(cached.read_text())
 
 
-__all__ = ["Cache", "Demos", "Kwargs", "Policy", "Timings", "Trial", "kwargs", "short_name"]
+__all__ = [
+    "BATCHED_EVAL",
+    "Cache",
+    "Demos",
+    "Kwargs",
+    "Policy",
+    "Timings",
+    "Trial",
+    "eval_envs",
+    "kwargs",
+    "short_name",
+]
