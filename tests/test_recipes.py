@@ -34,8 +34,11 @@ def test_camera_policies_and_unknown_ids_take_the_plain_defaults():
 
 def test_the_flags_name_what_differs_from_the_plain_defaults():
     assert PLAIN.flags() == ""
-    r = Recipe("flow", obs_history=9, inpaint=True, memory=4, memory_of="task")
-    assert r.flags() == "--policy flow --obs-history 9 --inpaint --memory 4 --memory-of task"
+    r = Recipe("flow", obs_history=9, inpaint=True, memory=4, memory_of="task", kept=True)
+    assert r.flags() == (
+        "--policy flow --obs-history 9 --inpaint --memory 4 --memory-of task --kept"
+    )
+    assert r.describe() == "flow, T_obs 9, committed prefix, memory 4 (task), kept estimate"
 
 
 def test_the_docs_table_is_the_code_s():
