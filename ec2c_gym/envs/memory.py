@@ -1,22 +1,18 @@
 """A policy's memory of its own observations: :class:`ObservationMemory` and :func:`memory_offsets`.
 
-A policy with one tick of history cannot keep what the observation-only operator keeps:
-PlugBlind's holes as the wrist camera saw them before the flange hid them, Wipe's felt pad drop.
-A memory holds ``frames`` earlier ticks, ``stride`` ticks apart (t - k * stride, k = 1 ..
-frames, oldest first), each the I/O's latest state row (E, C or both, E first) then the task
-state, or the task state alone (``of="task"``: past commands predict the next ones so well that
-a policy remembering them stops reading the scene, the history shortcut). Only what the env
-observed enters. Before tick 0 a frame repeats the first observation, as LeRobot pads a window.
-The env side is :class:`ObservationMemory` (``obs["memory"]``, float64, unbounded); the
-recording side :class:`~ec2c_gym.datasets.training_view.TrainingView`'s ``memory*`` arguments, at
-:func:`memory_offsets`; the policy reads it after the task state in
-``observation.environment_state``. Bad sizes, or an env without the columns, raise ValueError.
-
-A keyframe memory, :class:`KeptEstimate` (``obs["kept"]``), holds instead what the task's
-observer keeps by its own rule (:meth:`~ec2c_gym.tasks.base.Task.keep`: PlugBlind's hole
-estimate of the latest frame that showed the holes clear), so that a policy need not learn
-which of its memory's frames held the clear view; :func:`kept_track` is the recording side of
-the same rule. It follows the memory in ``observation.environment_state``.
+A policy with one tick of history cannot keep what the observation-only operator keeps
+(PlugBlind's holes before the flange hid them, Wipe's felt pad drop). A memory holds ``frames``
+earlier ticks, ``stride`` apart (t - k * stride, k = 1 .. frames, oldest first), each the I/O's
+latest state row (E, C or both) then the task state, or the task state alone (``of="task"``:
+past commands predict the next ones so well that a policy remembering them stops reading the
+scene). Before tick 0 a frame repeats the first observation, as LeRobot pads a window. The env
+side is :class:`ObservationMemory` (``obs["memory"]``); the recording side
+:class:`~ec2c_gym.datasets.training_view.TrainingView`'s ``memory*`` arguments, at
+:func:`memory_offsets`. A keyframe memory, :class:`KeptEstimate` (``obs["kept"]``), holds what
+the task's observer keeps by its own rule (:meth:`~ec2c_gym.tasks.base.Task.keep`: PlugBlind's
+hole estimate of the latest frame that showed the holes clear); :func:`kept_track` is its
+recording side. Both follow the task state in ``observation.environment_state``; only what the
+env observed enters. Bad sizes, or an env without the columns, raise ValueError.
 """
 
 from __future__ import annotations

@@ -5,15 +5,14 @@
 env made with ``gym.make(id, ...)``, reset with seed ``seed + i`` and given row ``i`` of every
 action (tested for every id), through resets and autoresets. A step makes one batched call each
 for the IK, the physics, the observation and the compiled task hooks, with no Python loop over
-environments; observations and infos are batched the Gymnasium way. Observation cameras
-(``cameras=...``) are rendered environment by environment, bit-identical to a single env's
-(:mod:`ec2c_gym.envs.vector_cameras`). Autoreset is Gymnasium's
-``NEXT_STEP`` (default) or ``SAME_STEP`` (``info["final_obs"]`` / ``info["final_info"]``);
-another mode raises ``ValueError``. :meth:`EC2CVectorEnv.reset_rows` resets some environments
-with their seeds. :meth:`EC2CVectorEnv.row_view` is a read-only task view of environment ``i``
-for the scripted operators (row ``i`` of the batch, its episode's record and seed, read live),
-so that an operator drives it as it drives a single env: the recorder's ``num_envs`` runs on it.
-How a step and a reset work: ``docs/vector.md``.
+environments; observations and infos are batched the Gymnasium way. Cameras render environment
+by environment, bit-identical to a single env's (:mod:`ec2c_gym.envs.vector_cameras`). Autoreset
+is Gymnasium's ``NEXT_STEP`` (default) or ``SAME_STEP`` (``info["final_obs"]`` /
+``info["final_info"]``); another mode raises ``ValueError``. :meth:`EC2CVectorEnv.reset_rows`
+resets some environments with their seeds. :meth:`EC2CVectorEnv.row_view` is a read-only task
+view of environment ``i`` for the scripted operators (row ``i`` of the batch, its episode's
+record and seed, read live), so that an operator drives it as it drives a single env: the
+recorder's ``num_envs`` runs on it. How a step and a reset work: ``docs/vector.md``.
 """
 
 from __future__ import annotations

@@ -11,9 +11,8 @@ equal, bit for bit, those of a single env made with the same keywords, reset wit
 given its actions (tested). As in a single env, an environment renders at its reset and then at
 every tick that is a multiple of ``camera_every`` since it, and holds its frames in between.
 
-Rendering is one scene at a time: MuJoCo's renderer draws one ``MjData`` a call, so this is a
-loop over the environments that render on a step; the physics, the stack and the task hooks
-stay batched.
+MuJoCo's renderer draws one ``MjData`` a call: this is a loop over the environments that render
+on a step; the physics, the stack and the task hooks stay batched.
 """
 
 from __future__ import annotations
