@@ -78,10 +78,11 @@ RECIPES: dict[str, Recipe] = {
         "(docs/results/flow_contact_cells_v8.md)",
     ),
     PLUG_BLIND: Recipe(
+        "flow",
         memory=8,
         memory_of="task",
-        measured="E2C 15/60 and EC2C 8/60 with a memory of the task state, 9/60 and 2/60 "
-        "without; the flow 0/20 on seed 0 (docs/results/memory_v8.md)",
+        measured="E2C 48/60 and EC2C 45/60 on 200 demonstrations by `ec2c-gym record --expert`, "
+        "against the MLP's 0-5/20 on them (docs/results/expert_demos_plugblind_v8.md)",
     ),
     CONVEYOR_SORT: Recipe(
         obs_history=9,
