@@ -703,6 +703,8 @@ def _with_recipe(args: argparse.Namespace) -> None:
         setattr(args, name, getattr(chosen, name))
     if env_id is not None and filled and chosen is not PLAIN:
         print(f"{env_id}'s recipe (docs/policies.md; flags override it): {chosen.describe()}")
+        if chosen.recorded_with:
+            print(f"  measured on demonstrations by `ec2c-gym record {chosen.recorded_with}`")
 
 
 def _train(parser: _Parser, args: argparse.Namespace) -> int:

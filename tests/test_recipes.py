@@ -12,7 +12,7 @@ import pytest
 
 from ec2c_gym.cli import main
 from ec2c_gym.envs.memory import MEMORY_OF
-from ec2c_gym.envs.registry import PLUG_CLEAR, REGISTRY, TOSS
+from ec2c_gym.envs.registry import PLUG_BLIND, PLUG_CLEAR, REGISTRY, TOSS
 from ec2c_gym.policies.backbones import BACKBONES
 from ec2c_gym.policies.recipes import PLAIN, RECIPES, Recipe, recipe
 
@@ -52,6 +52,32 @@ def test_the_docs_table_is_the_code_s():
             flags = re.findall(r"`([^`]*)`", cells[1])
             rows[cells[0]] = flags[0] if flags else ""
     assert rows == {env_id.split("-")[1]: r.flags() for env_id, r in RECIPES.items()}
+
+
+def _bare_recording(root: Path, env_id: str) -> Path:
+    """A folder ``recording()`` reads as one episode of ``env_id`` (its metadata alone)."""
+    (root / "meta").mkdir(parents=True)
+    (root / "meta" / "info.json").write_text("{}")
+    (root / "meta" / "ec2c_episodes.jsonl").write_text(json.dumps({"env_id": env_id, "seed": 0}))
+    return root
+
+
+@pytest.mark.parametrize(("env_id", "note"), [(PLUG_BLIND, True), (PLUG_CLEAR, False)])
+def test_train_names_the_recorder_a_recipe_was_measured_with(tmp_path, capsys, env_id, note):
+    """PlugBlind's recipe was measured on the expert's demonstrations, and ``train`` says so
+    beside the recipe it fills in; PlugClear's was measured on the plain recorder's."""
+    import argparse
+
+    from ec2c_gym.cli import _with_recipe
+
+    unset = dict.fromkeys(("policy", "obs_history", "inpaint", "memory", "memory_of", "kept"))
+    dataset = str(_bare_recording(tmp_path / "d", env_id))
+    args = argparse.Namespace(dataset=dataset, obs="state", **unset)
+    _with_recipe(args)
+    out = capsys.readouterr().out
+    assert f"{env_id}'s recipe" in out
+    assert ("`ec2c-gym record --expert`" in out) is note
+    assert (args.policy, args.memory) == (RECIPES[env_id].policy, RECIPES[env_id].memory)
 
 
 @pytest.mark.lerobot

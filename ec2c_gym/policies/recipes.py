@@ -30,6 +30,8 @@ class Recipe:
         memory_of: what they hold (``"all"`` or ``"task"``).
         kept: the policy reads the task's kept estimate (a keyframe memory).
         measured: what chose it, and where it is written.
+        recorded_with: the ``ec2c-gym record`` flags of the demonstrations it was measured on,
+            where not the plain recorder's (``ec2c-gym train`` says so when it trains it).
     """
 
     policy: str = "mlp"
@@ -39,6 +41,7 @@ class Recipe:
     memory_of: str = "all"
     kept: bool = False
     measured: str = ""
+    recorded_with: str = ""
 
     def flags(self) -> str:
         """The ``ec2c-gym train`` flags that give this recipe over the plain defaults."""
@@ -81,8 +84,10 @@ RECIPES: dict[str, Recipe] = {
         "flow",
         memory=8,
         memory_of="task",
-        measured="E2C 48/60 and EC2C 45/60 on 200 demonstrations by `ec2c-gym record --expert`, "
-        "against the MLP's 0-5/20 on them (docs/results/expert_demos_plugblind_v8.md)",
+        measured="E2C 48/60 and EC2C 45/60 on 200 demonstrations by the observation-only "
+        "expert, against the MLP's 0-5/20 on them; the same flow on the scripted operator's "
+        "5/20 (docs/results/expert_demos_plugblind_v8.md)",
+        recorded_with="--expert",
     ),
     CONVEYOR_SORT: Recipe(
         obs_history=9,
