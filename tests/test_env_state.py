@@ -146,9 +146,9 @@ def test_cameras_render_every_kth_tick_and_repeat_in_between():
     calls = []
     render = u._render_camera_image
 
-    def counting(camera, size):
+    def counting(camera, size, *where):
         calls.append(u._tick)
-        return render(camera, size)
+        return render(camera, size, *where)
 
     u._render_camera_image = counting
     obs, info = env.reset(seed=0)
