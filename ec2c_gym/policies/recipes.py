@@ -102,7 +102,11 @@ RECIPES: dict[str, Recipe] = {
         measured="EC2C inpainting 52/60 against the MLP's 25/60 "
         "(docs/results/toss_flow_seeds12_v7.md)",
     ),
-    MICROWAVE: Recipe(measured="every stage 60/60 but the grasp with the plain defaults"),
+    MICROWAVE: Recipe(
+        "flow",
+        measured="every stage 60/60 for EC2C and C2C, the Grasp included (the MLP's Grasp "
+        "37/60, 52/60; docs/results/flow_microwave_v7.md)",
+    ),
 }
 
 
