@@ -614,7 +614,11 @@ def _add_reproduce(sub: Any) -> None:
         help="training seeds per cell (default: %(default)s)",
     )
     rp.add_argument(
-        "--policy", default="mlp", choices=POLICIES, help="policy family (default: %(default)s)"
+        "--policy",
+        default="mlp",
+        choices=(*POLICIES, "recipe"),
+        help="the backbone every cell trains; recipe: each task's recipe (docs/policies.md), "
+        "read against the table's own expected outcome for it (default: %(default)s)",
     )
     rp.add_argument("--quick", action="store_true", help="tiny data, steps and episodes")
     _add_obs(rp, "policies read the task state, or the cameras (recorded with them)")

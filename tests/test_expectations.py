@@ -13,14 +13,16 @@ from ec2c_gym.envs.registry import PLUG_CLEAR, REGISTRY, WIPE
 from ec2c_gym.studies import ceilings, expectations
 from ec2c_gym.studies.expectations import ExpectationError, expected_line, latest
 from ec2c_gym.studies.reproduce import STUDIES, _markdown
-from ec2c_gym.studies.tables import TABLES, Budget, Table
+from ec2c_gym.studies.tables import RECIPE, TABLES, Budget, Table
 
 PACKAGE = Path(__file__).parents[1] / "ec2c_gym"
 #: A table's variants that keep their own file: Table 5 from cameras, the dynamic tasks with
-#: the flow backbone (key: the table and the budget that builds it).
+#: the flow backbone, every table with each task's recipe (key: the table and the budget that
+#: builds it).
 VARIANTS = {
     "payload_generalization_images": ("payload_generalization", Budget(quick=True, obs="images")),
     "dynamic_tasks_flow": ("dynamic_tasks", Budget(quick=True, backbone="flow")),
+    **{f"{name}_{RECIPE}": (name, Budget(quick=True, backbone=RECIPE)) for name in TABLES},
 }
 KEYS = (*STUDIES, "ceilings", *VARIANTS)
 #: The paper's tables and the ceilings are run again on every id bump: their newest entry
@@ -30,11 +32,13 @@ CURRENT = (*TABLES, *VARIANTS, "ceilings")
 LONGEST = 1200
 
 
+def _budget(key: str) -> Budget:
+    return VARIANTS[key][1] if key in VARIANTS else Budget(quick=True)
+
+
 def _table(key: str) -> Table:
-    if key in VARIANTS:
-        name, budget = VARIANTS[key]
-        return TABLES[name](budget)
-    return STUDIES[key](Budget(quick=True))
+    name = VARIANTS[key][0] if key in VARIANTS else key
+    return STUDIES[name](_budget(key))
 
 
 def _env_ids(key: str) -> set[str]:
@@ -76,7 +80,7 @@ def test_the_tables_and_ceilings_newest_entry_predicts_the_registered_ids(key):
 def test_a_generated_table_prints_its_newest_entry(key):
     table = _table(key)
     texts = [["1/2 [0.09, 0.91]"] * len(row.cells) for row in table.rows]
-    md = _markdown(table, texts, 1, Budget(quick=True), 1.0)
+    md = _markdown(table, texts, 1, _budget(key), 1.0)
     entry = latest(key)
     assert expected_line(key) in md and entry.text in md
     others = [e.text for e in expectations.expectations(key)[:-1]]

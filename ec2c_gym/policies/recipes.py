@@ -7,7 +7,10 @@ measurement that chose it (``docs/policies.md``, "The recipe a task measured bes
 them as commands; ``tests/test_recipes.py`` checks the list against this table). A flag given
 on the command line wins over its recipe's value. Camera policies (``--obs images``) take the
 plain defaults (:data:`PLAIN`): no recipe has been measured stronger than them from pixels.
-Studies (``ec2c-gym reproduce``) keep their tables' own settings, recipes apart.
+A study (``ec2c-gym reproduce``) trains its tables' backbone, the MLP by default; with
+``--policy recipe`` every cell trains its task's recipe: its backbone, memory and kept estimate,
+on demonstrations by its recorder, while T_obs and the committed prefix stay the table's rows'
+(:class:`ec2c_gym.studies.tables.Budget`).
 """
 
 from __future__ import annotations
@@ -30,8 +33,9 @@ class Recipe:
         memory_of: what they hold (``"all"`` or ``"task"``).
         kept: the policy reads the task's kept estimate (a keyframe memory).
         measured: what chose it, and where it is written.
-        recorded_with: the ``ec2c-gym record`` flags of the demonstrations it was measured on,
-            where not the plain recorder's (``ec2c-gym train`` says so when it trains it).
+        expert_demos: measured on demonstrations by the observation-only expert
+            (``ec2c-gym record --expert``) rather than the scripted operator (``ec2c-gym
+            train`` says so when it trains it; a study records them so).
     """
 
     policy: str = "mlp"
@@ -41,7 +45,12 @@ class Recipe:
     memory_of: str = "all"
     kept: bool = False
     measured: str = ""
-    recorded_with: str = ""
+    expert_demos: bool = False
+
+    @property
+    def recorded_with(self) -> str:
+        """The ``ec2c-gym record`` flags of the demonstrations it was measured on ("": none)."""
+        return "--expert" if self.expert_demos else ""
 
     def flags(self) -> str:
         """The ``ec2c-gym train`` flags that give this recipe over the plain defaults."""
@@ -87,7 +96,7 @@ RECIPES: dict[str, Recipe] = {
         measured="E2C 48/60 and EC2C 45/60 on 200 demonstrations by the observation-only "
         "expert, against the MLP's 0-5/20 on them; the same flow on the scripted operator's "
         "5/20 (docs/results/expert_demos_plugblind_v8.md)",
-        recorded_with="--expert",
+        expert_demos=True,
     ),
     CONVEYOR_SORT: Recipe(
         obs_history=9,

@@ -82,6 +82,8 @@ class Demos:
     (``kwargs(**NO_VARIATION)``: the same lift every episode). With ``parts``, the
     demonstrations are the union of those recordings (same env id, merged with LeRobot's dataset
     aggregation); ``episodes``, ``env_kwargs``, ``human`` and ``cameras`` are then unused.
+    ``expert``: demonstrated by the observation-only expert (``record``'s ``expert``; no human
+    model then, so ``human`` is unused).
     """
 
     env_id: str
@@ -92,6 +94,7 @@ class Demos:
     human: Kwargs = ()
     #: Cameras recorded as video (``record``'s ``cameras``, at its default size and rate).
     cameras: tuple[str, ...] = ()
+    expert: bool = False
 
     @property
     def total(self) -> int:
@@ -105,7 +108,8 @@ class Demos:
 class Policy:
     """A training run: ``backbone`` for ``io`` on ``demos`` (``steps`` None: the default;
     ``obs``: ``"state"``, the task state, or ``"images"``, the demonstrations' cameras;
-    ``memory`` frames ``memory_stride`` ticks apart: :mod:`ec2c_gym.envs.memory`)."""
+    ``memory`` frames ``memory_stride`` ticks apart: :mod:`ec2c_gym.envs.memory`; ``kept``: the
+    task's kept estimate, :mod:`ec2c_gym.envs.beliefs`)."""
 
     demos: Demos
     io: str
@@ -118,12 +122,14 @@ class Policy:
     memory: int = 0
     memory_stride: int = 15
     memory_of: str = "all"
+    kept: bool = False
 
     def folder(self, root: Path) -> Path:
         name = f"{short_name(self.demos.env_id)}-{self.backbone}-{self.io}"
         name += "-images" if self.obs == "images" else ""
         of = "" if self.memory_of == "all" else self.memory_of
         name += f"-M{self.memory}x{self.memory_stride}{of}" if self.memory else ""
+        name += "-kept" if self.kept else ""
         name += f"{'-inpaint' if self.inpaint else ''}-T{self.obs_history}-s{self.seed}"
         return root / "runs" / f"{name}-{_key(self)}"
 
@@ -232,6 +238,7 @@ class Cache:
                 env_kwargs=dict(demos.env_kwargs),
                 cameras=demos.cameras,
                 resume=out.exists(),
+                expert=demos.expert,
                 progress=self.progress,
             )
         (out / _MARKERS[Demos]).write_text(json.dumps(asdict(demos), indent=1, default=str))
@@ -263,6 +270,7 @@ class Cache:
             memory=policy.memory,
             memory_stride=policy.memory_stride,
             memory_of=policy.memory_of,
+            kept=policy.kept,
             device=self.device,
         )
         (out / "settings.json").write_text(json.dumps(asdict(policy), indent=1, default=str))

@@ -10,8 +10,10 @@ and the figure show them (:mod:`.ceiling_row`). A count cell reads ``k/n [low, h
 successes pooled over the training seeds with their Wilson 95 % interval (the json keeps each
 seed's count); a value cell (jerk, jumps) the mean over seeds (± sd). Every record names the
 env ids, the package version and the date it was measured on; :func:`render` writes a table
-again from its record alone. An unknown table or backbone, ``seeds`` < 1 or
-an unreachable Ray raise :class:`ReproduceError`. What each file holds: ``docs/studies.md``.
+again from its record alone. ``backbone="recipe"`` trains every cell with its task's recipe
+(:class:`~ec2c_gym.studies.tables.Budget`), read against the table's ``<name>_recipe``
+expectations. An unknown table or backbone, a table without an expected outcome for its
+backbone, ``seeds`` < 1 or an unreachable Ray raise :class:`ReproduceError`. What each file holds: ``docs/studies.md``.
 """
 
 from __future__ import annotations
@@ -32,12 +34,13 @@ from ec2c_gym.datasets.training_view import OBS_INPUTS
 from ec2c_gym.envs.registry import entry
 from ec2c_gym.robot.checks import check_int
 from ec2c_gym.studies.ceiling_row import Ceilings, ceiling_row, table_ceilings
-from ec2c_gym.studies.cells import Cache
+from ec2c_gym.studies.cells import Cache, short_name
 from ec2c_gym.studies.distributed import run_on_ray
 from ec2c_gym.studies.expectations import expected_line
+from ec2c_gym.studies.expectations import path as expectations_path
 from ec2c_gym.studies.figures import plot
 from ec2c_gym.studies.sweeps import SWEEPS
-from ec2c_gym.studies.tables import TABLES, Budget, Cell, Table
+from ec2c_gym.studies.tables import RECIPE, TABLES, Budget, Cell, Table
 from ec2c_gym.torch_device import resolve_device
 
 #: Every study by name: the paper's tables, then the sweeps past them.
@@ -128,7 +131,7 @@ def _markdown(
         f"## {table.name}{'' if budget.backbone == 'mlp' else f', {budget.backbone} backbone'}: "
         f"{table.title}",
         "",
-        f"Backbone {budget.backbone}, {seeds} training seed(s)"
+        f"Backbone {_backbones(table, budget)}, {seeds} training seed(s)"
         + (
             ", camera policies (the tasks' cameras, no task state)"
             if budget.obs == "images"
@@ -156,7 +159,7 @@ def _markdown(
         lines.append(f"| {row.label} | " + " | ".join(shown) + " |")
     if ceilings is not None:
         lines.append(ceilings)
-    lines += ["", expected_line(table.expected_file or table.name)]
+    lines += ["", expected_line(budget.expected_file(table))]
     if table.notes:
         lines += ["", f"Notes: {table.notes}"]
     took = f"Took {seconds / 60:.1f} min here (cached work counts nothing)"
@@ -164,6 +167,26 @@ def _markdown(
         took += f"; the runs that did this folder's work took {work_seconds / 60:.1f} min"
     lines += ["", took + "."]
     return "\n".join(lines) + "\n"
+
+
+def _backbones(table: Table, budget: Budget) -> str:
+    """The backbone line's name: ``budget``'s, or under :data:`RECIPE` what each task trained
+    (its backbone, memory, kept estimate and recorder)."""
+    if budget.backbone != RECIPE:
+        return budget.backbone
+    trained: dict[str, str] = {}
+    for trial in table.trials():
+        policy = trial.policy
+        parts = [policy.backbone]
+        if policy.memory:
+            parts.append(f"memory {policy.memory} ({policy.memory_of})")
+        if policy.kept:
+            parts.append("kept estimate")
+        if policy.demos.expert:
+            parts.append("the expert's demonstrations")
+        trained.setdefault(short_name(policy.demos.env_id), ", ".join(parts))
+    listed = "; ".join(f"{env} {parts}" for env, parts in trained.items())
+    return f"each task's recipe (docs/policies.md: {listed})"
 
 
 def _previous(path: Path, settings: dict[str, Any]) -> dict[str, Any]:
@@ -224,15 +247,16 @@ def reproduce(
     (:mod:`ec2c_gym.studies.distributed`); the table is then read from the cache as locally.
 
     Raises:
-        ReproduceError: an unknown table, backbone or ``obs``, ``seeds`` < 1, or a Ray that
-            cannot be reached.
+        ReproduceError: an unknown table, backbone or ``obs``, no expected outcome for the
+            table under ``backbone``, ``seeds`` < 1, or a Ray that cannot be reached.
     """
     from ec2c_gym.policies.backbones import BACKBONES
 
     if name not in STUDIES:
         raise ReproduceError(f"table must be one of {', '.join(STUDIES)}, got {name!r}")
-    if backbone not in BACKBONES:
-        raise ReproduceError(f"backbone must be one of {', '.join(BACKBONES)}, got {backbone!r}")
+    if backbone not in (*BACKBONES, RECIPE):
+        names = ", ".join((*BACKBONES, RECIPE))
+        raise ReproduceError(f"backbone must be one of {names}, got {backbone!r}")
     check_int("seeds", seeds, 1, error=ReproduceError)
     if obs not in OBS_INPUTS:
         raise ReproduceError(f"obs must be one of {', '.join(OBS_INPUTS)}, got {obs!r}")
@@ -246,10 +270,17 @@ def reproduce(
         except ClusterError as exc:
             raise ReproduceError(str(exc)) from None
     budget = Budget(backbone=backbone, quick=quick, obs=obs)
+    tables = [STUDIES[name](budget).with_seed(s) for s in range(seeds)]
+    expected = budget.expected_file(tables[0])
+    if not expectations_path(expected).is_file():
+        # The method: what a run should find is written down before it runs.
+        raise ReproduceError(
+            f"{name} with --policy {backbone} has no expected outcome: write "
+            f"ec2c_gym/studies/expected/{expected}.md before the run"
+        )
     out = Path(out)
     cache = Cache(out, progress=progress, device=device)
     t0 = time.perf_counter()
-    tables = [STUDIES[name](budget).with_seed(s) for s in range(seeds)]
     trials = [t for table in tables for t in table.trials()]
     if ray is not None:
         try:

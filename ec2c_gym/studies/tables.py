@@ -17,11 +17,14 @@ What each table is expected to find is data: dated entries in ``expected/<name>.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ec2c_gym.envs.registry import CONVEYOR_SORT as CONVEYOR
 from ec2c_gym.envs.registry import MICROWAVE, PLUG_BLIND, PLUG_CLEAR, TOSS, WIPE, entry
 from ec2c_gym.studies.cells import Demos, Policy, Trial, kwargs
+
+if TYPE_CHECKING:
+    from ec2c_gym.policies.recipes import Recipe
 
 #: Demonstrations per task, chosen from ``sweep_demos_tasks`` on v7 (MLP, 50-400): the smallest
 #: count past which success stopped rising (Wipe, Microwave: flat from 100), or the count of its
@@ -40,6 +43,8 @@ PAYLOAD_KG = 0.5
 PAYLOAD_SEED = 100_000
 #: The latencies of the latency table (s).
 LATENCIES_S = (0.1, 0.2, 0.3, 0.4)
+#: The backbone name under which every cell trains its task's recipe (:class:`Budget`).
+RECIPE = "recipe"
 
 
 def _same(value: object, default: object) -> bool:
@@ -62,10 +67,13 @@ def changed_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
 class Budget:
     """How large a study runs: the full settings, or ``quick`` (minutes, for tests).
 
-    ``backbone`` is the policy every cell trains (``mlp``, ``act``, ``diffusion`` or ``flow``);
-    ``obs="images"`` records every task with its cameras (:data:`CAMERAS`) and trains camera
-    policies (no task state) instead of task-state ones; ``memory`` frames ``memory_stride``
-    ticks apart give every policy a memory (:mod:`ec2c_gym.envs.memory`).
+    ``backbone`` is the policy every cell trains (``mlp``, ``act``, ``diffusion`` or ``flow``),
+    or :data:`RECIPE`: each cell its task's recipe (:func:`ec2c_gym.policies.recipes.recipe`),
+    its backbone, memory and kept estimate, on demonstrations by its recorder; T_obs and the
+    committed prefix stay the row's, for they are what a table compares. ``obs="images"``
+    records every task with its cameras (:data:`CAMERAS`) and trains camera policies (no task
+    state) instead of task-state ones; ``memory`` frames ``memory_stride`` ticks apart give
+    every policy a memory (:mod:`ec2c_gym.envs.memory`), a recipe's included.
     """
 
     backbone: str = "mlp"
@@ -81,26 +89,48 @@ class Budget:
         n = 3 if self.quick else DEMOS[env_id]
         cameras = CAMERAS[env_id] if self.obs == "images" else ()
         changed = changed_kwargs(env_id, env_kwargs)
-        return Demos(env_id, n, seed, kwargs(**changed), cameras=cameras)
+        expert = self.backbone == RECIPE and _recipe(env_id, self.obs).expert_demos
+        return Demos(env_id, n, seed, kwargs(**changed), cameras=cameras, expert=expert)
 
     def policy(self, demos: Demos, io: str, obs_history: int = 1, inpaint: bool = False) -> Policy:
         steps = 20 if self.quick else None
+        backbone, memory, memory_of, kept = self.backbone, self.memory, self.memory_of, False
+        if self.backbone == RECIPE:
+            chosen = _recipe(demos.env_id, self.obs)
+            backbone, kept = chosen.policy, chosen.kept
+            if not memory:
+                memory, memory_of = chosen.memory, chosen.memory_of
         return Policy(
             demos,
             io,
-            self.backbone,
+            backbone,
             obs_history,
             inpaint,
             0,
             steps,
             self.obs,
-            self.memory,
+            memory,
             self.memory_stride,
-            self.memory_of,
+            memory_of,
+            kept,
         )
 
     def episodes(self, n: int) -> int:
         return 2 if self.quick else n
+
+    def expected_file(self, table: Table) -> str:
+        """The expectations file ``table`` reads under this budget: ``<name>_recipe`` for the
+        recipes of task-state policies (camera policies have none), else the table's own."""
+        if self.backbone == RECIPE and self.obs == "state":
+            return f"{table.name}_{RECIPE}"
+        return table.expected_file or table.name
+
+
+def _recipe(env_id: str, obs: str) -> Recipe:
+    # Imported here: the recipes live in the policies package, which needs the lerobot extra.
+    from ec2c_gym.policies.recipes import recipe
+
+    return recipe(env_id, obs)
 
 
 @dataclass(frozen=True)
@@ -413,4 +443,4 @@ TABLES = {
     "latency_results": latency_results,
 }
 
-__all__ = ["TABLES", "Budget", "Cell", "Row", "Table"]
+__all__ = ["RECIPE", "TABLES", "Budget", "Cell", "Row", "Table"]
