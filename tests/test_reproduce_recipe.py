@@ -89,7 +89,8 @@ def test_the_recipes_run_a_table_through_the_same_path(tmp_path):
     record = json.loads((out / "horizon_ablation.json").read_text())
     assert record["backbone"] == RECIPE
     markdown = (out / "horizon_ablation.md").read_text()
-    assert "each task's recipe" in markdown and latest(f"horizon_ablation_{RECIPE}").text in markdown
+    assert "each task's recipe" in markdown
+    assert latest(f"horizon_ablation_{RECIPE}").text in markdown
     assert "PlugBlind flow, memory 8 (task), the expert's demonstrations" in markdown
     runs = {run.name.split("-s0-")[0] for run in (out / "runs").iterdir()}
     assert runs == {

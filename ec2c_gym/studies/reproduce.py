@@ -13,7 +13,8 @@ env ids, the package version and the date it was measured on; :func:`render` wri
 again from its record alone. ``backbone="recipe"`` trains every cell with its task's recipe
 (:class:`~ec2c_gym.studies.tables.Budget`), read against the table's ``<name>_recipe``
 expectations. An unknown table or backbone, a table without an expected outcome for its
-backbone, ``seeds`` < 1 or an unreachable Ray raise :class:`ReproduceError`. What each file holds: ``docs/studies.md``.
+backbone, ``seeds`` < 1 or an unreachable Ray raise :class:`ReproduceError`. What each file
+holds: ``docs/studies.md``.
 """
 
 from __future__ import annotations
