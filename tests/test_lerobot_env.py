@@ -137,3 +137,41 @@ def test_stock_lerobot_policies_train_and_evaluate_with_a_video_of_every_episode
             frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
         assert len(frames) >= 30 and frames[0].shape == (240, 320, 3)
         assert frames[0].std() > 5  # a rendered scene, not a blank frame
+
+
+@pytest.mark.slow
+def test_the_stock_act_recipe_runs_as_written(tmp_path):
+    """docs/policies.md's stock-ACT recipe, command by command, shortened: 3 demonstrations, 2
+    training steps, 1 short episode; every other flag as the docs give it."""
+    (recipe,) = doc_blocks("bash", "lerobot-train --policy.type=act")
+    commands = [shlex.split(line) for line in recipe.replace("\\\n", " ").splitlines() if line]
+    assert [c[0] for c in commands] == ["ec2c-gym", "lerobot-train", "lerobot-eval"]
+    shorter = {
+        "--episodes": "3",
+        "--steps": "2",
+        "--eval.n_episodes": "1",
+    }
+    record_cmd, train_cmd, eval_cmd = commands
+    record_cmd = [
+        shorter.get(prev, a) for prev, a in zip(["", *record_cmd[:-1]], record_cmd, strict=True)
+    ]
+    train_cmd = [_changed(a, shorter) for a in train_cmd] + ["--save_freq=2"]
+    eval_cmd = [_changed(a, shorter) for a in eval_cmd] + ["--env.episode_length=30"]
+    for cmd in (record_cmd, train_cmd, eval_cmd):
+        proc = subprocess.run(
+            cmd,
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+            timeout=1200,
+            env={**os.environ, "HF_HUB_OFFLINE": "1"},
+        )
+        assert proc.returncode == 0, (cmd[0], proc.stderr[-3000:])
+    # The stock policy, with the recipe's sizes, under LeRobot's evaluator, at held-out seeds.
+    config = json.loads(
+        (tmp_path / "outputs/act_wipe/checkpoints/last/pretrained_model/config.json").read_text()
+    )
+    assert config["type"] == "act" and config["dim_model"] == 128 and config["chunk_size"] == 60
+    info = json.loads((tmp_path / "outputs/act_wipe_eval/eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 1
+    assert len(list((tmp_path / "outputs/act_wipe_eval/videos").rglob("*.mp4"))) == 1
