@@ -3,18 +3,15 @@
 :func:`reproduce` builds the table (:mod:`ec2c_gym.studies.tables`; :data:`STUDIES` names the
 tables and sweeps) for each training seed, does every cell's work through the
 :class:`~ec2c_gym.studies.cells.Cache` (record, train, evaluate; each piece once, cached by its
-settings, so a second run only reads results), then writes ``<out>/<table>.md`` (ours beside
-the paper's), ``<out>/<table>.json`` (every cell's numbers per seed) and ``<out>/<table>.png``
-(:mod:`.figures`); with the tasks' ceilings in ``<out>/ceilings.json`` a row under the table
-and the figure show them (:mod:`.ceiling_row`). A count cell reads ``k/n [low, high]``: the
-successes pooled over the training seeds with their Wilson 95 % interval (the json keeps each
-seed's count); a value cell (jerk, jumps) the mean over seeds (± sd). Every record names the
-env ids, the package version and the date it was measured on; :func:`render` writes a table
-again from its record alone. ``backbone="recipe"`` trains every cell with its task's recipe
-(:class:`~ec2c_gym.studies.tables.Budget`), read against the table's ``<name>_recipe``
-expectations. An unknown table or backbone, a table without an expected outcome for its
-backbone, ``seeds`` < 1 or an unreachable Ray raise :class:`ReproduceError`. What each file
-holds: ``docs/studies.md``.
+settings), then writes ``<out>/<table>.md`` (ours beside the paper's), ``<out>/<table>.json``
+(every cell's numbers per seed) and ``<out>/<table>.png`` (:mod:`.figures`), with the tasks'
+ceilings from ``<out>/ceilings.json`` under them (:mod:`.ceiling_row`). A count cell reads
+``k/n [low, high]``: successes pooled over the seeds, Wilson 95 %; a value cell the mean over
+seeds (± sd). A record names its env ids, version and date; :func:`render` writes a table again
+from it. ``backbone="recipe"``: each cell its task's recipe
+(:class:`~ec2c_gym.studies.tables.Budget`), read against ``expected/<table>_recipe.md``. An
+unknown table or backbone, a missing expected outcome, ``seeds`` < 1 or an unreachable Ray
+raise :class:`ReproduceError`. What each file holds: ``docs/studies.md``.
 """
 
 from __future__ import annotations
