@@ -86,8 +86,8 @@ PLAIN = Recipe(measured="the fast baseline")
 RECIPES: dict[str, Recipe] = {
     PLUG_CLEAR: Recipe(
         "flow",
-        measured="EC2C 53/60 against the MLP's 43/60, E2C 38/60 against 33/60 "
-        "(docs/results/flow_contact_cells_v8.md)",
+        measured="EC2C 53/60 against the MLP's 43/60, E2C 38/60 against 33/60, C2C 56/60 "
+        "against 31/60 (docs/results/flow_contact_cells_v8.md)",
     ),
     PLUG_BLIND: Recipe(
         "flow",
