@@ -26,7 +26,7 @@ from ec2c_gym.robot.checks import check_int, check_positive, check_range
 from ec2c_gym.studies.ceilings import CeilingsError, ceilings
 from ec2c_gym.studies.reproduce import STUDIES, ReproduceError, reproduce
 from ec2c_gym.studies.sweeps import SWEEPS
-from ec2c_gym.studies.tables import TABLES
+from ec2c_gym.studies.tables import RECIPE, TABLES
 from ec2c_gym.teleop.devices import DEVICES, make_device
 from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator
 from ec2c_gym.torch_device import TORCH_DEVICES
@@ -616,7 +616,7 @@ def _add_reproduce(sub: Any) -> None:
     rp.add_argument(
         "--policy",
         default="mlp",
-        choices=(*POLICIES, "recipe"),
+        choices=(*POLICIES, RECIPE),
         help="the backbone every cell trains; recipe: each task's recipe (docs/policies.md), "
         "read against the table's own expected outcome for it (default: %(default)s)",
     )

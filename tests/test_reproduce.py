@@ -273,6 +273,7 @@ def test_a_flow_trial_evaluates_on_the_vector_env_and_the_rest_one_env_at_a_time
     assert eval_envs(Trial(Policy(demos, "EC2C", backbone="flow"), episodes=3)) == 3
     assert eval_envs(Trial(Policy(demos, "EC2C"), episodes=20)) == 1
     assert eval_envs(Trial(Policy(demos, "EC2C", backbone="flow", memory=2), episodes=20)) == 1
+    assert eval_envs(Trial(Policy(demos, "EC2C", backbone="flow", kept=True), episodes=20)) == 1
     staged = Trial(Policy(demos, "EC2C", backbone="flow"), episodes=20, start_stage="grasp")
     assert eval_envs(staged) == 1
     seen = []

@@ -170,9 +170,10 @@ BATCHED_EVAL = {"flow": 8}
 
 def eval_envs(trial: Trial) -> int:
     """How many of ``trial``'s episodes run at once: :data:`BATCHED_EVAL` for its backbone, one
-    for a policy with a memory (a single env's wrapper) or a trial from a stage start."""
+    for a policy with a memory or the kept estimate (a single env's wrapper) or a trial from a
+    stage start."""
     policy = trial.policy
-    if policy.memory or trial.start_stage is not None:
+    if policy.memory or policy.kept or trial.start_stage is not None:
         return 1
     return min(BATCHED_EVAL.get(policy.backbone, 1), trial.episodes)
 
