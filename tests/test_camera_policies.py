@@ -264,7 +264,7 @@ def test_act_reads_the_cameras_through_the_project_trunk(camera_data):
 def test_the_table_cells_script_runs_chosen_cells_on_the_study_cache(tmp_path):
     """tools/run_table_cells.py, quick: Wipe's two EC2C camera cells of training seed 1 (one
     trial) run through the study's cache, where the whole table would find them, and no seed-0
-    cell; a malformed --seeds exits 2."""
+    cell; a malformed --seeds or an unknown --columns exits 2."""
     from ec2c_gym.studies.cells import Cache
     from ec2c_gym.studies.tables import TABLES, Budget
 
@@ -287,6 +287,9 @@ def test_the_table_cells_script_runs_chosen_cells_on_the_study_cache(tmp_path):
     assert cache.has(seed1_wipe.trial) and not cache.has(seed0_wipe.trial)
     bad = subprocess.run([*args[:-1], "1,x"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--seeds must be comma-separated integers" in bad.stderr
+    bad = subprocess.run([*args, "--columns", "T_obs = 9"], capture_output=True, text=True,
+                         timeout=60)  # fmt: skip
+    assert bad.returncode == 2 and "main_results has no column 'T_obs = 9'" in bad.stderr
 
 
 def test_the_auxiliary_head_learns_the_task_state_in_training_only(camera_data, tmp_path):

@@ -9,7 +9,8 @@ table later reuses them, and prints each cell's count and stages.
         [--memory 8 --memory-stride 15]
 
 ``--seeds`` names the training seeds (``reproduce --seeds 3`` runs 0, 1 and 2), so that a
-later seed's cells can run without the earlier ones.
+later seed's cells can run without the earlier ones; ``--columns`` keeps only the named
+columns (``horizon_ablation --columns "T_obs = 9"``), all of them when left out.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ def main() -> None:
     parser.add_argument("--policy", default="mlp")
     parser.add_argument("--ios", required=True, help="comma-separated row labels")
     parser.add_argument("--tasks", required=True, help="comma-separated task names")
+    parser.add_argument("--columns", help="comma-separated column headers (default: all)")
     parser.add_argument("--ray", action="store_true", help="on a local Ray runtime")
     parser.add_argument("--quick", action="store_true", help="reproduce's tiny budget")
     parser.add_argument("--seeds", default="0", help="comma-separated training seeds")
@@ -51,13 +53,16 @@ def main() -> None:
         args.policy, args.quick, args.obs, args.memory, args.memory_stride, args.memory_of
     )
     table = STUDIES[args.table](budget)
+    columns = set(args.columns.split(",")) if args.columns else set(table.columns)
+    if unknown := columns - set(table.columns):
+        parser.error(f"--columns: {args.table} has no column {sorted(unknown)[0]!r}")
     chosen = [
         (row.label, column, seed, cell)
         for seed in seeds
         for row in table.with_seed(seed).rows
         if row.label in ios
         for column, cell in zip(table.columns, row.cells, strict=True)
-        if short_name(cell.trial.policy.demos.env_id) in tasks
+        if column in columns and short_name(cell.trial.policy.demos.env_id) in tasks
     ]
     cache = Cache(args.out)
     t = time.perf_counter()
