@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import json
 import shlex
-import subprocess
-import sys
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from cli_run import run_cli
 from readme_blocks import doc_blocks
 
 import ec2c_gym
@@ -290,16 +289,6 @@ def test_the_table_has_every_id_and_ceiling():
     assert text.startswith("## ceilings: ") and "Expected before the run (" in text
 
 
-def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "ec2c_gym.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        cwd=cwd,
-    )
-
-
 @pytest.mark.parametrize(
     "args",
     [
@@ -313,7 +302,7 @@ def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
     ],
 )
 def test_bad_ceilings_arguments_exit_2_with_one_line(args):
-    proc = _cli(*args)
+    proc = run_cli(*args)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0], proc.stderr
@@ -347,7 +336,7 @@ def test_the_docs_ceilings_recipe_writes_the_table(tmp_path):
     (recipe,) = doc_blocks("bash", "ec2c-gym reproduce ceilings")
     argv = shlex.split(recipe.strip().splitlines()[0])
     assert argv[:3] == ["ec2c-gym", "reproduce", "ceilings"], argv
-    proc = _cli(
+    proc = run_cli(
         *argv[1:], "--quick", "--episodes", "1", "--jobs", "2", "--out", "out", cwd=tmp_path
     )
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import argparse
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from cli_run import run_cli
 
 from ec2c_gym.cli import build_parser, main
 from ec2c_gym.envs.registry import PLUG_CLEAR, REGISTRY, WIPE
@@ -17,12 +16,6 @@ from ec2c_gym.teleop.devices import ScriptedDevice
 from ec2c_gym.teleop.live import MAX_SPEED_M_S, MAX_TURN_RAD_S, LiveOperator
 
 ROOT = Path(__file__).parents[1]
-
-
-def _run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "ec2c_gym.cli", *args], capture_output=True, text=True, timeout=600
-    )
 
 
 #: Refusals that import the rl extra's stable-baselines3 (and torch) first: seconds each.
@@ -50,7 +43,7 @@ RL_REFUSALS = [
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args):
-    proc = _run(*args)
+    proc = run_cli(*args)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0]
@@ -58,7 +51,7 @@ def test_bad_arguments_exit_2_with_one_line(args):
 
 @pytest.mark.slow
 def test_demo_reports_every_env_and_writes_plot_and_video(tmp_path):
-    proc = _run("demo", "--episodes", "1", "--out", str(tmp_path))
+    proc = run_cli("demo", "--episodes", "1", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     for stem in ("plugclear-v8", "plugblind-v8"):
         assert (tmp_path / f"{stem}.png").stat().st_size > 1000
@@ -81,7 +74,7 @@ README_DEMO = re.compile(r"It prints.*?\n```\n(.*?)```", re.DOTALL)
 
 
 def test_demo_names_a_camera_some_task_lacks_in_one_line(tmp_path):
-    proc = _run("demo", "--episodes", "1", "--out", str(tmp_path), "--camera", "nope")
+    proc = run_cli("demo", "--episodes", "1", "--out", str(tmp_path), "--camera", "nope")
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "no camera named 'nope'" in lines[0]

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
 import pytest
+from cli_run import run_cli
 
 pytest.importorskip("ray", reason="needs the ray extra")
 pytest.importorskip("lerobot", reason="needs the lerobot extra")
@@ -156,7 +155,7 @@ def test_a_reproduction_on_ray_equals_the_local_one(tmp_path, ray_runtime):
     ],
 )
 def test_bad_addresses_exit_2_with_one_line(tmp_path, args):
-    proc = _run(tmp_path, *args, timeout=120)
+    proc = run_cli(*args, cwd=tmp_path, timeout=120)
     assert proc.returncode == 2, proc.stderr[-2000:]
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Ray" in lines[0], lines
@@ -184,17 +183,6 @@ def test_the_readme_ray_recipes_run_as_written(tmp_path):
     assert (tmp_path / "reproduce_out/horizon_ablation.md").is_file()
 
 
-def _run(cwd: Path, *args: str, timeout: float) -> subprocess.CompletedProcess:
-    """``ec2c-gym ARGS`` in ``cwd``, its output captured."""
-    return subprocess.run(
-        [sys.executable, "-m", "ec2c_gym.cli", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=timeout,
-    )
-
-
 def _cli(cwd: Path, *args: str) -> None:
-    proc = _run(cwd, *args, timeout=900)
+    proc = run_cli(*args, cwd=cwd, timeout=900)
     assert proc.returncode == 0, (args, proc.stderr[-2000:])

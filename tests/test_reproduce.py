@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import run_cli
 from readme_blocks import doc_blocks
 
 from ec2c_gym.envs.registry import (
@@ -32,11 +33,6 @@ pytestmark = [pytest.mark.lerobot, pytest.mark.slow, pytest.mark.xdist_group("re
 _ROOT = Path(__file__).parents[1]
 
 
-def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "ec2c_gym.cli", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=1800)
-
-
 @pytest.fixture(scope="module")
 def quick_all(tmp_path_factory):
     """The reproduction recipe of docs/studies.md, quick: every table, one training seed."""
@@ -45,7 +41,7 @@ def quick_all(tmp_path_factory):
     argv = shlex.split(line)
     assert argv[:3] == ["ec2c-gym", "reproduce", "all"], line
     cwd = tmp_path_factory.mktemp("reproduce")
-    proc = _cli(*argv[1:], "--quick", cwd=cwd)
+    proc = run_cli(*argv[1:], "--quick", cwd=cwd)
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = cwd / argv[argv.index("--out") + 1]
     return cwd, argv, out, proc.stdout
@@ -58,7 +54,7 @@ def quick_sweeps(quick_all):
     (recipe,) = doc_blocks("bash", "ec2c-gym reproduce sweeps")
     argv = shlex.split(recipe.strip().splitlines()[1])
     assert argv[:3] == ["ec2c-gym", "reproduce", "sweeps"]
-    proc = _cli(*argv[1:], "--quick", cwd=cwd)
+    proc = run_cli(*argv[1:], "--quick", cwd=cwd)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out
 
@@ -136,7 +132,7 @@ def test_a_second_run_only_reads_the_cache(quick_all):
     cwd, argv, out, _ = quick_all
     before = {n: (out / f"{n}.md").read_text() for n in TABLES}
     worked = {n: _load(out, n)["work_seconds"] for n in TABLES}
-    proc = _cli(*argv[1:], "--quick", cwd=cwd)
+    proc = run_cli(*argv[1:], "--quick", cwd=cwd)
     assert proc.returncode == 0, proc.stderr[-3000:]
     for name in TABLES:
         record = _load(out, name)
@@ -211,7 +207,7 @@ def test_several_training_seeds_pool_their_counts(quick_all):
     seeds = int(argv[argv.index("--seeds") + 1])
     assert seeds > 1
     single = _load(out, "dynamic_tasks")["cells"]
-    proc = _cli(*argv[1:], "--quick", cwd=cwd)
+    proc = run_cli(*argv[1:], "--quick", cwd=cwd)
     assert proc.returncode == 0, proc.stderr[-3000:]
     record = _load(out, "dynamic_tasks")
     policies = {t.policy for t in TABLES["dynamic_tasks"](Budget(quick=True)).trials()}
@@ -387,7 +383,7 @@ def test_the_results_page_rewrites_its_marked_blocks_from_the_records(quick_swee
 
 
 def test_the_papers_backbone_runs_a_table_through_the_same_path(tmp_path):
-    proc = _cli("reproduce", "latency_results", "--quick", "--policy", "diffusion", cwd=tmp_path)
+    proc = run_cli("reproduce", "latency_results", "--quick", "--policy", "diffusion", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     record = _load(tmp_path / "reproduce_out", "latency_results")
     assert record["backbone"] == "diffusion" and record["work_done"]["train"] == 1

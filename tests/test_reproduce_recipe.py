@@ -4,22 +4,15 @@ T_obs, read against the table's own expected outcome for the recipes."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
+from cli_run import run_cli
 
 from ec2c_gym.envs.registry import CONVEYOR_SORT, PLUG_BLIND, WIPE
 from ec2c_gym.studies import TABLES, Budget
 from ec2c_gym.studies.tables import RECIPE
 
 pytestmark = [pytest.mark.lerobot, pytest.mark.xdist_group("reproduce_recipe")]
-
-
-def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "ec2c_gym.cli", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=1800)
 
 
 @pytest.mark.parametrize("name", list(TABLES))
@@ -83,7 +76,7 @@ def test_a_recipe_run_without_its_expected_outcome_is_refused_with_nothing_writt
 def test_the_recipes_run_a_table_through_the_same_path(tmp_path):
     from ec2c_gym.studies.expectations import latest
 
-    proc = _cli("reproduce", "horizon_ablation", "--quick", "--policy", RECIPE, cwd=tmp_path)
+    proc = run_cli("reproduce", "horizon_ablation", "--quick", "--policy", RECIPE, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = tmp_path / "reproduce_out"
     record = json.loads((out / "horizon_ablation.json").read_text())

@@ -12,6 +12,7 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+from cli_run import run_cli
 
 from ec2c_gym.datasets.record_live import teleop_episodes
 from ec2c_gym.envs.episode import run_episode
@@ -307,19 +308,14 @@ def test_a_person_at_a_device_records_episodes_that_train_a_policy(tmp_path, env
     assert train.returncode == 0, train.stderr[-2000:]
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "ec2c_gym.cli", "teleop", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-
-
 def test_the_command_line_runs_a_scripted_session_and_refuses_bad_devices(tmp_path):
     script = tmp_path / "s.jsonl"
     script.write_text('{"t": 0, "twist": [0, 0, 0.2, 0, 0, 0]}\n{"t": 0.1, "events": ["save"]}\n')
-    ok = _cli("--env", TOSS, "--device", f"script:{script}", "--no-viewer")
+    ok = run_cli("teleop", "--env", TOSS, "--device", f"script:{script}", "--no-viewer")
     assert ok.returncode == 0, ok.stderr
     assert ok.stdout.count("seed ") == 10 and "seed 0: failure, 7 ticks" in ok.stdout
     for device in ("nope", f"script:{tmp_path / 'missing.jsonl'}"):
-        bad = _cli("--env", TOSS, "--device", device, "--no-viewer")
+        bad = run_cli("teleop", "--env", TOSS, "--device", device, "--no-viewer")
         lines = bad.stderr.strip().splitlines()
         assert bad.returncode == 2 and len(lines) == 1 and "teleop:" in lines[0]
 
