@@ -2,12 +2,12 @@
 
 :class:`VectorChunkConfig` (not a policy type of its own) holds their common settings and
 checks: the chunk (``horizon``, ``n_action_steps``), the committed prefix (``inpaint_k_max``),
-mean-and-std normalisation, AdamW with a warm-up and cosine decay, STATE, ENV and VISUAL
-inputs, the action window from the current step, the camera encoder
-(:mod:`ec2c_gym.policies.vision`). :func:`input_width` and :func:`input_vector` are the vector
-itself: ``observation.state`` (a history flattened into it by the training view), then
-``observation.environment_state`` when configured, then the cameras' features (the current
-frame), then with ``inpaint_k_max > 0`` the committed prefix flattened and its mask
+mean-and-std normalisation, AdamW (fused: :mod:`ec2c_gym.policies.optimizer`) with a warm-up
+and cosine decay, STATE, ENV and VISUAL inputs, the action window from the current step, the
+camera encoder (:mod:`ec2c_gym.policies.vision`). :func:`input_width` and :func:`input_vector`
+are the vector itself: ``observation.state`` (a history flattened into it by the training
+view), then ``observation.environment_state`` when configured, then the cameras' features (the
+current frame), then with ``inpaint_k_max > 0`` the committed prefix flattened and its mask
 (:mod:`ec2c_gym.policies.prefix`).
 """
 
@@ -18,9 +18,9 @@ from typing import Any
 
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode
-from lerobot.optim.optimizers import AdamWConfig
 from lerobot.optim.schedulers import DiffuserSchedulerConfig
 
+from ec2c_gym.policies.optimizer import FusedAdamWConfig
 from ec2c_gym.policies.prefix import MASK_KEY, PREFIX_KEY
 from ec2c_gym.policies.vision import VISION_BACKBONES, image_width
 
@@ -98,8 +98,8 @@ class VectorChunkConfig(PreTrainedConfig):
                 f"and {self.aux_state_weight}"
             )
 
-    def get_optimizer_preset(self) -> AdamWConfig:
-        return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
+    def get_optimizer_preset(self) -> FusedAdamWConfig:
+        return FusedAdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
 
     def get_scheduler_preset(self) -> DiffuserSchedulerConfig:
         return DiffuserSchedulerConfig(name="cosine", num_warmup_steps=self.scheduler_warmup_steps)

@@ -4,7 +4,8 @@ Registered with LeRobot as policy type ``"vision_act"``: every field of LeRobot'
 ``ACTConfig``, and the camera trunk that replaces its torchvision ResNet. LeRobot's ACT builds a
 ResNet with frozen BatchNorm statistics and expects pretrained weights, which cannot be
 downloaded here; from scratch and on a CPU the trunks of :mod:`ec2c_gym.policies.vision` are
-the ones that train (``docs/policies.md``).
+the ones that train (``docs/policies.md``). Its optimizer is ACT's AdamW preset, fused
+(:mod:`ec2c_gym.policies.optimizer`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.policies.act.configuration_act import ACTConfig
 
+from ec2c_gym.policies.optimizer import FusedAdamWConfig
 from ec2c_gym.policies.vision import VISION_BACKBONES
 
 
@@ -47,6 +49,10 @@ class VisionACTConfig(ACTConfig):
         shapes = {tuple(f.shape) for f in self.image_features.values()}
         if len(shapes) > 1:
             raise ValueError(f"the cameras share one trunk and need one size, got {sorted(shapes)}")
+
+    def get_optimizer_preset(self) -> FusedAdamWConfig:
+        """ACT's AdamW preset (its learning rate and weight decay), fused."""
+        return FusedAdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
 
 
 __all__ = ["VisionACTConfig"]
