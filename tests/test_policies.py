@@ -432,14 +432,21 @@ def test_the_learned_baselines_script_runs_quick(tmp_path):
     ],
 )
 def test_lerobot_train_trains_the_plugins(data, tmp_path, policy, extra):
-    """LeRobot's own trainer finds the plugins (on the recorded keys, at 60 Hz)."""
+    """LeRobot's own trainer finds the plugins (on the recorded keys, at 60 Hz), with their
+    optimizer presets (the fused AdamW decoded by name), and resumes their checkpoints."""
+    env = {**os.environ, "HF_HUB_OFFLINE": "1"}
     cmd = lerobot_train_command(policy, data, tmp_path / "out", *extra, "--eval_freq=0")
-    proc = subprocess.run(
-        cmd, capture_output=True, text=True, env={**os.environ, "HF_HUB_OFFLINE": "1"}
-    )
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    saved = tmp_path / "out" / "checkpoints" / "last" / "pretrained_model" / "config.json"
-    assert json.loads(saved.read_text())["type"] == policy
+    saved = tmp_path / "out" / "checkpoints" / "last" / "pretrained_model"
+    assert json.loads((saved / "config.json").read_text())["type"] == policy
+    optimizer = json.loads((saved / "train_config.json").read_text())["optimizer"]["type"]
+    assert optimizer == ("adam" if policy == "inpaint_diffusion" else "adamw_fused")
+    resume = ["lerobot-train", f"--config_path={saved / 'train_config.json'}", "--resume=true",
+              "--steps=4", "--policy.discover_packages_path=ec2c_gym.policies"]  # fmt: skip
+    proc = subprocess.run(resume, capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert (tmp_path / "out" / "checkpoints" / "000004").is_dir()
 
 
 def test_a_clipping_sampler_needs_actions_scaled_to_its_range():
