@@ -4,10 +4,15 @@ by the default implementation."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 import torch
+from conftest import run_script
 from lerobot.optim.optimizers import AdamWConfig, OptimizerConfig
 
+from ec2c_gym.datasets.record import record
+from ec2c_gym.envs.registry import PLUG_CLEAR
 from ec2c_gym.policies.optimizer import FusedAdamWConfig, fused_supported
 
 SETTINGS = {"lr": 3e-3, "weight_decay": 1e-2}
@@ -80,3 +85,17 @@ def test_a_state_saved_by_the_default_implementation_resumes_fused():
 def test_bad_settings_are_refused_as_torch_refuses_them(bad):
     with pytest.raises(ValueError, match="Invalid"):
         FusedAdamWConfig(**bad).build(_params())
+
+
+def test_the_optimizer_benchmark_times_both_on_each_backbone(tmp_path):
+    """benchmarks/bench_optimizer.py, a few steps on a tiny recording: a line per backbone with
+    both implementations' step times and their ratios."""
+    record(PLUG_CLEAR, 2, tmp_path / "plug", progress=False)
+    out = run_script("benchmarks/bench_optimizer.py", "--dataset", str(tmp_path / "plug"),
+                     "--steps", "3")  # fmt: skip
+    assert out.returncode == 0, out.stderr[-2000:]
+    lines = out.stdout.strip().splitlines()
+    assert [line.split(" ")[0] for line in lines] == ["mlp", "flow"]
+    for line in lines:
+        ratios = re.findall(r"\(([\d.]+)x\)", line)
+        assert len(ratios) == 2 and all(float(r) > 0 for r in ratios), line
