@@ -3,12 +3,12 @@
 LeRobot's ``AdamWConfig`` builds ``torch.optim.AdamW`` with torch's default implementation,
 which on the CPU updates the parameters one tensor at a time in Python; torch's fused kernel
 runs the same update (the same betas, eps, weight decay and learning rate) in one call per
-step, about 4.6x faster for the flow policy's 3.4 M parameters on one CPU thread
-(``benchmarks/bench_optimizer.py``, docs/benchmarks.md). :class:`FusedAdamWConfig` is that
-preset with ``fused`` chosen by the parameters' device: the fused kernel where torch has one
-for it (CPU, CUDA, MPS), torch's default elsewhere. The two agree to float32 rounding, not bit
-for bit (tested). It is registered in LeRobot's optimizer registry as ``"adamw_fused"``, so a
-``lerobot-train`` configuration that names it decodes.
+step: 3.1x faster for the flow policy's 3.4 M parameters on one CPU thread, 8-33 % faster on a
+whole training step (``benchmarks/bench_optimizer.py``, docs/benchmarks.md).
+:class:`FusedAdamWConfig` is that preset with ``fused`` chosen by the parameters' device: the
+fused kernel where torch has one for it (CPU, CUDA, MPS), torch's default elsewhere. The two
+agree to float32 rounding, not bit for bit (tested). It is registered in LeRobot's optimizer
+registry as ``"adamw_fused"``, so a ``lerobot-train`` configuration that names it decodes.
 """
 
 from __future__ import annotations
