@@ -95,7 +95,8 @@ RECIPES: dict[str, Recipe] = {
         memory_of="task",
         measured="E2C 48/60 and EC2C 45/60 on 200 demonstrations by the observation-only "
         "expert, against the MLP's 0-5/20 on them; the same flow on the scripted operator's "
-        "5/20 (docs/results/expert_demos_plugblind_v8.md)",
+        "5/20 (docs/results/expert_demos_plugblind_v8.md); on the main table's 400 expert "
+        "demonstrations E2C 47/60, EC2C 46/60 (docs/results/recipe_plug_cells_v8.md)",
         expert_demos=True,
     ),
     CONVEYOR_SORT: Recipe(
