@@ -7,6 +7,8 @@ from __future__ import annotations
 import re
 
 import pytest
+
+pytest.importorskip("lerobot", reason="needs the lerobot extra")
 import torch
 from conftest import run_script
 from lerobot.optim.optimizers import AdamWConfig, OptimizerConfig
@@ -14,6 +16,8 @@ from lerobot.optim.optimizers import AdamWConfig, OptimizerConfig
 from ec2c_gym.datasets.record import record
 from ec2c_gym.envs.registry import PLUG_CLEAR
 from ec2c_gym.policies.optimizer import FusedAdamWConfig, fused_supported
+
+pytestmark = pytest.mark.lerobot
 
 SETTINGS = {"lr": 3e-3, "weight_decay": 1e-2}
 
@@ -87,6 +91,7 @@ def test_bad_settings_are_refused_as_torch_refuses_them(bad):
         FusedAdamWConfig(**bad).build(_params())
 
 
+@pytest.mark.slow
 def test_the_optimizer_benchmark_times_both_on_each_backbone(tmp_path):
     """benchmarks/bench_optimizer.py, a few steps on a tiny recording: a line per backbone with
     both implementations' step times and their ratios."""
